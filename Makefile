@@ -1,0 +1,32 @@
+# Two entry points for a fresh machine: `make demo` and `make test` (see README).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+PACKAGES := src/hawt_plant_sim src/hawt_controller src/hawt_fdi_kf src/hawt_fdi_imm src/hawt_bringup
+
+.PHONY: install demo test lint bench clean
+
+$(STAMP): requirements.txt constraints.txt $(wildcard src/*/setup.py)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --disable-pip-version-check -r requirements.txt -c constraints.txt
+	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation $(addprefix -e ,$(PACKAGES))
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/hawt demo
+
+test: $(STAMP)
+	$(BIN)/ruff check src test
+	$(BIN)/python -m pytest -q test
+
+lint: $(STAMP)
+	$(BIN)/ruff check src test
+
+bench: $(STAMP)
+	$(BIN)/hawt bench all
+
+clean:
+	rm -rf $(VENV) ros2_ws/build ros2_ws/install ros2_ws/log

@@ -1,0 +1,1 @@
+"""Launcher, recorder, player, replay and the hawt command."""

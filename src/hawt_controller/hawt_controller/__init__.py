@@ -1,0 +1,1 @@
+"""PI pitch controller and gain/delay fault injector nodes."""

@@ -1,0 +1,87 @@
+"""The closed loop without ROS: plant, PI controller and fault injector, sample by sample.
+
+This is the same sequence of core calls the node graph makes (plant -> controller -> injector
+-> plant), so that ``hawt simulate`` and ``hawt launch`` of one scenario and seed give the same
+numbers. :func:`closed_loop_matrix` gives the discrete closed-loop state matrix (4.21).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hawt_controller.injector import FaultInjector
+from hawt_controller.pi import PIController, pi_matrices
+from hawt_plant_sim.config import sample_time_ns
+from hawt_plant_sim.model import ModelPieces, delay_model, discretize
+from hawt_plant_sim.plant import PlantCore
+
+SIGNALS = (
+    "time", "wind_speed", "pitch_gain", "pitch_delay", "rotor_speed",
+    "acc_nodding", "acc_naying", "pitch_command", "pitch_applied",
+)
+
+
+@dataclass
+class Run:
+    """Recorded signals of one run, one row per sample; absolute physical units."""
+
+    stamps_ns: np.ndarray
+    signals: dict[str, np.ndarray]
+    cfg: dict[str, Any]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.signals[name]
+
+    def save(self, path: str) -> None:
+        np.savez(path, stamps_ns=self.stamps_ns, **self.signals)
+
+
+def make_controller(cfg: dict[str, Any]) -> PIController:
+    c, t = cfg["controller"], cfg["turbine"]
+    return PIController(c["K_PD"], c["tau_PD"], cfg["sample_time"], t["Omega_r"], t["theta_p"])
+
+
+def simulate(cfg: dict[str, Any], steps: int | None = None) -> Run:
+    """Run the scenario offline; ``steps`` limits the number of samples (default: duration)."""
+    plant = PlantCore(cfg)
+    ctrl = make_controller(cfg)
+    inj = FaultInjector.from_config(cfg)
+    n = plant.n_steps if steps is None else min(steps, plant.n_steps)
+    out = {name: np.empty(n) for name in SIGNALS}
+    dt_ns = sample_time_ns(cfg)
+    for k in range(n):
+        truth = plant.truth(k)
+        omega = plant.rotor_speed()
+        cmd = ctrl.step(omega)
+        app = inj.step(k, cmd)
+        nd, ny = plant.complete(app)
+        row = (k * dt_ns * 1e-9, truth.wind_speed, truth.pitch_gain, truth.pitch_delay, omega, nd, ny, cmd, app)
+        for name, v in zip(SIGNALS, row):
+            out[name][k] = v
+    return Run(np.arange(n, dtype=np.int64) * dt_ns, out, cfg)
+
+
+def closed_loop_matrix(pieces: ModelPieces, K_PD: float, tau_PD: float, sigma: float, delay: float) -> np.ndarray:
+    """Discrete closed-loop A (4.21) for gain sigma and delay T; state [x, x_delay, x_pi]."""
+    G = pieces.plant_d
+    d = discretize(delay_model(delay), pieces.Ts)
+    pi = pi_matrices(K_PD, tau_PD, pieces.Ts)
+    n = G.n
+    B_th = G.B[:, 1:2]
+    C_om = G.C[0:1]
+    # u_bar = -(C_pi x_pi + D_pi C_om x); v = sigma u_bar; theta_d = C_d x_d + D_d v
+    K_x = -pi.D * C_om  # u_bar from x
+    K_pi = -pi.C  # u_bar from x_pi
+    A = np.zeros((n + 3, n + 3))
+    A[:n, :n] = G.A + B_th @ (d.D * sigma) @ K_x
+    A[:n, n:n + 2] = B_th @ d.C
+    A[:n, n + 2:] = B_th @ (d.D * sigma) * K_pi
+    A[n:n + 2, :n] = d.B * sigma @ K_x
+    A[n:n + 2, n:n + 2] = d.A
+    A[n:n + 2, n + 2:] = d.B * sigma * K_pi
+    A[n + 2:, :n] = pi.B * C_om
+    A[n + 2, n + 2] = pi.A
+    return A

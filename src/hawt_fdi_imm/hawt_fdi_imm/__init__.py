@@ -1,0 +1,1 @@
+"""Interacting multiple-model FDI of pitch actuator gain and delay faults."""

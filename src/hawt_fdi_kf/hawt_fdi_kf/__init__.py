@@ -1,0 +1,1 @@
+"""Kalman-filter fault detection and identification of the pitch actuator gain."""

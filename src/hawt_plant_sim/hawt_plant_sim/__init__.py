@@ -1,0 +1,1 @@
+"""Linearized 6 MW wind turbine model and plant simulator node."""

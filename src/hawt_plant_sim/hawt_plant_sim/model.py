@@ -1,0 +1,317 @@
+"""Linearized 6 MW pitch-to-vane wind turbine model (seed thesis, chapters 3 and 4).
+
+The continuous-time model is built from the physical parameters and the operating point
+(sections 3.2-3.4), not from hard-coded matrices:
+
+* plant without the pitch delay (the thesis's G0*, section 4.2.1): inputs ``[dV_w, dtheta_d]``
+  (rotor-effective wind deviation, delayed pitch deviation), outputs
+  ``[dOmega_r, xdd_nd, xdd_ny]``;
+* the pitch actuator delay, the second-order Pade block d0 (3.6), for any delay T;
+* their series connection G0 (inputs ``[dV_w, dtheta]``).
+
+All signals here are deviations from the operating point. The physical coordinates are badly
+scaled (entries of A from 1e-8 to 4e7); :func:`plant_model` returns the realization after a
+diagonal similarity transform with powers of two (``scipy.linalg.matrix_balance``), which is
+exact in floating point and leaves the input/output behaviour unchanged.
+
+Discretization is zero-order hold with ``scipy.signal.cont2discrete``. The discrete G0 is the
+series connection of the discretized G0* and the discretized d0 (4.19): the applied pitch is a
+sampled, held signal on the ``actuator/pitch`` topic, exactly as the simulator uses it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+STATE_NAMES_PHYSICAL = (
+    "x_nd",  # tower nodding displacement [m]
+    "xd_nd",  # tower nodding speed [m/s]
+    "x_ny",  # tower naying displacement [m]
+    "xd_ny",  # tower naying speed [m/s]
+    "gamma",  # shaft distortion [rad]
+    "gamma_d",  # shaft distortion speed [rad/s]
+    "dOmega_r",  # rotor speed deviation [rad/s]
+    "dT_e",  # generator torque deviation, slow-shaft equivalent [N m]
+)
+DELAY_STATE_NAMES = ("pade_1", "pade_2")
+INPUT_NAMES = ("dV_w", "dtheta_p")
+OUTPUT_NAMES = ("dOmega_r", "xdd_nd", "xdd_ny")
+
+
+class ModelError(ValueError):
+    """A model cannot be built from the given parameters."""
+
+
+@dataclass(frozen=True)
+class TurbineParameters:
+    """Physical parameters and operating point (section 3.4, table of ECN values)."""
+
+    # Erratum: section 3.4 prints m_t = 4.9e8 kg, which puts the tower mode at 0.064 rad/s and
+    # contradicts the chapter 4 Bode plots (peak near 2 rad/s); 4.9e5 kg is the intended value.
+    m_t: float = 4.9e5  # tower-top equivalent mass [kg]
+    L_t: float = 95.0  # tower height [m]
+    R_b: float = 64.5  # blade radius [m]
+    c_t: float = 2.0e6  # tower stiffness [N/m]
+    k_t: float = 1.0e3  # tower damping [N/(m/s)]
+    c_d: float = 3.3e8  # drive-train torsional stiffness [N m/rad]
+    k_d: float = 3.1e6  # drive-train torsional damping [N m/(rad/s)]
+    J_r: float = 2.6e7  # rotor inertia [kg m^2]
+    J_g: float = 2.9e6  # generator inertia, slow-shaft equivalent [kg m^2]
+    rho: float = 1.125  # air density [kg/m^3]
+    P_nom: float = 6.0e6  # nominal power [W]
+    Omega_r: float = 1.162  # operating-point rotor speed [rad/s]
+    Omega_g: float = 1.162  # operating-point generator speed, slow shaft [rad/s]
+    V_w: float = 14.53  # operating-point rotor-effective wind speed [m/s]
+    theta_p: float = 0.136  # operating-point pitch angle [rad]
+    dCq_dtheta: float = -0.290  # [1/rad]
+    dCq_dlambda: float = -3.74e-3  # [-]
+    Cq: float = 4.9e-2  # [-]
+    dCt_dtheta: float = -2.1142  # [1/rad]
+    dCt_dlambda: float = -1.73e-3  # [-]
+    Ct: float = 0.325  # [-]
+    tau_g: float = 0.1  # generator torque servo time constant [s]
+
+    @classmethod
+    def from_mapping(cls, values: dict[str, float]) -> TurbineParameters:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ModelError(f"unknown turbine parameter(s) {unknown}; expected some of {sorted(known)}")
+        return cls(**{k: float(v) for k, v in values.items()})
+
+    @property
+    def tip_speed_ratio(self) -> float:
+        """lambda = Omega_r R_b / V_w at the operating point (3.4)."""
+        return self.Omega_r * self.R_b / self.V_w
+
+
+@dataclass(frozen=True)
+class AeroDerivatives:
+    """Partial derivatives of T_a and F_a at the operating point (section 3.2.1)."""
+
+    Ta_theta: float
+    Ta_Omega: float
+    Ta_V: float
+    Fa_theta: float
+    Fa_Omega: float
+    Fa_V: float
+
+
+def aero_derivatives(p: TurbineParameters) -> AeroDerivatives:
+    """(T_a)' and (F_a)' with respect to pitch, rotor speed and wind (section 3.2.1)."""
+    q2 = 0.5 * p.rho * math.pi * p.R_b**2
+    q3 = q2 * p.R_b
+    q4 = q3 * p.R_b
+    lam = p.tip_speed_ratio
+    return AeroDerivatives(
+        Ta_theta=p.dCq_dtheta * q3 * p.V_w**2,
+        Ta_Omega=p.dCq_dlambda * q4 * p.V_w,
+        Ta_V=-p.dCq_dlambda * lam * q3 * p.V_w + p.Cq * q3 * 2.0 * p.V_w,
+        Fa_theta=p.dCt_dtheta * q2 * p.V_w**2,
+        Fa_Omega=p.dCt_dlambda * q3 * p.V_w,
+        Fa_V=-p.dCt_dlambda * lam * q2 * p.V_w + p.Ct * q2 * 2.0 * p.V_w,
+    )
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """A state-space realization with named signals; ``dt`` is None for continuous time."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    dt: float | None = None
+    T: np.ndarray | None = field(default=None, compare=False)  # x_physical = T @ x
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    def frequency_response(self, w: np.ndarray) -> np.ndarray:
+        """G(jw) (continuous) or G(e^{jw dt}) (discrete), shape (len(w), outputs, inputs)."""
+        n = self.n
+        out = np.empty((len(w), self.C.shape[0], self.B.shape[1]), dtype=complex)
+        for i, wi in enumerate(w):
+            s = 1j * wi if self.dt is None else np.exp(1j * wi * self.dt)
+            out[i] = self.C @ np.linalg.solve(s * np.eye(n) - self.A, self.B) + self.D
+        return out
+
+
+def physical_plant(p: TurbineParameters) -> StateSpace:
+    """Continuous G0* in physical coordinates, equations (3.21)-(3.31).
+
+    State order: :data:`STATE_NAMES_PHYSICAL`; inputs ``[dV_w, dtheta_d]`` (delayed pitch);
+    outputs ``[dOmega_r, xdd_nd, xdd_ny]``.
+    """
+    a = aero_derivatives(p)
+    nx, nu = 8, 2
+    X_ND, XD_ND, X_NY, XD_NY, GAM, GAM_D, OM, TE = range(nx)
+    V, TH = range(nu)
+
+    def row(states: dict[int, float] | None = None, inputs: dict[int, float] | None = None):
+        r = np.zeros(nx + nu)
+        for i, v in (states or {}).items():
+            r[i] += v
+        for i, v in (inputs or {}).items():
+            r[nx + i] += v
+        return r
+
+    # Rotor speed seen by the aerodynamics, (3.29): dOmega_r^a = dOmega_r - xd_ny / L_t.
+    om_a = row({OM: 1.0, XD_NY: -1.0 / p.L_t})
+    eff_wind = row({XD_ND: -1.0}, {V: 1.0})  # dV_w - xd_nd
+    pitch = row(inputs={TH: 1.0})
+    dT_a = a.Ta_theta * pitch + a.Ta_Omega * om_a + a.Ta_V * eff_wind  # (3.21)
+    dF_a = a.Fa_theta * pitch + a.Fa_Omega * om_a + a.Fa_V * eff_wind  # (3.22)
+
+    J_sum = (p.J_r + p.J_g) / (p.J_r * p.J_g)
+    xdd_nd = row({XD_ND: -p.k_t / p.m_t, X_ND: -p.c_t / p.m_t}) + dF_a / p.m_t  # (3.23)
+    om_dot = row({GAM_D: -p.k_d / p.J_r, GAM: -p.c_d / p.J_r}) + dT_a / p.J_r  # (3.26)
+    gam_dd = (
+        row({GAM_D: -p.k_d * J_sum, GAM: -p.c_d * J_sum, TE: 1.0 / p.J_g}) + dT_a / p.J_r
+    )  # (3.25)
+    om_g = row({OM: 1.0, GAM_D: -1.0})  # (3.27): dOmega_g = dOmega_r - gamma_d
+    te_ref = -p.P_nom / p.Omega_g**2 * om_g  # (3.31)
+    te_dot = (te_ref - row({TE: 1.0})) / p.tau_g  # (3.15)
+    dT_nac = p.J_g * om_dot + row({TE: 1.0})  # (3.28)
+    xdd_ny = row({XD_NY: -p.k_t / p.m_t, X_NY: -p.c_t / p.m_t}) + 1.5 / (p.m_t * p.L_t) * dT_nac  # (3.24)
+
+    derivs = {
+        X_ND: row({XD_ND: 1.0}),
+        XD_ND: xdd_nd,
+        X_NY: row({XD_NY: 1.0}),
+        XD_NY: xdd_ny,
+        GAM: row({GAM_D: 1.0}),
+        GAM_D: gam_dd,
+        OM: om_dot,
+        TE: te_dot,
+    }
+    AB = np.vstack([derivs[i] for i in range(nx)])
+    CD = np.vstack([row({OM: 1.0}), xdd_nd, xdd_ny])
+    return StateSpace(
+        A=AB[:, :nx],
+        B=AB[:, nx:],
+        C=CD[:, :nx],
+        D=CD[:, nx:],
+        states=STATE_NAMES_PHYSICAL,
+        inputs=("dV_w", "dtheta_d"),
+        outputs=OUTPUT_NAMES,
+    )
+
+
+def scaled(sys: StateSpace) -> StateSpace:
+    """Diagonal power-of-two state scaling (exact similarity) that balances A's row/column norms."""
+    _, (scale, _perm) = scipy.linalg.matrix_balance(sys.A, permute=False, separate=True)
+    T = np.diag(scale)
+    Tinv = np.diag(1.0 / scale)
+    return StateSpace(
+        A=Tinv @ sys.A @ T,
+        B=Tinv @ sys.B,
+        C=sys.C @ T,
+        D=sys.D.copy(),
+        states=sys.states,
+        inputs=sys.inputs,
+        outputs=sys.outputs,
+        dt=sys.dt,
+        T=T,
+    )
+
+
+def plant_model(p: TurbineParameters) -> StateSpace:
+    """Continuous G0* (no pitch delay) in the scaled realization used everywhere in the project."""
+    return scaled(physical_plant(p))
+
+
+def pade_coefficients(delay: float) -> tuple[float, float]:
+    """p1 = 3/T, p2 = p1/sqrt(3) of the second-order Pade approximation (3.6), table 4.1."""
+    if not (delay > 0.0 and math.isfinite(delay)):
+        raise ModelError(f"pitch delay must be a positive finite number of seconds, found {delay!r}")
+    p1 = 3.0 / delay
+    return p1, p1 / math.sqrt(3.0)
+
+
+def delay_model(delay: float) -> StateSpace:
+    """Continuous pitch-delay block d0 in the realization printed in section 4.2."""
+    p1, p2 = pade_coefficients(delay)
+    return StateSpace(
+        A=np.array([[-2.0 * p1, -2.0 * p2], [2.0 * p2, 0.0]]),
+        B=np.array([[1.0], [0.0]]),
+        C=np.array([[-4.0 * p1, 0.0]]),
+        D=np.array([[1.0]]),
+        states=DELAY_STATE_NAMES,
+        inputs=("dtheta_p",),
+        outputs=("dtheta_d",),
+    )
+
+
+def discretize(sys: StateSpace, Ts: float) -> StateSpace:
+    """Zero-order-hold discretization with scipy.signal.cont2discrete."""
+    if sys.dt is not None:
+        raise ModelError("system is already discrete")
+    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((sys.A, sys.B, sys.C, sys.D), Ts, method="zoh")
+    return StateSpace(Ad, Bd, Cd, Dd, sys.states, sys.inputs, sys.outputs, dt=Ts, T=sys.T)
+
+
+def series_with_delay(plant: StateSpace, delay: StateSpace) -> StateSpace:
+    """G0 = G0* driven through d0 on its pitch input (4.19)-(4.20); state order [x, x_delay].
+
+    Works for a continuous or a discrete pair (both must share ``dt``).
+    """
+    if plant.dt != delay.dt:
+        raise ModelError(f"plant dt {plant.dt} and delay dt {delay.dt} differ")
+    n, nd = plant.n, delay.n
+    Bw, Bth = plant.B[:, :1], plant.B[:, 1:]
+    Dw, Dth = plant.D[:, :1], plant.D[:, 1:]
+    A = np.block([[plant.A, Bth @ delay.C], [np.zeros((nd, n)), delay.A]])
+    B = np.block([[Bw, Bth @ delay.D], [np.zeros((nd, 1)), delay.B]])
+    C = np.hstack([plant.C, Dth @ delay.C])
+    D = np.hstack([Dw, Dth @ delay.D])
+    return StateSpace(
+        A, B, C, D, plant.states + delay.states, INPUT_NAMES, plant.outputs, dt=plant.dt
+    )
+
+
+@dataclass(frozen=True)
+class ModelPieces:
+    """The discrete pieces shared by the simulator, the fault injector and the estimators."""
+
+    params: TurbineParameters
+    Ts: float
+    delay: float
+    plant_c: StateSpace  # G0*, continuous, scaled
+    delay_c: StateSpace  # d0, continuous
+    plant_d: StateSpace  # G0*, ZOH
+    delay_d: StateSpace  # d0, ZOH
+    series_d: StateSpace  # G0 = G0*_d . d0_d (4.19)
+
+
+def build_pieces(p: TurbineParameters, Ts: float = 0.1, delay: float = 0.2) -> ModelPieces:
+    plant_c = plant_model(p)
+    delay_c = delay_model(delay)
+    plant_d = discretize(plant_c, Ts)
+    delay_d = discretize(delay_c, Ts)
+    return ModelPieces(p, Ts, delay, plant_c, delay_c, plant_d, delay_d, series_with_delay(plant_d, delay_d))
+
+
+@dataclass(frozen=True)
+class Mode:
+    eigenvalue: complex
+    natural_frequency: float  # |lambda| [rad/s]
+    damping: float  # -Re(lambda)/|lambda|
+
+
+def modes(A: np.ndarray) -> list[Mode]:
+    """Eigenvalues of a continuous A with natural frequency and damping, sorted by frequency."""
+    out = []
+    for lam in np.linalg.eigvals(A):
+        wn = abs(lam)
+        out.append(Mode(complex(lam), float(wn), float(-lam.real / wn) if wn > 0 else 1.0))
+    return sorted(out, key=lambda m: (m.natural_frequency, m.eigenvalue.imag))

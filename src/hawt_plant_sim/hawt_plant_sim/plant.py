@@ -1,0 +1,72 @@
+"""The simulated turbine, one sample at a time, with absolute physical values at its boundary.
+
+A step k is split in two because the nodding acceleration has a direct feedthrough from the
+applied pitch (D of G0*): :meth:`PlantCore.rotor_speed` gives the measured Omega_r(k), which the
+controller needs first; :meth:`PlantCore.complete` takes the applied pitch theta(k), returns the
+tower accelerations of sample k and advances the state to k+1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hawt_plant_sim.config import n_steps, turbine_parameters
+from hawt_plant_sim.faults import delay_schedule, gain_schedule
+from hawt_plant_sim.model import ModelPieces, build_pieces
+from hawt_plant_sim.wind import wind_series
+
+
+@dataclass(frozen=True)
+class Truth:
+    wind_speed: float  # [m/s]
+    pitch_gain: float  # [-]
+    pitch_delay: float  # [s]
+
+
+class PlantCore:
+    """Discrete G0* (ZOH, Ts) driven by the wind series and the applied pitch, plus white noise."""
+
+    def __init__(self, cfg: dict[str, Any], pieces: ModelPieces | None = None) -> None:
+        self.cfg = cfg
+        self.params = turbine_parameters(cfg)
+        self.pieces = pieces or build_pieces(self.params, cfg["sample_time"], cfg["actuator"]["delay"])
+        sys = self.pieces.plant_d
+        self.A, self.B, self.C, self.D = sys.A, sys.B, sys.C, sys.D
+        self.x = np.zeros(sys.n)
+        self.wind = wind_series(cfg)
+        self.n_steps = n_steps(cfg)
+        self.Ts = cfg["sample_time"]
+        self.gain = gain_schedule(cfg)
+        self.delay = delay_schedule(cfg)
+        noise = cfg["noise"]
+        self.noise_std = np.array([noise["std_rotor_speed"], noise["std_acceleration"], noise["std_acceleration"]])
+        if not noise["enabled"]:
+            self.noise_std = np.zeros(3)
+        self.rng = np.random.default_rng(np.random.SeedSequence([cfg["seed"], 0x4E4F4953]))  # "NOIS"
+        self.k = 0
+        self._noise = np.zeros(3)
+        self._dv = 0.0
+
+    def time(self, k: int) -> float:
+        return k * self.Ts
+
+    def truth(self, k: int) -> Truth:
+        t = self.time(k)
+        return Truth(float(self.wind[k]), self.gain.at(t), self.delay.at(t))
+
+    def rotor_speed(self) -> float:
+        """Measured absolute Omega_r(k) [rad/s]; draws the sample's measurement noise."""
+        self._noise = self.rng.standard_normal(3) * self.noise_std
+        self._dv = float(self.wind[self.k]) - self.params.V_w
+        return float(self.params.Omega_r + self.C[0] @ self.x + self._noise[0])
+
+    def complete(self, pitch_applied: float) -> tuple[float, float]:
+        """Measured tower accelerations (nodding, naying) of sample k [m/s^2]; advance to k+1."""
+        u = np.array([self._dv, pitch_applied - self.params.theta_p])
+        acc = self.C[1:] @ self.x + self.D[1:] @ u + self._noise[1:]
+        self.x = self.A @ self.x + self.B @ u
+        self.k += 1
+        return float(acc[0]), float(acc[1])

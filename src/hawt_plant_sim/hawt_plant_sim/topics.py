@@ -1,0 +1,51 @@
+"""The topic contract: names (relative to the turbine namespace), types and QoS classes.
+
+This is the project's public interface. Estimators run on any bag or live graph that carries
+the measurement and command topics; the truth topics exist only in simulation. QoS classes:
+
+* ``stream``: RELIABLE, KEEP_ALL, VOLATILE - every sample reaches every subscriber and the
+  recorder in both pacings (a slow reader applies back-pressure, nothing is dropped);
+* ``state``: RELIABLE, KEEP_LAST(1), TRANSIENT_LOCAL - latched (alarms), a late subscriber gets
+  the current state at once;
+* ``clock``: as ``stream`` (the plant is the clock master of a lockstep simulation);
+* ``diagnostics``: RELIABLE, KEEP_LAST(100), VOLATILE, as the ROS convention for /diagnostics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str  # relative to the namespace unless it starts with '/'
+    type: str  # ROS 2 message type, e.g. 'sensor_msgs/msg/JointState'
+    qos: str  # 'stream' | 'state' | 'clock' | 'diagnostics'
+    unit: str
+    description: str
+
+
+ROTOR_SPEED = Topic("measurements/rotor_speed", "sensor_msgs/msg/JointState", "stream", "rad/s", 'name ["rotor"], velocity [Omega_r], measured')
+TOWER_ACCELERATION = Topic("measurements/tower_acceleration", "sensor_msgs/msg/Imu", "stream", "m/s^2", "linear_acceleration.x nodding, .y naying, measured")
+PITCH_COMMAND = Topic("control/pitch_command", "sensor_msgs/msg/JointState", "stream", "rad", 'name ["blade_pitch"], position [theta], controller output')
+PITCH_APPLIED = Topic("actuator/pitch", "sensor_msgs/msg/JointState", "stream", "rad", "pitch applied after the fault injector")
+TRUTH_WIND = Topic("truth/wind_speed", "std_msgs/msg/Float64", "stream", "m/s", "rotor-effective wind speed (simulation only)")
+TRUTH_GAIN = Topic("truth/pitch_gain", "std_msgs/msg/Float64", "stream", "-", "true actuator gain sigma (simulation only)")
+TRUTH_DELAY = Topic("truth/pitch_delay", "std_msgs/msg/Float64", "stream", "s", "true actuator delay (simulation only)")
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "clock", "s", "simulation time, published by the plant")
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "diagnostics", "-", "node health and alarms")
+
+MEASUREMENT_TOPICS = (ROTOR_SPEED, TOWER_ACCELERATION, PITCH_COMMAND)
+SIM_TOPICS = (CLOCK, ROTOR_SPEED, TOWER_ACCELERATION, PITCH_COMMAND, PITCH_APPLIED, TRUTH_WIND, TRUTH_GAIN, TRUTH_DELAY, DIAGNOSTICS)
+
+ROTOR_JOINT = "rotor"
+PITCH_JOINT = "blade_pitch"
+TOWER_FRAME = "tower_top"
+
+
+def resolve(namespace: str, topic: Topic | str) -> str:
+    """Absolute topic name in a namespace ('/wt01' + 'measurements/rotor_speed')."""
+    name = topic.name if isinstance(topic, Topic) else topic
+    if name.startswith("/"):
+        return name
+    return f"{namespace.rstrip('/')}/{name}"

@@ -1,0 +1,100 @@
+"""Rotor-effective wind speed (section 3.1.1): synthetic by inverse FFT, or a user CSV.
+
+The synthetic signal is the mean wind plus turbulence whose one-sided spectrum is the Kaimal
+spectrum (IEC 61400-1), low-passed by a first-order rotor-averaging admittance, with a share of
+the variance moved into narrow peaks at 3p and 6p (the blade-passage harmonics of the rotor
+speed). The realization uses a uniformly distributed random phase in [0, 2 pi) for every
+frequency point and an inverse FFT, seeded for reproducibility.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class WindError(ValueError):
+    """A wind time series cannot be produced or read."""
+
+
+def kaimal_psd(f: np.ndarray, mean: float, sigma: float, length: float) -> np.ndarray:
+    """One-sided Kaimal spectrum S(f) [(m/s)^2/Hz]: sigma^2 4L/V / (1 + 6 f L/V)^(5/3)."""
+    return sigma**2 * 4.0 * length / mean / (1.0 + 6.0 * f * length / mean) ** (5.0 / 3.0)
+
+
+def rotor_effective_psd(f: np.ndarray, wind: dict[str, Any], rotor_radius: float, rotor_speed: float) -> np.ndarray:
+    """Kaimal spectrum, rotor-averaged, with variance shares moved to 3p and 6p peaks."""
+    mean = wind["mean"]
+    sigma = wind["turbulence_intensity"] * mean
+    S = kaimal_psd(f, mean, sigma, wind["length_scale"])
+    tau = wind["rotor_averaging"] * rotor_radius / mean
+    S = S / (1.0 + (2.0 * math.pi * f * tau) ** 2)
+    df = f[1] - f[0] if len(f) > 1 else 1.0
+    total = float(np.sum(S) * df)
+    f_1p = rotor_speed / (2.0 * math.pi)
+    shares = {3: wind["p3_fraction"], 6: wind["p6_fraction"]}
+    S = S * max(0.0, 1.0 - sum(shares.values()))
+    for harmonic, share in shares.items():
+        fc = harmonic * f_1p
+        width = max(wind["peak_width"] * fc, df)
+        bump = np.exp(-0.5 * ((f - fc) / width) ** 2)
+        norm = float(np.sum(bump) * df)
+        if norm > 0:
+            S = S + share * total * bump / norm
+    return S
+
+
+def synthetic_wind(n: int, Ts: float, wind: dict[str, Any], seed: int, rotor_radius: float, rotor_speed: float) -> np.ndarray:
+    """Absolute rotor-effective wind speed V_w(k Ts), k = 0..n-1 [m/s]."""
+    if n < 2:
+        return np.full(n, wind["mean"])
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x57494E44]))  # "WIND"
+    m = n // 2 + 1
+    f = np.arange(m) / (n * Ts)
+    S = rotor_effective_psd(f, wind, rotor_radius, rotor_speed)
+    S[0] = 0.0
+    df = 1.0 / (n * Ts)
+    amplitude = np.sqrt(2.0 * S * df)  # cosine amplitude of each frequency point
+    phase = rng.uniform(0.0, 2.0 * math.pi, size=m)
+    X = 0.5 * n * amplitude * np.exp(1j * phase)
+    return wind["mean"] + np.fft.irfft(X, n=n)
+
+
+def csv_wind(path: str | Path, n: int, Ts: float) -> np.ndarray:
+    """Read ``time,wind_speed`` rows (seconds, m/s; header optional) and sample at k Ts."""
+    p = Path(path)
+    try:
+        raw = np.genfromtxt(p, delimiter=",", comments="#", dtype=float)
+    except OSError as exc:
+        raise WindError(f"wind CSV {str(p)!r}: cannot read: {exc}") from None
+    except ValueError as exc:
+        raise WindError(f"wind CSV {str(p)!r}: expected numeric 'time,wind_speed' rows: {exc}") from None
+    raw = np.atleast_2d(raw)
+    if raw.shape[1] != 2:
+        raise WindError(f"wind CSV {str(p)!r}: expected 2 columns (time [s], wind speed [m/s]), found {raw.shape[1]}")
+    raw = raw[~np.isnan(raw).all(axis=1)]
+    if np.isnan(raw).any():
+        raise WindError(f"wind CSV {str(p)!r}: expected numbers in every row, found an empty or non-numeric cell")
+    t, v = raw[:, 0], raw[:, 1]
+    if len(t) < 2 or np.any(np.diff(t) <= 0):
+        raise WindError(f"wind CSV {str(p)!r}: expected at least 2 rows with strictly increasing time")
+    t_end = (n - 1) * Ts
+    if t[0] > 0.0 or t[-1] < t_end - 1e-9:
+        raise WindError(f"wind CSV {str(p)!r}: expected time to cover [0, {t_end:g}] s, found [{t[0]:g}, {t[-1]:g}] s")
+    if np.any(v <= 0) or not np.all(np.isfinite(v)):
+        raise WindError(f"wind CSV {str(p)!r}: expected positive finite wind speeds")
+    return np.interp(np.arange(n) * Ts, t, v)
+
+
+def wind_series(cfg: dict[str, Any]) -> np.ndarray:
+    """The scenario's absolute wind speed, one value per sample."""
+    n = int(round(cfg["duration"] / cfg["sample_time"]))
+    Ts = cfg["sample_time"]
+    w = cfg["wind"]
+    if w["source"] == "csv":
+        return csv_wind(w["csv"], n, Ts)
+    t = cfg["turbine"]
+    return synthetic_wind(n, Ts, w, cfg["seed"], t["R_b"], t["Omega_r"])

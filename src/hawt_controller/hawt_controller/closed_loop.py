@@ -11,12 +11,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from hawt_controller.injector import FaultInjector
-from hawt_controller.pi import PIController, pi_matrices
 from hawt_plant_sim.config import sample_time_ns
 from hawt_plant_sim.model import ModelPieces, delay_model, discretize
 from hawt_plant_sim.plant import PlantCore
+
+from hawt_controller.injector import FaultInjector
+from hawt_controller.pi import PIController, pi_matrices
 
 SIGNALS = (
     "time", "wind_speed", "pitch_gain", "pitch_delay", "rotor_speed",

@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-
 from hawt_plant_sim.faults import FaultSchedule, delay_schedule, gain_schedule
 from hawt_plant_sim.model import StateSpace, delay_model, discretize
 

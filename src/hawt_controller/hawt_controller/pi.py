@@ -6,6 +6,7 @@ e = Omega_r,measured - Omega_r,bar. Absolute values at the boundary: rad/s in, r
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,10 +35,19 @@ class PIController:
         self.omega_ref = omega_ref
         self.theta_bar = theta_bar
         self.x = 0.0
+        self.last = theta_bar
+        self.rejected = 0
 
     def step(self, omega_measured: float) -> float:
-        """Pitch command theta(k) [rad] from the measured rotor speed Omega_r(k) [rad/s]."""
+        """Pitch command theta(k) [rad] from the measured rotor speed Omega_r(k) [rad/s].
+
+        A non-finite measurement holds the last command and freezes the integrator (counted).
+        """
+        if not math.isfinite(omega_measured):
+            self.rejected += 1
+            return self.last
         e = omega_measured - self.omega_ref
         u = -(self.m.C * self.x + self.m.D * e)
         self.x = self.m.A * self.x + self.m.B * e
-        return self.theta_bar + u
+        self.last = self.theta_bar + u
+        return self.last

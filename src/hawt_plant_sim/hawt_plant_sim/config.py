@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import yaml
 
@@ -66,7 +67,7 @@ _FAULT = {
 }
 
 _KF = {
-    "enabled": Field(bool, True),
+    "enabled": Field(bool, False),
     "config": _choice("wind_sigma", ("wind", "wind_sigma")),
     "measurements": _choice("mimo", ("siso", "mimo")),
     "Q_vw": _pos(0.08),

@@ -1,0 +1,26 @@
+"""The error classes of every subsystem whose messages are meant for the user."""
+
+from __future__ import annotations
+
+
+def user_errors() -> tuple[type[Exception], ...]:
+    from hawt_plant_sim.config import ConfigError
+    from hawt_plant_sim.model import ModelError
+    from hawt_plant_sim.wind import WindError
+
+    from hawt_bringup.launch import LaunchError
+
+    out: list[type[Exception]] = [ConfigError, ModelError, WindError, LaunchError]
+    try:
+        from hawt_bringup.bag import BagError
+
+        out.append(BagError)
+    except ImportError:
+        pass
+    try:
+        from hawt_bringup.replay import ReplayError
+
+        out.append(ReplayError)
+    except ImportError:
+        pass
+    return tuple(out)

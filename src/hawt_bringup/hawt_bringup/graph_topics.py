@@ -1,0 +1,20 @@
+"""Output topics of the estimator nodes the scenario enables (for recording and docs)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hawt_fdi_imm.topics import imm_topics
+from hawt_fdi_kf.topics import KF_TOPICS
+from hawt_plant_sim.topics import Topic
+
+
+def output_topics(cfg: dict[str, Any]) -> list[Topic]:
+    est = cfg["estimators"]
+    out: list[Topic] = []
+    if est["kf"]["enabled"]:
+        out += list(KF_TOPICS)
+    for kind in ("gain", "delay"):
+        if est[f"imm_{kind}"]["enabled"]:
+            out += list(imm_topics(kind).values())
+    return out

@@ -1,0 +1,261 @@
+"""Launching the node graph of one turbine: plant, controller, fault injector, estimators, recorder.
+
+Each node runs in its own process by default (``python -m <module> --ros-args ...``), or all in
+one process on one executor (``in_process=True``). Every process gets the same fully validated
+scenario, written to a temporary YAML file, so overrides and seeds cannot diverge between nodes.
+The run ends when the plant has simulated the scenario's duration, or on Ctrl-C/SIGTERM; nodes
+are then stopped in data-flow order (controller and injector, estimators, recorder last), each
+draining what it already received, so the bag is complete and indexed.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from hawt_plant_sim import topics as T
+from hawt_plant_sim.config import n_steps
+
+
+class LaunchError(RuntimeError):
+    """The graph could not be started or did not finish."""
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    name: str
+    module: str  # python -m module
+    factory: str  # "module:Class" for in-process
+    subscribes: tuple[T.Topic, ...]
+    extra: dict[str, Any] = field(default_factory=dict)
+    stage: int = 1  # shutdown order: 1 loop nodes, 2 estimators, 3 recorder
+
+
+@dataclass
+class LaunchResult:
+    steps: int
+    wall_s: float
+    bag: Path | None
+    returncodes: dict[str, int]
+    interrupted: bool = False
+
+
+def estimator_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
+    """Estimator nodes enabled by the scenario (registered by the FDI packages)."""
+    specs: list[NodeSpec] = []
+    est = cfg["estimators"]
+    meas = (T.ROTOR_SPEED, T.TOWER_ACCELERATION, T.PITCH_COMMAND)
+    if est["kf"]["enabled"]:
+        specs.append(NodeSpec("kf_estimator", "hawt_fdi_kf.kf_node", "hawt_fdi_kf.kf_node:KFNode", meas, stage=2))
+    for kind in ("gain", "delay"):
+        if est[f"imm_{kind}"]["enabled"]:
+            specs.append(
+                NodeSpec(f"imm_{kind}", "hawt_fdi_imm.imm_node", "hawt_fdi_imm.imm_node:IMMNode", meas, {"kind": kind}, stage=2)
+            )
+    return specs
+
+
+def graph_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
+    return [
+        NodeSpec("controller", "hawt_controller.controller_node", "hawt_controller.controller_node:ControllerNode", (T.ROTOR_SPEED,)),
+        NodeSpec(
+            "fault_injector",
+            "hawt_controller.fault_injector_node",
+            "hawt_controller.fault_injector_node:FaultInjectorNode",
+            (T.PITCH_COMMAND,),
+        ),
+        *estimator_specs(cfg),
+    ]
+
+
+def recorded_topics(cfg: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """(absolute name, type, qos class) of every topic of the graph."""
+    from hawt_bringup.graph_topics import output_topics
+
+    ns = cfg["namespace"]
+    out = [(T.resolve(ns, t), t.type, t.qos) for t in T.SIM_TOPICS]
+    out += [(T.resolve(ns, t), t.type, t.qos) for t in output_topics(cfg)]
+    return out
+
+
+def expected_subscribers(specs: list[NodeSpec], record: bool) -> list[str]:
+    counts: dict[str, int] = {}
+    for spec in specs:
+        for t in spec.subscribes:
+            counts[t.name] = counts.get(t.name, 0) + 1
+    if record:
+        for t in T.SIM_TOPICS:
+            if t.name.startswith("/"):
+                continue  # /clock, /diagnostics: not needed to start
+            counts[t.name] = counts.get(t.name, 0) + 1
+    return [f"{name}={c}" for name, c in sorted(counts.items())]
+
+
+def _factory(path: str):
+    import importlib
+
+    module, cls = path.split(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def _write_scenario(cfg: dict[str, Any], directory: str) -> str:
+    path = os.path.join(directory, "scenario.yaml")
+    with open(path, "w") as fh:
+        yaml.safe_dump(cfg, fh, sort_keys=False)
+    return path
+
+
+def launch(
+    cfg: dict[str, Any],
+    *,
+    record: str | Path | None = None,
+    in_process: bool = False,
+    timeout_s: float | None = None,
+    quiet: bool = True,
+) -> LaunchResult:
+    """Run the graph for the scenario ``cfg`` (validated) and return when it is done."""
+    specs = graph_specs(cfg)
+    bag = Path(record) if record is not None else None
+    if bag is not None and bag.exists():
+        raise LaunchError(f"record: bag directory {str(bag)!r} already exists; expected a new path")
+    if bag is not None:
+        bag.parent.mkdir(parents=True, exist_ok=True)
+    expected = expected_subscribers(specs, bag is not None)
+    steps = n_steps(cfg)
+    if timeout_s is None:
+        timeout_s = 120.0 + (steps * cfg["sample_time"] * 1.5 if cfg["pacing"] == "realtime" else steps * 0.05)
+    if in_process:
+        return _launch_in_process(cfg, specs, bag, expected, timeout_s)
+    return _launch_processes(cfg, specs, bag, expected, timeout_s, quiet)
+
+
+def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
+    from rclpy.parameter import Parameter
+
+    from hawt_plant_sim.plant_node import PlantNode
+    from hawt_plant_sim.runtime import StopFlag, drain, init_context, install_signal_handlers, wait_acked
+    from rclpy.executors import SingleThreadedExecutor
+
+    flag = StopFlag()
+    install_signal_handlers(flag)
+    ctx = init_context()
+    executor = SingleThreadedExecutor(context=ctx)
+    nodes = []
+    recorder = None
+    t0 = time.monotonic()
+    try:
+        ns = cfg["namespace"]
+        if bag is not None:
+            from hawt_bringup.recorder_node import Recorder
+
+            recorder = Recorder(recorded_topics(cfg), str(bag), context=ctx)
+            nodes.append(recorder)
+        for spec in specs:
+            overrides = [Parameter(k, value=v) for k, v in spec.extra.items()]
+            nodes.append(_factory(spec.factory)(cfg, context=ctx, namespace=ns, parameter_overrides=overrides))
+        plant = PlantNode(cfg, context=ctx, namespace=ns, parameter_overrides=[Parameter("expected_subscribers", value=expected)])
+        nodes.append(plant)
+        for n in nodes:
+            executor.add_node(n)
+        while not flag and not plant.done:
+            executor.spin_once(timeout_sec=0.1)
+            if time.monotonic() - t0 > timeout_s:
+                raise LaunchError(f"graph did not finish within {timeout_s:.0f} s (plant at step {plant.k})")
+        drain(executor)
+        wait_acked(nodes)
+        drain(executor)
+        return LaunchResult(plant.k, time.monotonic() - t0, bag, {}, interrupted=bool(flag))
+    finally:
+        if recorder is not None:
+            recorder.close()
+        for n in nodes:
+            executor.remove_node(n)
+            n.destroy_node()
+        executor.shutdown(timeout_sec=1.0)
+        import rclpy
+
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)
+
+
+def _spawn(module: str, args: list[str], quiet: bool) -> subprocess.Popen:
+    out = subprocess.DEVNULL if quiet else None
+    return subprocess.Popen([sys.executable, "-m", module, *args], stdout=out, stderr=None if not quiet else subprocess.PIPE, start_new_session=True)
+
+
+def _stop(procs: dict[str, subprocess.Popen], names: list[str], timeout: float = 15.0) -> None:
+    for name in names:
+        p = procs.get(name)
+        if p is not None and p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    for name in names:
+        p = procs.get(name)
+        if p is None:
+            continue
+        try:
+            p.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResult:
+    from hawt_plant_sim.scenario_node import ros_args
+
+    ns = cfg["namespace"]
+    procs: dict[str, subprocess.Popen] = {}
+    interrupted = False
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    flag = {"stop": False}
+
+    def handler(signum, _frame):
+        flag["stop"] = True
+
+    for s in previous:
+        signal.signal(s, handler)
+    t0 = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix="hawt-launch-") as tmp:
+        scenario = _write_scenario(cfg, tmp)
+        try:
+            if bag is not None:
+                topic_args = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
+                procs["recorder"] = _spawn("hawt_bringup.recorder_node", ["--bag", str(bag), "--topic", *topic_args], quiet)
+            for spec in specs:
+                args = ros_args(scenario, [], None, ns, extra=spec.extra)
+                procs[spec.name] = _spawn(spec.module, [*args, "-r", f"__node:={spec.name}"], quiet)
+            procs["plant"] = _spawn("hawt_plant_sim.plant_node", ros_args(scenario, [], None, ns, {"expected_subscribers": expected}), quiet)
+            while procs["plant"].poll() is None:
+                if flag["stop"]:
+                    interrupted = True
+                    procs["plant"].send_signal(signal.SIGINT)
+                    procs["plant"].wait(timeout=15)
+                    break
+                for name, p in procs.items():
+                    if name != "plant" and p.poll() is not None:
+                        err = p.stderr.read().decode(errors="replace")[-2000:] if p.stderr else ""
+                        raise LaunchError(f"node {name!r} exited early with code {p.returncode}: {err}")
+                if time.monotonic() - t0 > timeout_s:
+                    raise LaunchError(f"graph did not finish within {timeout_s:.0f} s")
+                time.sleep(0.05)
+            if procs["plant"].returncode not in (0, None):
+                err = procs["plant"].stderr.read().decode(errors="replace")[-2000:] if procs["plant"].stderr else ""
+                raise LaunchError(f"plant exited with code {procs['plant'].returncode}: {err}")
+        finally:
+            by_stage: dict[int, list[str]] = {1: ["plant"], 2: [], 3: ["recorder"]}
+            for spec in specs:
+                by_stage[1 if spec.stage == 1 else 2].append(spec.name)
+            for stage in (1, 2, 3):
+                _stop(procs, by_stage[stage])
+            for s, h in previous.items():
+                signal.signal(s, h)
+    steps = n_steps(cfg) if not interrupted else -1
+    return LaunchResult(steps, time.monotonic() - t0, bag, {k: p.returncode for k, p in procs.items()}, interrupted)

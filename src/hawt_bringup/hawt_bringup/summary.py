@@ -1,0 +1,27 @@
+"""The short summary printed after a launch: bag path, steps, message counts, rotor-speed range."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hawt_bringup.launch import LaunchResult
+
+
+def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
+    print(f"scenario {cfg['name']!r}, namespace {cfg['namespace']}, pacing {cfg['pacing']}, seed {cfg['seed']}")
+    rate = res.steps / res.wall_s if res.wall_s > 0 and res.steps > 0 else 0.0
+    print(f"steps: {res.steps} in {res.wall_s:.1f} s wall ({rate:.0f} steps/s){' (interrupted)' if res.interrupted else ''}")
+    if res.bag is None:
+        return
+    from hawt_bringup.bag_summary import bag_summary
+
+    s = bag_summary(res.bag)
+    print(f"bag: {res.bag}")
+    for name, count in s["counts"].items():
+        print(f"  {count:7d}  {name}")
+    if s.get("rotor_speed"):
+        lo, hi = s["rotor_speed"]
+        bar = cfg["turbine"]["Omega_r"]
+        print(f"rotor speed: {lo:.4f} .. {hi:.4f} rad/s ({(lo / bar - 1) * 100:+.1f} % .. {(hi / bar - 1) * 100:+.1f} % of {bar})")
+    for line in s.get("alarms", []):
+        print(line)

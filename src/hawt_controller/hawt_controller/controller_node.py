@@ -1,0 +1,36 @@
+"""Controller node: measured rotor speed in, PI pitch command out, same stamp (lockstep)."""
+
+from __future__ import annotations
+
+from hawt_plant_sim.messages import joint_state, joint_value, stamp_ns
+from hawt_plant_sim.node_base import ScenarioNode
+from hawt_plant_sim.runtime import ACTIVITY, run_nodes
+from sensor_msgs.msg import JointState
+
+from hawt_controller.closed_loop import make_controller
+from hawt_plant_sim import topics as T
+
+
+class ControllerNode(ScenarioNode):
+    def __init__(self, cfg: dict | None = None, **kwargs) -> None:
+        super().__init__("controller", cfg, **kwargs)
+        self.core = make_controller(self.cfg)
+        self.pub = self.publisher(T.PITCH_COMMAND, JointState)
+        self.subscribe(T.ROTOR_SPEED, JointState, self.on_rotor_speed)
+
+    def on_rotor_speed(self, msg: JointState) -> None:
+        ACTIVITY.tick()
+        stamp = stamp_ns(msg.header.stamp)
+        before = self.core.rejected
+        theta = self.core.step(joint_value(msg, T.ROTOR_JOINT, "velocity"))
+        if self.core.rejected != before:
+            self.report_bad_input(stamp, "non-finite or missing rotor speed: holding the last pitch command", self.core.rejected)
+        self.pub.publish(joint_state(stamp, T.PITCH_JOINT, position=theta))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_nodes(lambda ctx: [ControllerNode(context=ctx)], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

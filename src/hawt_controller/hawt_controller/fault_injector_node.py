@@ -1,0 +1,44 @@
+"""Fault-injector node: pitch command in, applied pitch (gain and Pade delay faults) out."""
+
+from __future__ import annotations
+
+import math
+
+from hawt_plant_sim.config import sample_time_ns
+from hawt_plant_sim.messages import joint_state, joint_value, stamp_ns
+from hawt_plant_sim.node_base import ScenarioNode
+from hawt_plant_sim.runtime import ACTIVITY, run_nodes
+from sensor_msgs.msg import JointState
+
+from hawt_controller.injector import FaultInjector
+from hawt_plant_sim import topics as T
+
+
+class FaultInjectorNode(ScenarioNode):
+    def __init__(self, cfg: dict | None = None, **kwargs) -> None:
+        super().__init__("fault_injector", cfg, **kwargs)
+        self.core = FaultInjector.from_config(self.cfg)
+        self.dt_ns = sample_time_ns(self.cfg)
+        self.last = self.cfg["turbine"]["theta_p"]
+        self.rejected = 0
+        self.pub = self.publisher(T.PITCH_APPLIED, JointState)
+        self.subscribe(T.PITCH_COMMAND, JointState, self.on_command)
+
+    def on_command(self, msg: JointState) -> None:
+        ACTIVITY.tick()
+        stamp = stamp_ns(msg.header.stamp)
+        cmd = joint_value(msg, T.PITCH_JOINT, "position")
+        if not math.isfinite(cmd):
+            self.rejected += 1
+            self.report_bad_input(stamp, "non-finite or missing pitch command: holding the last command", self.rejected)
+            cmd = self.last
+        self.last = cmd
+        self.pub.publish(joint_state(stamp, T.PITCH_JOINT, position=self.core.step(stamp // self.dt_ns, cmd)))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_nodes(lambda ctx: [FaultInjectorNode(context=ctx)], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,36 @@
+"""Base class of the project's nodes: scenario parameters, topic helpers, bad-input reports."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+
+from hawt_plant_sim import topics as T
+from hawt_plant_sim.messages import diagnostic_array
+from hawt_plant_sim.qos import profile
+from hawt_plant_sim.scenario_node import declare_scenario
+
+
+class ScenarioNode(Node):
+    """A node configured by a scenario (given in-process, or via the declared parameters)."""
+
+    def __init__(self, name: str, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.cfg = cfg if cfg is not None else declare_scenario(self)
+        self._diag = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, profile(T.DIAGNOSTICS.qos))
+
+    def publisher(self, topic: T.Topic, msg_type: type):
+        return self.create_publisher(msg_type, topic.name, profile(topic.qos))
+
+    def subscribe(self, topic: T.Topic, msg_type: type, callback):
+        return self.create_subscription(msg_type, topic.name, callback, profile(topic.qos))
+
+    @property
+    def status_name(self) -> str:
+        return f"{self.get_namespace().strip('/')}/{self.get_name()}"
+
+    def report_bad_input(self, stamp: int, message: str, count: int) -> None:
+        self.get_logger().warning(f"{message} (count {count})", throttle_duration_sec=5.0)
+        self._diag.publish(diagnostic_array(stamp, self.status_name, 1, message, {"rejected_inputs": str(count)}))

@@ -1,0 +1,153 @@
+"""Plant node: the simulated turbine, clock master of a lockstep closed loop.
+
+Step k: publish /clock(t_k), the truth and the measured rotor speed; wait for the applied pitch
+stamped t_k; publish the tower accelerations of sample k; advance. If the pitch does not arrive
+within ``pitch_timeout`` (fast pacing) or before the next 10 Hz tick (real time), the last
+applied pitch is held, the step is counted as missed and reported on /diagnostics.
+"""
+
+from __future__ import annotations
+
+import time
+
+from rclpy.clock import Clock, ClockType
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64
+
+from hawt_plant_sim import topics as T
+from hawt_plant_sim.config import sample_time_ns
+from hawt_plant_sim.messages import diagnostic_array, joint_state, joint_value, stamp_ns, to_time, tower_imu
+from hawt_plant_sim.node_base import ScenarioNode
+from hawt_plant_sim.plant import PlantCore
+from hawt_plant_sim.qos import profile
+from hawt_plant_sim.runtime import ACTIVITY, run_nodes
+
+
+class PlantNode(ScenarioNode):
+    def __init__(self, cfg: dict | None = None, **kwargs) -> None:
+        super().__init__("plant", cfg, **kwargs)
+        self.expected = self.declare_parameter("expected_subscribers", [""]).value
+        self.core = PlantCore(self.cfg)
+        self.dt_ns = sample_time_ns(self.cfg)
+        self.realtime = self.cfg["pacing"] == "realtime"
+        self.timeout = self.cfg["pitch_timeout"]
+        self.acc_var = self.cfg["noise"]["std_acceleration"] ** 2 if self.cfg["noise"]["enabled"] else 0.0
+        self.topic_names = {t: t.name for t in T.SIM_TOPICS}  # relative: the node namespace applies
+
+        def pub(topic: T.Topic, msg_type):
+            return self.create_publisher(msg_type, self.topic_names[topic], profile(topic.qos))
+
+        self.pub_clock = pub(T.CLOCK, ClockMsg)
+        self.pub_rotor = pub(T.ROTOR_SPEED, JointState)
+        self.pub_tower = pub(T.TOWER_ACCELERATION, Imu)
+        self.pub_wind = pub(T.TRUTH_WIND, Float64)
+        self.pub_gain = pub(T.TRUTH_GAIN, Float64)
+        self.pub_delay = pub(T.TRUTH_DELAY, Float64)
+        self.create_subscription(JointState, self.topic_names[T.PITCH_APPLIED], self.on_pitch, profile(T.PITCH_APPLIED.qos))
+
+        self.k = 0
+        self.awaiting: int | None = None
+        self.waiting_since = 0.0
+        self.last_pitch = self.cfg["turbine"]["theta_p"]
+        self.missed = 0
+        self.late = 0
+        self.started = False
+        self.done = False
+        self.t_start_wall = 0.0
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.tick_timer = self.create_timer(self.cfg["sample_time"] if self.realtime else 0.01, self.on_tick, clock=steady)
+
+    # -- start-up: wait until the graph is connected -------------------------------------------
+    def graph_ready(self) -> bool:
+        for item in self.expected:
+            if not item:
+                continue
+            name, _, count = item.rpartition("=")
+            if self.count_subscribers(self.resolve_topic_name(name)) < int(count):
+                return False
+        return self.count_publishers(self.resolve_topic_name(T.PITCH_APPLIED.name)) >= 1
+
+    def on_tick(self) -> None:
+        now = time.monotonic()
+        if self.done:
+            self.tick_timer.cancel()
+            return
+        if not self.started:
+            if not self.graph_ready():
+                return
+            if self.t_start_wall == 0.0:
+                self.t_start_wall = now + 0.3  # let discovery settle between the other nodes
+            if now < self.t_start_wall:
+                return
+            self.started = True
+            self.publish_step()
+            return
+        if self.awaiting is not None and (self.realtime or now - self.waiting_since > self.timeout):
+            self.missed += 1
+            self.get_logger().warning(f"applied pitch of step {self.awaiting} missing: holding {self.last_pitch:.5f} rad")
+            self.complete(self.last_pitch)
+            self.publish_diagnostics(force=True)
+        if self.realtime and self.awaiting is None and not self.done:
+            self.publish_step()
+
+    # -- the loop --------------------------------------------------------------------------
+    def publish_step(self) -> None:
+        k = self.k
+        stamp = k * self.dt_ns
+        t = to_time(stamp)
+        self.pub_clock.publish(ClockMsg(clock=t))
+        truth = self.core.truth(k)
+        self.pub_wind.publish(Float64(data=truth.wind_speed))
+        self.pub_gain.publish(Float64(data=truth.pitch_gain))
+        self.pub_delay.publish(Float64(data=truth.pitch_delay))
+        self.pub_rotor.publish(joint_state(stamp, T.ROTOR_JOINT, velocity=self.core.rotor_speed()))
+        self.awaiting = k
+        self.waiting_since = time.monotonic()
+
+    def on_pitch(self, msg: JointState) -> None:
+        ACTIVITY.tick()
+        if self.awaiting is None or stamp_ns(msg.header.stamp) != self.awaiting * self.dt_ns:
+            self.late += 1
+            return
+        value = joint_value(msg, T.PITCH_JOINT, "position")
+        if value != value or abs(value) == float("inf"):
+            value = self.last_pitch
+            self.missed += 1
+        self.complete(value)
+        if not self.realtime and not self.done:
+            self.publish_step()
+
+    def complete(self, pitch: float) -> None:
+        k = self.awaiting
+        self.last_pitch = pitch
+        nd, ny = self.core.complete(pitch)
+        self.pub_tower.publish(tower_imu(k * self.dt_ns, nd, ny, self.acc_var))
+        self.awaiting = None
+        self.k += 1
+        if self.k % 10 == 0:
+            self.publish_diagnostics()
+        if self.k >= self.core.n_steps:
+            self.done = True
+            self.publish_diagnostics(force=True)
+
+    def publish_diagnostics(self, force: bool = False) -> None:
+        level = 0 if self.missed == 0 else 1
+        msg = f"{self.k} steps, {self.missed} missed" + (", done" if self.done else "")
+        values = {"steps": str(self.k), "missed_steps": str(self.missed), "late_messages": str(self.late), "done": str(self.done).lower()}
+        stamp = max(self.k - 1, 0) * self.dt_ns
+        self._diag.publish(diagnostic_array(stamp, self.status_name, level, msg, values))
+
+
+def main(args: list[str] | None = None) -> int:
+    holder: list[PlantNode] = []
+
+    def make(ctx):
+        holder.append(PlantNode(context=ctx))
+        return holder
+
+    return run_nodes(make, args, done=lambda: bool(holder) and holder[0].done)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,118 @@
+"""Running rclpy nodes: clean start, Ctrl-C/SIGTERM handling and draining before exit.
+
+Every node main of the project calls :func:`run_nodes`. SIGINT and SIGTERM do not kill the
+process mid-callback: they set a flag, the executor then drains what is already queued (so no
+sample that reached the process is lost), publishers wait for their subscribers' acks, and the
+nodes and the context are shut down.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+
+class Activity:
+    """Counts callbacks so that a drain loop knows when the queues are empty."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def tick(self) -> None:
+        self.count += 1
+
+
+ACTIVITY = Activity()
+
+
+class StopFlag:
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.reason = ""
+
+    def set(self, reason: str) -> None:
+        self.reason = reason
+        self.event.set()
+
+    def __bool__(self) -> bool:
+        return self.event.is_set()
+
+
+def install_signal_handlers(flag: StopFlag) -> None:
+    def handler(signum: int, _frame: Any) -> None:
+        flag.set(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def init_context(args: list[str] | None = None) -> Context:
+    ctx = Context()
+    rclpy.init(args=args, context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    return ctx
+
+
+def drain(executor: SingleThreadedExecutor, quiet_s: float = 0.3, limit_s: float = 10.0) -> None:
+    """Spin until no callback ran for ``quiet_s`` seconds (bounded by ``limit_s``)."""
+    t_end = time.monotonic() + limit_s
+    last = ACTIVITY.count
+    quiet_since = time.monotonic()
+    while time.monotonic() < t_end:
+        executor.spin_once(timeout_sec=0.02)
+        if ACTIVITY.count != last:
+            last = ACTIVITY.count
+            quiet_since = time.monotonic()
+        elif time.monotonic() - quiet_since > quiet_s:
+            return
+
+
+def wait_acked(nodes: Iterable[Node], timeout_s: float = 2.0) -> None:
+    from rclpy.duration import Duration
+
+    for node in nodes:
+        for pub in node.publishers:
+            try:
+                pub.wait_for_all_acked(Duration(seconds=timeout_s))
+            except Exception:  # noqa: BLE001 - best effort at shutdown
+                pass
+
+
+def run_nodes(
+    make_nodes: Callable[[Context], list[Node]],
+    args: list[str] | None = None,
+    done: Callable[[], bool] | None = None,
+    on_stop: Callable[[], None] | None = None,
+) -> int:
+    """Create the nodes, spin until ``done()`` or a signal, drain, and shut down cleanly."""
+    flag = StopFlag()
+    install_signal_handlers(flag)
+    ctx = init_context(args)
+    executor = SingleThreadedExecutor(context=ctx)
+    nodes: list[Node] = []
+    try:
+        nodes = make_nodes(ctx)
+        for n in nodes:
+            executor.add_node(n)
+        while not flag and not (done is not None and done()):
+            executor.spin_once(timeout_sec=0.1)
+        drain(executor)
+        wait_acked(nodes)
+        if on_stop is not None:
+            on_stop()
+        return 0
+    finally:
+        for n in nodes:
+            executor.remove_node(n)
+            n.destroy_node()
+        executor.shutdown(timeout_sec=1.0)
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)

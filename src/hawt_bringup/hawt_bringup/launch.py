@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from hawt_plant_sim.config import n_steps
 
 from hawt_plant_sim import topics as T
-from hawt_plant_sim.config import n_steps
 
 
 class LaunchError(RuntimeError):
@@ -139,11 +139,10 @@ def launch(
 
 
 def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
-    from rclpy.parameter import Parameter
-
     from hawt_plant_sim.plant_node import PlantNode
     from hawt_plant_sim.runtime import StopFlag, drain, init_context, install_signal_handlers, wait_acked
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
 
     flag = StopFlag()
     install_signal_handlers(flag)

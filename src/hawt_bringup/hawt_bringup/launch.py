@@ -87,15 +87,16 @@ def recorded_topics(cfg: dict[str, Any]) -> list[tuple[str, str, str]]:
     return out
 
 
-def expected_subscribers(specs: list[NodeSpec], record: bool) -> list[str]:
-    counts: dict[str, int] = {}
+def expected_subscribers(specs: list[NodeSpec], record: bool, cfg: dict[str, Any] | None = None) -> list[str]:
+    """'topic=count' for every topic: how many subscriptions each publisher must match first."""
+    counts: dict[str, int] = {T.PITCH_APPLIED.name: 1}  # the plant
     for spec in specs:
         for t in spec.subscribes:
             counts[t.name] = counts.get(t.name, 0) + 1
     if record:
-        for t in T.SIM_TOPICS:
-            if t.name.startswith("/"):
-                continue  # /clock, /diagnostics: not needed to start
+        from hawt_bringup.graph_topics import output_topics
+
+        for t in [*T.SIM_TOPICS, *(output_topics(cfg) if cfg else [])]:
             counts[t.name] = counts.get(t.name, 0) + 1
     return [f"{name}={c}" for name, c in sorted(counts.items())]
 
@@ -129,7 +130,7 @@ def launch(
         raise LaunchError(f"record: bag directory {str(bag)!r} already exists; expected a new path")
     if bag is not None:
         bag.parent.mkdir(parents=True, exist_ok=True)
-    expected = expected_subscribers(specs, bag is not None)
+    expected = expected_subscribers(specs, bag is not None, cfg)
     steps = n_steps(cfg)
     if timeout_s is None:
         timeout_s = 120.0 + (steps * cfg["sample_time"] * 1.5 if cfg["pacing"] == "realtime" else steps * 0.05)
@@ -159,7 +160,7 @@ def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
             recorder = Recorder(recorded_topics(cfg), str(bag), context=ctx)
             nodes.append(recorder)
         for spec in specs:
-            overrides = [Parameter(k, value=v) for k, v in spec.extra.items()]
+            overrides = [Parameter(k, value=v) for k, v in spec.extra.items()] + [Parameter("expected_subscribers", value=expected)]
             nodes.append(_factory(spec.factory)(cfg, context=ctx, namespace=ns, parameter_overrides=overrides))
         plant = PlantNode(cfg, context=ctx, namespace=ns, parameter_overrides=[Parameter("expected_subscribers", value=expected)])
         nodes.append(plant)
@@ -229,7 +230,7 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
                 topic_args = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
                 procs["recorder"] = _spawn("hawt_bringup.recorder_node", ["--bag", str(bag), "--topic", *topic_args], quiet)
             for spec in specs:
-                args = ros_args(scenario, [], None, ns, extra=spec.extra)
+                args = ros_args(scenario, [], None, ns, extra={**spec.extra, "expected_subscribers": expected})
                 procs[spec.name] = _spawn(spec.module, [*args, "-r", f"__node:={spec.name}"], quiet)
             procs["plant"] = _spawn("hawt_plant_sim.plant_node", ros_args(scenario, [], None, ns, {"expected_subscribers": expected}), quiet)
             while procs["plant"].poll() is None:

@@ -16,7 +16,7 @@ class ControllerNode(ScenarioNode):
         super().__init__("controller", cfg, **kwargs)
         self.core = make_controller(self.cfg)
         self.pub = self.publisher(T.PITCH_COMMAND, JointState)
-        self.subscribe(T.ROTOR_SPEED, JointState, self.on_rotor_speed)
+        self.when_ready(lambda: self.subscribe(T.ROTOR_SPEED, JointState, self.on_rotor_speed))
 
     def on_rotor_speed(self, msg: JointState) -> None:
         ACTIVITY.tick()

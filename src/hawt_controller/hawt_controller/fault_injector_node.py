@@ -22,7 +22,7 @@ class FaultInjectorNode(ScenarioNode):
         self.last = self.cfg["turbine"]["theta_p"]
         self.rejected = 0
         self.pub = self.publisher(T.PITCH_APPLIED, JointState)
-        self.subscribe(T.PITCH_COMMAND, JointState, self.on_command)
+        self.when_ready(lambda: self.subscribe(T.PITCH_COMMAND, JointState, self.on_command))
 
     def on_command(self, msg: JointState) -> None:
         ACTIVITY.tick()

@@ -27,7 +27,6 @@ from hawt_plant_sim.runtime import ACTIVITY, run_nodes
 class PlantNode(ScenarioNode):
     def __init__(self, cfg: dict | None = None, **kwargs) -> None:
         super().__init__("plant", cfg, **kwargs)
-        self.expected = self.declare_parameter("expected_subscribers", [""]).value
         self.core = PlantCore(self.cfg)
         self.dt_ns = sample_time_ns(self.cfg)
         self.realtime = self.cfg["pacing"] == "realtime"
@@ -60,13 +59,7 @@ class PlantNode(ScenarioNode):
 
     # -- start-up: wait until the graph is connected -------------------------------------------
     def graph_ready(self) -> bool:
-        for item in self.expected:
-            if not item:
-                continue
-            name, _, count = item.rpartition("=")
-            if self.count_subscribers(self.resolve_topic_name(name)) < int(count):
-                return False
-        return self.count_publishers(self.resolve_topic_name(T.PITCH_APPLIED.name)) >= 1
+        return self.ready and self.count_publishers(self.resolve_topic_name(T.PITCH_APPLIED.name)) >= 1
 
     def on_tick(self) -> None:
         now = time.monotonic()
@@ -88,7 +81,7 @@ class PlantNode(ScenarioNode):
             self.get_logger().warning(f"applied pitch of step {self.awaiting} missing: holding {self.last_pitch:.5f} rad")
             self.complete(self.last_pitch)
             self.publish_diagnostics(force=True)
-        if self.realtime and self.awaiting is None and not self.done:
+        if self.awaiting is None and not self.done:
             self.publish_step()
 
     # -- the loop --------------------------------------------------------------------------

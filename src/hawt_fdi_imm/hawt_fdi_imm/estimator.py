@@ -1,0 +1,258 @@
+"""IMM fault estimator for the pitch actuator gain or delay: samples in, estimates and alarm out.
+
+``IMMEstimator.from_config(cfg, "gain" | "delay")`` builds the model bank (:mod:`.banks`) and the
+IMM (:mod:`.imm`); :meth:`IMMEstimator.step` takes one :class:`Sample` (absolute values, NaN =
+missing) and returns an :class:`Output` with
+
+* ``p_<j>``: mode probabilities (names in :attr:`IMMEstimator.mode_names`),
+* ``pitch_gain`` = sum_j mu_j sigma_j (7.9) or ``pitch_delay`` = sum_j mu_j T_j,
+* ``wind_speed``: absolute rotor-effective wind estimate [m/s],
+* ``most_likely``: index of the most probable mode (as a float).
+
+Detection (:class:`HoldHysteresis`): the probability of the faulty modes together, 1 - mu_nominal
+(for two modes: the faulty mode's probability), above ``threshold_raise`` -> WARN, held ``hold``
+seconds -> ERROR; cleared when it stays below ``threshold_clear`` for ``clear_hold`` seconds
+(default: ``hold``). The alarm names the most probable faulty mode.
+
+Timing: sample k carries y(k) and the command u(k); one cycle predicts with u(k-1) and updates
+with y(k) and the D-term D u(k). Missing samples (a stamp gap) become prediction-only cycles with
+the last command held; a long gap re-initializes the filter bank. Outputs are never NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from hawt_fdi_kf.alarm import ERROR, OK, AlarmState
+from hawt_fdi_kf.detectors import HoldHysteresis
+from hawt_fdi_kf.estimator import Output, Sample
+
+from hawt_fdi_imm.banks import ModelBank, build_bank
+from hawt_fdi_imm.imm import IMM, IMMError, check_probability
+
+__all__ = ["IMMEstimator", "Output", "Sample", "initial_covariance"]
+
+MAX_GAP_SAMPLES = 50  # longer stamp gaps re-initialize the filters [samples]
+
+
+def initial_covariance(model: Any) -> np.ndarray:
+    """Steady-state prior covariance of the nominal model (DARE), or a diagonal fallback."""
+    n = model.A.shape[0]
+    try:
+        P = scipy.linalg.solve_discrete_are(model.A.T, model.C.T, model.Q + 1e-12 * np.eye(n), model.R)
+        P = 0.5 * (P + P.T)
+        if np.all(np.isfinite(P)) and np.min(np.linalg.eigvalsh(P)) > -1e-9 * max(1.0, np.abs(P).max()):
+            return P + 1e-12 * np.eye(n)
+    except (np.linalg.LinAlgError, ValueError):
+        pass
+    P = 1e-6 * np.eye(n)
+    P[n - 1, n - 1] = 1.0
+    return P
+
+
+class IMMEstimator:
+    """The IMM over a gain or delay bank, with detection and counters."""
+
+    def __init__(
+        self,
+        bank: ModelBank,
+        *,
+        pi11: float,
+        transition: Any = None,
+        prob_floor: float = 1e-6,
+        threshold_raise: float = 0.9,
+        threshold_clear: float = 0.5,
+        hold: float = 0.5,
+        clear_hold: float | None = None,
+        Ts: float = 0.1,
+        theta_bar: float = 0.0,
+        Omega_bar: float = 0.0,
+        V_w_bar: float = 0.0,
+    ) -> None:
+        self.bank = bank
+        self.threshold_raise = check_probability("threshold_raise", threshold_raise)
+        self.threshold_clear = check_probability("threshold_clear", threshold_clear)
+        if self.threshold_clear > self.threshold_raise:
+            raise IMMError(f"threshold_clear ({threshold_clear}) must not exceed threshold_raise ({threshold_raise})")
+        hold = float(hold)
+        if not (hold >= 0.0 and math.isfinite(hold)):
+            raise IMMError(f"hold: expected a non-negative number of seconds, found {hold!r}")
+        self.hold = hold
+        self.clear_hold = hold if clear_hold is None else float(clear_hold)
+        self.Ts = float(Ts)
+        self.theta_bar, self.Omega_bar, self.V_w_bar = float(theta_bar), float(Omega_bar), float(V_w_bar)
+        self.values = np.array(bank.values)
+        self.nominal = bank.nominal
+        nom = bank.models[bank.nominal]
+        self._mu0 = np.full(bank.n_modes, prob_floor)
+        self._mu0[bank.nominal] = 1.0 - prob_floor * (bank.n_modes - 1)  # thesis: start in the nominal mode
+        self._P0 = initial_covariance(nom)
+        self.imm = IMM(bank.models, pi11=pi11, transition=transition, mu0=self._mu0, P0=self._P0, prob_floor=prob_floor)
+        self.wind_index = nom.wind_index
+        # rows of y whose D-term involves the command (masked when the command is missing)
+        self._d_rows = np.any(np.abs(np.stack([m.D[:, 0] for m in bank.models])) > 0.0, axis=0)
+        self.m = nom.C.shape[0]
+        self._meas = nom.C.shape[0]
+        self.detector = HoldHysteresis(self.hold, self.clear_hold, self.Ts)
+        self._faulty = np.array([j for j in range(bank.n_modes) if j != bank.nominal])
+        self.counters = {
+            "samples": 0, "updates": 0, "skipped_updates": 0, "rows_skipped": 0, "missing_command": 0,
+            "stale_samples": 0, "gap_predictions": 0, "resets": 0, "non_finite_outputs": 0,
+        }
+        self._y = np.empty(self.m)
+        self._valid = np.ones(self.m, dtype=bool)
+        self._last_stamp: int | None = None
+        self._u_last = 0.0
+        self._started = False
+        self._values = self._initial_values()
+        self._alarm = AlarmState(detector=self.detector_name)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_config(cls, cfg: dict[str, Any], kind: str) -> IMMEstimator:
+        if kind not in ("gain", "delay"):
+            raise IMMError(f"IMM kind: expected 'gain' or 'delay', found {kind!r}")
+        e = cfg["estimators"][f"imm_{kind}"]
+        t = cfg["turbine"]
+        return cls(
+            build_bank(cfg, kind),
+            pi11=e["pi11"],
+            transition=e.get("transition"),
+            prob_floor=e.get("prob_floor", 1e-6),
+            threshold_raise=e.get("threshold_raise", 0.9),
+            threshold_clear=e.get("threshold_clear", 0.5),
+            hold=e.get("hold", 0.5),
+            clear_hold=e.get("clear_hold"),
+            Ts=cfg["sample_time"],
+            theta_bar=t["theta_p"],
+            Omega_bar=t["Omega_r"],
+            V_w_bar=t["V_w"],
+        )
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def kind(self) -> str:
+        return self.bank.kind
+
+    @property
+    def fault_type(self) -> str:
+        return self.bank.fault_type
+
+    @property
+    def estimate_key(self) -> str:
+        return self.bank.fault_type  # 'pitch_gain' | 'pitch_delay'
+
+    @property
+    def detector_name(self) -> str:
+        return f"imm_{self.bank.kind}"
+
+    @property
+    def mode_names(self) -> tuple[str, ...]:
+        return self.bank.names
+
+    @property
+    def last_probabilities(self) -> np.ndarray:
+        return self.imm.mu.copy()
+
+    @property
+    def alarm(self) -> AlarmState:
+        return self._alarm
+
+    def reset(self) -> None:
+        self.imm.reset(self._mu0, None, self._P0)
+        self.detector.reset()
+        self._started = False
+        self._last_stamp = None
+        self._u_last = 0.0
+        self._values = self._initial_values()
+        self._alarm = AlarmState(detector=self.detector_name)
+
+    # ------------------------------------------------------------------ per sample
+    def _initial_values(self) -> dict[str, float]:
+        mu = self._mu0
+        out = {f"p_{j}": float(p) for j, p in enumerate(mu)}
+        out[self.estimate_key] = float(mu @ self.values)
+        out["wind_speed"] = self.V_w_bar
+        out["most_likely"] = float(self.nominal)
+        return out
+
+    def step(self, sample: Sample) -> Output:
+        self.counters["samples"] += 1
+        stamp = int(sample.stamp_ns)
+        t = stamp * 1e-9
+        imm = self.imm
+        if self._last_stamp is not None and stamp <= self._last_stamp:
+            self.counters["stale_samples"] += 1
+            self.counters["skipped_updates"] += 1
+            return Output(stamp, dict(self._values), self._alarm, False)
+        gap = 1
+        if self._last_stamp is not None:
+            gap = max(1, int(round((stamp - self._last_stamp) * 1e-9 / self.Ts)))
+            if gap > MAX_GAP_SAMPLES:
+                self.counters["resets"] += 1
+                imm.reset(self._mu0, None, self._P0)
+                self._started = False
+                gap = 1
+        self._last_stamp = stamp
+
+        u = float(sample.pitch_command) - self.theta_bar
+        y = self._y
+        y[0] = float(sample.rotor_speed) - self.Omega_bar
+        if self.m > 1:
+            y[1] = float(sample.acc_nodding)  # the operating-point acceleration is zero
+        np.isfinite(y, out=self._valid)
+        if not math.isfinite(u):
+            self.counters["missing_command"] += 1
+            self._valid &= ~self._d_rows
+            u_meas = self._u_last
+        else:
+            u_meas = u
+        if self._started:
+            for _ in range(gap - 1):  # missing samples: predictions only, command held
+                imm.predict(self._u_last)
+                self.counters["gap_predictions"] += 1
+            imm.predict(self._u_last)
+        self._started = True
+        nvalid = int(self._valid.sum())
+        updated = nvalid > 0
+        before = imm.counters["probability_update_skipped"]
+        imm.update(y, u_meas, self._valid)
+        if nvalid < self.m:
+            self.counters["rows_skipped"] += self.m - nvalid
+        if not updated or imm.counters["probability_update_skipped"] != before:
+            updated = False
+            self.counters["skipped_updates"] += 1
+        else:
+            self.counters["updates"] += 1
+        if math.isfinite(u):
+            self._u_last = u
+
+        mu = imm.mu
+        est = float(mu @ self.values)
+        wind = self.V_w_bar + float(imm.x[self.wind_index])
+        values = {f"p_{j}": float(p) for j, p in enumerate(mu)}
+        values[self.estimate_key] = est
+        values["wind_speed"] = wind
+        values["most_likely"] = float(np.argmax(mu))
+        if not all(math.isfinite(v) for v in values.values()):
+            self.counters["non_finite_outputs"] += 1
+            values = {k: (v if math.isfinite(v) else self._values[k]) for k, v in values.items()}
+        self._values = values
+        self._alarm = self._detect(t, mu, values[self.estimate_key])
+        return Output(stamp, dict(values), self._alarm, updated)
+
+    def _detect(self, t: float, mu: np.ndarray, estimate: float) -> AlarmState:
+        p_fault = 1.0 - float(mu[self.nominal])
+        level = self.detector.update(t, p_fault > self.threshold_raise, p_fault < self.threshold_clear)
+        if level == OK:
+            return AlarmState(OK, "none", estimate, None, "no fault", self.detector_name)
+        j = int(self._faulty[np.argmax(mu[self._faulty])])
+        state = "detected" if level == ERROR else "suspected"
+        msg = f"{self.fault_type} fault {state}: mode {self.mode_names[j]} (p={mu[j]:.3f}), estimate {estimate:.4g}"
+        return AlarmState(level, self.fault_type, estimate, self.detector.onset_time, msg, self.detector_name)
+
+    def run(self, samples) -> list[Output]:
+        return [self.step(s) for s in samples]

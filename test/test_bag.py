@@ -1,0 +1,448 @@
+"""Bag writer/reader (rosbag2 Jazzy MCAP) and the struct-based CDR codecs."""
+
+from __future__ import annotations
+
+import shutil
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hawt_bringup.bag import BagError, BagReader, BagWarning, BagWriter, _typestore, offered_qos_profiles, offered_qos_yaml
+
+from hawt_bringup import cdr
+
+JS = "sensor_msgs/msg/JointState"
+IMU = "sensor_msgs/msg/Imu"
+F64 = "std_msgs/msg/Float64"
+FMA = "std_msgs/msg/Float64MultiArray"
+CLOCK = "rosgraph_msgs/msg/Clock"
+DIAG = "diagnostic_msgs/msg/DiagnosticArray"
+
+TOPICS = [
+    ("/clock", CLOCK, "clock"),
+    ("/wt01/measurements/rotor_speed", JS, "stream"),
+    ("/wt01/measurements/tower_acceleration", IMU, "stream"),
+    ("/wt01/truth/wind_speed", F64, "stream"),
+    ("/wt01/fdi/kf/state", FMA, "stream"),
+    ("/wt01/fdi/alarm", F64, "state"),
+]
+T0 = 1_000_000_000
+DT = 10_000_000
+
+
+def _write_bag(path: Path, n: int, compression="zstd", chunk_size=4096) -> None:
+    with BagWriter(path, compression=compression, chunk_size=chunk_size) as w:
+        for name, msgtype, qos in TOPICS:
+            w.add_topic(name, msgtype, qos)
+        for k in range(n):
+            t = T0 + k * DT
+            w.write("/clock", t, cdr.encode_clock(t))
+            w.write("/wt01/measurements/rotor_speed", t, cdr.encode_joint_state(t, "", ["rotor"], (), (1.0 + k,), ()))
+            w.write("/wt01/measurements/tower_acceleration", t, cdr.encode_imu(t, "tower_top", (0.1 * k, 0.2, 0.0)))
+            w.write("/wt01/truth/wind_speed", t, cdr.encode_float64(8.0 + k))
+            w.write("/wt01/fdi/kf/state", t, cdr.encode_float64_multi_array([k, 2.0, 3.0], [("state", 3, 3)]))
+            w.write("/wt01/fdi/alarm", t, cdr.encode_float64(float(k % 2)))
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("bags") / "run1"
+    _write_bag(path, 500)
+    return path
+
+
+N = 500
+
+
+def test_metadata_v9(bag):
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9
+    assert meta["storage_identifier"] == "mcap"
+    assert meta["ros_distro"] == "jazzy"
+    assert meta["compression_format"] == "" and meta["compression_mode"] == ""
+    assert meta["relative_file_paths"] == ["run1_0.mcap"]
+    assert meta["message_count"] == N * len(TOPICS)
+    assert meta["starting_time"]["nanoseconds_since_epoch"] == T0
+    assert meta["duration"]["nanoseconds"] == (N - 1) * DT
+    assert meta["files"][0]["path"] == "run1_0.mcap" and meta["files"][0]["message_count"] == N * len(TOPICS)
+    assert "custom_data" in meta
+    by_name = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert set(by_name) == {t[0] for t in TOPICS}
+    for name, msgtype, qos in TOPICS:
+        tm = by_name[name]["topic_metadata"]
+        assert by_name[name]["message_count"] == N
+        assert tm["type"] == msgtype and tm["serialization_format"] == "cdr"
+        assert tm["type_description_hash"] == _typestore().hash_rihs01(msgtype)
+        assert tm["offered_qos_profiles"] == offered_qos_profiles(qos)
+    latched = by_name["/wt01/fdi/alarm"]["topic_metadata"]["offered_qos_profiles"][0]
+    assert latched["durability"] == "transient_local" and latched["history"] == "keep_last" and latched["depth"] == 1
+    assert latched["reliability"] == "reliable"
+    assert by_name["/clock"]["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "volatile"
+
+
+def test_qos_yaml_string_for_latched_topic():
+    text = offered_qos_yaml("state")
+    assert "durability: transient_local" in text and "history: keep_last" in text and "depth: 1" in text
+    assert yaml.safe_load(text) == offered_qos_profiles("state")
+    with pytest.raises(BagError, match="unknown QoS class"):
+        offered_qos_profiles("fast")
+
+
+def test_anyreader_roundtrip(bag):
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert {c.topic: c.msgtype for c in reader.connections} == {t[0]: t[1] for t in TOPICS}
+        assert conns["/wt01/fdi/alarm"].ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
+        assert all(c.msgcount == N for c in reader.connections)
+        last: dict[str, int] = {}
+        count: dict[str, int] = {}
+        for conn, t, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            assert t >= last.get(conn.topic, 0)
+            k = count.get(conn.topic, 0)
+            assert t == T0 + k * DT  # one message per step, no gaps
+            if conn.topic == "/clock":
+                assert msg.clock.sec * 10**9 + msg.clock.nanosec == t
+            elif conn.topic == "/wt01/measurements/rotor_speed":
+                assert list(msg.name) == ["rotor"] and msg.velocity[0] == 1.0 + k
+                assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == t
+            elif conn.topic == "/wt01/fdi/kf/state":
+                assert msg.layout.dim[0].label == "state" and list(msg.data) == [k, 2.0, 3.0]
+            last[conn.topic] = t
+            count[conn.topic] = k + 1
+        assert count == {t[0]: N for t in TOPICS}
+
+
+def test_mcap_reader_roundtrip_and_chunk_compression(bag):
+    from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
+
+    with open(bag / "run1_0.mcap", "rb") as fh:
+        reader = make_reader(fh)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == N * len(TOPICS)
+        assert len(summary.chunk_indexes) > 1
+        assert {ci.compression for ci in summary.chunk_indexes} == {"zstd"}
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        js_schema = next(s for s in summary.schemas.values() if s.name == JS)
+        assert b"MSG: std_msgs/Header" in js_schema.data
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr"
+            assert "offered_qos_profiles" in ch.metadata and ch.metadata["topic_type_hash"].startswith("RIHS01_")
+        alarm = next(ch for ch in summary.channels.values() if ch.topic == "/wt01/fdi/alarm")
+        assert yaml.safe_load(alarm.metadata["offered_qos_profiles"])[0]["durability"] == "transient_local"
+        times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=True)]
+        assert len(times) == N * len(TOPICS) and times == sorted(times)
+        meta = list(reader.iter_metadata())
+        assert meta[0].name == "rosbag2" and "serialized_metadata" in meta[0].metadata
+    with open(bag / "run1_0.mcap", "rb") as fh:  # every record and CRC, incl. footer and summary
+        records = list(StreamReader(fh, validate_crcs=True).records)
+    assert type(records[-1]).__name__ == "Footer"
+
+
+def test_bag_reader_roundtrip(bag):
+    with BagReader(bag) as r:
+        assert r.complete and not r.warnings
+        assert r.topics() == {t[0]: t[1] for t in TOPICS}
+        assert r.counts() == {t[0]: N for t in TOPICS}
+        assert r.qos("/wt01/fdi/alarm")[0]["durability"] == "transient_local"
+        msgs = list(r.messages())
+        assert len(msgs) == N * len(TOPICS)
+        times = [m[2] for m in msgs]
+        assert times == sorted(times)
+        js = [m for m in msgs if m[0] == "/wt01/measurements/rotor_speed"]
+        assert [cdr.decode_joint_state(m[3])[3] for m in js[:3]] == [(1.0,), (2.0,), (3.0,)]
+        assert all(cdr.stamp_ns_of(m[3]) == m[2] for m in js)
+        only = list(r.messages(topics=["/clock"]))
+        assert [cdr.decode_clock(m[3]) for m in only] == [T0 + k * DT for k in range(N)]
+        with pytest.raises(BagError, match="expected topics /nope"):
+            list(r.messages(topics=["/nope"]))
+        with pytest.raises(BagError, match="expected topic /nope"):
+            r.qos("/nope")
+
+
+def test_uncompressed_and_lz4(tmp_path):
+    for comp in (None, "lz4"):
+        path = tmp_path / f"b_{comp}"
+        _write_bag(path, 50, compression=comp)
+        with BagReader(path) as r:
+            assert len(list(r.messages())) == 50 * len(TOPICS)
+    with pytest.raises(BagError, match="unsupported compression"):
+        BagWriter(tmp_path / "bad", compression="gzip")
+
+
+def test_out_of_order_writes_are_read_in_time_order(tmp_path):
+    path = tmp_path / "ooo"
+    with BagWriter(path, chunk_size=200) as w:
+        w.add_topic("/a", F64, "stream")
+        for t in [5, 1, 9, 3, 7, 2, 8, 4, 6, 0] * 3:
+            w.write("/a", t, cdr.encode_float64(t))
+    with BagReader(path) as r:
+        assert [m[2] for m in r.messages()] == sorted([5, 1, 9, 3, 7, 2, 8, 4, 6, 0] * 3)
+
+
+def test_writer_errors(tmp_path):
+    with BagWriter(tmp_path / "w") as w:
+        w.add_topic("/a", F64, "stream")
+        with pytest.raises(BagError, match="unknown topic"):
+            w.write("/b", 1, b"")
+        with pytest.raises(BagError, match="unknown message type"):
+            w.add_topic("/c", "nope_msgs/msg/Nope", "stream")
+        with pytest.raises(BagError, match="second type"):
+            w.add_topic("/a", JS, "stream")
+    with pytest.raises(BagError, match="expected a new or empty directory"):
+        BagWriter(tmp_path / "w")
+
+
+def test_writer_closes_on_exception(tmp_path):
+    path = tmp_path / "exc"
+    with pytest.raises(RuntimeError), BagWriter(path) as w:
+        w.add_topic("/a", F64, "stream")
+        w.write("/a", 1, cdr.encode_float64(1.0))
+        raise RuntimeError("boom")
+    with BagReader(path) as r:
+        assert r.complete and len(list(r.messages())) == 1
+
+
+def test_missing_dir_and_not_a_bag(tmp_path):
+    with pytest.raises(BagError, match="found nothing at that path"):
+        BagReader(tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BagError, match="expected an .mcap file"):
+        BagReader(tmp_path / "empty")
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "x.mcap").write_bytes(b"hello world, not mcap")
+    with pytest.raises(BagError, match="expected the MCAP magic"):
+        BagReader(tmp_path / "junk")
+
+
+def _killed_copy(bag: Path, dst: Path, keep_fraction: float) -> Path:
+    """A bag as a killed recorder leaves it: no metadata.yaml, the MCAP file cut short."""
+    dst.mkdir()
+    data = (bag / "run1_0.mcap").read_bytes()
+    (dst / "run1_0.mcap").write_bytes(data[: int(len(data) * keep_fraction)])
+    return dst
+
+
+def test_truncated_bag_reads_complete_chunks(bag, tmp_path):
+    cut = _killed_copy(bag, tmp_path / "cut", 0.5)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with BagReader(cut) as r:
+            assert not r.complete
+            assert r.topics() == {t[0]: t[1] for t in TOPICS}
+            msgs = list(r.messages())
+    assert any(issubclass(w.category, BagWarning) for w in caught)
+    assert any("metadata.yaml missing" in str(w.message) for w in caught)
+    assert 0 < len(msgs) < N * len(TOPICS)
+    # the complete chunks give a gap-free prefix of every topic
+    per_topic: dict[str, list[int]] = {}
+    for topic, _, t, _ in msgs:
+        per_topic.setdefault(topic, []).append(t)
+    for times in per_topic.values():
+        assert times == [T0 + k * DT for k in range(len(times))]
+    # the chunks are still readable by the mcap library without a summary (non-seeking)
+    from mcap.stream_reader import StreamReader
+
+    n = 0
+    with open(cut / "run1_0.mcap", "rb") as fh, pytest.raises(Exception):  # noqa: B017 - the library's EndOfFile
+        for rec in StreamReader(fh).records:
+            n += type(rec).__name__ == "Message"
+    assert n == len(msgs)
+
+
+def test_footer_only_missing(bag, tmp_path):
+    """metadata.yaml present but the summary cut off."""
+    cut = tmp_path / "cut2"
+    shutil.copytree(bag, cut)
+    data = (cut / "run1_0.mcap").read_bytes()
+    (cut / "run1_0.mcap").write_bytes(data[:-50])
+    with pytest.warns(BagWarning, match="no footer"), BagReader(cut) as r:
+        assert len(list(r.messages())) == N * len(TOPICS)
+
+
+def test_truncated_header_only(tmp_path):
+    (tmp_path / "h").mkdir()
+    (tmp_path / "h" / "h_0.mcap").write_bytes(b"\x89MCAP0\r\n\x01")
+    with pytest.warns(BagWarning), BagReader(tmp_path / "h") as r:
+        assert r.topics() == {} and list(r.messages()) == []
+
+
+def test_corrupt_chunk(bag, tmp_path):
+    cut = tmp_path / "corrupt"
+    cut.mkdir()
+    data = bytearray((bag / "run1_0.mcap").read_bytes())
+    data[len(data) // 3 : len(data) // 3 + 64] = b"\xff" * 64
+    (cut / "run1_0.mcap").write_bytes(bytes(data[: len(data) // 2]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            with BagReader(cut) as r:
+                msgs = list(r.messages())
+            assert len(msgs) < N * len(TOPICS)
+        except BagError as exc:  # a clear error is acceptable too, never a traceback of another type
+            assert str(exc)
+
+
+def test_bad_metadata_yaml(bag, tmp_path):
+    cp = tmp_path / "meta"
+    shutil.copytree(bag, cp)
+    (cp / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed")
+    with pytest.warns(BagWarning, match="not valid YAML"), BagReader(cp) as r:
+        assert r.qos("/wt01/fdi/alarm")[0]["durability"] == "transient_local"  # from the channel metadata
+    (cp / "metadata.yaml").write_text(yaml.safe_dump({"rosbag2_bagfile_information": {"storage_identifier": "sqlite3"}}))
+    with pytest.raises(BagError, match="expected storage_identifier 'mcap'"):
+        BagReader(cp)
+
+
+# --- CDR codecs against rosbags ------------------------------------------------------------
+
+
+def _store():
+    return _typestore()
+
+
+def _time(ns):
+    T = _store().types
+    return T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+
+
+def _header(ns, frame):
+    return _store().types["std_msgs/msg/Header"](stamp=_time(ns), frame_id=frame)
+
+
+STAMPS = [0, 1_500_000_123, 123 * 10**9 + 999_999_999]
+
+
+@pytest.mark.parametrize("frame", ["", "a", "base_link", "tower"])
+@pytest.mark.parametrize(
+    "names,pos,vel,eff",
+    [
+        ([], [], [], []),
+        (["rotor"], [], [1.25], []),
+        (["blade_pitch"], [0.1], [], []),
+        (["a", "bb", "ccc"], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0]),
+        (["rotor"], [1.0], [2.0], [3.0]),
+    ],
+)
+def test_joint_state_codec_matches_rosbags(frame, names, pos, vel, eff):
+    store = _store()
+    for ns in STAMPS:
+        ref = store.types[JS](header=_header(ns, frame), name=names, position=np.array(pos, float), velocity=np.array(vel, float), effort=np.array(eff, float))
+        raw = bytes(store.serialize_cdr(ref, JS))
+        ours = cdr.encode_joint_state(ns, frame, names, pos, vel, eff)
+        assert ours == raw
+        assert cdr.decode_joint_state(raw) == (ns, names, tuple(pos), tuple(vel), tuple(eff))
+        assert cdr.stamp_ns_of(raw) == ns
+        assert cdr.decode_joint_state_frame(raw) == frame
+
+
+@pytest.mark.parametrize("frame", ["", "x", "tower_top", "abcdefg"])
+def test_imu_codec_matches_rosbags(frame):
+    store = _store()
+    T = store.types
+    v3 = T["geometry_msgs/msg/Vector3"]
+    cov = np.arange(9, dtype=float)
+    ref = T[IMU](
+        header=_header(STAMPS[1], frame),
+        orientation=T["geometry_msgs/msg/Quaternion"](x=0.1, y=0.2, z=0.3, w=0.9),
+        orientation_covariance=cov + 1,
+        angular_velocity=v3(x=1.0, y=2.0, z=3.0),
+        angular_velocity_covariance=cov + 2,
+        linear_acceleration=v3(x=-1.0, y=0.5, z=9.81),
+        linear_acceleration_covariance=cov + 3,
+    )
+    raw = bytes(store.serialize_cdr(ref, IMU))
+    ours = cdr.encode_imu(STAMPS[1], frame, (-1.0, 0.5, 9.81), tuple(cov + 3), (0.1, 0.2, 0.3, 0.9), tuple(cov + 1), (1.0, 2.0, 3.0), tuple(cov + 2))
+    assert ours == raw
+    d = cdr.decode_imu(raw)
+    assert d["stamp_ns"] == STAMPS[1] and d["frame_id"] == frame
+    assert d["linear_acceleration"] == (-1.0, 0.5, 9.81) and d["orientation"] == (0.1, 0.2, 0.3, 0.9)
+    assert d["angular_velocity_covariance"] == tuple(cov + 2)
+    assert cdr.decode_imu_linear_acceleration(raw) == (STAMPS[1], (-1.0, 0.5, 9.81))
+    default = store.deserialize_cdr(cdr.encode_imu(5, frame, (1.0, 2.0, 3.0)), IMU)
+    assert default.orientation.w == 1.0 and default.linear_acceleration.z == 3.0
+
+
+@pytest.mark.parametrize("value", [0.0, -1.5, 1e300, float("inf")])
+def test_float64_codec_matches_rosbags(value):
+    store = _store()
+    raw = bytes(store.serialize_cdr(store.types[F64](data=value), F64))
+    assert cdr.encode_float64(value) == raw
+    assert cdr.decode_float64(raw) == value
+
+
+@pytest.mark.parametrize(
+    "dims,data,offset",
+    [([], [], 0), ([], [1.0], 0), ([("state", 3, 3)], [1.0, 2.0, 3.0], 0), ([("ab", 2, 6), ("cde", 3, 3)], list(np.arange(6.0)), 7), ([("x", 0, 0)], [], 0)],
+)
+def test_float64_multi_array_codec_matches_rosbags(dims, data, offset):
+    store = _store()
+    T = store.types
+    dim = T["std_msgs/msg/MultiArrayDimension"]
+    layout = T["std_msgs/msg/MultiArrayLayout"](dim=[dim(label=l, size=s, stride=st) for l, s, st in dims], data_offset=offset)
+    raw = bytes(store.serialize_cdr(T[FMA](layout=layout, data=np.array(data, float)), FMA))
+    assert cdr.encode_float64_multi_array(data, dims, offset) == raw
+    assert cdr.decode_float64_multi_array(raw) == (tuple(data), [tuple(d) for d in dims], offset)
+
+
+@pytest.mark.parametrize("ns", STAMPS)
+def test_clock_codec_matches_rosbags(ns):
+    store = _store()
+    raw = bytes(store.serialize_cdr(store.types[CLOCK](clock=_time(ns)), CLOCK))
+    assert cdr.encode_clock(ns) == raw
+    assert cdr.decode_clock(raw) == ns == cdr.stamp_ns_of(raw)
+
+
+def test_stamp_of_diagnostic_array():
+    store = _store()
+    T = store.types
+    status = T["diagnostic_msgs/msg/DiagnosticStatus"](level=0, name="n", message="ok", hardware_id="h", values=[])
+    raw = bytes(store.serialize_cdr(T[DIAG](header=_header(STAMPS[2], ""), status=[status]), DIAG))
+    assert cdr.stamp_ns_of(raw) == STAMPS[2]
+
+
+def test_decoders_reject_truncated_and_wrong_data():
+    js = cdr.encode_joint_state(STAMPS[1], "base", ["a", "bb"], [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
+    imu = cdr.encode_imu(1, "tower_top", (1.0, 2.0, 3.0))
+    fma = cdr.encode_float64_multi_array([1.0, 2.0], [("x", 2, 2)])
+    cases = [
+        (cdr.decode_joint_state, js),
+        (cdr.decode_imu, imu),
+        (cdr.decode_float64_multi_array, fma),
+        (cdr.decode_float64, cdr.encode_float64(1.0)),
+        (cdr.decode_clock, cdr.encode_clock(5)),
+        (cdr.stamp_ns_of, cdr.encode_clock(5)),
+    ]
+    for decode, data in cases:
+        for cut in range(len(data)):
+            try:
+                decode(data[:cut])
+            except cdr.CdrError as exc:
+                assert "expected" in str(exc) and "found" in str(exc) or "length 0" in str(exc)
+            else:  # a prefix can only decode if it is itself a valid, shorter message
+                assert decode in (cdr.decode_joint_state, cdr.decode_float64_multi_array)
+    with pytest.raises(cdr.CdrError, match="encapsulation"):
+        cdr.decode_joint_state(b"\x01\x00\x00\x00" + js[4:])
+    with pytest.raises(cdr.CdrError, match="truncated"):
+        cdr.decode_joint_state(js[:-8])
+    with pytest.raises(BagError):  # CdrError is a BagError and a ValueError
+        cdr.decode_imu(js[:10])
+    with pytest.raises(ValueError):
+        cdr.decode_float64(b"")
+    with pytest.raises(cdr.CdrError):  # wrong type: a JointState is no Imu
+        cdr.decode_imu(cdr.encode_joint_state(1, "", ["rotor"], [], [1.0], []))
+    with pytest.raises(cdr.CdrError, match="Imu"):
+        cdr.encode_imu(1, "", (1.0, 2.0))
+
+
+def test_bench_small():
+    from hawt_bringup.bench_bag import bench_bag
+
+    out = bench_bag(2000)
+    assert out["bag_write_msgs_per_s"] > 0 and out["bag_read_msgs_per_s"] > 0

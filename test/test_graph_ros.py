@@ -1,0 +1,80 @@
+"""The ROS graph reproduces the offline closed loop, records a complete bag, survives a lost pitch."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hawt_bringup.bag import BagReader
+from hawt_bringup.bag_summary import topic_series
+from hawt_bringup.launch import launch
+from hawt_controller.closed_loop import simulate
+from hawt_plant_sim.config import load_scenario
+
+SIGNALS = {
+    "measurements/rotor_speed": "rotor_speed",
+    "measurements/tower_acceleration": "acc_nodding",
+    "control/pitch_command": "pitch_command",
+    "actuator/pitch": "pitch_applied",
+    "truth/wind_speed": "wind_speed",
+    "truth/pitch_gain": "pitch_gain",
+}
+
+
+def _scenario(duration: float = 20.0):
+    return load_scenario(None, [f"duration={duration}", "faults.gain.start=10", "seed=5"])
+
+
+@pytest.mark.parametrize("in_process", [True, False], ids=["in-process", "processes"])
+def test_graph_reproduces_offline_simulation(tmp_path, in_process):
+    cfg = _scenario()
+    res = launch(cfg, record=tmp_path / "bag", in_process=in_process)
+    assert res.steps == 200
+    ref = simulate(cfg)
+    for topic, key in SIGNALS.items():
+        t, v = topic_series(tmp_path / "bag", topic)
+        assert len(v) == 200, topic  # one message per step, no gaps
+        np.testing.assert_array_equal(t, ref.stamps_ns)  # log time = sample time
+        assert np.max(np.abs(v - ref[key])) <= 1e-9, topic
+    with BagReader(tmp_path / "bag") as r:
+        assert r.complete
+        assert "/clock" in r.topics()
+
+
+def test_lost_pitch_is_held_counted_and_reported(tmp_path):
+    import rclpy
+    from hawt_controller.controller_node import ControllerNode
+    from hawt_controller.fault_injector_node import FaultInjectorNode
+    from hawt_plant_sim.plant_node import PlantNode
+    from hawt_plant_sim.runtime import init_context
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    class LossyInjector(FaultInjectorNode):
+        def on_command(self, msg: JointState) -> None:
+            if msg.header.stamp.sec == 1 and msg.header.stamp.nanosec == 0:
+                return  # drop the command of step 10
+            super().on_command(msg)
+
+    cfg = load_scenario(None, ["duration=3", "pitch_timeout=0.2"])
+    ctx = init_context()
+    ex = SingleThreadedExecutor(context=ctx)
+    nodes = []
+    try:
+        nodes = [ControllerNode(cfg, context=ctx, namespace="/wt01"), LossyInjector(cfg, context=ctx, namespace="/wt01")]
+        plant = PlantNode(cfg, context=ctx, namespace="/wt01")
+        nodes.append(plant)
+        for n in nodes:
+            ex.add_node(n)
+        import time
+
+        t0 = time.monotonic()
+        while not plant.done and time.monotonic() - t0 < 30:
+            ex.spin_once(timeout_sec=0.05)
+        assert plant.done, "plant deadlocked on a lost pitch"
+        assert plant.k == 30 and plant.missed == 1
+    finally:
+        for n in nodes:
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
+        rclpy.shutdown(context=ctx)

@@ -1,0 +1,186 @@
+"""The generic IMM core (hawt_fdi_imm.imm): construction errors, filterpy agreement, robustness."""
+
+from __future__ import annotations
+
+import os
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from hawt_fdi_imm.banks import DELAY_VALUES_3, build_bank, mode_name
+from hawt_fdi_imm.bench import _inputs, bench_imm, filterpy_imm
+from hawt_fdi_imm.imm import IMM, IMMError, check_probability, transition_matrix
+from hawt_plant_sim.config import load_scenario
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_scenario(None)
+
+
+@pytest.fixture(scope="module")
+def gain_bank(cfg):
+    return build_bank(cfg, "gain")
+
+
+def _model(n=2, m=1, a=0.9, b=1.0, d=0.0):
+    return SimpleNamespace(
+        A=a * np.eye(n), B=b * np.ones((n, 1)), C=np.ones((m, n)), D=d * np.ones((m, 1)), Q=0.01 * np.eye(n), R=0.1 * np.eye(m)
+    )
+
+
+# ---------------------------------------------------------------- construction
+def test_transition_from_pi11_is_symmetric_stochastic():
+    Pi = transition_matrix(3, 0.99)
+    assert np.allclose(Pi.sum(axis=1), 1.0)
+    assert np.allclose(np.diag(Pi), 0.99)
+    assert np.allclose(Pi[0, 1], 0.005) and np.allclose(Pi, Pi.T)
+
+
+def test_different_state_dimensions_refused():
+    with pytest.raises(IMMError, match="same state dimension"):
+        IMM([_model(2), _model(3)], pi11=0.99)
+
+
+@pytest.mark.parametrize(
+    "transition, match",
+    [
+        ([[0.9, 0.2], [0.1, 0.9]], "sum to 1"),
+        ([[1.2, -0.2], [0.1, 0.9]], r"\[0, 1\]"),
+        ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0, 0, 1]], "shape"),
+        ([[np.nan, 0.5], [0.5, 0.5]], "stochastic"),
+    ],
+)
+def test_non_stochastic_transition_refused(transition, match):
+    with pytest.raises(IMMError, match=match):
+        IMM([_model(), _model()], transition=transition)
+
+
+def test_bad_parameters_refused():
+    with pytest.raises(IMMError, match="pi11"):
+        IMM([_model(), _model()], pi11=1.5)
+    with pytest.raises(IMMError, match="at least 2"):
+        IMM([_model()], pi11=0.9)
+    with pytest.raises(IMMError, match="prob_floor"):
+        IMM([_model(), _model()], pi11=0.9, prob_floor=0.6)
+    for bad in (0.0, 1.0, -0.1, 1.5, "x"):
+        with pytest.raises(IMMError, match="probability in \\(0, 1\\)"):
+            check_probability("threshold_raise", bad)
+    assert issubclass(IMMError, ValueError)
+
+
+def test_bank_names_and_dimensions(cfg):
+    g = build_bank(cfg, "gain", [1.0, 2 / 3, 1 / 3])
+    assert g.names == ("sigma=1", "sigma=0.667", "sigma=0.333") and g.nominal == 0
+    d = build_bank(cfg, "delay", DELAY_VALUES_3)
+    assert d.names == ("delay=0.2s", "delay=0.3s", "delay=0.4s")
+    assert len({m.A.shape for m in d.models}) == 1
+    assert not np.allclose(d.models[0].A, d.models[2].A)  # only the Pade block differs
+    n = d.models[0].n_plant
+    assert np.allclose(d.models[0].A[: n - 2, : n - 2], d.models[2].A[: n - 2, : n - 2])
+    assert mode_name("delay", 0.4) == "delay=0.4s"
+    with pytest.raises(IMMError, match="nominal"):
+        build_bank(cfg, "gain", [0.5, 2 / 3])
+    with pytest.raises(IMMError, match="kind"):
+        build_bank(cfg, "speed")
+
+
+# ---------------------------------------------------------------- agreement with filterpy
+@pytest.mark.parametrize("kind, values", [("gain", (1.0, 2 / 3)), ("gain", (1.0, 2 / 3, 1 / 3)), ("delay", (0.2, 0.4))])
+def test_agrees_with_filterpy(cfg, kind, values):
+    """Same cycle as filterpy's IMMEstimator (mixing in predict); filterpy gets y - D_j u per filter."""
+    bank = build_bank(cfg, kind, values)
+    N, n = bank.n_modes, bank.models[0].n
+    Pi = transition_matrix(N, 0.99)
+    mu0 = np.linspace(1.0, 2.0, N) / np.linspace(1.0, 2.0, N).sum()
+    P0 = np.eye(n)
+    ours = IMM(bank.models, transition=Pi, mu0=mu0, P0=P0, prob_floor=0.0)
+    fp, filters = filterpy_imm(bank.models, Pi, mu0, P0)
+    u, y = _inputs(300, 2, seed=3)
+    y = y + 0.05 * np.sin(0.3 * np.arange(300))[:, None]  # make the modes distinguishable
+    worst_mu = worst_x = 0.0
+    for k in range(300):
+        fp.predict(np.array([[u[k]]]))
+        for f in filters:
+            f.u_meas = u[k + 1]
+        fp.update(y[k])
+        ours.step(u[k], y[k], u[k + 1])
+        worst_mu = max(worst_mu, float(np.max(np.abs(ours.mu - fp.mu))))
+        scale = max(1.0, float(np.max(np.abs(fp.x))))
+        worst_x = max(worst_x, float(np.max(np.abs(ours.x - fp.x[:, 0]))) / scale)
+        for j, f in enumerate(filters):
+            assert np.allclose(ours.X[j], f.x[:, 0], rtol=1e-7, atol=1e-9 * scale)
+    assert worst_mu < 1e-8
+    assert worst_x < 1e-7
+    assert np.allclose(ours.covariance, fp.P, rtol=1e-6, atol=1e-9 * np.abs(fp.P).max())
+    assert np.allclose(ours.log_likelihoods, [f.log_likelihood for f in filters], rtol=1e-8, atol=1e-8)
+
+
+# ---------------------------------------------------------------- masks and robustness
+def test_missing_rows_and_prediction_only(gain_bank):
+    imm = IMM(gain_bank.models, pi11=0.99, prob_floor=1e-6)
+    imm.step(0.01, [0.001, 0.002], 0.01)
+    imm.predict(0.01)
+    cbar = imm.mu.copy()
+    mu = imm.update([np.nan, np.nan], 0.01)
+    assert np.array_equal(mu, cbar) and imm.counters["prediction_only"] == 1
+    imm.predict(0.01)
+    P_before = imm.P.copy()
+    imm.update([0.001, np.nan], 0.01)  # rotor speed only
+    assert imm.counters["rows_skipped"] == 1
+    assert np.all(np.isfinite(imm.P)) and not np.allclose(imm.P, P_before)
+    # same as a filter built with the rotor-speed row only
+    assert np.isclose(imm.mu.sum(), 1.0)
+
+
+def test_probability_floor_lets_a_mode_come_back():
+    models = [_model(a=0.5, b=1.0), _model(a=0.5, b=3.0)]
+    imm = IMM(models, pi11=1.0, prob_floor=1e-4)  # no transitions at all: only the floor
+    x = np.zeros(2)
+    for _k in range(200):  # truth: model 0 with u = 1
+        imm.step(1.0, models[0].C @ x, 1.0)
+        x = models[0].A @ x + models[0].B[:, 0]
+    assert imm.mu[1] == pytest.approx(1e-4, rel=1e-3)
+    for _k in range(200):  # truth switches to model 1
+        imm.step(1.0, models[1].C @ x, 1.0)
+        x = models[1].A @ x + models[1].B[:, 0]
+    assert imm.mu[1] > 0.99
+
+
+def test_million_steps_stay_finite(gain_bank):
+    """The real gain bank (badly scaled model), many cycles of a cheap synthetic input.
+
+    HAWT_IMM_LONG=1 runs the full 10^6 cycles (about 3 min on a loaded 2-core machine, passed);
+    by default 2.5e5 cycles keep the test near a minute.
+    """
+    imm = IMM(gain_bank.models, pi11=0.999, prob_floor=1e-6)
+    rng = np.random.default_rng(7)
+    n = 1_000_000 if os.environ.get("HAWT_IMM_LONG") == "1" else 250_000
+    Y = (rng.standard_normal((4096, 2)) * [0.006, 0.011]).tolist()
+    U = (0.03 * np.sin(0.05 * np.arange(4096))).tolist()
+    t0 = time.perf_counter()
+    u_prev = 0.0
+    for k in range(n):
+        j = k & 4095
+        u = U[j]
+        if k % 50_000 == 49_999:  # outliers and a dropout once in a while
+            imm.step(u_prev, [1e3, -1e3], u)
+            imm.step(u, [np.nan, np.nan], u)
+        imm.predict(u_prev)
+        imm.update(Y[j], u)
+        u_prev = u
+    assert time.perf_counter() - t0 < 300
+    assert np.all(np.isfinite(imm.mu)) and np.isclose(imm.mu.sum(), 1.0) and imm.mu.min() >= 1e-6 * 0.999
+    assert np.all(np.isfinite(imm.X)) and np.all(np.isfinite(imm.P))
+    for P in imm.P:
+        assert np.allclose(P, P.T) and np.min(np.linalg.eigvalsh(P)) > -1e-9 * np.abs(P).max()
+    assert imm.counters["updates"] >= n
+
+
+def test_faster_than_filterpy():
+    res = bench_imm(n_steps=300)
+    for N in (2, 3):
+        r = res[f"{N}_modes"]
+        assert r["max_abs_mu_difference"] < 1e-8
+        assert r["speedup"] > 2.0, r  # >= 3x measured with more steps on an idle machine, see bench.py

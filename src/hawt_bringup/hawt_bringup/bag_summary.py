@@ -53,7 +53,7 @@ def bag_summary(bag: str | Path) -> dict[str, Any]:
     alarms: list[str] = []
     last_level: dict[str, int] = {}
     with BagReader(bag) as r:
-        for topic, msgtype, t, data in r.messages():
+        for topic, _msgtype, t, data in r.messages():
             counts[topic] = counts.get(topic, 0) + 1
             if topic.endswith("measurements/rotor_speed"):
                 omega.append(decode_joint_state(data)[3][0])

@@ -29,3 +29,19 @@ class AlarmState:
             "detector": self.detector,
             "level": LEVEL_NAMES[self.level],
         }
+
+
+class AlarmThrottle:
+    """When to publish the alarm: on every change of level or fault type, else once per period."""
+
+    def __init__(self, period_ns: int = 1_000_000_000) -> None:
+        self.period_ns = period_ns
+        self.last: AlarmState | None = None
+        self.last_stamp: int | None = None
+
+    def due(self, stamp_ns: int, alarm: AlarmState) -> bool:
+        changed = self.last is None or (alarm.level, alarm.fault_type) != (self.last.level, self.last.fault_type)
+        if changed or self.last_stamp is None or stamp_ns - self.last_stamp >= self.period_ns:
+            self.last, self.last_stamp = alarm, stamp_ns
+            return True
+        return False

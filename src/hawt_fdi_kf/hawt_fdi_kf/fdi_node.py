@@ -18,7 +18,7 @@ from hawt_plant_sim.runtime import ACTIVITY
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
-from hawt_fdi_kf.alarm import AlarmState
+from hawt_fdi_kf.alarm import AlarmState, AlarmThrottle
 from hawt_fdi_kf.estimator import Output
 from hawt_fdi_kf.pairing import Pairer
 from hawt_plant_sim import topics as T
@@ -50,8 +50,7 @@ class EstimatorNode(ScenarioNode):
         self.pairer = Pairer()
         self.estimator: Any = None
         self._alarm_pub = self.publisher(self.alarm_topic, DiagnosticArray)
-        self._last_alarm: AlarmState | None = None
-        self._last_alarm_stamp = -ALARM_PERIOD_NS
+        self._throttle = AlarmThrottle(ALARM_PERIOD_NS)
         self.when_ready(self._subscribe_inputs)
 
     def _subscribe_inputs(self) -> None:
@@ -87,10 +86,7 @@ class EstimatorNode(ScenarioNode):
         return {**self.pairer.counters, **self.estimator.counters}
 
     def publish_alarm(self, out: Output) -> None:
-        changed = self._last_alarm is None or (out.alarm.level, out.alarm.fault_type) != (self._last_alarm.level, self._last_alarm.fault_type)
-        if changed or out.stamp_ns - self._last_alarm_stamp >= ALARM_PERIOD_NS:
+        if self._throttle.due(out.stamp_ns, out.alarm):
             msg = alarm_message(out.stamp_ns, self.status_name, out.alarm, self.counters())
             self._alarm_pub.publish(msg)
             self._diag.publish(msg)
-            self._last_alarm = out.alarm
-            self._last_alarm_stamp = out.stamp_ns

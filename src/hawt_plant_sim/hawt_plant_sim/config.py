@@ -76,13 +76,16 @@ _KF = {
     "P0_x": _nonneg(1.0e-6),
     "P0_vw": _nonneg(1.0),
     "P0_sigma": _nonneg(1.0e-2),
-    "detector": _choice("cusum", ("threshold", "derivative", "cusum")),
+    "detector": _choice("threshold", ("threshold", "derivative", "cusum")),
     "threshold_raise": _unit(0.8),
     "threshold_clear": _unit(0.9),
     "hold": _nonneg(0.5),
     "derivative_threshold": _num(-1.0, lambda v: v < 0, "a negative number [1/s]"),
     "cusum_shift": _pos(0.2),  # sigma shift to detect (1 -> 0.8)
     "cusum_mtbfa_hours": _pos(1000.0),  # target mean time between false alarms [h]
+    "cusum_z_shift": _pos(1.0),  # shift of the normalized sigma increment to detect
+    "cusum_lrv": _pos(0.25),  # long-run variance of that increment (fault-free calibration)
+    "derivative_hold": _nonneg(0.0),
 }
 
 _IMM = {
@@ -94,9 +97,10 @@ _IMM = {
     "R_scale": _pos(1.0),
     "measurements": _choice("mimo", ("siso", "mimo")),
     "prob_floor": _num(1e-6, lambda v: 0 < v < 0.1, "a number in (0, 0.1)"),
-    "threshold_raise": _unit(0.9),
-    "threshold_clear": _unit(0.5),
+    "threshold_raise": _unit(0.8),
+    "threshold_clear": _unit(0.3),
     "hold": _nonneg(0.5),
+    "clear_hold": _num(None, lambda v: v >= 0, "a number >= 0 or null (= hold)", nullable=True),
 }
 
 SCHEMA: dict[str, Any] = {
@@ -130,7 +134,8 @@ SCHEMA: dict[str, Any] = {
     "estimators": {
         "kf": _KF,
         "imm_gain": dict(_IMM),
-        "imm_delay": dict(_IMM, pi11=_unit(0.9995), Q_vw=_pos(0.5)),
+        # Q_vw 0.1 instead of the thesis's 0.5: measured delays 22-36 s with 0.5, ~10 s with 0.1
+        "imm_delay": dict(_IMM, pi11=_unit(0.9995), Q_vw=_pos(0.1), threshold_raise=_unit(0.9), threshold_clear=_unit(0.5), hold=_nonneg(1.0)),
     },
 }
 

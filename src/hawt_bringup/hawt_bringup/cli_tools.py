@@ -1,0 +1,127 @@
+"""``hawt replay``, ``hawt play`` and ``hawt bench`` sub-commands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+RESULTS = Path(__file__).resolve().parents[3] / "bench" / "results"
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from hawt_bringup.cli import scenario_from_args
+    from hawt_bringup.replay import replay
+
+    cfg = scenario_from_args(args)
+    st = replay(args.bag, args.estimator, cfg, args.out, args.namespace)
+    print(f"replayed {st.samples} samples ({st.input_messages} messages) through {args.estimator} in {st.wall_s:.2f} s"
+          f" ({st.samples_per_s:.0f} samples/s) -> {st.out}")
+    bad = {k: v for k, v in st.counters.items() if v and k not in ("samples", "updates", "released")}
+    if bad:
+        print(f"input problems: {bad}")
+    return 0
+
+
+def machine() -> dict[str, Any]:
+    import os
+
+    return {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(), "date": time.strftime("%Y-%m-%d %H:%M")}
+
+
+def write_results(name: str, data: dict[str, Any]) -> Path:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    path = RESULTS / f"{name}.json"
+    path.write_text(json.dumps({"machine": machine(), **data}, indent=2) + "\n")
+    print(json.dumps(data, indent=2))
+    print(f"-> {path}")
+    return path
+
+
+def bench_sim(duration: float = 60.0) -> dict[str, Any]:
+    import tempfile
+
+    from hawt_controller.closed_loop import simulate
+    from hawt_plant_sim.config import load_scenario
+
+    from hawt_bringup.launch import launch
+
+    cfg = load_scenario(None, [f"duration={duration}"])
+    t0 = time.perf_counter()
+    run = simulate(cfg)
+    offline = len(run["time"]) / (time.perf_counter() - t0)
+    out: dict[str, Any] = {"offline_steps_per_s": offline, "steps": len(run["time"])}
+    for mode, in_process in (("processes", False), ("in_process", True)):
+        with tempfile.TemporaryDirectory() as tmp:
+            res = launch(cfg, in_process=in_process)
+            out[f"ros_{mode}_steps_per_s"] = res.steps / res.wall_s
+            bag = Path(tmp) / "bag"
+            res = launch(cfg, in_process=in_process, record=bag)
+            from hawt_bringup.bag import BagReader
+
+            with BagReader(bag) as r:
+                n = sum((r.counts() or {}).values())
+            out[f"ros_{mode}_recording_steps_per_s"] = res.steps / res.wall_s
+            out[f"recorder_{mode}_messages_per_s"] = n / res.wall_s
+    out["target_ros_steps_per_s"] = 500
+    out["note"] = "ROS figures include node start-up and shutdown (about 1-4 s per launch)"
+    return out
+
+
+def bench_replay(kind: str, duration: float = 300.0) -> dict[str, Any]:
+    import tempfile
+
+    from hawt_plant_sim.config import load_scenario
+
+    from hawt_bringup.launch import launch
+    from hawt_bringup.replay import replay
+
+    cfg = load_scenario(None, [f"duration={duration}"])
+    with tempfile.TemporaryDirectory() as tmp:
+        launch(cfg, in_process=True, record=Path(tmp) / "bag")
+        st = replay(Path(tmp) / "bag", kind, cfg, Path(tmp) / "out")
+    return {"replay_samples_per_s": st.samples_per_s, "replay_samples": st.samples, "replay_output_messages": st.output_messages}
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    which = ["sim", "kf", "imm"] if args.what == "all" else [args.what]
+    for w in which:
+        if w == "sim":
+            write_results("sim", bench_sim())
+        elif w == "kf":
+            from hawt_fdi_kf.bench import bench_filter
+
+            data = {"filter": bench_filter(20000), **bench_replay("kf"), "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 20000}}
+            write_results("kf", data)
+        elif w == "imm":
+            from hawt_fdi_imm.bench import bench_imm
+
+            data = {"imm": bench_imm(3000), **bench_replay("imm-gain"), "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 10000}}
+            write_results("imm", data)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from hawt_bringup.cli import _scenario_args
+
+    p = sub.add_parser("replay", help="run an estimator on a recorded bag (no DDS) and write its outputs to a new bag")
+    p.add_argument("bag")
+    p.add_argument("--estimator", required=True, choices=["kf", "imm-gain", "imm-delay"])
+    p.add_argument("--out", default=None, metavar="DIR")
+    p.add_argument("--namespace", default=None)
+    p.add_argument("--scenario", dest="scenario", default=None, help="scenario whose tuning to use (default ros2_ws/config/default.yaml)")
+    p.add_argument("--seed", type=int, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.set_defaults(func=cmd_replay)
+    from hawt_bringup.player import add_play_arguments, run_play
+
+    p = sub.add_parser("play", help="publish a recorded bag's topics (and /clock)")
+    add_play_arguments(p)
+    p.set_defaults(func=run_play)
+    p = sub.add_parser("bench", help="run benchmarks, write bench/results/*.json")
+    p.add_argument("what", choices=["sim", "kf", "imm", "all"])
+    p.set_defaults(func=cmd_bench)
+    _ = _scenario_args  # replay defines its own scenario options

@@ -1,0 +1,97 @@
+"""IMM estimator node: pitch-actuator gain or delay and wind speed from the measurement topics (7).
+
+One node runs one IMM bank, chosen by the ROS parameter ``kind`` ("gain" | "delay", default
+"gain"); a gain and a delay node can run side by side in one namespace (:mod:`.topics`). Inputs,
+pairing and the latched alarm come from :class:`~hawt_fdi_kf.fdi_node.EstimatorNode`.
+
+The node is named ``imm_<kind>``. The name has to be chosen before the node exists, so it is
+taken from ``parameter_overrides`` (in-process) or, in :func:`main`, from the command line
+(``-p kind:=...``); the launcher also remaps ``__node`` explicitly. The ``kind`` actually used is
+always the declared parameter, read once the node exists (:attr:`IMMNode.kind`).
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from hawt_fdi_kf.estimator import Output
+from hawt_fdi_kf.fdi_node import EstimatorNode, labelled_array
+from hawt_plant_sim.runtime import run_nodes
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64, Float64MultiArray
+
+from hawt_fdi_imm.estimator import IMMEstimator
+from hawt_fdi_imm.imm import IMMError
+from hawt_fdi_imm.topics import imm_topics
+from hawt_plant_sim import topics as T
+
+DEFAULT_KIND = "gain"
+KINDS = ("gain", "delay")
+
+
+def kind_override(parameter_overrides: list[Parameter] | None) -> str | None:
+    """The ``kind`` among explicit parameter overrides, if any."""
+    for p in parameter_overrides or ():
+        if p.name == "kind":
+            return str(p.value)
+    return None
+
+
+def kind_from_args(args: list[str] | None) -> str | None:
+    """The ``kind`` given on a command line as ``--ros-args ... -p [node:]kind:=X``, if any (last wins)."""
+    argv = list(sys.argv if args is None else args)
+    kind = None
+    in_ros = False
+    for i, a in enumerate(argv):
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--":
+            in_ros = False
+        elif in_ros and a in ("-p", "--param") and i + 1 < len(argv):
+            name, sep, value = argv[i + 1].partition(":=")
+            if sep and name.rpartition(":")[2] == "kind":
+                kind = value.strip().strip("'\"")
+    return kind
+
+
+class IMMNode(EstimatorNode):
+    def __init__(self, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
+        hint = kind_override(kwargs.get("parameter_overrides")) or DEFAULT_KIND
+        super().__init__(f"imm_{hint}", cfg, **kwargs)  # reads self.alarm_topic -> self.kind
+        self.topics = imm_topics(self.kind)
+        self.estimator = IMMEstimator.from_config(self.cfg, self.kind)
+        self.mode_names = list(self.estimator.mode_names)
+        self.estimate_key = self.estimator.estimate_key
+        self.pub_estimate = self.publisher(self.topics["estimate"], Float64)
+        self.pub_wind = self.publisher(self.topics["wind"], Float64)
+        self.pub_probabilities = self.publisher(self.topics["probabilities"], Float64MultiArray)
+
+    @property
+    def kind(self) -> str:
+        """The declared ``kind`` parameter (declared on first use, i.e. while the base class builds)."""
+        if not self.has_parameter("kind"):
+            kind = self.declare_parameter("kind", DEFAULT_KIND).value
+            if kind not in KINDS:
+                raise IMMError(f"parameter kind: expected 'gain' or 'delay', found {kind!r}")
+        return self.get_parameter("kind").value
+
+    @property
+    def alarm_topic(self) -> T.Topic:  # type: ignore[override]
+        return imm_topics(self.kind)["alarm"]
+
+    def publish_output(self, out: Output) -> None:
+        v = out.values
+        self.pub_estimate.publish(Float64(data=v[self.estimate_key]))
+        self.pub_wind.publish(Float64(data=v["wind_speed"]))
+        self.pub_probabilities.publish(labelled_array([v[f"p_{j}"] for j in range(len(self.mode_names))], self.mode_names))
+
+
+def main(args: list[str] | None = None) -> int:
+    kind = kind_from_args(args)
+    overrides = [Parameter("kind", value=kind)] if kind is not None else []
+    return run_nodes(lambda ctx: [IMMNode(context=ctx, parameter_overrides=overrides)], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -157,7 +157,7 @@ def _plugins():
     import importlib
 
     out = []
-    for name in ("hawt_bringup.cli_tools",):
+    for name in ("hawt_bringup.cli_tools", "hawt_bringup.experiments", "hawt_bringup.evaluate"):
         try:
             out.append(importlib.import_module(name).register)
         except ImportError as exc:

@@ -41,7 +41,7 @@ def write_results(name: str, data: dict[str, Any]) -> Path:
     return path
 
 
-def bench_sim(duration: float = 60.0) -> dict[str, Any]:
+def bench_sim(duration: float = 300.0) -> dict[str, Any]:
     import tempfile
 
     from hawt_controller.closed_loop import simulate
@@ -57,17 +57,18 @@ def bench_sim(duration: float = 60.0) -> dict[str, Any]:
     for mode, in_process in (("processes", False), ("in_process", True)):
         with tempfile.TemporaryDirectory() as tmp:
             res = launch(cfg, in_process=in_process)
-            out[f"ros_{mode}_steps_per_s"] = res.steps / res.wall_s
+            out[f"ros_{mode}_steps_per_s"] = res.loop_steps_per_s
+            out[f"ros_{mode}_launch_overhead_s"] = res.wall_s - res.loop_wall_s
             bag = Path(tmp) / "bag"
             res = launch(cfg, in_process=in_process, record=bag)
             from hawt_bringup.bag import BagReader
 
             with BagReader(bag) as r:
                 n = sum((r.counts() or {}).values())
-            out[f"ros_{mode}_recording_steps_per_s"] = res.steps / res.wall_s
-            out[f"recorder_{mode}_messages_per_s"] = n / res.wall_s
+            out[f"ros_{mode}_recording_steps_per_s"] = res.loop_steps_per_s
+            out[f"recorder_{mode}_messages_per_s"] = n / res.loop_wall_s
     out["target_ros_steps_per_s"] = 500
-    out["note"] = "ROS figures include node start-up and shutdown (about 1-4 s per launch)"
+    out["note"] = "ROS steps/s over the stepping loop (start-up and shutdown excluded: see *_launch_overhead_s)"
     return out
 
 

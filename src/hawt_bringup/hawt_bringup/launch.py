@@ -10,6 +10,7 @@ draining what it already received, so the bag is complete and indexed.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -47,6 +48,12 @@ class LaunchResult:
     bag: Path | None
     returncodes: dict[str, int]
     interrupted: bool = False
+    loop_wall_s: float = 0.0  # wall time of the stepping loop alone (start-up and shutdown excluded)
+    missed: int = 0
+
+    @property
+    def loop_steps_per_s(self) -> float:
+        return self.steps / self.loop_wall_s if self.loop_wall_s > 0 else 0.0
 
 
 def estimator_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
@@ -173,7 +180,8 @@ def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
         drain(executor)
         wait_acked(nodes)
         drain(executor)
-        return LaunchResult(plant.k, time.monotonic() - t0, bag, {}, interrupted=bool(flag))
+        st = plant.loop_stats()
+        return LaunchResult(plant.k, time.monotonic() - t0, bag, {}, bool(flag), st["loop_wall_s"], st["missed"])
     finally:
         if recorder is not None:
             recorder.close()
@@ -232,7 +240,9 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
             for spec in specs:
                 args = ros_args(scenario, [], None, ns, extra={**spec.extra, "expected_subscribers": expected})
                 procs[spec.name] = _spawn(spec.module, [*args, "-r", f"__node:={spec.name}"], quiet)
-            procs["plant"] = _spawn("hawt_plant_sim.plant_node", ros_args(scenario, [], None, ns, {"expected_subscribers": expected}), quiet)
+            stats_file = os.path.join(tmp, "plant_stats.json")
+            plant_params = {"expected_subscribers": expected, "stats_file": stats_file}
+            procs["plant"] = _spawn("hawt_plant_sim.plant_node", ros_args(scenario, [], None, ns, plant_params), quiet)
             while procs["plant"].poll() is None:
                 if flag["stop"]:
                     interrupted = True
@@ -257,5 +267,9 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
                 _stop(procs, by_stage[stage])
             for s, h in previous.items():
                 signal.signal(s, h)
-    steps = n_steps(cfg) if not interrupted else -1
-    return LaunchResult(steps, time.monotonic() - t0, bag, {k: p.returncode for k, p in procs.items()}, interrupted)
+        stats = {"steps": -1, "loop_wall_s": 0.0, "missed": 0}
+        if os.path.exists(stats_file):
+            with open(stats_file) as fh:
+                stats = json.load(fh)
+    return LaunchResult(stats["steps"], time.monotonic() - t0, bag, {k: p.returncode for k, p in procs.items()}, interrupted,
+                        stats["loop_wall_s"], stats["missed"])

@@ -9,8 +9,8 @@ from hawt_bringup.launch import LaunchResult
 
 def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
     print(f"scenario {cfg['name']!r}, namespace {cfg['namespace']}, pacing {cfg['pacing']}, seed {cfg['seed']}")
-    rate = res.steps / res.wall_s if res.wall_s > 0 and res.steps > 0 else 0.0
-    print(f"steps: {res.steps} in {res.wall_s:.1f} s wall ({rate:.0f} steps/s){' (interrupted)' if res.interrupted else ''}")
+    print(f"steps: {res.steps} ({res.missed} missed) in {res.wall_s:.1f} s wall; loop {res.loop_steps_per_s:.0f} steps/s"
+          f" (start-up and shutdown excluded){' (interrupted)' if res.interrupted else ''}")
     if res.bag is None:
         return
     from hawt_bringup.bag_summary import bag_summary

@@ -8,6 +8,7 @@ applied pitch is held, the step is counted as missed and reported on /diagnostic
 
 from __future__ import annotations
 
+import json
 import time
 
 from rclpy.clock import Clock, ClockType
@@ -54,6 +55,9 @@ class PlantNode(ScenarioNode):
         self.started = False
         self.done = False
         self.t_start_wall = 0.0
+        self.t_first_step = 0.0
+        self.t_done = 0.0
+        self.stats_file = self.declare_parameter("stats_file", "").value
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.tick_timer = self.create_timer(self.cfg["sample_time"] if self.realtime else 0.01, self.on_tick, clock=steady)
 
@@ -74,6 +78,7 @@ class PlantNode(ScenarioNode):
             if now < self.t_start_wall:
                 return
             self.started = True
+            self.t_first_step = time.monotonic()
             self.publish_step()
             return
         if self.awaiting is not None and (self.realtime or now - self.waiting_since > self.timeout):
@@ -122,7 +127,15 @@ class PlantNode(ScenarioNode):
             self.publish_diagnostics()
         if self.k >= self.core.n_steps:
             self.done = True
+            self.t_done = time.monotonic()
             self.publish_diagnostics(force=True)
+            if self.stats_file:
+                with open(self.stats_file, "w") as fh:
+                    json.dump(self.loop_stats(), fh)
+
+    def loop_stats(self) -> dict:
+        """Steps, missed steps and the wall time of the loop itself (start-up excluded)."""
+        return {"steps": self.k, "missed": self.missed, "late": self.late, "loop_wall_s": self.t_done - self.t_first_step}
 
     def publish_diagnostics(self, force: bool = False) -> None:
         level = 0 if self.missed == 0 else 1

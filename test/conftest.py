@@ -7,3 +7,41 @@ import os
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RCUTILS_LOGGING_SEVERITY", "ERROR")
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture
+def ros_graph():
+    """An rclpy context and executor for nodes created in the test; always shut down."""
+    from hawt_plant_sim.runtime import init_context, shutdown
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = init_context()
+    ex = SingleThreadedExecutor(context=ctx)
+    nodes: list = []
+
+    class Graph:
+        context = ctx
+        executor = ex
+
+        @staticmethod
+        def add(node):
+            nodes.append(node)
+            ex.add_node(node)
+            return node
+
+        @staticmethod
+        def spin_until(cond, timeout: float = 30.0) -> bool:
+            import time
+
+            t0 = time.monotonic()
+            while not cond() and time.monotonic() - t0 < timeout:
+                ex.spin_once(timeout_sec=0.05)
+            return cond()
+
+    try:
+        yield Graph
+    finally:
+        shutdown(ex, nodes, ctx)

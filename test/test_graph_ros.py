@@ -40,13 +40,10 @@ def test_graph_reproduces_offline_simulation(tmp_path, in_process):
         assert "/clock" in r.topics()
 
 
-def test_lost_pitch_is_held_counted_and_reported(tmp_path):
-    import rclpy
+def test_lost_pitch_is_held_counted_and_reported(ros_graph):
     from hawt_controller.controller_node import ControllerNode
     from hawt_controller.fault_injector_node import FaultInjectorNode
     from hawt_plant_sim.plant_node import PlantNode
-    from hawt_plant_sim.runtime import init_context
-    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
     class LossyInjector(FaultInjectorNode):
@@ -56,25 +53,9 @@ def test_lost_pitch_is_held_counted_and_reported(tmp_path):
             super().on_command(msg)
 
     cfg = load_scenario(None, ["duration=3", "pitch_timeout=0.2"])
-    ctx = init_context()
-    ex = SingleThreadedExecutor(context=ctx)
-    nodes = []
-    try:
-        nodes = [ControllerNode(cfg, context=ctx, namespace="/wt01"), LossyInjector(cfg, context=ctx, namespace="/wt01")]
-        plant = PlantNode(cfg, context=ctx, namespace="/wt01")
-        nodes.append(plant)
-        for n in nodes:
-            ex.add_node(n)
-        import time
-
-        t0 = time.monotonic()
-        while not plant.done and time.monotonic() - t0 < 30:
-            ex.spin_once(timeout_sec=0.05)
-        assert plant.done, "plant deadlocked on a lost pitch"
-        assert plant.k == 30 and plant.missed == 1
-    finally:
-        for n in nodes:
-            ex.remove_node(n)
-            n.destroy_node()
-        ex.shutdown()
-        rclpy.shutdown(context=ctx)
+    ctx = ros_graph.context
+    ros_graph.add(ControllerNode(cfg, context=ctx, namespace="/wt01"))
+    ros_graph.add(LossyInjector(cfg, context=ctx, namespace="/wt01"))
+    plant = ros_graph.add(PlantNode(cfg, context=ctx, namespace="/wt01"))
+    assert ros_graph.spin_until(lambda: plant.done), "plant deadlocked on a lost pitch"
+    assert plant.k == 30 and plant.missed == 1

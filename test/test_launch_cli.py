@@ -81,43 +81,24 @@ def test_csv_wind(tmp_path):
         csv_wind(p, 10, 0.1)
 
 
-def test_late_subscriber_gets_the_latched_alarm(tmp_path):
+def test_late_subscriber_gets_the_latched_alarm(ros_graph):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    from hawt_fdi_kf.estimator import Sample
     from hawt_fdi_kf.kf_node import KFNode
     from hawt_plant_sim.qos import profile
-    from hawt_plant_sim.runtime import init_context
-    from rclpy.executors import SingleThreadedExecutor
 
     cfg = load_scenario(None, ["duration=20", "estimators.kf.enabled=true"])
-    ctx = init_context()
-    ex = SingleThreadedExecutor(context=ctx)
-    nodes = []
-    try:
-        kf = KFNode(cfg, context=ctx, namespace="/wt01")
-        nodes.append(kf)
-        ex.add_node(kf)
-        from hawt_fdi_kf.estimator import Sample
-
-        run = simulate(cfg)
-        for k in range(50):  # feed the core through the node's own path
-            kf.process([Sample(int(run.stamps_ns[k]), run["rotor_speed"][k], run["acc_nodding"][k], run["pitch_command"][k])])
-        got = []
-        late = rclpy.create_node("scada_bridge", context=ctx, namespace="/wt01")
-        nodes.append(late)
-        late.create_subscription(DiagnosticArray, "fdi/kf/alarm", got.append, profile("state"))
-        ex.add_node(late)
-        t0 = time.monotonic()
-        while not got and time.monotonic() - t0 < 10:
-            ex.spin_once(timeout_sec=0.05)
-        assert len(got) == 1  # exactly the current state, at once
-        assert got[0].status[0].name == "wt01/kf_estimator"
-    finally:
-        for n in nodes:
-            ex.remove_node(n)
-            n.destroy_node()
-        ex.shutdown()
-        rclpy.shutdown(context=ctx)
+    kf = ros_graph.add(KFNode(cfg, context=ros_graph.context, namespace="/wt01"))
+    run = simulate(cfg)
+    for k in range(50):  # through the node's own processing path
+        kf.process([Sample(int(run.stamps_ns[k]), run["rotor_speed"][k], run["acc_nodding"][k], run["pitch_command"][k])])
+    got = []
+    late = ros_graph.add(rclpy.create_node("scada_bridge", context=ros_graph.context, namespace="/wt01"))
+    late.create_subscription(DiagnosticArray, "fdi/kf/alarm", got.append, profile("state"))
+    ros_graph.spin_until(lambda: bool(got), timeout=10)
+    assert len(got) == 1  # exactly the current state, at once
+    assert got[0].status[0].name == "wt01/kf_estimator"
 
 
 def test_play_publishes_a_bag(tmp_path):

@@ -88,8 +88,12 @@ def bench_replay(kind: str, duration: float = 300.0) -> dict[str, Any]:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    which = ["sim", "kf", "imm"] if args.what == "all" else [args.what]
+    which = ["sim", "kf", "imm", "live"] if args.what == "all" else [args.what]
     for w in which:
+        if w == "live":
+            from hawt_bringup.bench_live import bench_graph, bench_latency
+
+            write_results("live", {"latency_realtime": bench_latency(60.0), "graph_fast": bench_graph(300.0)})
         if w == "sim":
             write_results("sim", bench_sim())
         elif w == "kf":
@@ -102,6 +106,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
             data = {"imm": bench_imm(3000), **bench_replay("imm-gain"), "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 10000}}
             write_results("imm", data)
+    from hawt_bringup.bench_report import write_report
+
+    print(f"-> {write_report()}")
     return 0
 
 
@@ -123,6 +130,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_play_arguments(p)
     p.set_defaults(func=run_play)
     p = sub.add_parser("bench", help="run benchmarks, write bench/results/*.json")
-    p.add_argument("what", choices=["sim", "kf", "imm", "all"])
+    p.add_argument("what", choices=["sim", "kf", "imm", "live", "all"])
     p.set_defaults(func=cmd_bench)
     _ = _scenario_args  # replay defines its own scenario options

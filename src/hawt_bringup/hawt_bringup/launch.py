@@ -148,7 +148,7 @@ def launch(
 
 def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
     from hawt_plant_sim.plant_node import PlantNode
-    from hawt_plant_sim.runtime import StopFlag, drain, init_context, install_signal_handlers, wait_acked
+    from hawt_plant_sim.runtime import StopFlag, drain, init_context, install_signal_handlers, shutdown, wait_acked
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
@@ -185,14 +185,7 @@ def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
     finally:
         if recorder is not None:
             recorder.close()
-        for n in nodes:
-            executor.remove_node(n)
-            n.destroy_node()
-        executor.shutdown(timeout_sec=1.0)
-        import rclpy
-
-        if ctx.ok():
-            rclpy.shutdown(context=ctx)
+        shutdown(executor, nodes, ctx)
 
 
 def _spawn(module: str, args: list[str], quiet: bool) -> subprocess.Popen:

@@ -110,9 +110,14 @@ def run_nodes(
             on_stop()
         return 0
     finally:
-        for n in nodes:
-            executor.remove_node(n)
-            n.destroy_node()
-        executor.shutdown(timeout_sec=1.0)
-        if ctx.ok():
-            rclpy.shutdown(context=ctx)
+        shutdown(executor, nodes, ctx)
+
+
+def shutdown(executor: SingleThreadedExecutor, nodes: Iterable[Node], ctx: Context) -> None:
+    """Remove and destroy the nodes, stop the executor and shut the context down."""
+    for n in nodes:
+        executor.remove_node(n)
+        n.destroy_node()
+    executor.shutdown(timeout_sec=1.0)
+    if ctx.ok():
+        rclpy.shutdown(context=ctx)

@@ -1,0 +1,99 @@
+"""Live-graph benchmarks: end-to-end latency in real-time pacing, throughput as fast as possible.
+
+Latency of sample k = reception time (in a probe node) of an estimator's output for sample k
+minus the source (publication) timestamp of the measurement ``measurements/rotor_speed`` of
+sample k. Outputs are matched to samples by order, aligned at the last sample (the probe may join after
+the first samples), which is exact in real-time pacing where each sample is processed before
+the next is published. Both times come from the same machine
+clock (DDS source timestamps and ``time.time_ns``).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+
+def _probe(ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: dict[str, list[int]]) -> None:
+    import rclpy
+    from hawt_plant_sim.qos import profile
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    node = rclpy.create_node("latency_probe", context=ctx, namespace=ns)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+
+    def on_measure(_msg, info) -> None:
+        got["measurement"].append(int(info["source_timestamp"]))
+
+    node.create_subscription(JointState, "measurements/rotor_speed", on_measure, profile("stream"))
+    for name, typ in topics.items():
+        got[name] = []
+        node.create_subscription(typ, name, lambda _m, name=name: got[name].append(time.time_ns()), profile("stream"))
+    try:
+        while not stop.is_set():
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        ex.remove_node(node)
+        node.destroy_node()
+        ex.shutdown()
+
+
+def bench_latency(duration: float = 60.0) -> dict[str, Any]:
+    """p50/p99 latency from measurement publication to each estimator's output, real-time pacing."""
+    from hawt_plant_sim.config import load_scenario
+    from hawt_plant_sim.runtime import init_context
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    from hawt_bringup.launch import launch
+
+    cfg = load_scenario(None, [f"duration={duration}", "pacing=realtime", "estimators.kf.enabled=true",
+                               "estimators.imm_gain.enabled=true", "estimators.imm_delay.enabled=true"])
+    topics = {"fdi/kf/pitch_gain": Float64, "fdi/imm/gain/mode_probabilities": Float64MultiArray,
+              "fdi/imm/delay/mode_probabilities": Float64MultiArray}
+    ctx = init_context()
+    stop = threading.Event()
+    got: dict[str, list[int]] = {"measurement": []}
+    th = threading.Thread(target=_probe, args=(ctx, cfg["namespace"], topics, stop, got), daemon=True)
+    th.start()
+    time.sleep(1.0)
+    try:
+        res = launch(cfg, in_process=False)
+        time.sleep(0.5)
+    finally:
+        stop.set()
+        th.join(timeout=10)
+        import rclpy
+
+        rclpy.shutdown(context=ctx)
+    out: dict[str, Any] = {"duration_s": duration, "steps": res.steps, "missed_steps": res.missed, "pacing": "realtime"}
+    meas = np.array(got["measurement"], dtype=np.int64)
+    for name in topics:
+        recv = np.array(got[name], dtype=np.int64)
+        n = min(len(meas), len(recv))
+        lat_ms = (recv[len(recv) - n:] - meas[len(meas) - n:]) / 1e6  # aligned at the last sample
+        out[name] = {"samples": int(n), "p50_ms": float(np.percentile(lat_ms, 50)) if n else None,
+                     "p99_ms": float(np.percentile(lat_ms, 99)) if n else None, "max_ms": float(lat_ms.max()) if n else None}
+    out["target_p99_ms"] = 10.0
+    return out
+
+
+def bench_graph(duration: float = 300.0) -> dict[str, Any]:
+    """Steps per second with every node and the recorder running, as fast as possible (processes)."""
+    import tempfile
+    from pathlib import Path
+
+    from hawt_plant_sim.config import load_scenario
+
+    from hawt_bringup.launch import launch
+
+    cfg = load_scenario(None, [f"duration={duration}", "estimators.kf.enabled=true",
+                               "estimators.imm_gain.enabled=true", "estimators.imm_delay.enabled=true"])
+    with tempfile.TemporaryDirectory() as tmp:
+        res = launch(cfg, in_process=False, record=Path(tmp) / "bag")
+    return {"steps": res.steps, "missed_steps": res.missed, "loop_steps_per_s": res.loop_steps_per_s,
+            "launch_overhead_s": res.wall_s - res.loop_wall_s, "nodes": "plant, controller, fault_injector, kf, imm_gain, imm_delay, recorder"}

@@ -1,0 +1,63 @@
+"""docs/benchmarks.md from bench/results/*.json: one table, with the machine it ran on."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[3]
+
+
+ROWS = [
+    ("sim", "offline_steps_per_s", "offline closed loop", "steps/s", None),
+    ("sim", "ros_processes_steps_per_s", "ROS graph, one process per node, fast", "steps/s", ">= 500"),
+    ("sim", "ros_in_process_steps_per_s", "ROS graph, one process, fast", "steps/s", ">= 500"),
+    ("sim", "recorder_processes_messages_per_s", "recorder (processes)", "messages/s", None),
+    ("live", "graph_fast/loop_steps_per_s", "all nodes + recorder, fast (processes)", "steps/s", None),
+    ("live", "latency_realtime/fdi~1kf~1pitch_gain/p50_ms", "latency measurement -> KF output, p50", "ms", None),
+    ("live", "latency_realtime/fdi~1kf~1pitch_gain/p99_ms", "latency measurement -> KF output, p99", "ms", "< 10"),
+    ("live", "latency_realtime/fdi~1imm~1gain~1mode_probabilities/p99_ms", "latency measurement -> IMM gain output, p99", "ms", "< 10"),
+    ("live", "latency_realtime/fdi~1imm~1delay~1mode_probabilities/p99_ms", "latency measurement -> IMM delay output, p99", "ms", "< 10"),
+    ("kf", "filter/us_per_step_ours", "KF step, ours", "µs", None),
+    ("kf", "filter/us_per_step_filterpy", "KF step, filterpy, same model", "µs", None),
+    ("kf", "filter/speedup", "KF speed-up vs filterpy", "×", ">= 3"),
+    ("kf", "replay_samples_per_s", "KF replay bag -> bag", "samples/s", ">= 20000"),
+    ("imm", "imm/2_modes/ours_us_per_step", "IMM step, 2 modes, ours", "µs", None),
+    ("imm", "imm/2_modes/speedup", "IMM speed-up vs filterpy, 2 modes", "×", ">= 3"),
+    ("imm", "imm/3_modes/speedup", "IMM speed-up vs filterpy, 3 modes", "×", ">= 3"),
+    ("imm", "replay_samples_per_s", "IMM gain replay bag -> bag", "samples/s", ">= 10000"),
+]
+
+
+def write_report(results: Path = REPO / "bench" / "results", out: Path = REPO / "docs" / "benchmarks.md") -> Path:
+    data = {p.stem: json.loads(p.read_text()) for p in sorted(results.glob("*.json"))}
+    machine = next((d["machine"] for d in data.values() if "machine" in d), {})
+    lines = [
+        "# Benchmarks",
+        "",
+        "Written by `make bench` (`hawt bench all`) from `bench/results/*.json`. Shared, noisy machine:",
+        "compare figures of one run as ratios; absolute numbers move by tens of percent between runs.",
+        "",
+        f"Machine: {machine.get('cpus', '?')} CPUs, {machine.get('machine', '?')}, Python {machine.get('python', '?')}, run {machine.get('date', '?')}.",
+        "",
+        "| figure | value | unit | target | file |",
+        "|---|---|---|---|---|",
+    ]
+    for name, path, label, unit, target in ROWS:
+        v = _get_slash(data.get(name, {}), path)
+        txt = "not measured" if v is None else (f"{v:,.1f}" if isinstance(v, float) else str(v))
+        lines.append(f"| {label} | {txt} | {unit} | {target or ''} | {name}.json |")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+def _get_slash(d: dict[str, Any], path: str) -> Any:
+    """Like _get, for keys that contain '/', written as '~1' (JSON-pointer style)."""
+    for key in path.split("/"):
+        key = key.replace("~1", "/")
+        if not isinstance(d, dict) or key not in d:
+            return None
+        d = d[key]
+    return d

@@ -63,3 +63,11 @@ def test_cli_refuses_bad_file_without_traceback(tmp_path):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "faults.gain.kind" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_yaml12_floats_in_files_and_overrides(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("estimators:\n  kf: {Psi: 2e-4, Q_vw: 5}\n")
+    cfg = load_scenario(p, ["estimators.kf.R_scale=1e-2"])
+    assert cfg["estimators"]["kf"]["Psi"] == 2e-4 and cfg["estimators"]["kf"]["R_scale"] == 0.01
+    assert cfg["seed"] == 1 and isinstance(cfg["seed"], int)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +23,21 @@ from hawt_plant_sim.model import TurbineParameters
 
 class ConfigError(ValueError):
     """A scenario file or override does not match the schema."""
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads YAML 1.2 floats such as ``2e-4`` (PyYAML 1.1 reads a string)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"),
+    list("-+0123456789."),
+)
+
+
+def _yaml_load(text: str):
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
 @dataclass(frozen=True)
@@ -224,7 +240,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         raise ConfigError(f"--set: expected key=value, found {text!r}")
     key, raw = text.split("=", 1)
     try:
-        value = yaml.safe_load(raw)
+        value = _yaml_load(raw)
     except yaml.YAMLError as exc:
         raise ConfigError(f"--set {key}: value {raw!r} is not a YAML scalar: {exc}") from None
     return key.strip().split("."), value
@@ -259,7 +275,7 @@ def load_scenario(path: str | Path | None, overrides: list[str] | None = None, s
         except OSError as exc:
             raise ConfigError(f"scenario {str(p)!r}: cannot read: {exc.strerror}") from None
         try:
-            data = yaml.safe_load(text) or {}
+            data = _yaml_load(text) or {}
         except yaml.YAMLError as exc:
             raise ConfigError(f"scenario {str(p)!r}: not valid YAML: {exc}") from None
         if not isinstance(data, dict):

@@ -27,9 +27,10 @@ def test_sigint_leaves_a_complete_indexed_bag(tmp_path):
                           "--set", "estimators.imm_gain.enabled=false", "--set", "estimators.imm_delay.enabled=false"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
-    while not (bag / "bag_0.mcap").exists() and time.monotonic() - t0 < 60:
+    mcap = bag / "bag_0.mcap"
+    # wait until the recorder has flushed data of a running loop (chunks are flushed every second)
+    while not (mcap.exists() and mcap.stat().st_size > 50_000) and time.monotonic() - t0 < 120:
         time.sleep(0.2)
-    time.sleep(4.0)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=90)
     assert p.returncode == 130, err[-2000:]

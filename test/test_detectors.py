@@ -1,13 +1,19 @@
+import math
+
 import numpy as np
 import pytest
 from hawt_fdi_kf.alarm import ERROR, OK, WARN
+from hawt_fdi_kf.calibration import calibrate
 from hawt_fdi_kf.detectors import (
-    CusumDetector,
+    CAL_BETA,
     DerivativeDetector,
+    GainCusumDetector,
     HoldHysteresis,
+    IncrementCusumDetector,
     ThresholdDetector,
     cusum_threshold,
     long_run_variance,
+    make_detector,
     siegmund_arl,
 )
 
@@ -41,8 +47,8 @@ def test_derivative():
     assert out[9].level == OK and out[10].level == ERROR and out[10].onset_time == pytest.approx(1.0)
 
 
-def test_cusum_known_delay_and_onset():
-    det = CusumDetector(mtbfa_hours=1000, shift=1.0, Ts=TS)
+def test_increment_cusum_known_delay_and_onset():
+    det = IncrementCusumDetector(mtbfa_hours=1000, shift=1.0, Ts=TS)
     z = np.r_[np.zeros(100), -np.full(100, 2.0)]
     out = [det.update(k * TS, 0.7 if k >= 100 else 1.0, zk) for k, zk in enumerate(z)]
     first = next(k for k, o in enumerate(out) if o.level == ERROR)
@@ -76,3 +82,147 @@ def test_long_run_variance_ar1():
     for k in range(1, len(e)):
         x[k] = 0.5 * x[k - 1] + e[k]
     assert long_run_variance(x, 60) == pytest.approx(1 / (1 - 0.5) ** 2, rel=0.1)
+
+
+# --- GainCusumDetector -----------------------------------------------------------------------
+
+
+def _model_trace(n, rng, beta, z_var, sv, sigma_true, s0=1.0):
+    """(sigma_hat, z) following the detector's model: z(k) ~ N((sigma_true(k) - s(k-1)) beta sv(k), z_var),
+    s(k) = s(k-1) + sv(k) z(k)."""
+    s = np.empty(n)
+    z = np.empty(n)
+    prev = s0
+    for k in range(n):
+        z[k] = (sigma_true[k] - prev) * beta * sv[k] + math.sqrt(z_var) * rng.standard_normal()
+        s[k] = prev + sv[k] * z[k]
+        prev = s[k]
+    return s, z
+
+
+def _gauss_llr(z, m1, m0, var):
+    return (-((z - m1) ** 2) + (z - m0) ** 2) / (2.0 * var)
+
+
+def test_gain_cusum_llr_delay_and_onset_on_constructed_trace():
+    # deterministic trace: sigma_hat constant 1 until k = 100, then falls by 0.01 per sample with z = -1
+    # (so sqrt(v) = 0.01); the expected alarm is the first k where the cumulated Gaussian LLR exceeds h
+    beta, z_var, shift = 100.0, 0.25, 1.0 / 3.0
+    det = GainCusumDetector(mtbfa_hours=10.0, shift=shift, beta=beta, z_var=z_var, mean_vsg=1e-4, Ts=TS, warmup_s=0.0)
+    n = 160
+    z = np.r_[np.full(100, 1e-9), -np.ones(n - 100)]  # z != 0: a measurement update without information
+    sig = np.r_[np.ones(100), 1.0 - 0.01 * np.arange(1, n - 99)]
+    out = [det.update(k * TS, s, zk) for k, (s, zk) in enumerate(zip(sig, z))]
+    g, first_exp = 0.0, None
+    for k in range(100, n):
+        c = beta * 0.01
+        m0 = (1.0 - sig[k - 1]) * c
+        g = max(0.0, g + _gauss_llr(z[k], m0 - shift * c, m0, z_var))
+        if g > det.h:
+            first_exp = k
+            break
+    assert all(o.level == OK for o in out[:100])
+    first = next(k for k, o in enumerate(out) if o.level == ERROR)
+    assert first == first_exp and 100 < first < 130
+    assert out[first].fault_type == "pitch_gain" and out[first].onset_time == pytest.approx(10.0)
+    assert out[first].estimate == pytest.approx(sig[first])
+    assert any(o.level == WARN for o in out[100:first])
+
+
+def test_gain_cusum_known_number_of_alarms_and_clearing():
+    # two faults (sigma 2/3 for 20 s) separated by 40 s of nominal operation, model-consistent noise
+    rng = np.random.default_rng(5)
+    beta, z_var, sv = 120.0, 0.24, 0.014
+    n = 1500
+    sigma_true = np.ones(n)
+    sigma_true[300:500] = 2.0 / 3.0
+    sigma_true[900:1100] = 2.0 / 3.0
+    s, z = _model_trace(n, rng, beta, z_var, np.full(n, sv), sigma_true)
+    det = GainCusumDetector(mtbfa_hours=1000.0, shift=1.0 / 3.0, beta=beta, z_var=z_var, mean_vsg=sv * sv, Ts=TS, threshold_clear=0.9, hold=0.5)
+    lv = np.array([det.update(k * TS, a, b).level for k, (a, b) in enumerate(zip(s, z))])
+    rises = np.flatnonzero((lv[1:] == ERROR) & (lv[:-1] != ERROR)) + 1
+    assert len(rises) == 2
+    assert 300 < rises[0] < 330 and 900 < rises[1] < 930  # delay < 3 s
+    assert lv[490] == ERROR and lv[650] == OK and lv[1090] == ERROR and lv[-1] == OK
+    # cleared only after sigma_hat > 0.9 for 0.5 s
+    k_clear = int(np.flatnonzero(lv[501:] == OK)[0]) + 501
+    above = s > 0.9
+    assert np.all(above[k_clear - 5 : k_clear + 1]) and not np.all(above[k_clear - 6 : k_clear])
+
+
+def test_gain_cusum_threshold_matches_arl_on_white_noise():
+    # under the model with constant sqrt(v) the LLR increments are i.i.d. N(-b^2/2, b^2): the CUSUM
+    # is the textbook Gaussian one and its ARL0 must match Siegmund's approximation used for h
+    rng = np.random.default_rng(11)
+    beta, z_var, sv, shift = 120.0, 0.24, 0.012, 1.0 / 3.0
+    arl0 = 1500.0
+    det = GainCusumDetector(
+        mtbfa_hours=arl0 * TS / 3600.0, shift=shift, beta=beta, z_var=z_var, mean_vsg=sv * sv, Ts=TS, threshold_clear=0.5, hold=0.0, warmup_s=0.0
+    )
+    b = shift * beta * sv / math.sqrt(z_var)
+    assert det.b_eff == pytest.approx(b)
+    assert siegmund_arl(det.h, -0.5 * b * b, b) == pytest.approx(arl0, rel=1e-6)
+    n = 300_000
+    s, z = _model_trace(n, rng, beta, z_var, np.full(n, sv), np.ones(n))
+    lv = np.array([det.update(k * TS, a, c).level for k, (a, c) in enumerate(zip(s.tolist(), z.tolist()))])
+    alarms = int(np.sum((lv[1:] == ERROR) & (lv[:-1] != ERROR)))
+    expected = n / (arl0 + 1.0)  # one sample to clear (hold 0)
+    assert 0.75 * expected < alarms < 1.33 * expected
+
+
+def test_calibration_recovers_model_constants():
+    rng = np.random.default_rng(2)
+    beta, z_var = 110.0, 0.23
+    n = 60_000
+    sv = 0.004 + 0.02 * np.abs(np.sin(np.arange(n) * 0.01))  # time-varying information
+    traces = [_model_trace(n, rng, beta, z_var, sv, np.ones(n)) for _ in range(2)]
+    cal = calibrate(traces, TS, burn_s=10.0)
+    assert cal["cusum_beta"] == pytest.approx(beta, rel=0.08)
+    assert cal["cusum_z_var"] == pytest.approx(z_var, rel=0.03)
+    assert cal["cusum_mean_vsg"] == pytest.approx(np.mean(sv[100:] ** 2), rel=0.02)
+
+
+def test_make_detector_default_is_gain_cusum():
+    kf = {"detector": "cusum", "threshold_raise": 0.8, "threshold_clear": 0.9, "hold": 0.5, "cusum_mtbfa_hours": 10.0, "cusum_shift": 1.0 / 3.0}
+    d = make_detector(kf, TS)
+    assert isinstance(d, GainCusumDetector) and d.beta == CAL_BETA
+    assert d.h == pytest.approx(cusum_threshold(10.0 * 36000.0, d.b_eff))
+    assert isinstance(make_detector(dict(kf, detector="threshold"), TS), ThresholdDetector)
+    assert isinstance(make_detector(dict(kf, detector="cusum_z"), TS), IncrementCusumDetector)
+    assert make_detector(dict(kf, cusum_h=9.0), TS).h == 9.0
+
+
+def test_gain_cusum_closed_loop_default_fault():
+    from hawt_fdi_kf.estimator import run_offline
+    from hawt_plant_sim.config import load_scenario
+
+    cfg = load_scenario(None, ["seed=3", "duration=200"])
+    kf = cfg["estimators"]["kf"]
+    kf.update(detector="cusum", cusum_mtbfa_hours=10.0, cusum_shift=1.0 / 3.0)
+    o = run_offline(cfg)
+    t, lv = o["time"], o["level"]
+    assert not np.any(lv[t < 150.0] == ERROR)
+    first = t[np.argmax(lv == ERROR)]
+    assert 150.0 < first < 155.0
+
+
+def test_gain_cusum_warmup_ignores_startup_transient():
+    # the same falling trace as a fault, but in the first warmup_s seconds: no evidence, no alarm
+    sig = np.r_[1.0 - 0.01 * np.arange(1, 31), np.full(30, 0.7), np.linspace(0.7, 1.0, 30), np.ones(200)]
+    z = np.r_[-np.ones(30), np.zeros(260)]
+    for warmup, expect_alarm in ((10.0, False), (0.0, True)):
+        det = GainCusumDetector(mtbfa_hours=10.0, Ts=TS, warmup_s=warmup)
+        lv = [det.update(k * TS, s, zk).level for k, (s, zk) in enumerate(zip(sig, z))]
+        assert (ERROR in lv) == expect_alarm
+        assert lv[-1] == OK
+
+
+def test_gain_cusum_reset_sample_carries_no_evidence():
+    # an estimator reset passes z = 0 and then restarts sigma_hat: the jump is not one increment
+    det = GainCusumDetector(mtbfa_hours=10.0, Ts=TS, warmup_s=0.0)
+    det.update(0.0, 1.0, 0.1)
+    det.update(0.1, 1.0, 0.0)
+    det.update(0.2, 0.5, -0.01)  # would imply sqrt(v) = 50 and a huge LLR
+    assert det.llr == 0.0 and det.g == 0.0
+    det.update(0.3, 0.49, -1.0)
+    assert det.llr > 0.0

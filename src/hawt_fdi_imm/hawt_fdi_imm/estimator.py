@@ -22,6 +22,7 @@ the last command held; a long gap re-initializes the filter bank. Outputs are ne
 from __future__ import annotations
 
 import math
+from operator import mul
 from typing import Any
 
 import numpy as np
@@ -98,6 +99,11 @@ class IMMEstimator:
         self._meas = nom.C.shape[0]
         self.detector = HoldHysteresis(self.hold, self.clear_hold, self.Ts)
         self._faulty = np.array([j for j in range(bank.n_modes) if j != bank.nominal])
+        self._faulty_list = self._faulty.tolist()
+        self._pkeys = [f"p_{j}" for j in range(bank.n_modes)]
+        self._mode_range = range(bank.n_modes)
+        self._value_list = [float(v) for v in self.values]
+        self._detector_name = self.detector_name
         self.counters = {
             "samples": 0, "updates": 0, "skipped_updates": 0, "rows_skipped": 0, "missing_command": 0,
             "stale_samples": 0, "gap_predictions": 0, "resets": 0, "non_finite_outputs": 0,
@@ -199,57 +205,63 @@ class IMMEstimator:
         self._last_stamp = stamp
 
         u = float(sample.pitch_command) - self.theta_bar
-        y = self._y
-        y[0] = float(sample.rotor_speed) - self.Omega_bar
-        if self.m > 1:
-            y[1] = float(sample.acc_nodding)  # the operating-point acceleration is zero
-        np.isfinite(y, out=self._valid)
-        if not math.isfinite(u):
-            self.counters["missing_command"] += 1
-            self._valid &= ~self._d_rows
-            u_meas = self._u_last
-        else:
-            u_meas = u
+        y0 = float(sample.rotor_speed) - self.Omega_bar
+        y = (y0, float(sample.acc_nodding)) if self.m > 1 else (y0,)  # the operating-point acceleration is zero
+        u_ok = math.isfinite(u)
         if self._started:
+            u_last = self._u_last
             for _ in range(gap - 1):  # missing samples: predictions only, command held
-                imm.predict(self._u_last)
+                imm.predict(u_last)
                 self.counters["gap_predictions"] += 1
-            imm.predict(self._u_last)
+            imm.predict(u_last)
         self._started = True
-        nvalid = int(self._valid.sum())
-        updated = nvalid > 0
-        before = imm.counters["probability_update_skipped"]
-        imm.update(y, u_meas, self._valid)
-        if nvalid < self.m:
-            self.counters["rows_skipped"] += self.m - nvalid
-        if not updated or imm.counters["probability_update_skipped"] != before:
-            updated = False
-            self.counters["skipped_updates"] += 1
+        if u_ok and all(map(math.isfinite, y)):  # the common case: every row valid (fast path)
+            before = imm.counters["probability_update_skipped"]
+            imm.update_full(y, u)
+            updated = imm.counters["probability_update_skipped"] == before
         else:
+            valid = self._valid
+            yv = self._y
+            yv[:] = y
+            np.isfinite(yv, out=valid)
+            if not u_ok:
+                self.counters["missing_command"] += 1
+                valid &= ~self._d_rows
+            nvalid = int(valid.sum())
+            updated = nvalid > 0
+            before = imm.counters["probability_update_skipped"]
+            imm.update(yv, u if u_ok else self._u_last, valid)
+            if nvalid < self.m:
+                self.counters["rows_skipped"] += self.m - nvalid
+            if imm.counters["probability_update_skipped"] != before:
+                updated = False
+        if updated:
             self.counters["updates"] += 1
-        if math.isfinite(u):
+        else:
+            self.counters["skipped_updates"] += 1
+        if u_ok:
             self._u_last = u
 
-        mu = imm.mu
-        est = float(mu @ self.values)
-        wind = self.V_w_bar + float(imm.x[self.wind_index])
-        values = {f"p_{j}": float(p) for j, p in enumerate(mu)}
+        mu = imm.mu_list
+        est = sum(map(mul, mu, self._value_list))
+        wind = self.V_w_bar + imm.x_at(self.wind_index)
+        values = dict(zip(self._pkeys, mu))
         values[self.estimate_key] = est
         values["wind_speed"] = wind
-        values["most_likely"] = float(np.argmax(mu))
-        if not all(math.isfinite(v) for v in values.values()):
+        values["most_likely"] = float(max(self._mode_range, key=mu.__getitem__))
+        if not math.isfinite(sum(mu) + est + wind):
             self.counters["non_finite_outputs"] += 1
             values = {k: (v if math.isfinite(v) else self._values[k]) for k, v in values.items()}
         self._values = values
         self._alarm = self._detect(t, mu, values[self.estimate_key])
         return Output(stamp, dict(values), self._alarm, updated)
 
-    def _detect(self, t: float, mu: np.ndarray, estimate: float) -> AlarmState:
-        p_fault = 1.0 - float(mu[self.nominal])
+    def _detect(self, t: float, mu: list[float], estimate: float) -> AlarmState:
+        p_fault = 1.0 - mu[self.nominal]
         level = self.detector.update(t, p_fault > self.threshold_raise, p_fault < self.threshold_clear)
         if level == OK:
-            return AlarmState(OK, "none", estimate, None, "no fault", self.detector_name)
-        j = int(self._faulty[np.argmax(mu[self._faulty])])
+            return AlarmState(OK, "none", estimate, None, "no fault", self._detector_name)
+        j = max(self._faulty_list, key=mu.__getitem__)
         state = "detected" if level == ERROR else "suspected"
         msg = f"{self.fault_type} fault {state}: mode {self.mode_names[j]} (p={mu[j]:.3f}), estimate {estimate:.4g}"
         return AlarmState(level, self.fault_type, estimate, self.detector.onset_time, msg, self.detector_name)

@@ -13,49 +13,39 @@ Numerical safeguards, because the wind-turbine model is badly scaled and runs fo
 * likelihoods are kept as logarithms and normalized with log-sum-exp, so they can never all
   underflow to zero (the textbook 0/0 that turns the probabilities into NaN);
 * every probability is floored (``prob_floor``) and renormalized, so a mode can always come back;
-* the covariance update is the Joseph form, symmetrized, and S is symmetrized; S is never
-  inverted (one batched ``solve`` for the gain and the whitened residual, ``slogdet`` for det S);
+* the covariance update is the Joseph form, symmetrized; S is never inverted by a general
+  inverse: with up to two measurement rows the solve, det S and log det S are closed-form
+  (Cramer's rule), otherwise a batched ``np.linalg.solve`` and ``slogdet``;
 * a mode whose update is not finite keeps its prediction for that sample (counted in ``counters``);
 * NaN measurement rows are skipped with a validity mask; with no valid row the cycle is a pure
   prediction and the probabilities only see the transition matrix.
 
-Speed: all N filters are propagated together as stacked (N, n, n) arrays with preallocated
-buffers (``out=``), so a cycle is a fixed number of numpy calls independent of N; the per-mask
-measurement matrices are precomputed and cached.
+Speed (a cycle is ~25 numpy calls, independent of N): the N filters are stacked as (N, n, n)
+arrays in preallocated buffers laid out so that several steps fold into one batched ``matmul``:
+
+* filtered state ``[x | vec P]`` per mode: the mixed means and covariances are ONE matmul with
+  the mixing weights;
+* prediction ``[B | A] [u; x0]`` and ``A P0 A' + Q = [A | I] [P0 A'; Q]``;
+* residual ``nu = [-C | -D | I] [x; u; y]``;
+* ``BD = [[R, 0, nu], [0, P, 0]]``: ``[I | C] BD = [R | C P | .]`` gives S = R + C P C' in one more
+  matmul, and the Joseph form ``[K | I - K C] BD [K | I - K C]'`` (the extra column yields K nu);
+* ``I - K C = [I | K] [I; -C]``.
+
+The 2x2 arithmetic (det, solve, likelihoods) and the mode probabilities are plain Python floats
+(a handful of values, cheaper than numpy calls). Rows masked out (NaN) take a slower general path.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from operator import mul
 from typing import Any
 
 import numpy as np
 
 LOG_2PI = math.log(2.0 * math.pi)
-
-try:  # the batched LAPACK gufuncs behind np.linalg.solve/slogdet, without the wrappers' overhead
-    from numpy.linalg import _umath_linalg as _ul
-
-    def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return _ul.solve(a, b, signature="dd->d")
-
-    def _slogdet(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return _ul.slogdet(a, signature="d->dd")
-
-    _chk = np.array([[[2.0, 1.0], [1.0, 2.0]]])
-    if not (np.allclose(_solve(_chk, np.ones((1, 2, 1))), 1.0 / 3.0) and np.allclose(_slogdet(_chk)[1], math.log(3.0))):
-        raise ImportError("unexpected _umath_linalg behaviour")
-except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numpy versions
-
-    def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        try:
-            return np.linalg.solve(a, b)
-        except np.linalg.LinAlgError:
-            return np.full(b.shape, np.nan)
-
-    def _slogdet(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return np.linalg.slogdet(a)
+_exp, _log, _isfinite = math.exp, math.log, math.isfinite
 
 
 class IMMError(ValueError):
@@ -119,7 +109,8 @@ class IMM:
     """IMM over N >= 2 linear models x+ = A x + B u + w, y = C x + D u + v of one state dimension.
 
     ``models``: objects with attributes A, B, C, D, Q, R (e.g. :class:`AugmentedModel`).
-    Use :meth:`step` for a full cycle, or :meth:`predict` / :meth:`update` separately.
+    Use :meth:`step` for a full cycle, or :meth:`predict` / :meth:`update` separately
+    (:meth:`update_full`: the fast entry for a measurement with every row valid).
     """
 
     def __init__(
@@ -160,45 +151,90 @@ class IMM:
                 raise IMMError(f"model {j}: R must be symmetric positive definite")
         self.N, self.n, self.m, self.p = N, n, m_out, p_in
         self.Pi = transition_matrix(N, pi11, transition)
-        self._PiT = np.ascontiguousarray(self.Pi.T)
+        self._PiT_rows = self.Pi.T.tolist()  # PiT_rows[j][i] = pi_ij
         floor = float(prob_floor)
         if not (0.0 <= floor < 1.0 / N):
             raise IMMError(f"prob_floor must lie in [0, 1/N) = [0, {1.0 / N:.3g}), found {prob_floor!r}")
         self.prob_floor = floor
 
-        stack = {k: np.ascontiguousarray(np.stack([d[k] for d in mats])) for k in mats[0]}
-        self._A = stack["A"]
-        self._AT = np.ascontiguousarray(self._A.transpose(0, 2, 1))
-        self._B = stack["B"]
-        self._Q = 0.5 * (stack["Q"] + stack["Q"].transpose(0, 2, 1))
-        self._C_full, self._D_full, self._R_full = stack["C"], stack["D"], 0.5 * (stack["R"] + stack["R"].transpose(0, 2, 1))
+        st = {k: np.stack([d[k] for d in mats]) for k in mats[0]}
+        A, B, C, D = st["A"], st["B"], st["C"], st["D"]
+        Q = 0.5 * (st["Q"] + st["Q"].transpose(0, 2, 1))
+        R = 0.5 * (st["R"] + st["R"].transpose(0, 2, 1))
+        self._C_full, self._D_full, self._R_full = C, D, R
+        m, p = m_out, p_in
+        eye_n = np.broadcast_to(np.eye(n), (N, n, n))
+        eye_m = np.broadcast_to(np.eye(m), (N, m, m))
+        # constant stacked model matrices (the known input only enters through B u and D u)
+        self._BA = np.ascontiguousarray(np.concatenate([B, A], axis=2))  # (N, n, p+n)
+        # joint prediction of (y, x): G = [C A; A], Qy = [[C Q C' + R, C Q], [Q C', Q]]
+        G = np.concatenate([C @ A, A], axis=1)  # (N, m+n, n)
+        Qy = np.concatenate([np.concatenate([C @ Q @ C.transpose(0, 2, 1) + R, C @ Q], axis=2),
+                             np.concatenate([Q @ C.transpose(0, 2, 1), Q], axis=2)], axis=1)
+        self._GG = np.ascontiguousarray(np.concatenate([G, G], axis=2))  # (N, m+n, 2n)
+        self._GTQ = np.ascontiguousarray(np.concatenate([G.transpose(0, 2, 1), Qy], axis=1))  # (N, n+m+n, m+n)
+        self._CDI = np.ascontiguousarray(np.concatenate([-C, -D, eye_m], axis=2))  # (N, m, n+p+m)
+        # buffers (views are created once: a numpy view costs as much as a small operation)
+        self._XP = np.zeros((N, n + n * n))  # filtered [x | vec P]
+        self._Xf = self._XP[:, :n]
+        self._Pf = self._XP[:, n:].reshape(N, n, n)
+        self._XPflat = self._XP.reshape(-1)
+        self._ones = np.ones(self._XPflat.size)
+        self._Z0 = np.zeros((N, p + n + 2 * n * n))  # mixed [u | x0 | vec P0 | vec spread]
+        self._Z0mix = self._Z0[:, p : p + n + n * n]
+        self._Z0u = self._Z0[:, :p]
+        self._Z0x = self._Z0[:, p : p + n]
+        self._Z0ux = self._Z0[:, : p + n, None]
+        self._Z0PS = self._Z0[:, p + n :].reshape(N, 2 * n, n)  # [P0; spread]
+        self._spread = self._Z0[:, p + n + n * n :].reshape(N, n, n)
+        self._L = np.zeros((N, m + n, n + m + n))  # [G (P0 + spread) | I]
+        self._L[:, :, n:] = np.eye(m + n)
+        self._L_left = self._L[:, :, :n]
+        self._Zp = np.zeros((N, n + p + m))  # predicted [x | u | y]
+        self._Zpx = self._Zp[:, :n]
+        self._Zpx_col = self._Zp[:, :n, None]
+        self._Zp_tail = self._Zp[:, n:]
+        self._Zp_col = self._Zp[:, :, None]
+        # joint covariance of (y, x) and the residual: [[S, C P, nu], [P C', P, 0]]
+        self._J = np.zeros((N, m + n, m + n + 1))
+        self._J_main = self._J[:, :, : m + n]
+        self._J_S = self._J[:, :m, :m]
+        self._J_CP = self._J[:, :m, m : m + n]
+        self._J_PCT = self._J[:, m:, :m]
+        self._J_P = self._J[:, m:, m : m + n]
+        self._J_nu = self._J[:, :m, m + n :]
+        self._J_nu2 = self._J[:, :m, m + n]
+        self._Mj = np.zeros((N, n, m + n))  # [-K | I]: Joseph form [-K | I] J [-K | I]'
+        self._Mj[:, :, m:] = eye_n
+        self._Mj_K = self._Mj[:, :, :m]
+        self._MjT = self._Mj.transpose(0, 2, 1)
+        self._W = np.empty((N, m, m))  # -S^-1 by Cramer's rule
+        self._Wflat = self._W.reshape(-1)
+        self._T2 = np.empty((N, n, m + n + 1))
+        self._T2main = self._T2[:, :, : m + n]
+        self._T2Knu = self._T2[:, :, m + n]
+        self._Pn = np.empty((N, n, n))
+        self._PnT = self._Pn.transpose(0, 2, 1)
+        self._WT = np.empty((N, N))
+        self._WTflat = self._WT.reshape(-1)
+        self._WT3 = self._WT[:, :, None]
+        self._Dx = np.empty((N, N, n))
+        self._DxW = np.empty((N, N, n))
+        self._DxWT = self._DxW.transpose(0, 2, 1)
+        self._Xf_b = self._Xf[None, :, :]
+        self._Z0x_b = self._Z0x[:, None, :]
+        self._x = np.empty(n)
         self._eye = np.eye(n)
         self._masks: dict[bytes, tuple] = {}
 
-        # state
-        self.mu = np.empty(N)
-        self.X = np.empty((N, n))
-        self.P = np.empty((N, n, n))
-        # buffers
-        self._Xn = np.empty((N, n, 1))
-        self._Pn = np.empty((N, n, n))
-        self._IKC = np.empty((N, n, n))
-        self._T2 = np.empty((N, n, n))
-        self._WT = np.empty((N, N))
-        self._sqW = np.empty((N, N))
-        self.cbar = np.empty(N)
-        self._X0 = np.empty((N, n))
-        self._P0 = np.empty((N, n, n))
-        self._Dx = np.empty((N, N, n))
-        self._spread = np.empty((N, n, n))
-        self._Xp = np.empty((N, n, 1))
-        self._T1 = np.empty((N, n, n))
-        self._Bu = np.empty((N, n))
-        self._u = np.zeros(p_in)
-        self.x = np.empty(n)
-        self._ll = np.zeros((N, 1, 1))
+        # state (probabilities as Python floats)
+        self._mu: list[float] = [1.0 / N] * N
+        self._cbar: list[float] = list(self._mu)
+        self._mu_arr: np.ndarray | None = None
+        self._x_fresh = False
+        self._pred = False  # True: the current mode states are the (uncommitted) predictions
+        self._ll: list[float] = [0.0] * N
         self._klog2pi = 0.0
-        self._logmu = np.empty(N)
         self.counters = {"predictions": 0, "updates": 0, "prediction_only": 0, "rows_skipped": 0, "mode_update_rejected": 0,
                          "probability_update_skipped": 0}
         self.reset(mu0, x0, P0)
@@ -213,9 +249,9 @@ class IMM:
             mu = np.asarray(mu0, dtype=float).reshape(-1)
             if mu.shape != (N,) or not np.all(np.isfinite(mu)) or mu.min() < 0.0 or mu.sum() <= 0.0:
                 raise IMMError(f"mu0: expected {N} non-negative probabilities, found {mu0!r}")
-        self.mu[:] = mu / mu.sum()
-        np.maximum(self.mu, self.prob_floor, out=self.mu)
-        self.mu /= self.mu.sum()
+        mu = mu / mu.sum()
+        mu = np.maximum(mu, self.prob_floor)
+        mu /= mu.sum()
         x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
         if x.shape != (n,):
             raise IMMError(f"x0: expected {n} values, found shape {x.shape}")
@@ -223,14 +259,86 @@ class IMM:
         if P.shape != (n, n) or not np.all(np.isfinite(P)):
             raise IMMError(f"P0: expected a finite {n}x{n} matrix, found shape {P.shape}")
         P = 0.5 * (P + P.T)
-        self.X[:] = x
-        self.P[:] = P
-        self.x[:] = x
+        self._Xf[:] = x
+        self._Pf[:] = P
+        self._pred = False
+        self._set_mu(mu.tolist())
+        self._cbar = list(self._mu)  # an update before any prediction uses mu0 as the prior
         self._mixing_weights()
-        np.copyto(self.cbar, self.mu)  # an update before any prediction uses mu0 as the prior
+        self._cbar = list(self._mu)
+
+    # ------------------------------------------------------------------ state views
+    @property
+    def mu(self) -> np.ndarray:
+        """Mode probabilities (after predict: the predicted mu_j(k+1|k))."""
+        if self._mu_arr is None:
+            self._mu_arr = np.array(self._mu)
+        return self._mu_arr
+
+    @property
+    def mu_list(self) -> list[float]:
+        """The mode probabilities as Python floats (do not modify)."""
+        return self._mu
+
+    @property
+    def cbar(self) -> np.ndarray:
+        return np.array(self._cbar)
+
+    @property
+    def X(self) -> np.ndarray:
+        """Mode states (N, n): the predictions after predict, the updates after update."""
+        return self._Zpx if self._pred else self._Xf
+
+    @property
+    def P(self) -> np.ndarray:
+        """Mode covariances (N, n, n): the predictions after predict, the updates after update."""
+        return self._J_P if self._pred else self._Pf
+
+    @property
+    def x(self) -> np.ndarray:
+        """Combined state sum_j mu_j x_j."""
+        if not self._x_fresh:
+            np.matmul(self.mu, self.X, out=self._x)
+            self._x_fresh = True
+        return self._x
+
+    def x_at(self, i: int) -> float:
+        """Entry i of the combined state, sum_j mu_j x_j[i], as a Python float."""
+        return sum(map(mul, self._mu, self.X[:, i].tolist()))
+
+    def _set_mu(self, mu: list[float]) -> None:
+        self._mu = mu
+        self._mu_arr = None
+        self._x_fresh = False
+
+    def _commit_prediction(self) -> None:
+        """The predictions become the current (filtered) mode states."""
+        np.copyto(self._Xf, self._Zpx)
+        np.copyto(self._Pf, self._J_P)
+        self._pred = False
+
+    def _load_current(self) -> None:
+        """An update without a preceding predict updates the current mode states."""
+        np.copyto(self._Zpx, self._Xf)
+        P = self._Pf
+        CP = np.matmul(self._C_full, P)
+        self._J_P[...] = P
+        self._J_CP[...] = CP
+        self._J_PCT[...] = CP.transpose(0, 2, 1)
+        self._J_S[...] = np.matmul(CP, self._C_full.transpose(0, 2, 1)) + self._R_full
+        self._pred = True
+
+    def _mixing_weights(self) -> None:
+        """cbar = Pi' mu and the mixing weights WT[j, i] = pi_ij mu_i / cbar_j (table 7.1, step 1)."""
+        mu = self._mu
+        rows = [list(map(mul, row, mu)) for row in self._PiT_rows]
+        cbar = [max(sum(w), 1e-300) for w in rows]
+        wt = [v / c for w, c in zip(rows, cbar) for v in w]
+        self._cbar = cbar
+        self._WTflat[:] = wt
 
     def _mask_pieces(self, valid: np.ndarray) -> tuple:
-        """Measurement matrices and buffers for one pattern of valid rows (cached)."""
+        """Measurement matrices for one pattern of valid rows (cached)."""
         key = valid.tobytes()
         pieces = self._masks.get(key)
         if pieces is None:
@@ -238,26 +346,9 @@ class IMM:
             C = np.ascontiguousarray(self._C_full[:, rows, :])
             D = np.ascontiguousarray(self._D_full[:, rows, :])
             R = np.ascontiguousarray(self._R_full[:, rows][:, :, rows])
-            k = len(rows)
-            N, n = self.N, self.n
-            bufs = {
-                "CT": np.ascontiguousarray(C.transpose(0, 2, 1)),
-                "Du": np.empty((N, k)),
-                "S": np.empty((N, k, k)),
-                "rhs": np.empty((N, k, n + 1)),
-                "KR": np.empty((N, n, k)),
-            }
-            pieces = (None if k == self.m else rows, C, D, R, k * LOG_2PI, bufs)
+            pieces = (rows, C, D, R, len(rows) * LOG_2PI)
             self._masks[key] = pieces
         return pieces
-
-    def _mixing_weights(self) -> None:
-        """cbar = Pi' mu and the mixing weights WT[j, i] = pi_ij mu_i / cbar_j (table 7.1, step 1)."""
-        WT = self._WT
-        np.matmul(self._PiT, self.mu, out=self.cbar)
-        np.maximum(self.cbar, 1e-300, out=self.cbar)
-        np.multiply(self._PiT, self.mu, out=WT)
-        WT /= self.cbar[:, None]
 
     # ------------------------------------------------------------------ cycle
     def predict(self, u: Any = 0.0) -> None:
@@ -266,27 +357,81 @@ class IMM:
         Afterwards X, P hold the predictions x_j(k+1|k), P_j(k+1|k) and mu = cbar, which is also
         the result of a cycle without any valid measurement.
         """
-        WT, X0, P0, N, n = self._WT, self._X0, self._P0, self.N, self.n
+        if self._pred:  # predict after predict (missing samples): the predictions are the state
+            self._commit_prediction()
         self._mixing_weights()
-        np.matmul(WT, self.X, out=X0)
-        np.matmul(WT, self.P.reshape(N, n * n), out=P0.reshape(N, n * n))
-        # spread of the means: sum_i W_ij (x_i - x0_j)(x_i - x0_j)'
+        np.matmul(self._WT, self._XP, out=self._Z0mix)  # [x0_j | P0_j] = sum_i W_ji [x_i | P_i]
+        # spread of the means: sum_i W_ji (x_i - x0_j)(x_i - x0_j)'
         Dx = self._Dx
-        np.subtract(self.X[None, :, :], X0[:, None, :], out=Dx)  # Dx[j, i] = x_i - x0_j
-        np.sqrt(WT, out=self._sqW)
-        Dx *= self._sqW[:, :, None]
-        np.matmul(Dx.transpose(0, 2, 1), Dx, out=self._spread)
-        P0 += self._spread
-        # model-conditional prediction, written straight into X, P
-        self._u[:] = u
-        np.matmul(self._A, X0[:, :, None], out=self._Xp)
-        np.matmul(self._B, self._u, out=self._Bu)
-        np.add(self._Xp[:, :, 0], self._Bu, out=self.X)
-        np.matmul(self._A, P0, out=self._T1)
-        np.matmul(self._T1, self._AT, out=self.P)
-        self.P += self._Q
-        np.copyto(self.mu, self.cbar)
+        np.subtract(self._Xf_b, self._Z0x_b, out=Dx)  # Dx[j, i] = x_i - x0_j
+        np.multiply(Dx, self._WT3, out=self._DxW)
+        np.matmul(self._DxWT, Dx, out=self._spread)
+        # model-conditional prediction: [B | A] [u; x0], and the joint covariance of (y, x)
+        # G P0 G' + Qy = [[S, C P], [P C', P]] (P = A P0 A' + Q, S = C P C' + R) with
+        # P0 = mixed + spread: [G | G] [P0; spread] = G P0, then [G P0 | I] [G'; Qy]
+        self._Z0u[...] = u
+        np.matmul(self._BA, self._Z0ux, out=self._Zpx_col)
+        np.matmul(self._GG, self._Z0PS, out=self._L_left)
+        np.matmul(self._L, self._GTQ, out=self._J_main)
+        self._pred = True
+        self._set_mu(self._cbar)
         self.counters["predictions"] += 1
+
+    def update_full(self, y: Sequence[float], u: Any = 0.0) -> None:
+        """Measurement update with every row of y valid and finite (the common case, fast path).
+
+        ``y``: the m measurements as Python floats (e.g. a tuple); ``u``: the input u(k) for the
+        D-term. A non-finite value anywhere falls back to the general path (:meth:`update`).
+        """
+        m = self.m
+        if m > 2:
+            self.update(y, u)
+            return
+        if not self._pred:
+            self._load_current()
+        if self.p == 1:
+            self._Zp_tail[...] = (u, *y)
+        else:
+            self._Zp_tail[...] = [*np.asarray(u, dtype=float).reshape(-1).tolist(), *y]
+        np.matmul(self._CDI, self._Zp_col, out=self._J_nu)  # nu = y - C x - D u (table 7.1)
+        S = self._J_S.tolist()
+        NU = self._J_nu2.tolist()
+        ll = []
+        Wv: list[float] = []
+        try:
+            if m == 2:
+                for (s00, s01), (s10, s11) in S:  # closed-form 2x2 solve (Cramer's rule)
+                    det = s00 * s11 - s01 * s10
+                    Wv.extend((s11 / det, -s01 / det, -s10 / det, s00 / det))
+                    ll.append(_log(det))
+                for j, (n0, n1) in enumerate(NU):
+                    w0, w1, w2, w3 = Wv[4 * j : 4 * j + 4]
+                    ll[j] += n0 * (w0 * n0 + w1 * n1) + n1 * (w2 * n0 + w3 * n1)  # nu' S^-1 nu
+            else:
+                for ((s,),), (n0,) in zip(S, NU):
+                    Wv.append(1.0 / s)
+                    ll.append(_log(s) + n0 * n0 / s)
+        except (ValueError, ZeroDivisionError):  # det S <= 0
+            self._update_general(np.asarray(y, dtype=float).reshape(-1), u, np.ones(m, dtype=bool))
+            return
+        if not _isfinite(sum(ll)):
+            self._update_general(np.asarray(y, dtype=float).reshape(-1), u, np.ones(m, dtype=bool))
+            return
+        self._Wflat[:] = [-v for v in Wv]
+        # gain and Joseph-form covariance update
+        np.matmul(self._J_PCT, self._W, out=self._Mj_K)  # -K = -P C' S^-1
+        np.matmul(self._Mj, self._J, out=self._T2)  # [[-K | I] J | -K nu]
+        # [-K | I] J [-K | I]' = (I - K C) P (I - K C)' + K R K' (Joseph), symmetrized
+        np.matmul(self._T2main, self._MjT, out=self._Pn)
+        np.add(self._Pn, self._PnT, out=self._Pf)
+        np.multiply(self._XPflat, 0.5, out=self._XPflat)  # (x is written next)
+        np.subtract(self._Zpx, self._T2Knu, out=self._Xf)  # x + K nu
+        if not _isfinite(self._XPflat.dot(self._ones)):
+            self._update_general(np.asarray(y, dtype=float).reshape(-1), u, np.ones(m, dtype=bool))
+            return
+        self._pred = False
+        self._klog2pi = m * LOG_2PI
+        self._finish(ll)
 
     def update(self, y: Any, u: Any = 0.0, valid: Any = None) -> np.ndarray:
         """Measurement update with y(k), the D-term from u(k), probabilities and combination.
@@ -297,87 +442,90 @@ class IMM:
         y = np.asarray(y, dtype=float).reshape(-1)
         finite = np.isfinite(y)
         valid = finite if valid is None else (np.asarray(valid, dtype=bool).reshape(-1) & finite)
-        if not valid.all():
-            if not valid.any():
-                self.counters["prediction_only"] += 1
-                np.matmul(self.mu, self.X, out=self.x)
+        if valid.all():
+            if self.m <= 2:
+                self.update_full(y.tolist(), u)
                 return self.mu
-            self.counters["rows_skipped"] += int((~valid).sum())
-        rows, C, D, R, klog2pi, b = self._mask_pieces(valid)
-        n = self.n
-        Xp, Pp = self.X[:, :, None], self.P  # the predictions (X, P hold them after predict)
-        self._u[:] = u
-        rhs = b["rhs"]  # [C P | nu] = [(P C')' | nu], P symmetric
-        CP, nu = rhs[:, :, :n], rhs[:, :, n:]
-        nu0, Du = nu[:, :, 0], b["Du"]
-        np.matmul(C, Xp, out=nu)  # C x
-        np.matmul(D, self._u, out=Du)
-        nu0 += Du
-        np.subtract(y if rows is None else y[rows], nu0, out=nu0)  # nu = y - C x - D u (table 7.1)
-        S = b["S"]
-        np.matmul(C, Pp, out=CP)
-        np.matmul(CP, b["CT"], out=S)
-        S += R
-        sol = _solve(S, rhs)  # [K' | S^-1 nu]: a solve with S, never its inverse
-        sign, logdet = _slogdet(S)
-        KT = sol[:, :, :n]
-        K = KT.transpose(0, 2, 1)  # (N, n, k)
-        ll = self._ll  # nu' S^-1 nu + log det S, i.e. -2 log L_j - k log(2 pi)
-        np.matmul(nu.transpose(0, 2, 1), sol[:, :, n:], out=ll)
-        ll1 = ll[:, 0, 0]
-        ll1 += logdet
-        # state update and Joseph-form covariance update
-        Xn, Pn, IKC, T2, KR = self._Xn, self._Pn, self._IKC, self._T2, b["KR"]
-        np.matmul(K, nu, out=Xn)
-        Xn += Xp
-        np.matmul(K, C, out=IKC)
-        np.subtract(self._eye, IKC, out=IKC)
-        np.matmul(IKC, Pp, out=T2)
-        np.matmul(T2, IKC.transpose(0, 2, 1), out=Pn)
-        np.matmul(K, R, out=KR)
-        np.matmul(KR, KT, out=T2)
-        Pn += T2
-        np.add(Pn, Pn.transpose(0, 2, 1), out=T2)
-        np.multiply(T2, 0.5, out=Pn)
-        lm = self._logmu
-        np.multiply(ll1, -0.5, out=lm)  # log L_j up to a common constant
-        if sign.min() > 0.0 and math.isfinite(lm.sum() + Pn.sum() + Xn.sum()):
-            np.copyto(self.X, Xn[:, :, 0])
-            self.P, self._Pn = Pn, self.P  # swap the covariance buffers instead of copying
+        elif not valid.any():
+            self.counters["prediction_only"] += 1
+            if self._pred:
+                self._commit_prediction()
+            self._x_fresh = False
+            return self.mu
         else:
-            ok = (sign > 0.0) & np.isfinite(lm) & np.isfinite(Xn).all(axis=(1, 2)) & np.isfinite(Pn).all(axis=(1, 2))
-            if not ok.any():
-                return self._reject_all()
-            self.counters["mode_update_rejected"] += int((~ok).sum())
-            self.X[ok] = Xn[ok, :, 0]
-            self.P[ok] = Pn[ok]
-            lm[~ok] = -np.inf
-            ll1[~ok] = np.inf
-        self._klog2pi = klog2pi
-        # mode probabilities in the log domain, normalized with log-sum-exp (step 3)
-        lm += np.log(self.cbar)
-        lm -= lm.max()
-        mu = self.mu
-        np.exp(lm, out=mu)
-        mu /= mu.sum()
-        if mu.min() < self.prob_floor:
-            np.maximum(mu, self.prob_floor, out=mu)
-            mu /= mu.sum()
-        self.counters["updates"] += 1
-        np.matmul(mu, self.X, out=self.x)  # combination (step 4)
-        return mu
+            self.counters["rows_skipped"] += int((~valid).sum())
+        self._update_general(y, u, valid)
+        return self.mu
 
-    def _reject_all(self) -> np.ndarray:
+    def _update_general(self, y: np.ndarray, u: Any, valid: np.ndarray) -> None:
+        """Any pattern of valid rows (batched numpy solve / slogdet); rejects non-finite modes."""
+        if not self._pred:
+            self._load_current()
+        rows, C, D, R, klog2pi = self._mask_pieces(valid)
+        n = self.n
+        Xp, Pp = self._Zpx[:, :, None], self._J_P
+        uv = np.broadcast_to(np.asarray(u, dtype=float).reshape(-1), (self.p,))
+        nu = y[rows][None, :, None] - (np.matmul(C, Xp) + np.matmul(D, uv)[:, :, None])  # y - C x - D u
+        CP = np.matmul(C, Pp)
+        S = np.matmul(CP, C.transpose(0, 2, 1)) + R
+        sign, logdet = np.linalg.slogdet(S)
+        rhs = np.concatenate([CP, nu], axis=2)
+        try:
+            sol = np.linalg.solve(S, rhs)  # [K' | S^-1 nu]
+        except np.linalg.LinAlgError:
+            sol = np.full(rhs.shape, np.nan)
+            for j in range(self.N):
+                try:
+                    sol[j] = np.linalg.solve(S[j], rhs[j])
+                except np.linalg.LinAlgError:
+                    pass
+        KT = sol[:, :, :n]
+        K = KT.transpose(0, 2, 1)
+        ll = (np.matmul(nu.transpose(0, 2, 1), sol[:, :, n:])[:, 0, 0] + logdet)
+        Xn = Xp + np.matmul(K, nu)
+        IKC = self._eye - np.matmul(K, C)
+        Pn = np.matmul(np.matmul(IKC, Pp), IKC.transpose(0, 2, 1)) + np.matmul(np.matmul(K, R), KT)
+        Pn = 0.5 * (Pn + Pn.transpose(0, 2, 1))
+        with np.errstate(invalid="ignore"):
+            ok = (sign > 0.0) & np.isfinite(ll) & np.isfinite(Xn).all(axis=(1, 2)) & np.isfinite(Pn).all(axis=(1, 2))
+        if not ok.any():
+            self._reject_all()
+            return
+        self.counters["mode_update_rejected"] += int((~ok).sum())
+        self._commit_prediction()
+        self._Xf[ok] = Xn[ok, :, 0]
+        self._Pf[ok] = Pn[ok]
+        ll[~ok] = np.inf
+        self._klog2pi = klog2pi
+        self._finish(ll.tolist())
+
+    def _finish(self, ll: list[float]) -> None:
+        """Mode probabilities in the log domain, normalized with log-sum-exp (step 3); floor."""
+        self._ll = ll
+        lm = [_log(c) - 0.5 * v for c, v in zip(self._cbar, ll)]  # log(cbar_j L_j) up to a constant
+        top = max(lm)
+        e = [_exp(v - top) for v in lm]
+        s = sum(e)
+        mu = [v / s for v in e]
+        floor = self.prob_floor
+        if min(mu) < floor:
+            mu = [v if v > floor else floor for v in mu]
+            s = sum(mu)
+            mu = [v / s for v in mu]
+        self._set_mu(mu)
+        self.counters["updates"] += 1
+
+    def _reject_all(self) -> None:
         """No mode could be updated: keep the predictions and mu = cbar."""
         self.counters["mode_update_rejected"] += self.N
         self.counters["probability_update_skipped"] += 1
-        np.matmul(self.mu, self.X, out=self.x)
-        return self.mu
+        self._commit_prediction()
+        self._x_fresh = False
 
     @property
     def log_likelihoods(self) -> np.ndarray:
         """log L_j of the last measurement update (table 7.1, step 3)."""
-        return -0.5 * (self._ll[:, 0, 0] + self._klog2pi)
+        return -0.5 * (np.array(self._ll) + self._klog2pi)
 
     def step(self, u_prev: Any, y: Any, u: Any, valid: Any = None) -> np.ndarray:
         """One IMM cycle: predict with u(k-1), update with y(k) and u(k)."""
@@ -388,10 +536,12 @@ class IMM:
     @property
     def covariance(self) -> np.ndarray:
         """Combined covariance sum_j mu_j (P_j + (x - x_j)(x - x_j)')."""
-        d = self.X - self.x
-        P = np.tensordot(self.mu, self.P, axes=1) + (d.T * self.mu) @ d
+        mu, X = self.mu, self.X
+        d = X - self.x
+        P = np.tensordot(mu, self.P, axes=1) + (d.T * mu) @ d
         return 0.5 * (P + P.T)
 
     @property
     def most_likely(self) -> int:
-        return int(np.argmax(self.mu))
+        mu = self._mu
+        return max(range(self.N), key=mu.__getitem__)

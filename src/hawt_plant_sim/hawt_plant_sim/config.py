@@ -92,13 +92,20 @@ _KF = {
     "P0_x": _nonneg(1.0e-6),
     "P0_vw": _nonneg(1.0),
     "P0_sigma": _nonneg(1.0e-2),
-    "detector": _choice("threshold", ("threshold", "derivative", "cusum")),
+    # default: likelihood-ratio CUSUM on (sigma_hat, z), threshold from a target MTBFA (detectors.py)
+    "detector": _choice("cusum", ("threshold", "derivative", "cusum", "cusum_z")),
     "threshold_raise": _unit(0.8),
     "threshold_clear": _unit(0.9),
     "hold": _nonneg(0.5),
     "derivative_threshold": _num(-1.0, lambda v: v < 0, "a negative number [1/s]"),
-    "cusum_shift": _pos(0.2),  # sigma shift to detect (1 -> 0.8)
-    "cusum_mtbfa_hours": _pos(1000.0),  # target mean time between false alarms [h]
+    "cusum_shift": _pos(1.0 / 3.0),  # sigma shift to detect (1 -> 2/3)
+    "cusum_mtbfa_hours": _pos(30.0),  # target mean time between false alarms [h] (measured MTBFA is 15-40x larger)
+    # fault-free calibration constants (calibration.py; 60 h at standard noise, Psi 2e-4, Q_vw 0.08)
+    "cusum_beta": _pos(119.0),
+    "cusum_z_var": _pos(0.236),
+    "cusum_mean_vsg": _pos(2.0e-4),
+    "cusum_warmup": _nonneg(30.0),  # s without evidence while the filter settles
+    "cusum_h": _num(None, lambda v: v > 0, "a positive number or null (derived)", nullable=True),
     "cusum_z_shift": _pos(1.0),  # shift of the normalized sigma increment to detect
     "cusum_lrv": _pos(0.25),  # long-run variance of that increment (fault-free calibration)
     "derivative_hold": _nonneg(0.0),

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 from filterpy.kalman import KalmanFilter as FP
 from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
@@ -42,6 +44,45 @@ def test_agrees_with_filterpy():
                 ours.time_update()
             assert np.allclose(ours.x, fp.x[:, 0], rtol=1e-9, atol=1e-9 * (1 + np.abs(fp.x).max()))
             assert np.allclose(ours.P, fp.P, rtol=1e-9, atol=1e-12)
+
+
+def test_fused_step_all_models_and_watch_post_agree_with_filterpy():
+    """siso/mimo, wind/wind_sigma, diagonal and general Q; fused and general steps interleaved."""
+    for meas in ("siso", "mimo"):
+        for with_sigma in (True, False):
+            for q_x in (0.0, 1e-7):
+                m = augment(pieces_for(CFG).series_d, meas, 0.08, r_smn(CFG, meas), with_sigma=with_sigma, Psi=2e-4, Q_x=q_x)
+                if q_x:
+                    m = dataclasses.replace(m, Q=m.Q + 1e-9 * (np.eye(m.n, k=1) + np.eye(m.n, k=-1)))  # non-diagonal Q
+                x0 = np.zeros(m.n)
+                if with_sigma:
+                    x0[-1] = 1.0
+                ours = AugmentedKalman(m, x0, _p0(m))
+                ours.watch = (m.wind_index,) + ((m.sigma_index,) if with_sigma else ())
+                nm = m.C.shape[0]
+                fp = FP(m.n, nm)
+                fp.x, fp.P, fp.Q, fp.R = x0.reshape(-1, 1).copy(), _p0(m), m.Q.copy(), m.R.copy()
+                rng = np.random.default_rng(2)
+                for k in range(200):
+                    u = 0.02 * rng.standard_normal()
+                    y = (np.array([0.006, 0.011]) * rng.standard_normal(2))[:nm]
+                    A, B, C, D = m.at(u)
+                    fp.H = C
+                    fp.update(y.reshape(nm, 1) - D)
+                    post = [(fp.x[i, 0], fp.P[i, i]) for i in ours.watch]
+                    fp.F = A
+                    fp.predict(u=np.array([[1.0]]), B=B)
+                    if k % 5 == 4:
+                        ours.set_input(u)
+                        ours.measurement_update(y)
+                        ours.time_update()
+                    else:
+                        ours.fast_step(u, y.tolist())
+                        for (xi, pii, _dx, _v), (xr, pr) in zip(ours.watch_post, post):
+                            assert abs(xi - xr) < 1e-9 * (1 + abs(xr)) and abs(pii - pr) < 1e-9 * (1 + abs(pr))
+                    assert np.allclose(ours.x, fp.x[:, 0], rtol=1e-9, atol=1e-9 * (1 + np.abs(fp.x).max()))
+                    assert np.allclose(ours.P, fp.P, rtol=1e-9, atol=1e-12)
+                    assert np.array_equal(ours.P, ours.P.T)
 
 
 def test_masked_row_and_prediction_only():

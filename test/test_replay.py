@@ -7,11 +7,12 @@ import sys
 
 import numpy as np
 import pytest
-from hawt_bringup.bag import BagWriter
+from hawt_bringup.bag import BagReader, BagWriter
 from hawt_bringup.bag_summary import topic_series
-from hawt_bringup.cdr import encode_float64
+from hawt_bringup.cdr import decode_imu_linear_acceleration, decode_joint_state, encode_float64, encode_imu, encode_joint_state
 from hawt_bringup.launch import launch
-from hawt_bringup.replay import ReplayError, replay
+from hawt_bringup.replay import ReplayError, _FixedLayout, _imu_nodding, _joint_value, alarm_cdr, encode_alarm, replay
+from hawt_fdi_kf.alarm import ERROR, OK, WARN, AlarmState
 from hawt_plant_sim.config import load_scenario
 
 
@@ -34,6 +35,69 @@ def test_replay_equals_live_to_the_last_bit(live_bag, tmp_path):
         np.testing.assert_array_equal(v_live, v_rep)
         np.testing.assert_array_equal(t_rep, np.arange(400) * 100_000_000)
     assert np.all(np.isfinite(v_live))
+    # every output message payload byte for byte (live log times are receive times; the alarms are
+    # checked against rclpy's serialization in test_alarm_encoder_equals_rclpy: the live recording
+    # can miss the last latched one and carries input counters that depend on the arrival order)
+    with BagReader(bag) as live, BagReader(tmp_path / "out") as rep:
+        for topic in ("/wt01/fdi/kf/innovation", "/wt01/fdi/kf/wind_speed_std", "/wt01/fdi/kf/pitch_gain", "/wt01/fdi/kf/wind_speed"):
+            a = [d for _, _, _, d in live.messages([topic])]
+            b = [d for _, _, _, d in rep.messages([topic])]
+            assert len(a) == 400 and a == b, topic
+
+
+def _same_diagnostics(a: bytes, b: bytes) -> bool:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    return len(a) == len(b) and deserialize_message(a, DiagnosticArray) == deserialize_message(b, DiagnosticArray)
+
+
+def test_kf_output_topics_are_the_nodes():
+    from hawt_bringup.replay import KF_INNOVATION_KEYS, KF_SCALARS
+    from hawt_fdi_kf.kf_node import INNOVATION_KEYS, SCALARS
+
+    from hawt_fdi_kf import topics as KT
+
+    assert {k: getattr(KT, t) for k, t in KF_SCALARS.items()} == SCALARS and KF_INNOVATION_KEYS == INNOVATION_KEYS
+
+
+def test_alarm_encoder_equals_rclpy():
+    """Same length and fields as rclpy's serialization (whose padding bytes are uninitialized; ours are 0)."""
+    states = [
+        AlarmState(),
+        AlarmState(WARN, "pitch_gain", 0.7123456, 12.3, "CUSUM 3.21 > 2.00", "cusum"),
+        AlarmState(ERROR, "pitch_gain", 0.5, 155.2, "sigma_hat 0.500 < 0.8", "threshold"),
+        AlarmState(OK, "none", float("nan"), None, "no fault \u00e9", "derivative"),
+    ]
+    counters = [{}, {"released": 3000, "samples": 12, "resets": 0}, {"a": 1, "bb": 22, "ccc": 333}]
+    for k, st in enumerate(states):
+        for name in ("wt01/kf_estimator", "x", "ab", "abc"):
+            for c in counters:
+                stamp = 1_234_567_890_123 + 7 * k
+                ours = encode_alarm(stamp, name, st, c)
+                assert _same_diagnostics(ours, alarm_cdr(stamp, name, st, c))
+                assert ours == encode_alarm(stamp, name, st, c)  # deterministic
+
+
+def test_fixed_layout_readers_equal_generic_decoders():
+    msgs = [encode_joint_state(10 * k, "", ["rotor"], velocity=[0.1 * k]) for k in range(5)]
+    msgs += [encode_joint_state(100, "f", ["a", "rotor"], [1.0, 2.0], [3.0, 4.0])]  # layout change
+    msgs += [encode_joint_state(110, "f", ["a", "rotor"], [1.5, 2.5], [3.5, 4.5])]
+    msgs += [encode_joint_state(120, "", ["pitch"], velocity=[1.0])]  # joint absent: NaN
+    msgs += [encode_joint_state(130 + k, "", ["rotor"], [9.0], [0.5 * k]) for k in range(3)]
+    for field in (0, 1):
+        cache = _FixedLayout(True)
+        for data in msgs:
+            stamp, names, pos, vel, _e = decode_joint_state(data)
+            arr = (pos, vel)[field]
+            ref = arr[names.index("rotor")] if "rotor" in names and len(arr) > names.index("rotor") else float("nan")
+            got = _joint_value(data, "rotor", field, cache)
+            assert got[0] == stamp and (got[1] == ref or (np.isnan(ref) and np.isnan(got[1])))
+    cache = _FixedLayout(False)
+    imus = [encode_imu(5 * k, "tower", [0.01 * k, 0.2, 0.3], [0.1] * 9) for k in range(4)] + [encode_imu(99, "tower_long", [1.5, 0, 0])]
+    for data in imus:
+        stamp, acc = decode_imu_linear_acceleration(data)
+        assert _imu_nodding(data, cache) == (stamp, acc[0])
 
 
 def test_missing_topic_and_wrong_type(tmp_path):

@@ -57,6 +57,18 @@ _chunk_head = struct.Struct("<QQQI")
 _hiqq = struct.Struct("<HIQQ")
 
 
+_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: ~10x faster on metadata.yaml
+_Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def _load(text: str):
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a safe loader
+
+
+def _dump(data, **kwargs) -> str:
+    return yaml.dump(data, Dumper=_Dumper, **kwargs)
+
+
 class BagError(Exception):
     """A bag that cannot be written or read; the message says what was expected and found."""
 
@@ -101,7 +113,7 @@ def offered_qos_profiles(qos_class: str) -> list[dict]:
 
 def offered_qos_yaml(qos_class: str) -> str:
     """``offered_qos_profiles`` as the YAML string stored in the MCAP channel metadata."""
-    return yaml.safe_dump(offered_qos_profiles(qos_class), default_flow_style=False, sort_keys=False).strip()
+    return _dump(offered_qos_profiles(qos_class), default_flow_style=False, sort_keys=False).strip()
 
 
 def _parse_qos(value) -> list[dict]:
@@ -109,7 +121,7 @@ def _parse_qos(value) -> list[dict]:
         return []
     if isinstance(value, str):
         try:
-            value = yaml.safe_load(value)
+            value = _load(value)
         except yaml.YAMLError as exc:
             raise BagError(f"offered_qos_profiles: expected YAML, found unparsable text ({exc})") from None
     if not isinstance(value, list) or not all(isinstance(x, dict) for x in value):
@@ -281,7 +293,7 @@ class BagWriter:
             self._schema_records.append(rec)
             records += rec
         cid = len(self._topics) + 1
-        meta = {"offered_qos_profiles": yaml.safe_dump(qos, default_flow_style=False, sort_keys=False).strip(), "topic_type_hash": rihs}
+        meta = {"offered_qos_profiles": _dump(qos, default_flow_style=False, sort_keys=False).strip(), "topic_type_hash": rihs}
         rec = _record(OP_CHANNEL, _u16.pack(cid) + _u16.pack(self._schemas[msgtype]) + _str(name) + _str("cdr") + _map_ss(meta))
         self._channel_records.append(rec)
         records += rec
@@ -421,7 +433,7 @@ class BagWriter:
         try:
             self._flush_chunk()
             info = self.metadata()
-            info_yaml = yaml.safe_dump(info, default_flow_style=False, sort_keys=False)
+            info_yaml = _dump(info, default_flow_style=False, sort_keys=False)
             meta_offset = self._pos
             meta_rec = _record(OP_METADATA, _str("rosbag2") + _map_ss({"serialized_metadata": info_yaml}))
             self._out(meta_rec)
@@ -461,7 +473,7 @@ class BagWriter:
         finally:
             self._fh.close()
         tmp = self.path / (METADATA_FILE + ".tmp")
-        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, default_flow_style=False, sort_keys=False))
+        tmp.write_text(_dump({"rosbag2_bagfile_information": info}, default_flow_style=False, sort_keys=False))
         tmp.replace(self.path / METADATA_FILE)
 
     def __enter__(self) -> BagWriter:
@@ -574,7 +586,7 @@ class BagReader:
 
     def _load_metadata(self, meta_path: Path) -> dict | None:
         try:
-            doc = yaml.safe_load(meta_path.read_text())
+            doc = _load(meta_path.read_text())
         except (yaml.YAMLError, UnicodeDecodeError) as exc:
             self._warn(f"metadata.yaml is not valid YAML ({exc.__class__.__name__}); ignoring it")
             return None

@@ -9,6 +9,7 @@ bit-for-bit those the live node published.
 
 from __future__ import annotations
 
+import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,7 @@ from hawt_fdi_kf.pairing import Pairer
 
 from hawt_bringup.bag import BagError, BagReader, BagWriter
 from hawt_bringup.cdr import (
+    CDR_LE,
     CdrError,
     decode_imu_linear_acceleration,
     decode_joint_state,
@@ -63,6 +65,12 @@ def find_namespace(topics: dict[str, str]) -> str:
     return found[0] or "/"
 
 
+# the outputs of hawt_fdi_kf.kf_node (SCALARS: key -> topic name in hawt_fdi_kf.topics, and
+# INNOVATION_KEYS), repeated here so that a replay does not import rclpy (test/test_replay.py checks them)
+KF_SCALARS = {"wind_speed": "KF_WIND", "wind_speed_std": "KF_WIND_STD", "pitch_gain": "KF_GAIN", "pitch_gain_std": "KF_GAIN_STD"}
+KF_INNOVATION_KEYS = ("innovation_rotor_speed", "innovation_acc_nodding")
+
+
 class _Outputs:
     """Encodes an estimator's outputs to the live node's topics."""
 
@@ -70,12 +78,11 @@ class _Outputs:
         self.writer = writer
         self.ns = ns
         if kind == "kf":
-            from hawt_fdi_kf.kf_node import INNOVATION_KEYS, SCALARS
-            from hawt_fdi_kf.topics import KF_ALARM, KF_INNOVATION
+            from hawt_fdi_kf import topics as KT
 
-            self.scalars = [(T.resolve(ns, t), key) for key, t in SCALARS.items()]
-            self.arrays = [(T.resolve(ns, KF_INNOVATION), list(INNOVATION_KEYS), ["rotor_speed", "acc_nodding"])]
-            self.alarm = T.resolve(ns, KF_ALARM)
+            self.scalars = [(T.resolve(ns, getattr(KT, t)), key) for key, t in KF_SCALARS.items()]
+            self.arrays = [(T.resolve(ns, KT.KF_INNOVATION), list(KF_INNOVATION_KEYS), ["rotor_speed", "acc_nodding"])]
+            self.alarm = T.resolve(ns, KT.KF_ALARM)
             self.status_name = f"{ns.strip('/')}/kf_estimator"
         else:
             from hawt_fdi_imm.topics import imm_topics
@@ -90,35 +97,170 @@ class _Outputs:
             self.status_name = f"{ns.strip('/')}/imm_{k}"
         for name, _ in self.scalars:
             writer.add_topic(name, "std_msgs/msg/Float64", "stream")
-        for name, _, _ in self.arrays:
+        # Float64MultiArray with a fixed layout: the constant head and n doubles, one struct.pack
+        self._array_structs = []
+        for name, keys, labels in self.arrays:
             writer.add_topic(name, "std_msgs/msg/Float64MultiArray", "stream")
+            n = len(keys)
+            dims = [(",".join(labels), n, n)]
+            head = encode_float64_multi_array([0.0] * n, dims)[: -8 * n or None]
+            st = struct.Struct(f"<{len(head)}s{n}d")
+            probe = [float(j) + 0.5 for j in range(n)]
+            assert st.pack(head, *probe) == encode_float64_multi_array(probe, dims)
+            self._array_structs.append((name, tuple(keys), head, st.pack))
         writer.add_topic(self.alarm, "diagnostic_msgs/msg/DiagnosticArray", "state")
         writer.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "diagnostics")
         self.throttle = AlarmThrottle()
         self.count = 0
 
-    def write(self, out: Any, counters: dict[str, int]) -> None:
+    def write(self, out: Any, counters) -> None:
+        """``counters``: a dict, or a function returning it (called only when the alarm is due)."""
         t = out.stamp_ns
         w = self.writer.write
+        values = out.values
         for name, key in self.scalars:
-            w(name, t, encode_float64(out.values[key]))
-        for name, keys, labels in self.arrays:
-            n = len(keys)
-            w(name, t, encode_float64_multi_array([out.values[k] for k in keys], [(",".join(labels), n, n)]))
+            w(name, t, encode_float64(values[key]))
+        for name, keys, head, pack in self._array_structs:
+            w(name, t, pack(head, *[values[k] for k in keys]))
         self.count += len(self.scalars) + len(self.arrays)
         if self.throttle.due(t, out.alarm):
-            data = alarm_cdr(t, self.status_name, out.alarm, counters)
+            data = encode_alarm(t, self.status_name, out.alarm, counters() if callable(counters) else counters)
             w(self.alarm, t, data)
             w("/diagnostics", t, data)
             self.count += 2
 
 
 def alarm_cdr(stamp: int, name: str, alarm: Any, counters: dict[str, int]) -> bytes:
-    """The live node's alarm DiagnosticArray, serialized as rclpy does."""
+    """The live node's alarm DiagnosticArray, serialized by rclpy (the reference of :func:`encode_alarm`)."""
     from hawt_fdi_kf.fdi_node import alarm_message
     from rclpy.serialization import serialize_message
 
     return bytes(serialize_message(alarm_message(stamp, name, alarm, counters)))
+
+
+_u32 = struct.Struct("<I")
+_stamp = struct.Struct("<iI")
+
+
+def _cdr_string(buf: bytearray, s: str) -> None:
+    b = s.encode()
+    buf += b"\x00" * (-len(buf) % 4)  # 4-alignment (absolute == relative to the 4-byte encapsulation)
+    buf += _u32.pack(len(b) + 1)
+    buf += b
+    buf += b"\x00"
+
+
+def encode_alarm(stamp: int, name: str, alarm: Any, counters: dict[str, int]) -> bytes:
+    """:func:`alarm_cdr` without rclpy: the DiagnosticArray of ``fdi_node.alarm_message`` (one
+    DiagnosticStatus, the alarm's key values then the counters, empty frame_id and hardware_id) in
+    CDR, byte for byte what rclpy serializes (checked by test/test_replay.py)."""
+    values = alarm.key_values()
+    for key, v in counters.items():
+        values[key] = str(v)
+    sec, nsec = divmod(int(stamp), 1_000_000_000)
+    buf = bytearray(CDR_LE)
+    buf += _stamp.pack(sec, nsec)
+    _cdr_string(buf, "")  # header.frame_id
+    buf += b"\x00" * (-len(buf) % 4)
+    buf += _u32.pack(1)  # status: one DiagnosticStatus
+    buf += bytes([alarm.level])
+    _cdr_string(buf, name)
+    _cdr_string(buf, alarm.message)
+    _cdr_string(buf, "")  # hardware_id
+    buf += b"\x00" * (-len(buf) % 4)
+    buf += _u32.pack(len(values))
+    for key, v in values.items():
+        _cdr_string(buf, key)
+        _cdr_string(buf, str(v))
+    return bytes(buf)
+
+
+_NS = 1_000_000_000
+_stamp_len = struct.Struct("<iII")
+_f64 = struct.Struct("<d")
+
+
+def _js_offsets(data: bytes) -> tuple[tuple[int, int], tuple[int, int]]:
+    """((start, count) of position, (start, count) of velocity) of a JointState already decoded
+    without error by :func:`decode_joint_state` (same walk through the CDR layout)."""
+    _, _, flen = _stamp_len.unpack_from(data, 4)
+    pos = 16 + flen
+    pos += -pos % 4
+    (count,) = _u32.unpack_from(data, pos)
+    pos += 4
+    for _ in range(count):
+        pos += -pos % 4
+        (n,) = _u32.unpack_from(data, pos)
+        pos += 4 + n
+    arrays = []
+    for _ in range(2):
+        pos += -pos % 4
+        (n,) = _u32.unpack_from(data, pos)
+        pos += 4
+        if n:
+            pos += -(pos - 4) % 8
+        arrays.append((pos, n))
+        pos += 8 * n
+    return arrays[0], arrays[1]
+
+
+class _FixedLayout:
+    """Stamp and one double of messages that repeat the layout of a previous one.
+
+    A message whose bytes equal the learned one everywhere except in the stamp and the wanted
+    double (``check_suffix``), or except in the stamp and the double block (Imu: only the bytes up
+    to the doubles and the length are compared), has that one's layout, so the value is read at
+    the learned offset: the same numbers the generic decoder returns, without walking the layout.
+    """
+
+    __slots__ = ("n", "head", "prefix", "off", "suffix", "check_suffix")
+
+    def __init__(self, check_suffix: bool) -> None:
+        self.n = -1
+        self.check_suffix = check_suffix
+        self.head = self.prefix = self.suffix = b""
+        self.off = 12
+
+    def learn(self, data: bytes, off: int, end: int) -> None:
+        self.n = len(data)
+        self.head = data[:4]
+        self.prefix = data[12:off]
+        self.off = off
+        self.suffix = data[end:] if self.check_suffix else b""
+
+    def read(self, data: bytes) -> tuple[int, float] | None:
+        off = self.off
+        if len(data) == self.n and data[12:off] == self.prefix and data[:4] == self.head and (not self.check_suffix or data[off + 8:] == self.suffix):
+            sec, nsec = _stamp.unpack_from(data, 4)
+            return sec * _NS + nsec, _f64.unpack_from(data, off)[0]
+        return None
+
+
+def _joint_value(data: bytes, joint: str, field: int, cache: _FixedLayout) -> tuple[int, float]:
+    """(stamp, position (field 0) or velocity (field 1) of ``joint``; NaN if absent)."""
+    got = cache.read(data)
+    if got is not None:
+        return got
+    stamp, names, pos, vel, _e = decode_joint_state(data)
+    arr = (pos, vel)[field]
+    if joint in names and len(arr) > names.index(joint):
+        i = names.index(joint)
+        start, _n = _js_offsets(data)[field]
+        cache.learn(data, start + 8 * i, start + 8 * i + 8)
+        return stamp, arr[i]
+    return stamp, float("nan")
+
+
+def _imu_nodding(data: bytes, cache: _FixedLayout) -> tuple[int, float]:
+    got = cache.read(data)
+    if got is not None:
+        return got
+    stamp, acc = decode_imu_linear_acceleration(data)
+    (flen,) = _u32.unpack_from(data, 12)
+    pos = 16 + flen
+    pos += -(pos - 4) % 8
+    cache.learn(data, pos + 25 * 8, pos + 26 * 8)  # linear_acceleration.x is double 25 of 37
+    return stamp, acc[0]
 
 
 def make_estimator(kind: str, cfg: dict[str, Any]) -> Any:
@@ -156,29 +298,30 @@ def replay(bag: str | Path, kind: str, cfg: dict[str, Any], out: str | Path | No
             rotor, tower, command = (T.resolve(ns, n) for n in INPUTS)
             with BagWriter(out) as writer:
                 outputs = _Outputs(kind, ns, estimator, writer)
+                write, step = outputs.write, estimator.step
+                add_rotor, add_tower, add_command = pairer.add_rotor_speed, pairer.add_tower_acceleration, pairer.add_pitch_command
+                c_rotor, c_tower, c_command = _FixedLayout(True), _FixedLayout(False), _FixedLayout(True)
+                rotor_joint, pitch_joint = T.ROTOR_JOINT, T.PITCH_JOINT
+
+                def counters() -> dict[str, int]:
+                    return {**pairer.counters, **estimator.counters}
+
                 for topic, _typ, _t, data in reader.messages(list(wanted)):
                     n_in += 1
                     try:
                         if topic == rotor:
-                            stamp, names, _p, vel, _e = decode_joint_state(data)
-                            value = vel[names.index(T.ROTOR_JOINT)] if T.ROTOR_JOINT in names and len(vel) > names.index(T.ROTOR_JOINT) else float("nan")
-                            ready = pairer.add_rotor_speed(stamp, value)
+                            ready = add_rotor(*_joint_value(data, rotor_joint, 1, c_rotor))
                         elif topic == tower:
-                            stamp, acc = decode_imu_linear_acceleration(data)
-                            ready = pairer.add_tower_acceleration(stamp, acc[0])
+                            ready = add_tower(*_imu_nodding(data, c_tower))
                         else:
-                            stamp, names, pos, _v, _e = decode_joint_state(data)
-                            value = pos[names.index(T.PITCH_JOINT)] if T.PITCH_JOINT in names and len(pos) > names.index(T.PITCH_JOINT) else float("nan")
-                            ready = pairer.add_pitch_command(stamp, value)
+                            ready = add_command(*_joint_value(data, pitch_joint, 0, c_command))
                     except CdrError as exc:
                         raise ReplayError(f"topic {topic!r}: message {n_in} is not a valid {_typ}: {exc}") from None
                     for sample in ready:
-                        o = estimator.step(sample)
-                        outputs.write(o, {**pairer.counters, **estimator.counters})
+                        write(step(sample), counters)
                         n_samples += 1
                 for sample in pairer.flush():
-                    o = estimator.step(sample)
-                    outputs.write(o, {**pairer.counters, **estimator.counters})
+                    write(step(sample), counters)
                     n_samples += 1
     except BagError as exc:
         raise ReplayError(str(exc)) from None

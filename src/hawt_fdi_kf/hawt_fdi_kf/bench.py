@@ -31,9 +31,26 @@ def _median_block_us(step, n_steps: int, block: int) -> float:
     return float(np.median(times) * 1e6)
 
 
+def _interleaved_median_block_us(steps, n_steps: int, block: int) -> list[float]:
+    """Median microseconds per step of each of ``steps``, run over the same inputs in alternating
+    blocks of ``block`` steps (A block, B block, A block, ...), so that a change of machine load
+    during the run affects all of them alike."""
+    times: list[list[float]] = [[] for _ in steps]
+    k = 0
+    while k + block <= n_steps:
+        for j, step in enumerate(steps):
+            t0 = time.perf_counter()
+            for i in range(k, k + block):
+                step(i)
+            times[j].append((time.perf_counter() - t0) / block)
+        k += block
+    return [float(np.median(t) * 1e6) for t in times]
+
+
 def bench_filter(n_steps: int = 20000, block: int = 100, cfg: dict[str, Any] | None = None) -> dict[str, float]:
     """Median microseconds per step (over blocks of ``block`` steps) of our filter and filterpy's,
-    both on the 12-state wind_sigma MIMO model with A(k), C(k) rebuilt every step from u(k)."""
+    both on the 12-state wind_sigma MIMO model with A(k), C(k) rebuilt every step from u(k) and the
+    same inputs, run in alternating blocks (see :func:`_interleaved_median_block_us`)."""
     from filterpy.kalman import KalmanFilter as FPKalman
 
     cfg = cfg or load_scenario(None)
@@ -64,8 +81,7 @@ def bench_filter(n_steps: int = 20000, block: int = 100, cfg: dict[str, Any] | N
         fp.F = A
         fp.predict()
 
-    us_ours = _median_block_us(step_ours, n_steps, block)
-    us_fp = _median_block_us(step_fp, n_steps, block)
+    us_ours, us_fp = _interleaved_median_block_us([step_ours, step_fp], n_steps, block)
     diff = float(np.max(np.abs(ours.x - fp.x[:, 0])))
     return {
         "n_steps": float(n_steps),

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -22,9 +22,11 @@ from hawt_fdi_kf.detectors import make_detector
 from hawt_fdi_kf.kalman import AugmentedKalman
 
 
-@dataclass(frozen=True)
-class Sample:
-    """One paired sample, absolute values as on the topics (NaN = missing/bad)."""
+class Sample(NamedTuple):
+    """One paired sample, absolute values as on the topics (NaN = missing/bad).
+
+    Immutable; a NamedTuple rather than a frozen dataclass because it is built once per sample on
+    the replay hot path (a frozen dataclass costs a microsecond per construction)."""
 
     stamp_ns: int
     rotor_speed: float  # rad/s
@@ -32,8 +34,9 @@ class Sample:
     pitch_command: float  # rad; NaN -> the last valid command is used
 
 
-@dataclass(frozen=True)
-class Output:
+class Output(NamedTuple):
+    """One estimator output (immutable, see :class:`Sample` for the choice of NamedTuple)."""
+
     stamp_ns: int
     values: dict[str, float]
     alarm: AlarmState
@@ -92,39 +95,45 @@ class KFEstimator:
     def step(self, sample: Sample) -> Output:
         c = self.counters
         c["samples"] += 1
-        t = sample.stamp_ns * 1e-9
-        if self._last_stamp is not None and sample.stamp_ns <= self._last_stamp:
+        stamp = sample.stamp_ns
+        if self._last_stamp is not None and stamp <= self._last_stamp:
             c["out_of_order"] += 1
-        self._last_stamp = sample.stamp_ns
-        if _finite(sample.pitch_command):
-            u = float(sample.pitch_command) - self.theta_bar
+        self._last_stamp = stamp
+        t = stamp * 1e-9
+        pc = sample.pitch_command
+        if _finite(pc):
+            u = float(pc) - self.theta_bar
             self.last_u = u
         else:
             u = self.last_u
             c["command_held"] += 1
-        raw = [sample.rotor_speed, sample.acc_nodding] if self.mimo else [sample.rotor_speed]
-        ok = [_finite(v) for v in raw]
-        if not all(ok):
+        kf = self.kf
+        rs, acc = sample.rotor_speed, sample.acc_nodding
+        mimo = self.mimo
+        if _finite(rs) and (not mimo or _finite(acc)):
+            # all rows valid (the common case): the fused filter step
+            kf.fast_step(u, [float(rs) - self.Omega_bar, float(acc)] if mimo else [float(rs) - self.Omega_bar])
+            updated = ok0 = ok1 = True
+            c["updates"] += 1
+        else:
+            raw = [rs, acc] if mimo else [rs]
+            ok = [_finite(v) for v in raw]
             if any(isinstance(v, float) and math.isnan(v) for v in raw):
                 c["skipped_missing"] += 1
             else:
                 c["skipped_nonfinite"] += 1
-        y = [float(v) if good else 0.0 for v, good in zip(raw, ok)]
-        if ok[0]:
-            y[0] -= self.Omega_bar
-        kf = self.kf
-        if all(ok):
-            kf.fast_step(u, y)
-            updated = True
-        else:
+            y = [float(v) if good else 0.0 for v, good in zip(raw, ok)]
+            if ok[0]:
+                y[0] -= self.Omega_bar
             kf.set_input(u)
             updated = kf.measurement_update(np.array(y), mask=np.array(ok))
             kf.watch_post = kf._watch_from_general(updated)
             kf.time_update()
             if updated:
                 c["partial_updates"] += 1
-        if updated:
-            c["updates"] += 1
+                c["updates"] += 1
+            ok0 = ok[0]
+            ok1 = mimo and ok[1]
         post = kf.watch_post
         vw, pvw = post[0][0], post[0][1]
         if self.isg is not None:
@@ -133,15 +142,23 @@ class KFEstimator:
         else:
             sg, psg, z = 1.0, 0.0, 0.0
         inn = kf.y_innov
-        values = {
-            "wind_speed": self.V_bar + vw,
-            "wind_speed_std": math.sqrt(pvw) if pvw > 0.0 else 0.0,
-            "pitch_gain": sg,
-            "pitch_gain_std": math.sqrt(psg) if psg > 0.0 else 0.0,
-            "innovation_rotor_speed": float(inn[0]) if updated and ok[0] else 0.0,
-            "innovation_acc_nodding": float(inn[1]) if updated and self.mimo and ok[1] else 0.0,
-        }
-        if not all(math.isfinite(v) for v in values.values()) or not math.isfinite(z):
+        ws = self.V_bar + vw
+        ws_std = math.sqrt(pvw) if pvw > 0.0 else 0.0
+        sg_std = math.sqrt(psg) if psg > 0.0 else 0.0
+        i0 = float(inn[0]) if updated and ok0 else 0.0
+        i1 = float(inn[1]) if updated and mimo and ok1 else 0.0
+        isf = math.isfinite
+        if isf(ws) and isf(ws_std) and isf(sg) and isf(sg_std) and isf(i0) and isf(i1) and isf(z):
+            values = {
+                "wind_speed": ws,
+                "wind_speed_std": ws_std,
+                "pitch_gain": sg,
+                "pitch_gain_std": sg_std,
+                "innovation_rotor_speed": i0,
+                "innovation_acc_nodding": i1,
+            }
+            self._last_good = values
+        else:
             c["resets"] += 1
             self.reset()
             values = dict(self._last_good) if self._last_good else {
@@ -150,11 +167,9 @@ class KFEstimator:
             }
             z = 0.0
             updated = False
-        else:
-            self._last_good = values
         self.last_z = z
         alarm = self.detector.update(t, values["pitch_gain"], z)
-        return Output(sample.stamp_ns, values, alarm, updated)
+        return Output(stamp, values, alarm, updated)
 
 
 def run_offline(cfg: dict[str, Any], run=None) -> dict[str, np.ndarray]:

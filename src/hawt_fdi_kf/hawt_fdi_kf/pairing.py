@@ -34,33 +34,42 @@ class Pairer:
 
     def _add(self, stamp_ns: int, i: int, value: float) -> list[Sample]:
         stamp_ns = int(stamp_ns)
-        if self.last_released is not None and stamp_ns <= self.last_released:
+        last = self.last_released
+        if last is not None and stamp_ns <= last:
             self.counters["dropped_old"] += 1
             return []
-        row = self._pending.get(stamp_ns)
+        pending = self._pending
+        row = pending.get(stamp_ns)
         if row is None:
-            row = self._pending[stamp_ns] = [None, None, None]
-        if row[i] is not None:
+            row = pending[stamp_ns] = [None, None, None]
+        elif row[i] is not None:
             self.counters["dropped_duplicate"] += 1
             return []
         row[i] = float(value)
-        out: list[Sample] = []
-        if all(v is not None for v in row):
+        if None not in row:
+            if len(pending) == 1:  # the usual case: the only pending stamp is complete
+                del pending[stamp_ns]
+                self.counters["released"] += 1
+                self.last_released = stamp_ns
+                return [Sample(stamp_ns, row[0], row[1], row[2])]
             out = self._release_upto(stamp_ns)
-        if len(self._pending) > self.max_pending:
+        else:
+            out = []
+        if len(pending) > self.max_pending:
             self.counters["overflow"] += 1
-            out += self._release_upto(min(self._pending))
+            out += self._release_upto(min(pending))
         return out
 
     def _release_upto(self, stamp_ns: int) -> list[Sample]:
         out = []
+        c = self.counters
         for st in sorted(s for s in self._pending if s <= stamp_ns):
             row = self._pending.pop(st)
-            if any(v is None for v in row):
-                self.counters["released_incomplete"] += 1
-            vals = [math.nan if v is None else v for v in row]
-            out.append(Sample(st, vals[0], vals[1], vals[2]))
-            self.counters["released"] += 1
+            if None in row:
+                c["released_incomplete"] += 1
+                row = [math.nan if v is None else v for v in row]
+            out.append(Sample(st, row[0], row[1], row[2]))
+            c["released"] += 1
             self.last_released = st
         return out
 

@@ -72,19 +72,22 @@ def bench_sim(duration: float = 300.0) -> dict[str, Any]:
     return out
 
 
-def bench_replay(kind: str, duration: float = 300.0) -> dict[str, Any]:
+def bench_replay(kind: str, duration: float = 3600.0) -> dict[str, Any]:
+    """Replay throughput on a one-hour bag (written from an offline run with the live topics)."""
     import tempfile
 
+    from hawt_controller.closed_loop import simulate
     from hawt_plant_sim.config import load_scenario
 
-    from hawt_bringup.launch import launch
     from hawt_bringup.replay import replay
+    from hawt_bringup.sim_bag import write_run_bag
 
-    cfg = load_scenario(None, [f"duration={duration}"])
+    cfg = load_scenario(None, [f"duration={duration}", "faults.gain.start=1800"])
     with tempfile.TemporaryDirectory() as tmp:
-        launch(cfg, in_process=True, record=Path(tmp) / "bag")
+        write_run_bag(simulate(cfg), Path(tmp) / "bag")
         st = replay(Path(tmp) / "bag", kind, cfg, Path(tmp) / "out")
-    return {"replay_samples_per_s": st.samples_per_s, "replay_samples": st.samples, "replay_output_messages": st.output_messages}
+    return {"replay_samples_per_s": st.samples_per_s, "replay_samples": st.samples, "replay_output_messages": st.output_messages,
+            "replay_wall_s": st.wall_s, "replay_bag_hours": duration / 3600}
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

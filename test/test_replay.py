@@ -34,8 +34,9 @@ def test_replay_equals_live_to_the_last_bit(live_bag, tmp_path):
         assert len(v_live) == 400
         np.testing.assert_array_equal(v_live, v_rep)
         np.testing.assert_array_equal(t_rep, np.arange(400) * 100_000_000)
+        np.testing.assert_array_equal(t_live, np.arange(400) * 100_000_000)  # recorded at the sample's time
     assert np.all(np.isfinite(v_live))
-    # every output message payload byte for byte (live log times are receive times; the alarms are
+    # every output message payload byte for byte (the alarms are
     # checked against rclpy's serialization in test_alarm_encoder_equals_rclpy: the live recording
     # can miss the last latched one and carries input counters that depend on the arrival order)
     with BagReader(bag) as live, BagReader(tmp_path / "out") as rep:

@@ -18,3 +18,15 @@ def output_topics(cfg: dict[str, Any]) -> list[Topic]:
         if est[f"imm_{kind}"]["enabled"]:
             out += list(imm_topics(kind).values())
     return out
+
+
+def sync_topics(cfg: dict[str, Any]) -> list[Topic]:
+    """The last headerless output each enabled estimator publishes per sample (the plant waits for it)."""
+    from hawt_fdi_kf.topics import KF_INNOVATION
+
+    est = cfg["estimators"]
+    out = [KF_INNOVATION] if est["kf"]["enabled"] else []
+    for kind in ("gain", "delay"):
+        if est[f"imm_{kind}"]["enabled"]:
+            out.append(imm_topics(kind)["probabilities"])
+    return out

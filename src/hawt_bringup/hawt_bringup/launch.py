@@ -97,6 +97,11 @@ def recorded_topics(cfg: dict[str, Any]) -> list[tuple[str, str, str]]:
 def expected_subscribers(specs: list[NodeSpec], record: bool, cfg: dict[str, Any] | None = None) -> list[str]:
     """'topic=count' for every topic: how many subscriptions each publisher must match first."""
     counts: dict[str, int] = {T.PITCH_APPLIED.name: 1}  # the plant
+    if cfg is not None:
+        from hawt_bringup.graph_topics import sync_topics
+
+        for t in sync_topics(cfg):
+            counts[t.name] = counts.get(t.name, 0) + 1  # the plant waits for these in fast pacing
     for spec in specs:
         for t in spec.subscribes:
             counts[t.name] = counts.get(t.name, 0) + 1
@@ -106,6 +111,12 @@ def expected_subscribers(specs: list[NodeSpec], record: bool, cfg: dict[str, Any
         for t in [*T.SIM_TOPICS, *(output_topics(cfg) if cfg else [])]:
             counts[t.name] = counts.get(t.name, 0) + 1
     return [f"{name}={c}" for name, c in sorted(counts.items())]
+
+
+def _sync_names(cfg: dict[str, Any]) -> list[str]:
+    from hawt_bringup.graph_topics import sync_topics
+
+    return [t.name for t in sync_topics(cfg)]
 
 
 def _factory(path: str):
@@ -169,7 +180,8 @@ def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
         for spec in specs:
             overrides = [Parameter(k, value=v) for k, v in spec.extra.items()] + [Parameter("expected_subscribers", value=expected)]
             nodes.append(_factory(spec.factory)(cfg, context=ctx, namespace=ns, parameter_overrides=overrides))
-        plant = PlantNode(cfg, context=ctx, namespace=ns, parameter_overrides=[Parameter("expected_subscribers", value=expected)])
+        plant = PlantNode(cfg, context=ctx, namespace=ns, parameter_overrides=[
+            Parameter("expected_subscribers", value=expected), Parameter("sync_topics", value=_sync_names(cfg) or [""])])
         nodes.append(plant)
         for n in nodes:
             executor.add_node(n)
@@ -234,7 +246,7 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
                 args = ros_args(scenario, [], None, ns, extra={**spec.extra, "expected_subscribers": expected})
                 procs[spec.name] = _spawn(spec.module, [*args, "-r", f"__node:={spec.name}"], quiet)
             stats_file = os.path.join(tmp, "plant_stats.json")
-            plant_params = {"expected_subscribers": expected, "stats_file": stats_file}
+            plant_params = {"expected_subscribers": expected, "stats_file": stats_file, "sync_topics": _sync_names(cfg) or [""]}
             procs["plant"] = _spawn("hawt_plant_sim.plant_node", ros_args(scenario, [], None, ns, plant_params), quiet)
             while procs["plant"].poll() is None:
                 if flag["stop"]:

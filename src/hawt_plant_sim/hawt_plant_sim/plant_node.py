@@ -14,7 +14,7 @@ import time
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
 from hawt_plant_sim import topics as T
 from hawt_plant_sim.config import sample_time_ns
@@ -45,6 +45,15 @@ class PlantNode(ScenarioNode):
         self.pub_gain = pub(T.TRUTH_GAIN, Float64)
         self.pub_delay = pub(T.TRUTH_DELAY, Float64)
         self.create_subscription(JointState, self.topic_names[T.PITCH_APPLIED], self.on_pitch, profile(T.PITCH_APPLIED.qos))
+        # Estimator outputs to wait for before advancing (fast pacing), so that every headerless
+        # output of sample k is published before /clock moves on and is recorded at t_k.
+        self.sync_counts: dict[str, int] = {}
+        for name in self.declare_parameter("sync_topics", [""]).value:
+            if name:
+                self.sync_counts[name] = 0
+                self.create_subscription(Float64MultiArray, name, lambda _m, n=name: self.on_sync(n), profile("stream"))
+        self.sync_wait_since: float | None = None
+        self.late_estimators = 0
 
         self.k = 0
         self.awaiting: int | None = None
@@ -81,13 +90,21 @@ class PlantNode(ScenarioNode):
             self.t_first_step = time.monotonic()
             self.publish_step()
             return
+        if self.sync_wait_since is not None and now - self.sync_wait_since > self.timeout:
+            self.late_estimators += 1
+            self.get_logger().warning(f"estimator outputs of step {self.k - 1} missing: advancing without them")
+            self.sync_wait_since = None
+            self.publish_step()
+            return
         if self.awaiting is not None and (self.realtime or now - self.waiting_since > self.timeout):
             self.missed += 1
             self.get_logger().warning(f"applied pitch of step {self.awaiting} missing: holding {self.last_pitch:.5f} rad")
             self.complete(self.last_pitch)
             self.publish_diagnostics(force=True)
-        if self.awaiting is None and not self.done:
+        if self.awaiting is None and not self.done and self.sync_wait_since is None and self.realtime:
             self.publish_step()
+        elif self.awaiting is None and not self.done and self.sync_wait_since is None and not self.realtime and self.started:
+            self.advance_when_synced()
 
     # -- the loop --------------------------------------------------------------------------
     def publish_step(self) -> None:
@@ -114,6 +131,23 @@ class PlantNode(ScenarioNode):
             self.missed += 1
         self.complete(value)
         if not self.realtime and not self.done:
+            self.advance_when_synced()
+
+    def synced(self) -> bool:
+        return all(c >= self.k for c in self.sync_counts.values())
+
+    def advance_when_synced(self) -> None:
+        if self.synced():
+            self.sync_wait_since = None
+            self.publish_step()
+        else:
+            self.sync_wait_since = time.monotonic()
+
+    def on_sync(self, name: str) -> None:
+        ACTIVITY.tick()
+        self.sync_counts[name] += 1
+        if self.sync_wait_since is not None and not self.done and self.synced():
+            self.sync_wait_since = None
             self.publish_step()
 
     def complete(self, pitch: float) -> None:
@@ -140,7 +174,8 @@ class PlantNode(ScenarioNode):
     def publish_diagnostics(self, force: bool = False) -> None:
         level = 0 if self.missed == 0 else 1
         msg = f"{self.k} steps, {self.missed} missed" + (", done" if self.done else "")
-        values = {"steps": str(self.k), "missed_steps": str(self.missed), "late_messages": str(self.late), "done": str(self.done).lower()}
+        values = {"steps": str(self.k), "missed_steps": str(self.missed), "late_messages": str(self.late),
+                  "late_estimator_steps": str(self.late_estimators), "done": str(self.done).lower()}
         stamp = max(self.k - 1, 0) * self.dt_ns
         self._diag.publish(diagnostic_array(stamp, self.status_name, level, msg, values))
 

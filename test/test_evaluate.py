@@ -1,0 +1,95 @@
+"""End to end: the small campaign through `hawt evaluate`, results.json + report.md + figures."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from hawt_bringup import evaluate
+
+REPO = Path(__file__).resolve().parents[1]
+SMALL = REPO / "ros2_ws" / "config" / "campaign_small.yaml"
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="hawt")
+    evaluate.register(p.add_subparsers(dest="command", required=True))
+    return p
+
+
+def test_plan_of_the_default_campaign():
+    camp = evaluate.load_campaign(REPO / "ros2_ws" / "config" / "campaign.yaml")
+    jobs = evaluate.plan(camp)
+    std = [j for j in jobs if j["variant"] == "standard"]
+    by_sc = {}
+    for j in std:
+        by_sc.setdefault(j["scenario"], []).append(j["seed"])
+    assert all(len(s) >= 20 for s in by_sc.values())
+    ff = [j for j in std if j["scenario"] == "fault_free"]
+    hours = sum(float(j["overrides"][-1].split("=")[1]) for j in ff) / 3600.0
+    assert hours >= 50.0 and set(ff[0]["estimators"]) == {"kf", "imm_gain", "imm_delay"}
+    assert {j["scenario"] for j in jobs if j["variant"] == "no_noise"} == set(by_sc)
+
+
+def test_small_campaign_end_to_end(tmp_path, capsys):
+    args = _parser().parse_args(["evaluate", str(SMALL), "--out", str(tmp_path), "--jobs", "2"])
+    assert args.func(args) == 0
+    doc = json.loads((tmp_path / "results.json").read_text())
+    for f in ("report.md", "tradeoff.png", "delays.png", "run_gain_abrupt_0.67.png", "run_delay_abrupt_0.4.png", "run_fault_free.png"):
+        assert (tmp_path / f).stat().st_size > 0, f
+    rows = {(r["scenario"], r["variant"], r["estimator"]): r for r in doc["summary"]}
+    kf = rows[("gain_abrupt_0.67", "standard", "kf")]
+    assert kf["runs"] == 2 and kf["missed"] == 0 and 0.0 < kf["median_delay"] < 30.0
+    assert rows[("delay_abrupt_0.4", "standard", "imm_delay")]["runs"] == 2
+    assert ("fault_free", "no_noise", "imm_gain") in rows
+    inter = rows[("gain_intermittent", "standard", "imm_gain")]
+    assert "clear_time" in inter
+    # the offline sweep at the configured rule (when on the grid) reproduces the estimators' own alarms
+    est_cfg = doc["meta"]["estimator_config"]
+    checked = 0
+    for name in ("kf", "imm_gain", "imm_delay"):
+        if name == "kf" and est_cfg["kf"]["detector"] != "threshold":
+            continue
+        sw = doc["sweep"][name]
+        thr, hold = est_cfg[name]["threshold_raise"], est_cfg[name]["hold"]
+        if thr not in sw["thresholds"] or hold not in sw["holds"] or (name == "kf" and not math.isclose(est_cfg["kf"]["threshold_clear"], thr + 0.1)):
+            continue
+        i, j = sw["thresholds"].index(thr), sw["holds"].index(hold)
+        for run in doc["runs"]:
+            m = run["estimators"].get(name)
+            if m and run["fault"] is not None:
+                d_sweep, d_live = m["sweep"]["delay"][i][j], m["delay"]
+                assert (d_sweep is None and d_live is None) or math.isclose(d_sweep, d_live, abs_tol=1e-9)
+                checked += 1
+    assert checked > 0
+    sw = doc["sweep"]["imm_gain"]
+    assert len(sw["median_delay"]) == 2 and len(sw["median_delay"][0]) == 2
+    statuses = {(t["estimator"], t["metric"]): t["status"] for t in doc["targets"]}
+    assert statuses[("kf", "false_alarms")] in ("not verified", "missed")  # 0.1 h < 50 h required
+    report = (tmp_path / "report.md").read_text()
+    assert "## Targets" in report and "tradeoff.png" in report
+    out = capsys.readouterr()
+    assert "ETA" in out.err and "median_delay" in out.out
+
+
+def test_bad_campaign(tmp_path):
+    bad = tmp_path / "c.yaml"
+    bad.write_text("scenarios: {a: {estimators: [nope]}}\n")
+    with pytest.raises(evaluate.CampaignError, match="estimators"):
+        evaluate.load_campaign(bad)
+    args = _parser().parse_args(["evaluate", str(bad), "--out", str(tmp_path)])
+    assert args.func(args) == 2
+
+
+def test_report_of_a_bag(tmp_path):
+    bags = sorted(p for p in (REPO / "bags").glob("*") if p.is_dir() and list(p.glob("*.mcap")))
+    if not bags:
+        pytest.skip("no recorded bag under bags/")
+    args = _parser().parse_args(["report", str(bags[0]), "--out", str(tmp_path)])
+    assert args.func(args) == 0
+    assert "Fault and alarms" in (tmp_path / "report.md").read_text()
+    assert (tmp_path / "bag_estimates.png").stat().st_size > 0

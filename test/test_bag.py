@@ -446,3 +446,76 @@ def test_bench_small():
 
     out = bench_bag(2000)
     assert out["bag_write_msgs_per_s"] > 0 and out["bag_read_msgs_per_s"] > 0
+
+
+def test_known_message_definitions_equal_the_typestore():
+    from hawt_bringup.bag import _KNOWN_DEFINITIONS
+
+    store = _typestore()
+    for msgtype, (text, rihs) in _KNOWN_DEFINITIONS.items():
+        assert (text, rihs) == (store.generate_msgdef(msgtype, ros_version=2)[0], store.hash_rihs01(msgtype)), msgtype
+
+
+def test_group_writer_and_write_many_equal_single_writes(tmp_path):
+    """Same bytes (records, chunk splits, indexes) as one ``write`` per message."""
+    names = ["/a", "/b", "/c"]
+
+    def payload(k, j):
+        return cdr.encode_float64_multi_array([float(k)] * (1 + (k + j) % 3), [("x", 1, 1)])
+
+    def make(path, how):
+        with BagWriter(path, chunk_size=700) as w:
+            for n in names:
+                w.add_topic(n, FMA, "stream")
+            group = w.group_writer(names[:2])
+            for k in range(300):
+                t = T0 + (k // 2) * DT
+                if how == "single":
+                    w.write("/a", t, payload(k, 0))
+                    w.write("/b", t, payload(k, 1))
+                else:
+                    group(t, [payload(k, 0), payload(k, 1)])
+                if k % 7 == 0 and how == "single":
+                    w.write("/c", t, payload(k, 2))
+                elif k % 7 == 0:
+                    w.write_many("/c", [t], [payload(k, 2)])
+        return (path / f"{path.name}_0.mcap").read_bytes()
+
+    a, b = make(tmp_path / "x1", "single"), make(tmp_path / "x2", "group")
+    assert a.replace(b"x1_0.mcap", b"x2_0.mcap") == b
+    with BagWriter(tmp_path / "y") as w:
+        w.add_topic("/a", F64)
+        with pytest.raises(BagError, match="expected 1 payloads"):
+            w.group_writer(["/a"])(0, [])
+        with pytest.raises(BagError, match="unknown topic"):
+            w.group_writer(["/nope"])
+        with pytest.raises(BagError, match="log time >= 0"):
+            w.group_writer(["/a"])(-1, [cdr.encode_float64(1.0)])
+
+
+def test_indexed_read_equals_full_scan(bag):
+    """Reading a subset of topics through the message indexes gives what a scan of every record gives."""
+    wanted = ["/wt01/measurements/rotor_speed", "/wt01/fdi/kf/state"]
+    with BagReader(bag) as r:
+        assert all(ck.index_offsets for ck in r._chunks)
+        fast = list(r.messages(wanted))
+        for ck in r._chunks:
+            ck.index_offsets = {}
+        slow = list(r.messages(wanted))
+    assert fast == slow and len(fast) == 2 * N
+    assert [m[2] for m in fast] == sorted(m[2] for m in fast)
+
+
+def test_bad_message_index_falls_back_to_scan(bag, tmp_path):
+    bad = tmp_path / "badidx"
+    shutil.copytree(bag, bad)
+    f = bad / "run1_0.mcap"
+    with BagReader(bag) as r:
+        ref = list(r.messages(["/wt01/truth/wind_speed"]))
+        ck = r._chunks[1]
+        off = ck.index_offsets[4]  # /wt01/truth/wind_speed
+    data = bytearray(f.read_bytes())
+    data[off + 15 + 8 : off + 15 + 16] = (10**9).to_bytes(8, "little")  # first entry's offset: beyond the chunk
+    f.write_bytes(bytes(data))
+    with BagReader(bad) as r:
+        assert list(r.messages(["/wt01/truth/wind_speed"])) == ref

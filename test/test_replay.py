@@ -11,7 +11,7 @@ from hawt_bringup.bag import BagReader, BagWriter
 from hawt_bringup.bag_summary import topic_series
 from hawt_bringup.cdr import decode_imu_linear_acceleration, decode_joint_state, encode_float64, encode_imu, encode_joint_state
 from hawt_bringup.launch import launch
-from hawt_bringup.replay import ReplayError, _FixedLayout, _imu_nodding, _joint_value, alarm_cdr, encode_alarm, replay
+from hawt_bringup.replay import ReplayError, _decode_column, _FixedLayout, _imu_nodding, _joint_value, alarm_cdr, encode_alarm, replay
 from hawt_fdi_kf.alarm import ERROR, OK, WARN, AlarmState
 from hawt_plant_sim.config import load_scenario
 
@@ -124,3 +124,41 @@ def test_cli_on_corrupt_bag_exits_2_without_traceback(tmp_path):
     r = subprocess.run([sys.executable, "-m", "hawt_bringup.cli", "replay", str(d), "--estimator", "kf"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and "hawt replay:" in r.stderr
+
+
+def test_column_decoder_equals_per_message_decoding():
+    """The numpy reading of a chunk's messages gives the per-message numbers, also across layout
+    changes, absent joints and a bad message (reported at its position)."""
+    msgs = [encode_joint_state(10 * k, "", ["rotor"], velocity=[0.1 * k]) for k in range(6)]
+    msgs += [encode_joint_state(100, "f", ["a", "rotor"], [1.0, 2.0], [3.0, 4.0])]
+    msgs += [encode_joint_state(120, "", ["pitch"], velocity=[1.0])]
+    msgs += [encode_joint_state(130 + k, "", ["rotor"], velocity=[0.5 * k]) for k in range(3)]
+    msgs += [encode_joint_state(140, "", ["rotor"], [7.0], [8.0])]  # same length as none before
+    ref = [_joint_value(d, "rotor", 1, _FixedLayout(True)) for d in msgs]
+    cache = _FixedLayout(True)
+    for lo, hi in ((0, 3), (3, len(msgs)), (0, len(msgs))):
+        batch, want = msgs[lo:hi], ref[lo:hi]
+        st, va, k, exc = _decode_column(batch, lambda d: _joint_value(d, "rotor", 1, cache), cache)
+        assert exc is None and k == len(batch)
+        assert st.tolist() == [w[0] for w in want]
+        np.testing.assert_array_equal(va, [w[1] for w in want])
+    imus = [encode_imu(5 * k, "tower", [0.01 * k, 0.2, 0.3], [0.1] * 9) for k in range(4)]
+    cache = _FixedLayout(False)
+    st, va, k, exc = _decode_column(imus + [b"\x00\x01\x00\x00bad"] + imus, lambda d: _imu_nodding(d, cache), cache)
+    assert k == 4 and exc is not None
+    assert st[:4].tolist() == [5 * j for j in range(4)] and va[:4].tolist() == [0.01 * j for j in range(4)]
+
+
+def test_bad_message_is_reported_by_number(tmp_path):
+    cfg = load_scenario(None)
+    with BagWriter(tmp_path / "b") as w:
+        for name, typ in [("measurements/rotor_speed", "sensor_msgs/msg/JointState"), ("measurements/tower_acceleration", "sensor_msgs/msg/Imu"),
+                          ("control/pitch_command", "sensor_msgs/msg/JointState")]:
+            w.add_topic(f"/wt01/{name}", typ, "stream")
+        for k in range(5):
+            t = k * 100_000_000
+            w.write("/wt01/measurements/rotor_speed", t, encode_joint_state(t, "", ["rotor"], velocity=[1.0]) if k != 3 else b"\x00\x01\x00\x00xx")
+            w.write("/wt01/measurements/tower_acceleration", t, encode_imu(t, "tower", [0.1, 0.0, 0.0]))
+            w.write("/wt01/control/pitch_command", t, encode_joint_state(t, "", ["pitch"], position=[0.1]))
+    with pytest.raises(ReplayError, match=r"topic '/wt01/measurements/rotor_speed': message 10 is not a valid sensor_msgs/msg/JointState"):
+        replay(tmp_path / "b", "kf", cfg, tmp_path / "o")

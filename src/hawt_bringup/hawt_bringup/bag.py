@@ -168,9 +168,111 @@ def _typestore():
     return get_typestore(Stores.ROS2_JAZZY)
 
 
+# (definition, RIHS01 hash) of the types of the topic contract, as rosbags' Jazzy typestore generates them
+# (test_bag.py checks them): importing the typestore costs ~0.2 s, more than replaying minutes of data
+_KNOWN_DEFINITIONS: dict[str, tuple[str, str]] = {
+    'std_msgs/msg/Float64': (
+        'float64 data\n'
+        , 'RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a'),
+    'std_msgs/msg/Float64MultiArray': (
+        'std_msgs/MultiArrayLayout layout\n'
+        'float64[] data\n'
+        '================================================================================\n'
+        'MSG: std_msgs/MultiArrayLayout\n'
+        'std_msgs/MultiArrayDimension[] dim\n'
+        'uint32 data_offset\n'
+        '================================================================================\n'
+        'MSG: std_msgs/MultiArrayDimension\n'
+        'string label\n'
+        'uint32 size\n'
+        'uint32 stride\n'
+        , 'RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f'),
+    'diagnostic_msgs/msg/DiagnosticArray': (
+        'std_msgs/Header header\n'
+        'diagnostic_msgs/DiagnosticStatus[] status\n'
+        '================================================================================\n'
+        'MSG: std_msgs/Header\n'
+        'builtin_interfaces/Time stamp\n'
+        'string frame_id\n'
+        '================================================================================\n'
+        'MSG: builtin_interfaces/Time\n'
+        'int32 sec\n'
+        'uint32 nanosec\n'
+        '================================================================================\n'
+        'MSG: diagnostic_msgs/DiagnosticStatus\n'
+        'byte OK=0\n'
+        'byte WARN=1\n'
+        'byte ERROR=2\n'
+        'byte STALE=3\n'
+        'byte level\n'
+        'string name\n'
+        'string message\n'
+        'string hardware_id\n'
+        'diagnostic_msgs/KeyValue[] values\n'
+        '================================================================================\n'
+        'MSG: diagnostic_msgs/KeyValue\n'
+        'string key\n'
+        'string value\n'
+        , 'RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e'),
+    'sensor_msgs/msg/JointState': (
+        'std_msgs/Header header\n'
+        'string[] name\n'
+        'float64[] position\n'
+        'float64[] velocity\n'
+        'float64[] effort\n'
+        '================================================================================\n'
+        'MSG: std_msgs/Header\n'
+        'builtin_interfaces/Time stamp\n'
+        'string frame_id\n'
+        '================================================================================\n'
+        'MSG: builtin_interfaces/Time\n'
+        'int32 sec\n'
+        'uint32 nanosec\n'
+        , 'RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e'),
+    'sensor_msgs/msg/Imu': (
+        'std_msgs/Header header\n'
+        'geometry_msgs/Quaternion orientation\n'
+        'float64[9] orientation_covariance\n'
+        'geometry_msgs/Vector3 angular_velocity\n'
+        'float64[9] angular_velocity_covariance\n'
+        'geometry_msgs/Vector3 linear_acceleration\n'
+        'float64[9] linear_acceleration_covariance\n'
+        '================================================================================\n'
+        'MSG: std_msgs/Header\n'
+        'builtin_interfaces/Time stamp\n'
+        'string frame_id\n'
+        '================================================================================\n'
+        'MSG: builtin_interfaces/Time\n'
+        'int32 sec\n'
+        'uint32 nanosec\n'
+        '================================================================================\n'
+        'MSG: geometry_msgs/Quaternion\n'
+        'float64 x\n'
+        'float64 y\n'
+        'float64 z\n'
+        'float64 w\n'
+        '================================================================================\n'
+        'MSG: geometry_msgs/Vector3\n'
+        'float64 x\n'
+        'float64 y\n'
+        'float64 z\n'
+        , 'RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b'),
+    'rosgraph_msgs/msg/Clock': (
+        'builtin_interfaces/Time clock\n'
+        '================================================================================\n'
+        'MSG: builtin_interfaces/Time\n'
+        'int32 sec\n'
+        'uint32 nanosec\n'
+        , 'RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564'),
+}
+
+
 @lru_cache(maxsize=64)
 def message_definition(msgtype: str) -> tuple[str, str]:
     """(ros2msg definition text, RIHS01 type hash) of a ROS 2 message type."""
+    known = _KNOWN_DEFINITIONS.get(msgtype)
+    if known is not None:
+        return known
     store = _typestore()
     if msgtype not in store.types:
         raise BagError(f"unknown message type {msgtype!r}: expected a ROS 2 Jazzy type such as 'std_msgs/msg/Float64'")
@@ -255,8 +357,7 @@ class BagWriter:
         self._schemas: dict[str, int] = {}
         self._schema_records: list[bytes] = []
         self._channel_records: list[bytes] = []
-        self._counts: dict[int, int] = {}
-        self._seq: dict[int, int] = {}
+        self._counts: list[int] = [0]  # per channel id (index 0 unused): message count == last sequence number
         self._start = None
         self._end = None
         self._chunk_indexes: list[bytes] = []
@@ -268,7 +369,7 @@ class BagWriter:
     def _new_chunk(self) -> None:
         self._parts: list[bytes] = []
         self._size = 0
-        self._index: dict[int, list[int]] = {}
+        self._index: list[list[int]] = [[] for _ in self._counts]  # per channel id: log time, offset, ...
         self._cstart = None
         self._cend = None
 
@@ -300,37 +401,74 @@ class BagWriter:
         self._out(records)
         self._fh.flush()
         self._topics[name] = (cid, msgtype, rihs, qos)
-        self._counts[cid] = 0
-        self._seq[cid] = 0
+        self._counts.append(0)
+        self._index.append([])
 
-    def write(self, name: str, log_time_ns: int, data: bytes) -> None:
+    def _cid(self, name: str) -> int:
         try:
-            cid = self._topics[name][0]
+            return self._topics[name][0]
         except KeyError:
             self._check_open()
             raise BagError(f"write to topic {name}: expected one of the added topics ({', '.join(self._topics) or 'none'}), found an unknown topic") from None
-        t = int(log_time_ns)
+
+    def write(self, name: str, log_time_ns: int, data: bytes) -> None:
+        self._write_records(int(log_time_ns), ((self._cid(name), data),), name)
+
+    def write_many(self, name: str, log_times_ns: Iterable[int], payloads: Iterable[bytes]) -> None:
+        """``write(name, t, data)`` for each pair of ``log_times_ns`` and ``payloads``, in that order."""
+        cid = self._cid(name)
+        for t, data in zip(log_times_ns, payloads, strict=True):
+            self._write_records(int(t), ((cid, data),), name)
+
+    def group_writer(self, names: Iterable[str]):
+        """A function ``write(log_time_ns, payloads)`` that writes ``payloads[k]`` to ``names[k]``
+        for every k, in that order, all at the same log time: exactly what as many ``write`` calls
+        do (same records, chunks and indexes), with the per-call overhead paid once."""
+        names = tuple(names)
+        cids = tuple(self._cid(n) for n in names)
+        records = self._write_records
+
+        def write(log_time_ns: int, payloads) -> None:
+            if len(payloads) != len(cids):
+                raise BagError(f"group write to {', '.join(names)}: expected {len(cids)} payloads, found {len(payloads)}")
+            records(log_time_ns if type(log_time_ns) is int else int(log_time_ns), zip(cids, payloads), names[0] if names else "")
+
+        return write
+
+    def _write_records(self, t: int, records, name: str) -> None:
+        """Append (channel id, data) records, all with log (and publish) time ``t``, to the chunk."""
         if t < 0:
             raise BagError(f"write to topic {name}: expected a log time >= 0 ns, found {t}")
-        seq = self._seq[cid] = self._seq[cid] + 1
-        idx = self._index.get(cid)
-        if idx is None:
-            idx = self._index[cid] = []
-        idx.append(t)
-        idx.append(self._size)
-        head = _msg.pack(OP_MESSAGE, 22 + len(data), cid, seq & 0xFFFFFFFF, t, t)
-        self._parts.append(head)
-        self._parts.append(data)
-        self._size += 31 + len(data)
-        self._counts[cid] += 1
+        if self._closed:
+            self._check_open()
+        parts, index, counts = self._parts, self._index, self._counts
+        append = parts.append
+        pack = _msg.pack
+        size, limit = self._size, self._chunk_size
         if self._cstart is None:
             self._cstart = self._cend = t
         elif t < self._cstart:
             self._cstart = t
         elif t > self._cend:
             self._cend = t
-        if self._size >= self._chunk_size:
-            self._flush_chunk()
+        for cid, data in records:
+            seq = counts[cid] = counts[cid] + 1
+            idx = index[cid]
+            idx.append(t)
+            idx.append(size)
+            n = len(data)
+            append(pack(OP_MESSAGE, 22 + n, cid, seq & 0xFFFFFFFF, t, t))
+            append(data)
+            size += 31 + n
+            if size >= limit:
+                self._size = size
+                self._flush_chunk()
+                parts, index, size = self._parts, self._index, 0
+                append = parts.append
+                self._cstart = self._cend = t  # the next record (if any) opens the new chunk at t
+        self._size = size
+        if not parts:
+            self._cstart = self._cend = None
 
     def flush(self) -> None:
         """Write the current chunk (if any) and flush the file: everything so far survives a kill."""
@@ -351,8 +489,9 @@ class BagWriter:
         pos = chunk_start + chunk_len
         index_offsets = []
         index_records = []
-        for cid in sorted(self._index):
-            flat = self._index[cid]
+        for cid, flat in enumerate(self._index):
+            if not flat:
+                continue
             recs = struct.pack(f"<{len(flat)}Q", *flat)
             rec = _record(OP_MESSAGE_INDEX, _u16.pack(cid) + _u32.pack(len(recs)) + recs)
             index_offsets.append(_u16.pack(cid) + _u64.pack(pos))
@@ -391,7 +530,7 @@ class BagWriter:
     def metadata(self) -> dict:
         start = self._start or 0
         duration = (self._end - self._start) if self._start is not None else 0
-        total = sum(self._counts.values())
+        total = sum(self._counts)
         return {
             "version": 9,
             "storage_identifier": "mcap",
@@ -442,9 +581,9 @@ class BagWriter:
             groups: list[tuple[int, bytes]] = []
             groups.append((OP_SCHEMA, b"".join(self._schema_records)))
             groups.append((OP_CHANNEL, b"".join(self._channel_records)))
-            counts = b"".join(_u16.pack(cid) + _u64.pack(n) for cid, n in self._counts.items())
+            counts = b"".join(_u16.pack(cid) + _u64.pack(n) for cid, n in enumerate(self._counts) if cid)
             stats = (
-                _u64.pack(sum(self._counts.values()))
+                _u64.pack(sum(self._counts))
                 + _u16.pack(len(self._schemas))
                 + _u32.pack(len(self._topics))
                 + _u32.pack(0)
@@ -487,10 +626,17 @@ class BagWriter:
 
 
 class _Chunk:
-    __slots__ = ("start", "end", "offset", "length", "order")
+    __slots__ = ("start", "end", "offset", "length", "order", "index_offsets", "index_length")
 
-    def __init__(self, start: int, end: int, offset: int, length: int, order: int) -> None:
+    def __init__(self, start: int, end: int, offset: int, length: int, order: int,
+                 index_offsets: dict[int, int] | None = None, index_length: int = 0) -> None:
         self.start, self.end, self.offset, self.length, self.order = start, end, offset, length, order
+        self.index_offsets = index_offsets or {}  # channel id -> file offset of its message index record
+        self.index_length = index_length
+
+
+_msg_index_head = struct.Struct("<BQHI")  # opcode, length, channel, records length
+_msg_head = struct.Struct("<BQHIQ")  # opcode, length, channel, sequence, log_time
 
 
 def _parse_map_ss(buf: bytes, pos: int) -> tuple[dict[str, str], int]:
@@ -630,8 +776,11 @@ class BagReader:
             elif op == OP_CHANNEL:
                 self._channel(buf, body)
             elif op == OP_CHUNK_INDEX:
-                start, end, offset, length = struct.unpack_from("<QQQQ", buf, body)
-                self._chunks.append(_Chunk(start, end, offset, length, order))
+                start, end, offset, length, n_off = struct.unpack_from("<QQQQI", buf, body)
+                p = body + 36
+                offs = dict(struct.unpack_from("<HQ", buf, p + 10 * k) for k in range(n_off // 10)) if n_off % 10 == 0 else {}
+                (index_length,) = _u64.unpack_from(buf, p + n_off)
+                self._chunks.append(_Chunk(start, end, offset, length, order, offs, index_length))
                 order += 1
             pos = body + ln
         self.complete = True
@@ -750,13 +899,28 @@ class BagReader:
     def qos_profile(self, name: str):
         return qos_profile_from_offered(self.qos(name))
 
-    def _load_chunk(self, ck: _Chunk, wanted: dict[int, tuple[str, str]]) -> list[tuple[int, str, str, bytes]]:
+    def _load_chunk(self, ck: _Chunk, wanted: dict[int, tuple[str, str]]) -> list[tuple[int, int, str, str, bytes]]:
+        """The wanted messages of a chunk as (log time, offset in the chunk, topic, msgtype, data), in
+        log-time order (file order for equal times). With the chunk's message indexes (summary)
+        only the wanted channels' records are visited; else every record of the chunk."""
+        offs = ck.index_offsets
+        lo = ck.offset + ck.length
+        hi = lo + ck.index_length
+        use_index = bool(offs) and all(lo <= o < hi for o in offs.values())
+        if not use_index:
+            hi = lo
+        elif not any(cid in offs for cid in wanted):
+            return []  # the chunk holds none of the wanted channels
         self._fh.seek(ck.offset)
-        rec = self._fh.read(ck.length)
-        if len(rec) != ck.length or rec[0] != OP_CHUNK:
+        rec = self._fh.read(hi - ck.offset)
+        if len(rec) < ck.length or rec[0] != OP_CHUNK:
             found = f"{len(rec)} bytes (opcode {rec[:1].hex()})"
             raise BagError(f"bag file {self.file}: expected a chunk record of {ck.length} bytes at offset {ck.offset}, found {found}")
-        buf = self._chunk_records(memoryview(rec)[9:].tobytes())
+        buf = self._chunk_records(memoryview(rec)[9 : ck.length].tobytes())
+        if use_index:
+            out = self._indexed_messages(ck, rec, buf, wanted)
+            if out is not None:
+                return out
         out = []
         append = out.append
         unpack = _hiqq.unpack_from
@@ -768,14 +932,51 @@ class BagReader:
                 cid, _seq, t, _pub = unpack(buf, pos + 9)
                 w = wanted.get(cid)
                 if w is not None:
-                    append((t, w[0], w[1], buf[pos + 31 : pos + 9 + ln]))
+                    append((t, pos, w[0], w[1], buf[pos + 31 : pos + 9 + ln]))
             pos += 9 + ln
         if pos != n:
             raise BagError(f"bag file {self.file}: chunk at offset {ck.offset}: last record overruns the chunk by {pos - n} bytes")
-        out.sort(key=_first)
+        out.sort()  # (log time, offset) are unique: the sort never compares further
+        return out
+
+    def _indexed_messages(self, ck: _Chunk, rec: bytes, buf: bytes, wanted: dict[int, tuple[str, str]]) -> list | None:
+        """Messages of the wanted channels read through their message indexes; None if an index
+        does not match the chunk (then the caller scans the chunk)."""
+        out = []
+        append = out.append
+        head = _msg_head.unpack_from
+        n = len(buf)
+        for cid, (topic, msgtype) in wanted.items():
+            off = ck.index_offsets.get(cid)
+            if off is None:
+                continue
+            p = off - ck.offset
+            if p + 15 > len(rec):
+                return None
+            op, ln, icid, rlen = _msg_index_head.unpack_from(rec, p)
+            if op != OP_MESSAGE_INDEX or icid != cid or rlen % 16 or p + 15 + rlen > len(rec) or ln != 6 + rlen:
+                return None
+            flat = struct.unpack_from(f"<{rlen // 8}Q", rec, p + 15)
+            for pos in flat[1::2]:
+                if pos + 31 > n:
+                    return None
+                op, ln, mcid, _seq, t = head(buf, pos)
+                end = pos + 9 + ln
+                if op != OP_MESSAGE or mcid != cid or end > n:
+                    return None
+                append((t, pos, topic, msgtype, buf[pos + 31 : end]))
+        out.sort()  # (log time, offset) are unique: the sort never compares further
         return out
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
+        for batch in self.message_batches(topics):
+            for t, _pos, topic, msgtype, data in batch:
+                yield topic, msgtype, t, data
+
+    def message_batches(self, topics: Iterable[str] | None = None) -> Iterator[list[tuple[int, int, str, str, bytes]]]:
+        """What :meth:`messages` yields, a chunk (or a cluster of chunks with overlapping time
+        ranges) at a time: non-empty lists of ``(log_time_ns, offset, topic, msgtype, data)`` in
+        log-time order (``offset``: of the record in its chunk)."""
         if self._fh is None:
             raise BagError(f"bag {self.path}: expected an open reader, found it closed")
         if topics is None:
@@ -801,9 +1002,9 @@ class BagReader:
                     msgs = []
                     for ck in sorted(chunks[i:j], key=lambda c: c.order):
                         msgs.extend(self._load_chunk(ck, wanted))
-                    msgs.sort(key=_first)
-                for t, topic, msgtype, data in msgs:
-                    yield topic, msgtype, t, data
+                    msgs.sort(key=_first)  # stable: equal times keep chunk then file order
+                if msgs:
+                    yield msgs
                 i = j
         except (struct.error, UnicodeDecodeError) as exc:
             raise BagError(f"bag file {self.file}: corrupt chunk data ({exc})") from None

@@ -12,9 +12,11 @@ from __future__ import annotations
 import struct
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from hawt_fdi_kf.alarm import AlarmThrottle
 from hawt_fdi_kf.pairing import Pairer
 
@@ -97,6 +99,8 @@ class _Outputs:
             self.status_name = f"{ns.strip('/')}/imm_{k}"
         for name, _ in self.scalars:
             writer.add_topic(name, "std_msgs/msg/Float64", "stream")
+        assert _f64_msg.pack(CDR_LE, 0.1) == encode_float64(0.1)
+        self._scalar_keys = tuple(key for _, key in self.scalars)
         # Float64MultiArray with a fixed layout: the constant head and n doubles, one struct.pack
         self._array_structs = []
         for name, keys, labels in self.arrays:
@@ -110,23 +114,25 @@ class _Outputs:
             self._array_structs.append((name, tuple(keys), head, st.pack))
         writer.add_topic(self.alarm, "diagnostic_msgs/msg/DiagnosticArray", "state")
         writer.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "diagnostics")
+        # the records of one sample, in the order of the per-topic writes: scalars, arrays, (alarm, /diagnostics)
+        self._write_values = writer.group_writer([name for name, _ in self.scalars] + [a[0] for a in self._array_structs])
+        self._write_alarm = writer.group_writer([self.alarm, "/diagnostics"])
+        self._per_sample = len(self.scalars) + len(self.arrays)
         self.throttle = AlarmThrottle()
         self.count = 0
 
     def write(self, out: Any, counters) -> None:
         """``counters``: a dict, or a function returning it (called only when the alarm is due)."""
         t = out.stamp_ns
-        w = self.writer.write
         values = out.values
-        for name, key in self.scalars:
-            w(name, t, encode_float64(values[key]))
-        for name, keys, head, pack in self._array_structs:
-            w(name, t, pack(head, *[values[k] for k in keys]))
-        self.count += len(self.scalars) + len(self.arrays)
+        payloads = [_f64_pack(CDR_LE, values[key]) for key in self._scalar_keys]
+        for _name, keys, head, pack in self._array_structs:
+            payloads.append(pack(head, *[values[k] for k in keys]))
+        self._write_values(t, payloads)
+        self.count += self._per_sample
         if self.throttle.due(t, out.alarm):
             data = encode_alarm(t, self.status_name, out.alarm, counters() if callable(counters) else counters)
-            w(self.alarm, t, data)
-            w("/diagnostics", t, data)
+            self._write_alarm(t, (data, data))
             self.count += 2
 
 
@@ -140,14 +146,20 @@ def alarm_cdr(stamp: int, name: str, alarm: Any, counters: dict[str, int]) -> by
 
 _u32 = struct.Struct("<I")
 _stamp = struct.Struct("<iI")
+_f64_msg = struct.Struct("<4sd")  # std_msgs/Float64: encapsulation header and the double
+_f64_pack = _f64_msg.pack
+_PAD = (b"", b"\x00\x00\x00", b"\x00\x00", b"\x00")  # by len % 4
+
+
+@lru_cache(maxsize=4096)
+def _cdr_string_body(s: str) -> bytes:
+    b = s.encode()
+    return _u32.pack(len(b) + 1) + b + b"\x00"
 
 
 def _cdr_string(buf: bytearray, s: str) -> None:
-    b = s.encode()
-    buf += b"\x00" * (-len(buf) % 4)  # 4-alignment (absolute == relative to the 4-byte encapsulation)
-    buf += _u32.pack(len(b) + 1)
-    buf += b
-    buf += b"\x00"
+    buf += _PAD[len(buf) % 4]  # 4-alignment (absolute == relative to the 4-byte encapsulation)
+    buf += _cdr_string_body(s)
 
 
 def encode_alarm(stamp: int, name: str, alarm: Any, counters: dict[str, int]) -> bytes:
@@ -263,6 +275,45 @@ def _imu_nodding(data: bytes, cache: _FixedLayout) -> tuple[int, float]:
     return stamp, acc[0]
 
 
+def _decode_column(datas: list[bytes], single, cache: _FixedLayout) -> tuple[np.ndarray, np.ndarray, int, Exception | None]:
+    """(stamps, values) of messages of one topic: ``single(data)`` for each, the messages that have
+    the learned layout of ``cache`` read at once with numpy (the same numbers, see
+    :class:`_FixedLayout`). Returns (stamps int64, values float64, k, exc): ``single`` raised
+    ``exc`` for message k (the entries from k on are undefined), else k = len(datas), exc None."""
+    m = len(datas)
+    stamps = np.zeros(m, np.int64)
+    values = np.zeros(m, np.float64)
+    k = 0
+    if cache.n < 0 and m:  # learn the layout from the first message
+        try:
+            stamps[0], values[0] = single(datas[0])
+        except CdrError as exc:
+            return stamps, values, 0, exc
+        k = 1
+    n, off = cache.n, cache.off
+    rest = datas[k:] if k else datas
+    if n >= 12 and rest and all(len(d) == n for d in rest):
+        arr = np.frombuffer(b"".join(rest), np.uint8).reshape(len(rest), n)
+        end = off + 8 + len(cache.suffix) if cache.check_suffix else off
+        ref = np.frombuffer(cache.head + bytes(8) + cache.prefix + bytes(8) + cache.suffix, np.uint8)[:end]
+        ok = (arr[:, :4] == ref[:4]).all(1) & (arr[:, 12:off] == ref[12:off]).all(1)
+        if cache.check_suffix:
+            ok &= (arr[:, off + 8 : end] == ref[off + 8 : end]).all(1)
+        sec = np.ascontiguousarray(arr[:, 4:8]).view("<i4")[:, 0].astype(np.int64)
+        nsec = np.ascontiguousarray(arr[:, 8:12]).view("<u4")[:, 0].astype(np.int64)
+        stamps[k:] = sec * _NS + nsec
+        values[k:] = np.ascontiguousarray(arr[:, off : off + 8]).view("<f8")[:, 0]
+        bad = (np.flatnonzero(~ok) + k).tolist()
+    else:
+        bad = range(k, m)
+    for j in bad:
+        try:
+            stamps[j], values[j] = single(datas[j])
+        except CdrError as exc:
+            return stamps, values, j, exc
+    return stamps, values, m, None
+
+
 def make_estimator(kind: str, cfg: dict[str, Any]) -> Any:
     if kind == "kf":
         from hawt_fdi_kf.estimator import KFEstimator
@@ -306,20 +357,40 @@ def replay(bag: str | Path, kind: str, cfg: dict[str, Any], out: str | Path | No
                 def counters() -> dict[str, int]:
                     return {**pairer.counters, **estimator.counters}
 
-                for topic, _typ, _t, data in reader.messages(list(wanted)):
-                    n_in += 1
-                    try:
-                        if topic == rotor:
-                            ready = add_rotor(*_joint_value(data, rotor_joint, 1, c_rotor))
-                        elif topic == tower:
-                            ready = add_tower(*_imu_nodding(data, c_tower))
-                        else:
-                            ready = add_command(*_joint_value(data, pitch_joint, 0, c_command))
-                    except CdrError as exc:
-                        raise ReplayError(f"topic {topic!r}: message {n_in} is not a valid {_typ}: {exc}") from None
-                    for sample in ready:
-                        write(step(sample), counters)
-                        n_samples += 1
+                singles = (
+                    lambda data: _joint_value(data, rotor_joint, 1, c_rotor),
+                    lambda data: _imu_nodding(data, c_tower),
+                    lambda data: _joint_value(data, pitch_joint, 0, c_command),
+                )
+                caches = (c_rotor, c_tower, c_command)
+                adders = (add_rotor, add_tower, add_command)
+                which = {rotor: 0, tower: 1, command: 2}
+                for batch in reader.message_batches(list(wanted)):
+                    # decode a chunk's messages topic by topic, then pair and step them in log-time order
+                    m = len(batch)
+                    kinds = [which[b[2]] for b in batch]
+                    kind_arr = np.array(kinds, np.int8)
+                    stamps = np.empty(m, np.int64)
+                    values = np.empty(m, np.float64)
+                    stop, error = m, None
+                    for i in range(3):
+                        idx = np.flatnonzero(kind_arr == i)
+                        if not len(idx):
+                            continue
+                        st, va, k, exc = _decode_column([batch[j][4] for j in idx.tolist()], singles[i], caches[i])
+                        stamps[idx] = st
+                        values[idx] = va
+                        if exc is not None and idx[k] < stop:
+                            stop, error = int(idx[k]), exc
+                    for i, stamp, value in zip(kinds[:stop], stamps[:stop].tolist(), values[:stop].tolist()):
+                        for sample in adders[i](stamp, value):
+                            write(step(sample), counters)
+                            n_samples += 1
+                    n_in += stop
+                    if error is not None:
+                        n_in += 1
+                        topic, typ = batch[stop][2], batch[stop][3]
+                        raise ReplayError(f"topic {topic!r}: message {n_in} is not a valid {typ}: {error}") from None
                 for sample in pairer.flush():
                     write(step(sample), counters)
                     n_samples += 1

@@ -21,7 +21,7 @@ def _probe(ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: di
     import rclpy
     from hawt_plant_sim.qos import profile
     from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import JointState
+    from sensor_msgs.msg import Imu, JointState
 
     node = rclpy.create_node("latency_probe", context=ctx, namespace=ns)
     ex = SingleThreadedExecutor(context=ctx)
@@ -30,7 +30,11 @@ def _probe(ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: di
     def on_measure(_msg, info) -> None:
         got["measurement"].append(int(info["source_timestamp"]))
 
+    def on_tower(_msg, info) -> None:
+        got["tower"].append(int(info["source_timestamp"]))
+
     node.create_subscription(JointState, "measurements/rotor_speed", on_measure, profile("stream"))
+    node.create_subscription(Imu, "measurements/tower_acceleration", on_tower, profile("stream"))
     for name, typ in topics.items():
         got[name] = []
         node.create_subscription(typ, name, lambda _m, name=name: got[name].append(time.time_ns()), profile("stream"))
@@ -57,7 +61,7 @@ def bench_latency(duration: float = 60.0) -> dict[str, Any]:
               "fdi/imm/delay/mode_probabilities": Float64MultiArray}
     ctx = init_context()
     stop = threading.Event()
-    got: dict[str, list[int]] = {"measurement": []}
+    got: dict[str, list[int]] = {"measurement": [], "tower": []}
     th = threading.Thread(target=_probe, args=(ctx, cfg["namespace"], topics, stop, got), daemon=True)
     th.start()
     time.sleep(1.0)
@@ -71,13 +75,21 @@ def bench_latency(duration: float = 60.0) -> dict[str, Any]:
 
         rclpy.shutdown(context=ctx)
     out: dict[str, Any] = {"duration_s": duration, "steps": res.steps, "missed_steps": res.missed, "pacing": "realtime"}
+    def stats(start: np.ndarray, recv: np.ndarray) -> dict[str, Any]:
+        n = min(len(start), len(recv))
+        lat_ms = (recv[len(recv) - n:] - start[len(start) - n:]) / 1e6  # aligned at the last sample
+        return {"samples": int(n), "p50_ms": float(np.percentile(lat_ms, 50)) if n else None,
+                "p99_ms": float(np.percentile(lat_ms, 99)) if n else None, "max_ms": float(lat_ms.max()) if n else None}
+
     meas = np.array(got["measurement"], dtype=np.int64)
+    tower = np.array(got["tower"], dtype=np.int64)
     for name in topics:
         recv = np.array(got[name], dtype=np.int64)
-        n = min(len(meas), len(recv))
-        lat_ms = (recv[len(recv) - n:] - meas[len(meas) - n:]) / 1e6  # aligned at the last sample
-        out[name] = {"samples": int(n), "p50_ms": float(np.percentile(lat_ms, 50)) if n else None,
-                     "p99_ms": float(np.percentile(lat_ms, 99)) if n else None, "max_ms": float(lat_ms.max()) if n else None}
+        # from the rotor speed: includes the control loop (controller, injector) that must run before
+        # the plant can publish the sample's tower acceleration (direct feed-through of the pitch)
+        out[name] = stats(meas, recv)
+        # from the tower acceleration, the measurement that completes the sample: the estimator alone
+        out[name + " (from tower_acceleration)"] = stats(tower, recv)
     out["target_p99_ms"] = 10.0
     return out
 

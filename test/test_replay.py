@@ -53,15 +53,6 @@ def _same_diagnostics(a: bytes, b: bytes) -> bool:
     return len(a) == len(b) and deserialize_message(a, DiagnosticArray) == deserialize_message(b, DiagnosticArray)
 
 
-def test_kf_output_topics_are_the_nodes():
-    from hawt_bringup.replay import KF_INNOVATION_KEYS, KF_SCALARS
-    from hawt_fdi_kf.kf_node import INNOVATION_KEYS, SCALARS
-
-    from hawt_fdi_kf import topics as KT
-
-    assert {k: getattr(KT, t) for k, t in KF_SCALARS.items()} == SCALARS and KF_INNOVATION_KEYS == INNOVATION_KEYS
-
-
 def test_alarm_encoder_equals_rclpy():
     """Same length and fields as rclpy's serialization (whose padding bytes are uninitialized; ours are 0)."""
     states = [

@@ -67,12 +67,6 @@ def find_namespace(topics: dict[str, str]) -> str:
     return found[0] or "/"
 
 
-# the outputs of hawt_fdi_kf.kf_node (SCALARS: key -> topic name in hawt_fdi_kf.topics, and
-# INNOVATION_KEYS), repeated here so that a replay does not import rclpy (test/test_replay.py checks them)
-KF_SCALARS = {"wind_speed": "KF_WIND", "wind_speed_std": "KF_WIND_STD", "pitch_gain": "KF_GAIN", "pitch_gain_std": "KF_GAIN_STD"}
-KF_INNOVATION_KEYS = ("innovation_rotor_speed", "innovation_acc_nodding")
-
-
 class _Outputs:
     """Encodes an estimator's outputs to the live node's topics."""
 
@@ -82,8 +76,8 @@ class _Outputs:
         if kind == "kf":
             from hawt_fdi_kf import topics as KT
 
-            self.scalars = [(T.resolve(ns, getattr(KT, t)), key) for key, t in KF_SCALARS.items()]
-            self.arrays = [(T.resolve(ns, KT.KF_INNOVATION), list(KF_INNOVATION_KEYS), ["rotor_speed", "acc_nodding"])]
+            self.scalars = [(T.resolve(ns, t), key) for key, t in KT.KF_SCALAR_OUTPUTS.items()]
+            self.arrays = [(T.resolve(ns, KT.KF_INNOVATION), list(KT.KF_INNOVATION_KEYS), list(KT.KF_INNOVATION_LABELS))]
             self.alarm = T.resolve(ns, KT.KF_ALARM)
             self.status_name = f"{ns.strip('/')}/kf_estimator"
         else:

@@ -9,13 +9,8 @@ from hawt_fdi_kf import topics as KT
 from hawt_fdi_kf.estimator import KFEstimator, Output
 from hawt_fdi_kf.fdi_node import EstimatorNode, labelled_array
 
-SCALARS = {
-    "wind_speed": KT.KF_WIND,
-    "wind_speed_std": KT.KF_WIND_STD,
-    "pitch_gain": KT.KF_GAIN,
-    "pitch_gain_std": KT.KF_GAIN_STD,
-}
-INNOVATION_KEYS = ("innovation_rotor_speed", "innovation_acc_nodding")
+SCALARS = KT.KF_SCALAR_OUTPUTS
+INNOVATION_KEYS = KT.KF_INNOVATION_KEYS
 
 
 class KFNode(EstimatorNode):
@@ -30,7 +25,7 @@ class KFNode(EstimatorNode):
     def publish_output(self, out: Output) -> None:
         for key, pub in self.pubs.items():
             pub.publish(Float64(data=out.values[key]))
-        self.pub_innovation.publish(labelled_array([out.values[k] for k in INNOVATION_KEYS], ["rotor_speed", "acc_nodding"]))
+        self.pub_innovation.publish(labelled_array([out.values[k] for k in INNOVATION_KEYS], list(KT.KF_INNOVATION_LABELS)))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -14,3 +14,8 @@ KF_INNOVATION = Topic(
 KF_ALARM = Topic("fdi/kf/alarm", "diagnostic_msgs/msg/DiagnosticArray", "state", "-", "alarm state, latched")
 
 KF_TOPICS = (KF_WIND, KF_WIND_STD, KF_GAIN, KF_GAIN_STD, KF_INNOVATION, KF_ALARM)
+
+# What the node publishes per sample: Output.values key -> Float64 topic, and the innovation array.
+KF_SCALAR_OUTPUTS = {"wind_speed": KF_WIND, "wind_speed_std": KF_WIND_STD, "pitch_gain": KF_GAIN, "pitch_gain_std": KF_GAIN_STD}
+KF_INNOVATION_KEYS = ("innovation_rotor_speed", "innovation_acc_nodding")
+KF_INNOVATION_LABELS = ("rotor_speed", "acc_nodding")

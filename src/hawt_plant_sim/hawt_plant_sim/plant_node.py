@@ -101,10 +101,11 @@ class PlantNode(ScenarioNode):
             self.get_logger().warning(f"applied pitch of step {self.awaiting} missing: holding {self.last_pitch:.5f} rad")
             self.complete(self.last_pitch)
             self.publish_diagnostics(force=True)
-        if self.awaiting is None and not self.done and self.sync_wait_since is None and self.realtime:
-            self.publish_step()
-        elif self.awaiting is None and not self.done and self.sync_wait_since is None and not self.realtime and self.started:
-            self.advance_when_synced()
+        if self.awaiting is None and self.sync_wait_since is None and not self.done:
+            if self.realtime:
+                self.publish_step()  # the 10 Hz tick paces the loop
+            else:
+                self.advance_when_synced()  # after a missed pitch
 
     # -- the loop --------------------------------------------------------------------------
     def publish_step(self) -> None:

@@ -86,10 +86,12 @@ def test_bad_campaign(tmp_path):
 
 
 def test_report_of_a_bag(tmp_path):
-    bags = sorted(p for p in (REPO / "bags").glob("*") if p.is_dir() and list(p.glob("*.mcap")))
-    if not bags:
-        pytest.skip("no recorded bag under bags/")
-    args = _parser().parse_args(["report", str(bags[0]), "--out", str(tmp_path)])
+    from hawt_bringup.launch import launch
+    from hawt_plant_sim.config import load_scenario
+
+    cfg = load_scenario(None, ["duration=30", "faults.gain.start=15", "estimators.kf.enabled=true", "estimators.imm_gain.enabled=true"])
+    launch(cfg, record=tmp_path / "bag", in_process=True)
+    args = _parser().parse_args(["report", str(tmp_path / "bag"), "--out", str(tmp_path / "rep")])
     assert args.func(args) == 0
-    assert "Fault and alarms" in (tmp_path / "report.md").read_text()
-    assert (tmp_path / "bag_estimates.png").stat().st_size > 0
+    assert "Fault and alarms" in (tmp_path / "rep" / "report.md").read_text()
+    assert (tmp_path / "rep" / "bag_estimates.png").stat().st_size > 0

@@ -151,12 +151,11 @@ def test_probability_floor_lets_a_mode_come_back():
 def test_million_steps_stay_finite(gain_bank):
     """The real gain bank (badly scaled model), many cycles of a cheap synthetic input.
 
-    HAWT_IMM_LONG=1 runs the full 10^6 cycles (about 3 min on a loaded 2-core machine, passed);
-    by default 2.5e5 cycles keep the test near a minute.
+    The full 10^6 cycles (about 70-130 s on 2 cores); HAWT_IMM_SHORT=1 runs 2.5e5 for a quick check.
     """
     imm = IMM(gain_bank.models, pi11=0.999, prob_floor=1e-6)
     rng = np.random.default_rng(7)
-    n = 1_000_000 if os.environ.get("HAWT_IMM_LONG") == "1" else 250_000
+    n = 250_000 if os.environ.get("HAWT_IMM_SHORT") == "1" else 1_000_000
     Y = (rng.standard_normal((4096, 2)) * [0.006, 0.011]).tolist()
     U = (0.03 * np.sin(0.05 * np.arange(4096))).tolist()
     t0 = time.perf_counter()

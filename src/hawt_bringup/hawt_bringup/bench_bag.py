@@ -18,6 +18,34 @@ def _rate(n: int, t0: float) -> float:
     return n / max(time.perf_counter() - t0, 1e-9)
 
 
+def _bench_mcap_library(path: Path, topics, payloads, compression: str | None) -> dict[str, float]:
+    """The same messages through the ``mcap`` library's own writer and reader (the alternative)."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    from .bag import message_definition
+
+    comp = CompressionType.ZSTD if compression == "zstd" else CompressionType.NONE
+    t0 = time.perf_counter()
+    with open(path, "wb") as fh:
+        w = Writer(fh, compression=comp)
+        w.start(profile="ros2", library="bench")
+        ids = []
+        for name, msgtype in topics:
+            sid = w.register_schema(name=msgtype, encoding="ros2msg", data=message_definition(msgtype)[0].encode())
+            ids.append(w.register_channel(topic=name, message_encoding="cdr", schema_id=sid))
+        for t, *datas in payloads:
+            for cid, d in zip(ids, datas):
+                w.add_message(channel_id=cid, log_time=t, data=d, publish_time=t)
+        w.finish()
+    out = {"mcap_library_write_msgs_per_s": _rate(3 * len(payloads), t0)}
+    t0 = time.perf_counter()
+    with open(path, "rb") as fh:
+        count = sum(1 for _ in make_reader(fh).iter_messages())
+    out["mcap_library_read_msgs_per_s"] = _rate(count, t0)
+    return out
+
+
 def bench_bag(n: int = 20000, compression: str | None = "zstd") -> dict:
     """Messages/s: bag write and read (n samples x 3 topics), cdr.py vs rosbags encode/decode."""
     out: dict[str, float] = {}
@@ -44,6 +72,7 @@ def bench_bag(n: int = 20000, compression: str | None = "zstd") -> dict:
             count = sum(1 for _ in r.messages())
         out["bag_read_msgs_per_s"] = _rate(count, t0)
         out["bag_bytes"] = float(sum(p.stat().st_size for p in bag.iterdir()))
+        out.update(_bench_mcap_library(Path(tmp) / "lib.mcap", topics, payloads, compression))
     # codecs
     m = min(n, 20000)
     t0 = time.perf_counter()

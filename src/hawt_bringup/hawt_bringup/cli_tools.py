@@ -91,8 +91,12 @@ def bench_replay(kind: str, duration: float = 3600.0) -> dict[str, Any]:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    which = ["sim", "kf", "imm", "live"] if args.what == "all" else [args.what]
+    which = ["sim", "kf", "imm", "bag", "live"] if args.what == "all" else [args.what]
     for w in which:
+        if w == "bag":
+            from hawt_bringup.bench_bag import bench_bag
+
+            write_results("bag", bench_bag(50000))
         if w == "live":
             from hawt_bringup.bench_live import bench_graph, bench_latency
 
@@ -133,6 +137,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_play_arguments(p)
     p.set_defaults(func=run_play)
     p = sub.add_parser("bench", help="run benchmarks, write bench/results/*.json")
-    p.add_argument("what", choices=["sim", "kf", "imm", "live", "all"])
+    p.add_argument("what", choices=["sim", "kf", "imm", "bag", "live", "all"])
     p.set_defaults(func=cmd_bench)
     _ = _scenario_args  # replay defines its own scenario options

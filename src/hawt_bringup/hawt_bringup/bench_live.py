@@ -47,7 +47,7 @@ def _probe(ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: di
         ex.shutdown()
 
 
-def bench_latency(duration: float = 60.0) -> dict[str, Any]:
+def bench_latency(duration: float = 60.0, in_process: bool = False) -> dict[str, Any]:
     """p50/p99 latency from measurement publication to each estimator's output, real-time pacing."""
     from hawt_plant_sim.config import load_scenario
     from hawt_plant_sim.runtime import init_context
@@ -66,7 +66,7 @@ def bench_latency(duration: float = 60.0) -> dict[str, Any]:
     th.start()
     time.sleep(1.0)
     try:
-        res = launch(cfg, in_process=False)
+        res = launch(cfg, in_process=in_process)
         time.sleep(0.5)
     finally:
         stop.set()
@@ -74,7 +74,8 @@ def bench_latency(duration: float = 60.0) -> dict[str, Any]:
         import rclpy
 
         rclpy.shutdown(context=ctx)
-    out: dict[str, Any] = {"duration_s": duration, "steps": res.steps, "missed_steps": res.missed, "pacing": "realtime"}
+    out: dict[str, Any] = {"duration_s": duration, "steps": res.steps, "missed_steps": res.missed, "pacing": "realtime",
+                           "nodes": "one process" if in_process else "one process per node"}
     def stats(start: np.ndarray, recv: np.ndarray) -> dict[str, Any]:
         n = min(len(start), len(recv))
         lat_ms = (recv[len(recv) - n:] - start[len(start) - n:]) / 1e6  # aligned at the last sample

@@ -52,11 +52,14 @@ def bag_summary(bag: str | Path) -> dict[str, Any]:
     omega: list[float] = []
     alarms: list[str] = []
     last_level: dict[str, int] = {}
+    final: dict[str, tuple[int, float]] = {}
     with BagReader(bag) as r:
         for topic, _msgtype, t, data in r.messages():
             counts[topic] = counts.get(topic, 0) + 1
             if topic.endswith("measurements/rotor_speed"):
                 omega.append(decode_joint_state(data)[3][0])
+            elif "/fdi/" in topic and (topic.endswith("/pitch_gain") or topic.endswith("/pitch_delay")):
+                final[topic] = (t, decode_float64(data))
             elif topic.endswith("/alarm"):
                 level, kv = decode_diagnostic_level(data)
                 if last_level.get(topic) != level:
@@ -64,4 +67,6 @@ def bag_summary(bag: str | Path) -> dict[str, Any]:
                     if level > 0 or topic in last_level:
                         alarms.append(f"{topic}: {LEVELS.get(level, level)} at t = {t / 1e9:.1f} s"
                                       f" ({kv.get('fault_type', '')}, estimate {kv.get('estimate', '')}, onset {kv.get('onset_time', '')})")
-    return {"counts": dict(sorted(counts.items())), "rotor_speed": (min(omega), max(omega)) if omega else None, "alarms": alarms}
+    identified = [f"identified: {topic} = {v:.4f} at t = {t / 1e9:.1f} s" for topic, (t, v) in sorted(final.items())]
+    return {"counts": dict(sorted(counts.items())), "rotor_speed": (min(omega), max(omega)) if omega else None,
+            "alarms": alarms + identified}

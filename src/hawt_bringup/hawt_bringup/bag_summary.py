@@ -7,21 +7,15 @@ from typing import Any
 
 import numpy as np
 
-from hawt_bringup.bag import BagReader
+from hawt_bringup.bag import BagReader, _typestore
 from hawt_bringup.cdr import decode_float64, decode_imu_linear_acceleration, decode_joint_state
 
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR"}
-_STORE: Any = None
 
 
 def decode_diagnostic_level(data: bytes) -> tuple[int, dict[str, str]]:
     """Level and key-values of the first status of a DiagnosticArray (rosbags deserializer)."""
-    global _STORE
-    if _STORE is None:
-        from rosbags.typesys import Stores, get_typestore
-
-        _STORE = get_typestore(Stores.ROS2_JAZZY)
-    msg = _STORE.deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray")
+    msg = _typestore().deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray")
     if not msg.status:
         return 0, {}
     st = msg.status[0]

@@ -120,8 +120,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from hawt_bringup.cli import _scenario_args
-
     p = sub.add_parser("replay", help="run an estimator on a recorded bag (no DDS) and write its outputs to a new bag")
     p.add_argument("bag")
     p.add_argument("--estimator", required=True, choices=["kf", "imm-gain", "imm-delay"])
@@ -139,4 +137,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="run benchmarks, write bench/results/*.json")
     p.add_argument("what", choices=["sim", "kf", "imm", "bag", "live", "all"])
     p.set_defaults(func=cmd_bench)
-    _ = _scenario_args  # replay defines its own scenario options

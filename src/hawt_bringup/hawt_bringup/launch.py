@@ -243,11 +243,11 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
                 topic_args = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
                 procs["recorder"] = _spawn("hawt_bringup.recorder_node", ["--bag", str(bag), "--topic", *topic_args], quiet)
             for spec in specs:
-                args = ros_args(scenario, [], None, ns, extra={**spec.extra, "expected_subscribers": expected})
+                args = ros_args(scenario, ns, extra={**spec.extra, "expected_subscribers": expected})
                 procs[spec.name] = _spawn(spec.module, [*args, "-r", f"__node:={spec.name}"], quiet)
             stats_file = os.path.join(tmp, "plant_stats.json")
             plant_params = {"expected_subscribers": expected, "stats_file": stats_file, "sync_topics": _sync_names(cfg) or [""]}
-            procs["plant"] = _spawn("hawt_plant_sim.plant_node", ros_args(scenario, [], None, ns, plant_params), quiet)
+            procs["plant"] = _spawn("hawt_plant_sim.plant_node", ros_args(scenario, ns, plant_params), quiet)
             while procs["plant"].poll() is None:
                 if flag["stop"]:
                     interrupted = True

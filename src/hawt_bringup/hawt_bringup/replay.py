@@ -130,14 +130,6 @@ class _Outputs:
             self.count += 2
 
 
-def alarm_cdr(stamp: int, name: str, alarm: Any, counters: dict[str, int]) -> bytes:
-    """The live node's alarm DiagnosticArray, serialized by rclpy (the reference of :func:`encode_alarm`)."""
-    from hawt_fdi_kf.fdi_node import alarm_message
-    from rclpy.serialization import serialize_message
-
-    return bytes(serialize_message(alarm_message(stamp, name, alarm, counters)))
-
-
 _u32 = struct.Struct("<I")
 _stamp = struct.Struct("<iI")
 _f64_msg = struct.Struct("<4sd")  # std_msgs/Float64: encapsulation header and the double
@@ -157,12 +149,10 @@ def _cdr_string(buf: bytearray, s: str) -> None:
 
 
 def encode_alarm(stamp: int, name: str, alarm: Any, counters: dict[str, int]) -> bytes:
-    """:func:`alarm_cdr` without rclpy: the DiagnosticArray of ``fdi_node.alarm_message`` (one
+    """Without rclpy, the DiagnosticArray of ``hawt_fdi_kf.fdi_node.alarm_message`` (one
     DiagnosticStatus, the alarm's key values then the counters, empty frame_id and hardware_id) in
     CDR, byte for byte what rclpy serializes (checked by test/test_replay.py)."""
-    values = alarm.key_values()
-    for key, v in counters.items():
-        values[key] = str(v)
+    values = alarm.key_values(counters)
     sec, nsec = divmod(int(stamp), 1_000_000_000)
     buf = bytearray(CDR_LE)
     buf += _stamp.pack(sec, nsec)

@@ -21,14 +21,18 @@ class AlarmState:
     message: str = "no fault"
     detector: str = ""
 
-    def key_values(self) -> dict[str, str]:
-        return {
+    def key_values(self, counters: dict[str, int] | None = None) -> dict[str, str]:
+        """The DiagnosticStatus key-values: the alarm's fields, then the input counters."""
+        values = {
             "fault_type": self.fault_type,
             "estimate": f"{self.estimate:.6g}",
             "onset_time": "" if self.onset_time is None else f"{self.onset_time:.3f}",
             "detector": self.detector,
             "level": LEVEL_NAMES[self.level],
         }
+        for key, v in (counters or {}).items():
+            values[key] = str(v)
+        return values
 
 
 class AlarmThrottle:

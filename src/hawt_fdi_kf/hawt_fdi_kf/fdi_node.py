@@ -27,10 +27,7 @@ ALARM_PERIOD_NS = 1_000_000_000
 
 
 def alarm_message(stamp: int, name: str, alarm: AlarmState, counters: dict[str, int] | None = None) -> DiagnosticArray:
-    values = alarm.key_values()
-    for key, v in (counters or {}).items():
-        values[key] = str(v)
-    return diagnostic_array(stamp, name, alarm.level, alarm.message, values)
+    return diagnostic_array(stamp, name, alarm.level, alarm.message, alarm.key_values(counters))
 
 
 def labelled_array(values: list[float], labels: list[str]) -> Float64MultiArray:

@@ -33,18 +33,14 @@ class PlantNode(ScenarioNode):
         self.realtime = self.cfg["pacing"] == "realtime"
         self.timeout = self.cfg["pitch_timeout"]
         self.acc_var = self.cfg["noise"]["std_acceleration"] ** 2 if self.cfg["noise"]["enabled"] else 0.0
-        self.topic_names = {t: t.name for t in T.SIM_TOPICS}  # relative: the node namespace applies
-
-        def pub(topic: T.Topic, msg_type):
-            return self.create_publisher(msg_type, self.topic_names[topic], profile(topic.qos))
-
+        pub = self.publisher  # relative names: the node namespace applies
         self.pub_clock = pub(T.CLOCK, ClockMsg)
         self.pub_rotor = pub(T.ROTOR_SPEED, JointState)
         self.pub_tower = pub(T.TOWER_ACCELERATION, Imu)
         self.pub_wind = pub(T.TRUTH_WIND, Float64)
         self.pub_gain = pub(T.TRUTH_GAIN, Float64)
         self.pub_delay = pub(T.TRUTH_DELAY, Float64)
-        self.create_subscription(JointState, self.topic_names[T.PITCH_APPLIED], self.on_pitch, profile(T.PITCH_APPLIED.qos))
+        self.subscribe(T.PITCH_APPLIED, JointState, self.on_pitch)
         # Estimator outputs to wait for before advancing (fast pacing), so that every headerless
         # output of sample k is published before /clock moves on and is recorded at t_k.
         self.sync_counts: dict[str, int] = {}

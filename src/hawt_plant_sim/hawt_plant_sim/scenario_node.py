@@ -17,13 +17,9 @@ def declare_scenario(node: Node) -> dict[str, Any]:
     return load_scenario(path, overrides, seed if seed >= 0 else None)
 
 
-def ros_args(scenario: str | None, overrides: list[str], seed: int | None, namespace: str, extra: dict[str, Any] | None = None) -> list[str]:
-    """Command-line ROS arguments for a node process started by the launcher."""
-    out = ["--ros-args", "-r", f"__ns:={namespace}", "-p", f"scenario:={scenario or ''}"]
-    if overrides:
-        out += ["-p", "set:=[" + ",".join(repr(s).replace("'", '"') for s in overrides) + "]"]
-    if seed is not None:
-        out += ["-p", f"seed:={seed}"]
+def ros_args(scenario: str, namespace: str, extra: dict[str, Any] | None = None) -> list[str]:
+    """Command-line ROS arguments for a node process started by the launcher (a resolved scenario file)."""
+    out = ["--ros-args", "-r", f"__ns:={namespace}", "-p", f"scenario:={scenario}"]
     for key, value in (extra or {}).items():
         if isinstance(value, list):
             value = "[" + ",".join(f'"{v}"' for v in value) + "]"

@@ -519,3 +519,61 @@ def test_bad_message_index_falls_back_to_scan(bag, tmp_path):
     f.write_bytes(bytes(data))
     with BagReader(bad) as r:
         assert list(r.messages(["/wt01/truth/wind_speed"])) == ref
+
+
+@pytest.mark.parametrize("chunk_size", [1, 97, 700, 5000, 10**6])
+def test_write_rows_equals_group_writes(tmp_path, chunk_size):
+    """write_rows gives the same file as a group write per row plus the inserted records, for chunk
+    limits that fall inside rows, on row ends and never, with non-monotonic log times."""
+    rng = np.random.default_rng(chunk_size)
+    n_rows = 400
+    times = T0 + DT * np.arange(n_rows, dtype=np.int64)
+    times[[5, 6]] = times[[6, 5]]  # out of order rows
+    cols = [rng.integers(0, 256, (n_rows, size), dtype=np.uint8) for size in (12, 28, 3)]
+    inserts = [(i, [("/c", bytes(rng.integers(0, 256, 1 + i % 50, dtype=np.uint8))), ("/d", b"xy")]) for i in (0, 7, 8, 150, n_rows - 1)]
+    names = ["/a", "/b", "/e"]
+
+    def make(path, how):
+        with BagWriter(path, chunk_size=chunk_size) as w:
+            for n in ["/a", "/b", "/c", "/d", "/e"]:
+                w.add_topic(n, F64)
+            w.write("/a", T0, b"\x00" * 12)  # a record before: the rows continue its chunk and sequence
+            if how == "rows":
+                w.write_rows(names, times[:100], [c[:100] for c in cols], [x for x in inserts if x[0] < 100])
+                w.write_rows(names, times[100:], [c[100:] for c in cols], [(i - 100, r) for i, r in inserts if i >= 100])
+            else:
+                group, extra = w.group_writer(names), w.group_writer(["/c", "/d"])
+                ins = dict(inserts)
+                for i in range(n_rows):
+                    group(int(times[i]), [c[i].tobytes() for c in cols])
+                    if i in ins:
+                        extra(int(times[i]), [d for _, d in ins[i]])
+        return (path / f"{path.name}_0.mcap").read_bytes()
+
+    a, b = make(tmp_path / "x1", "groups"), make(tmp_path / "x2", "rows")
+    assert a.replace(b"x1_0.mcap", b"x2_0.mcap") == b
+    with BagReader(tmp_path / "x2") as r:
+        got = [(t, topic) for topic, _, t, _ in r.messages(["/a"])]
+    assert len(got) == n_rows + 1
+
+
+def test_write_rows_errors(tmp_path):
+    with BagWriter(tmp_path / "y") as w:
+        w.add_topic("/a", F64)
+        w.add_topic("/b", F64)
+        col = np.zeros((2, 12), np.uint8)
+        with pytest.raises(BagError, match="expected 1 payload columns"):
+            w.write_rows(["/a"], [0, 1], [])
+        with pytest.raises(BagError, match=r"expected a \(2, size\) uint8 array"):
+            w.write_rows(["/a"], [0, 1], [col.astype(float)])
+        with pytest.raises(BagError, match="log time >= 0"):
+            w.write_rows(["/a"], [0, -1], [col])
+        with pytest.raises(BagError, match="insert rows increasing"):
+            w.write_rows(["/a"], [0, 1], [col], [(1, [("/b", b"")]), (0, [("/b", b"")])])
+        with pytest.raises(BagError, match="a topic of the rows"):
+            w.write_rows(["/a"], [0, 1], [col], [(1, [("/a", b"")])])
+        w.write_rows(["/a"], [0, 1], [col], [(1, [("/b", b"")])])
+        with pytest.raises(BagError, match="unknown topic"):
+            w.write_rows(["/nope"], [0, 1], [col])
+    with BagReader(tmp_path / "y") as r:
+        assert r.counts() == {"/a": 2, "/b": 1}  # the refused calls wrote nothing

@@ -117,6 +117,28 @@ def test_agrees_with_filterpy(cfg, kind, values):
     assert np.allclose(ours.log_likelihoods, [f.log_likelihood for f in filters], rtol=1e-8, atol=1e-8)
 
 
+@pytest.mark.parametrize("kind", ["gain", "delay"])
+def test_fused_cycle_equals_predict_then_update(cfg, kind):
+    """IMM.cycle (the estimator's hot path) gives predict + update_full's numbers to the last bit,
+    including the mode probabilities near the floor, over a run with a mode switch."""
+    bank = build_bank(cfg, kind)
+    a = IMM(bank.models, pi11=0.999, mu0=[0.9, 0.1])
+    b = IMM(bank.models, pi11=0.999, mu0=[0.9, 0.1])
+    assert a._fuse is not None
+    u, y = _inputs(400, 2, seed=5)
+    y[200:] += 0.02  # a shift the modes explain differently
+    mu1 = []
+    for k in range(400):
+        a.cycle(u[k], y[k].tolist(), u[k + 1])
+        b.predict(u[k])
+        b.update_full(y[k].tolist(), u[k + 1])
+        assert a.mu_list == b.mu_list
+        mu1.append(a.mu_list[0])
+    assert np.array_equal(a.X, b.X) and np.array_equal(a.P, b.P)
+    assert a.counters == b.counters
+    assert max(mu1) - min(mu1) > 0.3  # the run moved the probabilities
+
+
 # ---------------------------------------------------------------- masks and robustness
 def test_missing_rows_and_prediction_only(gain_bank):
     imm = IMM(gain_bank.models, pi11=0.99, prob_floor=1e-6)

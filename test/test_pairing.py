@@ -42,3 +42,61 @@ def test_bounded_memory():
     for k in range(1000):
         p.add_rotor_speed(k, 1.0)
     assert p.pending <= 11 and p.counters["overflow"] > 0
+
+
+def _stream(rng, n):
+    """Messages of n stamps as the recorder sees them, with glitches: lost, duplicated, reordered
+    and old messages, NaN values."""
+    msgs = []
+    for k in range(n):
+        trip = [(kind, 1000 + 10 * k, float(rng.normal())) for kind in rng.permutation(3)]
+        r = rng.random()
+        if r < 0.03:
+            trip.pop(int(rng.integers(3)))
+        elif r < 0.05:
+            trip.append(trip[0])
+        elif r < 0.06:
+            trip.append((1, 1000 + 10 * (k - 3), 0.5))
+        elif r < 0.07:
+            trip[1] = (trip[1][0], trip[1][1], math.nan)
+        msgs += trip
+    for _ in range(n // 50):  # swap neighbours across stamps
+        j = int(rng.integers(len(msgs) - 1))
+        msgs[j], msgs[j + 1] = msgs[j + 1], msgs[j]
+    return msgs
+
+
+def test_add_messages_equals_per_message_calls():
+    """The bulk path releases the same samples, in order, with the same counters after each, as
+    one call per message (on streams with every kind of glitch), including the declined prefixes."""
+    import numpy as np
+
+    rng = np.random.default_rng(3)
+    for _trial in range(20):
+        msgs = _stream(rng, 300)
+        ref, ref_released = [], []
+        p = Pairer()
+        add = (p.add_rotor_speed, p.add_tower_acceleration, p.add_pitch_command)
+        for kind, st, v in msgs:
+            out = add[kind](st, v)
+            ref += [tuple(o) for o in out]
+            ref_released += [p.counters["released"]] * len(out)
+        q = Pairer()
+        got, got_released, bulk = [], [], 0
+        kinds = np.array([m[0] for m in msgs], np.int8)
+        stamps = np.array([m[1] for m in msgs], np.int64)
+        values = np.array([m[2] for m in msgs])
+        for a, b in ((0, 333), (333, len(msgs))):  # two blocks, the split inside a triple
+            for st, samples, stepwise in q.add_messages(kinds[a:b], stamps[a:b], values[a:b]):
+                n = len(st)
+                bulk += n if stepwise and n > 1 else 0
+                for i in range(n):
+                    got.append((int(st[i]), *samples[i].tolist()))
+                    got_released.append(q.counters["released"] - n + i + 1 if stepwise else q.counters["released"])
+        ref += [tuple(o) for o in p.flush()]
+        got += [tuple(o) for o in q.flush()]
+        assert len(got) == len(ref) > 250
+        assert bulk > 100  # the bulk path did the most of it
+        assert [repr(g) for g in got] == [repr(r) for r in ref]  # repr: NaN compares equal
+        assert got_released == ref_released
+        assert q.counters == p.counters and q.last_released == p.last_released

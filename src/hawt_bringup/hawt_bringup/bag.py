@@ -21,10 +21,11 @@ import os
 import struct
 import warnings
 import zlib
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 __all__ = [
@@ -434,6 +435,130 @@ class BagWriter:
             records(log_time_ns if type(log_time_ns) is int else int(log_time_ns), zip(cids, payloads), names[0] if names else "")
 
         return write
+
+    def write_rows(self, names: Sequence[str], log_times_ns: np.ndarray, payloads: Sequence[np.ndarray],
+                   inserts: Sequence[tuple[int, Sequence[tuple[str, bytes]]]] = ()) -> None:
+        """Fixed-size messages of several topics, a row per log time, built with numpy.
+
+        For each row i in order: ``payloads[k][i]`` (row i of a 2-D uint8 array, one payload per
+        row) to ``names[k]`` for every k, at log time ``log_times_ns[i]``; then, if ``inserts``
+        has an entry ``(i, [(name, data), ...])`` (rows increasing), those records at the same log
+        time. Exactly what a :meth:`group_writer` call per row and one per insert write: the same
+        bytes, chunk boundaries, sequence numbers and indexes (tested), without a Python loop
+        over the rows.
+        """
+        names = tuple(names)
+        if len(payloads) != len(names):
+            raise BagError(f"write rows to {', '.join(names)}: expected {len(names)} payload columns, found {len(payloads)}")
+        times = np.asarray(log_times_ns, dtype=np.int64).reshape(-1)
+        n_rows = len(times)
+        cids = [self._cid(n) for n in names]
+        for name, col in zip(names, payloads):
+            if col.ndim != 2 or col.dtype != np.uint8 or col.shape[0] != n_rows:
+                raise BagError(f"write rows to {name}: expected a ({n_rows}, size) uint8 array, found {col.dtype} {col.shape}")
+        if n_rows == 0:
+            if inserts:
+                raise BagError(f"write rows: insert after row {inserts[0][0]}, but there are no rows")
+            return
+        if int(times.min()) < 0:
+            raise BagError(f"write to topic {names[0] if names else ''}: expected a log time >= 0 ns, found {int(times.min())}")
+        if self._closed:
+            self._check_open()
+        if not names:
+            raise BagError("write rows: expected at least one topic, found none")
+        row_cids = set(cids)
+        checked = []
+        last = -1
+        for i, recs in inserts:
+            if not last < i < n_rows:
+                raise BagError(f"write rows: expected insert rows increasing within [0, {n_rows}), found {i} after {last}")
+            last = i
+            for name, _data in recs:
+                if self._cid(name) in row_cids:
+                    raise BagError(f"write rows: insert to {name}, a topic of the rows; expected another topic")
+            checked.append((i, [(self._cid(name), data) for name, data in recs]))
+        # one structured row: K message records (opcode, length, channel, sequence, log and publish time, data)
+        K = len(cids)
+        fields = []
+        for k, col in enumerate(payloads):
+            fields += [(f"o{k}", "u1"), (f"l{k}", "<u8"), (f"c{k}", "<u2"), (f"s{k}", "<u4"), (f"t{k}", "<u8"), (f"p{k}", "<u8"),
+                       (f"d{k}", "u1", (col.shape[1],))]
+        rows = np.empty(n_rows, np.dtype(fields))
+        ar = np.arange(1, n_rows + 1, dtype=np.int64)
+        counts = self._counts
+        for k, (cid, col) in enumerate(zip(cids, payloads)):
+            rows[f"o{k}"] = OP_MESSAGE
+            rows[f"l{k}"] = 22 + col.shape[1]
+            rows[f"c{k}"] = cid
+            rows[f"s{k}"] = (counts[cid] + ar) & 0xFFFFFFFF
+            rows[f"t{k}"] = times
+            rows[f"p{k}"] = times
+            rows[f"d{k}"] = col
+            counts[cid] += n_rows
+        blob = rows.tobytes()
+        rec_sizes = np.array([31 + col.shape[1] for col in payloads], np.int64)
+        row_size = int(rec_sizes.sum())
+        starts = np.concatenate([[0], np.cumsum(rec_sizes)[:-1]])  # record offsets within a row
+        # the inserted records, at their stream positions: after their row and what was inserted before
+        ins_rows, ins_cids, ins_t, ins_bytes, ins_pos = [], [], [], [], []
+        group_rows, group_end = [], []  # per insert group: its row, the inserted bytes up to its end
+        acc = 0
+        for i, recs in checked:
+            t = int(times[i])
+            for cid, data in recs:
+                seq = counts[cid] = counts[cid] + 1
+                rec = _msg.pack(OP_MESSAGE, 22 + len(data), cid, seq & 0xFFFFFFFF, t, t) + data
+                ins_rows.append(i)
+                ins_cids.append(cid)
+                ins_t.append(t)
+                ins_bytes.append(rec)
+                ins_pos.append((i + 1) * row_size + acc)
+                acc += len(rec)
+            group_rows.append(i)
+            group_end.append(acc)
+        ins_size = np.array([len(r) for r in ins_bytes], np.int64)
+        # stream position of every row record: its row-major place plus the bytes inserted before its row
+        before = np.concatenate([[0], np.array(group_end, np.int64)])[np.searchsorted(np.array(group_rows, np.int64),
+                                                                                      np.arange(n_rows), side="left")]
+        row_pos = (np.arange(n_rows, dtype=np.int64) * row_size + before)[:, None] + starts[None, :]
+        rec_start = np.concatenate([row_pos.ravel(), np.array(ins_pos, np.int64)])
+        rec_end = rec_start + np.concatenate([np.broadcast_to(rec_sizes, (n_rows, K)).ravel(), ins_size])
+        rec_cid = np.concatenate([np.broadcast_to(np.array(cids, np.int64), (n_rows, K)).ravel(), np.array(ins_cids, np.int64)])
+        rec_t = np.concatenate([np.repeat(times, K), np.array(ins_t, np.int64)])
+        order = np.argsort(rec_start, kind="stable")
+        rec_start, rec_end, rec_cid, rec_t = rec_start[order], rec_end[order], rec_cid[order], rec_t[order]
+        pieces, at = [], 0
+        for i, b in zip(ins_rows, ins_bytes):
+            cut = (i + 1) * row_size
+            if cut > at:
+                pieces.append(blob[at:cut])
+                at = cut
+            pieces.append(b)
+        pieces.append(blob[at:])
+        stream = b"".join(pieces)
+        # chunks: flushed after the first record that brings the chunk to the size limit (as _write_records)
+        n_rec, a, base = len(rec_start), 0, 0
+        limit = self._chunk_size
+        while a < n_rec:
+            j = int(np.searchsorted(rec_end, base + max(limit - self._size, 1), side="left"))
+            full = j < n_rec
+            b = j + 1 if full else n_rec  # records [a, b) go to this chunk
+            off = self._size - base
+            for cid in np.unique(rec_cid[a:b]).tolist():
+                sel = np.flatnonzero(rec_cid[a:b] == cid) + a
+                idx = np.empty((len(sel), 2), np.int64)
+                idx[:, 0] = rec_t[sel]
+                idx[:, 1] = rec_start[sel] + off
+                self._index[cid].extend(idx.ravel().tolist())
+            lo, hi = int(rec_t[a:b].min()), int(rec_t[a:b].max())
+            self._cstart = lo if self._cstart is None else min(self._cstart, lo)
+            self._cend = hi if self._cend is None else max(self._cend, hi)
+            end = int(rec_end[b - 1])
+            self._parts.append(stream[base:end])
+            self._size += end - base
+            base, a = end, b
+            if full:
+                self._flush_chunk()
 
     def _write_records(self, t: int, records, name: str) -> None:
         """Append (channel id, data) records, all with log (and publish) time ``t``, to the chunk."""

@@ -26,7 +26,6 @@ from hawt_bringup.cdr import (
     CdrError,
     decode_imu_linear_acceleration,
     decode_joint_state,
-    encode_float64,
     encode_float64_multi_array,
 )
 from hawt_plant_sim import topics as T
@@ -68,73 +67,78 @@ def find_namespace(topics: dict[str, str]) -> str:
 
 
 class _Outputs:
-    """Encodes an estimator's outputs to the live node's topics."""
+    """Encodes an estimator's outputs to the live node's topics, a block of samples at a time."""
 
     def __init__(self, kind: str, ns: str, estimator: Any, writer: BagWriter) -> None:
         self.writer = writer
-        self.ns = ns
+        col = {key: i for i, key in enumerate(estimator.output_keys)}
         if kind == "kf":
             from hawt_fdi_kf import topics as KT
 
-            self.scalars = [(T.resolve(ns, t), key) for key, t in KT.KF_SCALAR_OUTPUTS.items()]
-            self.arrays = [(T.resolve(ns, KT.KF_INNOVATION), list(KT.KF_INNOVATION_KEYS), list(KT.KF_INNOVATION_LABELS))]
-            self.alarm = T.resolve(ns, KT.KF_ALARM)
+            scalars = [(T.resolve(ns, t.name), key) for key, t in KT.KF_SCALAR_OUTPUTS.items()]
+            arrays = [(T.resolve(ns, KT.KF_INNOVATION.name), list(KT.KF_INNOVATION_KEYS), list(KT.KF_INNOVATION_LABELS))]
+            self.alarm = T.resolve(ns, KT.KF_ALARM.name)
             self.status_name = f"{ns.strip('/')}/kf_estimator"
         else:
             from hawt_fdi_imm.topics import imm_topics
 
             k = kind.split("-")[1]
             tp = imm_topics(k)
-            est_key = "pitch_gain" if k == "gain" else "pitch_delay"
-            self.scalars = [(T.resolve(ns, tp["estimate"]), est_key), (T.resolve(ns, tp["wind"]), "wind_speed")]
+            scalars = [(T.resolve(ns, tp["estimate"].name), estimator.estimate_key), (T.resolve(ns, tp["wind"].name), "wind_speed")]
             n = len(estimator.mode_names)
-            self.arrays = [(T.resolve(ns, tp["probabilities"]), [f"p_{j}" for j in range(n)], list(estimator.mode_names))]
-            self.alarm = T.resolve(ns, tp["alarm"])
+            arrays = [(T.resolve(ns, tp["probabilities"].name), [f"p_{j}" for j in range(n)], list(estimator.mode_names))]
+            self.alarm = T.resolve(ns, tp["alarm"].name)
             self.status_name = f"{ns.strip('/')}/imm_{k}"
-        for name, _ in self.scalars:
+        for name, _ in scalars:
             writer.add_topic(name, "std_msgs/msg/Float64", "stream")
-        assert _f64_msg.pack(CDR_LE, 0.1) == encode_float64(0.1)
-        self._scalar_keys = tuple(key for _, key in self.scalars)
-        # Float64MultiArray with a fixed layout: the constant head and n doubles, one struct.pack
-        self._array_structs = []
-        for name, keys, labels in self.arrays:
+        self._scalar_cols = [col[key] for _, key in scalars]
+        # Float64MultiArray with a fixed layout: the constant head, then the doubles
+        self._array_heads = []
+        for name, keys, labels in arrays:
             writer.add_topic(name, "std_msgs/msg/Float64MultiArray", "stream")
             n = len(keys)
-            dims = [(",".join(labels), n, n)]
-            head = encode_float64_multi_array([0.0] * n, dims)[: -8 * n or None]
-            st = struct.Struct(f"<{len(head)}s{n}d")
-            probe = [float(j) + 0.5 for j in range(n)]
-            assert st.pack(head, *probe) == encode_float64_multi_array(probe, dims)
-            self._array_structs.append((name, tuple(keys), head, st.pack))
+            head = encode_float64_multi_array([0.0] * n, [(",".join(labels), n, n)])[: -8 * n or None]
+            self._array_heads.append((np.frombuffer(head, np.uint8), [col[key] for key in keys]))
         writer.add_topic(self.alarm, "diagnostic_msgs/msg/DiagnosticArray", "state")
         writer.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "diagnostics")
-        # the records of one sample, in the order of the per-topic writes: scalars, arrays, (alarm, /diagnostics)
-        self._write_values = writer.group_writer([name for name, _ in self.scalars] + [a[0] for a in self._array_structs])
-        self._write_alarm = writer.group_writer([self.alarm, "/diagnostics"])
-        self._per_sample = len(self.scalars) + len(self.arrays)
+        self._names = [name for name, _ in scalars] + [a[0] for a in arrays]
+        self._per_sample = len(self._names)
+        self._cdr_le = np.frombuffer(CDR_LE, np.uint8)
         self.throttle = AlarmThrottle()
         self.count = 0
 
-    def write(self, out: Any, counters) -> None:
-        """``counters``: a dict, or a function returning it (called only when the alarm is due)."""
-        t = out.stamp_ns
-        values = out.values
-        payloads = [_f64_pack(CDR_LE, values[key]) for key in self._scalar_keys]
-        for _name, keys, head, pack in self._array_structs:
-            payloads.append(pack(head, *[values[k] for k in keys]))
-        self._write_values(t, payloads)
-        self.count += self._per_sample
-        if self.throttle.due(t, out.alarm):
-            data = encode_alarm(t, self.status_name, out.alarm, counters() if callable(counters) else counters)
-            self._write_alarm(t, (data, data))
-            self.count += 2
+    def encode(self, rows: np.ndarray) -> list[np.ndarray]:
+        """The payloads of every output topic (Float64, then Float64MultiArray), a row per sample:
+        the bytes of :func:`encode_float64` and :func:`encode_float64_multi_array` (tested)."""
+        n = len(rows)
+        out = []
+        for c in self._scalar_cols:
+            a = np.empty((n, 12), np.uint8)
+            a[:, :4] = self._cdr_le
+            a[:, 4:] = np.ascontiguousarray(rows[:, c], dtype="<f8").view(np.uint8).reshape(n, 8)
+            out.append(a)
+        for head, cols in self._array_heads:
+            a = np.empty((n, len(head) + 8 * len(cols)), np.uint8)
+            a[:, : len(head)] = head
+            a[:, len(head) :] = np.ascontiguousarray(rows[:, cols], dtype="<f8").view(np.uint8).reshape(n, 8 * len(cols))
+            out.append(a)
+        return out
+
+    def alarm_records(self, stamp: int, alarm: Any, counters: dict[str, int]) -> tuple[tuple[str, bytes], ...]:
+        """The alarm and /diagnostics records of a sample whose alarm is due (``throttle.due``)."""
+        data = encode_alarm(stamp, self.status_name, alarm, counters)
+        return ((self.alarm, data), ("/diagnostics", data))
+
+    def write_block(self, stamps: np.ndarray, rows: list[tuple[float, ...]], inserts: list) -> None:
+        """Write a block of samples' outputs, the alarm records after their samples."""
+        if not rows:
+            return
+        self.writer.write_rows(self._names, stamps, self.encode(np.array(rows, dtype=np.float64)), inserts)
+        self.count += self._per_sample * len(rows) + 2 * len(inserts)
 
 
 _u32 = struct.Struct("<I")
 _stamp = struct.Struct("<iI")
-_f64_msg = struct.Struct("<4sd")  # std_msgs/Float64: encapsulation header and the double
-_f64_pack = _f64_msg.pack
-_PAD = (b"", b"\x00\x00\x00", b"\x00\x00", b"\x00")  # by len % 4
 
 
 @lru_cache(maxsize=4096)
@@ -143,34 +147,44 @@ def _cdr_string_body(s: str) -> bytes:
     return _u32.pack(len(b) + 1) + b + b"\x00"
 
 
-def _cdr_string(buf: bytearray, s: str) -> None:
-    buf += _PAD[len(buf) % 4]  # 4-alignment (absolute == relative to the 4-byte encapsulation)
-    buf += _cdr_string_body(s)
-
-
 def encode_alarm(stamp: int, name: str, alarm: Any, counters: dict[str, int]) -> bytes:
     """Without rclpy, the DiagnosticArray of ``hawt_fdi_kf.fdi_node.alarm_message`` (one
     DiagnosticStatus, the alarm's key values then the counters, empty frame_id and hardware_id) in
-    CDR, byte for byte what rclpy serializes (checked by test/test_replay.py)."""
+    CDR, byte for byte what rclpy serializes (checked by test/test_replay.py).
+
+    The strings (name, message, hardware_id, then key and value of each pair) are packed by one
+    :class:`struct.Struct` per pattern of string lengths (cached: the lengths rarely change)."""
     values = alarm.key_values(counters)
     sec, nsec = divmod(int(stamp), 1_000_000_000)
-    buf = bytearray(CDR_LE)
-    buf += _stamp.pack(sec, nsec)
-    _cdr_string(buf, "")  # header.frame_id
-    buf += b"\x00" * (-len(buf) % 4)
-    buf += _u32.pack(1)  # status: one DiagnosticStatus
-    buf += bytes([alarm.level])
-    _cdr_string(buf, name)
-    _cdr_string(buf, alarm.message)
-    _cdr_string(buf, "")  # hardware_id
-    buf += b"\x00" * (-len(buf) % 4)
-    buf += _u32.pack(len(values))
-    for key, v in values.items():
-        _cdr_string(buf, key)
-        _cdr_string(buf, str(v))
-    return bytes(buf)
+    texts = [name, alarm.message, ""]
+    for kv in values.items():
+        texts += kv
+    encoded = [t.encode() for t in texts]
+    args = [CDR_LE, sec, nsec, 1, b"", 1, alarm.level]  # encapsulation, stamp, frame_id "", one status, level
+    for i, b in enumerate(encoded):
+        args += (len(b) + 1, b)
+        if i == 2:
+            args.append(len(values))
+    return _alarm_struct(tuple(map(len, encoded))).pack(*args)
 
 
+@lru_cache(maxsize=256)
+def _alarm_struct(lengths: tuple[int, ...]) -> struct.Struct:
+    """The DiagnosticArray layout for these string lengths: encapsulation, stamp, frame_id "",
+    the status count, one status (level, name, message, hardware_id, the key-value count, the
+    pairs). Each CDR string (uint32 length with the NUL, the bytes, NUL) is 4-aligned, relative
+    to the data after the encapsulation header, which is 4 bytes: so absolute positions do."""
+    fmt = ["<4siII1s3xIB"]
+    pos = 25
+    for i, n in enumerate(lengths):
+        pad = -pos & 3
+        fmt.append(f"{pad}xI{n + 1}s")  # 's' pads the bytes with the NUL
+        pos += pad + 5 + n
+        if i == 2:  # after hardware_id: the key-value count
+            pad = -pos & 3
+            fmt.append(f"{pad}xI")
+            pos += pad + 4
+    return struct.Struct("".join(fmt))
 _NS = 1_000_000_000
 _stamp_len = struct.Struct("<iII")
 _f64 = struct.Struct("<d")
@@ -333,27 +347,43 @@ def replay(bag: str | Path, kind: str, cfg: dict[str, Any], out: str | Path | No
             rotor, tower, command = (T.resolve(ns, n) for n in INPUTS)
             with BagWriter(out) as writer:
                 outputs = _Outputs(kind, ns, estimator, writer)
-                write, step = outputs.write, estimator.step
-                add_rotor, add_tower, add_command = pairer.add_rotor_speed, pairer.add_tower_acceleration, pairer.add_pitch_command
-                c_rotor, c_tower, c_command = _FixedLayout(True), _FixedLayout(False), _FixedLayout(True)
+                advance, alarm_records, due = estimator.advance, outputs.alarm_records, outputs.throttle.due
+                pcount, ecount = pairer.counters, estimator.counters
+
+                def run_block(stamps: np.ndarray, samples: np.ndarray, stepwise: bool) -> None:
+                    """Step the estimator over paired samples and write their outputs; the alarm
+                    carries the counters the live node had after the sample (see Pairer.add_messages)."""
+                    rows, inserts = [], []
+                    end = pcount["released"] - len(stamps)
+                    th = outputs.throttle
+                    # asked only when it can say yes: a new level or fault type, or a period passed
+                    last = th.last
+                    level, fault = (last.level, last.fault_type) if last is not None else (None, None)
+                    next_due = th.last_stamp + th.period_ns if th.last_stamp is not None else -1
+                    for i, stamp, rs, acc, pc in zip(range(len(stamps)), stamps.tolist(), *samples.T.tolist()):
+                        values, alarm, _ = advance(stamp, rs, acc, pc)
+                        rows.append(values)
+                        if (stamp >= next_due or alarm.level != level or alarm.fault_type != fault) and due(stamp, alarm):
+                            level, fault, next_due = alarm.level, alarm.fault_type, stamp + th.period_ns
+                            counters = {**pcount, **ecount}
+                            if stepwise:
+                                counters["released"] = end + i + 1
+                            inserts.append((i, alarm_records(stamp, alarm, counters)))
+                    outputs.write_block(stamps, rows, inserts)
+
                 rotor_joint, pitch_joint = T.ROTOR_JOINT, T.PITCH_JOINT
-
-                def counters() -> dict[str, int]:
-                    return {**pairer.counters, **estimator.counters}
-
+                c_rotor, c_tower, c_command = _FixedLayout(True), _FixedLayout(False), _FixedLayout(True)
                 singles = (
                     lambda data: _joint_value(data, rotor_joint, 1, c_rotor),
                     lambda data: _imu_nodding(data, c_tower),
                     lambda data: _joint_value(data, pitch_joint, 0, c_command),
                 )
                 caches = (c_rotor, c_tower, c_command)
-                adders = (add_rotor, add_tower, add_command)
                 which = {rotor: 0, tower: 1, command: 2}
                 for batch in reader.message_batches(list(wanted)):
                     # decode a chunk's messages topic by topic, then pair and step them in log-time order
                     m = len(batch)
-                    kinds = [which[b[2]] for b in batch]
-                    kind_arr = np.array(kinds, np.int8)
+                    kind_arr = np.array([which[b[2]] for b in batch], np.int8)
                     stamps = np.empty(m, np.int64)
                     values = np.empty(m, np.float64)
                     stop, error = m, None
@@ -366,18 +396,18 @@ def replay(bag: str | Path, kind: str, cfg: dict[str, Any], out: str | Path | No
                         values[idx] = va
                         if exc is not None and idx[k] < stop:
                             stop, error = int(idx[k]), exc
-                    for i, stamp, value in zip(kinds[:stop], stamps[:stop].tolist(), values[:stop].tolist()):
-                        for sample in adders[i](stamp, value):
-                            write(step(sample), counters)
-                            n_samples += 1
+                    for block in pairer.add_messages(kind_arr[:stop], stamps[:stop], values[:stop]):
+                        run_block(*block)
+                        n_samples += len(block[0])
                     n_in += stop
                     if error is not None:
                         n_in += 1
                         topic, typ = batch[stop][2], batch[stop][3]
                         raise ReplayError(f"topic {topic!r}: message {n_in} is not a valid {typ}: {error}") from None
-                for sample in pairer.flush():
-                    write(step(sample), counters)
-                    n_samples += 1
+                rest = pairer.flush()
+                if rest:
+                    run_block(np.array([r.stamp_ns for r in rest], np.int64), np.array([r[1:] for r in rest], np.float64), False)
+                    n_samples += len(rest)
     except BagError as exc:
         raise ReplayError(str(exc)) from None
     return ReplayStats(n_samples, n_in, outputs.count, time.perf_counter() - t0, out, {**pairer.counters, **estimator.counters})

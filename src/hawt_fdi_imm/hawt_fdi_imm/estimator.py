@@ -36,6 +36,7 @@ from hawt_fdi_imm.imm import IMM, IMMError, check_probability
 
 __all__ = ["IMMEstimator", "Output", "Sample", "initial_covariance"]
 
+_isfinite = math.isfinite
 MAX_GAP_SAMPLES = 50  # longer stamp gaps re-initialize the filters [samples]
 
 
@@ -100,10 +101,11 @@ class IMMEstimator:
         self.detector = HoldHysteresis(self.hold, self.clear_hold, self.Ts)
         self._faulty = np.array([j for j in range(bank.n_modes) if j != bank.nominal])
         self._faulty_list = self._faulty.tolist()
-        self._pkeys = [f"p_{j}" for j in range(bank.n_modes)]
+        self.output_keys = (*(f"p_{j}" for j in range(bank.n_modes)), self.estimate_key, "wind_speed", "most_likely")
         self._mode_range = range(bank.n_modes)
         self._value_list = [float(v) for v in self.values]
         self._detector_name = self.detector_name
+        self._messages: dict[tuple[int, int], str] = {}
         self.counters = {
             "samples": 0, "updates": 0, "skipped_updates": 0, "rows_skipped": 0, "missing_command": 0,
             "stale_samples": 0, "gap_predictions": 0, "resets": 0, "non_finite_outputs": 0,
@@ -177,47 +179,56 @@ class IMMEstimator:
         self._alarm = AlarmState(detector=self.detector_name)
 
     # ------------------------------------------------------------------ per sample
-    def _initial_values(self) -> dict[str, float]:
+    def _initial_values(self) -> tuple[float, ...]:
         mu = self._mu0
-        out = {f"p_{j}": float(p) for j, p in enumerate(mu)}
-        out[self.estimate_key] = float(mu @ self.values)
-        out["wind_speed"] = self.V_w_bar
-        out["most_likely"] = float(self.nominal)
-        return out
+        return (*(float(p) for p in mu), float(mu @ self.values), self.V_w_bar, float(self.nominal))
 
     def step(self, sample: Sample) -> Output:
-        self.counters["samples"] += 1
-        stamp = int(sample.stamp_ns)
-        t = stamp * 1e-9
+        """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` does the work)."""
+        values, alarm, updated = self.advance(*sample)
+        return Output(int(sample.stamp_ns), dict(zip(self.output_keys, values)), alarm, updated)
+
+    def advance(self, stamp: int, rotor_speed: float, acc_nodding: float, pitch_command: float) -> tuple[tuple[float, ...], AlarmState, bool]:
+        """:meth:`step` without the wrappers: (the values in :attr:`output_keys` order, the alarm,
+        whether the update ran). Bag replay calls it directly, the node through :meth:`step`."""
+        c = self.counters
+        c["samples"] += 1
+        stamp = int(stamp)
         imm = self.imm
-        if self._last_stamp is not None and stamp <= self._last_stamp:
-            self.counters["stale_samples"] += 1
-            self.counters["skipped_updates"] += 1
-            return Output(stamp, dict(self._values), self._alarm, False)
+        last = self._last_stamp
+        if last is not None and stamp <= last:
+            c["stale_samples"] += 1
+            c["skipped_updates"] += 1
+            return self._values, self._alarm, False
         gap = 1
-        if self._last_stamp is not None:
-            gap = max(1, int(round((stamp - self._last_stamp) * 1e-9 / self.Ts)))
+        if last is not None:
+            gap = max(1, int(round((stamp - last) * 1e-9 / self.Ts)))
             if gap > MAX_GAP_SAMPLES:
-                self.counters["resets"] += 1
+                c["resets"] += 1
                 imm.reset(self._mu0, None, self._P0)
                 self._started = False
                 gap = 1
         self._last_stamp = stamp
 
-        u = float(sample.pitch_command) - self.theta_bar
-        y0 = float(sample.rotor_speed) - self.Omega_bar
-        y = (y0, float(sample.acc_nodding)) if self.m > 1 else (y0,)  # the operating-point acceleration is zero
-        u_ok = math.isfinite(u)
+        u = float(pitch_command) - self.theta_bar
+        y0 = float(rotor_speed) - self.Omega_bar
+        y = (y0, float(acc_nodding)) if self.m > 1 else (y0,)  # the operating-point acceleration is zero
+        u_ok = _isfinite(u)
+        fast = u_ok and _isfinite(sum(y))  # the common case: every row valid (fused fast path)
+        before = imm.counters["probability_update_skipped"]
         if self._started:
             u_last = self._u_last
             for _ in range(gap - 1):  # missing samples: predictions only, command held
                 imm.predict(u_last)
-                self.counters["gap_predictions"] += 1
-            imm.predict(u_last)
-        self._started = True
-        if u_ok and all(map(math.isfinite, y)):  # the common case: every row valid (fast path)
-            before = imm.counters["probability_update_skipped"]
+                c["gap_predictions"] += 1
+            if fast:
+                imm.cycle(u_last, y, u)
+            else:
+                imm.predict(u_last)
+        elif fast:
             imm.update_full(y, u)
+        self._started = True
+        if fast:
             updated = imm.counters["probability_update_skipped"] == before
         else:
             valid = self._valid
@@ -225,46 +236,44 @@ class IMMEstimator:
             yv[:] = y
             np.isfinite(yv, out=valid)
             if not u_ok:
-                self.counters["missing_command"] += 1
+                c["missing_command"] += 1
                 valid &= ~self._d_rows
             nvalid = int(valid.sum())
             updated = nvalid > 0
-            before = imm.counters["probability_update_skipped"]
             imm.update(yv, u if u_ok else self._u_last, valid)
             if nvalid < self.m:
-                self.counters["rows_skipped"] += self.m - nvalid
+                c["rows_skipped"] += self.m - nvalid
             if imm.counters["probability_update_skipped"] != before:
                 updated = False
         if updated:
-            self.counters["updates"] += 1
+            c["updates"] += 1
         else:
-            self.counters["skipped_updates"] += 1
+            c["skipped_updates"] += 1
         if u_ok:
             self._u_last = u
 
         mu = imm.mu_list
         est = sum(map(mul, mu, self._value_list))
         wind = self.V_w_bar + imm.x_at(self.wind_index)
-        values = dict(zip(self._pkeys, mu))
-        values[self.estimate_key] = est
-        values["wind_speed"] = wind
-        values["most_likely"] = float(max(self._mode_range, key=mu.__getitem__))
-        if not math.isfinite(sum(mu) + est + wind):
-            self.counters["non_finite_outputs"] += 1
-            values = {k: (v if math.isfinite(v) else self._values[k]) for k, v in values.items()}
+        values = (*mu, est, wind, float(max(self._mode_range, key=mu.__getitem__)))
+        if not _isfinite(sum(mu) + est + wind):
+            c["non_finite_outputs"] += 1
+            values = tuple(v if _isfinite(v) else old for v, old in zip(values, self._values))
         self._values = values
-        self._alarm = self._detect(t, mu, values[self.estimate_key])
-        return Output(stamp, dict(values), self._alarm, updated)
+        self._alarm = self._detect(stamp * 1e-9, values[:-3], values[-3])
+        return values, self._alarm, updated
 
-    def _detect(self, t: float, mu: list[float], estimate: float) -> AlarmState:
+    def _detect(self, t: float, mu: Any, estimate: float) -> AlarmState:
         p_fault = 1.0 - mu[self.nominal]
         level = self.detector.update(t, p_fault > self.threshold_raise, p_fault < self.threshold_clear)
         if level == OK:
             return AlarmState(OK, "none", estimate, None, "no fault", self._detector_name)
         j = max(self._faulty_list, key=mu.__getitem__)
-        state = "detected" if level == ERROR else "suspected"
-        msg = f"{self.fault_type} fault {state}: mode {self.mode_names[j]} (p={mu[j]:.3f}), estimate {estimate:.4g}"
-        return AlarmState(level, self.fault_type, estimate, self.detector.onset_time, msg, self.detector_name)
+        msg = self._messages.get((level, j))
+        if msg is None:  # the identified estimate is in the key-values, the probabilities on their topic
+            state = "detected" if level == ERROR else "suspected"
+            msg = self._messages[(level, j)] = f"{self.fault_type} fault {state}: mode {self.mode_names[j]} most likely"
+        return AlarmState(level, self.fault_type, estimate, self.detector.onset_time, msg, self._detector_name)
 
     def run(self, samples) -> list[Output]:
         return [self.step(s) for s in samples]

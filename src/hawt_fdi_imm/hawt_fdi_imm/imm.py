@@ -172,10 +172,14 @@ class IMM:
         Qy = np.concatenate([np.concatenate([C @ Q @ C.transpose(0, 2, 1) + R, C @ Q], axis=2),
                              np.concatenate([Q @ C.transpose(0, 2, 1), Q], axis=2)], axis=1)
         self._GG = np.ascontiguousarray(np.concatenate([G, G], axis=2))  # (N, m+n, 2n)
+        self._G = np.ascontiguousarray(G)
         self._GTQ = np.ascontiguousarray(np.concatenate([G.transpose(0, 2, 1), Qy], axis=1))  # (N, n+m+n, m+n)
         self._CDI = np.ascontiguousarray(np.concatenate([-C, -D, eye_m], axis=2))  # (N, m, n+p+m)
         # buffers (views are created once: a numpy view costs as much as a small operation)
-        self._XP = np.zeros((N, n + n * n))  # filtered [x | vec P]
+        # filtered [x | vec P] of each mode; for two modes a third row [0 | vec d d'] (d = x_1 - x_2)
+        # carries the spread of the means into the mixing product (see predict)
+        self._XP3 = np.zeros((N + 1, n + n * n))
+        self._XP = self._XP3[:N]
         self._Xf = self._XP[:, :n]
         self._Pf = self._XP[:, n:].reshape(N, n, n)
         self._XPflat = self._XP.reshape(-1)
@@ -186,6 +190,13 @@ class IMM:
         self._Z0x = self._Z0[:, p : p + n]
         self._Z0ux = self._Z0[:, : p + n, None]
         self._Z0PS = self._Z0[:, p + n :].reshape(N, 2 * n, n)  # [P0; spread]
+        self._Z0P = self._Z0[:, p + n : p + n + n * n].reshape(N, n, n)  # P0 (two modes: spread included)
+        self._d = np.empty(n)
+        self._d_col, self._d_row = self._d[:, None], self._d[None, :]
+        self._dd = self._XP3[N, n:].reshape(n, n)
+        self._x1, self._x2 = self._XP3[0, :n], self._XP3[1, :n]
+        self._WT2 = np.empty((N, N + 1))  # two modes: [W | c], c_j = W_j1 W_j2
+        self._WT2flat = self._WT2.reshape(-1)
         self._spread = self._Z0[:, p + n + n * n :].reshape(N, n, n)
         self._L = np.zeros((N, m + n, n + m + n))  # [G (P0 + spread) | I]
         self._L[:, :, n:] = np.eye(m + n)
@@ -226,6 +237,13 @@ class IMM:
         self._x = np.empty(n)
         self._eye = np.eye(n)
         self._masks: dict[bytes, tuple] = {}
+        self._Xf_cols = [self._Xf[:, i] for i in range(n)]  # column views (a view costs as much as a small operation)
+        self._Zpx_cols = [self._Zpx[:, i] for i in range(n)]
+        self._fuse = None
+        if N == 2 and m == 2 and p == 1:
+            self._fuse = (self._WT2flat, self._x1, self._x2, self._d, self._d_col, self._d_row, self._dd, self._WT2, self._XP3,
+                          self._Z0mix, self._Z0u, self._BA, self._Z0ux, self._Zpx_col, self._G, self._Z0P, self._L_left, self._L,
+                          self._GTQ, self._J_main, self._Zp_tail, self._CDI, self._Zp_col, self._J_nu, self._J_S, self._J_nu2)
 
         # state (probabilities as Python floats)
         self._mu: list[float] = [1.0 / N] * N
@@ -304,7 +322,7 @@ class IMM:
 
     def x_at(self, i: int) -> float:
         """Entry i of the combined state, sum_j mu_j x_j[i], as a Python float."""
-        return sum(map(mul, self._mu, self.X[:, i].tolist()))
+        return sum(map(mul, self._mu, (self._Zpx_cols if self._pred else self._Xf_cols)[i].tolist()))
 
     def _set_mu(self, mu: list[float]) -> None:
         self._mu = mu
@@ -331,6 +349,15 @@ class IMM:
     def _mixing_weights(self) -> None:
         """cbar = Pi' mu and the mixing weights WT[j, i] = pi_ij mu_i / cbar_j (table 7.1, step 1)."""
         mu = self._mu
+        if self.N == 2:
+            (a11, a12), (a21, a22) = self._PiT_rows
+            mu1, mu2 = mu
+            r11, r12, r21, r22 = a11 * mu1, a12 * mu2, a21 * mu1, a22 * mu2
+            c1, c2 = max(r11 + r12, 1e-300), max(r21 + r22, 1e-300)
+            w11, w12, w21, w22 = r11 / c1, r12 / c1, r21 / c2, r22 / c2
+            self._cbar = [c1, c2]
+            self._WT2flat[:] = (w11, w12, w11 * w12, w21, w22, w21 * w22)
+            return
         rows = [list(map(mul, row, mu)) for row in self._PiT_rows]
         cbar = [max(sum(w), 1e-300) for w in rows]
         wt = [v / c for w, c in zip(rows, cbar) for v in w]
@@ -360,22 +387,98 @@ class IMM:
         if self._pred:  # predict after predict (missing samples): the predictions are the state
             self._commit_prediction()
         self._mixing_weights()
-        np.matmul(self._WT, self._XP, out=self._Z0mix)  # [x0_j | P0_j] = sum_i W_ji [x_i | P_i]
-        # spread of the means: sum_i W_ji (x_i - x0_j)(x_i - x0_j)'
-        Dx = self._Dx
-        np.subtract(self._Xf_b, self._Z0x_b, out=Dx)  # Dx[j, i] = x_i - x0_j
-        np.multiply(Dx, self._WT3, out=self._DxW)
-        np.matmul(self._DxWT, Dx, out=self._spread)
+        if self.N == 2:
+            # two modes: the spread of the means sum_i W_ji (x_i - x0_j)(x_i - x0_j)' is
+            # W_j1 W_j2 d d' (d = x_1 - x_2, W_j1 + W_j2 = 1), mixed in by the third row of XP3
+            np.subtract(self._x1, self._x2, out=self._d)
+            np.multiply(self._d_col, self._d_row, out=self._dd)
+            np.matmul(self._WT2, self._XP3, out=self._Z0mix)  # [x0_j | P0_j + spread_j]
+        else:
+            np.matmul(self._WT, self._XP, out=self._Z0mix)  # [x0_j | P0_j] = sum_i W_ji [x_i | P_i]
+            # spread of the means: sum_i W_ji (x_i - x0_j)(x_i - x0_j)'
+            Dx = self._Dx
+            np.subtract(self._Xf_b, self._Z0x_b, out=Dx)  # Dx[j, i] = x_i - x0_j
+            np.multiply(Dx, self._WT3, out=self._DxW)
+            np.matmul(self._DxWT, Dx, out=self._spread)
         # model-conditional prediction: [B | A] [u; x0], and the joint covariance of (y, x)
         # G P0 G' + Qy = [[S, C P], [P C', P]] (P = A P0 A' + Q, S = C P C' + R) with
-        # P0 = mixed + spread: [G | G] [P0; spread] = G P0, then [G P0 | I] [G'; Qy]
+        # P0 = mixed + spread: [G | G] [P0; spread] = G P0 (two modes: G P0), then [G P0 | I] [G'; Qy]
         self._Z0u[...] = u
         np.matmul(self._BA, self._Z0ux, out=self._Zpx_col)
-        np.matmul(self._GG, self._Z0PS, out=self._L_left)
+        if self.N == 2:
+            np.matmul(self._G, self._Z0P, out=self._L_left)
+        else:
+            np.matmul(self._GG, self._Z0PS, out=self._L_left)
         np.matmul(self._L, self._GTQ, out=self._J_main)
         self._pred = True
         self._set_mu(self._cbar)
         self.counters["predictions"] += 1
+
+    def cycle(self, u_prev: float, y: Sequence[float], u: float) -> None:
+        """:meth:`predict` with u(k-1), then :meth:`update_full` with y(k) and u(k): the same
+        operations in the same order, so the same numbers (tested), in one call with fewer
+        Python steps for two modes, two measurements and one input (the estimator's hot path);
+        other shapes, or a failed closed-form solve, take the two calls."""
+        if self._fuse is None:
+            self.predict(u_prev)
+            self.update_full(y, u)
+            return
+        if self._pred:
+            self._commit_prediction()
+        (WT2flat, x1, x2, d, d_col, d_row, dd, WT2, XP3, Z0mix, Z0u, BA, Z0ux, Zpx_col, G, Z0P, L_left, L, GTQ, J_main,
+         Zp_tail, CDI, Zp_col, J_nu, J_S, J_nu2) = self._fuse
+        matmul, subtract, multiply = np.matmul, np.subtract, np.multiply
+        # mixing (table 7.1 step 1; see predict and _mixing_weights)
+        (a11, a12), (a21, a22) = self._PiT_rows
+        mu1, mu2 = self._mu
+        r11, r12, r21, r22 = a11 * mu1, a12 * mu2, a21 * mu1, a22 * mu2
+        c1, c2 = max(r11 + r12, 1e-300), max(r21 + r22, 1e-300)
+        w11, w12, w21, w22 = r11 / c1, r12 / c1, r21 / c2, r22 / c2
+        WT2flat[:] = (w11, w12, w11 * w12, w21, w22, w21 * w22)
+        subtract(x1, x2, out=d)
+        multiply(d_col, d_row, out=dd)
+        matmul(WT2, XP3, out=Z0mix)
+        # model-conditional prediction (step 2)
+        Z0u[...] = u_prev
+        matmul(BA, Z0ux, out=Zpx_col)
+        matmul(G, Z0P, out=L_left)
+        matmul(L, GTQ, out=J_main)
+        self._pred = True
+        self._cbar = [c1, c2]
+        self._set_mu(self._cbar)
+        self.counters["predictions"] += 1
+        # residual and its covariance, closed-form 2x2 solve (update_full)
+        y0, y1 = y
+        Zp_tail[...] = (u, y0, y1)
+        matmul(CDI, Zp_col, out=J_nu)
+        (s00, s01), (s10, s11) = J_S[0].tolist()
+        (t00, t01), (t10, t11) = J_S[1].tolist()
+        (n0, n1), (m0, m1) = J_nu2.tolist()
+        det1 = s00 * s11 - s01 * s10
+        det2 = t00 * t11 - t01 * t10
+        if not (det1 > 0.0 and det2 > 0.0):
+            self.update_full(y, u)
+            return
+        v0, v1, v2, v3 = s11 / det1, -s01 / det1, -s10 / det1, s00 / det1
+        q0, q1, q2, q3 = t11 / det2, -t01 / det2, -t10 / det2, t00 / det2
+        ll = [_log(det1) + (n0 * (v0 * n0 + v1 * n1) + n1 * (v2 * n0 + v3 * n1)),
+              _log(det2) + (m0 * (q0 * m0 + q1 * m1) + m1 * (q2 * m0 + q3 * m1))]
+        if not _isfinite(ll[0] + ll[1]):
+            self.update_full(y, u)
+            return
+        self._Wflat[:] = (-v0, -v1, -v2, -v3, -q0, -q1, -q2, -q3)
+        matmul(self._J_PCT, self._W, out=self._Mj_K)
+        matmul(self._Mj, self._J, out=self._T2)
+        matmul(self._T2main, self._MjT, out=self._Pn)
+        np.add(self._Pn, self._PnT, out=self._Pf)
+        multiply(self._XPflat, 0.5, out=self._XPflat)
+        subtract(self._Zpx, self._T2Knu, out=self._Xf)
+        if not _isfinite(self._XPflat.dot(self._ones)):
+            self._update_general(np.array(y, dtype=float), u, np.ones(2, dtype=bool))
+            return
+        self._pred = False
+        self._klog2pi = 2 * LOG_2PI
+        self._finish(ll)
 
     def update_full(self, y: Sequence[float], u: Any = 0.0) -> None:
         """Measurement update with every row of y valid and finite (the common case, fast path).
@@ -502,6 +605,20 @@ class IMM:
     def _finish(self, ll: list[float]) -> None:
         """Mode probabilities in the log domain, normalized with log-sum-exp (step 3); floor."""
         self._ll = ll
+        if self.N == 2:
+            (c1, c2), (l1, l2) = self._cbar, ll
+            lm1, lm2 = _log(c1) - 0.5 * l1, _log(c2) - 0.5 * l2
+            e1, e2 = (1.0, _exp(lm2 - lm1)) if lm1 >= lm2 else (_exp(lm1 - lm2), 1.0)
+            s = e1 + e2
+            mu1, mu2 = e1 / s, e2 / s
+            floor = self.prob_floor
+            if mu1 < floor or mu2 < floor:
+                mu1, mu2 = max(mu1, floor), max(mu2, floor)
+                s = mu1 + mu2
+                mu1, mu2 = mu1 / s, mu2 / s
+            self._set_mu([mu1, mu2])
+            self.counters["updates"] += 1
+            return
         lm = [_log(c) - 0.5 * v for c, v in zip(self._cbar, ll)]  # log(cbar_j L_j) up to a constant
         top = max(lm)
         e = [_exp(v - top) for v in lm]

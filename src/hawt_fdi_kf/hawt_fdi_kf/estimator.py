@@ -46,8 +46,11 @@ class Output(NamedTuple):
 OUTPUT_KEYS = ("wind_speed", "wind_speed_std", "pitch_gain", "pitch_gain_std", "innovation_rotor_speed", "innovation_acc_nodding")
 
 
+_isfinite = math.isfinite
+
+
 def _finite(v: float) -> bool:
-    return isinstance(v, (int, float)) and math.isfinite(v)
+    return isinstance(v, (int, float)) and _isfinite(v)
 
 
 @dataclass
@@ -72,7 +75,7 @@ class KFEstimator:
         for k in ("samples", "updates", "skipped_nonfinite", "skipped_missing", "partial_updates", "command_held", "resets", "out_of_order"):
             self.counters.setdefault(k, 0)
         self._last_stamp: int | None = None
-        self._last_good: dict[str, float] | None = None
+        self._last_good: tuple[float, ...] | None = None
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> KFEstimator:
@@ -92,15 +95,22 @@ class KFEstimator:
         self.kf = AugmentedKalman(self.model, self.x0, self.P0)
         self.kf.watch = (self.iw,) if self.isg is None else (self.iw, self.isg)
 
+    output_keys = OUTPUT_KEYS  # the order of the values :meth:`advance` returns
+
     def step(self, sample: Sample) -> Output:
+        """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` does the work)."""
+        values, alarm, updated = self.advance(*sample)
+        return Output(sample.stamp_ns, dict(zip(OUTPUT_KEYS, values)), alarm, updated)
+
+    def advance(self, stamp: int, rs: float, acc: float, pc: float) -> tuple[tuple[float, ...], AlarmState, bool]:
+        """:meth:`step` without the wrappers: (the values in :data:`OUTPUT_KEYS` order, the alarm,
+        whether the measurement update ran). Bag replay calls it directly, the node through
+        :meth:`step`: the same arithmetic, so the same numbers to the last bit."""
         c = self.counters
         c["samples"] += 1
-        stamp = sample.stamp_ns
         if self._last_stamp is not None and stamp <= self._last_stamp:
             c["out_of_order"] += 1
         self._last_stamp = stamp
-        t = stamp * 1e-9
-        pc = sample.pitch_command
         if _finite(pc):
             u = float(pc) - self.theta_bar
             self.last_u = u
@@ -108,32 +118,17 @@ class KFEstimator:
             u = self.last_u
             c["command_held"] += 1
         kf = self.kf
-        rs, acc = sample.rotor_speed, sample.acc_nodding
         mimo = self.mimo
         if _finite(rs) and (not mimo or _finite(acc)):
             # all rows valid (the common case): the fused filter step
             kf.fast_step(u, [float(rs) - self.Omega_bar, float(acc)] if mimo else [float(rs) - self.Omega_bar])
-            updated = ok0 = ok1 = True
+            updated = True
             c["updates"] += 1
+            inn = kf.y_innov.tolist()
+            i0 = inn[0]
+            i1 = inn[1] if mimo else 0.0
         else:
-            raw = [rs, acc] if mimo else [rs]
-            ok = [_finite(v) for v in raw]
-            if any(isinstance(v, float) and math.isnan(v) for v in raw):
-                c["skipped_missing"] += 1
-            else:
-                c["skipped_nonfinite"] += 1
-            y = [float(v) if good else 0.0 for v, good in zip(raw, ok)]
-            if ok[0]:
-                y[0] -= self.Omega_bar
-            kf.set_input(u)
-            updated = kf.measurement_update(np.array(y), mask=np.array(ok))
-            kf.watch_post = kf._watch_from_general(updated)
-            kf.time_update()
-            if updated:
-                c["partial_updates"] += 1
-                c["updates"] += 1
-            ok0 = ok[0]
-            ok1 = mimo and ok[1]
+            updated, i0, i1 = self._partial_step(u, rs, acc)
         post = kf.watch_post
         vw, pvw = post[0][0], post[0][1]
         if self.isg is not None:
@@ -141,35 +136,41 @@ class KFEstimator:
             z = dsg / math.sqrt(vsg) if vsg > 0.0 else 0.0
         else:
             sg, psg, z = 1.0, 0.0, 0.0
-        inn = kf.y_innov
-        ws = self.V_bar + vw
-        ws_std = math.sqrt(pvw) if pvw > 0.0 else 0.0
-        sg_std = math.sqrt(psg) if psg > 0.0 else 0.0
-        i0 = float(inn[0]) if updated and ok0 else 0.0
-        i1 = float(inn[1]) if updated and mimo and ok1 else 0.0
-        isf = math.isfinite
-        if isf(ws) and isf(ws_std) and isf(sg) and isf(sg_std) and isf(i0) and isf(i1) and isf(z):
-            values = {
-                "wind_speed": ws,
-                "wind_speed_std": ws_std,
-                "pitch_gain": sg,
-                "pitch_gain_std": sg_std,
-                "innovation_rotor_speed": i0,
-                "innovation_acc_nodding": i1,
-            }
+        values = (self.V_bar + vw, math.sqrt(pvw) if pvw > 0.0 else 0.0, sg, math.sqrt(psg) if psg > 0.0 else 0.0, i0, i1)
+        if _isfinite(sum(values)) and _isfinite(z):
             self._last_good = values
         else:
             c["resets"] += 1
             self.reset()
-            values = dict(self._last_good) if self._last_good else {
-                "wind_speed": self.V_bar, "wind_speed_std": 0.0, "pitch_gain": 1.0, "pitch_gain_std": 0.0,
-                "innovation_rotor_speed": 0.0, "innovation_acc_nodding": 0.0,
-            }
+            values = self._last_good or (self.V_bar, 0.0, 1.0, 0.0, 0.0, 0.0)
             z = 0.0
             updated = False
         self.last_z = z
-        alarm = self.detector.update(t, values["pitch_gain"], z)
-        return Output(stamp, values, alarm, updated)
+        return values, self.detector.update(stamp * 1e-9, values[2], z), updated
+
+    def _partial_step(self, u: float, rs: float, acc: float) -> tuple[bool, float, float]:
+        """A sample with a missing or non-finite measurement: update with the valid rows, if any."""
+        c, kf, mimo = self.counters, self.kf, self.mimo
+        raw = [rs, acc] if mimo else [rs]
+        ok = [_finite(v) for v in raw]
+        if any(isinstance(v, float) and math.isnan(v) for v in raw):
+            c["skipped_missing"] += 1
+        else:
+            c["skipped_nonfinite"] += 1
+        y = [float(v) if good else 0.0 for v, good in zip(raw, ok)]
+        if ok[0]:
+            y[0] -= self.Omega_bar
+        kf.set_input(u)
+        updated = kf.measurement_update(np.array(y), mask=np.array(ok))
+        kf.watch_post = kf._watch_from_general(updated)
+        kf.time_update()
+        if updated:
+            c["partial_updates"] += 1
+            c["updates"] += 1
+        inn = kf.y_innov.tolist()
+        i0 = inn[0] if updated and ok[0] else 0.0
+        i1 = inn[1] if updated and mimo and ok[1] else 0.0
+        return updated, i0, i1
 
 
 def run_offline(cfg: dict[str, Any], run=None) -> dict[str, np.ndarray]:

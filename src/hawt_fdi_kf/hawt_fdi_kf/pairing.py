@@ -5,11 +5,18 @@ arrived; a stamp whose partner never comes is released with NaN for the missing 
 stamp is complete (or on :meth:`Pairer.flush`). Released samples are in stamp order. Duplicated
 values for a stamp and stamps not newer than the last released one are dropped and counted.
 At most ``max_pending`` stamps are kept (the oldest are released incomplete beyond that).
+
+:meth:`Pairer.add_triples` is the bulk entry of bag replay: it takes the leading run of complete
+triples (the three values of one stamp next to each other, stamps increasing) of a block of
+messages at once, with the result the per-message calls would give.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+
+import numpy as np
 
 from hawt_fdi_kf.estimator import Sample
 
@@ -31,6 +38,67 @@ class Pairer:
 
     def add_pitch_command(self, stamp_ns: int, value: float) -> list[Sample]:
         return self._add(stamp_ns, 2, value)
+
+    def add_triples(self, kinds: np.ndarray, stamps: np.ndarray, values: np.ndarray) -> tuple[int, np.ndarray]:
+        """Pair the leading complete triples of a block of messages in one go.
+
+        ``kinds[i]`` is 0 (rotor speed), 1 (tower acceleration) or 2 (pitch command) for message i
+        with ``stamps[i]`` and ``values[i]``. With nothing pending, the longest prefix made of
+        triples (three messages with one stamp and the three kinds, each stamp newer than the one
+        before and than the last released) releases exactly what the per-message calls would:
+        one sample per triple, in order. Returns (3 n messages consumed, an (n, 3) float64 array of
+        rotor speed, acceleration and command); the samples' stamps are ``stamps[0:3n:3]``. The
+        caller feeds the remaining messages one by one; a prefix it declines (n = 0) is always
+        safe. ``counters["released"]`` counts the n samples.
+        """
+        if self._pending:
+            return 0, np.empty((0, 3))
+        n = len(kinds) // 3
+        if n == 0:
+            return 0, np.empty((0, 3))
+        k = np.asarray(kinds[: 3 * n]).reshape(n, 3)
+        st = np.asarray(stamps[: 3 * n]).reshape(n, 3)
+        first = st[:, 0]
+        ok = (st[:, 1] == first) & (st[:, 2] == first)
+        ok &= ((1 << k.astype(np.int64)).sum(axis=1) == 7)  # each kind once
+        prev = np.empty(n, np.int64)
+        prev[0] = np.iinfo(np.int64).min if self.last_released is None else self.last_released
+        prev[1:] = first[:-1]
+        ok &= first > prev
+        bad = np.flatnonzero(~ok)
+        n_ok = int(bad[0]) if len(bad) else n
+        if n_ok == 0:
+            return 0, np.empty((0, 3))
+        out = np.empty((n_ok, 3))
+        out[np.arange(n_ok)[:, None], k[:n_ok]] = np.asarray(values[: 3 * n_ok], dtype=np.float64).reshape(n_ok, 3)
+        self.counters["released"] += n_ok
+        self.last_released = int(first[n_ok - 1])
+        return 3 * n_ok, out
+
+    def add_messages(self, kinds: np.ndarray, stamps: np.ndarray, values: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray, bool]]:
+        """Every message of a block, in order (``kinds``, ``stamps``, ``values`` as for
+        :meth:`add_triples`): the runs of complete triples in bulk, anything else one message at a
+        time, with the samples the per-message calls would release, in the same order.
+
+        Yields (stamps (n,) int64, samples (n, 3), stepwise): ``stepwise`` True means each sample
+        was released by its own message, so after sample i the live node's ``counters["released"]``
+        was ``counters["released"] - n + i + 1`` (the other counters unchanged); False means all n
+        came from one message (the counters are the current ones). The consumer handles each
+        yield before the next message is paired, as the live node does."""
+        adders = (self.add_rotor_speed, self.add_tower_acceleration, self.add_pitch_command)
+        i, m = 0, len(kinds)
+        while i < m:
+            used, block = self.add_triples(kinds[i:], stamps[i:], values[i:])
+            if used:
+                yield stamps[i : i + used : 3], block, True
+                i += used
+                continue
+            stop = i + 3  # one at a time: at least a triple's worth, then until nothing is pending
+            while i < m and (i < stop or self._pending):
+                out = adders[int(kinds[i])](int(stamps[i]), float(values[i]))
+                if out:
+                    yield (np.array([o.stamp_ns for o in out], np.int64), np.array([o[1:] for o in out], np.float64), False)
+                i += 1
 
     def _add(self, stamp_ns: int, i: int, value: float) -> list[Sample]:
         stamp_ns = int(stamp_ns)

@@ -577,3 +577,48 @@ def test_write_rows_errors(tmp_path):
             w.write_rows(["/nope"], [0, 1], [col])
     with BagReader(tmp_path / "y") as r:
         assert r.counts() == {"/a": 2, "/b": 1}  # the refused calls wrote nothing
+
+
+def _columns_as_messages(reader, topics):
+    """column_batches' output, back in message order: (log time, topic, data)."""
+    out = []
+    for cols, order in reader.column_batches(topics):
+        flat = [(int(t), topics[c], d) for c, (times, datas) in enumerate(cols) for t, d in zip(times.tolist(), datas)]
+        assert len(flat) == len(order)
+        out += [flat[k] for k in order.tolist()]
+    return out
+
+
+def test_column_batches_equal_message_batches(bag, tmp_path):
+    """Same messages in the same order as message_batches: through sound indexes (numpy path),
+    without indexes, with a corrupt index, and for overlapping out-of-order chunks."""
+    wanted = ["/wt01/truth/wind_speed", "/wt01/measurements/rotor_speed", "/wt01/fdi/kf/state"]
+
+    def ref(r, topics):
+        return [(t, topic, d) for topic, _typ, t, d in r.messages(topics)]
+
+    with BagReader(bag) as r:
+        fast = _columns_as_messages(r, wanted)
+        assert fast == ref(r, wanted) and len(fast) > 2 * N
+        for ck in r._chunks:
+            ck.index_offsets = {}
+        assert _columns_as_messages(r, wanted) == fast
+    bad = tmp_path / "badidx"
+    shutil.copytree(bag, bad)
+    with BagReader(bag) as r:
+        off = r._chunks[1].index_offsets[4]
+    data = bytearray((bad / "run1_0.mcap").read_bytes())
+    data[off + 15 + 8 : off + 15 + 16] = (10**9).to_bytes(8, "little")
+    (bad / "run1_0.mcap").write_bytes(bytes(data))
+    with BagReader(bad) as r:
+        assert _columns_as_messages(r, wanted) == fast
+    ooo = tmp_path / "ooo"
+    with BagWriter(ooo, chunk_size=200) as w:
+        w.add_topic("/a", F64, "stream")
+        w.add_topic("/b", F64, "stream")
+        for k, t in enumerate([5, 1, 9, 3, 7, 2, 8, 4, 6, 0] * 3):
+            w.write("/a" if k % 3 else "/b", t, cdr.encode_float64(k))
+    with BagReader(ooo) as r:
+        assert _columns_as_messages(r, ["/b", "/a"]) == ref(r, ["/b", "/a"])
+        with pytest.raises(BagError, match="expected topics /nope"):
+            list(r.column_batches(["/nope"]))

@@ -1134,6 +1134,92 @@ class BagReader:
         except (struct.error, UnicodeDecodeError) as exc:
             raise BagError(f"bag file {self.file}: corrupt chunk data ({exc})") from None
 
+    def column_batches(self, topics: Sequence[str]) -> Iterator[tuple[list[tuple[np.ndarray, list[bytes]]], np.ndarray]]:
+        """What :meth:`message_batches` yields for ``topics``, by topic: for each batch,
+        ``(columns, order)`` with ``columns[i] = (log times int64, payloads)`` of ``topics[i]``'s
+        messages and ``order`` the indices into their concatenation in the batch's log-time order
+        (the order :meth:`message_batches` gives). A chunk whose message indexes are sound is read
+        with numpy, a record header check per message instead of a Python step; other chunks and
+        clusters of overlapping chunks go through :meth:`message_batches`."""
+        if self._fh is None:
+            raise BagError(f"bag {self.path}: expected an open reader, found it closed")
+        topics = list(topics)
+        missing = set(topics) - set(self.topics())
+        if missing:
+            raise BagError(f"bag {self.path}: expected topics {', '.join(sorted(missing))}, found only {', '.join(sorted(self.topics())) or 'no topics'}")
+        col_of = {name: k for k, name in enumerate(topics)}
+        wanted = {cid: v for cid, v in self._channels.items() if v[0] in col_of}
+        chunks = sorted(self._chunks, key=lambda c: (c.start, c.order))
+        i = 0
+        try:
+            while i < len(chunks):
+                j, end = i + 1, chunks[i].end
+                while j < len(chunks) and chunks[j].start < end:
+                    end = max(end, chunks[j].end)
+                    j += 1
+                got = self._indexed_columns(chunks[i], wanted, col_of, len(topics)) if j == i + 1 else None
+                if got is None:  # the general path, regrouped by topic
+                    msgs = []
+                    for ck in sorted(chunks[i:j], key=lambda c: c.order):
+                        msgs.extend(self._load_chunk(ck, wanted))
+                    msgs.sort(key=_first)
+                    got = _regroup(msgs, col_of, len(topics))
+                if len(got[1]):
+                    yield got
+                i = j
+        except (struct.error, UnicodeDecodeError) as exc:
+            raise BagError(f"bag file {self.file}: corrupt chunk data ({exc})") from None
+
+    def _indexed_columns(self, ck: _Chunk, wanted: dict[int, tuple[str, str]], col_of: dict[str, int], n_cols: int):
+        """:meth:`column_batches` of one chunk through its message indexes with numpy; None when
+        the indexes are missing or do not match the records (the caller takes the general path)."""
+        offs = ck.index_offsets
+        lo = ck.offset + ck.length
+        hi = lo + ck.index_length
+        if not offs or not all(lo <= o < hi for o in offs.values()):
+            return None
+        if not any(cid in offs for cid in wanted):
+            return [(np.zeros(0, np.int64), []) for _ in range(n_cols)], np.zeros(0, np.int64)
+        self._fh.seek(ck.offset)
+        rec = self._fh.read(hi - ck.offset)
+        if len(rec) < ck.length or rec[0] != OP_CHUNK:
+            found = f"{len(rec)} bytes (opcode {rec[:1].hex()})"
+            raise BagError(f"bag file {self.file}: expected a chunk record of {ck.length} bytes at offset {ck.offset}, found {found}")
+        buf = self._chunk_records(memoryview(rec)[9 : ck.length].tobytes())
+        raw = np.frombuffer(buf, np.uint8)
+        n = len(buf)
+        cols: list[tuple[np.ndarray, list[bytes]]] = [(np.zeros(0, np.int64), []) for _ in range(n_cols)]
+        keys = []
+        for cid, (topic, _msgtype) in wanted.items():
+            off = offs.get(cid)
+            if off is None:
+                continue
+            p = off - ck.offset
+            if p + 15 > len(rec):
+                return None
+            op, ln, icid, rlen = _msg_index_head.unpack_from(rec, p)
+            if op != OP_MESSAGE_INDEX or icid != cid or rlen % 16 or p + 15 + rlen > len(rec) or ln != 6 + rlen:
+                return None
+            flat = np.frombuffer(rec, "<u8", rlen // 8, p + 15).astype(np.int64).reshape(-1, 2)
+            pos = flat[:, 1]
+            if len(pos) and (pos.min() < 0 or pos.max() + 31 > n):
+                return None
+            # record heads: opcode, length, channel, log time (as _indexed_messages checks them)
+            head = raw[pos[:, None] + np.arange(31)]
+            length = head[:, 1:9].copy().view("<u8")[:, 0].astype(np.int64)
+            ends = pos + 9 + length
+            if len(pos) and (np.any(head[:, 0] != OP_MESSAGE) or np.any(head[:, 9:11].copy().view("<u2")[:, 0] != cid) or ends.max() > n):
+                return None
+            t = head[:, 15:23].copy().view("<u8")[:, 0].astype(np.int64)
+            k = np.lexsort((pos, t))  # log time, then offset (as message_batches)
+            pos, ends, t = pos[k], ends[k], t[k]
+            cols[col_of[topic]] = (t, [buf[a + 31 : b] for a, b in zip(pos.tolist(), ends.tolist())])
+            keys.append((col_of[topic], t, pos))
+        keys.sort(key=lambda x: x[0])
+        t_all = np.concatenate([cols[c][0] for c in range(n_cols)])
+        pos_all = np.concatenate([next((x[2] for x in keys if x[0] == c), np.zeros(0, np.int64)) for c in range(n_cols)])
+        return cols, np.lexsort((pos_all, t_all))
+
     def close(self) -> None:
         if self._fh is not None:
             self._fh.close()
@@ -1144,6 +1230,26 @@ class BagReader:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _regroup(msgs: list, col_of: dict[str, int], n_cols: int) -> tuple[list[tuple[np.ndarray, list[bytes]]], np.ndarray]:
+    """message_batches' tuples, in their order, as column_batches' (columns, order)."""
+    times: list[list[int]] = [[] for _ in range(n_cols)]
+    datas: list[list[bytes]] = [[] for _ in range(n_cols)]
+    which = []
+    for t, _pos, topic, _typ, data in msgs:
+        c = col_of[topic]
+        times[c].append(t)
+        datas[c].append(data)
+        which.append(c)
+    sizes = [len(x) for x in times]
+    base = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    w = np.array(which, np.int64)
+    order = np.empty(len(w), np.int64)
+    for c in range(n_cols):  # the k-th message of column c is entry base[c] + k of the concatenation
+        sel = np.flatnonzero(w == c)
+        order[sel] = base[c] + np.arange(len(sel))
+    return [(np.array(times[c], np.int64), datas[c]) for c in range(n_cols)], order
 
 
 def _first(item):

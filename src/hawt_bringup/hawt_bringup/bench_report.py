@@ -36,6 +36,7 @@ ROWS = [
     ("imm", "imm/2_modes/speedup", "IMM speed-up vs filterpy, 2 modes", "×", ">= 3"),
     ("imm", "imm/3_modes/speedup", "IMM speed-up vs filterpy, 3 modes", "×", ">= 3"),
     ("imm", "replay_samples_per_s", "IMM gain replay bag -> bag", "samples/s", ">= 10000"),
+    ("imm", "delay_replay_samples_per_s", "IMM delay replay bag -> bag (2 modes)", "samples/s", ">= 10000"),
 ]
 
 

@@ -111,7 +111,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         elif w == "imm":
             from hawt_fdi_imm.bench import bench_imm
 
-            data = {"imm": bench_imm(3000), **bench_replay("imm-gain"), "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 10000}}
+            delay = bench_replay("imm-delay")
+            data = {"imm": bench_imm(3000), **bench_replay("imm-gain"), "delay_replay_samples_per_s": delay["replay_samples_per_s"],
+                    "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 10000}}
             write_results("imm", data)
     from hawt_bringup.bench_report import write_report
 

@@ -290,7 +290,7 @@ def _decode_column(datas: list[bytes], single, cache: _FixedLayout) -> tuple[np.
         k = 1
     n, off = cache.n, cache.off
     rest = datas[k:] if k else datas
-    if n >= 12 and rest and all(len(d) == n for d in rest):
+    if n >= 12 and rest and len(rest[0]) == n and len(set(map(len, rest))) == 1:
         arr = np.frombuffer(b"".join(rest), np.uint8).reshape(len(rest), n)
         end = off + 8 + len(cache.suffix) if cache.check_suffix else off
         ref = np.frombuffer(cache.head + bytes(8) + cache.prefix + bytes(8) + cache.suffix, np.uint8)[:end]
@@ -379,31 +379,34 @@ def replay(bag: str | Path, kind: str, cfg: dict[str, Any], out: str | Path | No
                     lambda data: _joint_value(data, pitch_joint, 0, c_command),
                 )
                 caches = (c_rotor, c_tower, c_command)
-                which = {rotor: 0, tower: 1, command: 2}
-                for batch in reader.message_batches(list(wanted)):
+                names = [rotor, tower, command]
+                for cols, order in reader.column_batches(names):
                     # decode a chunk's messages topic by topic, then pair and step them in log-time order
-                    m = len(batch)
-                    kind_arr = np.array([which[b[2]] for b in batch], np.int8)
-                    stamps = np.empty(m, np.int64)
-                    values = np.empty(m, np.float64)
+                    sizes = [len(datas) for _, datas in cols]
+                    base = np.cumsum([0] + sizes[:-1])
+                    st_cat, va_cat, bad = [], [], []
+                    for i, (_, datas) in enumerate(cols):
+                        st, va, k, exc = _decode_column(datas, singles[i], caches[i])
+                        st_cat.append(st)
+                        va_cat.append(va)
+                        if exc is not None:
+                            bad.append((int(base[i]) + k, i, exc))
+                    kinds = np.repeat(np.arange(3, dtype=np.int8), sizes)[order]
+                    stamps = np.concatenate(st_cat)[order]
+                    values = np.concatenate(va_cat)[order]
+                    m = len(order)
                     stop, error = m, None
-                    for i in range(3):
-                        idx = np.flatnonzero(kind_arr == i)
-                        if not len(idx):
-                            continue
-                        st, va, k, exc = _decode_column([batch[j][4] for j in idx.tolist()], singles[i], caches[i])
-                        stamps[idx] = st
-                        values[idx] = va
-                        if exc is not None and idx[k] < stop:
-                            stop, error = int(idx[k]), exc
-                    for block in pairer.add_messages(kind_arr[:stop], stamps[:stop], values[:stop]):
+                    if bad:  # the first bad message in log-time order: everything before it is used
+                        where = np.empty(m, np.int64)
+                        where[order] = np.arange(m)
+                        stop, i, error = min((int(where[c]), i, exc) for c, i, exc in bad)
+                    for block in pairer.add_messages(kinds[:stop], stamps[:stop], values[:stop]):
                         run_block(*block)
                         n_samples += len(block[0])
                     n_in += stop
                     if error is not None:
                         n_in += 1
-                        topic, typ = batch[stop][2], batch[stop][3]
-                        raise ReplayError(f"topic {topic!r}: message {n_in} is not a valid {typ}: {error}") from None
+                        raise ReplayError(f"topic {names[i]!r}: message {n_in} is not a valid {INPUTS[list(INPUTS)[i]]}: {error}") from None
                 rest = pairer.flush()
                 if rest:
                     run_block(np.array([r.stamp_ns for r in rest], np.int64), np.array([r[1:] for r in rest], np.float64), False)

@@ -48,7 +48,10 @@ def _inputs(n_steps: int, m: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray
 
 
 def bench_imm(n_steps: int = 5000, cfg: dict[str, Any] | None = None, pi11: float = 0.999) -> dict[str, Any]:
-    """Microseconds per IMM cycle (predict + update) for 2 and 3 modes, ours and filterpy's."""
+    """Microseconds per IMM cycle (predict + update) for 2 and 3 modes, ours and filterpy's.
+
+    Ours runs :meth:`IMM.cycle`, the estimator's path for a sample with every row valid (for two
+    modes the fused cycle, otherwise predict + update_full)."""
     from hawt_plant_sim.config import load_scenario
 
     cfg = cfg or load_scenario(None)
@@ -63,10 +66,10 @@ def bench_imm(n_steps: int = 5000, cfg: dict[str, Any] | None = None, pi11: floa
         P0 = np.eye(n)
         u, y = _inputs(n_steps, models[0].C.shape[0])
         ours = IMM(models, transition=Pi, mu0=mu0, P0=P0, prob_floor=0.0)
+        ys, us = y.tolist(), u.tolist()
         t0 = time.perf_counter()
         for k in range(n_steps):
-            ours.predict(u[k])
-            ours.update(y[k], u[k + 1])
+            ours.cycle(us[k], ys[k], us[k + 1])
         t_ours = (time.perf_counter() - t0) / n_steps * 1e6
         fp, filters = filterpy_imm(models, Pi, mu0, P0)
         uk = np.zeros((1, 1))

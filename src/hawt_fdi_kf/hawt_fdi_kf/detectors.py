@@ -25,6 +25,7 @@ import numpy as np
 from hawt_fdi_kf.alarm import ERROR, OK, WARN, AlarmState
 
 FAULT = "pitch_gain"
+_isfinite = math.isfinite
 _EPS_T = 1e-6
 
 
@@ -313,16 +314,25 @@ class GainCusumDetector:
     def update(self, t: float, sigma_hat: float, z: float = 0.0) -> AlarmState:
         if self._t0 is None:
             self._t0 = t
-        L = self._llr(sigma_hat, z)
+        # L = self._llr(sigma_hat, z), inlined (the per-sample hot path of the KF)
+        prev, self._prev = self._prev, sigma_hat
+        if z == 0.0 or not (_isfinite(z) and _isfinite(sigma_hat)):
+            self._prev = None
+            L = 0.0
+        elif prev is None:
+            L = 0.0
+        else:
+            c = self.beta * abs((sigma_hat - prev) / z)
+            L = -self.shift * c * (z - (self.nominal - prev) * c + 0.5 * self.shift * c) / self.z_var
         if t - self._t0 < self.warmup - _EPS_T:
             L = 0.0  # filter start-up: P_sigma far from the calibrated steady state
         self.llr = L
         if self.hh.level == ERROR:
             if self.hh.update(t, False, sigma_hat > self.clear) == ERROR:
-                return _state(ERROR, sigma_hat, self.hh.onset_time, self.name, f"CUSUM {self.g:.2f} > h {self.h:.2f}")
+                return AlarmState(ERROR, FAULT, sigma_hat, self.hh.onset_time, f"CUSUM {self.g:.2f} > h {self.h:.2f}", self.name)
             self.g = 0.0
             self._start = None
-            return _state(OK, sigma_hat, None, self.name, "")
+            return AlarmState(OK, "none", sigma_hat, None, "no fault", self.name)
         g = self.g + L
         if g <= 0.0:
             g = 0.0
@@ -333,10 +343,10 @@ class GainCusumDetector:
         if g > self.h:
             self.hh.update(t, True, False)
             self.hh.onset_time = self._start
-            return _state(ERROR, sigma_hat, self._start, self.name, f"CUSUM {g:.2f} > h {self.h:.2f}")
+            return AlarmState(ERROR, FAULT, sigma_hat, self._start, f"CUSUM {g:.2f} > h {self.h:.2f}", self.name)
         if g > self.warn:
-            return _state(WARN, sigma_hat, self._start, self.name, f"CUSUM {g:.2f} > {self.warn:.2f}")
-        return _state(OK, sigma_hat, None, self.name, "")
+            return AlarmState(WARN, FAULT, sigma_hat, self._start, f"CUSUM {g:.2f} > {self.warn:.2f}", self.name)
+        return AlarmState(OK, "none", sigma_hat, None, "no fault", self.name)
 
 
 def make_detector(kf: dict, Ts: float):

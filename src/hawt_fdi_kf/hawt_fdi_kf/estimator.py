@@ -111,7 +111,7 @@ class KFEstimator:
         if self._last_stamp is not None and stamp <= self._last_stamp:
             c["out_of_order"] += 1
         self._last_stamp = stamp
-        if _finite(pc):
+        if (pc - pc == 0.0) if type(pc) is float else _finite(pc):  # finite (the float test is the fast one)
             u = float(pc) - self.theta_bar
             self.last_u = u
         else:
@@ -119,7 +119,7 @@ class KFEstimator:
             c["command_held"] += 1
         kf = self.kf
         mimo = self.mimo
-        if _finite(rs) and (not mimo or _finite(acc)):
+        if ((rs - rs == 0.0) if type(rs) is float else _finite(rs)) and (not mimo or ((acc - acc == 0.0) if type(acc) is float else _finite(acc))):
             # all rows valid (the common case): the fused filter step
             kf.fast_step(u, [float(rs) - self.Omega_bar, float(acc)] if mimo else [float(rs) - self.Omega_bar])
             updated = True

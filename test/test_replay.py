@@ -26,7 +26,8 @@ def alarm_cdr(stamp: int, name: str, alarm, counters: dict[str, int]) -> bytes:
 
 @pytest.fixture(scope="module")
 def live_bag(tmp_path_factory):
-    cfg = load_scenario(None, ["duration=40", "faults.gain.start=20", "estimators.kf.enabled=true", "seed=4"])
+    cfg = load_scenario(None, ["duration=40", "faults.gain.start=20", "estimators.kf.enabled=true", "estimators.imm_gain.enabled=true",
+                              "estimators.imm_delay.enabled=true", "seed=4"])
     bag = tmp_path_factory.mktemp("live") / "bag"
     launch(cfg, record=bag, in_process=False)
     return cfg, bag
@@ -51,6 +52,21 @@ def test_replay_equals_live_to_the_last_bit(live_bag, tmp_path):
         for topic in ("/wt01/fdi/kf/innovation", "/wt01/fdi/kf/wind_speed_std", "/wt01/fdi/kf/pitch_gain", "/wt01/fdi/kf/wind_speed"):
             a = [d for _, _, _, d in live.messages([topic])]
             b = [d for _, _, _, d in rep.messages([topic])]
+            assert len(a) == 400 and a == b, topic
+
+
+@pytest.mark.parametrize("kind", ["gain", "delay"])
+def test_imm_replay_equals_live_to_the_last_bit(live_bag, tmp_path, kind):
+    """hawt replay --estimator imm-gain|imm-delay: every estimate and probability payload equals
+    the live node's, byte for byte, at the same log times."""
+    cfg, bag = live_bag
+    assert cfg["estimators"][f"imm_{kind}"]["enabled"]
+    st = replay(bag, f"imm-{kind}", cfg, tmp_path / "out")
+    assert st.samples == 400
+    with BagReader(bag) as live, BagReader(tmp_path / "out") as rep:
+        for topic in (f"/wt01/fdi/imm/pitch_{kind}", f"/wt01/fdi/imm/{kind}/wind_speed", f"/wt01/fdi/imm/{kind}/mode_probabilities"):
+            a = [(t, d) for _, _, t, d in live.messages([topic])]
+            b = [(t, d) for _, _, t, d in rep.messages([topic])]
             assert len(a) == 400 and a == b, topic
 
 

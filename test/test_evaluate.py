@@ -54,6 +54,8 @@ def test_small_campaign_end_to_end(tmp_path, capsys):
     for name in ("kf", "imm_gain", "imm_delay"):
         if name == "kf" and est_cfg["kf"]["detector"] != "threshold":
             continue
+        if name != "kf" and est_cfg[name].get("detector") != "probability":
+            continue  # the CUSUM is not the swept probability rule
         sw = doc["sweep"][name]
         thr, hold = est_cfg[name]["threshold_raise"], est_cfg[name]["hold"]
         if thr not in sw["thresholds"] or hold not in sw["holds"] or (name == "kf" and not math.isclose(est_cfg["kf"]["threshold_clear"], thr + 0.1)):

@@ -69,7 +69,8 @@ def test_gain_fault_detected_and_isolated():
     cfg, run, est, outs = _run(["faults.gain.kind=abrupt"], "gain")
     t, alarm = _first_error(outs)
     assert t is not None and 150.0 <= t < 165.0, t
-    assert alarm.fault_type == "pitch_gain" and alarm.onset_time is not None and alarm.onset_time >= 150.0
+    # onset: the CUSUM's change-time estimate (its last zero), a few samples around the change
+    assert alarm.fault_type == "pitch_gain" and alarm.onset_time is not None and 148.0 <= alarm.onset_time <= t
     late = [o for o in outs if o.stamp_ns * 1e-9 > 200.0]
     assert np.mean([o.values["most_likely"] == 1.0 for o in late]) > 0.95  # the sigma=2/3 mode wins
     assert abs(np.mean([o.values["pitch_gain"] for o in late]) - 2 / 3) < 0.05
@@ -117,3 +118,62 @@ def test_bad_detection_parameters_refused():
         IMMEstimator(bank, pi11=0.999, threshold_raise=1.0)
     with pytest.raises(IMMError, match="kind"):
         IMMEstimator.from_config(cfg, "speed")
+
+
+# ---------------------------------------------------------------- likelihood-ratio CUSUM detector
+def test_mode_cusum_on_constructed_likelihoods():
+    """Known answer: l = -0.2 per sample before the change at t = 10, +0.5 after, h = 2.5: g passes
+    2.5 on the 6th faulty sample (t = 10.5), WARN from the 3rd (g > 1.25), onset 10.0; the clear
+    needs p_fault < 0.3 held 0.5 s; no evidence during the warm-up or without an update."""
+    from hawt_fdi_imm.cusum import ModeCusum
+    from hawt_fdi_kf.alarm import WARN
+
+    c = ModeCusum(2, 0, h=2.5, warmup_s=1.0, threshold_clear=0.3, clear_hold_s=0.5)
+    levels = {}
+    for k in range(200):
+        t = 0.1 * k
+        if t < 1.0 - 1e-9:
+            ll = [0.0, 5.0]  # inside the warm-up: ignored
+        elif t < 10.0 - 1e-9:
+            ll = [0.0, -0.2]
+        else:
+            ll = [0.0, 0.5]
+        levels[round(t, 1)] = c.update(t, None if k == 150 else ll, 0.9 if t >= 10.0 else 0.0)
+        if round(t, 1) == 10.5:
+            assert c.onset_time == pytest.approx(10.0) and c.mode == 1
+    assert max(v for t, v in levels.items() if t < 10.0) == OK
+    assert levels[10.1] == OK and levels[10.2] == WARN and levels[10.4] == WARN and levels[10.5] == ERROR
+    assert levels[19.9] == ERROR
+    # clearing: the faulty probability stays low for 0.5 s
+    for k in range(6):
+        lvl = c.update(20.0 + 0.1 * k, [0.0, -1.0], 0.1)
+    assert lvl == OK and c.g[1] == 0.0
+    with pytest.raises(ValueError, match="cusum_h"):
+        ModeCusum(2, 0, h=0.0, warmup_s=0.0, threshold_clear=0.3, clear_hold_s=0.5)
+
+
+def test_cusum_detector_gain_fault_and_no_false_alarm():
+    """detector: cusum on seeded runs: no alarm without a fault; the sigma = 2/3 fault detected
+    within 5 s, the right mode, its value as the estimate and the onset at the fault."""
+    det = ["estimators.imm_gain.detector=cusum"]
+    _, _, est, outs = _run(["faults.gain.kind=none"] + det, "gain", seed=3)
+    assert est.detector_name == "imm_gain_cusum"
+    assert max(o.alarm.level for o in outs) < ERROR
+    _, _, est, outs = _run(["faults.gain.kind=abrupt"] + det, "gain", seed=3)
+    t, alarm = _first_error(outs)
+    assert t is not None and 150.0 <= t < 155.0, t
+    assert alarm.estimate == pytest.approx(2 / 3) and "sigma=0.667" in alarm.message
+    assert 149.9 <= alarm.onset_time <= 152.0
+    with pytest.raises(IMMError, match="detector: expected 'probability' or 'cusum'"):
+        IMMEstimator(est.bank, pi11=0.999, detector="glr")
+
+
+def test_calibration_statistic_has_the_sign_of_the_evidence():
+    """The calibration's l(k) = log L_fault - log L_nominal is negative on average before a gain
+    fault and positive after it; cusum_alarms resets after each alarm (known answer)."""
+    from hawt_fdi_imm.calibration import cusum_alarms, llr_series
+
+    cfg = load_scenario(None, ["duration=200", "faults.gain.kind=abrupt", "faults.gain.start=150"], seed=2)
+    l = llr_series(cfg)
+    assert l[300:1500].mean() < -0.05 and l[1600:].mean() > 0.05
+    assert cusum_alarms(np.array([0.6, 0.6, -5.0, 0.6, 0.6, 0.6, 0.6]), 1.0) == [1, 4, 6]

@@ -1024,24 +1024,24 @@ class BagReader:
     def qos_profile(self, name: str):
         return qos_profile_from_offered(self.qos(name))
 
+    def _read_chunk(self, ck: _Chunk, with_index: bool) -> tuple[bytes, bytes]:
+        """(the chunk record, followed by its message indexes if ``with_index``; its records,
+        decompressed and checked)."""
+        self._fh.seek(ck.offset)
+        rec = self._fh.read(ck.length + (ck.index_length if with_index else 0))
+        if len(rec) < ck.length or rec[0] != OP_CHUNK:
+            found = f"{len(rec)} bytes (opcode {rec[:1].hex()})"
+            raise BagError(f"bag file {self.file}: expected a chunk record of {ck.length} bytes at offset {ck.offset}, found {found}")
+        return rec, self._chunk_records(memoryview(rec)[9 : ck.length].tobytes())
+
     def _load_chunk(self, ck: _Chunk, wanted: dict[int, tuple[str, str]]) -> list[tuple[int, int, str, str, bytes]]:
         """The wanted messages of a chunk as (log time, offset in the chunk, topic, msgtype, data), in
         log-time order (file order for equal times). With the chunk's message indexes (summary)
         only the wanted channels' records are visited; else every record of the chunk."""
-        offs = ck.index_offsets
-        lo = ck.offset + ck.length
-        hi = lo + ck.index_length
-        use_index = bool(offs) and all(lo <= o < hi for o in offs.values())
-        if not use_index:
-            hi = lo
-        elif not any(cid in offs for cid in wanted):
+        use_index = _has_index(ck)
+        if use_index and not any(cid in ck.index_offsets for cid in wanted):
             return []  # the chunk holds none of the wanted channels
-        self._fh.seek(ck.offset)
-        rec = self._fh.read(hi - ck.offset)
-        if len(rec) < ck.length or rec[0] != OP_CHUNK:
-            found = f"{len(rec)} bytes (opcode {rec[:1].hex()})"
-            raise BagError(f"bag file {self.file}: expected a chunk record of {ck.length} bytes at offset {ck.offset}, found {found}")
-        buf = self._chunk_records(memoryview(rec)[9 : ck.length].tobytes())
+        rec, buf = self._read_chunk(ck, use_index)
         if use_index:
             out = self._indexed_messages(ck, rec, buf, wanted)
             if out is not None:
@@ -1071,17 +1071,11 @@ class BagReader:
         append = out.append
         head = _msg_head.unpack_from
         n = len(buf)
-        for cid, (topic, msgtype) in wanted.items():
-            off = ck.index_offsets.get(cid)
-            if off is None:
-                continue
-            p = off - ck.offset
-            if p + 15 > len(rec):
-                return None
-            op, ln, icid, rlen = _msg_index_head.unpack_from(rec, p)
-            if op != OP_MESSAGE_INDEX or icid != cid or rlen % 16 or p + 15 + rlen > len(rec) or ln != 6 + rlen:
-                return None
-            flat = struct.unpack_from(f"<{rlen // 8}Q", rec, p + 15)
+        spans = _index_spans(ck, rec, wanted)
+        if spans is None:
+            return None
+        for cid, topic, msgtype, start, rlen in spans:
+            flat = struct.unpack_from(f"<{rlen // 8}Q", rec, start)
             for pos in flat[1::2]:
                 if pos + 31 > n:
                     return None
@@ -1102,35 +1096,12 @@ class BagReader:
         """What :meth:`messages` yields, a chunk (or a cluster of chunks with overlapping time
         ranges) at a time: non-empty lists of ``(log_time_ns, offset, topic, msgtype, data)`` in
         log-time order (``offset``: of the record in its chunk)."""
-        if self._fh is None:
-            raise BagError(f"bag {self.path}: expected an open reader, found it closed")
-        if topics is None:
-            wanted = dict(self._channels)
-        else:
-            topics = set(topics)
-            missing = topics - set(self.topics())
-            if missing:
-                raise BagError(f"bag {self.path}: expected topics {', '.join(sorted(missing))}, found only {', '.join(sorted(self.topics())) or 'no topics'}")
-            wanted = {cid: v for cid, v in self._channels.items() if v[0] in topics}
-        chunks = sorted(self._chunks, key=lambda c: (c.start, c.order))
-        i = 0
+        wanted = self._wanted(topics)
         try:
-            while i < len(chunks):
-                # a cluster of chunks whose time ranges overlap is merged, others stream one by one
-                j, end = i + 1, chunks[i].end
-                while j < len(chunks) and chunks[j].start < end:
-                    end = max(end, chunks[j].end)
-                    j += 1
-                if j == i + 1:
-                    msgs = self._load_chunk(chunks[i], wanted)
-                else:
-                    msgs = []
-                    for ck in sorted(chunks[i:j], key=lambda c: c.order):
-                        msgs.extend(self._load_chunk(ck, wanted))
-                    msgs.sort(key=_first)  # stable: equal times keep chunk then file order
+            for cluster in self._clusters():
+                msgs = self._cluster_messages(cluster, wanted)
                 if msgs:
                     yield msgs
-                i = j
         except (struct.error, UnicodeDecodeError) as exc:
             raise BagError(f"bag file {self.file}: corrupt chunk data ({exc})") from None
 
@@ -1140,67 +1111,71 @@ class BagReader:
         messages and ``order`` the indices into their concatenation in the batch's log-time order
         (the order :meth:`message_batches` gives). A chunk whose message indexes are sound is read
         with numpy, a record header check per message instead of a Python step; other chunks and
-        clusters of overlapping chunks go through :meth:`message_batches`."""
-        if self._fh is None:
-            raise BagError(f"bag {self.path}: expected an open reader, found it closed")
+        clusters of overlapping chunks go through :meth:`message_batches`' path."""
         topics = list(topics)
-        missing = set(topics) - set(self.topics())
-        if missing:
-            raise BagError(f"bag {self.path}: expected topics {', '.join(sorted(missing))}, found only {', '.join(sorted(self.topics())) or 'no topics'}")
+        wanted = self._wanted(topics)
         col_of = {name: k for k, name in enumerate(topics)}
-        wanted = {cid: v for cid, v in self._channels.items() if v[0] in col_of}
-        chunks = sorted(self._chunks, key=lambda c: (c.start, c.order))
-        i = 0
         try:
-            while i < len(chunks):
-                j, end = i + 1, chunks[i].end
-                while j < len(chunks) and chunks[j].start < end:
-                    end = max(end, chunks[j].end)
-                    j += 1
-                got = self._indexed_columns(chunks[i], wanted, col_of, len(topics)) if j == i + 1 else None
+            for cluster in self._clusters():
+                got = self._indexed_columns(cluster[0], wanted, col_of, len(topics)) if len(cluster) == 1 else None
                 if got is None:  # the general path, regrouped by topic
-                    msgs = []
-                    for ck in sorted(chunks[i:j], key=lambda c: c.order):
-                        msgs.extend(self._load_chunk(ck, wanted))
-                    msgs.sort(key=_first)
-                    got = _regroup(msgs, col_of, len(topics))
+                    got = _regroup(self._cluster_messages(cluster, wanted), col_of, len(topics))
                 if len(got[1]):
                     yield got
-                i = j
         except (struct.error, UnicodeDecodeError) as exc:
             raise BagError(f"bag file {self.file}: corrupt chunk data ({exc})") from None
+
+    def _wanted(self, topics: Iterable[str] | None) -> dict[int, tuple[str, str]]:
+        """The channels of ``topics`` (None: all), id -> (topic, msgtype); refuses unknown topics."""
+        if self._fh is None:
+            raise BagError(f"bag {self.path}: expected an open reader, found it closed")
+        if topics is None:
+            return dict(self._channels)
+        topics = set(topics)
+        missing = topics - set(self.topics())
+        if missing:
+            raise BagError(f"bag {self.path}: expected topics {', '.join(sorted(missing))}, found only {', '.join(sorted(self.topics())) or 'no topics'}")
+        return {cid: v for cid, v in self._channels.items() if v[0] in topics}
+
+    def _clusters(self) -> Iterator[list[_Chunk]]:
+        """The chunks in time order: a cluster of chunks whose time ranges overlap together (they
+        are merged), the others one by one (they stream)."""
+        chunks = sorted(self._chunks, key=lambda c: (c.start, c.order))
+        i = 0
+        while i < len(chunks):
+            j, end = i + 1, chunks[i].end
+            while j < len(chunks) and chunks[j].start < end:
+                end = max(end, chunks[j].end)
+                j += 1
+            yield chunks[i:j]
+            i = j
+
+    def _cluster_messages(self, cluster: list[_Chunk], wanted: dict[int, tuple[str, str]]) -> list[tuple[int, int, str, str, bytes]]:
+        if len(cluster) == 1:
+            return self._load_chunk(cluster[0], wanted)
+        msgs = []
+        for ck in sorted(cluster, key=lambda c: c.order):
+            msgs.extend(self._load_chunk(ck, wanted))
+        msgs.sort(key=_first)  # stable: equal times keep chunk then file order
+        return msgs
 
     def _indexed_columns(self, ck: _Chunk, wanted: dict[int, tuple[str, str]], col_of: dict[str, int], n_cols: int):
         """:meth:`column_batches` of one chunk through its message indexes with numpy; None when
         the indexes are missing or do not match the records (the caller takes the general path)."""
-        offs = ck.index_offsets
-        lo = ck.offset + ck.length
-        hi = lo + ck.index_length
-        if not offs or not all(lo <= o < hi for o in offs.values()):
+        if not _has_index(ck):
             return None
-        if not any(cid in offs for cid in wanted):
+        if not any(cid in ck.index_offsets for cid in wanted):
             return [(np.zeros(0, np.int64), []) for _ in range(n_cols)], np.zeros(0, np.int64)
-        self._fh.seek(ck.offset)
-        rec = self._fh.read(hi - ck.offset)
-        if len(rec) < ck.length or rec[0] != OP_CHUNK:
-            found = f"{len(rec)} bytes (opcode {rec[:1].hex()})"
-            raise BagError(f"bag file {self.file}: expected a chunk record of {ck.length} bytes at offset {ck.offset}, found {found}")
-        buf = self._chunk_records(memoryview(rec)[9 : ck.length].tobytes())
+        rec, buf = self._read_chunk(ck, True)
         raw = np.frombuffer(buf, np.uint8)
         n = len(buf)
         cols: list[tuple[np.ndarray, list[bytes]]] = [(np.zeros(0, np.int64), []) for _ in range(n_cols)]
         keys = []
-        for cid, (topic, _msgtype) in wanted.items():
-            off = offs.get(cid)
-            if off is None:
-                continue
-            p = off - ck.offset
-            if p + 15 > len(rec):
-                return None
-            op, ln, icid, rlen = _msg_index_head.unpack_from(rec, p)
-            if op != OP_MESSAGE_INDEX or icid != cid or rlen % 16 or p + 15 + rlen > len(rec) or ln != 6 + rlen:
-                return None
-            flat = np.frombuffer(rec, "<u8", rlen // 8, p + 15).astype(np.int64).reshape(-1, 2)
+        spans = _index_spans(ck, rec, wanted)
+        if spans is None:
+            return None
+        for cid, topic, _msgtype, start, rlen in spans:
+            flat = np.frombuffer(rec, "<u8", rlen // 8, start).astype(np.int64).reshape(-1, 2)
             pos = flat[:, 1]
             if len(pos) and (pos.min() < 0 or pos.max() + 31 > n):
                 return None
@@ -1230,6 +1205,31 @@ class BagReader:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _has_index(ck: _Chunk) -> bool:
+    """The chunk's message index records (from the summary) lie right after it."""
+    lo = ck.offset + ck.length
+    return bool(ck.index_offsets) and all(lo <= o < lo + ck.index_length for o in ck.index_offsets.values())
+
+
+def _index_spans(ck: _Chunk, rec: bytes, wanted: dict[int, tuple[str, str]]) -> list[tuple[int, str, str, int, int]] | None:
+    """Where the wanted channels' message index entries lie in ``rec`` (a chunk record followed by
+    its message indexes): (channel, topic, msgtype, start, length in bytes) for each channel the
+    chunk indexes; None if an index record does not match (the caller then scans the chunk)."""
+    out = []
+    for cid, (topic, msgtype) in wanted.items():
+        off = ck.index_offsets.get(cid)
+        if off is None:
+            continue
+        p = off - ck.offset
+        if p + 15 > len(rec):
+            return None
+        op, ln, icid, rlen = _msg_index_head.unpack_from(rec, p)
+        if op != OP_MESSAGE_INDEX or icid != cid or rlen % 16 or p + 15 + rlen > len(rec) or ln != 6 + rlen:
+            return None
+        out.append((cid, topic, msgtype, p + 15, rlen))
+    return out
 
 
 def _regroup(msgs: list, col_of: dict[str, int], n_cols: int) -> tuple[list[tuple[np.ndarray, list[bytes]]], np.ndarray]:

@@ -152,6 +152,7 @@ def _run_estimator(name: str, cfg: dict[str, Any], run: Any) -> dict[str, np.nda
     key = imm.estimate_key
     nm = len(imm.mode_names)
     probs = np.empty((n, nm))
+    named = np.full(n, -1, dtype=np.int8)  # the mode the alarm names
     pkeys = [f"p_{j}" for j in range(nm)]
     for k in range(n):
         o = imm.step(Sample(stamps[k], rs[k], acc[k], cmd[k]))
@@ -160,10 +161,12 @@ def _run_estimator(name: str, cfg: dict[str, Any], run: Any) -> dict[str, np.nda
         est[k] = v[key]
         wind[k] = v["wind_speed"]
         probs[k] = [v[p] for p in pkeys]
+        if imm.alarm_mode is not None:
+            named[k] = imm.alarm_mode
     most = np.argmax(probs, axis=1)
     return {
         "level": level, "estimate": est, "stat": 1.0 - probs[:, imm.nominal], "wind": wind, "probs": probs,
-        "mode_values": np.array(imm.values, dtype=float), "mode_names": list(imm.mode_names), "most_likely": most,
+        "mode_values": np.array(imm.values, dtype=float), "mode_names": list(imm.mode_names), "most_likely": most, "named": named,
         "clear": imm.threshold_clear, "nominal": imm.nominal,
     }
 
@@ -227,8 +230,8 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
                     m["true_mode"] = tr["mode_names"][true_mode]
                     if math.isfinite(d):
                         k_alarm = int(np.searchsorted(t, onset + d - 1e-9))
-                        m["alarm_mode"] = tr["mode_names"][int(tr["most_likely"][k_alarm])]
-                        m["isolated"] = bool(tr["most_likely"][k_alarm] == true_mode)
+                        m["alarm_mode"] = tr["mode_names"][int(tr["named"][k_alarm])]
+                        m["isolated"] = bool(tr["named"][k_alarm] == true_mode)
                         sel = t >= onset + d - 1e-9
                         if fault["end"] is not None:
                             sel &= t < fault["end"]

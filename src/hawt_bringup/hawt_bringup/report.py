@@ -224,10 +224,8 @@ def write_campaign_report(doc: dict[str, Any], traces: dict[Any, Any], out: Path
     meta = doc["meta"]
     est_cfg = meta.get("estimator_config") or defaults()["estimators"]
     kf_rule = est_cfg["kf"].get("detector", "threshold")
-    default_rules = {
-        "imm_gain": (est_cfg["imm_gain"]["threshold_raise"], est_cfg["imm_gain"]["hold"]),
-        "imm_delay": (est_cfg["imm_delay"]["threshold_raise"], est_cfg["imm_delay"]["hold"]),
-    }
+    imm_rule = {n: est_cfg[n].get("detector", "probability") for n in ("imm_gain", "imm_delay")}
+    default_rules = {n: (est_cfg[n]["threshold_raise"], est_cfg[n]["hold"]) for n in imm_rule if imm_rule[n] == "probability"}
     if kf_rule == "threshold":
         default_rules["kf"] = (est_cfg["kf"]["threshold_raise"], est_cfg["kf"]["hold"])
     L = [f"# Evaluation of the fault estimators: campaign `{meta['campaign']}`", ""]
@@ -247,8 +245,11 @@ def write_campaign_report(doc: dict[str, Any], traces: dict[Any, Any], out: Path
         kf_rule, f"{kf_rule}: target mean time between false alarms {kf.get('cusum_mtbfa_hours')} h")
     L += ["Estimator configuration (base scenario, snapshotted when the campaign started): "
           f"KF detector **{kf_desc}** (clear above {kf['threshold_clear']}); "
-          + "; ".join(f"{LABELS[n]}: 1 - mu_nominal > {est_cfg[n]['threshold_raise']} held {est_cfg[n]['hold']} s, pi11 {est_cfg[n]['pi11']}"
-                      for n in ("imm_gain", "imm_delay")) + ".", ""]
+          + "; ".join(f"{LABELS[n]}: " + (f"1 - mu_nominal > {est_cfg[n]['threshold_raise']} held {est_cfg[n]['hold']} s"
+                                           if imm_rule[n] == "probability" else
+                                           f"**likelihood-ratio CUSUM of the modes, h = {est_cfg[n].get('cusum_h')}** "
+                                           f"(clear: 1 - mu_nominal < {est_cfg[n]['threshold_clear']} for {est_cfg[n]['hold']} s)")
+                      + f", pi11 {est_cfg[n]['pi11']}" for n in ("imm_gain", "imm_delay")) + ".", ""]
     L += ["## Targets", ""]
     rows = []
     for tg in doc["targets"]:
@@ -306,7 +307,9 @@ def write_campaign_report(doc: dict[str, Any], traces: dict[Any, Any], out: Path
         "clear below the configured clear threshold, `HoldHysteresis`). False alarms: all standard-noise fault-free time; "
         "delay: the scenario named in the legend. No re-simulation."
         + ("" if kf_rule == "threshold" else f" The KF's configured detector is `{kf_rule}`, not the threshold rule swept here, so the KF curve "
-           "has no star and its points are not the alarms of the tables above."),
+           "has no star and its points are not the alarms of the tables above.")
+        + "".join(f" The {LABELS[n]} detector is the likelihood-ratio CUSUM, not the probability rule swept here (no star)."
+                  for n in imm_rule if imm_rule[n] == "cusum"),
         "",
         "![trade-off](tradeoff.png)",
         "",
@@ -350,7 +353,9 @@ def write_campaign_report(doc: dict[str, Any], traces: dict[Any, Any], out: Path
           "* **false alarm**: an alarm raised while the plant is fault-free (whole fault-free runs, and before the onset in fault runs); "
           "per hour of that time;",
           "* **identification error**: mean |estimate - truth| from the alarm to the end of the fault (or of the run); "
-          "KF: sigma_hat, IMM: the combined estimate (7.9); **isolated**: the most probable mode at the alarm is the bank mode nearest the true value;",
+          "KF: sigma_hat, IMM: the combined estimate (7.9); **isolated**: the mode the alarm names "
+          "(probability rule: the most probable faulty mode; CUSUM: the mode of the largest CUSUM) is the bank mode nearest the true value "
+          "(with one faulty mode, as in the two-mode banks, every detection is isolated);",
           "* **clear time**: intermittent fault detected while on, time from its end until the level leaves ERROR "
           "(\"never\": still in ERROR at the end of the run);",
           "* **wind VAF**: 100 (1 - var(v - v_hat) / var(v)) % of the rotor-effective wind estimate over the whole run.",

@@ -9,10 +9,16 @@ missing) and returns an :class:`Output` with
 * ``wind_speed``: absolute rotor-effective wind estimate [m/s],
 * ``most_likely``: index of the most probable mode (as a float).
 
-Detection (:class:`HoldHysteresis`): the probability of the faulty modes together, 1 - mu_nominal
-(for two modes: the faulty mode's probability), above ``threshold_raise`` -> WARN, held ``hold``
-seconds -> ERROR; cleared when it stays below ``threshold_clear`` for ``clear_hold`` seconds
-(default: ``hold``). The alarm names the most probable faulty mode.
+Detection, ``detector``:
+
+* ``probability`` (:class:`HoldHysteresis`, section 7.3): the probability of the faulty modes
+  together, 1 - mu_nominal (for two modes: the faulty mode's probability), above
+  ``threshold_raise`` -> WARN, held ``hold`` seconds -> ERROR; cleared when it stays below
+  ``threshold_clear`` for ``clear_hold`` seconds (default: ``hold``). The alarm names the most
+  probable faulty mode.
+* ``cusum`` (:class:`~hawt_fdi_imm.cusum.ModeCusum`): a CUSUM of each faulty mode's
+  log-likelihood ratio against the nominal mode, threshold ``cusum_h``; same clearing. The alarm
+  names the mode of the largest CUSUM and gives its parameter value as the estimate.
 
 Timing: sample k carries y(k) and the command u(k); one cycle predicts with u(k-1) and updates
 with y(k) and the D-term D u(k). Missing samples (a stamp gap) become prediction-only cycles with
@@ -32,6 +38,7 @@ from hawt_fdi_kf.detectors import HoldHysteresis
 from hawt_fdi_kf.estimator import Output, Sample
 
 from hawt_fdi_imm.banks import ModelBank, build_bank
+from hawt_fdi_imm.cusum import ModeCusum
 from hawt_fdi_imm.imm import IMM, IMMError, check_probability
 
 __all__ = ["IMMEstimator", "Output", "Sample", "initial_covariance"]
@@ -73,6 +80,9 @@ class IMMEstimator:
         theta_bar: float = 0.0,
         Omega_bar: float = 0.0,
         V_w_bar: float = 0.0,
+        detector: str = "probability",
+        cusum_h: float = 2.5,
+        cusum_warmup: float = 30.0,
     ) -> None:
         self.bank = bank
         self.threshold_raise = check_probability("threshold_raise", threshold_raise)
@@ -99,6 +109,11 @@ class IMMEstimator:
         self.m = nom.C.shape[0]
         self._meas = nom.C.shape[0]
         self.detector = HoldHysteresis(self.hold, self.clear_hold, self.Ts)
+        if detector not in ("probability", "cusum"):
+            raise IMMError(f"detector: expected 'probability' or 'cusum', found {detector!r}")
+        self.detector_kind = detector
+        self._cusum = (ModeCusum(bank.n_modes, bank.nominal, cusum_h, cusum_warmup, self.threshold_clear, self.clear_hold)
+                       if detector == "cusum" else None)
         self._faulty = np.array([j for j in range(bank.n_modes) if j != bank.nominal])
         self._faulty_list = self._faulty.tolist()
         self.output_keys = (*(f"p_{j}" for j in range(bank.n_modes)), self.estimate_key, "wind_speed", "most_likely")
@@ -106,6 +121,7 @@ class IMMEstimator:
         self._value_list = [float(v) for v in self.values]
         self._detector_name = self.detector_name
         self._messages: dict[tuple[int, int], str] = {}
+        self.alarm_mode: int | None = None  # the mode the current alarm names (None: no alarm)
         self.counters = {
             "samples": 0, "updates": 0, "skipped_updates": 0, "rows_skipped": 0, "missing_command": 0,
             "stale_samples": 0, "gap_predictions": 0, "resets": 0, "non_finite_outputs": 0,
@@ -138,6 +154,9 @@ class IMMEstimator:
             theta_bar=t["theta_p"],
             Omega_bar=t["Omega_r"],
             V_w_bar=t["V_w"],
+            detector=e.get("detector", "probability"),
+            cusum_h=e.get("cusum_h", 2.5),
+            cusum_warmup=e.get("cusum_warmup", 30.0),
         )
 
     # ------------------------------------------------------------------ properties
@@ -155,7 +174,7 @@ class IMMEstimator:
 
     @property
     def detector_name(self) -> str:
-        return f"imm_{self.bank.kind}"
+        return f"imm_{self.bank.kind}" + ("_cusum" if self.detector_kind == "cusum" else "")
 
     @property
     def mode_names(self) -> tuple[str, ...]:
@@ -172,6 +191,9 @@ class IMMEstimator:
     def reset(self) -> None:
         self.imm.reset(self._mu0, None, self._P0)
         self.detector.reset()
+        if self._cusum is not None:
+            self._cusum.reset()
+        self.alarm_mode = None
         self._started = False
         self._last_stamp = None
         self._u_last = 0.0
@@ -206,6 +228,8 @@ class IMMEstimator:
             if gap > MAX_GAP_SAMPLES:
                 c["resets"] += 1
                 imm.reset(self._mu0, None, self._P0)
+                if self._cusum is not None:
+                    self._cusum.reset()  # with a new warm-up
                 self._started = False
                 gap = 1
         self._last_stamp = stamp
@@ -260,20 +284,31 @@ class IMMEstimator:
             c["non_finite_outputs"] += 1
             values = tuple(v if _isfinite(v) else old for v, old in zip(values, self._values))
         self._values = values
-        self._alarm = self._detect(stamp * 1e-9, values[:-3], values[-3])
+        self._alarm = self._detect(stamp * 1e-9, values[:-3], values[-3], updated)
         return values, self._alarm, updated
 
-    def _detect(self, t: float, mu: Any, estimate: float) -> AlarmState:
+    def _detect(self, t: float, mu: Any, estimate: float, updated: bool = True) -> AlarmState:
         p_fault = 1.0 - mu[self.nominal]
-        level = self.detector.update(t, p_fault > self.threshold_raise, p_fault < self.threshold_clear)
+        cusum = self._cusum
+        if cusum is None:
+            level = self.detector.update(t, p_fault > self.threshold_raise, p_fault < self.threshold_clear)
+        else:
+            ll = self.imm.log_likelihood_list if updated else None
+            level = cusum.update(t, ll if ll is None or _isfinite(ll[self.nominal]) else None, p_fault)
         if level == OK:
+            self.alarm_mode = None
             return AlarmState(OK, "none", estimate, None, "no fault", self._detector_name)
-        j = max(self._faulty_list, key=mu.__getitem__)
+        if cusum is None:
+            j, onset = max(self._faulty_list, key=mu.__getitem__), self.detector.onset_time
+        else:  # the hypothesis that won identifies the fault
+            j, onset, estimate = cusum.mode, cusum.onset_time, self._value_list[cusum.mode]
+        self.alarm_mode = j
         msg = self._messages.get((level, j))
         if msg is None:  # the identified estimate is in the key-values, the probabilities on their topic
             state = "detected" if level == ERROR else "suspected"
-            msg = self._messages[(level, j)] = f"{self.fault_type} fault {state}: mode {self.mode_names[j]} most likely"
-        return AlarmState(level, self.fault_type, estimate, self.detector.onset_time, msg, self._detector_name)
+            how = "most likely" if cusum is None else f"(likelihood-ratio CUSUM > {cusum.h:g})" if level == ERROR else "(likelihood-ratio CUSUM)"
+            msg = self._messages[(level, j)] = f"{self.fault_type} fault {state}: mode {self.mode_names[j]} {how}"
+        return AlarmState(level, self.fault_type, estimate, onset, msg, self._detector_name)
 
     def run(self, samples) -> list[Output]:
         return [self.step(s) for s in samples]

@@ -640,6 +640,12 @@ class IMM:
         self._x_fresh = False
 
     @property
+    def log_likelihood_list(self) -> list[float]:
+        """log L_j of the last measurement update without their common constant -m/2 log(2 pi),
+        as Python floats (for likelihood ratios; -inf for a rejected mode)."""
+        return [-0.5 * v for v in self._ll]
+
+    @property
     def log_likelihoods(self) -> np.ndarray:
         """log L_j of the last measurement update (table 7.1, step 3)."""
         return -0.5 * (np.array(self._ll) + self._klog2pi)

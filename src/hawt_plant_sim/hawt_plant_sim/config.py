@@ -124,6 +124,9 @@ _IMM = {
     "threshold_clear": _unit(0.3),
     "hold": _nonneg(0.5),
     "clear_hold": _num(None, lambda v: v >= 0, "a number >= 0 or null (= hold)", nullable=True),
+    "detector": _choice("probability", ("probability", "cusum")),  # hawt_fdi_imm.estimator
+    "cusum_h": _pos(2.5),  # likelihood-ratio CUSUM threshold [nats]
+    "cusum_warmup": _nonneg(30.0),  # s without evidence after the start (filter start-up)
 }
 
 SCHEMA: dict[str, Any] = {
@@ -156,7 +159,9 @@ SCHEMA: dict[str, Any] = {
     "faults": {"gain": dict(_FAULT, value=_pos(2.0 / 3.0), kind=_choice("abrupt", FAULT_KINDS)), "delay": dict(_FAULT, value=_pos(0.4))},
     "estimators": {
         "kf": _KF,
-        "imm_gain": dict(_IMM),
+        # the likelihood-ratio CUSUM detects sigma 1 -> 2/3 in a median 2.4 s against 5.4 s for the
+        # probability rule (docs/evaluation/report.md); the delay bank keeps the probability rule
+        "imm_gain": dict(_IMM, detector=_choice("cusum", ("probability", "cusum"))),
         # Q_vw 0.1 instead of the thesis's 0.5: measured delays 22-36 s with 0.5, ~10 s with 0.1
         "imm_delay": dict(_IMM, pi11=_unit(0.9995), Q_vw=_pos(0.1), threshold_raise=_unit(0.9), threshold_clear=_unit(0.5), hold=_nonneg(1.0)),
     },

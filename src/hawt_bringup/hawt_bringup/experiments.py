@@ -89,13 +89,15 @@ def _kf_wind(meas: str, noise: bool, Q_vw: float) -> tuple[str, ...]:
 def _kf_sigma(noise: bool, Q_vw: float, Psi: float) -> tuple[str, ...]:
     r = "1" if noise else "0.01"
     return (*(() if noise else NO_NOISE), "estimators.kf.config=wind_sigma", "estimators.kf.measurements=mimo",
-            f"estimators.kf.Q_vw={_num(Q_vw)}", f"estimators.kf.Psi={_num(Psi)}", f"estimators.kf.R_scale={r}")
+            f"estimators.kf.Q_vw={_num(Q_vw)}", f"estimators.kf.Psi={_num(Psi)}", f"estimators.kf.R_scale={r}",
+            "estimators.kf.detector=threshold")  # the thesis's sigma_hat < 0.8 (6.1.3), not the project's default CUSUM
 
 
 def _imm_gain(noise: bool, pi11: float, Q_vw: float) -> tuple[str, ...]:
     r = "1" if noise else "0.01"
     return (*(() if noise else NO_NOISE), "estimators.imm_gain.values=[1.0,0.6666666666666666]", f"estimators.imm_gain.pi11={_num(pi11)}",
-            f"estimators.imm_gain.Q_vw={_num(Q_vw)}", f"estimators.imm_gain.R_scale={r}", "estimators.imm_gain.measurements=mimo")
+            f"estimators.imm_gain.Q_vw={_num(Q_vw)}", f"estimators.imm_gain.R_scale={r}", "estimators.imm_gain.measurements=mimo",
+            "estimators.imm_gain.detector=probability")  # the thesis's rule (7.3), not the project's default CUSUM
 
 
 def _imm_delay(noise: bool, true_delay: float, bank: tuple[float, ...], pi11: float, Q_vw: float) -> tuple[str, ...]:

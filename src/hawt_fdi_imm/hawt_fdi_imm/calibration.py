@@ -9,7 +9,7 @@ the detection delay for the same thresholds and the mean of l after the fault, t
 information per sample that bounds any detector on these filters (delay >= h / K).
 
 ``python -m hawt_fdi_imm.calibration [--hours H] [--fault-runs N]``: prints the table that
-``docs/evaluation/report.md`` quotes (default scenario ``ros2_ws/config/default.yaml``).
+``docs/evaluation/gain_detection_limit.md`` quotes (default scenario ``ros2_ws/config/default.yaml``).
 """
 
 from __future__ import annotations

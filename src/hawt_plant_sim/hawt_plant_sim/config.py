@@ -159,7 +159,7 @@ SCHEMA: dict[str, Any] = {
     "faults": {"gain": dict(_FAULT, value=_pos(2.0 / 3.0), kind=_choice("abrupt", FAULT_KINDS)), "delay": dict(_FAULT, value=_pos(0.4))},
     "estimators": {
         "kf": _KF,
-        # the likelihood-ratio CUSUM detects sigma 1 -> 2/3 in a median 2.4 s against 5.4 s for the
+        # the likelihood-ratio CUSUM detects sigma 1 -> 2/3 in a median 2.6 s against 5.8 s for the
         # probability rule (docs/evaluation/report.md); the delay bank keeps the probability rule
         "imm_gain": dict(_IMM, detector=_choice("cusum", ("probability", "cusum"))),
         # Q_vw 0.1 instead of the thesis's 0.5: measured delays 22-36 s with 0.5, ~10 s with 0.1

@@ -13,6 +13,7 @@ import struct
 import time
 from dataclasses import dataclass
 from functools import lru_cache
+from itertools import chain
 from pathlib import Path
 from typing import Any
 
@@ -160,26 +161,24 @@ def encode_alarm(stamp: int, name: str, alarm: Any, counters: dict[str, int]) ->
     for kv in values.items():
         texts += kv
     encoded = [t.encode() for t in texts]
-    args = [CDR_LE, sec, nsec, 1, b"", 1, alarm.level]  # encapsulation, stamp, frame_id "", one status, level
-    for i, b in enumerate(encoded):
-        args += (len(b) + 1, b)
-        if i == 2:
-            args.append(len(values))
-    return _alarm_struct(tuple(map(len, encoded))).pack(*args)
+    sizes = [len(b) + 1 for b in encoded]  # CDR string lengths count the NUL
+    return _alarm_struct(tuple(sizes)).pack(
+        CDR_LE, sec, nsec, 1, b"", 1, alarm.level,  # encapsulation, stamp, frame_id "", one status, level
+        *chain.from_iterable(zip(sizes[:3], encoded[:3])), len(values), *chain.from_iterable(zip(sizes[3:], encoded[3:])))
 
 
 @lru_cache(maxsize=256)
-def _alarm_struct(lengths: tuple[int, ...]) -> struct.Struct:
+def _alarm_struct(lengths: tuple[int, ...]) -> struct.Struct:  # lengths with the NUL
     """The DiagnosticArray layout for these string lengths: encapsulation, stamp, frame_id "",
     the status count, one status (level, name, message, hardware_id, the key-value count, the
     pairs). Each CDR string (uint32 length with the NUL, the bytes, NUL) is 4-aligned, relative
     to the data after the encapsulation header, which is 4 bytes: so absolute positions do."""
     fmt = ["<4siII1s3xIB"]
     pos = 25
-    for i, n in enumerate(lengths):
+    for i, size in enumerate(lengths):  # size: of the string with its NUL
         pad = -pos & 3
-        fmt.append(f"{pad}xI{n + 1}s")  # 's' pads the bytes with the NUL
-        pos += pad + 5 + n
+        fmt.append(f"{pad}xI{size}s")  # 's' pads the bytes with the NUL
+        pos += pad + 4 + size
         if i == 2:  # after hardware_id: the key-value count
             pad = -pos & 3
             fmt.append(f"{pad}xI")

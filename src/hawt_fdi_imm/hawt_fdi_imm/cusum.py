@@ -77,7 +77,7 @@ class ModeCusum:
                     g[j] = v
                     if start[j] is None:
                         start[j] = t
-        j = max(self.faulty, key=self.g.__getitem__)
+        j = self.faulty[0] if len(self.faulty) == 1 else max(self.faulty, key=self.g.__getitem__)
         top = self.g[j]
         self.mode = j
         if top > self.h:

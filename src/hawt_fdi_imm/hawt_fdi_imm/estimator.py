@@ -118,6 +118,8 @@ class IMMEstimator:
         self._faulty_list = self._faulty.tolist()
         self.output_keys = (*(f"p_{j}" for j in range(bank.n_modes)), self.estimate_key, "wind_speed", "most_likely")
         self._mode_range = range(bank.n_modes)
+        self._two_modes = bank.n_modes == 2
+        self._dt_ns = int(round(self.Ts * 1e9))  # the stamp step of consecutive samples
         self._value_list = [float(v) for v in self.values]
         self._detector_name = self.detector_name
         self._messages: dict[tuple[int, int], str] = {}
@@ -223,7 +225,7 @@ class IMMEstimator:
             c["skipped_updates"] += 1
             return self._values, self._alarm, False
         gap = 1
-        if last is not None:
+        if last is not None and stamp - last != self._dt_ns:  # not the next sample: count the missing ones
             gap = max(1, int(round((stamp - last) * 1e-9 / self.Ts)))
             if gap > MAX_GAP_SAMPLES:
                 c["resets"] += 1
@@ -279,7 +281,8 @@ class IMMEstimator:
         mu = imm.mu_list
         est = sum(map(mul, mu, self._value_list))
         wind = self.V_w_bar + imm.x_at(self.wind_index)
-        values = (*mu, est, wind, float(max(self._mode_range, key=mu.__getitem__)))
+        most = (1.0 if mu[1] > mu[0] else 0.0) if self._two_modes else float(max(self._mode_range, key=mu.__getitem__))
+        values = (*mu, est, wind, most)
         if not _isfinite(sum(mu) + est + wind):
             c["non_finite_outputs"] += 1
             values = tuple(v if _isfinite(v) else old for v, old in zip(values, self._values))

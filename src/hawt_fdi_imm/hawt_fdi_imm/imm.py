@@ -432,7 +432,11 @@ class IMM:
         (a11, a12), (a21, a22) = self._PiT_rows
         mu1, mu2 = self._mu
         r11, r12, r21, r22 = a11 * mu1, a12 * mu2, a21 * mu1, a22 * mu2
-        c1, c2 = max(r11 + r12, 1e-300), max(r21 + r22, 1e-300)
+        c1, c2 = r11 + r12, r21 + r22
+        if c1 < 1e-300:  # max(., 1e-300) as in _mixing_weights
+            c1 = 1e-300
+        if c2 < 1e-300:
+            c2 = 1e-300
         w11, w12, w21, w22 = r11 / c1, r12 / c1, r21 / c2, r22 / c2
         WT2flat[:] = (w11, w12, w11 * w12, w21, w22, w21 * w22)
         subtract(x1, x2, out=d)

@@ -111,7 +111,8 @@ class KFEstimator:
         if self._last_stamp is not None and stamp <= self._last_stamp:
             c["out_of_order"] += 1
         self._last_stamp = stamp
-        if (pc - pc == 0.0) if type(pc) is float else _finite(pc):  # finite (the float test is the fast one)
+        # finite? (x - x == 0 only for a finite float: the fast test for the usual Python floats)
+        if (pc - pc == 0.0) if type(pc) is float else _finite(pc):
             u = float(pc) - self.theta_bar
             self.last_u = u
         else:
@@ -119,7 +120,8 @@ class KFEstimator:
             c["command_held"] += 1
         kf = self.kf
         mimo = self.mimo
-        if ((rs - rs == 0.0) if type(rs) is float else _finite(rs)) and (not mimo or ((acc - acc == 0.0) if type(acc) is float else _finite(acc))):
+        rs_ok = (rs - rs == 0.0) if type(rs) is float else _finite(rs)
+        if rs_ok and (not mimo or ((acc - acc == 0.0) if type(acc) is float else _finite(acc))):
             # all rows valid (the common case): the fused filter step
             kf.fast_step(u, [float(rs) - self.Omega_bar, float(acc)] if mimo else [float(rs) - self.Omega_bar])
             updated = True

@@ -174,6 +174,7 @@ def test_calibration_statistic_has_the_sign_of_the_evidence():
     from hawt_fdi_imm.calibration import cusum_alarms, llr_series
 
     cfg = load_scenario(None, ["duration=200", "faults.gain.kind=abrupt", "faults.gain.start=150"], seed=2)
-    l = llr_series(cfg)
+    l, level = llr_series(cfg)
+    assert len(level) == len(l) == 2000
     assert l[300:1500].mean() < -0.05 and l[1600:].mean() > 0.05
     assert cusum_alarms(np.array([0.6, 0.6, -5.0, 0.6, 0.6, 0.6, 0.6]), 1.0) == [1, 4, 6]

@@ -47,8 +47,12 @@ def _probe(ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: di
         ex.shutdown()
 
 
-def bench_latency(duration: float = 60.0, in_process: bool = False) -> dict[str, Any]:
-    """p50/p99 latency from measurement publication to each estimator's output, real-time pacing."""
+def bench_latency(duration: float = 60.0, in_process: bool = False, executor: str = "single") -> dict[str, Any]:
+    """p50/p99 latency from measurement publication to each estimator's output, real-time pacing;
+    ``executor``: the node processes' (``HAWT_EXECUTOR``, see hawt_plant_sim.runtime.make_executor)."""
+    import os
+
+    os.environ["HAWT_EXECUTOR"] = executor
     from hawt_plant_sim.config import load_scenario
     from hawt_plant_sim.runtime import init_context
     from std_msgs.msg import Float64, Float64MultiArray
@@ -74,8 +78,9 @@ def bench_latency(duration: float = 60.0, in_process: bool = False) -> dict[str,
         import rclpy
 
         rclpy.shutdown(context=ctx)
+    os.environ.pop("HAWT_EXECUTOR", None)
     out: dict[str, Any] = {"duration_s": duration, "steps": res.steps, "missed_steps": res.missed, "pacing": "realtime",
-                           "nodes": "one process" if in_process else "one process per node"}
+                           "nodes": "one process" if in_process else "one process per node", "executor": executor}
     def stats(start: np.ndarray, recv: np.ndarray) -> dict[str, Any]:
         n = min(len(start), len(recv))
         lat_ms = (recv[len(recv) - n:] - start[len(start) - n:]) / 1e6  # aligned at the last sample

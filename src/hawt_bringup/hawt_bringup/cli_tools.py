@@ -100,7 +100,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if w == "live":
             from hawt_bringup.bench_live import bench_graph, bench_latency
 
-            write_results("live", {"latency_realtime": bench_latency(60.0), "graph_fast": bench_graph(300.0)})
+            write_results("live", {"latency_realtime": bench_latency(60.0), "latency_realtime_events": bench_latency(60.0, executor="events"),
+                                   "graph_fast": bench_graph(300.0)})
         if w == "sim":
             write_results("sim", bench_sim())
         elif w == "kf":

@@ -166,6 +166,7 @@ def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
     flag = StopFlag()
     install_signal_handlers(flag)
     ctx = init_context()
+    # one executor for every node: the SingleThreadedExecutor (see runtime.make_executor)
     executor = SingleThreadedExecutor(context=ctx)
     nodes = []
     recorder = None

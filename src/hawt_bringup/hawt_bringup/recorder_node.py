@@ -257,7 +257,7 @@ def main(args: list[str] | None = None) -> int:
         print(f"recorder: wrote {sum(counts.values())} messages to {ns.bag}", file=sys.stderr)
 
     try:
-        return run_nodes(make, args=["recorder", *argv], on_stop=on_stop)
+        return run_nodes(make, args=["recorder", *argv], on_stop=on_stop, allow_events=False)  # raw subscriptions
     except BagError as exc:
         print(f"recorder: {exc}", file=sys.stderr)
         return 2

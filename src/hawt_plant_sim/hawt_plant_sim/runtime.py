@@ -8,6 +8,7 @@ nodes and the context are shut down.
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 import time
@@ -61,6 +62,20 @@ def init_context(args: list[str] | None = None) -> Context:
     return ctx
 
 
+def make_executor(ctx: Context, allow_events: bool = True):
+    """The nodes' executor: rclpy's SingleThreadedExecutor; with ``HAWT_EXECUTOR=events`` (and
+    ``allow_events``) rclpy's experimental EventsExecutor (C++), which cuts the real-time latency of
+    the loop by half (docs/benchmarks.md) but is experimental in Jazzy: its open issues include
+    crashes on publisher/subscription destruction, and rclpy 7.1.6's fails on raw subscriptions
+    (the recorder) and with several nodes in one executor ("SystemError: null argument to
+    internal routine"), so those always take the SingleThreadedExecutor."""
+    if allow_events and os.environ.get("HAWT_EXECUTOR") == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=ctx)
+    return SingleThreadedExecutor(context=ctx)
+
+
 def drain(executor: SingleThreadedExecutor, quiet_s: float = 0.3, limit_s: float = 10.0) -> None:
     """Spin until no callback ran for ``quiet_s`` seconds (bounded by ``limit_s``)."""
     t_end = time.monotonic() + limit_s
@@ -91,12 +106,14 @@ def run_nodes(
     args: list[str] | None = None,
     done: Callable[[], bool] | None = None,
     on_stop: Callable[[], None] | None = None,
+    allow_events: bool = True,
 ) -> int:
-    """Create the nodes, spin until ``done()`` or a signal, drain, and shut down cleanly."""
+    """Create the nodes, spin until ``done()`` or a signal, drain, and shut down cleanly
+    (``allow_events``: see :func:`make_executor`)."""
     flag = StopFlag()
     install_signal_handlers(flag)
     ctx = init_context(args)
-    executor = SingleThreadedExecutor(context=ctx)
+    executor = make_executor(ctx, allow_events)
     nodes: list[Node] = []
     try:
         nodes = make_nodes(ctx)

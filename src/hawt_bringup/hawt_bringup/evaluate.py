@@ -320,15 +320,16 @@ def _indexed(item):
 
 
 # -- aggregation -------------------------------------------------------------------------------
-def _nan_to_none(x: Any) -> Any:
+def json_safe(x: Any) -> Any:
+    """``x`` with NaN and infinities as None and numpy scalars as Python numbers, for JSON."""
     if isinstance(x, float) and not math.isfinite(x):
         return None
     if isinstance(x, dict):
-        return {k: _nan_to_none(v) for k, v in x.items()}
+        return {k: json_safe(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_nan_to_none(v) for v in x]
+        return [json_safe(v) for v in x]
     if isinstance(x, np.generic):
-        return _nan_to_none(x.item())
+        return json_safe(x.item())
     return x
 
 
@@ -472,7 +473,7 @@ def evaluate(campaign_path: str | Path, out: str | Path = DEFAULT_OUT, jobs: int
         "estimator_config": _estimator_config(camp),
     }
     doc = {"meta": meta, "targets": targets, "summary": agg["table"], "false_alarm_totals": agg["false_alarm_totals"], "sweep": agg["sweep"], "runs": results}
-    (out / "results.json").write_text(json.dumps(_nan_to_none(doc), indent=1, default=_json_default) + "\n")
+    (out / "results.json").write_text(json.dumps(json_safe(doc), indent=1, default=_json_default) + "\n")
     if figures:
         from hawt_bringup.report import write_campaign_report
 

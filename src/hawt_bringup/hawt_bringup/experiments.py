@@ -258,16 +258,6 @@ def _summary(per_seed: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _clean(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    return v
-
-
 def run_experiment(name: str, seeds: int | list[int] = 5, *, out: str | Path | None = None, duration: float = DURATION) -> dict[str, Any]:
     """Run experiment ``name`` over ``seeds`` (a count: seeds 1..N, or a list); with ``out`` write
     ``<out>/<name>.png`` (first seed) and return the result dict (JSON-able)."""
@@ -290,7 +280,9 @@ def run_experiment(name: str, seeds: int | list[int] = 5, *, out: str | Path | N
     }
     if out is not None:
         res["figure"] = str(plot(exp, first, Path(out), seed_list[0]))
-    return _clean(res)
+    from hawt_bringup.evaluate import json_safe
+
+    return json_safe(res)
 
 
 def run_all(seeds: int | list[int] = 5, *, out: str | Path | None = None, markdown: str | Path | None = None,

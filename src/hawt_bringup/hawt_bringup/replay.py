@@ -142,12 +142,6 @@ _u32 = struct.Struct("<I")
 _stamp = struct.Struct("<iI")
 
 
-@lru_cache(maxsize=4096)
-def _cdr_string_body(s: str) -> bytes:
-    b = s.encode()
-    return _u32.pack(len(b) + 1) + b + b"\x00"
-
-
 def encode_alarm(stamp: int, name: str, alarm: Any, counters: dict[str, int]) -> bytes:
     """Without rclpy, the DiagnosticArray of ``hawt_fdi_kf.fdi_node.alarm_message`` (one
     DiagnosticStatus, the alarm's key values then the counters, empty frame_id and hardware_id) in
@@ -184,6 +178,8 @@ def _alarm_struct(lengths: tuple[int, ...]) -> struct.Struct:  # lengths with th
             fmt.append(f"{pad}xI")
             pos += pad + 4
     return struct.Struct("".join(fmt))
+
+
 _NS = 1_000_000_000
 _stamp_len = struct.Struct("<iII")
 _f64 = struct.Struct("<d")

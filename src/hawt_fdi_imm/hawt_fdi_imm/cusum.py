@@ -21,8 +21,7 @@ set from fault-free runs rather than from Siegmund's formula: see ``docs/evaluat
 from __future__ import annotations
 
 from hawt_fdi_kf.alarm import ERROR, OK, WARN
-
-_EPS_T = 1e-6
+from hawt_fdi_kf.detectors import _EPS_T, HoldHysteresis
 
 
 class ModeCusum:
@@ -37,7 +36,7 @@ class ModeCusum:
         self.warn = 0.5 * self.h
         self.warmup = max(0.0, float(warmup_s))
         self.clear = float(threshold_clear)
-        self.clear_hold = max(0.0, float(clear_hold_s))
+        self.hh = HoldHysteresis(0.0, clear_hold_s)  # ERROR and its clearing, as the KF's CUSUM does
         self.reset()
 
     def reset(self) -> None:
@@ -47,7 +46,7 @@ class ModeCusum:
         self.mode = self.faulty[0]
         self.onset_time: float | None = None
         self._t0: float | None = None
-        self._clear_since: float | None = None
+        self.hh.reset()
 
     def update(self, t: float, log_likelihoods: list[float] | None, p_fault: float) -> int:
         """One sample: ``log_likelihoods`` of every mode (None: no update this sample), the
@@ -56,14 +55,9 @@ class ModeCusum:
         if self._t0 is None:
             self._t0 = t
         if self.level == ERROR:
-            if p_fault < self.clear:
-                if self._clear_since is None:
-                    self._clear_since = t
-                if t - self._clear_since >= self.clear_hold - _EPS_T:
-                    self.reset()
-                    self._t0 = t - self.warmup  # no new warm-up after a clear
-            else:
-                self._clear_since = None
+            if self.hh.update(t, False, p_fault < self.clear) != ERROR:
+                self.reset()
+                self._t0 = t - self.warmup  # no new warm-up after a clear
             return self.level
         if log_likelihoods is not None and t - self._t0 >= self.warmup - _EPS_T:
             ref = log_likelihoods[self.nominal]
@@ -81,9 +75,9 @@ class ModeCusum:
         top = self.g[j]
         self.mode = j
         if top > self.h:
+            self.hh.update(t, True, False)
             self.level = ERROR
             self.onset_time = self.start[j]
-            self._clear_since = None
         elif top > self.warn:
             self.level = WARN
             self.onset_time = self.start[j]

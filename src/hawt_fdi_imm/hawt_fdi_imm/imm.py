@@ -241,9 +241,7 @@ class IMM:
         self._Zpx_cols = [self._Zpx[:, i] for i in range(n)]
         self._fuse = None
         if N == 2 and m == 2 and p == 1:
-            self._fuse = (self._WT2flat, self._x1, self._x2, self._d, self._d_col, self._d_row, self._dd, self._WT2, self._XP3,
-                          self._Z0mix, self._Z0u, self._BA, self._Z0ux, self._Zpx_col, self._G, self._Z0P, self._L_left, self._L,
-                          self._GTQ, self._J_main, self._Zp_tail, self._CDI, self._Zp_col, self._J_nu, self._J_S, self._J_nu2)
+            self._fuse = (self._Zp_tail, self._CDI, self._Zp_col, self._J_nu, self._J_S, self._J_nu2)
 
         # state (probabilities as Python floats)
         self._mu: list[float] = [1.0 / N] * N
@@ -416,45 +414,20 @@ class IMM:
 
     def cycle(self, u_prev: float, y: Sequence[float], u: float) -> None:
         """:meth:`predict` with u(k-1), then :meth:`update_full` with y(k) and u(k): the same
-        operations in the same order, so the same numbers (tested), in one call with fewer
-        Python steps for two modes, two measurements and one input (the estimator's hot path);
-        other shapes, or a failed closed-form solve, take the two calls."""
+        operations in the same order, so the same numbers (tested). For two modes, two
+        measurements and one input (the estimator's hot path) update_full's per-mode loops are
+        unrolled (about 5 % of the IMM replay's time); other shapes, or a failed closed-form
+        solve, take update_full."""
         if self._fuse is None:
             self.predict(u_prev)
             self.update_full(y, u)
             return
-        if self._pred:
-            self._commit_prediction()
-        (WT2flat, x1, x2, d, d_col, d_row, dd, WT2, XP3, Z0mix, Z0u, BA, Z0ux, Zpx_col, G, Z0P, L_left, L, GTQ, J_main,
-         Zp_tail, CDI, Zp_col, J_nu, J_S, J_nu2) = self._fuse
-        matmul, subtract, multiply = np.matmul, np.subtract, np.multiply
-        # mixing (table 7.1 step 1; see predict and _mixing_weights)
-        (a11, a12), (a21, a22) = self._PiT_rows
-        mu1, mu2 = self._mu
-        r11, r12, r21, r22 = a11 * mu1, a12 * mu2, a21 * mu1, a22 * mu2
-        c1, c2 = r11 + r12, r21 + r22
-        if c1 < 1e-300:  # max(., 1e-300) as in _mixing_weights
-            c1 = 1e-300
-        if c2 < 1e-300:
-            c2 = 1e-300
-        w11, w12, w21, w22 = r11 / c1, r12 / c1, r21 / c2, r22 / c2
-        WT2flat[:] = (w11, w12, w11 * w12, w21, w22, w21 * w22)
-        subtract(x1, x2, out=d)
-        multiply(d_col, d_row, out=dd)
-        matmul(WT2, XP3, out=Z0mix)
-        # model-conditional prediction (step 2)
-        Z0u[...] = u_prev
-        matmul(BA, Z0ux, out=Zpx_col)
-        matmul(G, Z0P, out=L_left)
-        matmul(L, GTQ, out=J_main)
-        self._pred = True
-        self._cbar = [c1, c2]
-        self._set_mu(self._cbar)
-        self.counters["predictions"] += 1
-        # residual and its covariance, closed-form 2x2 solve (update_full)
+        self.predict(u_prev)
+        Zp_tail, CDI, Zp_col, J_nu, J_S, J_nu2 = self._fuse
+        # update_full's residual, closed-form 2x2 solve and likelihoods, unrolled for two modes
         y0, y1 = y
         Zp_tail[...] = (u, y0, y1)
-        matmul(CDI, Zp_col, out=J_nu)
+        np.matmul(CDI, Zp_col, out=J_nu)
         (s00, s01), (s10, s11) = J_S[0].tolist()
         (t00, t01), (t10, t11) = J_S[1].tolist()
         (n0, n1), (m0, m1) = J_nu2.tolist()
@@ -470,19 +443,7 @@ class IMM:
         if not _isfinite(ll[0] + ll[1]):
             self.update_full(y, u)
             return
-        self._Wflat[:] = (-v0, -v1, -v2, -v3, -q0, -q1, -q2, -q3)
-        matmul(self._J_PCT, self._W, out=self._Mj_K)
-        matmul(self._Mj, self._J, out=self._T2)
-        matmul(self._T2main, self._MjT, out=self._Pn)
-        np.add(self._Pn, self._PnT, out=self._Pf)
-        multiply(self._XPflat, 0.5, out=self._XPflat)
-        subtract(self._Zpx, self._T2Knu, out=self._Xf)
-        if not _isfinite(self._XPflat.dot(self._ones)):
-            self._update_general(np.array(y, dtype=float), u, np.ones(2, dtype=bool))
-            return
-        self._pred = False
-        self._klog2pi = 2 * LOG_2PI
-        self._finish(ll)
+        self._gain_and_covariance((-v0, -v1, -v2, -v3, -q0, -q1, -q2, -q3), ll, y, u)
 
     def update_full(self, y: Sequence[float], u: Any = 0.0) -> None:
         """Measurement update with every row of y valid and finite (the common case, fast path).
@@ -524,8 +485,12 @@ class IMM:
         if not _isfinite(sum(ll)):
             self._update_general(np.asarray(y, dtype=float).reshape(-1), u, np.ones(m, dtype=bool))
             return
-        self._Wflat[:] = [-v for v in Wv]
-        # gain and Joseph-form covariance update
+        self._gain_and_covariance([-v for v in Wv], ll, y, u)
+
+    def _gain_and_covariance(self, neg_S_inv: Sequence[float], ll: list[float], y: Sequence[float], u: Any) -> None:
+        """The rest of a full update once -S_j^-1 (flattened) and the log-likelihood terms are
+        known: gain, Joseph-form covariance, state, then the probabilities (:meth:`_finish`)."""
+        self._Wflat[:] = neg_S_inv
         np.matmul(self._J_PCT, self._W, out=self._Mj_K)  # -K = -P C' S^-1
         np.matmul(self._Mj, self._J, out=self._T2)  # [[-K | I] J | -K nu]
         # [-K | I] J [-K | I]' = (I - K C) P (I - K C)' + K R K' (Joseph), symmetrized
@@ -534,10 +499,10 @@ class IMM:
         np.multiply(self._XPflat, 0.5, out=self._XPflat)  # (x is written next)
         np.subtract(self._Zpx, self._T2Knu, out=self._Xf)  # x + K nu
         if not _isfinite(self._XPflat.dot(self._ones)):
-            self._update_general(np.asarray(y, dtype=float).reshape(-1), u, np.ones(m, dtype=bool))
+            self._update_general(np.asarray(y, dtype=float).reshape(-1), u, np.ones(self.m, dtype=bool))
             return
         self._pred = False
-        self._klog2pi = m * LOG_2PI
+        self._klog2pi = self.m * LOG_2PI
         self._finish(ll)
 
     def update(self, y: Any, u: Any = 0.0, valid: Any = None) -> np.ndarray:

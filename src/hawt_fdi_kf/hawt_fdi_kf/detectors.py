@@ -300,21 +300,11 @@ class GainCusumDetector:
         self.warmup = max(0.0, float(warmup_s))
         self._t0: float | None = None
 
-    def _llr(self, sigma_hat: float, z: float) -> float:
-        prev, self._prev = self._prev, sigma_hat
-        if z == 0.0 or not (math.isfinite(z) and math.isfinite(sigma_hat)):
-            self._prev = None  # no update / filter reset: the next difference is not one increment
-            return 0.0
-        if prev is None:
-            return 0.0
-        c = self.beta * abs((sigma_hat - prev) / z)
-        m0 = (self.nominal - prev) * c
-        return -self.shift * c * (z - m0 + 0.5 * self.shift * c) / self.z_var
-
     def update(self, t: float, sigma_hat: float, z: float = 0.0) -> AlarmState:
         if self._t0 is None:
             self._t0 = t
-        # L = self._llr(sigma_hat, z), inlined (the per-sample hot path of the KF)
+        # the LLR L(k) of the class docstring; no update / filter reset: no evidence, and the next
+        # difference is not one increment
         prev, self._prev = self._prev, sigma_hat
         if z == 0.0 or not (_isfinite(z) and _isfinite(sigma_hat)):
             self._prev = None

@@ -15,7 +15,7 @@ import pytest  # noqa: E402
 @pytest.fixture
 def ros_graph():
     """An rclpy context and executor for nodes created in the test; always shut down."""
-    from hawt_plant_sim.runtime import init_context, shutdown
+    from hawt_common.runtime import init_context, shutdown
     from rclpy.executors import SingleThreadedExecutor
 
     ctx = init_context()

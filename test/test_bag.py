@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hawt_bringup.bag import BagError, BagReader, BagWarning, BagWriter, _typestore, offered_qos_profiles, offered_qos_yaml
+from hawt_bag.bag import BagError, BagReader, BagWarning, BagWriter, _typestore, offered_qos_profiles, offered_qos_yaml
 
-from hawt_bringup import cdr
+from hawt_bag import cdr
 
 JS = "sensor_msgs/msg/JointState"
 IMU = "sensor_msgs/msg/Imu"
@@ -442,14 +442,14 @@ def test_decoders_reject_truncated_and_wrong_data():
 
 
 def test_bench_small():
-    from hawt_bringup.bench_bag import bench_bag
+    from hawt_analysis.bench_bag import bench_bag
 
     out = bench_bag(2000)
     assert out["bag_write_msgs_per_s"] > 0 and out["bag_read_msgs_per_s"] > 0
 
 
 def test_known_message_definitions_equal_the_typestore():
-    from hawt_bringup.bag import _KNOWN_DEFINITIONS
+    from hawt_bag.bag import _KNOWN_DEFINITIONS
 
     store = _typestore()
     for msgtype, (text, rihs) in _KNOWN_DEFINITIONS.items():

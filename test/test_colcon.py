@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ["hawt_plant_sim", "hawt_controller", "hawt_fdi_kf", "hawt_fdi_imm", "hawt_bringup"]
+PACKAGES = sorted(p.name for p in (Path(__file__).resolve().parents[1] / "src").iterdir() if (p / "package.xml").exists())
 
 
 def test_colcon_build_on_a_copy(tmp_path):

@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from hawt_plant_sim.config import ConfigError, load_scenario
+from hawt_common.config import ConfigError, load_scenario
 from hawt_plant_sim.faults import FaultSchedule
 
 

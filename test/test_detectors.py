@@ -2,9 +2,9 @@ import math
 
 import numpy as np
 import pytest
-from hawt_fdi_kf.alarm import ERROR, OK, WARN
-from hawt_fdi_kf.calibration import calibrate
-from hawt_fdi_kf.detectors import (
+from hawt_analysis.calibration_kf import calibrate
+from hawt_fdi_common.alarm import ERROR, OK, WARN
+from hawt_fdi_common.detectors import (
     CAL_BETA,
     DerivativeDetector,
     GainCusumDetector,
@@ -193,8 +193,8 @@ def test_make_detector_default_is_gain_cusum():
 
 
 def test_gain_cusum_closed_loop_default_fault():
+    from hawt_common.config import load_scenario
     from hawt_fdi_kf.estimator import run_offline
-    from hawt_plant_sim.config import load_scenario
 
     cfg = load_scenario(None, ["seed=3", "duration=200"])
     kf = cfg["estimators"]["kf"]

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from hawt_bringup import evaluate
+from hawt_analysis import evaluate
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = REPO / "ros2_ws" / "config" / "campaign_small.yaml"
@@ -88,8 +88,9 @@ def test_bad_campaign(tmp_path):
 
 
 def test_report_of_a_bag(tmp_path):
+    from hawt_common.config import load_scenario
+
     from hawt_bringup.launch import launch
-    from hawt_plant_sim.config import load_scenario
 
     cfg = load_scenario(None, ["duration=30", "faults.gain.start=15", "estimators.kf.enabled=true", "estimators.imm_gain.enabled=true"])
     launch(cfg, record=tmp_path / "bag", in_process=True)

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hawt_bringup.experiments import EXPERIMENTS, register, run_experiment, vaf, write_markdown
+from hawt_analysis.experiments import EXPERIMENTS, register, run_experiment, vaf, write_markdown
 
 
 def test_vaf_definition():

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hawt_bringup.bag import BagReader
-from hawt_bringup.bag_summary import topic_series
-from hawt_bringup.launch import launch
+from hawt_analysis.bag_summary import topic_series
+from hawt_bag.bag import BagReader
+from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
-from hawt_plant_sim.config import load_scenario
+
+from hawt_bringup.launch import launch
 
 SIGNALS = {
     "measurements/rotor_speed": "rotor_speed",

@@ -8,10 +8,10 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hawt_analysis.bench_imm import _inputs, bench_imm, filterpy_imm
+from hawt_common.config import load_scenario
 from hawt_fdi_imm.banks import DELAY_VALUES_3, build_bank, mode_name
-from hawt_fdi_imm.bench import _inputs, bench_imm, filterpy_imm
 from hawt_fdi_imm.imm import IMM, IMMError, check_probability, transition_matrix
-from hawt_plant_sim.config import load_scenario
 
 
 @pytest.fixture(scope="module")

@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
+from hawt_fdi_common.alarm import ERROR, OK
 from hawt_fdi_imm.estimator import IMMEstimator, Sample
 from hawt_fdi_imm.imm import IMMError
-from hawt_fdi_kf.alarm import ERROR, OK
-from hawt_plant_sim.config import load_scenario
 
 DELAY_FAULT = ["faults.gain.kind=none", "faults.delay.kind=abrupt", "faults.delay.value=0.4"]
 # recommended delay-bank tuning (see the report): Q_vw = 0.1 instead of the thesis's 0.5
@@ -125,8 +125,8 @@ def test_mode_cusum_on_constructed_likelihoods():
     """Known answer: l = -0.2 per sample before the change at t = 10, +0.5 after, h = 2.5: g passes
     2.5 on the 6th faulty sample (t = 10.5), WARN from the 3rd (g > 1.25), onset 10.0; the clear
     needs p_fault < 0.3 held 0.5 s; no evidence during the warm-up or without an update."""
+    from hawt_fdi_common.alarm import WARN
     from hawt_fdi_imm.cusum import ModeCusum
-    from hawt_fdi_kf.alarm import WARN
 
     c = ModeCusum(2, 0, h=2.5, warmup_s=1.0, threshold_clear=0.3, clear_hold_s=0.5)
     levels = {}
@@ -171,7 +171,7 @@ def test_cusum_detector_gain_fault_and_no_false_alarm():
 def test_calibration_statistic_has_the_sign_of_the_evidence():
     """The calibration's l(k) = log L_fault - log L_nominal is negative on average before a gain
     fault and positive after it; cusum_alarms resets after each alarm (known answer)."""
-    from hawt_fdi_imm.calibration import cusum_alarms, llr_series
+    from hawt_analysis.calibration_imm import cusum_alarms, llr_series
 
     cfg = load_scenario(None, ["duration=200", "faults.gain.kind=abrupt", "faults.gain.start=150"], seed=2)
     l, level = llr_series(cfg)

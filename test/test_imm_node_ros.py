@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
-from hawt_bringup.bag import BagReader
-from hawt_bringup.launch import launch
+from hawt_bag.bag import BagReader
+from hawt_common.config import load_scenario
+from hawt_fdi_common.pairing import Pairer
 from hawt_fdi_imm.estimator import IMMEstimator
 from hawt_fdi_imm.imm_node import kind_from_args
-from hawt_fdi_kf.pairing import Pairer
-from hawt_plant_sim.config import load_scenario
 
-from hawt_bringup import cdr
-from hawt_plant_sim import topics as T
+from hawt_bag import cdr
+from hawt_bringup.launch import launch
+from hawt_common import topics as T
 
 NS = "/wt01"
 STEPS = 200

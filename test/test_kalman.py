@@ -2,10 +2,10 @@ import dataclasses
 
 import numpy as np
 from filterpy.kalman import KalmanFilter as FP
+from hawt_analysis.bench_kf import bench_filter
+from hawt_common.config import load_scenario
 from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
-from hawt_fdi_kf.bench import bench_filter
 from hawt_fdi_kf.kalman import AugmentedKalman
-from hawt_plant_sim.config import load_scenario
 
 CFG = load_scenario(None)
 

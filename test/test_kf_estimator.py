@@ -1,10 +1,11 @@
 import math
 
 import numpy as np
+from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
-from hawt_fdi_kf.alarm import ERROR
-from hawt_fdi_kf.estimator import KFEstimator, Sample, run_offline
-from hawt_plant_sim.config import load_scenario
+from hawt_fdi_common.alarm import ERROR
+from hawt_fdi_common.estimator import Sample
+from hawt_fdi_kf.estimator import KFEstimator, run_offline
 
 
 def test_fault_free_no_error_default_detector():

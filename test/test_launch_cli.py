@@ -11,12 +11,13 @@ import time
 
 import numpy as np
 import pytest
-from hawt_bringup.bag import BagReader
-from hawt_bringup.bag_summary import topic_series
-from hawt_bringup.launch import launch
+from hawt_analysis.bag_summary import topic_series
+from hawt_bag.bag import BagReader
+from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
-from hawt_plant_sim.config import load_scenario
 from hawt_plant_sim.wind import WindError, csv_wind
+
+from hawt_bringup.launch import launch
 
 HAWT = [sys.executable, "-m", "hawt_bringup.cli"]
 
@@ -85,9 +86,9 @@ def test_csv_wind(tmp_path):
 def test_late_subscriber_gets_the_latched_alarm(ros_graph):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from hawt_fdi_kf.estimator import Sample
+    from hawt_common.qos import profile
+    from hawt_fdi_common.estimator import Sample
     from hawt_fdi_kf.kf_node import KFNode
-    from hawt_plant_sim.qos import profile
 
     cfg = load_scenario(None, ["duration=20", "estimators.kf.enabled=true"])
     kf = ros_graph.add(KFNode(cfg, context=ros_graph.context, namespace="/wt01"))

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import closed_loop_matrix, simulate
-from hawt_plant_sim.config import load_scenario
 from hawt_plant_sim.model import (
     TurbineParameters,
     aero_derivatives,

@@ -1,6 +1,6 @@
 import math
 
-from hawt_fdi_kf.pairing import Pairer
+from hawt_fdi_common.pairing import Pairer
 
 
 def test_exact_pairing_in_order():

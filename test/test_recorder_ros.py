@@ -12,13 +12,13 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 rclpy = pytest.importorskip("rclpy")
 
-from hawt_bringup.bag import BagReader  # noqa: E402
+from hawt_bag.bag import BagReader  # noqa: E402
 from hawt_bringup.recorder_node import Recorder, import_message  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
-from hawt_bringup import cdr  # noqa: E402
+from hawt_bag import cdr  # noqa: E402
 
 NS = "/wt01test"
 JS_TOPIC = f"{NS}/measurements/rotor_speed"
@@ -65,7 +65,7 @@ def _spin_until(executor, cond, timeout_s: float) -> bool:
 
 
 def test_recorder_records_all_with_sim_log_times(ros_context, tmp_path):
-    from hawt_plant_sim.qos import profile
+    from hawt_common.qos import profile
 
     ctx, executor, nodes = ros_context
     bag = tmp_path / "rec"
@@ -132,7 +132,7 @@ def test_player_into_recorder(ros_context, tmp_path):
     """play() (rate 0, namespace remap, latched QoS kept) into a Recorder: every message arrives."""
     import threading
 
-    from hawt_bringup.bag import BagWriter
+    from hawt_bag.bag import BagWriter
     from hawt_bringup.player import play
 
     ctx, executor, nodes = ros_context
@@ -187,7 +187,7 @@ def test_recorder_process_signals(ros_context, tmp_path, sig):
     import sys
     import warnings
 
-    from hawt_plant_sim.qos import profile
+    from hawt_common.qos import profile
 
     ctx, executor, nodes = ros_context
     bag = tmp_path / "proc"

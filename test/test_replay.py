@@ -7,18 +7,19 @@ import sys
 
 import numpy as np
 import pytest
-from hawt_bringup.bag import BagReader, BagWriter
-from hawt_bringup.bag_summary import topic_series
-from hawt_bringup.cdr import decode_imu_linear_acceleration, decode_joint_state, encode_float64, encode_imu, encode_joint_state
+from hawt_analysis.bag_summary import topic_series
+from hawt_analysis.replay import ReplayError, _decode_column, _FixedLayout, _imu_nodding, _joint_value, encode_alarm, replay
+from hawt_bag.bag import BagReader, BagWriter
+from hawt_bag.cdr import decode_imu_linear_acceleration, decode_joint_state, encode_float64, encode_imu, encode_joint_state
+from hawt_common.config import load_scenario
+from hawt_fdi_common.alarm import ERROR, OK, WARN, AlarmState
+
 from hawt_bringup.launch import launch
-from hawt_bringup.replay import ReplayError, _decode_column, _FixedLayout, _imu_nodding, _joint_value, encode_alarm, replay
-from hawt_fdi_kf.alarm import ERROR, OK, WARN, AlarmState
-from hawt_plant_sim.config import load_scenario
 
 
 def alarm_cdr(stamp: int, name: str, alarm, counters: dict[str, int]) -> bytes:
     """The live node's alarm DiagnosticArray, serialized by rclpy (the reference of encode_alarm)."""
-    from hawt_fdi_kf.fdi_node import alarm_message
+    from hawt_fdi_common.estimator_node import alarm_message
     from rclpy.serialization import serialize_message
 
     return bytes(serialize_message(alarm_message(stamp, name, alarm, counters)))

@@ -1,4 +1,4 @@
-"""Statistics of hawt_bringup.stats on constructed traces with known answers."""
+"""Statistics of hawt_analysis.stats on constructed traces with known answers."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hawt_bringup import stats
+from hawt_analysis import stats
 
 TS = 0.1
 
@@ -95,7 +95,7 @@ def test_sweep_reuses_the_detectors_rule():
 
 
 def test_sweep_matches_the_live_detector():
-    from hawt_fdi_kf.detectors import ThresholdDetector
+    from hawt_fdi_common.detectors import ThresholdDetector
 
     rng = np.random.default_rng(3)
     t = np.arange(2000) * TS

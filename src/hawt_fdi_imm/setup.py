@@ -4,7 +4,7 @@ package_name = "hawt_fdi_imm"
 
 setup(
     name=package_name,
-    version="0.1.0",
+    version="0.2.0",
     packages=find_packages(exclude=["test"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
@@ -14,8 +14,9 @@ setup(
     zip_safe=True,
     maintainer="HAWT FDI team",
     maintainer_email="dev@hawt-fdi.invalid",
-    description="Interacting multiple-model FDI of pitch actuator gain and delay faults",
+    description="IMM fault detection and identification of the pitch actuator gain and delay",
     license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "imm_estimator = hawt_fdi_imm.imm_node:main",

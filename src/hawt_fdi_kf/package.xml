@@ -2,22 +2,24 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>hawt_fdi_kf</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>Kalman-filter fault detection and identification of the pitch actuator gain.</description>
   <maintainer email="dev@hawt-fdi.invalid">HAWT FDI team</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>hawt_common</exec_depend>
+  <exec_depend>hawt_fdi_common</exec_depend>
+  <exec_depend>hawt_plant_sim</exec_depend>
+  <exec_depend>hawt_controller</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>hawt_plant_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-
+  <exec_depend>python3-numba</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

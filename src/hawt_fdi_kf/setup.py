@@ -4,7 +4,7 @@ package_name = "hawt_fdi_kf"
 
 setup(
     name=package_name,
-    version="0.1.0",
+    version="0.2.0",
     packages=find_packages(exclude=["test"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
@@ -16,6 +16,7 @@ setup(
     maintainer_email="dev@hawt-fdi.invalid",
     description="Kalman-filter fault detection and identification of the pitch actuator gain",
     license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "kf_estimator = hawt_fdi_kf.kf_node:main",

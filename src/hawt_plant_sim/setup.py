@@ -4,7 +4,7 @@ package_name = "hawt_plant_sim"
 
 setup(
     name=package_name,
-    version="0.1.0",
+    version="0.2.0",
     packages=find_packages(exclude=["test"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
@@ -14,8 +14,9 @@ setup(
     zip_safe=True,
     maintainer="HAWT FDI team",
     maintainer_email="dev@hawt-fdi.invalid",
-    description="Linearized 6 MW wind turbine model and plant simulator node",
+    description="Linear 6 MW pitch-to-vane turbine model, wind generator and the plant simulator node",
     license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "plant = hawt_plant_sim.plant_node:main",

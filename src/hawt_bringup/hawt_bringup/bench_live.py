@@ -19,7 +19,7 @@ import numpy as np
 
 def _probe(ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: dict[str, list[int]]) -> None:
     import rclpy
-    from hawt_plant_sim.qos import profile
+    from hawt_common.qos import profile
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu, JointState
 
@@ -49,12 +49,12 @@ def _probe(ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: di
 
 def bench_latency(duration: float = 60.0, in_process: bool = False, executor: str = "single") -> dict[str, Any]:
     """p50/p99 latency from measurement publication to each estimator's output, real-time pacing;
-    ``executor``: the node processes' (``HAWT_EXECUTOR``, see hawt_plant_sim.runtime.make_executor)."""
+    ``executor``: the node processes' (``HAWT_EXECUTOR``, see hawt_common.runtime.make_executor)."""
     import os
 
     os.environ["HAWT_EXECUTOR"] = executor
-    from hawt_plant_sim.config import load_scenario
-    from hawt_plant_sim.runtime import init_context
+    from hawt_common.config import load_scenario
+    from hawt_common.runtime import init_context
     from std_msgs.msg import Float64, Float64MultiArray
 
     from hawt_bringup.launch import launch
@@ -105,7 +105,7 @@ def bench_graph(duration: float = 300.0) -> dict[str, Any]:
     import tempfile
     from pathlib import Path
 
-    from hawt_plant_sim.config import load_scenario
+    from hawt_common.config import load_scenario
 
     from hawt_bringup.launch import launch
 

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hawt_plant_sim.config import ConfigError, load_scenario
+from hawt_common.config import ConfigError, load_scenario
 
 REPO = Path(__file__).resolve().parents[3]
 DEFAULT_SCENARIO = REPO / "ros2_ws" / "config" / "default.yaml"
@@ -36,7 +36,7 @@ def scenario_from_args(args: argparse.Namespace, extra: list[str] | None = None)
 
 # -- hawt model ------------------------------------------------------------------------------
 def model_report(delay: float, cfg: dict[str, Any]) -> dict[str, Any]:
-    from hawt_plant_sim.config import turbine_parameters
+    from hawt_common.config import turbine_parameters
     from hawt_plant_sim.model import build_pieces, modes, series_with_delay
 
     pieces = build_pieces(turbine_parameters(cfg), cfg["sample_time"], delay)
@@ -157,7 +157,7 @@ def _plugins():
     import importlib
 
     out = []
-    for name in ("hawt_bringup.cli_tools", "hawt_bringup.experiments", "hawt_bringup.evaluate"):
+    for name in ("hawt_bringup.cli_tools", "hawt_analysis.experiments", "hawt_analysis.evaluate"):
         try:
             out.append(importlib.import_module(name).register)
         except ImportError as exc:

@@ -13,8 +13,9 @@ RESULTS = Path(__file__).resolve().parents[3] / "bench" / "results"
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
+    from hawt_analysis.replay import replay
+
     from hawt_bringup.cli import scenario_from_args
-    from hawt_bringup.replay import replay
 
     cfg = scenario_from_args(args)
     st = replay(args.bag, args.estimator, cfg, args.out, args.namespace)
@@ -44,8 +45,8 @@ def write_results(name: str, data: dict[str, Any]) -> Path:
 def bench_sim(duration: float = 300.0) -> dict[str, Any]:
     import tempfile
 
+    from hawt_common.config import load_scenario
     from hawt_controller.closed_loop import simulate
-    from hawt_plant_sim.config import load_scenario
 
     from hawt_bringup.launch import launch
 
@@ -61,7 +62,7 @@ def bench_sim(duration: float = 300.0) -> dict[str, Any]:
             out[f"ros_{mode}_launch_overhead_s"] = res.wall_s - res.loop_wall_s
             bag = Path(tmp) / "bag"
             res = launch(cfg, in_process=in_process, record=bag)
-            from hawt_bringup.bag import BagReader
+            from hawt_bag.bag import BagReader
 
             with BagReader(bag) as r:
                 n = sum((r.counts() or {}).values())
@@ -76,11 +77,10 @@ def bench_replay(kind: str, duration: float = 3600.0) -> dict[str, Any]:
     """Replay throughput on a one-hour bag (written from an offline run with the live topics)."""
     import tempfile
 
+    from hawt_analysis.replay import replay
+    from hawt_analysis.sim_bag import write_run_bag
+    from hawt_common.config import load_scenario
     from hawt_controller.closed_loop import simulate
-    from hawt_plant_sim.config import load_scenario
-
-    from hawt_bringup.replay import replay
-    from hawt_bringup.sim_bag import write_run_bag
 
     cfg = load_scenario(None, [f"duration={duration}", "faults.gain.start=1800"])
     with tempfile.TemporaryDirectory() as tmp:
@@ -94,7 +94,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     which = ["sim", "kf", "imm", "bag", "live"] if args.what == "all" else [args.what]
     for w in which:
         if w == "bag":
-            from hawt_bringup.bench_bag import bench_bag
+            from hawt_analysis.bench_bag import bench_bag
 
             write_results("bag", bench_bag(50000))
         if w == "live":
@@ -105,18 +105,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if w == "sim":
             write_results("sim", bench_sim())
         elif w == "kf":
-            from hawt_fdi_kf.bench import bench_filter
+            from hawt_analysis.bench_kf import bench_filter
 
             data = {"filter": bench_filter(20000), **bench_replay("kf"), "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 20000}}
             write_results("kf", data)
         elif w == "imm":
-            from hawt_fdi_imm.bench import bench_imm
+            from hawt_analysis.bench_imm import bench_imm
 
             delay = bench_replay("imm-delay")
             data = {"imm": bench_imm(3000), **bench_replay("imm-gain"), "delay_replay_samples_per_s": delay["replay_samples_per_s"],
                     "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 10000}}
             write_results("imm", data)
-    from hawt_bringup.bench_report import write_report
+    from hawt_analysis.bench_report import write_report
 
     print(f"-> {write_report()}")
     return 0

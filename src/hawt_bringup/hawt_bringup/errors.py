@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def user_errors() -> tuple[type[Exception], ...]:
-    from hawt_plant_sim.config import ConfigError
+    from hawt_common.config import ConfigError
     from hawt_plant_sim.model import ModelError
     from hawt_plant_sim.wind import WindError
 
@@ -12,13 +12,13 @@ def user_errors() -> tuple[type[Exception], ...]:
 
     out: list[type[Exception]] = [ConfigError, ModelError, WindError, LaunchError]
     try:
-        from hawt_bringup.bag import BagError
+        from hawt_bag.bag import BagError
 
         out.append(BagError)
     except ImportError:
         pass
     try:
-        from hawt_bringup.replay import ReplayError
+        from hawt_analysis.replay import ReplayError
 
         out.append(ReplayError)
     except ImportError:

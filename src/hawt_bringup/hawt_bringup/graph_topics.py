@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from hawt_common.topics import Topic
 from hawt_fdi_imm.topics import imm_topics
 from hawt_fdi_kf.topics import KF_TOPICS
-from hawt_plant_sim.topics import Topic
 
 
 def output_topics(cfg: dict[str, Any]) -> list[Topic]:

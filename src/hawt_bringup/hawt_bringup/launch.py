@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from hawt_plant_sim.config import n_steps
+from hawt_common.config import n_steps
 
-from hawt_plant_sim import topics as T
+from hawt_common import topics as T
 
 
 class LaunchError(RuntimeError):
@@ -113,7 +113,7 @@ def expected_subscribers(specs: list[NodeSpec], record: bool, cfg: dict[str, Any
     return [f"{name}={c}" for name, c in sorted(counts.items())]
 
 
-def _sync_names(cfg: dict[str, Any]) -> list[str]:
+def sync_names(cfg: dict[str, Any]) -> list[str]:
     from hawt_bringup.graph_topics import sync_topics
 
     return [t.name for t in sync_topics(cfg)]
@@ -126,7 +126,7 @@ def _factory(path: str):
     return getattr(importlib.import_module(module), cls)
 
 
-def _write_scenario(cfg: dict[str, Any], directory: str) -> str:
+def write_scenario(cfg: dict[str, Any], directory: str) -> str:
     path = os.path.join(directory, "scenario.yaml")
     with open(path, "w") as fh:
         yaml.safe_dump(cfg, fh, sort_keys=False)
@@ -158,8 +158,8 @@ def launch(
 
 
 def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
+    from hawt_common.runtime import StopFlag, drain, init_context, install_signal_handlers, shutdown, wait_acked
     from hawt_plant_sim.plant_node import PlantNode
-    from hawt_plant_sim.runtime import StopFlag, drain, init_context, install_signal_handlers, shutdown, wait_acked
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
@@ -182,7 +182,7 @@ def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
             overrides = [Parameter(k, value=v) for k, v in spec.extra.items()] + [Parameter("expected_subscribers", value=expected)]
             nodes.append(_factory(spec.factory)(cfg, context=ctx, namespace=ns, parameter_overrides=overrides))
         plant = PlantNode(cfg, context=ctx, namespace=ns, parameter_overrides=[
-            Parameter("expected_subscribers", value=expected), Parameter("sync_topics", value=_sync_names(cfg) or [""])])
+            Parameter("expected_subscribers", value=expected), Parameter("sync_topics", value=sync_names(cfg) or [""])])
         nodes.append(plant)
         for n in nodes:
             executor.add_node(n)
@@ -223,7 +223,7 @@ def _stop(procs: dict[str, subprocess.Popen], names: list[str], timeout: float =
 
 
 def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResult:
-    from hawt_plant_sim.scenario_node import ros_args
+    from hawt_common.scenario_node import ros_args
 
     ns = cfg["namespace"]
     procs: dict[str, subprocess.Popen] = {}
@@ -238,7 +238,7 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
         signal.signal(s, handler)
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="hawt-launch-") as tmp:
-        scenario = _write_scenario(cfg, tmp)
+        scenario = write_scenario(cfg, tmp)
         try:
             if bag is not None:
                 topic_args = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
@@ -247,7 +247,7 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
                 args = ros_args(scenario, ns, extra={**spec.extra, "expected_subscribers": expected})
                 procs[spec.name] = _spawn(spec.module, [*args, "-r", f"__node:={spec.name}"], quiet)
             stats_file = os.path.join(tmp, "plant_stats.json")
-            plant_params = {"expected_subscribers": expected, "stats_file": stats_file, "sync_topics": _sync_names(cfg) or [""]}
+            plant_params = {"expected_subscribers": expected, "stats_file": stats_file, "sync_topics": sync_names(cfg) or [""]}
             procs["plant"] = _spawn("hawt_plant_sim.plant_node", ros_args(scenario, ns, plant_params), quiet)
             while procs["plant"].poll() is None:
                 if flag["stop"]:

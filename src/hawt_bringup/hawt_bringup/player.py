@@ -12,9 +12,10 @@ import argparse
 import time
 from dataclasses import dataclass, field
 
-from .bag import BagError, BagReader, qos_profile_from_offered
-from .cdr import encode_clock
-from .recorder_node import CLOCK_TOPIC, CLOCK_TYPE, import_message
+from hawt_bag.bag import BagError, BagReader, qos_profile_from_offered
+from hawt_bag.cdr import encode_clock
+
+from hawt_bringup.recorder_node import CLOCK_TOPIC, CLOCK_TYPE, import_message
 
 
 @dataclass

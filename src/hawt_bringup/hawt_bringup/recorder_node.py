@@ -24,10 +24,9 @@ import sys
 from collections import deque
 from collections.abc import Sequence
 
+from hawt_bag.bag import BagError, BagWriter, message_definition
+from hawt_bag.cdr import CdrError, decode_clock, stamp_ns_of
 from rclpy.node import Node
-
-from .bag import BagError, BagWriter, message_definition
-from .cdr import CdrError, decode_clock, stamp_ns_of
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -66,7 +65,7 @@ class Recorder(Node):
         **node_kwargs,
     ) -> None:
         super().__init__(node_name, **node_kwargs)
-        from hawt_plant_sim.qos import profile
+        from hawt_common.qos import profile
 
         self.bag_dir = bag_dir
         self.counts: dict[str, int] = {}
@@ -113,7 +112,7 @@ class Recorder(Node):
     # callbacks
     def _tick(self) -> None:
         try:
-            from hawt_plant_sim.runtime import ACTIVITY
+            from hawt_common.runtime import ACTIVITY
 
             ACTIVITY.tick()
         except ImportError:  # pragma: no cover
@@ -217,7 +216,7 @@ def parse_topic(spec: str) -> tuple[str, str, str]:
 
 
 def resolve_topics(namespace: str, specs: Sequence[str] | None) -> list[tuple[str, str, str]]:
-    from hawt_plant_sim import topics as T
+    from hawt_common import topics as T
 
     if not specs:
         return [(T.resolve(namespace, t), t.type, t.qos) for t in T.SIM_TOPICS]
@@ -244,7 +243,7 @@ def main(args: list[str] | None = None) -> int:
         print(f"recorder: {exc}", file=sys.stderr)
         return 2
 
-    from hawt_plant_sim.runtime import run_nodes
+    from hawt_common.runtime import run_nodes
 
     holder: list[Recorder] = []
 

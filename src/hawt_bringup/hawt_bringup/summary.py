@@ -13,7 +13,7 @@ def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
           f" (start-up and shutdown excluded){' (interrupted)' if res.interrupted else ''}")
     if res.bag is None:
         return
-    from hawt_bringup.bag_summary import bag_summary
+    from hawt_analysis.bag_summary import bag_summary
 
     s = bag_summary(res.bag)
     print(f"bag: {res.bag}")

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from hawt_plant_sim.config import sample_time_ns
+from hawt_common.config import sample_time_ns
 from hawt_plant_sim.model import ModelPieces, delay_model, discretize
 from hawt_plant_sim.plant import PlantCore
 

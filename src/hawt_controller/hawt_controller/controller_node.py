@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from hawt_plant_sim.messages import joint_state, joint_value, stamp_ns
-from hawt_plant_sim.node_base import ScenarioNode
-from hawt_plant_sim.runtime import ACTIVITY, run_nodes
+from hawt_common.messages import joint_state, joint_value, stamp_ns
+from hawt_common.node_base import ScenarioNode
+from hawt_common.runtime import ACTIVITY, run_nodes
 from sensor_msgs.msg import JointState
 
+from hawt_common import topics as T
 from hawt_controller.closed_loop import make_controller
-from hawt_plant_sim import topics as T
 
 
 class ControllerNode(ScenarioNode):

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import math
 
-from hawt_plant_sim.config import sample_time_ns
-from hawt_plant_sim.messages import joint_state, joint_value, stamp_ns
-from hawt_plant_sim.node_base import ScenarioNode
-from hawt_plant_sim.runtime import ACTIVITY, run_nodes
+from hawt_common.config import sample_time_ns
+from hawt_common.messages import joint_state, joint_value, stamp_ns
+from hawt_common.node_base import ScenarioNode
+from hawt_common.runtime import ACTIVITY, run_nodes
 from sensor_msgs.msg import JointState
 
+from hawt_common import topics as T
 from hawt_controller.injector import FaultInjector
-from hawt_plant_sim import topics as T
 
 
 class FaultInjectorNode(ScenarioNode):

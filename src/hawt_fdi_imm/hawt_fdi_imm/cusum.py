@@ -20,8 +20,8 @@ set from fault-free runs rather than from Siegmund's formula: see ``docs/evaluat
 
 from __future__ import annotations
 
-from hawt_fdi_kf.alarm import ERROR, OK, WARN
-from hawt_fdi_kf.detectors import _EPS_T, HoldHysteresis
+from hawt_fdi_common.alarm import ERROR, OK, WARN
+from hawt_fdi_common.detectors import _EPS_T, HoldHysteresis
 
 
 class ModeCusum:

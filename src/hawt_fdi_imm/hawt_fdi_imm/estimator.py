@@ -33,9 +33,9 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-from hawt_fdi_kf.alarm import ERROR, OK, AlarmState
-from hawt_fdi_kf.detectors import HoldHysteresis
-from hawt_fdi_kf.estimator import Output, Sample
+from hawt_fdi_common.alarm import ERROR, OK, AlarmState
+from hawt_fdi_common.detectors import HoldHysteresis
+from hawt_fdi_common.estimator import Output, Sample
 
 from hawt_fdi_imm.banks import ModelBank, build_bank
 from hawt_fdi_imm.cusum import ModeCusum

@@ -2,7 +2,7 @@
 
 One node runs one IMM bank, chosen by the ROS parameter ``kind`` ("gain" | "delay", default
 "gain"); a gain and a delay node can run side by side in one namespace (:mod:`.topics`). Inputs,
-pairing and the latched alarm come from :class:`~hawt_fdi_kf.fdi_node.EstimatorNode`.
+pairing and the latched alarm come from :class:`~hawt_fdi_common.estimator_node.EstimatorNode`.
 
 The node is named ``imm_<kind>``. The name has to be chosen before the node exists, so it is
 taken from ``parameter_overrides`` (in-process) or, in :func:`main`, from the command line
@@ -15,16 +15,16 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from hawt_fdi_kf.estimator import Output
-from hawt_fdi_kf.fdi_node import EstimatorNode, labelled_array
-from hawt_plant_sim.runtime import run_nodes
+from hawt_common.runtime import run_nodes
+from hawt_fdi_common.estimator import Output
+from hawt_fdi_common.estimator_node import EstimatorNode, labelled_array
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64, Float64MultiArray
 
+from hawt_common import topics as T
 from hawt_fdi_imm.estimator import IMMEstimator
 from hawt_fdi_imm.imm import IMMError
 from hawt_fdi_imm.topics import imm_topics
-from hawt_plant_sim import topics as T
 
 DEFAULT_KIND = "gain"
 KINDS = ("gain", "delay")

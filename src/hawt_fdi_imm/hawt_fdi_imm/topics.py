@@ -6,7 +6,7 @@ under ``fdi/imm/<kind>/`` so that a gain and a delay IMM can run side by side in
 
 from __future__ import annotations
 
-from hawt_plant_sim.topics import Topic
+from hawt_common.topics import Topic
 
 
 def imm_topics(kind: str) -> dict[str, Topic]:

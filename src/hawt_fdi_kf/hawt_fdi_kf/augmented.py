@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from hawt_plant_sim.config import turbine_parameters
+from hawt_common.config import turbine_parameters
 from hawt_plant_sim.model import ModelPieces, build_pieces, delay_model, discretize, series_with_delay
 
 MEASUREMENT_ROWS = {"siso": (0,), "mimo": (0, 1)}  # rows of [dOmega_r, xdd_nd, xdd_ny]

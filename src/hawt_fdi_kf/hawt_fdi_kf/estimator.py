@@ -12,36 +12,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
+from hawt_fdi_common.alarm import AlarmState
+from hawt_fdi_common.detectors import make_detector
+from hawt_fdi_common.estimator import Output, Sample
 
-from hawt_fdi_kf.alarm import AlarmState
 from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
-from hawt_fdi_kf.detectors import make_detector
 from hawt_fdi_kf.kalman import AugmentedKalman
-
-
-class Sample(NamedTuple):
-    """One paired sample, absolute values as on the topics (NaN = missing/bad).
-
-    Immutable; a NamedTuple rather than a frozen dataclass because it is built once per sample on
-    the replay hot path (a frozen dataclass costs a microsecond per construction)."""
-
-    stamp_ns: int
-    rotor_speed: float  # rad/s
-    acc_nodding: float  # m/s^2
-    pitch_command: float  # rad; NaN -> the last valid command is used
-
-
-class Output(NamedTuple):
-    """One estimator output (immutable, see :class:`Sample` for the choice of NamedTuple)."""
-
-    stamp_ns: int
-    values: dict[str, float]
-    alarm: AlarmState
-    updated: bool  # False if the measurement update was skipped
-
 
 OUTPUT_KEYS = ("wind_speed", "wind_speed_std", "pitch_gain", "pitch_gain_std", "innovation_rotor_speed", "innovation_acc_nodding")
 

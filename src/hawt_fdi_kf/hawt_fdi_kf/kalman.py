@@ -12,7 +12,7 @@ larger ones with a Cholesky factorization. Every product of the per-step path wr
 preallocated buffers (``np.dot(..., out=...)``). :meth:`AugmentedKalman.fast_step` evaluates the
 same Joseph form fused with the time update on the joint covariance of (x, y) in five small
 products per sample (see there), which makes it about three times faster than
-``filterpy.kalman.KalmanFilter`` on the 12-state model (:func:`hawt_fdi_kf.bench.bench_filter`).
+``filterpy.kalman.KalmanFilter`` on the 12-state model (:func:`hawt_analysis.bench_kf.bench_filter`).
 
 The matrices ``A`` and ``C`` are held by the filter and may be modified in place between steps (an
 LTV model); :class:`AugmentedKalman` does exactly that for the wind/sigma augmented model

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from hawt_plant_sim.runtime import run_nodes
+from hawt_common.runtime import run_nodes
+from hawt_fdi_common.estimator import Output
+from hawt_fdi_common.estimator_node import EstimatorNode, labelled_array
 from std_msgs.msg import Float64, Float64MultiArray
 
 from hawt_fdi_kf import topics as KT
-from hawt_fdi_kf.estimator import KFEstimator, Output
-from hawt_fdi_kf.fdi_node import EstimatorNode, labelled_array
+from hawt_fdi_kf.estimator import KFEstimator
 
 SCALARS = KT.KF_SCALAR_OUTPUTS
 INNOVATION_KEYS = KT.KF_INNOVATION_KEYS

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hawt_plant_sim.topics import Topic
+from hawt_common.topics import Topic
 
 KF_WIND = Topic("fdi/kf/wind_speed", "std_msgs/msg/Float64", "stream", "m/s", "estimated rotor-effective wind speed (absolute)")
 KF_WIND_STD = Topic("fdi/kf/wind_speed_std", "std_msgs/msg/Float64", "stream", "m/s", "standard deviation of the wind estimate")

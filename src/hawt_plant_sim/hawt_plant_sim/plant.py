@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from hawt_common.config import n_steps, turbine_parameters
 
-from hawt_plant_sim.config import n_steps, turbine_parameters
 from hawt_plant_sim.faults import delay_schedule, gain_schedule
 from hawt_plant_sim.model import ModelPieces, build_pieces
 from hawt_plant_sim.wind import wind_series

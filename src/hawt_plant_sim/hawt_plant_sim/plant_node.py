@@ -11,18 +11,18 @@ from __future__ import annotations
 import json
 import time
 
+from hawt_common.config import sample_time_ns
+from hawt_common.messages import diagnostic_array, joint_state, joint_value, stamp_ns, to_time, tower_imu
+from hawt_common.node_base import ScenarioNode
+from hawt_common.qos import profile
+from hawt_common.runtime import ACTIVITY, run_nodes
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
-from hawt_plant_sim import topics as T
-from hawt_plant_sim.config import sample_time_ns
-from hawt_plant_sim.messages import diagnostic_array, joint_state, joint_value, stamp_ns, to_time, tower_imu
-from hawt_plant_sim.node_base import ScenarioNode
+from hawt_common import topics as T
 from hawt_plant_sim.plant import PlantCore
-from hawt_plant_sim.qos import profile
-from hawt_plant_sim.runtime import ACTIVITY, run_nodes
 
 
 class PlantNode(ScenarioNode):

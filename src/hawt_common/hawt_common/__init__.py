@@ -1,0 +1,1 @@
+"""hawt_common."""

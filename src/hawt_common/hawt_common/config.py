@@ -1,0 +1,310 @@
+"""Scenario files: one YAML source of truth for turbine, noise, wind, faults, pacing and tuning.
+
+A scenario is validated against :data:`SCHEMA` before anything starts; a bad file is refused with
+a :class:`ConfigError` naming the field, what was expected and what was found. Every field has a
+default, so an empty file is the default scenario. ``--set key=value`` overrides use dotted paths
+(``faults.gain.value=0.5``), parsed as YAML scalars.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from hawt_common.turbine import TurbineParameters
+
+
+class ConfigError(ValueError):
+    """A scenario file or override does not match the schema."""
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads YAML 1.2 floats such as ``2e-4`` (PyYAML 1.1 reads a string)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"),
+    list("-+0123456789."),
+)
+
+
+def _yaml_load(text: str):
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
+
+@dataclass(frozen=True)
+class Field:
+    """One scalar field of the schema: type, default and an optional check with its description."""
+
+    kind: type | tuple[type, ...]
+    default: Any
+    check: Callable[[Any], bool] | None = None
+    expect: str = ""
+    nullable: bool = False
+
+
+def _num(default: float, check: Callable[[float], bool] | None = None, expect: str = "", nullable: bool = False) -> Field:
+    return Field((int, float), default, check, expect, nullable)
+
+
+def _pos(default: float) -> Field:
+    return _num(default, lambda v: v > 0, "a positive number")
+
+
+def _nonneg(default: float) -> Field:
+    return _num(default, lambda v: v >= 0, "a number >= 0")
+
+
+def _choice(default: str, options: tuple[str, ...]) -> Field:
+    return Field(str, default, lambda v: v in options, f"one of {list(options)}")
+
+
+def _unit(default: float) -> Field:
+    return _num(default, lambda v: 0.0 < v < 1.0, "a number in (0, 1)")
+
+
+FAULT_KINDS = ("none", "abrupt", "incipient", "intermittent")
+
+_FAULT = {
+    "kind": _choice("none", FAULT_KINDS),
+    "start": _nonneg(150.0),  # t_f [s]
+    "value": _pos(1.0),  # faulty value: sigma [-] or delay [s]
+    "ramp": _pos(60.0),  # incipient: drift duration T [s]
+    "end": _nonneg(200.0),  # intermittent: end of the on window [s]
+    "period": _num(None, lambda v: v > 0, "a positive number or null", nullable=True),  # intermittent repeat
+}
+
+_KF = {
+    "enabled": Field(bool, False),
+    "config": _choice("wind_sigma", ("wind", "wind_sigma")),
+    "measurements": _choice("mimo", ("siso", "mimo")),
+    "Q_vw": _pos(0.08),
+    "Psi": _pos(2.0e-4),
+    "R_scale": _pos(1.0),  # R = R_scale * R_smn
+    "P0_x": _nonneg(1.0e-6),
+    "P0_vw": _nonneg(1.0),
+    "P0_sigma": _nonneg(1.0e-2),
+    # default: likelihood-ratio CUSUM on (sigma_hat, z), threshold from a target MTBFA (detectors.py)
+    "detector": _choice("cusum", ("threshold", "derivative", "cusum", "cusum_z")),
+    "threshold_raise": _unit(0.8),
+    "threshold_clear": _unit(0.9),
+    "hold": _nonneg(0.5),
+    "derivative_threshold": _num(-1.0, lambda v: v < 0, "a negative number [1/s]"),
+    "cusum_shift": _pos(1.0 / 3.0),  # sigma shift to detect (1 -> 2/3)
+    "cusum_mtbfa_hours": _pos(30.0),  # target mean time between false alarms [h] (measured MTBFA is 15-40x larger)
+    # fault-free calibration constants (calibration.py; 60 h at standard noise, Psi 2e-4, Q_vw 0.08)
+    "cusum_beta": _pos(119.0),
+    "cusum_z_var": _pos(0.236),
+    "cusum_mean_vsg": _pos(2.0e-4),
+    "cusum_warmup": _nonneg(30.0),  # s without evidence while the filter settles
+    "cusum_h": _num(None, lambda v: v > 0, "a positive number or null (derived)", nullable=True),
+    "cusum_z_shift": _pos(1.0),  # shift of the normalized sigma increment to detect
+    "cusum_lrv": _pos(0.25),  # long-run variance of that increment (fault-free calibration)
+    "derivative_hold": _nonneg(0.0),
+}
+
+_IMM = {
+    "enabled": Field(bool, False),
+    "values": Field(list, None, nullable=True),  # model set; null = default for the kind
+    "pi11": _unit(0.999),
+    "transition": Field(list, None, nullable=True),  # full N x N matrix, overrides pi11
+    "Q_vw": _pos(0.1),
+    "R_scale": _pos(1.0),
+    "measurements": _choice("mimo", ("siso", "mimo")),
+    "prob_floor": _num(1e-6, lambda v: 0 < v < 0.1, "a number in (0, 0.1)"),
+    "threshold_raise": _unit(0.8),
+    "threshold_clear": _unit(0.3),
+    "hold": _nonneg(0.5),
+    "clear_hold": _num(None, lambda v: v >= 0, "a number >= 0 or null (= hold)", nullable=True),
+    "detector": _choice("probability", ("probability", "cusum")),  # hawt_fdi_imm.estimator
+    "cusum_h": _pos(2.5),  # likelihood-ratio CUSUM threshold [nats]
+    "cusum_warmup": _nonneg(30.0),  # s without evidence after the start (filter start-up)
+}
+
+SCHEMA: dict[str, Any] = {
+    "name": Field(str, "default"),
+    "duration": _pos(300.0),
+    "sample_time": _pos(0.1),
+    "seed": Field(int, 1, lambda v: v >= 0, "an integer >= 0"),
+    "namespace": Field(str, "/wt01", lambda v: v.startswith("/") and " " not in v, "an absolute namespace like /wt01"),
+    "pacing": _choice("fast", ("fast", "realtime")),
+    "pitch_timeout": _pos(2.0),  # bounded wait for the applied pitch [s wall]
+    "turbine": {f: _num(getattr(TurbineParameters(), f)) for f in TurbineParameters.__dataclass_fields__},
+    "controller": {"K_PD": _num(-4.02508e-2), "tau_PD": _pos(14.254)},
+    "actuator": {"delay": _num(0.2, lambda v: 0.0 < v <= 2.0, "a delay in (0, 2] s")},
+    "noise": {
+        "enabled": Field(bool, True),
+        "std_rotor_speed": _nonneg(0.006),  # [rad/s], section 3.6.3
+        "std_acceleration": _nonneg(0.011),  # [m/s^2]
+    },
+    "wind": {
+        "source": _choice("synthetic", ("synthetic", "csv")),
+        "csv": Field(str, None, nullable=True),
+        "mean": _pos(14.53),
+        "turbulence_intensity": _nonneg(0.1),
+        "length_scale": _pos(340.2),  # Kaimal integral length [m]
+        "rotor_averaging": _nonneg(1.0),  # spatial averaging strength over the rotor disc
+        "p3_fraction": _nonneg(0.02),  # share of turbulence variance moved to 3p
+        "p6_fraction": _nonneg(0.005),  # and to 6p
+        "peak_width": _pos(0.02),  # relative width of the 3p/6p peaks
+    },
+    "faults": {"gain": dict(_FAULT, value=_pos(2.0 / 3.0), kind=_choice("abrupt", FAULT_KINDS)), "delay": dict(_FAULT, value=_pos(0.4))},
+    "estimators": {
+        "kf": _KF,
+        # the likelihood-ratio CUSUM detects sigma 1 -> 2/3 in a median 2.6 s against 5.8 s for the
+        # probability rule (docs/evaluation/report.md); the delay bank keeps the probability rule
+        "imm_gain": dict(_IMM, detector=_choice("cusum", ("probability", "cusum"))),
+        # Q_vw 0.1 instead of the thesis's 0.5: measured delays 22-36 s with 0.5, ~10 s with 0.1
+        "imm_delay": dict(_IMM, pi11=_unit(0.9995), Q_vw=_pos(0.1), threshold_raise=_unit(0.9), threshold_clear=_unit(0.5), hold=_nonneg(1.0)),
+    },
+}
+
+
+def defaults(schema: dict[str, Any] = SCHEMA) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, spec in schema.items():
+        out[key] = defaults(spec) if isinstance(spec, dict) else copy.deepcopy(spec.default)
+    return out
+
+
+def _describe(value: Any) -> str:
+    return f"{value!r} ({type(value).__name__})"
+
+
+def _validate(data: Any, schema: dict[str, Any], path: str) -> dict[str, Any]:
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path or 'scenario'}: expected a mapping, found {_describe(data)}")
+    unknown = sorted(set(data) - set(schema))
+    if unknown:
+        where = f"{path}.{unknown[0]}" if path else unknown[0]
+        raise ConfigError(f"{where}: unknown field; expected one of {sorted(schema)}")
+    out: dict[str, Any] = {}
+    for key, spec in schema.items():
+        where = f"{path}.{key}" if path else key
+        if isinstance(spec, dict):
+            out[key] = _validate(data.get(key), spec, where)
+            continue
+        value = data.get(key, copy.deepcopy(spec.default))
+        if value is None:
+            if spec.nullable or spec.default is None:
+                out[key] = None
+                continue
+            raise ConfigError(f"{where}: expected {spec.expect or spec.kind}, found null")
+        kinds = spec.kind if isinstance(spec.kind, tuple) else (spec.kind,)
+        if isinstance(value, bool) and bool not in kinds:
+            raise ConfigError(f"{where}: expected {spec.expect or 'a number'}, found {_describe(value)}")
+        if not isinstance(value, kinds):
+            names = "/".join(k.__name__ for k in kinds)
+            raise ConfigError(f"{where}: expected {spec.expect or names}, found {_describe(value)}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"{where}: expected a finite number, found {value!r}")
+        if int in kinds and float in kinds:
+            value = float(value)
+        if spec.check is not None and not spec.check(value):
+            raise ConfigError(f"{where}: expected {spec.expect}, found {_describe(value)}")
+        out[key] = value
+    return out
+
+
+def _cross_checks(cfg: dict[str, Any]) -> None:
+    Ts, dur = cfg["sample_time"], cfg["duration"]
+    if abs(round(Ts * 1e9) - Ts * 1e9) > 1e-3:
+        raise ConfigError(f"sample_time: expected a whole number of nanoseconds, found {Ts!r}")
+    if dur < Ts:
+        raise ConfigError(f"duration: expected at least one sample_time ({Ts} s), found {dur!r}")
+    if cfg["wind"]["source"] == "csv" and not cfg["wind"]["csv"]:
+        raise ConfigError("wind.csv: expected a CSV file path when wind.source is 'csv', found null")
+    for kind in ("gain", "delay"):
+        f = cfg["faults"][kind]
+        if f["kind"] == "intermittent" and f["end"] <= f["start"]:
+            raise ConfigError(f"faults.{kind}.end: expected a time after start ({f['start']}), found {f['end']!r}")
+    for name in ("imm_gain", "imm_delay"):
+        imm = cfg["estimators"][name]
+        vals = imm["values"]
+        if vals is not None and (len(vals) < 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in vals)):
+            raise ConfigError(f"estimators.{name}.values: expected a list of at least 2 positive numbers, found {vals!r}")
+        if imm["threshold_clear"] >= imm["threshold_raise"]:
+            raise ConfigError(f"estimators.{name}.threshold_clear: expected below threshold_raise ({imm['threshold_raise']}), found {imm['threshold_clear']!r}")
+    kf = cfg["estimators"]["kf"]
+    if kf["threshold_clear"] <= kf["threshold_raise"]:
+        raise ConfigError(f"estimators.kf.threshold_clear: expected above threshold_raise ({kf['threshold_raise']}), found {kf['threshold_clear']!r}")
+
+
+def validate(data: Any) -> dict[str, Any]:
+    """Return the complete scenario (defaults filled in) or raise ConfigError naming the field."""
+    cfg = _validate(data, SCHEMA, "")
+    _cross_checks(cfg)
+    return cfg
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    if "=" not in text:
+        raise ConfigError(f"--set: expected key=value, found {text!r}")
+    key, raw = text.split("=", 1)
+    try:
+        value = _yaml_load(raw)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set {key}: value {raw!r} is not a YAML scalar: {exc}") from None
+    return key.strip().split("."), value
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    data = copy.deepcopy(data) if data else {}
+    for text in overrides:
+        keys, value = parse_override(text)
+        node: Any = data
+        spec: Any = SCHEMA
+        for i, k in enumerate(keys):
+            if not isinstance(spec, dict) or k not in spec:
+                raise ConfigError(f"--set {'.'.join(keys)}: unknown field {'.'.join(keys[: i + 1])!r}")
+            spec = spec[k]
+            if i == len(keys) - 1:
+                node[k] = value
+            else:
+                node = node.setdefault(k, {})
+                if not isinstance(node, dict):
+                    raise ConfigError(f"--set {'.'.join(keys)}: {'.'.join(keys[: i + 1])} is not a mapping")
+    return data
+
+
+def load_scenario(path: str | Path | None, overrides: list[str] | None = None, seed: int | None = None) -> dict[str, Any]:
+    """Read, override and validate a scenario file (None: the built-in default scenario)."""
+    data: Any = {}
+    if path is not None:
+        p = Path(path)
+        try:
+            text = p.read_text()
+        except OSError as exc:
+            raise ConfigError(f"scenario {str(p)!r}: cannot read: {exc.strerror}") from None
+        try:
+            data = _yaml_load(text) or {}
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"scenario {str(p)!r}: not valid YAML: {exc}") from None
+        if not isinstance(data, dict):
+            raise ConfigError(f"scenario {str(p)!r}: expected a mapping at top level, found {_describe(data)}")
+    data = apply_overrides(data, overrides or [])
+    if seed is not None:
+        data["seed"] = seed
+    return validate(data)
+
+
+def turbine_parameters(cfg: dict[str, Any]) -> TurbineParameters:
+    return TurbineParameters.from_mapping(cfg["turbine"])
+
+
+def n_steps(cfg: dict[str, Any]) -> int:
+    return int(round(cfg["duration"] / cfg["sample_time"]))
+
+
+def sample_time_ns(cfg: dict[str, Any]) -> int:
+    return int(round(cfg["sample_time"] * 1e9))

@@ -1,0 +1,73 @@
+"""Base class of the project's nodes: scenario parameters, topic helpers, bad-input reports."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from hawt_common import topics as T
+from hawt_common.messages import diagnostic_array
+from hawt_common.qos import profile
+from hawt_common.scenario_node import declare_scenario
+
+
+class ScenarioNode(Node):
+    """A node configured by a scenario (given in-process, or via the declared parameters)."""
+
+    def __init__(self, name: str, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.cfg = cfg if cfg is not None else declare_scenario(self)
+        if not self.has_parameter("expected_subscribers"):
+            self.declare_parameter("expected_subscribers", [""])
+        self.expected = {}
+        for item in self.get_parameter("expected_subscribers").value:
+            if item:
+                name, _, count = item.rpartition("=")
+                self.expected[self.resolve_topic_name(name)] = int(count)
+        self._diag = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, profile(T.DIAGNOSTICS.qos))
+        self.ready = False
+        self._on_ready: list = []
+        self._ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def when_ready(self, callback) -> None:
+        """Call ``callback`` once every publisher of this node has matched its expected subscribers.
+
+        Nodes create their input subscriptions only then, so that upstream nodes (and at the
+        head of the chain the plant) cannot start before every sample has somewhere to go.
+        """
+        if self.ready:
+            callback()
+        else:
+            self._on_ready.append(callback)
+
+    def publishers_matched(self) -> bool:
+        for pub in self.publishers:
+            if pub.get_subscription_count() < self.expected.get(pub.topic_name, 0):
+                return False
+        return True
+
+    def _check_ready(self) -> None:
+        if self.ready or not self.publishers_matched():
+            return
+        self.ready = True
+        self._ready_timer.cancel()
+        for cb in self._on_ready:
+            cb()
+        self._on_ready.clear()
+
+    def publisher(self, topic: T.Topic, msg_type: type):
+        return self.create_publisher(msg_type, topic.name, profile(topic.qos))
+
+    def subscribe(self, topic: T.Topic, msg_type: type, callback):
+        return self.create_subscription(msg_type, topic.name, callback, profile(topic.qos))
+
+    @property
+    def status_name(self) -> str:
+        return f"{self.get_namespace().strip('/')}/{self.get_name()}"
+
+    def report_bad_input(self, stamp: int, message: str, count: int) -> None:
+        self.get_logger().warning(f"{message} (count {count})", throttle_duration_sec=5.0)
+        self._diag.publish(diagnostic_array(stamp, self.status_name, 1, message, {"rejected_inputs": str(count)}))

@@ -1,0 +1,89 @@
+"""Shared ROS shell of the estimator nodes (KF and IMM): inputs, pairing, alarm publishing.
+
+Subscribes to the measurements and the controller's command, pairs them by exact stamp
+(:class:`~hawt_fdi_common.pairing.Pairer`), steps the estimator core once per sample in stamp order
+and hands the :class:`~hawt_fdi_kf.estimator.Output` to the subclass to publish. The alarm is
+published latched (RELIABLE + TRANSIENT_LOCAL, depth 1) on every change and once per second of
+sample time otherwise, and the same status goes to /diagnostics with the input counters.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from hawt_common.messages import diagnostic_array, joint_value, stamp_ns
+from hawt_common.node_base import ScenarioNode
+from hawt_common.runtime import ACTIVITY
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+
+from hawt_common import topics as T
+from hawt_fdi_common.alarm import AlarmState, AlarmThrottle
+from hawt_fdi_common.estimator import Output
+from hawt_fdi_common.pairing import Pairer
+
+ALARM_PERIOD_NS = 1_000_000_000
+
+
+def alarm_message(stamp: int, name: str, alarm: AlarmState, counters: dict[str, int] | None = None) -> DiagnosticArray:
+    return diagnostic_array(stamp, name, alarm.level, alarm.message, alarm.key_values(counters))
+
+
+def labelled_array(values: list[float], labels: list[str]) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=",".join(labels), size=len(values), stride=len(values))]
+    msg.data = [float(v) for v in values]
+    return msg
+
+
+class EstimatorNode(ScenarioNode):
+    """Subclasses set ``self.estimator`` and implement :meth:`publish_output`."""
+
+    alarm_topic: T.Topic
+
+    def __init__(self, name: str, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
+        super().__init__(name, cfg, **kwargs)
+        self.pairer = Pairer()
+        self.estimator: Any = None
+        self._alarm_pub = self.publisher(self.alarm_topic, DiagnosticArray)
+        self._throttle = AlarmThrottle(ALARM_PERIOD_NS)
+        self.when_ready(self._subscribe_inputs)
+
+    def _subscribe_inputs(self) -> None:
+        self.subscribe(T.ROTOR_SPEED, JointState, self.on_rotor_speed)
+        self.subscribe(T.TOWER_ACCELERATION, Imu, self.on_tower)
+        self.subscribe(T.PITCH_COMMAND, JointState, self.on_command)
+
+    def float_publishers(self, topics: dict[str, T.Topic]) -> dict[str, Any]:
+        return {key: self.publisher(topic, Float64) for key, topic in topics.items()}
+
+    def on_rotor_speed(self, msg: JointState) -> None:
+        ACTIVITY.tick()
+        self.process(self.pairer.add_rotor_speed(stamp_ns(msg.header.stamp), joint_value(msg, T.ROTOR_JOINT, "velocity")))
+
+    def on_tower(self, msg: Imu) -> None:
+        ACTIVITY.tick()
+        self.process(self.pairer.add_tower_acceleration(stamp_ns(msg.header.stamp), msg.linear_acceleration.x))
+
+    def on_command(self, msg: JointState) -> None:
+        ACTIVITY.tick()
+        self.process(self.pairer.add_pitch_command(stamp_ns(msg.header.stamp), joint_value(msg, T.PITCH_JOINT, "position")))
+
+    def process(self, samples: list) -> None:
+        for sample in samples:
+            out = self.estimator.step(sample)
+            self.publish_output(out)
+            self.publish_alarm(out)
+
+    def publish_output(self, out: Output) -> None:
+        raise NotImplementedError
+
+    def counters(self) -> dict[str, int]:
+        return {**self.pairer.counters, **self.estimator.counters}
+
+    def publish_alarm(self, out: Output) -> None:
+        if self._throttle.due(out.stamp_ns, out.alarm):
+            msg = alarm_message(out.stamp_ns, self.status_name, out.alarm, self.counters())
+            self._alarm_pub.publish(msg)
+            self._diag.publish(msg)

@@ -1,0 +1,152 @@
+"""Pair per-topic messages by exact stamp into :class:`~hawt_fdi_kf.estimator.Sample` objects.
+
+A stamp is released when all three values (rotor speed, nodding acceleration, pitch command) have
+arrived; a stamp whose partner never comes is released with NaN for the missing values once a later
+stamp is complete (or on :meth:`Pairer.flush`). Released samples are in stamp order. Duplicated
+values for a stamp and stamps not newer than the last released one are dropped and counted.
+At most ``max_pending`` stamps are kept (the oldest are released incomplete beyond that).
+
+:meth:`Pairer.add_triples` is the bulk entry of bag replay: it takes the leading run of complete
+triples (the three values of one stamp next to each other, stamps increasing) of a block of
+messages at once, with the result the per-message calls would give.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+
+from hawt_fdi_common.estimator import Sample
+
+_FIELDS = ("rotor_speed", "acc_nodding", "pitch_command")
+
+
+class Pairer:
+    def __init__(self, max_pending: int = 100) -> None:
+        self.max_pending = max_pending
+        self._pending: dict[int, list[float | None]] = {}
+        self.last_released: int | None = None
+        self.counters = {"released": 0, "released_incomplete": 0, "dropped_duplicate": 0, "dropped_old": 0, "overflow": 0}
+
+    def add_rotor_speed(self, stamp_ns: int, value: float) -> list[Sample]:
+        return self._add(stamp_ns, 0, value)
+
+    def add_tower_acceleration(self, stamp_ns: int, nodding: float) -> list[Sample]:
+        return self._add(stamp_ns, 1, nodding)
+
+    def add_pitch_command(self, stamp_ns: int, value: float) -> list[Sample]:
+        return self._add(stamp_ns, 2, value)
+
+    def add_triples(self, kinds: np.ndarray, stamps: np.ndarray, values: np.ndarray) -> tuple[int, np.ndarray]:
+        """Pair the leading complete triples of a block of messages in one go.
+
+        ``kinds[i]`` is 0 (rotor speed), 1 (tower acceleration) or 2 (pitch command) for message i
+        with ``stamps[i]`` and ``values[i]``. With nothing pending, the longest prefix made of
+        triples (three messages with one stamp and the three kinds, each stamp newer than the one
+        before and than the last released) releases exactly what the per-message calls would:
+        one sample per triple, in order. Returns (3 n messages consumed, an (n, 3) float64 array of
+        rotor speed, acceleration and command); the samples' stamps are ``stamps[0:3n:3]``. The
+        caller feeds the remaining messages one by one; a prefix it declines (n = 0) is always
+        safe. ``counters["released"]`` counts the n samples.
+        """
+        if self._pending:
+            return 0, np.empty((0, 3))
+        n = len(kinds) // 3
+        if n == 0:
+            return 0, np.empty((0, 3))
+        k = np.asarray(kinds[: 3 * n]).reshape(n, 3)
+        st = np.asarray(stamps[: 3 * n]).reshape(n, 3)
+        first = st[:, 0]
+        ok = (st[:, 1] == first) & (st[:, 2] == first)
+        ok &= ((1 << k.astype(np.int64)).sum(axis=1) == 7)  # each kind once
+        prev = np.empty(n, np.int64)
+        prev[0] = np.iinfo(np.int64).min if self.last_released is None else self.last_released
+        prev[1:] = first[:-1]
+        ok &= first > prev
+        bad = np.flatnonzero(~ok)
+        n_ok = int(bad[0]) if len(bad) else n
+        if n_ok == 0:
+            return 0, np.empty((0, 3))
+        out = np.empty((n_ok, 3))
+        out[np.arange(n_ok)[:, None], k[:n_ok]] = np.asarray(values[: 3 * n_ok], dtype=np.float64).reshape(n_ok, 3)
+        self.counters["released"] += n_ok
+        self.last_released = int(first[n_ok - 1])
+        return 3 * n_ok, out
+
+    def add_messages(self, kinds: np.ndarray, stamps: np.ndarray, values: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray, bool]]:
+        """Every message of a block, in order (``kinds``, ``stamps``, ``values`` as for
+        :meth:`add_triples`): the runs of complete triples in bulk, anything else one message at a
+        time, with the samples the per-message calls would release, in the same order.
+
+        Yields (stamps (n,) int64, samples (n, 3), stepwise): ``stepwise`` True means each sample
+        was released by its own message, so after sample i the live node's ``counters["released"]``
+        was ``counters["released"] - n + i + 1`` (the other counters unchanged); False means all n
+        came from one message (the counters are the current ones). The consumer handles each
+        yield before the next message is paired, as the live node does."""
+        adders = (self.add_rotor_speed, self.add_tower_acceleration, self.add_pitch_command)
+        i, m = 0, len(kinds)
+        while i < m:
+            used, block = self.add_triples(kinds[i:], stamps[i:], values[i:])
+            if used:
+                yield stamps[i : i + used : 3], block, True
+                i += used
+                continue
+            stop = i + 3  # one at a time: at least a triple's worth, then until nothing is pending
+            while i < m and (i < stop or self._pending):
+                out = adders[int(kinds[i])](int(stamps[i]), float(values[i]))
+                if out:
+                    yield (np.array([o.stamp_ns for o in out], np.int64), np.array([o[1:] for o in out], np.float64), False)
+                i += 1
+
+    def _add(self, stamp_ns: int, i: int, value: float) -> list[Sample]:
+        stamp_ns = int(stamp_ns)
+        last = self.last_released
+        if last is not None and stamp_ns <= last:
+            self.counters["dropped_old"] += 1
+            return []
+        pending = self._pending
+        row = pending.get(stamp_ns)
+        if row is None:
+            row = pending[stamp_ns] = [None, None, None]
+        elif row[i] is not None:
+            self.counters["dropped_duplicate"] += 1
+            return []
+        row[i] = float(value)
+        if None not in row:
+            if len(pending) == 1:  # the usual case: the only pending stamp is complete
+                del pending[stamp_ns]
+                self.counters["released"] += 1
+                self.last_released = stamp_ns
+                return [Sample(stamp_ns, row[0], row[1], row[2])]
+            out = self._release_upto(stamp_ns)
+        else:
+            out = []
+        if len(pending) > self.max_pending:
+            self.counters["overflow"] += 1
+            out += self._release_upto(min(pending))
+        return out
+
+    def _release_upto(self, stamp_ns: int) -> list[Sample]:
+        out = []
+        c = self.counters
+        for st in sorted(s for s in self._pending if s <= stamp_ns):
+            row = self._pending.pop(st)
+            if None in row:
+                c["released_incomplete"] += 1
+                row = [math.nan if v is None else v for v in row]
+            out.append(Sample(st, row[0], row[1], row[2]))
+            c["released"] += 1
+            self.last_released = st
+        return out
+
+    def flush(self) -> list[Sample]:
+        """Release every pending stamp (incomplete ones with NaN)."""
+        if not self._pending:
+            return []
+        return self._release_upto(max(self._pending))
+
+    @property
+    def pending(self) -> int:
+        return len(self._pending)

@@ -9,7 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hawt_bag.bag import BagError, BagReader, BagWarning, BagWriter, _typestore, offered_qos_profiles, offered_qos_yaml
+from hawt_bag.bag import (
+    BagError,
+    BagReader,
+    BagWarning,
+    BagWriter,
+    _typestore,
+    offered_qos_profiles,
+    offered_qos_yaml,
+)
 
 from hawt_bag import cdr
 
@@ -39,10 +47,22 @@ def _write_bag(path: Path, n: int, compression="zstd", chunk_size=4096) -> None:
         for k in range(n):
             t = T0 + k * DT
             w.write("/clock", t, cdr.encode_clock(t))
-            w.write("/wt01/measurements/rotor_speed", t, cdr.encode_joint_state(t, "", ["rotor"], (), (1.0 + k,), ()))
-            w.write("/wt01/measurements/tower_acceleration", t, cdr.encode_imu(t, "tower_top", (0.1 * k, 0.2, 0.0)))
+            w.write(
+                "/wt01/measurements/rotor_speed",
+                t,
+                cdr.encode_joint_state(t, "", ["rotor"], (), (1.0 + k,), ()),
+            )
+            w.write(
+                "/wt01/measurements/tower_acceleration",
+                t,
+                cdr.encode_imu(t, "tower_top", (0.1 * k, 0.2, 0.0)),
+            )
             w.write("/wt01/truth/wind_speed", t, cdr.encode_float64(8.0 + k))
-            w.write("/wt01/fdi/kf/state", t, cdr.encode_float64_multi_array([k, 2.0, 3.0], [("state", 3, 3)]))
+            w.write(
+                "/wt01/fdi/kf/state",
+                t,
+                cdr.encode_float64_multi_array([k, 2.0, 3.0], [("state", 3, 3)]),
+            )
             w.write("/wt01/fdi/alarm", t, cdr.encode_float64(float(k % 2)))
 
 
@@ -66,7 +86,9 @@ def test_metadata_v9(bag):
     assert meta["message_count"] == N * len(TOPICS)
     assert meta["starting_time"]["nanoseconds_since_epoch"] == T0
     assert meta["duration"]["nanoseconds"] == (N - 1) * DT
-    assert meta["files"][0]["path"] == "run1_0.mcap" and meta["files"][0]["message_count"] == N * len(TOPICS)
+    assert meta["files"][0]["path"] == "run1_0.mcap" and meta["files"][0][
+        "message_count"
+    ] == N * len(TOPICS)
     assert "custom_data" in meta
     by_name = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
     assert set(by_name) == {t[0] for t in TOPICS}
@@ -77,14 +99,24 @@ def test_metadata_v9(bag):
         assert tm["type_description_hash"] == _typestore().hash_rihs01(msgtype)
         assert tm["offered_qos_profiles"] == offered_qos_profiles(qos)
     latched = by_name["/wt01/fdi/alarm"]["topic_metadata"]["offered_qos_profiles"][0]
-    assert latched["durability"] == "transient_local" and latched["history"] == "keep_last" and latched["depth"] == 1
+    assert (
+        latched["durability"] == "transient_local"
+        and latched["history"] == "keep_last"
+        and latched["depth"] == 1
+    )
     assert latched["reliability"] == "reliable"
-    assert by_name["/clock"]["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "volatile"
+    assert (
+        by_name["/clock"]["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "volatile"
+    )
 
 
 def test_qos_yaml_string_for_latched_topic():
     text = offered_qos_yaml("state")
-    assert "durability: transient_local" in text and "history: keep_last" in text and "depth: 1" in text
+    assert (
+        "durability: transient_local" in text
+        and "history: keep_last" in text
+        and "depth: 1" in text
+    )
     assert yaml.safe_load(text) == offered_qos_profiles("state")
     with pytest.raises(BagError, match="unknown QoS class"):
         offered_qos_profiles("fast")
@@ -96,7 +128,10 @@ def test_anyreader_roundtrip(bag):
     with AnyReader([bag]) as reader:
         conns = {c.topic: c for c in reader.connections}
         assert {c.topic: c.msgtype for c in reader.connections} == {t[0]: t[1] for t in TOPICS}
-        assert conns["/wt01/fdi/alarm"].ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
+        assert (
+            conns["/wt01/fdi/alarm"].ext.offered_qos_profiles[0].durability.name
+            == "TRANSIENT_LOCAL"
+        )
         assert all(c.msgcount == N for c in reader.connections)
         last: dict[str, int] = {}
         count: dict[str, int] = {}
@@ -133,9 +168,14 @@ def test_mcap_reader_roundtrip_and_chunk_compression(bag):
         assert b"MSG: std_msgs/Header" in js_schema.data
         for ch in summary.channels.values():
             assert ch.message_encoding == "cdr"
-            assert "offered_qos_profiles" in ch.metadata and ch.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert "offered_qos_profiles" in ch.metadata and ch.metadata[
+                "topic_type_hash"
+            ].startswith("RIHS01_")
         alarm = next(ch for ch in summary.channels.values() if ch.topic == "/wt01/fdi/alarm")
-        assert yaml.safe_load(alarm.metadata["offered_qos_profiles"])[0]["durability"] == "transient_local"
+        assert (
+            yaml.safe_load(alarm.metadata["offered_qos_profiles"])[0]["durability"]
+            == "transient_local"
+        )
         times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=True)]
         assert len(times) == N * len(TOPICS) and times == sorted(times)
         meta = list(reader.iter_metadata())
@@ -285,7 +325,9 @@ def test_corrupt_chunk(bag, tmp_path):
             with BagReader(cut) as r:
                 msgs = list(r.messages())
             assert len(msgs) < N * len(TOPICS)
-        except BagError as exc:  # a clear error is acceptable too, never a traceback of another type
+        except (
+            BagError
+        ) as exc:  # a clear error is acceptable too, never a traceback of another type
             assert str(exc)
 
 
@@ -294,8 +336,12 @@ def test_bad_metadata_yaml(bag, tmp_path):
     shutil.copytree(bag, cp)
     (cp / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed")
     with pytest.warns(BagWarning, match="not valid YAML"), BagReader(cp) as r:
-        assert r.qos("/wt01/fdi/alarm")[0]["durability"] == "transient_local"  # from the channel metadata
-    (cp / "metadata.yaml").write_text(yaml.safe_dump({"rosbag2_bagfile_information": {"storage_identifier": "sqlite3"}}))
+        assert (
+            r.qos("/wt01/fdi/alarm")[0]["durability"] == "transient_local"
+        )  # from the channel metadata
+    (cp / "metadata.yaml").write_text(
+        yaml.safe_dump({"rosbag2_bagfile_information": {"storage_identifier": "sqlite3"}})
+    )
     with pytest.raises(BagError, match="expected storage_identifier 'mcap'"):
         BagReader(cp)
 
@@ -333,7 +379,13 @@ STAMPS = [0, 1_500_000_123, 123 * 10**9 + 999_999_999]
 def test_joint_state_codec_matches_rosbags(frame, names, pos, vel, eff):
     store = _store()
     for ns in STAMPS:
-        ref = store.types[JS](header=_header(ns, frame), name=names, position=np.array(pos, float), velocity=np.array(vel, float), effort=np.array(eff, float))
+        ref = store.types[JS](
+            header=_header(ns, frame),
+            name=names,
+            position=np.array(pos, float),
+            velocity=np.array(vel, float),
+            effort=np.array(eff, float),
+        )
         raw = bytes(store.serialize_cdr(ref, JS))
         ours = cdr.encode_joint_state(ns, frame, names, pos, vel, eff)
         assert ours == raw
@@ -358,11 +410,25 @@ def test_imu_codec_matches_rosbags(frame):
         linear_acceleration_covariance=cov + 3,
     )
     raw = bytes(store.serialize_cdr(ref, IMU))
-    ours = cdr.encode_imu(STAMPS[1], frame, (-1.0, 0.5, 9.81), tuple(cov + 3), (0.1, 0.2, 0.3, 0.9), tuple(cov + 1), (1.0, 2.0, 3.0), tuple(cov + 2))
+    ours = cdr.encode_imu(
+        STAMPS[1],
+        frame,
+        (-1.0, 0.5, 9.81),
+        tuple(cov + 3),
+        (0.1, 0.2, 0.3, 0.9),
+        tuple(cov + 1),
+        (1.0, 2.0, 3.0),
+        tuple(cov + 2),
+    )
     assert ours == raw
     d = cdr.decode_imu(raw)
     assert d["stamp_ns"] == STAMPS[1] and d["frame_id"] == frame
-    assert d["linear_acceleration"] == (-1.0, 0.5, 9.81) and d["orientation"] == (0.1, 0.2, 0.3, 0.9)
+    assert d["linear_acceleration"] == (-1.0, 0.5, 9.81) and d["orientation"] == (
+        0.1,
+        0.2,
+        0.3,
+        0.9,
+    )
     assert d["angular_velocity_covariance"] == tuple(cov + 2)
     assert cdr.decode_imu_linear_acceleration(raw) == (STAMPS[1], (-1.0, 0.5, 9.81))
     default = store.deserialize_cdr(cdr.encode_imu(5, frame, (1.0, 2.0, 3.0)), IMU)
@@ -379,13 +445,21 @@ def test_float64_codec_matches_rosbags(value):
 
 @pytest.mark.parametrize(
     "dims,data,offset",
-    [([], [], 0), ([], [1.0], 0), ([("state", 3, 3)], [1.0, 2.0, 3.0], 0), ([("ab", 2, 6), ("cde", 3, 3)], list(np.arange(6.0)), 7), ([("x", 0, 0)], [], 0)],
+    [
+        ([], [], 0),
+        ([], [1.0], 0),
+        ([("state", 3, 3)], [1.0, 2.0, 3.0], 0),
+        ([("ab", 2, 6), ("cde", 3, 3)], list(np.arange(6.0)), 7),
+        ([("x", 0, 0)], [], 0),
+    ],
 )
 def test_float64_multi_array_codec_matches_rosbags(dims, data, offset):
     store = _store()
     T = store.types
     dim = T["std_msgs/msg/MultiArrayDimension"]
-    layout = T["std_msgs/msg/MultiArrayLayout"](dim=[dim(label=l, size=s, stride=st) for l, s, st in dims], data_offset=offset)
+    layout = T["std_msgs/msg/MultiArrayLayout"](
+        dim=[dim(label=l, size=s, stride=st) for l, s, st in dims], data_offset=offset
+    )
     raw = bytes(store.serialize_cdr(T[FMA](layout=layout, data=np.array(data, float)), FMA))
     assert cdr.encode_float64_multi_array(data, dims, offset) == raw
     assert cdr.decode_float64_multi_array(raw) == (tuple(data), [tuple(d) for d in dims], offset)
@@ -402,7 +476,9 @@ def test_clock_codec_matches_rosbags(ns):
 def test_stamp_of_diagnostic_array():
     store = _store()
     T = store.types
-    status = T["diagnostic_msgs/msg/DiagnosticStatus"](level=0, name="n", message="ok", hardware_id="h", values=[])
+    status = T["diagnostic_msgs/msg/DiagnosticStatus"](
+        level=0, name="n", message="ok", hardware_id="h", values=[]
+    )
     raw = bytes(store.serialize_cdr(T[DIAG](header=_header(STAMPS[2], ""), status=[status]), DIAG))
     assert cdr.stamp_ns_of(raw) == STAMPS[2]
 
@@ -453,7 +529,10 @@ def test_known_message_definitions_equal_the_typestore():
 
     store = _typestore()
     for msgtype, (text, rihs) in _KNOWN_DEFINITIONS.items():
-        assert (text, rihs) == (store.generate_msgdef(msgtype, ros_version=2)[0], store.hash_rihs01(msgtype)), msgtype
+        assert (text, rihs) == (
+            store.generate_msgdef(msgtype, ros_version=2)[0],
+            store.hash_rihs01(msgtype),
+        ), msgtype
 
 
 def test_group_writer_and_write_many_equal_single_writes(tmp_path):
@@ -515,7 +594,9 @@ def test_bad_message_index_falls_back_to_scan(bag, tmp_path):
         ck = r._chunks[1]
         off = ck.index_offsets[4]  # /wt01/truth/wind_speed
     data = bytearray(f.read_bytes())
-    data[off + 15 + 8 : off + 15 + 16] = (10**9).to_bytes(8, "little")  # first entry's offset: beyond the chunk
+    data[off + 15 + 8 : off + 15 + 16] = (10**9).to_bytes(
+        8, "little"
+    )  # first entry's offset: beyond the chunk
     f.write_bytes(bytes(data))
     with BagReader(bad) as r:
         assert list(r.messages(["/wt01/truth/wind_speed"])) == ref
@@ -530,17 +611,29 @@ def test_write_rows_equals_group_writes(tmp_path, chunk_size):
     times = T0 + DT * np.arange(n_rows, dtype=np.int64)
     times[[5, 6]] = times[[6, 5]]  # out of order rows
     cols = [rng.integers(0, 256, (n_rows, size), dtype=np.uint8) for size in (12, 28, 3)]
-    inserts = [(i, [("/c", bytes(rng.integers(0, 256, 1 + i % 50, dtype=np.uint8))), ("/d", b"xy")]) for i in (0, 7, 8, 150, n_rows - 1)]
+    inserts = [
+        (i, [("/c", bytes(rng.integers(0, 256, 1 + i % 50, dtype=np.uint8))), ("/d", b"xy")])
+        for i in (0, 7, 8, 150, n_rows - 1)
+    ]
     names = ["/a", "/b", "/e"]
 
     def make(path, how):
         with BagWriter(path, chunk_size=chunk_size) as w:
             for n in ["/a", "/b", "/c", "/d", "/e"]:
                 w.add_topic(n, F64)
-            w.write("/a", T0, b"\x00" * 12)  # a record before: the rows continue its chunk and sequence
+            w.write(
+                "/a", T0, b"\x00" * 12
+            )  # a record before: the rows continue its chunk and sequence
             if how == "rows":
-                w.write_rows(names, times[:100], [c[:100] for c in cols], [x for x in inserts if x[0] < 100])
-                w.write_rows(names, times[100:], [c[100:] for c in cols], [(i - 100, r) for i, r in inserts if i >= 100])
+                w.write_rows(
+                    names, times[:100], [c[:100] for c in cols], [x for x in inserts if x[0] < 100]
+                )
+                w.write_rows(
+                    names,
+                    times[100:],
+                    [c[100:] for c in cols],
+                    [(i - 100, r) for i, r in inserts if i >= 100],
+                )
             else:
                 group, extra = w.group_writer(names), w.group_writer(["/c", "/d"])
                 ins = dict(inserts)
@@ -583,7 +676,11 @@ def _columns_as_messages(reader, topics):
     """column_batches' output, back in message order: (log time, topic, data)."""
     out = []
     for cols, order in reader.column_batches(topics):
-        flat = [(int(t), topics[c], d) for c, (times, datas) in enumerate(cols) for t, d in zip(times.tolist(), datas)]
+        flat = [
+            (int(t), topics[c], d)
+            for c, (times, datas) in enumerate(cols)
+            for t, d in zip(times.tolist(), datas)
+        ]
         assert len(flat) == len(order)
         out += [flat[k] for k in order.tolist()]
     return out

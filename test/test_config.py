@@ -59,8 +59,20 @@ def test_fault_schedules():
 def test_cli_refuses_bad_file_without_traceback(tmp_path):
     p = tmp_path / "bad.yaml"
     p.write_text("faults: {gain: {kind: sudden}}\n")
-    r = subprocess.run([sys.executable, "-m", "hawt_bringup.cli", "simulate", str(p), "--out", str(tmp_path / "o.npz")],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hawt_bringup.cli",
+            "simulate",
+            str(p),
+            "--out",
+            str(tmp_path / "o.npz"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2
     assert "faults.gain.kind" in r.stderr and "Traceback" not in r.stderr
 

@@ -30,12 +30,16 @@ def test_hold_hysteresis():
 
 def test_threshold_delay_and_hysteresis():
     d = ThresholdDetector(0.8, 0.9, 0.5, TS)
-    sig = np.r_[np.ones(50), np.linspace(1, 2 / 3, 10), np.full(50, 2 / 3), np.full(20, 0.85), np.ones(20)]
+    sig = np.r_[
+        np.ones(50), np.linspace(1, 2 / 3, 10), np.full(50, 2 / 3), np.full(20, 0.85), np.ones(20)
+    ]
     out = [d.update(k * TS, s) for k, s in enumerate(sig)]
     first_below = int(np.argmax(sig < 0.8))
     first_err = next(k for k, o in enumerate(out) if o.level == ERROR)
     assert first_err - first_below == 5
-    assert out[first_err].fault_type == "pitch_gain" and out[first_err].onset_time == pytest.approx(first_below * TS)
+    assert out[first_err].fault_type == "pitch_gain" and out[first_err].onset_time == pytest.approx(
+        first_below * TS
+    )
     assert all(o.level == ERROR for o in out[first_err:130])  # 0.85 is between raise and clear
     assert out[-1].level == OK
 
@@ -44,7 +48,9 @@ def test_derivative():
     d = DerivativeDetector(-1.0, 0.9, 0.0, TS)
     sig = np.r_[np.ones(10), 0.8, np.full(10, 0.8)]
     out = [d.update(k * TS, s) for k, s in enumerate(sig)]
-    assert out[9].level == OK and out[10].level == ERROR and out[10].onset_time == pytest.approx(1.0)
+    assert (
+        out[9].level == OK and out[10].level == ERROR and out[10].onset_time == pytest.approx(1.0)
+    )
 
 
 def test_increment_cusum_known_delay_and_onset():
@@ -52,7 +58,9 @@ def test_increment_cusum_known_delay_and_onset():
     z = np.r_[np.zeros(100), -np.full(100, 2.0)]
     out = [det.update(k * TS, 0.7 if k >= 100 else 1.0, zk) for k, zk in enumerate(z)]
     first = next(k for k, o in enumerate(out) if o.level == ERROR)
-    assert first - 100 + 1 == int(np.floor(det.h / 1.5)) + 1  # increments 1*2 - 0.5 = 1.5 per sample
+    assert (
+        first - 100 + 1 == int(np.floor(det.h / 1.5)) + 1
+    )  # increments 1*2 - 0.5 = 1.5 per sample
     assert out[first].onset_time == pytest.approx(9.9)
 
 
@@ -108,9 +116,13 @@ def test_gain_cusum_llr_delay_and_onset_on_constructed_trace():
     # deterministic trace: sigma_hat constant 1 until k = 100, then falls by 0.01 per sample with z = -1
     # (so sqrt(v) = 0.01); the expected alarm is the first k where the cumulated Gaussian LLR exceeds h
     beta, z_var, shift = 100.0, 0.25, 1.0 / 3.0
-    det = GainCusumDetector(mtbfa_hours=10.0, shift=shift, beta=beta, z_var=z_var, mean_vsg=1e-4, Ts=TS, warmup_s=0.0)
+    det = GainCusumDetector(
+        mtbfa_hours=10.0, shift=shift, beta=beta, z_var=z_var, mean_vsg=1e-4, Ts=TS, warmup_s=0.0
+    )
     n = 160
-    z = np.r_[np.full(100, 1e-9), -np.ones(n - 100)]  # z != 0: a measurement update without information
+    z = np.r_[
+        np.full(100, 1e-9), -np.ones(n - 100)
+    ]  # z != 0: a measurement update without information
     sig = np.r_[np.ones(100), 1.0 - 0.01 * np.arange(1, n - 99)]
     out = [det.update(k * TS, s, zk) for k, (s, zk) in enumerate(zip(sig, z))]
     g, first_exp = 0.0, None
@@ -138,7 +150,16 @@ def test_gain_cusum_known_number_of_alarms_and_clearing():
     sigma_true[300:500] = 2.0 / 3.0
     sigma_true[900:1100] = 2.0 / 3.0
     s, z = _model_trace(n, rng, beta, z_var, np.full(n, sv), sigma_true)
-    det = GainCusumDetector(mtbfa_hours=1000.0, shift=1.0 / 3.0, beta=beta, z_var=z_var, mean_vsg=sv * sv, Ts=TS, threshold_clear=0.9, hold=0.5)
+    det = GainCusumDetector(
+        mtbfa_hours=1000.0,
+        shift=1.0 / 3.0,
+        beta=beta,
+        z_var=z_var,
+        mean_vsg=sv * sv,
+        Ts=TS,
+        threshold_clear=0.9,
+        hold=0.5,
+    )
     lv = np.array([det.update(k * TS, a, b).level for k, (a, b) in enumerate(zip(s, z))])
     rises = np.flatnonzero((lv[1:] == ERROR) & (lv[:-1] != ERROR)) + 1
     assert len(rises) == 2
@@ -157,14 +178,24 @@ def test_gain_cusum_threshold_matches_arl_on_white_noise():
     beta, z_var, sv, shift = 120.0, 0.24, 0.012, 1.0 / 3.0
     arl0 = 1500.0
     det = GainCusumDetector(
-        mtbfa_hours=arl0 * TS / 3600.0, shift=shift, beta=beta, z_var=z_var, mean_vsg=sv * sv, Ts=TS, threshold_clear=0.5, hold=0.0, warmup_s=0.0
+        mtbfa_hours=arl0 * TS / 3600.0,
+        shift=shift,
+        beta=beta,
+        z_var=z_var,
+        mean_vsg=sv * sv,
+        Ts=TS,
+        threshold_clear=0.5,
+        hold=0.0,
+        warmup_s=0.0,
     )
     b = shift * beta * sv / math.sqrt(z_var)
     assert det.b_eff == pytest.approx(b)
     assert siegmund_arl(det.h, -0.5 * b * b, b) == pytest.approx(arl0, rel=1e-6)
     n = 300_000
     s, z = _model_trace(n, rng, beta, z_var, np.full(n, sv), np.ones(n))
-    lv = np.array([det.update(k * TS, a, c).level for k, (a, c) in enumerate(zip(s.tolist(), z.tolist()))])
+    lv = np.array(
+        [det.update(k * TS, a, c).level for k, (a, c) in enumerate(zip(s.tolist(), z.tolist()))]
+    )
     alarms = int(np.sum((lv[1:] == ERROR) & (lv[:-1] != ERROR)))
     expected = n / (arl0 + 1.0)  # one sample to clear (hold 0)
     assert 0.75 * expected < alarms < 1.33 * expected
@@ -183,7 +214,14 @@ def test_calibration_recovers_model_constants():
 
 
 def test_make_detector_default_is_gain_cusum():
-    kf = {"detector": "cusum", "threshold_raise": 0.8, "threshold_clear": 0.9, "hold": 0.5, "cusum_mtbfa_hours": 10.0, "cusum_shift": 1.0 / 3.0}
+    kf = {
+        "detector": "cusum",
+        "threshold_raise": 0.8,
+        "threshold_clear": 0.9,
+        "hold": 0.5,
+        "cusum_mtbfa_hours": 10.0,
+        "cusum_shift": 1.0 / 3.0,
+    }
     d = make_detector(kf, TS)
     assert isinstance(d, GainCusumDetector) and d.beta == CAL_BETA
     assert d.h == pytest.approx(cusum_threshold(10.0 * 36000.0, d.b_eff))
@@ -208,7 +246,9 @@ def test_gain_cusum_closed_loop_default_fault():
 
 def test_gain_cusum_warmup_ignores_startup_transient():
     # the same falling trace as a fault, but in the first warmup_s seconds: no evidence, no alarm
-    sig = np.r_[1.0 - 0.01 * np.arange(1, 31), np.full(30, 0.7), np.linspace(0.7, 1.0, 30), np.ones(200)]
+    sig = np.r_[
+        1.0 - 0.01 * np.arange(1, 31), np.full(30, 0.7), np.linspace(0.7, 1.0, 30), np.ones(200)
+    ]
     z = np.r_[-np.ones(30), np.zeros(260)]
     for warmup, expect_alarm in ((10.0, False), (0.0, True)):
         det = GainCusumDetector(mtbfa_hours=10.0, Ts=TS, warmup_s=warmup)

@@ -39,7 +39,14 @@ def test_small_campaign_end_to_end(tmp_path, capsys):
     args = _parser().parse_args(["evaluate", str(SMALL), "--out", str(tmp_path), "--jobs", "2"])
     assert args.func(args) == 0
     doc = json.loads((tmp_path / "results.json").read_text())
-    for f in ("report.md", "tradeoff.png", "delays.png", "run_gain_abrupt_0.67.png", "run_delay_abrupt_0.4.png", "run_fault_free.png"):
+    for f in (
+        "report.md",
+        "tradeoff.png",
+        "delays.png",
+        "run_gain_abrupt_0.67.png",
+        "run_delay_abrupt_0.4.png",
+        "run_fault_free.png",
+    ):
         assert (tmp_path / f).stat().st_size > 0, f
     rows = {(r["scenario"], r["variant"], r["estimator"]): r for r in doc["summary"]}
     kf = rows[("gain_abrupt_0.67", "standard", "kf")]
@@ -58,14 +65,20 @@ def test_small_campaign_end_to_end(tmp_path, capsys):
             continue  # the CUSUM is not the swept probability rule
         sw = doc["sweep"][name]
         thr, hold = est_cfg[name]["threshold_raise"], est_cfg[name]["hold"]
-        if thr not in sw["thresholds"] or hold not in sw["holds"] or (name == "kf" and not math.isclose(est_cfg["kf"]["threshold_clear"], thr + 0.1)):
+        if (
+            thr not in sw["thresholds"]
+            or hold not in sw["holds"]
+            or (name == "kf" and not math.isclose(est_cfg["kf"]["threshold_clear"], thr + 0.1))
+        ):
             continue
         i, j = sw["thresholds"].index(thr), sw["holds"].index(hold)
         for run in doc["runs"]:
             m = run["estimators"].get(name)
             if m and run["fault"] is not None:
                 d_sweep, d_live = m["sweep"]["delay"][i][j], m["delay"]
-                assert (d_sweep is None and d_live is None) or math.isclose(d_sweep, d_live, abs_tol=1e-9)
+                assert (d_sweep is None and d_live is None) or math.isclose(
+                    d_sweep, d_live, abs_tol=1e-9
+                )
                 checked += 1
     assert checked > 0
     sw = doc["sweep"]["imm_gain"]
@@ -92,7 +105,15 @@ def test_report_of_a_bag(tmp_path):
 
     from hawt_bringup.launch import launch
 
-    cfg = load_scenario(None, ["duration=30", "faults.gain.start=15", "estimators.kf.enabled=true", "estimators.imm_gain.enabled=true"])
+    cfg = load_scenario(
+        None,
+        [
+            "duration=30",
+            "faults.gain.start=15",
+            "estimators.kf.enabled=true",
+            "estimators.imm_gain.enabled=true",
+        ],
+    )
     launch(cfg, record=tmp_path / "bag", in_process=True)
     args = _parser().parse_args(["report", str(tmp_path / "bag"), "--out", str(tmp_path / "rep")])
     assert args.func(args) == 0

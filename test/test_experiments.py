@@ -36,7 +36,12 @@ def test_register_adds_the_subcommand():
     parser = argparse.ArgumentParser(prog="hawt")
     register(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["experiment", "kf-wind-mimo-nonoise", "--seeds", "2", "--json"])
-    assert args.name == "kf-wind-mimo-nonoise" and args.seeds == 2 and args.json and callable(args.func)
+    assert (
+        args.name == "kf-wind-mimo-nonoise"
+        and args.seeds == 2
+        and args.json
+        and callable(args.func)
+    )
     args = parser.parse_args(["experiment", "all"])
     assert args.name == "all"
     with pytest.raises(SystemExit):

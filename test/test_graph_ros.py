@@ -25,10 +25,15 @@ def _scenario(duration: float = 20.0):
     return load_scenario(None, [f"duration={duration}", "faults.gain.start=10", "seed=5"])
 
 
-@pytest.mark.parametrize("in_process, executor", [(True, "single"), (False, "single"), (False, "events")],
-                         ids=["in-process", "processes", "processes-events-executor"])
+@pytest.mark.parametrize(
+    "in_process, executor",
+    [(True, "single"), (False, "single"), (False, "events")],
+    ids=["in-process", "processes", "processes-events-executor"],
+)
 def test_graph_reproduces_offline_simulation(tmp_path, monkeypatch, in_process, executor):
-    monkeypatch.setenv("HAWT_EXECUTOR", executor)  # the node processes inherit it; the recorder ignores it
+    monkeypatch.setenv(
+        "HAWT_EXECUTOR", executor
+    )  # the node processes inherit it; the recorder ignores it
     cfg = _scenario()
     res = launch(cfg, record=tmp_path / "bag", in_process=in_process)
     assert res.steps == 200

@@ -26,7 +26,12 @@ def gain_bank(cfg):
 
 def _model(n=2, m=1, a=0.9, b=1.0, d=0.0):
     return SimpleNamespace(
-        A=a * np.eye(n), B=b * np.ones((n, 1)), C=np.ones((m, n)), D=d * np.ones((m, 1)), Q=0.01 * np.eye(n), R=0.1 * np.eye(m)
+        A=a * np.eye(n),
+        B=b * np.ones((n, 1)),
+        C=np.ones((m, n)),
+        D=d * np.ones((m, 1)),
+        Q=0.01 * np.eye(n),
+        R=0.1 * np.eye(m),
     )
 
 
@@ -87,7 +92,9 @@ def test_bank_names_and_dimensions(cfg):
 
 
 # ---------------------------------------------------------------- agreement with filterpy
-@pytest.mark.parametrize("kind, values", [("gain", (1.0, 2 / 3)), ("gain", (1.0, 2 / 3, 1 / 3)), ("delay", (0.2, 0.4))])
+@pytest.mark.parametrize(
+    "kind, values", [("gain", (1.0, 2 / 3)), ("gain", (1.0, 2 / 3, 1 / 3)), ("delay", (0.2, 0.4))]
+)
 def test_agrees_with_filterpy(cfg, kind, values):
     """Same cycle as filterpy's IMMEstimator (mixing in predict); filterpy gets y - D_j u per filter."""
     bank = build_bank(cfg, kind, values)
@@ -114,7 +121,9 @@ def test_agrees_with_filterpy(cfg, kind, values):
     assert worst_mu < 1e-8
     assert worst_x < 1e-7
     assert np.allclose(ours.covariance, fp.P, rtol=1e-6, atol=1e-9 * np.abs(fp.P).max())
-    assert np.allclose(ours.log_likelihoods, [f.log_likelihood for f in filters], rtol=1e-8, atol=1e-8)
+    assert np.allclose(
+        ours.log_likelihoods, [f.log_likelihood for f in filters], rtol=1e-8, atol=1e-8
+    )
 
 
 @pytest.mark.parametrize("kind", ["gain", "delay"])
@@ -192,7 +201,11 @@ def test_million_steps_stay_finite(gain_bank):
         imm.update(Y[j], u)
         u_prev = u
     assert time.perf_counter() - t0 < 300
-    assert np.all(np.isfinite(imm.mu)) and np.isclose(imm.mu.sum(), 1.0) and imm.mu.min() >= 1e-6 * 0.999
+    assert (
+        np.all(np.isfinite(imm.mu))
+        and np.isclose(imm.mu.sum(), 1.0)
+        and imm.mu.min() >= 1e-6 * 0.999
+    )
     assert np.all(np.isfinite(imm.X)) and np.all(np.isfinite(imm.P))
     for P in imm.P:
         assert np.allclose(P, P.T) and np.min(np.linalg.eigvalsh(P)) > -1e-9 * np.abs(P).max()
@@ -204,4 +217,6 @@ def test_faster_than_filterpy():
     for N in (2, 3):
         r = res[f"{N}_modes"]
         assert r["max_abs_mu_difference"] < 1e-8
-        assert r["speedup"] > 2.0, r  # >= 3x measured with more steps on an idle machine, see bench.py
+        assert r["speedup"] > 2.0, (
+            r
+        )  # >= 3x measured with more steps on an idle machine, see bench.py

@@ -18,7 +18,12 @@ DELAY_TUNING = ["estimators.imm_delay.Q_vw=0.1"]
 
 
 def _samples(run):
-    return [Sample(int(s), w, a, c) for s, w, a, c in zip(run.stamps_ns, run["rotor_speed"], run["acc_nodding"], run["pitch_command"])]
+    return [
+        Sample(int(s), w, a, c)
+        for s, w, a, c in zip(
+            run.stamps_ns, run["rotor_speed"], run["acc_nodding"], run["pitch_command"]
+        )
+    ]
 
 
 def _run(overrides, kind, seed=1):
@@ -70,7 +75,11 @@ def test_gain_fault_detected_and_isolated():
     t, alarm = _first_error(outs)
     assert t is not None and 150.0 <= t < 165.0, t
     # onset: the CUSUM's change-time estimate (its last zero), a few samples around the change
-    assert alarm.fault_type == "pitch_gain" and alarm.onset_time is not None and 148.0 <= alarm.onset_time <= t
+    assert (
+        alarm.fault_type == "pitch_gain"
+        and alarm.onset_time is not None
+        and 148.0 <= alarm.onset_time <= t
+    )
     late = [o for o in outs if o.stamp_ns * 1e-9 > 200.0]
     assert np.mean([o.values["most_likely"] == 1.0 for o in late]) > 0.95  # the sigma=2/3 mode wins
     assert abs(np.mean([o.values["pitch_gain"] for o in late]) - 2 / 3) < 0.05
@@ -142,7 +151,12 @@ def test_mode_cusum_on_constructed_likelihoods():
         if round(t, 1) == 10.5:
             assert c.onset_time == pytest.approx(10.0) and c.mode == 1
     assert max(v for t, v in levels.items() if t < 10.0) == OK
-    assert levels[10.1] == OK and levels[10.2] == WARN and levels[10.4] == WARN and levels[10.5] == ERROR
+    assert (
+        levels[10.1] == OK
+        and levels[10.2] == WARN
+        and levels[10.4] == WARN
+        and levels[10.5] == ERROR
+    )
     assert levels[19.9] == ERROR
     # clearing: the faulty probability stays low for 0.5 s
     for k in range(6):
@@ -173,7 +187,9 @@ def test_calibration_statistic_has_the_sign_of_the_evidence():
     fault and positive after it; cusum_alarms resets after each alarm (known answer)."""
     from hawt_analysis.calibration_imm import cusum_alarms, llr_series
 
-    cfg = load_scenario(None, ["duration=200", "faults.gain.kind=abrupt", "faults.gain.start=150"], seed=2)
+    cfg = load_scenario(
+        None, ["duration=200", "faults.gain.kind=abrupt", "faults.gain.start=150"], seed=2
+    )
     l, level = llr_series(cfg)
     assert len(level) == len(l) == 2000
     assert l[300:1500].mean() < -0.05 and l[1600:].mean() > 0.05

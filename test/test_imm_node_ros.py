@@ -21,7 +21,9 @@ def _offline(cfg, bag, kind: str) -> list[float]:
     """The estimate of the IMM core fed with the recorded measurements, paired as the node does."""
     est = IMMEstimator.from_config(cfg, kind)
     pairer = Pairer()
-    rotor, tower, command = (T.resolve(NS, t) for t in (T.ROTOR_SPEED, T.TOWER_ACCELERATION, T.PITCH_COMMAND))
+    rotor, tower, command = (
+        T.resolve(NS, t) for t in (T.ROTOR_SPEED, T.TOWER_ACCELERATION, T.PITCH_COMMAND)
+    )
     out: list[float] = []
     with BagReader(bag) as r:
         for topic, _type, _t, data in r.messages([rotor, tower, command]):
@@ -39,7 +41,15 @@ def _offline(cfg, bag, kind: str) -> list[float]:
 
 
 def test_gain_and_delay_imm_nodes_side_by_side(tmp_path):
-    cfg = load_scenario(None, ["duration=20", "faults.gain.start=10", "estimators.imm_gain.enabled=true", "estimators.imm_delay.enabled=true"])
+    cfg = load_scenario(
+        None,
+        [
+            "duration=20",
+            "faults.gain.start=10",
+            "estimators.imm_gain.enabled=true",
+            "estimators.imm_delay.enabled=true",
+        ],
+    )
     bag = tmp_path / "bag"
     res = launch(cfg, record=bag, in_process=True)
     assert res.steps == STEPS
@@ -69,7 +79,21 @@ def test_gain_and_delay_imm_nodes_side_by_side(tmp_path):
 
 
 def test_kind_from_command_line():
-    assert kind_from_args(["x", "--ros-args", "-r", "__node:=imm_delay", "-p", "scenario:=a.yaml", "-p", "kind:=delay"]) == "delay"
+    assert (
+        kind_from_args(
+            [
+                "x",
+                "--ros-args",
+                "-r",
+                "__node:=imm_delay",
+                "-p",
+                "scenario:=a.yaml",
+                "-p",
+                "kind:=delay",
+            ]
+        )
+        == "delay"
+    )
     assert kind_from_args(["x", "--ros-args", "--param", "imm:kind:=gain"]) == "gain"
     assert kind_from_args(["x", "-p", "kind:=delay"]) is None  # not a ROS argument
     assert kind_from_args(["x", "--ros-args", "-p", "expected_subscribers:=[a=1]"]) is None

@@ -11,7 +11,9 @@ CFG = load_scenario(None)
 
 
 def _model(with_sigma=True):
-    return augment(pieces_for(CFG).series_d, "mimo", 0.08, r_smn(CFG, "mimo"), with_sigma=with_sigma, Psi=2e-4)
+    return augment(
+        pieces_for(CFG).series_d, "mimo", 0.08, r_smn(CFG, "mimo"), with_sigma=with_sigma, Psi=2e-4
+    )
 
 
 def _p0(m):
@@ -51,9 +53,19 @@ def test_fused_step_all_models_and_watch_post_agree_with_filterpy():
     for meas in ("siso", "mimo"):
         for with_sigma in (True, False):
             for q_x in (0.0, 1e-7):
-                m = augment(pieces_for(CFG).series_d, meas, 0.08, r_smn(CFG, meas), with_sigma=with_sigma, Psi=2e-4, Q_x=q_x)
+                m = augment(
+                    pieces_for(CFG).series_d,
+                    meas,
+                    0.08,
+                    r_smn(CFG, meas),
+                    with_sigma=with_sigma,
+                    Psi=2e-4,
+                    Q_x=q_x,
+                )
                 if q_x:
-                    m = dataclasses.replace(m, Q=m.Q + 1e-9 * (np.eye(m.n, k=1) + np.eye(m.n, k=-1)))  # non-diagonal Q
+                    m = dataclasses.replace(
+                        m, Q=m.Q + 1e-9 * (np.eye(m.n, k=1) + np.eye(m.n, k=-1))
+                    )  # non-diagonal Q
                 x0 = np.zeros(m.n)
                 if with_sigma:
                     x0[-1] = 1.0
@@ -79,8 +91,12 @@ def test_fused_step_all_models_and_watch_post_agree_with_filterpy():
                     else:
                         ours.fast_step(u, y.tolist())
                         for (xi, pii, _dx, _v), (xr, pr) in zip(ours.watch_post, post):
-                            assert abs(xi - xr) < 1e-9 * (1 + abs(xr)) and abs(pii - pr) < 1e-9 * (1 + abs(pr))
-                    assert np.allclose(ours.x, fp.x[:, 0], rtol=1e-9, atol=1e-9 * (1 + np.abs(fp.x).max()))
+                            assert abs(xi - xr) < 1e-9 * (1 + abs(xr)) and abs(pii - pr) < 1e-9 * (
+                                1 + abs(pr)
+                            )
+                    assert np.allclose(
+                        ours.x, fp.x[:, 0], rtol=1e-9, atol=1e-9 * (1 + np.abs(fp.x).max())
+                    )
                     assert np.allclose(ours.P, fp.P, rtol=1e-9, atol=1e-12)
                     assert np.array_equal(ours.P, ours.P.T)
 
@@ -111,7 +127,10 @@ def test_covariance_symmetric_psd_over_1e6_steps():
     for k in range(n):
         step(u[k], [y0[k], y1[k]])
         if k % 200_000 == 0:
-            assert np.array_equal(f.P, f.P.T) and np.linalg.eigvalsh(f.P).min() > -1e-12 * np.abs(f.P).max()
+            assert (
+                np.array_equal(f.P, f.P.T)
+                and np.linalg.eigvalsh(f.P).min() > -1e-12 * np.abs(f.P).max()
+            )
     assert np.all(np.isfinite(f.P)) and np.all(np.isfinite(f.x))
     assert np.array_equal(f.P, f.P.T)
     assert np.linalg.eigvalsh(f.P).min() > -1e-12 * np.abs(f.P).max()

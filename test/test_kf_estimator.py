@@ -22,7 +22,11 @@ def test_abrupt_fault_detected_and_identified():
     assert not (lv[t < 150] == ERROR).any()
     assert (lv[t >= 150] == ERROR).any()
     assert abs(o["pitch_gain"][t > 240].mean() - 2 / 3) < 0.05
-    vaf = 100 * (1 - np.var(simulate(cfg)["wind_speed"] - o["wind_speed"]) / np.var(simulate(cfg)["wind_speed"]))
+    vaf = 100 * (
+        1
+        - np.var(simulate(cfg)["wind_speed"] - o["wind_speed"])
+        / np.var(simulate(cfg)["wind_speed"])
+    )
     assert vaf > 90
 
 

@@ -24,9 +24,25 @@ HAWT = [sys.executable, "-m", "hawt_bringup.cli"]
 
 def test_sigint_leaves_a_complete_indexed_bag(tmp_path):
     bag = tmp_path / "bag"
-    p = subprocess.Popen([*HAWT, "launch", "--duration", "3000", "--record", str(bag), "--set", "estimators.kf.enabled=false",
-                          "--set", "estimators.imm_gain.enabled=false", "--set", "estimators.imm_delay.enabled=false"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [
+            *HAWT,
+            "launch",
+            "--duration",
+            "3000",
+            "--record",
+            str(bag),
+            "--set",
+            "estimators.kf.enabled=false",
+            "--set",
+            "estimators.imm_gain.enabled=false",
+            "--set",
+            "estimators.imm_delay.enabled=false",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     t0 = time.monotonic()
     mcap = bag / "bag_0.mcap"
     # wait until the recorder has flushed data of a running loop (chunks are flushed every second)
@@ -41,7 +57,11 @@ def test_sigint_leaves_a_complete_indexed_bag(tmp_path):
     n = counts["/wt01/measurements/rotor_speed"]
     assert n > 10
     # every step that started is in the bag for each loop topic (the step in flight may lack its acceleration)
-    for topic in ("/wt01/control/pitch_command", "/wt01/actuator/pitch", "/wt01/measurements/tower_acceleration"):
+    for topic in (
+        "/wt01/control/pitch_command",
+        "/wt01/actuator/pitch",
+        "/wt01/measurements/tower_acceleration",
+    ):
         assert n - 1 <= counts[topic] <= n, topic
 
 
@@ -55,8 +75,23 @@ def test_realtime_pacing_runs_at_the_sample_rate(tmp_path):
 def test_two_turbines_side_by_side(tmp_path):
     procs = {}
     for ns in ("/wt01", "/wt002"):
-        procs[ns] = subprocess.Popen([*HAWT, "launch", "--duration", "10", "--namespace", ns, "--seed", str(len(ns)),
-                                      "--record", str(tmp_path / ns.strip("/"))], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        procs[ns] = subprocess.Popen(
+            [
+                *HAWT,
+                "launch",
+                "--duration",
+                "10",
+                "--namespace",
+                ns,
+                "--seed",
+                str(len(ns)),
+                "--record",
+                str(tmp_path / ns.strip("/")),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
     for p in procs.values():
         _out, err = p.communicate(timeout=180)
         assert p.returncode == 0, err[-2000:]
@@ -66,7 +101,9 @@ def test_two_turbines_side_by_side(tmp_path):
         assert len(v) == 100
         np.testing.assert_allclose(v, simulate(cfg)["rotor_speed"], rtol=0, atol=1e-9)
         with BagReader(tmp_path / ns.strip("/")) as r:
-            assert all(t.startswith(ns + "/") or t in ("/clock", "/diagnostics") for t in r.topics())
+            assert all(
+                t.startswith(ns + "/") or t in ("/clock", "/diagnostics") for t in r.topics()
+            )
 
 
 def test_csv_wind(tmp_path):
@@ -75,7 +112,9 @@ def test_csv_wind(tmp_path):
     np.savetxt(p, np.c_[t, 14.53 + np.sin(t)], delimiter=",", header="time,wind_speed")
     cfg = load_scenario(None, ["duration=20", "wind.source=csv", f"wind.csv={p}"])
     run = simulate(cfg)
-    np.testing.assert_allclose(run["wind_speed"], 14.53 + np.interp(np.arange(200) * 0.1, t, np.sin(t)))
+    np.testing.assert_allclose(
+        run["wind_speed"], 14.53 + np.interp(np.arange(200) * 0.1, t, np.sin(t))
+    )
     with pytest.raises(WindError, match="cover"):
         csv_wind(p, 400, 0.1)
     p.write_text("time,wind\n0,abc\n")
@@ -94,9 +133,20 @@ def test_late_subscriber_gets_the_latched_alarm(ros_graph):
     kf = ros_graph.add(KFNode(cfg, context=ros_graph.context, namespace="/wt01"))
     run = simulate(cfg)
     for k in range(50):  # through the node's own processing path
-        kf.process([Sample(int(run.stamps_ns[k]), run["rotor_speed"][k], run["acc_nodding"][k], run["pitch_command"][k])])
+        kf.process(
+            [
+                Sample(
+                    int(run.stamps_ns[k]),
+                    run["rotor_speed"][k],
+                    run["acc_nodding"][k],
+                    run["pitch_command"][k],
+                )
+            ]
+        )
     got = []
-    late = ros_graph.add(rclpy.create_node("scada_bridge", context=ros_graph.context, namespace="/wt01"))
+    late = ros_graph.add(
+        rclpy.create_node("scada_bridge", context=ros_graph.context, namespace="/wt01")
+    )
     late.create_subscription(DiagnosticArray, "fdi/kf/alarm", got.append, profile("state"))
     ros_graph.spin_until(lambda: bool(got), timeout=10)
     assert len(got) == 1  # exactly the current state, at once
@@ -107,7 +157,15 @@ def test_play_publishes_a_bag(tmp_path):
     cfg = load_scenario(None, ["duration=5"])
     launch(cfg, record=tmp_path / "src", in_process=True)
     env = dict(os.environ)
-    r = subprocess.run([*HAWT, "play", str(tmp_path / "src"), "--rate", "0"], capture_output=True, text=True, timeout=120, env=env)
+    r = subprocess.run(
+        [*HAWT, "play", str(tmp_path / "src"), "--rate", "0"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert r.returncode == 0, r.stderr[-2000:]
-    r = subprocess.run([*HAWT, "play", str(tmp_path / "nope")], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [*HAWT, "play", str(tmp_path / "nope")], capture_output=True, text=True, timeout=60
+    )
     assert r.returncode == 2 and "Traceback" not in r.stderr

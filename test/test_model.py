@@ -51,7 +51,11 @@ def test_open_loop_rotor_pole_is_weakly_unstable_as_the_generator_law_implies():
     a = aero_derivatives(P)
     gen = -P.P_nom / P.Omega_g**2
     assert gen < a.Ta_Omega < 0  # generator term outweighs the aerodynamic damping
-    real = [m.eigenvalue.real for m in modes(plant_model(P).A) if abs(m.eigenvalue.imag) < 1e-9 and m.eigenvalue.real > 0]
+    real = [
+        m.eigenvalue.real
+        for m in modes(plant_model(P).A)
+        if abs(m.eigenvalue.imag) < 1e-9 and m.eigenvalue.real > 0
+    ]
     expected = -(a.Ta_Omega - gen) / (P.J_r + P.J_g) * -1
     assert len(real) == 1 and real[0] == pytest.approx(expected, rel=0.2)
 
@@ -60,8 +64,14 @@ def test_scaling_is_exact_and_io_unchanged():
     phys, sc = physical_plant(P), plant_model(P)
     assert np.linalg.cond(sc.A) < 1e-10 * np.linalg.cond(phys.A)
     w = np.logspace(-2, 1.5, 40)
-    np.testing.assert_allclose(sc.frequency_response(w), phys.frequency_response(w), rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(sc.A)), np.sort_complex(np.linalg.eigvals(phys.A)), rtol=1e-9)
+    np.testing.assert_allclose(
+        sc.frequency_response(w), phys.frequency_response(w), rtol=1e-9, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(sc.A)),
+        np.sort_complex(np.linalg.eigvals(phys.A)),
+        rtol=1e-9,
+    )
 
 
 @pytest.mark.parametrize("T", [0.1, 0.2, 0.3, 0.4])
@@ -98,7 +108,9 @@ def test_zoh_maps_eigenvalues_exactly():
     c = series_with_delay(plant_model(P), delay_model(0.2))
     d = discretize(c, 0.1)
     expected = np.sort_complex(np.exp(np.linalg.eigvals(c.A) * 0.1))
-    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(d.A)), expected, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(d.A)), expected, rtol=1e-8, atol=1e-10
+    )
 
 
 @pytest.mark.parametrize("sigma", [1 / 3, 0.5, 2 / 3, 1.0])
@@ -106,7 +118,9 @@ def test_zoh_maps_eigenvalues_exactly():
 def test_closed_loop_stable(sigma, delay):
     cfg = load_scenario(None)
     pieces = build_pieces(P, 0.1, 0.2)
-    A = closed_loop_matrix(pieces, cfg["controller"]["K_PD"], cfg["controller"]["tau_PD"], sigma, delay)
+    A = closed_loop_matrix(
+        pieces, cfg["controller"]["K_PD"], cfg["controller"]["tau_PD"], sigma, delay
+    )
     assert np.max(np.abs(np.linalg.eigvals(A))) < 1.0
 
 
@@ -128,7 +142,9 @@ def test_rotor_speed_varies_about_ten_percent_and_naying_is_near_noise():
 
 def test_gain_fault_increases_low_frequency_rotor_speed_variation():
     base = load_scenario(None, ["noise.enabled=false", "faults.gain.kind=none"])
-    fault = load_scenario(None, ["noise.enabled=false", "faults.gain.start=0", "faults.gain.value=0.3333333333"])
+    fault = load_scenario(
+        None, ["noise.enabled=false", "faults.gain.start=0", "faults.gain.value=0.3333333333"]
+    )
     s0 = np.std(simulate(base)["rotor_speed"])
     s1 = np.std(simulate(fault)["rotor_speed"])
     assert s1 > 1.2 * s0  # fig. 4.3: magnitude of dOmega_r grows at low frequency as sigma drops

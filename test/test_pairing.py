@@ -8,7 +8,9 @@ def test_exact_pairing_in_order():
     assert p.add_rotor_speed(200, 1.0) == []
     assert p.add_tower_acceleration(200, 0.1) == []
     out = p.add_pitch_command(200, 0.2)
-    assert [(s.stamp_ns, s.rotor_speed, s.acc_nodding, s.pitch_command) for s in out] == [(200, 1.0, 0.1, 0.2)]
+    assert [(s.stamp_ns, s.rotor_speed, s.acc_nodding, s.pitch_command) for s in out] == [
+        (200, 1.0, 0.1, 0.2)
+    ]
 
 
 def test_missing_partner_released_with_nan_after_later_complete():
@@ -92,7 +94,9 @@ def test_add_messages_equals_per_message_calls():
                 bulk += n if stepwise and n > 1 else 0
                 for i in range(n):
                     got.append((int(st[i]), *samples[i].tolist()))
-                    got_released.append(q.counters["released"] - n + i + 1 if stepwise else q.counters["released"])
+                    got_released.append(
+                        q.counters["released"] - n + i + 1 if stepwise else q.counters["released"]
+                    )
         ref += [tuple(o) for o in p.flush()]
         got += [tuple(o) for o in q.flush()]
         assert len(got) == len(ref) > 250

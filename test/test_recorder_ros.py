@@ -71,14 +71,19 @@ def test_recorder_records_all_with_sim_log_times(ros_context, tmp_path):
     bag = tmp_path / "rec"
     pub_node = rclpy.create_node("test_publisher", context=ctx)
     nodes.append(pub_node)
-    pubs = {name: pub_node.create_publisher(import_message(msgtype), name, profile(qos)) for name, msgtype, qos in TOPICS}
+    pubs = {
+        name: pub_node.create_publisher(import_message(msgtype), name, profile(qos))
+        for name, msgtype, qos in TOPICS
+    }
     # a latched value published before the recorder exists must still be recorded
     pubs[LATCHED].publish(cdr.encode_float64(1.0))
     recorder = Recorder(TOPICS, str(bag), context=ctx, flush_period_s=0.2)
     nodes.append(recorder)
     executor.add_node(pub_node)
     executor.add_node(recorder)
-    assert _spin_until(executor, lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), 10.0), "recorder did not match"
+    assert _spin_until(
+        executor, lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), 10.0
+    ), "recorder did not match"
 
     for k in range(N):
         t = T0 + k * DT
@@ -89,8 +94,13 @@ def test_recorder_records_all_with_sim_log_times(ros_context, tmp_path):
         if k % 10 == 0:
             executor.spin_once(timeout_sec=0)
     pubs["/clock"].publish(cdr.encode_clock(T0 + N * DT))  # final /clock resolves the last step
+
     def all_in() -> bool:
-        return recorder.counts[JS_TOPIC] == N and recorder.counts[F64_TOPIC] == N and recorder.counts[LATCHED] == 1
+        return (
+            recorder.counts[JS_TOPIC] == N
+            and recorder.counts[F64_TOPIC] == N
+            and recorder.counts[LATCHED] == 1
+        )
 
     assert _spin_until(executor, all_in, 20.0), recorder.counts
     counts = recorder.close()
@@ -104,9 +114,13 @@ def test_recorder_records_all_with_sim_log_times(ros_context, tmp_path):
             got.setdefault(topic, []).append((t, data))
     assert [t for t, _ in got["/clock"]] == [T0 + k * DT for k in range(N + 1)]
     assert [t for t, _ in got[JS_TOPIC]] == [T0 + k * DT for k in range(N)]
-    assert [cdr.decode_joint_state(d)[3] for _, d in got[JS_TOPIC]] == [(float(k),) for k in range(N)]
+    assert [cdr.decode_joint_state(d)[3] for _, d in got[JS_TOPIC]] == [
+        (float(k),) for k in range(N)
+    ]
     # headerless Float64: log time from the /clock published just before it
-    assert [(t, cdr.decode_float64(d)) for t, d in got[F64_TOPIC]] == [(T0 + k * DT, float(k)) for k in range(N)]
+    assert [(t, cdr.decode_float64(d)) for t, d in got[F64_TOPIC]] == [
+        (T0 + k * DT, float(k)) for k in range(N)
+    ]
     assert [t for t, _ in got[LATCHED]] == [T0]  # published before the first /clock: its sim time
 
     from rosbags.highlevel import AnyReader
@@ -167,7 +181,15 @@ def test_player_into_recorder(ros_context, tmp_path):
     th = threading.Thread(target=run, daemon=True)
     th.start()
     js_out = JS_TOPIC.replace(NS, out_ns)
-    ok = _spin_until(executor, lambda: recorder.counts[js_out] == n and recorder.counts[LATCHED.replace(NS, out_ns)] == 1 and not th.is_alive(), 20.0)
+    ok = _spin_until(
+        executor,
+        lambda: (
+            recorder.counts[js_out] == n
+            and recorder.counts[LATCHED.replace(NS, out_ns)] == 1
+            and not th.is_alive()
+        ),
+        20.0,
+    )
     th.join(timeout=5.0)
     assert ok, recorder.counts
     stats = result["stats"]
@@ -192,15 +214,24 @@ def test_recorder_process_signals(ros_context, tmp_path, sig):
     ctx, executor, nodes = ros_context
     bag = tmp_path / "proc"
     args = ["--bag", str(bag), "--topic", *(f"{n_}:{t}:{q}" for n_, t, q in TOPICS[:2])]
-    proc = subprocess.Popen([sys.executable, "-m", "hawt_bringup.recorder_node", *args], stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hawt_bringup.recorder_node", *args], stderr=subprocess.PIPE
+    )
     try:
         node = rclpy.create_node("sig_publisher", context=ctx)
         nodes.append(node)
-        pubs = {name: node.create_publisher(import_message(msgtype), name, profile(qos)) for name, msgtype, qos in TOPICS[:2]}
+        pubs = {
+            name: node.create_publisher(import_message(msgtype), name, profile(qos))
+            for name, msgtype, qos in TOPICS[:2]
+        }
         t_end = time.monotonic() + 15.0
-        while time.monotonic() < t_end and not all(p.get_subscription_count() for p in pubs.values()):
+        while time.monotonic() < t_end and not all(
+            p.get_subscription_count() for p in pubs.values()
+        ):
             time.sleep(0.05)
-        assert all(p.get_subscription_count() for p in pubs.values()), "recorder process did not subscribe"
+        assert all(p.get_subscription_count() for p in pubs.values()), (
+            "recorder process did not subscribe"
+        )
         n = 100
         for k in range(n):
             t = T0 + k * DT

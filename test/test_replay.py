@@ -8,9 +8,23 @@ import sys
 import numpy as np
 import pytest
 from hawt_analysis.bag_summary import topic_series
-from hawt_analysis.replay import ReplayError, _decode_column, _FixedLayout, _imu_nodding, _joint_value, encode_alarm, replay
+from hawt_analysis.replay import (
+    ReplayError,
+    _decode_column,
+    _FixedLayout,
+    _imu_nodding,
+    _joint_value,
+    encode_alarm,
+    replay,
+)
 from hawt_bag.bag import BagReader, BagWriter
-from hawt_bag.cdr import decode_imu_linear_acceleration, decode_joint_state, encode_float64, encode_imu, encode_joint_state
+from hawt_bag.cdr import (
+    decode_imu_linear_acceleration,
+    decode_joint_state,
+    encode_float64,
+    encode_imu,
+    encode_joint_state,
+)
 from hawt_common.config import load_scenario
 from hawt_fdi_common.alarm import ERROR, OK, WARN, AlarmState
 
@@ -27,8 +41,17 @@ def alarm_cdr(stamp: int, name: str, alarm, counters: dict[str, int]) -> bytes:
 
 @pytest.fixture(scope="module")
 def live_bag(tmp_path_factory):
-    cfg = load_scenario(None, ["duration=40", "faults.gain.start=20", "estimators.kf.enabled=true", "estimators.imm_gain.enabled=true",
-                              "estimators.imm_delay.enabled=true", "seed=4"])
+    cfg = load_scenario(
+        None,
+        [
+            "duration=40",
+            "faults.gain.start=20",
+            "estimators.kf.enabled=true",
+            "estimators.imm_gain.enabled=true",
+            "estimators.imm_delay.enabled=true",
+            "seed=4",
+        ],
+    )
     bag = tmp_path_factory.mktemp("live") / "bag"
     launch(cfg, record=bag, in_process=False)
     return cfg, bag
@@ -44,13 +67,20 @@ def test_replay_equals_live_to_the_last_bit(live_bag, tmp_path):
         assert len(v_live) == 400
         np.testing.assert_array_equal(v_live, v_rep)
         np.testing.assert_array_equal(t_rep, np.arange(400) * 100_000_000)
-        np.testing.assert_array_equal(t_live, np.arange(400) * 100_000_000)  # recorded at the sample's time
+        np.testing.assert_array_equal(
+            t_live, np.arange(400) * 100_000_000
+        )  # recorded at the sample's time
     assert np.all(np.isfinite(v_live))
     # every output message payload byte for byte (the alarms are
     # checked against rclpy's serialization in test_alarm_encoder_equals_rclpy: the live recording
     # can miss the last latched one and carries input counters that depend on the arrival order)
     with BagReader(bag) as live, BagReader(tmp_path / "out") as rep:
-        for topic in ("/wt01/fdi/kf/innovation", "/wt01/fdi/kf/wind_speed_std", "/wt01/fdi/kf/pitch_gain", "/wt01/fdi/kf/wind_speed"):
+        for topic in (
+            "/wt01/fdi/kf/innovation",
+            "/wt01/fdi/kf/wind_speed_std",
+            "/wt01/fdi/kf/pitch_gain",
+            "/wt01/fdi/kf/wind_speed",
+        ):
             a = [d for _, _, _, d in live.messages([topic])]
             b = [d for _, _, _, d in rep.messages([topic])]
             assert len(a) == 400 and a == b, topic
@@ -65,7 +95,11 @@ def test_imm_replay_equals_live_to_the_last_bit(live_bag, tmp_path, kind):
     st = replay(bag, f"imm-{kind}", cfg, tmp_path / "out")
     assert st.samples == 400
     with BagReader(bag) as live, BagReader(tmp_path / "out") as rep:
-        for topic in (f"/wt01/fdi/imm/pitch_{kind}", f"/wt01/fdi/imm/{kind}/wind_speed", f"/wt01/fdi/imm/{kind}/mode_probabilities"):
+        for topic in (
+            f"/wt01/fdi/imm/pitch_{kind}",
+            f"/wt01/fdi/imm/{kind}/wind_speed",
+            f"/wt01/fdi/imm/{kind}/mode_probabilities",
+        ):
             a = [(t, d) for _, _, t, d in live.messages([topic])]
             b = [(t, d) for _, _, t, d in rep.messages([topic])]
             assert len(a) == 400 and a == b, topic
@@ -75,7 +109,9 @@ def _same_diagnostics(a: bytes, b: bytes) -> bool:
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import deserialize_message
 
-    return len(a) == len(b) and deserialize_message(a, DiagnosticArray) == deserialize_message(b, DiagnosticArray)
+    return len(a) == len(b) and deserialize_message(a, DiagnosticArray) == deserialize_message(
+        b, DiagnosticArray
+    )
 
 
 def test_alarm_encoder_equals_rclpy():
@@ -107,11 +143,17 @@ def test_fixed_layout_readers_equal_generic_decoders():
         for data in msgs:
             stamp, names, pos, vel, _e = decode_joint_state(data)
             arr = (pos, vel)[field]
-            ref = arr[names.index("rotor")] if "rotor" in names and len(arr) > names.index("rotor") else float("nan")
+            ref = (
+                arr[names.index("rotor")]
+                if "rotor" in names and len(arr) > names.index("rotor")
+                else float("nan")
+            )
             got = _joint_value(data, "rotor", field, cache)
             assert got[0] == stamp and (got[1] == ref or (np.isnan(ref) and np.isnan(got[1])))
     cache = _FixedLayout(False)
-    imus = [encode_imu(5 * k, "tower", [0.01 * k, 0.2, 0.3], [0.1] * 9) for k in range(4)] + [encode_imu(99, "tower_long", [1.5, 0, 0])]
+    imus = [encode_imu(5 * k, "tower", [0.01 * k, 0.2, 0.3], [0.1] * 9) for k in range(4)] + [
+        encode_imu(99, "tower_long", [1.5, 0, 0])
+    ]
     for data in imus:
         stamp, acc = decode_imu_linear_acceleration(data)
         assert _imu_nodding(data, cache) == (stamp, acc[0])
@@ -126,8 +168,11 @@ def test_missing_topic_and_wrong_type(tmp_path):
     with pytest.raises(ReplayError, match="no topic"):
         replay(tmp_path / "b1", "kf", cfg, tmp_path / "o1")
     with BagWriter(tmp_path / "b2") as w:
-        for name, typ in [("measurements/rotor_speed", "std_msgs/msg/Float64"), ("measurements/tower_acceleration", "sensor_msgs/msg/Imu"),
-                          ("control/pitch_command", "sensor_msgs/msg/JointState")]:
+        for name, typ in [
+            ("measurements/rotor_speed", "std_msgs/msg/Float64"),
+            ("measurements/tower_acceleration", "sensor_msgs/msg/Imu"),
+            ("control/pitch_command", "sensor_msgs/msg/JointState"),
+        ]:
             w.add_topic(f"/wt01/{name}", typ, "stream")
     with pytest.raises(ReplayError, match="expected type sensor_msgs/msg/JointState"):
         replay(tmp_path / "b2", "kf", cfg, tmp_path / "o2")
@@ -137,7 +182,12 @@ def test_cli_on_corrupt_bag_exits_2_without_traceback(tmp_path):
     d = tmp_path / "bad"
     d.mkdir()
     (d / "bad_0.mcap").write_bytes(b"\x89MCAP0\r\n" + b"garbage" * 10)
-    r = subprocess.run([sys.executable, "-m", "hawt_bringup.cli", "replay", str(d), "--estimator", "kf"], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "hawt_bringup.cli", "replay", str(d), "--estimator", "kf"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and "hawt replay:" in r.stderr
 
@@ -160,21 +210,43 @@ def test_column_decoder_equals_per_message_decoding():
         np.testing.assert_array_equal(va, [w[1] for w in want])
     imus = [encode_imu(5 * k, "tower", [0.01 * k, 0.2, 0.3], [0.1] * 9) for k in range(4)]
     cache = _FixedLayout(False)
-    st, va, k, exc = _decode_column(imus + [b"\x00\x01\x00\x00bad"] + imus, lambda d: _imu_nodding(d, cache), cache)
+    st, va, k, exc = _decode_column(
+        imus + [b"\x00\x01\x00\x00bad"] + imus, lambda d: _imu_nodding(d, cache), cache
+    )
     assert k == 4 and exc is not None
-    assert st[:4].tolist() == [5 * j for j in range(4)] and va[:4].tolist() == [0.01 * j for j in range(4)]
+    assert st[:4].tolist() == [5 * j for j in range(4)] and va[:4].tolist() == [
+        0.01 * j for j in range(4)
+    ]
 
 
 def test_bad_message_is_reported_by_number(tmp_path):
     cfg = load_scenario(None)
     with BagWriter(tmp_path / "b") as w:
-        for name, typ in [("measurements/rotor_speed", "sensor_msgs/msg/JointState"), ("measurements/tower_acceleration", "sensor_msgs/msg/Imu"),
-                          ("control/pitch_command", "sensor_msgs/msg/JointState")]:
+        for name, typ in [
+            ("measurements/rotor_speed", "sensor_msgs/msg/JointState"),
+            ("measurements/tower_acceleration", "sensor_msgs/msg/Imu"),
+            ("control/pitch_command", "sensor_msgs/msg/JointState"),
+        ]:
             w.add_topic(f"/wt01/{name}", typ, "stream")
         for k in range(5):
             t = k * 100_000_000
-            w.write("/wt01/measurements/rotor_speed", t, encode_joint_state(t, "", ["rotor"], velocity=[1.0]) if k != 3 else b"\x00\x01\x00\x00xx")
-            w.write("/wt01/measurements/tower_acceleration", t, encode_imu(t, "tower", [0.1, 0.0, 0.0]))
-            w.write("/wt01/control/pitch_command", t, encode_joint_state(t, "", ["pitch"], position=[0.1]))
-    with pytest.raises(ReplayError, match=r"topic '/wt01/measurements/rotor_speed': message 10 is not a valid sensor_msgs/msg/JointState"):
+            w.write(
+                "/wt01/measurements/rotor_speed",
+                t,
+                encode_joint_state(t, "", ["rotor"], velocity=[1.0])
+                if k != 3
+                else b"\x00\x01\x00\x00xx",
+            )
+            w.write(
+                "/wt01/measurements/tower_acceleration", t, encode_imu(t, "tower", [0.1, 0.0, 0.0])
+            )
+            w.write(
+                "/wt01/control/pitch_command",
+                t,
+                encode_joint_state(t, "", ["pitch"], position=[0.1]),
+            )
+    with pytest.raises(
+        ReplayError,
+        match=r"topic '/wt01/measurements/rotor_speed': message 10 is not a valid sensor_msgs/msg/JointState",
+    ):
         replay(tmp_path / "b", "kf", cfg, tmp_path / "o")

@@ -27,14 +27,18 @@ def _trace(n: int = 1000) -> tuple[np.ndarray, np.ndarray]:
 def test_alarm_times_are_rising_edges():
     t, lv = _trace()
     assert np.allclose(stats.alarm_times(t, lv), [10.0, 30.0, 62.3])
-    assert np.allclose(stats.alarm_times([0.0, 0.1], [2, 2]), [0.0])  # ERROR from the start is one alarm
+    assert np.allclose(
+        stats.alarm_times([0.0, 0.1], [2, 2]), [0.0]
+    )  # ERROR from the start is one alarm
     assert stats.alarm_times([], []).size == 0
 
 
 def test_detection_delay_known():
     t, lv = _trace()
     assert stats.detection_delay(t, lv, 60.0) == pytest.approx(2.3)
-    assert stats.detection_delay(t, lv, 60.0, until=62.0) != stats.detection_delay(t, lv, 60.0, until=62.0)  # NaN: missed
+    assert stats.detection_delay(t, lv, 60.0, until=62.0) != stats.detection_delay(
+        t, lv, 60.0, until=62.0
+    )  # NaN: missed
     assert stats.missed(stats.detection_delay(t, np.zeros_like(lv), 60.0))
     assert not stats.missed(2.3)
 
@@ -83,7 +87,14 @@ def test_sweep_reuses_the_detectors_rule():
     sigma = np.ones_like(t)
     sigma[50:53] = 0.75
     sigma[200:] = 0.7
-    res = stats.sweep_detector(t, sigma, lambda tt, s, thr, h: stats.kf_threshold_levels(tt, s, thr, h), [0.8, 0.72], [0.0, 0.5], onset=20.0)
+    res = stats.sweep_detector(
+        t,
+        sigma,
+        lambda tt, s, thr, h: stats.kf_threshold_levels(tt, s, thr, h),
+        [0.8, 0.72],
+        [0.0, 0.5],
+        onset=20.0,
+    )
     assert res["false_alarms"] == [[1, 0], [0, 0]]
     assert res["delay"][0] == [pytest.approx(0.0), pytest.approx(0.5)]
     assert res["delay"][1] == [pytest.approx(0.0), pytest.approx(0.5)]

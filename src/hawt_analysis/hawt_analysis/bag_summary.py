@@ -51,15 +51,25 @@ def bag_summary(bag: str | Path) -> dict[str, Any]:
             counts[topic] = counts.get(topic, 0) + 1
             if topic.endswith("measurements/rotor_speed"):
                 omega.append(decode_joint_state(data)[3][0])
-            elif "/fdi/" in topic and (topic.endswith("/pitch_gain") or topic.endswith("/pitch_delay")):
+            elif "/fdi/" in topic and (
+                topic.endswith("/pitch_gain") or topic.endswith("/pitch_delay")
+            ):
                 final[topic] = (t, decode_float64(data))
             elif topic.endswith("/alarm"):
                 level, kv = decode_diagnostic_level(data)
                 if last_level.get(topic) != level:
                     last_level[topic] = level
                     if level > 0 or topic in last_level:
-                        alarms.append(f"{topic}: {LEVELS.get(level, level)} at t = {t / 1e9:.1f} s"
-                                      f" ({kv.get('fault_type', '')}, estimate {kv.get('estimate', '')}, onset {kv.get('onset_time', '')})")
-    identified = [f"identified: {topic} = {v:.4f} at t = {t / 1e9:.1f} s" for topic, (t, v) in sorted(final.items())]
-    return {"counts": dict(sorted(counts.items())), "rotor_speed": (min(omega), max(omega)) if omega else None,
-            "alarms": alarms + identified}
+                        alarms.append(
+                            f"{topic}: {LEVELS.get(level, level)} at t = {t / 1e9:.1f} s"
+                            f" ({kv.get('fault_type', '')}, estimate {kv.get('estimate', '')}, onset {kv.get('onset_time', '')})"
+                        )
+    identified = [
+        f"identified: {topic} = {v:.4f} at t = {t / 1e9:.1f} s"
+        for topic, (t, v) in sorted(final.items())
+    ]
+    return {
+        "counts": dict(sorted(counts.items())),
+        "rotor_speed": (min(omega), max(omega)) if omega else None,
+        "alarms": alarms + identified,
+    }

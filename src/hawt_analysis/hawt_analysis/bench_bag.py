@@ -32,7 +32,9 @@ def _bench_mcap_library(path: Path, topics, payloads, compression: str | None) -
         w.start(profile="ros2", library="bench")
         ids = []
         for name, msgtype in topics:
-            sid = w.register_schema(name=msgtype, encoding="ros2msg", data=message_definition(msgtype)[0].encode())
+            sid = w.register_schema(
+                name=msgtype, encoding="ros2msg", data=message_definition(msgtype)[0].encode()
+            )
             ids.append(w.register_channel(topic=name, message_encoding="cdr", schema_id=sid))
         for t, *datas in payloads:
             for cid, d in zip(ids, datas):
@@ -49,11 +51,22 @@ def _bench_mcap_library(path: Path, topics, payloads, compression: str | None) -
 def bench_bag(n: int = 20000, compression: str | None = "zstd") -> dict:
     """Messages/s: bag write and read (n samples x 3 topics), cdr.py vs rosbags encode/decode."""
     out: dict[str, float] = {}
-    topics = [("/clock", "rosgraph_msgs/msg/Clock"), ("/wt01/measurements/rotor_speed", JS), ("/wt01/truth/wind_speed", "std_msgs/msg/Float64")]
+    topics = [
+        ("/clock", "rosgraph_msgs/msg/Clock"),
+        ("/wt01/measurements/rotor_speed", JS),
+        ("/wt01/truth/wind_speed", "std_msgs/msg/Float64"),
+    ]
     payloads = []
     for k in range(n):
         t = 1_000_000_000 + k * 10_000_000
-        payloads.append((t, cdr.encode_clock(t), cdr.encode_joint_state(t, "", ["rotor"], (), (1.0 + k * 1e-3,), ()), cdr.encode_float64(8.0)))
+        payloads.append(
+            (
+                t,
+                cdr.encode_clock(t),
+                cdr.encode_joint_state(t, "", ["rotor"], (), (1.0 + k * 1e-3,), ()),
+                cdr.encode_float64(8.0),
+            )
+        )
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "bench"
         t0 = time.perf_counter()
@@ -90,7 +103,9 @@ def bench_bag(n: int = 20000, compression: str | None = "zstd") -> dict:
         store = _typestore()
         T = store.types
         msg = T[JS](
-            header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=1), frame_id=""),
+            header=T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=1), frame_id=""
+            ),
             name=["rotor"],
             position=np.zeros(0),
             velocity=np.ones(1),

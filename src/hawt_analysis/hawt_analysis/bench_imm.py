@@ -26,7 +26,9 @@ def filterpy_imm(models, Pi: np.ndarray, mu0: np.ndarray, P0: np.ndarray):
         u_meas = 0.0
 
         def update(self, z, R=None, H=None):
-            return super().update(np.asarray(z, dtype=float).reshape(-1, 1) - self.D * self.u_meas, R, H)
+            return super().update(
+                np.asarray(z, dtype=float).reshape(-1, 1) - self.D * self.u_meas, R, H
+            )
 
     filters = []
     for m in models:
@@ -46,7 +48,9 @@ def _inputs(n_steps: int, m: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray
     return u, y
 
 
-def bench_imm(n_steps: int = 5000, cfg: dict[str, Any] | None = None, pi11: float = 0.999) -> dict[str, Any]:
+def bench_imm(
+    n_steps: int = 5000, cfg: dict[str, Any] | None = None, pi11: float = 0.999
+) -> dict[str, Any]:
     """Microseconds per IMM cycle (predict + update) for 2 and 3 modes, ours and filterpy's.
 
     Ours runs :meth:`IMM.cycle`, the estimator's path for a sample with every row valid (for two

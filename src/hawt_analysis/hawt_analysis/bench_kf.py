@@ -14,7 +14,9 @@ from hawt_fdi_kf.kalman import AugmentedKalman
 def _inputs(n_steps: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     u = 0.02 * rng.standard_normal(n_steps)
-    y = np.column_stack([0.006 * rng.standard_normal(n_steps), 0.011 * rng.standard_normal(n_steps)])
+    y = np.column_stack(
+        [0.006 * rng.standard_normal(n_steps), 0.011 * rng.standard_normal(n_steps)]
+    )
     return u, y
 
 
@@ -46,7 +48,9 @@ def _interleaved_median_block_us(steps, n_steps: int, block: int) -> list[float]
     return [float(np.median(t) * 1e6) for t in times]
 
 
-def bench_filter(n_steps: int = 20000, block: int = 100, cfg: dict[str, Any] | None = None) -> dict[str, float]:
+def bench_filter(
+    n_steps: int = 20000, block: int = 100, cfg: dict[str, Any] | None = None
+) -> dict[str, float]:
     """Median microseconds per step (over blocks of ``block`` steps) of our filter and filterpy's,
     both on the 12-state wind_sigma MIMO model with A(k), C(k) rebuilt every step from u(k) and the
     same inputs, run in alternating blocks (see :func:`_interleaved_median_block_us`)."""
@@ -54,7 +58,14 @@ def bench_filter(n_steps: int = 20000, block: int = 100, cfg: dict[str, Any] | N
 
     cfg = cfg or load_scenario(None)
     kf = cfg["estimators"]["kf"]
-    model = augment(pieces_for(cfg).series_d, "mimo", kf["Q_vw"], kf["R_scale"] * r_smn(cfg, "mimo"), with_sigma=True, Psi=kf["Psi"])
+    model = augment(
+        pieces_for(cfg).series_d,
+        "mimo",
+        kf["Q_vw"],
+        kf["R_scale"] * r_smn(cfg, "mimo"),
+        with_sigma=True,
+        Psi=kf["Psi"],
+    )
     n = model.n
     P0 = np.diag([kf["P0_x"]] * model.n_plant + [kf["P0_vw"], kf["P0_sigma"]])
     x0 = np.zeros(n)

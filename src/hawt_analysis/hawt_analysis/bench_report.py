@@ -11,26 +11,109 @@ REPO = Path(__file__).resolve().parents[3]
 
 ROWS = [
     ("sim", "offline_steps_per_s", "offline closed loop", "steps/s", None),
-    ("sim", "ros_processes_steps_per_s", "ROS graph, one process per node, fast", "steps/s", ">= 500"),
+    (
+        "sim",
+        "ros_processes_steps_per_s",
+        "ROS graph, one process per node, fast",
+        "steps/s",
+        ">= 500",
+    ),
     ("sim", "ros_in_process_steps_per_s", "ROS graph, one process, fast", "steps/s", ">= 500"),
     ("sim", "recorder_processes_messages_per_s", "recorder (processes)", "messages/s", None),
-    ("live", "graph_fast/loop_steps_per_s", "all nodes + recorder, fast (processes)", "steps/s", None),
-    ("live", "latency_realtime/fdi~1kf~1pitch_gain/p50_ms", "latency rotor speed -> KF output, p50", "ms", None),
-    ("live", "latency_realtime/fdi~1kf~1pitch_gain/p99_ms", "latency rotor speed (through the control loop) -> KF output, p99", "ms", "< 10"),
-    ("live", "latency_realtime/fdi~1imm~1gain~1mode_probabilities/p99_ms", "latency rotor speed -> IMM gain output, p99", "ms", "< 10"),
-    ("live", "latency_realtime/fdi~1imm~1delay~1mode_probabilities/p99_ms", "latency rotor speed -> IMM delay output, p99", "ms", "< 10"),
-    ("live", "latency_realtime_events/fdi~1kf~1pitch_gain/p99_ms", "same, HAWT_EXECUTOR=events: rotor speed -> KF output, p99", "ms", "< 10"),
-    ("live", "latency_realtime_events/fdi~1imm~1gain~1mode_probabilities/p99_ms", "same, HAWT_EXECUTOR=events: -> IMM gain output, p99", "ms", "< 10"),
-    ("live", "latency_realtime_events/fdi~1imm~1delay~1mode_probabilities/p99_ms", "same, HAWT_EXECUTOR=events: -> IMM delay output, p99", "ms", "< 10"),
-    ("live", "latency_realtime/fdi~1kf~1pitch_gain (from tower_acceleration)/p99_ms", "latency last measurement of the sample -> KF output, p99", "ms", "< 10"),
-    ("live", "latency_realtime/fdi~1imm~1gain~1mode_probabilities (from tower_acceleration)/p99_ms",
-     "latency last measurement of the sample -> IMM gain output, p99", "ms", "< 10"),
+    (
+        "live",
+        "graph_fast/loop_steps_per_s",
+        "all nodes + recorder, fast (processes)",
+        "steps/s",
+        None,
+    ),
+    (
+        "live",
+        "latency_realtime/fdi~1kf~1pitch_gain/p50_ms",
+        "latency rotor speed -> KF output, p50",
+        "ms",
+        None,
+    ),
+    (
+        "live",
+        "latency_realtime/fdi~1kf~1pitch_gain/p99_ms",
+        "latency rotor speed (through the control loop) -> KF output, p99",
+        "ms",
+        "< 10",
+    ),
+    (
+        "live",
+        "latency_realtime/fdi~1imm~1gain~1mode_probabilities/p99_ms",
+        "latency rotor speed -> IMM gain output, p99",
+        "ms",
+        "< 10",
+    ),
+    (
+        "live",
+        "latency_realtime/fdi~1imm~1delay~1mode_probabilities/p99_ms",
+        "latency rotor speed -> IMM delay output, p99",
+        "ms",
+        "< 10",
+    ),
+    (
+        "live",
+        "latency_realtime_events/fdi~1kf~1pitch_gain/p99_ms",
+        "same, HAWT_EXECUTOR=events: rotor speed -> KF output, p99",
+        "ms",
+        "< 10",
+    ),
+    (
+        "live",
+        "latency_realtime_events/fdi~1imm~1gain~1mode_probabilities/p99_ms",
+        "same, HAWT_EXECUTOR=events: -> IMM gain output, p99",
+        "ms",
+        "< 10",
+    ),
+    (
+        "live",
+        "latency_realtime_events/fdi~1imm~1delay~1mode_probabilities/p99_ms",
+        "same, HAWT_EXECUTOR=events: -> IMM delay output, p99",
+        "ms",
+        "< 10",
+    ),
+    (
+        "live",
+        "latency_realtime/fdi~1kf~1pitch_gain (from tower_acceleration)/p99_ms",
+        "latency last measurement of the sample -> KF output, p99",
+        "ms",
+        "< 10",
+    ),
+    (
+        "live",
+        "latency_realtime/fdi~1imm~1gain~1mode_probabilities (from tower_acceleration)/p99_ms",
+        "latency last measurement of the sample -> IMM gain output, p99",
+        "ms",
+        "< 10",
+    ),
     ("bag", "bag_write_msgs_per_s", "bag writer (bag.py)", "messages/s", None),
-    ("bag", "mcap_library_write_msgs_per_s", "mcap library writer, same messages", "messages/s", None),
+    (
+        "bag",
+        "mcap_library_write_msgs_per_s",
+        "mcap library writer, same messages",
+        "messages/s",
+        None,
+    ),
     ("bag", "bag_read_msgs_per_s", "bag reader (bag.py)", "messages/s", None),
-    ("bag", "mcap_library_read_msgs_per_s", "mcap library reader, same messages", "messages/s", None),
+    (
+        "bag",
+        "mcap_library_read_msgs_per_s",
+        "mcap library reader, same messages",
+        "messages/s",
+        None,
+    ),
     ("bag", "cdr_encode_joint_state_per_s", "JointState encode, cdr.py", "messages/s", None),
-    ("bag", "rosbags_serialize_joint_state_per_s", "JointState encode, rosbags", "messages/s", None),
+    (
+        "bag",
+        "rosbags_serialize_joint_state_per_s",
+        "JointState encode, rosbags",
+        "messages/s",
+        None,
+    ),
     ("kf", "filter/us_per_step_ours", "KF step, ours", "µs", None),
     ("kf", "filter/us_per_step_filterpy", "KF step, filterpy, same model", "µs", None),
     ("kf", "filter/speedup", "KF speed-up vs filterpy", "×", ">= 3"),
@@ -39,11 +122,19 @@ ROWS = [
     ("imm", "imm/2_modes/speedup", "IMM speed-up vs filterpy, 2 modes", "×", ">= 3"),
     ("imm", "imm/3_modes/speedup", "IMM speed-up vs filterpy, 3 modes", "×", ">= 3"),
     ("imm", "replay_samples_per_s", "IMM gain replay bag -> bag", "samples/s", ">= 10000"),
-    ("imm", "delay_replay_samples_per_s", "IMM delay replay bag -> bag (2 modes)", "samples/s", ">= 10000"),
+    (
+        "imm",
+        "delay_replay_samples_per_s",
+        "IMM delay replay bag -> bag (2 modes)",
+        "samples/s",
+        ">= 10000",
+    ),
 ]
 
 
-def write_report(results: Path = REPO / "bench" / "results", out: Path = REPO / "docs" / "benchmarks.md") -> Path:
+def write_report(
+    results: Path = REPO / "bench" / "results", out: Path = REPO / "docs" / "benchmarks.md"
+) -> Path:
     data = {p.stem: json.loads(p.read_text()) for p in sorted(results.glob("*.json"))}
     machine = next((d["machine"] for d in data.values() if "machine" in d), {})
     lines = [

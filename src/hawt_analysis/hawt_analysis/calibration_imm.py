@@ -37,8 +37,14 @@ def llr_series(cfg: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     imm, nominal, faulty = est.imm, est.nominal, 1 - est.nominal
     out = np.zeros(len(run.stamps_ns))
     level = np.zeros(len(run.stamps_ns), np.int8)
-    for k, (s, r, a, c) in enumerate(zip(run.stamps_ns.tolist(), run["rotor_speed"].tolist(), run["acc_nodding"].tolist(),
-                                         run["pitch_command"].tolist())):
+    for k, (s, r, a, c) in enumerate(
+        zip(
+            run.stamps_ns.tolist(),
+            run["rotor_speed"].tolist(),
+            run["acc_nodding"].tolist(),
+            run["pitch_command"].tolist(),
+        )
+    ):
         _, alarm, updated = est.advance(s, r, a, c)
         level[k] = alarm.level
         if updated:
@@ -58,19 +64,50 @@ def cusum_alarms(l: np.ndarray, h: float, start: int = 0) -> list[int]:
     return alarms
 
 
-def calibrate(hours: float = 20.0, fault_runs: int = 20, warmup_s: float = 30.0, scenario: Path | None = DEFAULT_SCENARIO) -> dict[str, Any]:
+def calibrate(
+    hours: float = 20.0,
+    fault_runs: int = 20,
+    warmup_s: float = 30.0,
+    scenario: Path | None = DEFAULT_SCENARIO,
+) -> dict[str, Any]:
     """False alarms per hour and fault delays (sigma 1 -> 2/3 at 150 s) per threshold."""
-    scenario = scenario if scenario is not None and Path(scenario).exists() else None  # installed: the built-in defaults
+    scenario = (
+        scenario if scenario is not None and Path(scenario).exists() else None
+    )  # installed: the built-in defaults
     base = ["faults.delay.kind=none"]
     free_runs = max(1, int(np.ceil(hours)))
-    runs = [llr_series(load_scenario(scenario, base + [f"duration={3600.0 + warmup_s}", "faults.gain.kind=none"], seed=1000 + i))
-            for i in range(free_runs)]
+    runs = [
+        llr_series(
+            load_scenario(
+                scenario,
+                base + [f"duration={3600.0 + warmup_s}", "faults.gain.kind=none"],
+                seed=1000 + i,
+            )
+        )
+        for i in range(free_runs)
+    ]
     free = [x for x, _ in runs]
-    warn_entries = sum(int(np.count_nonzero((lv[1:] == WARN) & (lv[:-1] == OK))) for _, lv in runs)  # the configured detector's
+    warn_entries = sum(
+        int(np.count_nonzero((lv[1:] == WARN) & (lv[:-1] == OK))) for _, lv in runs
+    )  # the configured detector's
     w = int(round(warmup_s / 0.1))
     free_h = sum(len(x) - w for x in free) * 0.1 / 3600.0
-    faults = [llr_series(load_scenario(scenario, base + ["duration=200", "faults.gain.kind=abrupt", "faults.gain.start=150",
-                                                       "faults.gain.value=0.6666666666666666"], seed=1 + i))[0] for i in range(fault_runs)]
+    faults = [
+        llr_series(
+            load_scenario(
+                scenario,
+                base
+                + [
+                    "duration=200",
+                    "faults.gain.kind=abrupt",
+                    "faults.gain.start=150",
+                    "faults.gain.value=0.6666666666666666",
+                ],
+                seed=1 + i,
+            )
+        )[0]
+        for i in range(fault_runs)
+    ]
     k0 = 1500
     rows = []
     for h in THRESHOLDS:
@@ -79,26 +116,46 @@ def calibrate(hours: float = 20.0, fault_runs: int = 20, warmup_s: float = 30.0,
         for x in faults:
             post = [a for a in cusum_alarms(x, h, w) if a >= k0]
             delays.append((post[0] - k0) * 0.1 if post else float("inf"))
-        rows.append({"h": h, "false_alarms": n_fa, "per_hour": n_fa / free_h, "median_delay_s": float(np.median(delays)),
-                     "p90_delay_s": float(np.percentile(delays, 90))})
+        rows.append(
+            {
+                "h": h,
+                "false_alarms": n_fa,
+                "per_hour": n_fa / free_h,
+                "median_delay_s": float(np.median(delays)),
+                "p90_delay_s": float(np.percentile(delays, 90)),
+            }
+        )
     post = np.concatenate([x[k0:] for x in faults])
     pre = np.concatenate([x[w:] for x in free])
-    return {"fault_free_hours": free_h, "fault_runs": fault_runs, "mean_l_fault_free": float(pre.mean()), "std_l_fault_free": float(pre.std()),
-            "mean_l_after_fault": float(post.mean()), "warn_entries": warn_entries, "rows": rows}
+    return {
+        "fault_free_hours": free_h,
+        "fault_runs": fault_runs,
+        "mean_l_fault_free": float(pre.mean()),
+        "std_l_fault_free": float(pre.std()),
+        "mean_l_after_fault": float(post.mean()),
+        "warn_entries": warn_entries,
+        "rows": rows,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:  # pragma: no cover - manual entry point
-    p = argparse.ArgumentParser(prog="python -m hawt_analysis.calibration_imm", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m hawt_analysis.calibration_imm", description=__doc__.split("\n\n")[0]
+    )
     p.add_argument("--hours", type=float, default=20.0, help="fault-free hours (one-hour runs)")
     p.add_argument("--fault-runs", type=int, default=20)
     a = p.parse_args(argv)
     res = calibrate(a.hours, a.fault_runs)
-    print(f"fault-free {res['fault_free_hours']:.1f} h: mean l {res['mean_l_fault_free']:.3f}, std {res['std_l_fault_free']:.3f}; "
-          f"after the fault ({res['fault_runs']} runs): mean l {res['mean_l_after_fault']:.3f} per sample; "
-          f"the configured detector entered WARN {res['warn_entries']} times fault-free")
+    print(
+        f"fault-free {res['fault_free_hours']:.1f} h: mean l {res['mean_l_fault_free']:.3f}, std {res['std_l_fault_free']:.3f}; "
+        f"after the fault ({res['fault_runs']} runs): mean l {res['mean_l_after_fault']:.3f} per sample; "
+        f"the configured detector entered WARN {res['warn_entries']} times fault-free"
+    )
     print("| h | false alarms | per hour | median delay s | p90 delay s |\n|---|---|---|---|---|")
     for r in res["rows"]:
-        print(f"| {r['h']:g} | {r['false_alarms']} | {r['per_hour']:.3f} | {r['median_delay_s']:.2f} | {r['p90_delay_s']:.2f} |")
+        print(
+            f"| {r['h']:g} | {r['false_alarms']} | {r['per_hour']:.3f} | {r['median_delay_s']:.2f} | {r['p90_delay_s']:.2f} |"
+        )
     return 0
 
 

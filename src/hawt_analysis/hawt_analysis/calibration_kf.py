@@ -25,7 +25,9 @@ from typing import Any
 import numpy as np
 
 
-def _pieces(sigma_hat: np.ndarray, z: np.ndarray, nominal: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _pieces(
+    sigma_hat: np.ndarray, z: np.ndarray, nominal: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     s = np.asarray(sigma_hat, dtype=float)
     zz = np.asarray(z, dtype=float)
     dsg = np.diff(s)
@@ -36,7 +38,12 @@ def _pieces(sigma_hat: np.ndarray, z: np.ndarray, nominal: float) -> tuple[np.nd
     return x, zk[ok], sv
 
 
-def calibrate(traces: Iterable[tuple[Sequence[float], Sequence[float]]], Ts: float = 0.1, burn_s: float = 30.0, nominal: float = 1.0) -> dict[str, float]:
+def calibrate(
+    traces: Iterable[tuple[Sequence[float], Sequence[float]]],
+    Ts: float = 0.1,
+    burn_s: float = 30.0,
+    nominal: float = 1.0,
+) -> dict[str, float]:
     """Statistics for :class:`GainCusumDetector` from fault-free (sigma_hat, z) traces (one pair per
     run, sample time ``Ts``; the first ``burn_s`` s of each are skipped)."""
     n0 = int(round(burn_s / Ts))
@@ -79,7 +86,11 @@ def fault_free_config(cfg: dict[str, Any], hours_per_run: float = 1.0) -> dict[s
 
 
 def calibrate_from_simulation(
-    cfg: dict[str, Any] | None = None, seeds: Sequence[int] = tuple(range(100, 110)), hours_per_run: float = 1.0, burn_s: float = 30.0, processes: int = 1
+    cfg: dict[str, Any] | None = None,
+    seeds: Sequence[int] = tuple(range(100, 110)),
+    hours_per_run: float = 1.0,
+    burn_s: float = 30.0,
+    processes: int = 1,
 ) -> dict[str, float]:
     """Run fault-free closed-loop simulations of ``cfg`` (default scenario if None) for each seed,
     pass them through the KF estimator and return :func:`calibrate` of the traces."""

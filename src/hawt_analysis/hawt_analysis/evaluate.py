@@ -30,7 +30,12 @@ from hawt_analysis import stats
 REPO = Path(__file__).resolve().parents[3]
 DEFAULT_OUT = REPO / "docs" / "evaluation"
 ESTIMATORS = ("kf", "imm_gain", "imm_delay")
-COST = {"sim": 0.7, "kf": 1.0, "imm_gain": 2.0, "imm_delay": 2.0}  # relative cost per step (for the ETA)
+COST = {
+    "sim": 0.7,
+    "kf": 1.0,
+    "imm_gain": 2.0,
+    "imm_delay": 2.0,
+}  # relative cost per step (for the ETA)
 
 
 class CampaignError(ValueError):
@@ -46,8 +51,14 @@ def load_campaign(path: str | Path) -> dict[str, Any]:
         raise CampaignError(f"campaign {str(p)!r}: cannot read: {exc.strerror}") from None
     except yaml.YAMLError as exc:
         raise CampaignError(f"campaign {str(p)!r}: not valid YAML: {exc}") from None
-    if not isinstance(data, dict) or not isinstance(data.get("scenarios"), dict) or not data["scenarios"]:
-        raise CampaignError(f"campaign {str(p)!r}: expected a mapping with a non-empty 'scenarios' mapping")
+    if (
+        not isinstance(data, dict)
+        or not isinstance(data.get("scenarios"), dict)
+        or not data["scenarios"]
+    ):
+        raise CampaignError(
+            f"campaign {str(p)!r}: expected a mapping with a non-empty 'scenarios' mapping"
+        )
     base = data.get("base")
     data["base_path"] = str((p.parent / base).resolve()) if base else None
     # snapshot of the base scenario: every job uses the same configuration even if the file is
@@ -66,10 +77,14 @@ def load_campaign(path: str | Path) -> dict[str, Any]:
             raise CampaignError(f"scenarios.{name}: expected a mapping")
         bad = [e for e in sc.get("estimators", []) if e not in ESTIMATORS]
         if bad or not sc.get("estimators"):
-            raise CampaignError(f"scenarios.{name}.estimators: expected a non-empty list of {list(ESTIMATORS)}, found {sc.get('estimators')!r}")
+            raise CampaignError(
+                f"scenarios.{name}.estimators: expected a non-empty list of {list(ESTIMATORS)}, found {sc.get('estimators')!r}"
+            )
         for v in sc.get("variants", list(data["variants"])):
             if v not in data["variants"]:
-                raise CampaignError(f"scenarios.{name}.variants: unknown variant {v!r}; expected one of {sorted(data['variants'])}")
+                raise CampaignError(
+                    f"scenarios.{name}.variants: unknown variant {v!r}; expected one of {sorted(data['variants'])}"
+                )
     return data
 
 
@@ -108,12 +123,24 @@ def plan(campaign: dict[str, Any]) -> list[dict[str, Any]]:
                 dur = min(dur, float(var["max_duration"]))
             seeds = _seeds(sc.get("seeds", var.get("seeds", campaign["seeds"])))
             for i, seed in enumerate(seeds):
-                jobs.append({
-                    "scenario": name, "variant": vname, "seed": seed, "representative": i == 0,
-                    "base_data": campaign["base_data"], "overrides": [*sc.get("overrides", []), *var.get("overrides", []), f"duration={dur}"],
-                    "estimators": list(sc["estimators"]), "warmup": float(campaign["warmup"]), "sweep": campaign["sweep"],
-                    "cost": dur * (COST["sim"] + sum(COST[e] for e in sc["estimators"])),
-                })
+                jobs.append(
+                    {
+                        "scenario": name,
+                        "variant": vname,
+                        "seed": seed,
+                        "representative": i == 0,
+                        "base_data": campaign["base_data"],
+                        "overrides": [
+                            *sc.get("overrides", []),
+                            *var.get("overrides", []),
+                            f"duration={dur}",
+                        ],
+                        "estimators": list(sc["estimators"]),
+                        "warmup": float(campaign["warmup"]),
+                        "sweep": campaign["sweep"],
+                        "cost": dur * (COST["sim"] + sum(COST[e] for e in sc["estimators"])),
+                    }
+                )
     return jobs
 
 
@@ -125,7 +152,14 @@ def _fault_of(cfg: dict[str, Any]) -> dict[str, Any] | None:
     for param, sched in (("gain", gain_schedule(cfg)), ("delay", delay_schedule(cfg))):
         if sched.kind != "none":
             end = sched.end if sched.kind == "intermittent" and sched.period is None else None
-            return {"param": param, "kind": sched.kind, "start": sched.start, "end": end, "value": sched.value, "nominal": sched.nominal}
+            return {
+                "param": param,
+                "kind": sched.kind,
+                "start": sched.start,
+                "end": end,
+                "value": sched.value,
+                "nominal": sched.nominal,
+            }
     return None
 
 
@@ -133,7 +167,11 @@ def _run_estimator(name: str, cfg: dict[str, Any], run: Any) -> dict[str, np.nda
     from hawt_fdi_common.estimator import Sample
     from hawt_fdi_kf.estimator import KFEstimator
 
-    rs, acc, cmd = run["rotor_speed"].tolist(), run["acc_nodding"].tolist(), run["pitch_command"].tolist()
+    rs, acc, cmd = (
+        run["rotor_speed"].tolist(),
+        run["acc_nodding"].tolist(),
+        run["pitch_command"].tolist(),
+    )
     stamps = run.stamps_ns.tolist()
     n = len(stamps)
     level = np.empty(n, dtype=np.int8)
@@ -166,9 +204,17 @@ def _run_estimator(name: str, cfg: dict[str, Any], run: Any) -> dict[str, np.nda
             named[k] = imm.alarm_mode
     most = np.argmax(probs, axis=1)
     return {
-        "level": level, "estimate": est, "stat": 1.0 - probs[:, imm.nominal], "wind": wind, "probs": probs,
-        "mode_values": np.array(imm.values, dtype=float), "mode_names": list(imm.mode_names), "most_likely": most, "named": named,
-        "clear": imm.threshold_clear, "nominal": imm.nominal,
+        "level": level,
+        "estimate": est,
+        "stat": 1.0 - probs[:, imm.nominal],
+        "wind": wind,
+        "probs": probs,
+        "mode_values": np.array(imm.values, dtype=float),
+        "mode_names": list(imm.mode_names),
+        "most_likely": most,
+        "named": named,
+        "clear": imm.threshold_clear,
+        "nominal": imm.nominal,
     }
 
 
@@ -198,11 +244,21 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
     warm = job["warmup"]
     wsel = t >= warm - 1e-9
     out: dict[str, Any] = {k: job[k] for k in ("scenario", "variant", "seed")}
-    out.update(duration=float(cfg["duration"]), fault=fault, noise=bool(cfg["noise"]["enabled"]), estimators={})
+    out.update(
+        duration=float(cfg["duration"]),
+        fault=fault,
+        noise=bool(cfg["noise"]["enabled"]),
+        estimators={},
+    )
     traces: dict[str, Any] = {}
     if job["representative"]:
-        traces = {"t": _decimate(t), "pitch_gain": _decimate(run["pitch_gain"]), "pitch_delay": _decimate(run["pitch_delay"]),
-                  "wind_speed": _decimate(run["wind_speed"]), "estimators": {}}
+        traces = {
+            "t": _decimate(t),
+            "pitch_gain": _decimate(run["pitch_gain"]),
+            "pitch_delay": _decimate(run["pitch_delay"]),
+            "wind_speed": _decimate(run["wind_speed"]),
+            "estimators": {},
+        }
     for name in job["estimators"]:
         tr = _run_estimator(name, cfg, run)
         lv = tr["level"]
@@ -212,7 +268,9 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
             "alarm_times": [float(a) for a in stats.alarm_times(t, lv)],
             "vaf_wind": stats.vaf(run["wind_speed"][wsel], tr["wind"][wsel]),
         }
-        relevant = fault is not None and (name == "kf" and fault["param"] == "gain" or name == f"imm_{fault['param']}")
+        relevant = fault is not None and (
+            name == "kf" and fault["param"] == "gain" or name == f"imm_{fault['param']}"
+        )
         if fault is not None:
             d = stats.detection_delay(t, lv, onset)
             m["delay"] = d
@@ -220,13 +278,23 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
             truth = run["pitch_gain"] if fault["param"] == "gain" else run["pitch_delay"]
             m["relevant"] = relevant
             if relevant:
-                m["id_error"] = stats.identification_error(t, tr["estimate"], truth, onset + d if math.isfinite(d) else math.nan, fault["end"])
-                if fault["end"] is not None and math.isfinite(d) and onset + d < fault["end"]:  # detected while the fault was on
+                m["id_error"] = stats.identification_error(
+                    t,
+                    tr["estimate"],
+                    truth,
+                    onset + d if math.isfinite(d) else math.nan,
+                    fault["end"],
+                )
+                if (
+                    fault["end"] is not None and math.isfinite(d) and onset + d < fault["end"]
+                ):  # detected while the fault was on
                     m["clear_time"] = stats.clear_time(t, lv, fault["end"])
                 if "probs" in tr:
                     vals = tr["mode_values"]
                     dist = np.abs(vals - fault["value"])
-                    dist[tr["nominal"]] += 1e-9  # a value half-way between modes belongs to the faulty one
+                    dist[tr["nominal"]] += (
+                        1e-9  # a value half-way between modes belongs to the faulty one
+                    )
                     true_mode = int(np.argmin(dist))
                     m["true_mode"] = tr["mode_names"][true_mode]
                     if math.isfinite(d):
@@ -236,15 +304,32 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
                         sel = t >= onset + d - 1e-9
                         if fault["end"] is not None:
                             sel &= t < fault["end"]
-                        m["mode_correct_fraction"] = float(np.mean(tr["most_likely"][sel] == true_mode)) if np.any(sel) else math.nan
+                        m["mode_correct_fraction"] = (
+                            float(np.mean(tr["most_likely"][sel] == true_mode))
+                            if np.any(sel)
+                            else math.nan
+                        )
         grid_name = "kf" if name == "kf" else "imm"
         grid = job["sweep"].get(grid_name)
         if grid:
-            m["sweep"] = stats.sweep_detector(t, tr["stat"], _levels_fn(name, tr, Ts), grid["thresholds"], grid["holds"], onset, warm)
+            m["sweep"] = stats.sweep_detector(
+                t,
+                tr["stat"],
+                _levels_fn(name, tr, Ts),
+                grid["thresholds"],
+                grid["holds"],
+                onset,
+                warm,
+            )
         out["estimators"][name] = m
         if job["representative"]:
-            e = {"estimate": _decimate(tr["estimate"]), "level": _decimate(tr["level"]), "stat": _decimate(tr["stat"]),
-                 "wind": _decimate(tr["wind"]), "alarm_times": m["alarm_times"]}
+            e = {
+                "estimate": _decimate(tr["estimate"]),
+                "level": _decimate(tr["level"]),
+                "stat": _decimate(tr["stat"]),
+                "wind": _decimate(tr["wind"]),
+                "alarm_times": m["alarm_times"],
+            }
             if "probs" in tr:
                 e["probs"] = _decimate(tr["probs"])
                 e["mode_names"] = tr["mode_names"]
@@ -288,7 +373,9 @@ class Progress:
         self.stream.flush()
 
 
-def run_campaign(campaign: dict[str, Any], jobs: int | None = None, progress: bool = True) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+def run_campaign(
+    campaign: dict[str, Any], jobs: int | None = None, progress: bool = True
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Run every job (in a pool of ``jobs`` processes; 1: in this process). -> (results, traces)."""
     todo = sorted(plan(campaign), key=lambda j: -j["cost"])  # longest first: better load balance
     n = jobs or os.cpu_count() or 1
@@ -308,7 +395,9 @@ def run_campaign(campaign: dict[str, Any], jobs: int | None = None, progress: bo
     else:
         import multiprocessing as mp
 
-        with mp.get_context("fork" if sys.platform.startswith("linux") else None).Pool(min(n, len(todo))) as pool:
+        with mp.get_context("fork" if sys.platform.startswith("linux") else None).Pool(
+            min(n, len(todo))
+        ) as pool:
             for idx, res in pool.imap_unordered(_indexed, list(enumerate(todo))):
                 take(todo[idx], res)
     results.sort(key=lambda r: (r["scenario"], r["variant"], r["seed"]))
@@ -346,15 +435,23 @@ def aggregate(campaign: dict[str, Any], results: list[dict[str, Any]]) -> dict[s
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for r in results:
         for name, m in r["estimators"].items():
-            groups.setdefault((r["scenario"], r["variant"], name), []).append({**m, "seed": r["seed"], "fault": r["fault"], "duration": r["duration"]})
+            groups.setdefault((r["scenario"], r["variant"], name), []).append(
+                {**m, "seed": r["seed"], "fault": r["fault"], "duration": r["duration"]}
+            )
     table = []
     for (sc, var, name), ms in sorted(groups.items()):
         row: dict[str, Any] = {
-            "scenario": sc, "variant": var, "estimator": name, "runs": len(ms),
-            "false_alarms": int(sum(m["false_alarms"] for m in ms)), "fault_free_hours": float(sum(m["fault_free_hours"] for m in ms)),
+            "scenario": sc,
+            "variant": var,
+            "estimator": name,
+            "runs": len(ms),
+            "false_alarms": int(sum(m["false_alarms"] for m in ms)),
+            "fault_free_hours": float(sum(m["fault_free_hours"] for m in ms)),
             "vaf_wind": stats.summarize([m["vaf_wind"] for m in ms]),
         }
-        row["false_alarms_per_hour"] = stats.false_alarms_per_hour(row["false_alarms"], row["fault_free_hours"])
+        row["false_alarms_per_hour"] = stats.false_alarms_per_hour(
+            row["false_alarms"], row["fault_free_hours"]
+        )
         if ms[0]["fault"] is not None:
             delays = [m["delay"] for m in ms]
             row["relevant"] = bool(ms[0].get("relevant"))
@@ -365,12 +462,22 @@ def aggregate(campaign: dict[str, Any], results: list[dict[str, Any]]) -> dict[s
             if row["relevant"]:
                 row["id_error"] = stats.summarize([m.get("id_error", math.nan) for m in ms])
                 if ms[0]["fault"].get("end") is not None:
-                    row["clear_time"] = stats.summarize([m["clear_time"] for m in ms if "clear_time" in m])
-                    row["never_cleared"] = int(sum(1 for m in ms if "clear_time" in m and not math.isfinite(m["clear_time"])))
+                    row["clear_time"] = stats.summarize(
+                        [m["clear_time"] for m in ms if "clear_time" in m]
+                    )
+                    row["never_cleared"] = int(
+                        sum(
+                            1
+                            for m in ms
+                            if "clear_time" in m and not math.isfinite(m["clear_time"])
+                        )
+                    )
                 iso = [m["isolated"] for m in ms if "isolated" in m]
                 if iso:
                     row["isolated"] = float(np.mean(iso))
-                    row["mode_correct_fraction"] = stats.summarize([m.get("mode_correct_fraction", math.nan) for m in ms])
+                    row["mode_correct_fraction"] = stats.summarize(
+                        [m.get("mode_correct_fraction", math.nan) for m in ms]
+                    )
                     row["true_mode"] = ms[0].get("true_mode")
         table.append(row)
     totals = {}
@@ -378,8 +485,16 @@ def aggregate(campaign: dict[str, Any], results: list[dict[str, Any]]) -> dict[s
         rows = [r for r in table if r["estimator"] == name and r["variant"] == "standard"]
         if rows:
             fa, h = sum(r["false_alarms"] for r in rows), sum(r["fault_free_hours"] for r in rows)
-            totals[name] = {"false_alarms": fa, "fault_free_hours": h, "false_alarms_per_hour": stats.false_alarms_per_hour(fa, h)}
-    return {"table": table, "false_alarm_totals": totals, "sweep": aggregate_sweep(campaign, results)}
+            totals[name] = {
+                "false_alarms": fa,
+                "fault_free_hours": h,
+                "false_alarms_per_hour": stats.false_alarms_per_hour(fa, h),
+            }
+    return {
+        "table": table,
+        "false_alarm_totals": totals,
+        "sweep": aggregate_sweep(campaign, results),
+    }
 
 
 def aggregate_sweep(campaign: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, Any]:
@@ -390,7 +505,13 @@ def aggregate_sweep(campaign: dict[str, Any], results: list[dict[str, Any]]) -> 
     for name in ESTIMATORS:
         grid = sw.get("kf" if name == "kf" else "imm")
         dsc = (sw.get("delay_scenario") or {}).get(name)
-        ms = [(r, r["estimators"][name]) for r in results if r["variant"] == "standard" and name in r["estimators"] and "sweep" in r["estimators"][name]]
+        ms = [
+            (r, r["estimators"][name])
+            for r in results
+            if r["variant"] == "standard"
+            and name in r["estimators"]
+            and "sweep" in r["estimators"][name]
+        ]
         if not grid or not ms:
             continue
         nt, nh = len(grid["thresholds"]), len(grid["holds"])
@@ -404,11 +525,20 @@ def aggregate_sweep(campaign: dict[str, Any], results: list[dict[str, Any]]) -> 
                     for j in range(nh):
                         delays[i][j].append(m["sweep"]["delay"][i][j])
         med = [[median_with_missed(delays[i][j]) for j in range(nh)] for i in range(nt)]
-        missed = [[int(sum(1 for d in delays[i][j] if not math.isfinite(d))) for j in range(nh)] for i in range(nt)]
+        missed = [
+            [int(sum(1 for d in delays[i][j] if not math.isfinite(d))) for j in range(nh)]
+            for i in range(nt)
+        ]
         out[name] = {
-            "thresholds": list(grid["thresholds"]), "holds": list(grid["holds"]), "delay_scenario": dsc, "fault_free_hours": hours,
-            "false_alarms": fa.astype(int).tolist(), "false_alarms_per_hour": (fa / hours if hours > 0 else fa * math.nan).tolist(),
-            "median_delay": med, "missed": missed, "runs": len(delays[0][0]) if nt and nh else 0,
+            "thresholds": list(grid["thresholds"]),
+            "holds": list(grid["holds"]),
+            "delay_scenario": dsc,
+            "fault_free_hours": hours,
+            "false_alarms": fa.astype(int).tolist(),
+            "false_alarms_per_hour": (fa / hours if hours > 0 else fa * math.nan).tolist(),
+            "median_delay": med,
+            "missed": missed,
+            "runs": len(delays[0][0]) if nt and nh else 0,
         }
     return out
 
@@ -417,7 +547,12 @@ def check_targets(campaign: dict[str, Any], agg: dict[str, Any]) -> list[dict[st
     """Measured value, pass/fail and the margin of every target of the campaign."""
     out = []
     for tg in campaign.get("targets", []):
-        name, metric, op, goal = tg["estimator"], tg["metric"], tg.get("op", "<="), float(tg["value"])
+        name, metric, op, goal = (
+            tg["estimator"],
+            tg["metric"],
+            tg.get("op", "<="),
+            float(tg["value"]),
+        )
         res: dict[str, Any] = dict(tg)
         note = ""
         if metric == "false_alarms":
@@ -430,7 +565,10 @@ def check_targets(campaign: dict[str, Any], agg: dict[str, Any]) -> list[dict[st
                 note += f"; only {hours:.1f} of the required {tg['min_hours']:.0f} h observed"
         else:
             key = (name, tg["scenario"], tg.get("variant", "standard"))
-            row = next((r for r in agg["table"] if (r["estimator"], r["scenario"], r["variant"]) == key), None)
+            row = next(
+                (r for r in agg["table"] if (r["estimator"], r["scenario"], r["variant"]) == key),
+                None,
+            )
             if row is None:
                 measured = math.nan
                 note = "not run"
@@ -445,18 +583,38 @@ def check_targets(campaign: dict[str, Any], agg: dict[str, Any]) -> list[dict[st
                 note = f"detected runs whose mode at the alarm is {row.get('true_mode')}"
             else:
                 raise CampaignError(f"targets: unknown metric {metric!r}")
-        ok = (measured <= goal if op == "<=" else measured >= goal) if not math.isnan(measured) else False
-        if ok and metric == "false_alarms" and tg.get("min_hours") and res["hours"] < tg["min_hours"]:
+        ok = (
+            (measured <= goal if op == "<=" else measured >= goal)
+            if not math.isnan(measured)
+            else False
+        )
+        if (
+            ok
+            and metric == "false_alarms"
+            and tg.get("min_hours")
+            and res["hours"] < tg["min_hours"]
+        ):
             status = "not verified"
         else:
             status = "met" if ok else "missed"
-        res.update(measured=measured, status=status, margin=(measured - goal) if math.isfinite(measured) else measured, note=note)
+        res.update(
+            measured=measured,
+            status=status,
+            margin=(measured - goal) if math.isfinite(measured) else measured,
+            note=note,
+        )
         out.append(res)
     return out
 
 
 # -- commands ----------------------------------------------------------------------------------
-def evaluate(campaign_path: str | Path, out: str | Path = DEFAULT_OUT, jobs: int | None = None, progress: bool = True, figures: bool = True) -> dict[str, Any]:
+def evaluate(
+    campaign_path: str | Path,
+    out: str | Path = DEFAULT_OUT,
+    jobs: int | None = None,
+    progress: bool = True,
+    figures: bool = True,
+) -> dict[str, Any]:
     """Run a campaign and write results.json, report.md and the figures into ``out``."""
     camp = load_campaign(campaign_path)
     t0 = time.monotonic()
@@ -466,15 +624,34 @@ def evaluate(campaign_path: str | Path, out: str | Path = DEFAULT_OUT, jobs: int
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {
-        "campaign": camp["name"], "campaign_file": os.path.relpath(camp["path"], REPO) if Path(camp["path"]).is_absolute() else camp["path"],
-        "note": camp.get("note", ""), "jobs": jobs or os.cpu_count(), "wall_time_s": time.monotonic() - t0,
-        "cpu_time_s": float(sum(r["elapsed_s"] for r in results)), "seeds": camp["seeds"], "warmup": camp["warmup"],
-        "scenarios": {k: {kk: v.get(kk) for kk in ("description", "duration", "overrides", "estimators")} for k, v in camp["scenarios"].items()},
+        "campaign": camp["name"],
+        "campaign_file": os.path.relpath(camp["path"], REPO)
+        if Path(camp["path"]).is_absolute()
+        else camp["path"],
+        "note": camp.get("note", ""),
+        "jobs": jobs or os.cpu_count(),
+        "wall_time_s": time.monotonic() - t0,
+        "cpu_time_s": float(sum(r["elapsed_s"] for r in results)),
+        "seeds": camp["seeds"],
+        "warmup": camp["warmup"],
+        "scenarios": {
+            k: {kk: v.get(kk) for kk in ("description", "duration", "overrides", "estimators")}
+            for k, v in camp["scenarios"].items()
+        },
         "variants": camp["variants"],
         "estimator_config": _estimator_config(camp),
     }
-    doc = {"meta": meta, "targets": targets, "summary": agg["table"], "false_alarm_totals": agg["false_alarm_totals"], "sweep": agg["sweep"], "runs": results}
-    (out / "results.json").write_text(json.dumps(json_safe(doc), indent=1, default=_json_default) + "\n")
+    doc = {
+        "meta": meta,
+        "targets": targets,
+        "summary": agg["table"],
+        "false_alarm_totals": agg["false_alarm_totals"],
+        "sweep": agg["sweep"],
+        "runs": results,
+    }
+    (out / "results.json").write_text(
+        json.dumps(json_safe(doc), indent=1, default=_json_default) + "\n"
+    )
     if figures:
         from hawt_analysis.report import write_campaign_report
 
@@ -506,7 +683,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     for tg in doc["targets"]:
         where = tg.get("scenario", "fault-free")
         goal = f"{tg['metric']:13s} {tg['op']} {tg['value']:g}"
-        print(f"{tg['status']:>12}: {tg['estimator']:9s} {where:18s} {goal}: measured {_fmt(tg['measured'])} ({tg['note']})")
+        print(
+            f"{tg['status']:>12}: {tg['estimator']:9s} {where:18s} {goal}: measured {_fmt(tg['measured'])} ({tg['note']})"
+        )
     print(f"results -> {Path(args.out) / 'results.json'}, report -> {Path(args.out) / 'report.md'}")
     return 0
 
@@ -522,7 +701,11 @@ def _fmt(x: Any) -> str:
 def cmd_report(args: argparse.Namespace) -> int:
     from hawt_analysis.report import bag_report
 
-    out = Path(args.out) if args.out else Path(args.bag).resolve().parent / (Path(args.bag).resolve().name + "_report")
+    out = (
+        Path(args.out)
+        if args.out
+        else Path(args.bag).resolve().parent / (Path(args.bag).resolve().name + "_report")
+    )
     try:
         summary = bag_report(args.bag, out)
     except FileNotFoundError as exc:
@@ -536,13 +719,29 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def register(sub: Any) -> None:
     """Add ``hawt evaluate`` and ``hawt report`` to the ``hawt`` sub-command parser."""
-    p = sub.add_parser("evaluate", help="run an evaluation campaign offline and write results.json + report.md")
+    p = sub.add_parser(
+        "evaluate", help="run an evaluation campaign offline and write results.json + report.md"
+    )
     p.add_argument("campaign", metavar="CAMPAIGN.yaml")
-    p.add_argument("--out", default=str(DEFAULT_OUT), metavar="DIR", help="output directory (default docs/evaluation/)")
-    p.add_argument("--jobs", type=int, default=None, metavar="N", help="worker processes (default: all cores)")
+    p.add_argument(
+        "--out",
+        default=str(DEFAULT_OUT),
+        metavar="DIR",
+        help="output directory (default docs/evaluation/)",
+    )
+    p.add_argument(
+        "--jobs", type=int, default=None, metavar="N", help="worker processes (default: all cores)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
-    p = sub.add_parser("report", help="figures and a summary (report.md) from a recorded or replayed bag")
+    p = sub.add_parser(
+        "report", help="figures and a summary (report.md) from a recorded or replayed bag"
+    )
     p.add_argument("bag", metavar="BAG")
-    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: <bag>_report next to the bag)")
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="output directory (default: <bag>_report next to the bag)",
+    )
     p.set_defaults(func=cmd_report)

@@ -68,7 +68,9 @@ class Experiment:
     section: str
     title: str
     overrides: tuple[str, ...]
-    thesis: dict[str, Any] = field(default_factory=dict)  # metric -> value the thesis reports (number or text)
+    thesis: dict[str, Any] = field(
+        default_factory=dict
+    )  # metric -> value the thesis reports (number or text)
     variant: bool = False  # not an experiment of the thesis: a sensitivity check of ours
 
     @property
@@ -82,69 +84,197 @@ NO_GAIN_FAULT = ("faults.gain.kind=none",)
 
 def _kf_wind(meas: str, noise: bool, Q_vw: float) -> tuple[str, ...]:
     r = "1" if noise else "0.01"
-    return (*(() if noise else NO_NOISE), *NO_GAIN_FAULT, "estimators.kf.config=wind", f"estimators.kf.measurements={meas}",
-            f"estimators.kf.Q_vw={_num(Q_vw)}", f"estimators.kf.R_scale={r}")
+    return (
+        *(() if noise else NO_NOISE),
+        *NO_GAIN_FAULT,
+        "estimators.kf.config=wind",
+        f"estimators.kf.measurements={meas}",
+        f"estimators.kf.Q_vw={_num(Q_vw)}",
+        f"estimators.kf.R_scale={r}",
+    )
 
 
 def _kf_sigma(noise: bool, Q_vw: float, Psi: float) -> tuple[str, ...]:
     r = "1" if noise else "0.01"
-    return (*(() if noise else NO_NOISE), "estimators.kf.config=wind_sigma", "estimators.kf.measurements=mimo",
-            f"estimators.kf.Q_vw={_num(Q_vw)}", f"estimators.kf.Psi={_num(Psi)}", f"estimators.kf.R_scale={r}",
-            "estimators.kf.detector=threshold")  # the thesis's sigma_hat < 0.8 (6.1.3), not the project's default CUSUM
+    return (
+        *(() if noise else NO_NOISE),
+        "estimators.kf.config=wind_sigma",
+        "estimators.kf.measurements=mimo",
+        f"estimators.kf.Q_vw={_num(Q_vw)}",
+        f"estimators.kf.Psi={_num(Psi)}",
+        f"estimators.kf.R_scale={r}",
+        "estimators.kf.detector=threshold",
+    )  # the thesis's sigma_hat < 0.8 (6.1.3), not the project's default CUSUM
 
 
 def _imm_gain(noise: bool, pi11: float, Q_vw: float) -> tuple[str, ...]:
     r = "1" if noise else "0.01"
-    return (*(() if noise else NO_NOISE), "estimators.imm_gain.values=[1.0,0.6666666666666666]", f"estimators.imm_gain.pi11={_num(pi11)}",
-            f"estimators.imm_gain.Q_vw={_num(Q_vw)}", f"estimators.imm_gain.R_scale={r}", "estimators.imm_gain.measurements=mimo",
-            "estimators.imm_gain.detector=probability")  # the thesis's rule (7.3), not the project's default CUSUM
+    return (
+        *(() if noise else NO_NOISE),
+        "estimators.imm_gain.values=[1.0,0.6666666666666666]",
+        f"estimators.imm_gain.pi11={_num(pi11)}",
+        f"estimators.imm_gain.Q_vw={_num(Q_vw)}",
+        f"estimators.imm_gain.R_scale={r}",
+        "estimators.imm_gain.measurements=mimo",
+        "estimators.imm_gain.detector=probability",
+    )  # the thesis's rule (7.3), not the project's default CUSUM
 
 
-def _imm_delay(noise: bool, true_delay: float, bank: tuple[float, ...], pi11: float, Q_vw: float) -> tuple[str, ...]:
+def _imm_delay(
+    noise: bool, true_delay: float, bank: tuple[float, ...], pi11: float, Q_vw: float
+) -> tuple[str, ...]:
     r = "1" if noise else "0.01"
-    fault = ("faults.delay.kind=none",) if true_delay == 0.2 else (
-        "faults.delay.kind=abrupt", f"faults.delay.value={_num(true_delay)}", "faults.delay.start=0")
+    fault = (
+        ("faults.delay.kind=none",)
+        if true_delay == 0.2
+        else (
+            "faults.delay.kind=abrupt",
+            f"faults.delay.value={_num(true_delay)}",
+            "faults.delay.start=0",
+        )
+    )
     vals = ",".join(_num(v) for v in bank)
-    return (*(() if noise else NO_NOISE), *NO_GAIN_FAULT, *fault, "actuator.delay=0.2", f"estimators.imm_delay.values=[{vals}]",
-            f"estimators.imm_delay.pi11={_num(pi11)}", f"estimators.imm_delay.Q_vw={_num(Q_vw)}", f"estimators.imm_delay.R_scale={r}",
-            "estimators.imm_delay.measurements=mimo")
+    return (
+        *(() if noise else NO_NOISE),
+        *NO_GAIN_FAULT,
+        *fault,
+        "actuator.delay=0.2",
+        f"estimators.imm_delay.values=[{vals}]",
+        f"estimators.imm_delay.pi11={_num(pi11)}",
+        f"estimators.imm_delay.Q_vw={_num(Q_vw)}",
+        f"estimators.imm_delay.R_scale={r}",
+        "estimators.imm_delay.measurements=mimo",
+    )
 
 
 _LIST = [
-    Experiment("kf-wind-siso-nonoise", "kf", "6.1.2", "KF wind, SISO (Omega_r only), no noise, R = 0.01 R_smn, Q_vw = 5",
-               _kf_wind("siso", False, 5.0), {"wind_vaf": 94.8}),
-    Experiment("kf-wind-mimo-nonoise", "kf", "6.1.2", "KF wind, MIMO, no noise, R = 0.01 R_smn, Q_vw = 5",
-               _kf_wind("mimo", False, 5.0), {"wind_vaf": 100.0}),
-    Experiment("kf-wind-siso-noise", "kf", "6.1.2", "KF wind, SISO, standard noise, R = R_smn, Q_vw = 0.1",
-               _kf_wind("siso", True, 0.1), {"wind_vaf": 81.7}),
-    Experiment("kf-wind-mimo-noise", "kf", "6.1.2", "KF wind, MIMO, standard noise, R = R_smn, Q_vw = 5",
-               _kf_wind("mimo", True, 5.0), {"wind_vaf": 99.0}),
-    Experiment("kf-sigma-nonoise", "kf", "6.1.3", "KF wind + sigma, no noise, R = 0.01 R_smn, Q_vw = 25, Psi = 1e-4 (Q_vw^1/2 = 5, Psi^1/2 = 0.01)",
-               _kf_sigma(False, 25.0, 1e-4),
-               {"wind_vaf": 99.98, "sigma_vaf": 99.23, "samples_to_identify": 20, "dsigma_argmin_k": 501}),
-    Experiment("kf-sigma-noise", "kf", "6.1.3", "KF wind + sigma, standard noise, R = R_smn, Q_vw = 0.08, Psi = 2e-4",
-               _kf_sigma(True, 0.08, 2e-4), {"wind_vaf": 99.0, "sigma_vaf": 90.0, "samples_to_0p8": 20}),
-    Experiment("imm-gain-nonoise", "imm-gain", "7.4", "IMM sigma in {1, 2/3}, no noise, R = 0.01 R_smn, pi11 = 0.999, Q_vw = 5",
-               _imm_gain(False, 0.999, 5.0), {"wind_vaf": 99.5, "sigma_vaf": 95.6, "dsigma_argmin_k": 510}),
-    Experiment("imm-gain-noise", "imm-gain", "7.4", "IMM sigma in {1, 2/3}, standard noise, R = R_smn, pi11 = 0.999, Q_vw = 0.1",
-               _imm_gain(True, 0.999, 0.1), {"wind_vaf": 98.2, "sigma_vaf": 96.2, "dsigma_argmin_k": 520}),
-    Experiment("imm-delay-02-nonoise", "imm-delay", "7.5", "IMM delay bank {0.2, 0.4}, true 0.2 (nominal), no noise, pi11 = 0.997, Q_vw = 5",
-               _imm_delay(False, 0.2, (0.2, 0.4), 0.997, 5.0), {"wind_vaf": 99.5, "mu_true_min_late": "> 0.93 for all k"}),
-    Experiment("imm-delay-04-nonoise", "imm-delay", "7.5", "IMM delay bank {0.2, 0.4}, true 0.4 from k = 0, no noise, pi11 = 0.997, Q_vw = 5",
-               _imm_delay(False, 0.4, (0.2, 0.4), 0.997, 5.0), {"wind_vaf": 99.4, "mu_true_min_late": "> 0.93 for k > 600"}),
-    Experiment("imm-delay-03-nonoise", "imm-delay", "7.5", "IMM delay bank {0.2, 0.4}, true 0.3 from k = 0, no noise, pi11 = 0.997, Q_vw = 5",
-               _imm_delay(False, 0.3, (0.2, 0.4), 0.997, 5.0),
-               {"wind_vaf": 99.5, "mu_fault_early": "~0 (no detection for k < 400)", "mu_late": "~0.5 / 0.5, 0.4 s favoured a little"}),
-    Experiment("imm-delay-03-bank3-nonoise", "imm-delay", "7.5", "IMM delay bank {0.2, 0.3, 0.4}, true 0.3 from k = 0, no noise, pi11 = 0.997, Q_vw = 5",
-               _imm_delay(False, 0.3, (0.2, 0.3, 0.4), 0.997, 5.0), {}),
-    Experiment("imm-delay-04-noise", "imm-delay", "7.5", "IMM delay bank {0.2, 0.4}, true 0.4 from k = 0, standard noise, R = R_smn, pi11 = 0.9995, Q_vw = 0.5",
-               _imm_delay(True, 0.4, (0.2, 0.4), 0.9995, 0.5), {"wind_vaf": 98.2, "mu_true_late": "identified, noisier mu"}),
+    Experiment(
+        "kf-wind-siso-nonoise",
+        "kf",
+        "6.1.2",
+        "KF wind, SISO (Omega_r only), no noise, R = 0.01 R_smn, Q_vw = 5",
+        _kf_wind("siso", False, 5.0),
+        {"wind_vaf": 94.8},
+    ),
+    Experiment(
+        "kf-wind-mimo-nonoise",
+        "kf",
+        "6.1.2",
+        "KF wind, MIMO, no noise, R = 0.01 R_smn, Q_vw = 5",
+        _kf_wind("mimo", False, 5.0),
+        {"wind_vaf": 100.0},
+    ),
+    Experiment(
+        "kf-wind-siso-noise",
+        "kf",
+        "6.1.2",
+        "KF wind, SISO, standard noise, R = R_smn, Q_vw = 0.1",
+        _kf_wind("siso", True, 0.1),
+        {"wind_vaf": 81.7},
+    ),
+    Experiment(
+        "kf-wind-mimo-noise",
+        "kf",
+        "6.1.2",
+        "KF wind, MIMO, standard noise, R = R_smn, Q_vw = 5",
+        _kf_wind("mimo", True, 5.0),
+        {"wind_vaf": 99.0},
+    ),
+    Experiment(
+        "kf-sigma-nonoise",
+        "kf",
+        "6.1.3",
+        "KF wind + sigma, no noise, R = 0.01 R_smn, Q_vw = 25, Psi = 1e-4 (Q_vw^1/2 = 5, Psi^1/2 = 0.01)",
+        _kf_sigma(False, 25.0, 1e-4),
+        {"wind_vaf": 99.98, "sigma_vaf": 99.23, "samples_to_identify": 20, "dsigma_argmin_k": 501},
+    ),
+    Experiment(
+        "kf-sigma-noise",
+        "kf",
+        "6.1.3",
+        "KF wind + sigma, standard noise, R = R_smn, Q_vw = 0.08, Psi = 2e-4",
+        _kf_sigma(True, 0.08, 2e-4),
+        {"wind_vaf": 99.0, "sigma_vaf": 90.0, "samples_to_0p8": 20},
+    ),
+    Experiment(
+        "imm-gain-nonoise",
+        "imm-gain",
+        "7.4",
+        "IMM sigma in {1, 2/3}, no noise, R = 0.01 R_smn, pi11 = 0.999, Q_vw = 5",
+        _imm_gain(False, 0.999, 5.0),
+        {"wind_vaf": 99.5, "sigma_vaf": 95.6, "dsigma_argmin_k": 510},
+    ),
+    Experiment(
+        "imm-gain-noise",
+        "imm-gain",
+        "7.4",
+        "IMM sigma in {1, 2/3}, standard noise, R = R_smn, pi11 = 0.999, Q_vw = 0.1",
+        _imm_gain(True, 0.999, 0.1),
+        {"wind_vaf": 98.2, "sigma_vaf": 96.2, "dsigma_argmin_k": 520},
+    ),
+    Experiment(
+        "imm-delay-02-nonoise",
+        "imm-delay",
+        "7.5",
+        "IMM delay bank {0.2, 0.4}, true 0.2 (nominal), no noise, pi11 = 0.997, Q_vw = 5",
+        _imm_delay(False, 0.2, (0.2, 0.4), 0.997, 5.0),
+        {"wind_vaf": 99.5, "mu_true_min_late": "> 0.93 for all k"},
+    ),
+    Experiment(
+        "imm-delay-04-nonoise",
+        "imm-delay",
+        "7.5",
+        "IMM delay bank {0.2, 0.4}, true 0.4 from k = 0, no noise, pi11 = 0.997, Q_vw = 5",
+        _imm_delay(False, 0.4, (0.2, 0.4), 0.997, 5.0),
+        {"wind_vaf": 99.4, "mu_true_min_late": "> 0.93 for k > 600"},
+    ),
+    Experiment(
+        "imm-delay-03-nonoise",
+        "imm-delay",
+        "7.5",
+        "IMM delay bank {0.2, 0.4}, true 0.3 from k = 0, no noise, pi11 = 0.997, Q_vw = 5",
+        _imm_delay(False, 0.3, (0.2, 0.4), 0.997, 5.0),
+        {
+            "wind_vaf": 99.5,
+            "mu_fault_early": "~0 (no detection for k < 400)",
+            "mu_late": "~0.5 / 0.5, 0.4 s favoured a little",
+        },
+    ),
+    Experiment(
+        "imm-delay-03-bank3-nonoise",
+        "imm-delay",
+        "7.5",
+        "IMM delay bank {0.2, 0.3, 0.4}, true 0.3 from k = 0, no noise, pi11 = 0.997, Q_vw = 5",
+        _imm_delay(False, 0.3, (0.2, 0.3, 0.4), 0.997, 5.0),
+        {},
+    ),
+    Experiment(
+        "imm-delay-04-noise",
+        "imm-delay",
+        "7.5",
+        "IMM delay bank {0.2, 0.4}, true 0.4 from k = 0, standard noise, R = R_smn, pi11 = 0.9995, Q_vw = 0.5",
+        _imm_delay(True, 0.4, (0.2, 0.4), 0.9995, 0.5),
+        {"wind_vaf": 98.2, "mu_true_late": "identified, noisier mu"},
+    ),
     # sensitivity variants (ours, not the thesis's)
-    Experiment("kf-sigma-nonoise-psi0.01", "kf", "6.1.3 (variant)", "as kf-sigma-nonoise but Psi = 0.01 (the printed 0.01 read as the variance)",
-               _kf_sigma(False, 25.0, 1e-2), {"wind_vaf": 99.98, "sigma_vaf": 99.23, "samples_to_identify": 20, "dsigma_argmin_k": 501},
-               variant=True),
-    Experiment("imm-gain-nonoise-q0.1", "imm-gain", "7.4 (variant)", "as imm-gain-nonoise but Q_vw = 0.1 (the noisy experiment's random walk)",
-               _imm_gain(False, 0.999, 0.1), {"wind_vaf": 99.5, "sigma_vaf": 95.6, "dsigma_argmin_k": 510}, variant=True),
+    Experiment(
+        "kf-sigma-nonoise-psi0.01",
+        "kf",
+        "6.1.3 (variant)",
+        "as kf-sigma-nonoise but Psi = 0.01 (the printed 0.01 read as the variance)",
+        _kf_sigma(False, 25.0, 1e-2),
+        {"wind_vaf": 99.98, "sigma_vaf": 99.23, "samples_to_identify": 20, "dsigma_argmin_k": 501},
+        variant=True,
+    ),
+    Experiment(
+        "imm-gain-nonoise-q0.1",
+        "imm-gain",
+        "7.4 (variant)",
+        "as imm-gain-nonoise but Q_vw = 0.1 (the noisy experiment's random walk)",
+        _imm_gain(False, 0.999, 0.1),
+        {"wind_vaf": 99.5, "sigma_vaf": 95.6, "dsigma_argmin_k": 510},
+        variant=True,
+    ),
 ]
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in _LIST}
 
@@ -152,8 +282,13 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in _LIST}
 def scenario(exp: Experiment, seed: int, duration: float = DURATION) -> dict[str, Any]:
     from hawt_common.config import load_scenario
 
-    base = [f"duration={_num(duration)}", "faults.gain.kind=abrupt", f"faults.gain.start={_num(K_FAULT * 0.1)}",
-            "faults.gain.value=0.6666666666666666", "faults.delay.kind=none"]
+    base = [
+        f"duration={_num(duration)}",
+        "faults.gain.kind=abrupt",
+        f"faults.gain.start={_num(K_FAULT * 0.1)}",
+        "faults.gain.value=0.6666666666666666",
+        "faults.delay.kind=none",
+    ]
     return load_scenario(None, [*base, *exp.overrides], seed)
 
 
@@ -164,7 +299,11 @@ def _estimate(exp: Experiment, cfg: dict[str, Any], run) -> dict[str, Any]:
     from hawt_fdi_common.estimator import Sample
     from hawt_fdi_kf.estimator import KFEstimator
 
-    rs, acc, cmd = run["rotor_speed"].tolist(), run["acc_nodding"].tolist(), run["pitch_command"].tolist()
+    rs, acc, cmd = (
+        run["rotor_speed"].tolist(),
+        run["acc_nodding"].tolist(),
+        run["pitch_command"].tolist(),
+    )
     stamps = run.stamps_ns.tolist()
     n = len(stamps)
     wind, est, level = np.empty(n), np.empty(n), np.zeros(n, dtype=int)
@@ -185,8 +324,15 @@ def _estimate(exp: Experiment, cfg: dict[str, Any], run) -> dict[str, Any]:
         if mu is not None:
             mu[k] = [o.values[f"p_{j}"] for j in range(len(names))]
     alarm = np.flatnonzero(level >= ERROR)
-    return {"wind": wind, "estimate": est, "key": key, "mu": mu, "names": names, "values": values,
-            "alarm_s": float(run["time"][alarm[0]]) if alarm.size else None}
+    return {
+        "wind": wind,
+        "estimate": est,
+        "key": key,
+        "mu": mu,
+        "names": names,
+        "values": values,
+        "alarm_s": float(run["time"][alarm[0]]) if alarm.size else None,
+    }
 
 
 def _first(mask: np.ndarray) -> int | None:
@@ -209,8 +355,8 @@ def _metrics(exp: Experiment, cfg: dict[str, Any], run, e: dict[str, Any]) -> di
         m["samples_to_0p8"] = None if k08 is None else k08 - K_FAULT
         m["samples_to_identify"] = None if kid is None else kid - K_FAULT
         d = np.diff(sig_hat) / Ts  # d[k-1] = (s[k] - s[k-1]) / Ts
-        m["dsigma_argmin_k"] = int(K_FAULT + np.argmin(d[K_FAULT - 1:]))
-        m["dsigma_min"] = float(np.min(d[K_FAULT - 1:]))
+        m["dsigma_argmin_k"] = int(K_FAULT + np.argmin(d[K_FAULT - 1 :]))
+        m["dsigma_min"] = float(np.min(d[K_FAULT - 1 :]))
     has_late = n > K_LATE + 1
     if exp.estimator == "kf" and exp.gain_fault and has_late:
         m["estimate_late"] = float(np.mean(sig_hat[late]))
@@ -223,14 +369,20 @@ def _metrics(exp: Experiment, cfg: dict[str, Any], run, e: dict[str, Any]) -> di
         if abs(values[j] - tv) < 1e-6 and np.all(np.abs(truth[late] - tv) < 1e-9):
             m["mu_true_late"] = float(np.mean(mu[late, j]))
             m["mu_true_min_late"] = float(np.min(mu[late, j]))
-        nominal = int(np.argmin(np.abs(values - (1.0 if e["key"] == "pitch_gain" else cfg["actuator"]["delay"]))))
+        nominal = int(
+            np.argmin(
+                np.abs(values - (1.0 if e["key"] == "pitch_gain" else cfg["actuator"]["delay"]))
+            )
+        )
         m["mu_fault_early"] = float(np.mean(1.0 - mu[:K_EARLY, nominal]))
         for jj, name in enumerate(e["names"]):
             m[f"mu_late[{name}]"] = float(np.mean(mu[late, jj]))
     return m
 
 
-def run_once(exp: Experiment, seed: int, duration: float = DURATION) -> tuple[dict[str, Any], dict[str, Any]]:
+def run_once(
+    exp: Experiment, seed: int, duration: float = DURATION
+) -> tuple[dict[str, Any], dict[str, Any]]:
     """One seed: (metrics, traces for plotting)."""
     from hawt_controller.closed_loop import simulate
 
@@ -238,8 +390,16 @@ def run_once(exp: Experiment, seed: int, duration: float = DURATION) -> tuple[di
     run = simulate(cfg)
     e = _estimate(exp, cfg, run)
     truth = run["pitch_gain"] if e["key"] == "pitch_gain" else run["pitch_delay"]
-    traces = {"k": np.arange(len(e["wind"])), "wind": run["wind_speed"], "wind_hat": e["wind"], "truth": truth,
-              "estimate": e["estimate"], "key": e["key"], "mu": e["mu"], "names": e["names"]}
+    traces = {
+        "k": np.arange(len(e["wind"])),
+        "wind": run["wind_speed"],
+        "wind_hat": e["wind"],
+        "truth": truth,
+        "estimate": e["estimate"],
+        "key": e["key"],
+        "mu": e["mu"],
+        "names": e["names"],
+    }
     return _metrics(exp, cfg, run, e), traces
 
 
@@ -254,18 +414,31 @@ def _summary(per_seed: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         if xs.size == 0:
             out[k] = {"mean": None, "std": None, "min": None, "max": None, "n": 0}
         else:
-            out[k] = {"mean": float(xs.mean()), "std": float(xs.std(ddof=1)) if xs.size > 1 else 0.0,
-                      "min": float(xs.min()), "max": float(xs.max()), "n": int(xs.size)}
+            out[k] = {
+                "mean": float(xs.mean()),
+                "std": float(xs.std(ddof=1)) if xs.size > 1 else 0.0,
+                "min": float(xs.min()),
+                "max": float(xs.max()),
+                "n": int(xs.size),
+            }
     return out
 
 
-def run_experiment(name: str, seeds: int | list[int] = 5, *, out: str | Path | None = None, duration: float = DURATION) -> dict[str, Any]:
+def run_experiment(
+    name: str,
+    seeds: int | list[int] = 5,
+    *,
+    out: str | Path | None = None,
+    duration: float = DURATION,
+) -> dict[str, Any]:
     """Run experiment ``name`` over ``seeds`` (a count: seeds 1..N, or a list); with ``out`` write
     ``<out>/<name>.png`` (first seed) and return the result dict (JSON-able)."""
     if name not in EXPERIMENTS:
         raise KeyError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
     exp = EXPERIMENTS[name]
-    seed_list = list(range(1, int(seeds) + 1)) if isinstance(seeds, int) else [int(s) for s in seeds]
+    seed_list = (
+        list(range(1, int(seeds) + 1)) if isinstance(seeds, int) else [int(s) for s in seeds]
+    )
     if not seed_list:
         raise ValueError("at least one seed is needed")
     per_seed, first = [], None
@@ -275,9 +448,18 @@ def run_experiment(name: str, seeds: int | list[int] = 5, *, out: str | Path | N
         if first is None:
             first = tr
     res: dict[str, Any] = {
-        "name": name, "section": exp.section, "title": exp.title, "estimator": exp.estimator, "variant": exp.variant,
-        "overrides": list(exp.overrides), "samples": int(len(first["k"])), "seeds": seed_list,
-        "per_seed": per_seed, "summary": _summary(per_seed), "thesis": dict(exp.thesis), "figure": None,
+        "name": name,
+        "section": exp.section,
+        "title": exp.title,
+        "estimator": exp.estimator,
+        "variant": exp.variant,
+        "overrides": list(exp.overrides),
+        "samples": int(len(first["k"])),
+        "seeds": seed_list,
+        "per_seed": per_seed,
+        "summary": _summary(per_seed),
+        "thesis": dict(exp.thesis),
+        "figure": None,
     }
     if out is not None:
         res["figure"] = str(plot(exp, first, Path(out), seed_list[0]))
@@ -286,10 +468,19 @@ def run_experiment(name: str, seeds: int | list[int] = 5, *, out: str | Path | N
     return json_safe(res)
 
 
-def run_all(seeds: int | list[int] = 5, *, out: str | Path | None = None, markdown: str | Path | None = None,
-            names: list[str] | None = None, duration: float = DURATION) -> dict[str, dict[str, Any]]:
+def run_all(
+    seeds: int | list[int] = 5,
+    *,
+    out: str | Path | None = None,
+    markdown: str | Path | None = None,
+    names: list[str] | None = None,
+    duration: float = DURATION,
+) -> dict[str, dict[str, Any]]:
     """Every experiment (or ``names``); optional figures in ``out`` and a results page ``markdown``."""
-    results = {n: run_experiment(n, seeds, out=out, duration=duration) for n in (names or list(EXPERIMENTS))}
+    results = {
+        n: run_experiment(n, seeds, out=out, duration=duration)
+        for n in (names or list(EXPERIMENTS))
+    }
     if markdown is not None:
         write_markdown(results, markdown)
     return results
@@ -319,7 +510,9 @@ def plot(exp: Experiment, tr: dict[str, Any], out: Path, seed: int) -> Path:
         a2.plot(k, tr["truth"], color="0.3", lw=0.9, label=r"true $\sigma$")
         a2.plot(k, tr["estimate"], color="C1", lw=0.9, label=r"$\hat\sigma$")
         if tr["mu"] is not None:
-            a2.plot(k, tr["mu"][:, 1], color="C2", lw=0.7, alpha=0.7, label=rf"$\mu$ {tr['names'][1]}")
+            a2.plot(
+                k, tr["mu"][:, 1], color="C2", lw=0.7, alpha=0.7, label=rf"$\mu$ {tr['names'][1]}"
+            )
         a2.set_ylabel("pitch gain")
     else:
         a2.plot(k, tr["wind_hat"] - tr["wind"], color="C3", lw=0.8, label=r"$\hat v_w - v_w$")
@@ -363,10 +556,15 @@ def _fmt(v: Any, digits: int = 2) -> str:
 def markdown_table(res: dict[str, Any]) -> str:
     thesis = res["thesis"]
     mu_late_text = thesis.get("mu_late")
-    lines = [f"| metric | thesis | ours: mean ± std [min, max] (n seeds) | ours, seed {res['seeds'][0]} |", "|---|---|---|---|"]
+    lines = [
+        f"| metric | thesis | ours: mean ± std [min, max] (n seeds) | ours, seed {res['seeds'][0]} |",
+        "|---|---|---|---|",
+    ]
     first = res["per_seed"][0]
     for key, s in res["summary"].items():
-        label = METRIC_LABELS.get(key, key.replace("mu_late[", "mean mu(").replace("]", "), k > 600"))
+        label = METRIC_LABELS.get(
+            key, key.replace("mu_late[", "mean mu(").replace("]", "), k > 600")
+        )
         th = thesis.get(key)
         if th is None and key.startswith("mu_late[") and mu_late_text:
             th, mu_late_text = mu_late_text, None
@@ -374,17 +572,28 @@ def markdown_table(res: dict[str, Any]) -> str:
             ours = "never" if key == "alarm_s" else "-"
         else:
             ours = f"{_fmt(s['mean'])} ± {_fmt(s['std'])} [{_fmt(s['min'])}, {_fmt(s['max'])}] ({s['n']})"
-        lines.append(f"| {label} | {_fmt(th)} | {ours} | {_fmt(first.get(key)) if first.get(key) is not None else ('never' if key == 'alarm_s' else '-')} |")
+        lines.append(
+            f"| {label} | {_fmt(th)} | {ours} | {_fmt(first.get(key)) if first.get(key) is not None else ('never' if key == 'alarm_s' else '-')} |"
+        )
     return "\n".join(lines)
 
 
-def write_markdown(results: dict[str, dict[str, Any]], path: str | Path, intro: str | None = None, notes: dict[str, str] | None = None) -> Path:
+def write_markdown(
+    results: dict[str, dict[str, Any]],
+    path: str | Path,
+    intro: str | None = None,
+    notes: dict[str, str] | None = None,
+) -> Path:
     """The results page: one table per experiment, thesis numbers beside ours."""
     path = Path(path)
     parts = [intro or "# Thesis experiments reproduced\n"]
     for name, res in results.items():
-        parts.append(f"\n## `{name}` (section {res['section']}{', our variant' if res['variant'] else ''})\n")
-        parts.append(f"{res['title']}. {res['samples']} samples, seeds {res['seeds'][0]}..{res['seeds'][-1]}.\n\n")
+        parts.append(
+            f"\n## `{name}` (section {res['section']}{', our variant' if res['variant'] else ''})\n"
+        )
+        parts.append(
+            f"{res['title']}. {res['samples']} samples, seeds {res['seeds'][0]}..{res['seeds'][-1]}.\n\n"
+        )
         parts.append(f"Overrides: `{' '.join(res['overrides'])}`\n\n")
         parts.append(markdown_table(res) + "\n")
         if res.get("figure"):
@@ -407,7 +616,11 @@ def _print_text(res: dict[str, Any]) -> None:
     print(f"  {res['samples']} samples, seeds {res['seeds']}")
     for key, s in res["summary"].items():
         th = res["thesis"].get(key)
-        ours = "-" if s["n"] == 0 else f"{_fmt(s['mean'])} ± {_fmt(s['std'])} [{_fmt(s['min'])}, {_fmt(s['max'])}] (n={s['n']})"
+        ours = (
+            "-"
+            if s["n"] == 0
+            else f"{_fmt(s['mean'])} ± {_fmt(s['std'])} [{_fmt(s['min'])}, {_fmt(s['max'])}] (n={s['n']})"
+        )
         print(f"  {METRIC_LABELS.get(key, key):44s} ours {ours:40s} thesis {_fmt(th)}")
     if res.get("figure"):
         print(f"  figure: {res['figure']}")
@@ -419,7 +632,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     if args.seeds < 1:
         raise UsageError(f"--seeds: expected a positive integer, found {args.seeds}")
     names = list(EXPERIMENTS) if args.name == "all" else [args.name]
-    results = run_all(args.seeds, out=args.out, markdown=args.markdown, names=names, duration=args.duration)
+    results = run_all(
+        args.seeds, out=args.out, markdown=args.markdown, names=names, duration=args.duration
+    )
     if args.json:
         print(json.dumps(results if args.name == "all" else results[args.name], indent=1))
     else:
@@ -430,11 +645,34 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``hawt experiment NAME [--seeds N] [--out DIR] [--json]``."""
-    p = sub.add_parser("experiment", help="reproduce a thesis experiment (KF 6.1, IMM 7.4/7.5) offline and report its metrics")
-    p.add_argument("name", choices=[*EXPERIMENTS, "all"], metavar="NAME", help=f"one of: {', '.join(EXPERIMENTS)}, all")
-    p.add_argument("--seeds", type=int, default=5, metavar="N", help="run seeds 1..N and summarize (default 5)")
-    p.add_argument("--out", default=None, metavar="DIR", help="write one PNG per experiment (first seed) to DIR")
-    p.add_argument("--markdown", default=None, metavar="FILE", help="write the results tables to FILE")
-    p.add_argument("--duration", type=float, default=DURATION, metavar="S", help=f"simulated seconds (default {DURATION:g})")
+    p = sub.add_parser(
+        "experiment",
+        help="reproduce a thesis experiment (KF 6.1, IMM 7.4/7.5) offline and report its metrics",
+    )
+    p.add_argument(
+        "name",
+        choices=[*EXPERIMENTS, "all"],
+        metavar="NAME",
+        help=f"one of: {', '.join(EXPERIMENTS)}, all",
+    )
+    p.add_argument(
+        "--seeds", type=int, default=5, metavar="N", help="run seeds 1..N and summarize (default 5)"
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="write one PNG per experiment (first seed) to DIR",
+    )
+    p.add_argument(
+        "--markdown", default=None, metavar="FILE", help="write the results tables to FILE"
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=DURATION,
+        metavar="S",
+        help=f"simulated seconds (default {DURATION:g})",
+    )
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(func=cmd_experiment)

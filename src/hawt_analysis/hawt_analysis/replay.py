@@ -77,7 +77,13 @@ class _Outputs:
             from hawt_fdi_kf import topics as KT
 
             scalars = [(T.resolve(ns, t.name), key) for key, t in KT.KF_SCALAR_OUTPUTS.items()]
-            arrays = [(T.resolve(ns, KT.KF_INNOVATION.name), list(KT.KF_INNOVATION_KEYS), list(KT.KF_INNOVATION_LABELS))]
+            arrays = [
+                (
+                    T.resolve(ns, KT.KF_INNOVATION.name),
+                    list(KT.KF_INNOVATION_KEYS),
+                    list(KT.KF_INNOVATION_LABELS),
+                )
+            ]
             self.alarm = T.resolve(ns, KT.KF_ALARM.name)
             self.status_name = f"{ns.strip('/')}/kf_estimator"
         else:
@@ -85,9 +91,18 @@ class _Outputs:
 
             k = kind.split("-")[1]
             tp = imm_topics(k)
-            scalars = [(T.resolve(ns, tp["estimate"].name), estimator.estimate_key), (T.resolve(ns, tp["wind"].name), "wind_speed")]
+            scalars = [
+                (T.resolve(ns, tp["estimate"].name), estimator.estimate_key),
+                (T.resolve(ns, tp["wind"].name), "wind_speed"),
+            ]
             n = len(estimator.mode_names)
-            arrays = [(T.resolve(ns, tp["probabilities"].name), [f"p_{j}" for j in range(n)], list(estimator.mode_names))]
+            arrays = [
+                (
+                    T.resolve(ns, tp["probabilities"].name),
+                    [f"p_{j}" for j in range(n)],
+                    list(estimator.mode_names),
+                )
+            ]
             self.alarm = T.resolve(ns, tp["alarm"].name)
             self.status_name = f"{ns.strip('/')}/imm_{k}"
         for name, _ in scalars:
@@ -98,7 +113,9 @@ class _Outputs:
         for name, keys, labels in arrays:
             writer.add_topic(name, "std_msgs/msg/Float64MultiArray", "stream")
             n = len(keys)
-            head = encode_float64_multi_array([0.0] * n, [(",".join(labels), n, n)])[: -8 * n or None]
+            head = encode_float64_multi_array([0.0] * n, [(",".join(labels), n, n)])[
+                : -8 * n or None
+            ]
             self._array_heads.append((np.frombuffer(head, np.uint8), [col[key] for key in keys]))
         writer.add_topic(self.alarm, "diagnostic_msgs/msg/DiagnosticArray", "state")
         writer.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "diagnostics")
@@ -121,11 +138,17 @@ class _Outputs:
         for head, cols in self._array_heads:
             a = np.empty((n, len(head) + 8 * len(cols)), np.uint8)
             a[:, : len(head)] = head
-            a[:, len(head) :] = np.ascontiguousarray(rows[:, cols], dtype="<f8").view(np.uint8).reshape(n, 8 * len(cols))
+            a[:, len(head) :] = (
+                np.ascontiguousarray(rows[:, cols], dtype="<f8")
+                .view(np.uint8)
+                .reshape(n, 8 * len(cols))
+            )
             out.append(a)
         return out
 
-    def alarm_records(self, stamp: int, alarm: Any, counters: dict[str, int]) -> tuple[tuple[str, bytes], ...]:
+    def alarm_records(
+        self, stamp: int, alarm: Any, counters: dict[str, int]
+    ) -> tuple[tuple[str, bytes], ...]:
         """The alarm and /diagnostics records of a sample whose alarm is due (``throttle.due``)."""
         data = encode_alarm(stamp, self.status_name, alarm, counters)
         return ((self.alarm, data), ("/diagnostics", data))
@@ -134,7 +157,9 @@ class _Outputs:
         """Write a block of samples' outputs, the alarm records after their samples."""
         if not rows:
             return
-        self.writer.write_rows(self._names, stamps, self.encode(np.array(rows, dtype=np.float64)), inserts)
+        self.writer.write_rows(
+            self._names, stamps, self.encode(np.array(rows, dtype=np.float64)), inserts
+        )
         self.count += self._per_sample * len(rows) + 2 * len(inserts)
 
 
@@ -156,9 +181,20 @@ def encode_alarm(stamp: int, name: str, alarm: Any, counters: dict[str, int]) ->
         texts += kv
     encoded = [t.encode() for t in texts]
     sizes = [len(b) + 1 for b in encoded]  # CDR string lengths count the NUL
-    return _alarm_struct(tuple(sizes)).pack(
-        CDR_LE, sec, nsec, 1, b"", 1, alarm.level,  # encapsulation, stamp, frame_id "", one status, level
-        *chain.from_iterable(zip(sizes[:3], encoded[:3])), len(values), *chain.from_iterable(zip(sizes[3:], encoded[3:])))
+    return _alarm_struct(
+        tuple(sizes)
+    ).pack(
+        CDR_LE,
+        sec,
+        nsec,
+        1,
+        b"",
+        1,
+        alarm.level,  # encapsulation, stamp, frame_id "", one status, level
+        *chain.from_iterable(zip(sizes[:3], encoded[:3])),
+        len(values),
+        *chain.from_iterable(zip(sizes[3:], encoded[3:])),
+    )
 
 
 @lru_cache(maxsize=256)
@@ -235,7 +271,12 @@ class _FixedLayout:
 
     def read(self, data: bytes) -> tuple[int, float] | None:
         off = self.off
-        if len(data) == self.n and data[12:off] == self.prefix and data[:4] == self.head and (not self.check_suffix or data[off + 8:] == self.suffix):
+        if (
+            len(data) == self.n
+            and data[12:off] == self.prefix
+            and data[:4] == self.head
+            and (not self.check_suffix or data[off + 8 :] == self.suffix)
+        ):
             sec, nsec = _stamp.unpack_from(data, 4)
             return sec * _NS + nsec, _f64.unpack_from(data, off)[0]
         return None
@@ -268,7 +309,9 @@ def _imu_nodding(data: bytes, cache: _FixedLayout) -> tuple[int, float]:
     return stamp, acc[0]
 
 
-def _decode_column(datas: list[bytes], single, cache: _FixedLayout) -> tuple[np.ndarray, np.ndarray, int, Exception | None]:
+def _decode_column(
+    datas: list[bytes], single, cache: _FixedLayout
+) -> tuple[np.ndarray, np.ndarray, int, Exception | None]:
     """(stamps, values) of messages of one topic: ``single(data)`` for each, the messages that have
     the learned layout of ``cache`` read at once with numpy (the same numbers, see
     :class:`_FixedLayout`). Returns (stamps int64, values float64, k, exc): ``single`` raised
@@ -288,7 +331,9 @@ def _decode_column(datas: list[bytes], single, cache: _FixedLayout) -> tuple[np.
     if n >= 12 and rest and len(rest[0]) == n and len(set(map(len, rest))) == 1:
         arr = np.frombuffer(b"".join(rest), np.uint8).reshape(len(rest), n)
         end = off + 8 + len(cache.suffix) if cache.check_suffix else off
-        ref = np.frombuffer(cache.head + bytes(8) + cache.prefix + bytes(8) + cache.suffix, np.uint8)[:end]
+        ref = np.frombuffer(
+            cache.head + bytes(8) + cache.prefix + bytes(8) + cache.suffix, np.uint8
+        )[:end]
         ok = (arr[:, :4] == ref[:4]).all(1) & (arr[:, 12:off] == ref[12:off]).all(1)
         if cache.check_suffix:
             ok &= (arr[:, off + 8 : end] == ref[off + 8 : end]).all(1)
@@ -319,7 +364,13 @@ def make_estimator(kind: str, cfg: dict[str, Any]) -> Any:
     raise ReplayError(f"estimator: expected one of {list(ESTIMATORS)}, found {kind!r}")
 
 
-def replay(bag: str | Path, kind: str, cfg: dict[str, Any], out: str | Path | None = None, namespace: str | None = None) -> ReplayStats:
+def replay(
+    bag: str | Path,
+    kind: str,
+    cfg: dict[str, Any],
+    out: str | Path | None = None,
+    namespace: str | None = None,
+) -> ReplayStats:
     """Run the estimator ``kind`` on ``bag``; write the outputs to ``out`` (default BAG_<kind>)."""
     bag = Path(bag)
     out = Path(out) if out is not None else bag.with_name(f"{bag.name}_{kind.replace('-', '_')}")
@@ -342,7 +393,11 @@ def replay(bag: str | Path, kind: str, cfg: dict[str, Any], out: str | Path | No
             rotor, tower, command = (T.resolve(ns, n) for n in INPUTS)
             with BagWriter(out) as writer:
                 outputs = _Outputs(kind, ns, estimator, writer)
-                advance, alarm_records, due = estimator.advance, outputs.alarm_records, outputs.throttle.due
+                advance, alarm_records, due = (
+                    estimator.advance,
+                    outputs.alarm_records,
+                    outputs.throttle.due,
+                )
                 pcount, ecount = pairer.counters, estimator.counters
 
                 def run_block(stamps: np.ndarray, samples: np.ndarray, stepwise: bool) -> None:
@@ -353,13 +408,23 @@ def replay(bag: str | Path, kind: str, cfg: dict[str, Any], out: str | Path | No
                     th = outputs.throttle
                     # asked only when it can say yes: a new level or fault type, or a period passed
                     last = th.last
-                    level, fault = (last.level, last.fault_type) if last is not None else (None, None)
+                    level, fault = (
+                        (last.level, last.fault_type) if last is not None else (None, None)
+                    )
                     next_due = th.last_stamp + th.period_ns if th.last_stamp is not None else -1
-                    for i, stamp, rs, acc, pc in zip(range(len(stamps)), stamps.tolist(), *samples.T.tolist()):
+                    for i, stamp, rs, acc, pc in zip(
+                        range(len(stamps)), stamps.tolist(), *samples.T.tolist()
+                    ):
                         values, alarm, _ = advance(stamp, rs, acc, pc)
                         rows.append(values)
-                        if (stamp >= next_due or alarm.level != level or alarm.fault_type != fault) and due(stamp, alarm):
-                            level, fault, next_due = alarm.level, alarm.fault_type, stamp + th.period_ns
+                        if (
+                            stamp >= next_due or alarm.level != level or alarm.fault_type != fault
+                        ) and due(stamp, alarm):
+                            level, fault, next_due = (
+                                alarm.level,
+                                alarm.fault_type,
+                                stamp + th.period_ns,
+                            )
                             counters = {**pcount, **ecount}
                             if stepwise:
                                 counters["released"] = end + i + 1
@@ -367,7 +432,11 @@ def replay(bag: str | Path, kind: str, cfg: dict[str, Any], out: str | Path | No
                     outputs.write_block(stamps, rows, inserts)
 
                 rotor_joint, pitch_joint = T.ROTOR_JOINT, T.PITCH_JOINT
-                c_rotor, c_tower, c_command = _FixedLayout(True), _FixedLayout(False), _FixedLayout(True)
+                c_rotor, c_tower, c_command = (
+                    _FixedLayout(True),
+                    _FixedLayout(False),
+                    _FixedLayout(True),
+                )
                 singles = (
                     lambda data: _joint_value(data, rotor_joint, 1, c_rotor),
                     lambda data: _imu_nodding(data, c_tower),
@@ -401,11 +470,24 @@ def replay(bag: str | Path, kind: str, cfg: dict[str, Any], out: str | Path | No
                     n_in += stop
                     if error is not None:
                         n_in += 1
-                        raise ReplayError(f"topic {names[i]!r}: message {n_in} is not a valid {INPUTS[list(INPUTS)[i]]}: {error}") from None
+                        raise ReplayError(
+                            f"topic {names[i]!r}: message {n_in} is not a valid {INPUTS[list(INPUTS)[i]]}: {error}"
+                        ) from None
                 rest = pairer.flush()
                 if rest:
-                    run_block(np.array([r.stamp_ns for r in rest], np.int64), np.array([r[1:] for r in rest], np.float64), False)
+                    run_block(
+                        np.array([r.stamp_ns for r in rest], np.int64),
+                        np.array([r[1:] for r in rest], np.float64),
+                        False,
+                    )
                     n_samples += len(rest)
     except BagError as exc:
         raise ReplayError(str(exc)) from None
-    return ReplayStats(n_samples, n_in, outputs.count, time.perf_counter() - t0, out, {**pairer.counters, **estimator.counters})
+    return ReplayStats(
+        n_samples,
+        n_in,
+        outputs.count,
+        time.perf_counter() - t0,
+        out,
+        {**pairer.counters, **estimator.counters},
+    )

@@ -46,10 +46,22 @@ def _table(header: list[str], rows: list[list[Any]]) -> list[str]:
 
 
 # -- figures -----------------------------------------------------------------------------------
-def _alarm_marks(ax, t: np.ndarray, level: np.ndarray, color: str, alarms: list[float], label: str | None = None) -> None:
+def _alarm_marks(
+    ax, t: np.ndarray, level: np.ndarray, color: str, alarms: list[float], label: str | None = None
+) -> None:
     err = np.asarray(level) >= 2
     if err.any():
-        ax.fill_between(t, 0, 1, where=err, transform=ax.get_xaxis_transform(), color=color, alpha=0.12, step="post", linewidth=0)
+        ax.fill_between(
+            t,
+            0,
+            1,
+            where=err,
+            transform=ax.get_xaxis_transform(),
+            color=color,
+            alpha=0.12,
+            step="post",
+            linewidth=0,
+        )
     for i, a in enumerate(alarms):
         ax.axvline(a, color=color, ls="--", lw=1.0, label=label if i == 0 else None)
 
@@ -89,7 +101,14 @@ def run_figure(path: Path, title: str, tr: dict[str, Any], fault: dict[str, Any]
     for n, e in ests.items():
         if "probs" in e:
             for j, name in enumerate(e["mode_names"]):
-                ax.plot(t, np.asarray(e["probs"])[:, j], lw=0.9, color=COLORS[n], ls="-" if j else ":", label=f"{LABELS[n]}: p({name})")
+                ax.plot(
+                    t,
+                    np.asarray(e["probs"])[:, j],
+                    lw=0.9,
+                    color=COLORS[n],
+                    ls="-" if j else ":",
+                    label=f"{LABELS[n]}: p({name})",
+                )
     ax.set_ylabel("mode probability")
     ax.set_ylim(-0.05, 1.05)
     ax.legend(loc="center left", fontsize=7, ncol=2)
@@ -125,9 +144,22 @@ def delay_figure(path: Path, rows: list[dict[str, Any]]) -> None:
     pos = np.arange(len(rows))
     for k, (d, c) in enumerate(zip(data, colors)):
         if d and math.isfinite(d[0]):
-            ax.boxplot([d], positions=[k], orientation="horizontal", widths=0.6, patch_artist=True,
-                       boxprops={"facecolor": c, "alpha": 0.35}, medianprops={"color": "k"})
-            ax.plot(d, np.full(len(d), k) + np.random.default_rng(k).uniform(-0.15, 0.15, len(d)), ".", color=c, ms=3)
+            ax.boxplot(
+                [d],
+                positions=[k],
+                orientation="horizontal",
+                widths=0.6,
+                patch_artist=True,
+                boxprops={"facecolor": c, "alpha": 0.35},
+                medianprops={"color": "k"},
+            )
+            ax.plot(
+                d,
+                np.full(len(d), k) + np.random.default_rng(k).uniform(-0.15, 0.15, len(d)),
+                ".",
+                color=c,
+                ms=3,
+            )
     ax.set_yticks(pos)
     ax.set_yticklabels(labels, fontsize=7)
     ax.set_xscale("symlog", linthresh=1.0)
@@ -148,7 +180,9 @@ def _pareto(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
     return front
 
 
-def tradeoff_figure(path: Path, sweep: dict[str, Any], defaults: dict[str, tuple[float, float]]) -> None:
+def tradeoff_figure(
+    path: Path, sweep: dict[str, Any], defaults: dict[str, tuple[float, float]]
+) -> None:
     """False alarms per hour vs median detection delay over threshold x hold, a curve per estimator
     (its Pareto front; every grid point faint; the configured default as a star)."""
     plt = _plt()
@@ -158,12 +192,23 @@ def tradeoff_figure(path: Path, sweep: dict[str, Any], defaults: dict[str, tuple
         for i, _thr in enumerate(s["thresholds"]):
             for j, _hold in enumerate(s["holds"]):
                 pts.append((s["false_alarms_per_hour"][i][j], s["median_delay"][i][j]))
-        fin = [(x, y) for x, y in pts if x is not None and y is not None and math.isfinite(x) and math.isfinite(y)]
+        fin = [
+            (x, y)
+            for x, y in pts
+            if x is not None and y is not None and math.isfinite(x) and math.isfinite(y)
+        ]
         if fin:
             ax.plot([p[0] for p in fin], [p[1] for p in fin], ".", color=COLORS[name], alpha=0.35)
         front = _pareto(fin)
         if front:
-            ax.plot([p[0] for p in front], [p[1] for p in front], "-o", color=COLORS[name], ms=4, label=f"{LABELS[name]} on {s['delay_scenario']}")
+            ax.plot(
+                [p[0] for p in front],
+                [p[1] for p in front],
+                "-o",
+                color=COLORS[name],
+                ms=4,
+                label=f"{LABELS[name]} on {s['delay_scenario']}",
+            )
         if name in defaults:
             dx, dy = defaults[name]
             if dx is not None and dy is not None and math.isfinite(dx) and math.isfinite(dy):
@@ -175,7 +220,9 @@ def tradeoff_figure(path: Path, sweep: dict[str, Any], defaults: dict[str, tuple
     ax.set_ylabel("median detection delay [s]")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title("Trade-off over detection threshold x hold time (star: configured default)", fontsize=10)
+    ax.set_title(
+        "Trade-off over detection threshold x hold time (star: configured default)", fontsize=10
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -190,7 +237,9 @@ TARGET_TEXT = {
 }
 
 
-def _default_point(name: str, s: dict[str, Any], defaults_cfg: dict[str, Any]) -> tuple[float, float] | None:
+def _default_point(
+    name: str, s: dict[str, Any], defaults_cfg: dict[str, Any]
+) -> tuple[float, float] | None:
     d = defaults_cfg.get(name)
     if not d:
         return None
@@ -211,9 +260,15 @@ def _variant_observations(summary: list[dict[str, Any]]) -> list[str]:
         s = std.get((r["scenario"], r["estimator"]))
         if s is None:
             continue
-        if r["missed"] != 0 or s["missed"] != 0 or abs((r["median_delay"] or 0) - (s["median_delay"] or 0)) > 1.0:
-            out.append(f"* `{r['variant']}` {r['scenario']} / {r['estimator']}: {r['missed']} of {r['runs']} missed, median delay "
-                       f"{_f(r['median_delay'])} s (standard: {s['missed']} of {s['runs']} missed, {_f(s['median_delay'])} s)")
+        if (
+            r["missed"] != 0
+            or s["missed"] != 0
+            or abs((r["median_delay"] or 0) - (s["median_delay"] or 0)) > 1.0
+        ):
+            out.append(
+                f"* `{r['variant']}` {r['scenario']} / {r['estimator']}: {r['missed']} of {r['runs']} missed, median delay "
+                f"{_f(r['median_delay'])} s (standard: {s['missed']} of {s['runs']} missed, {_f(s['median_delay'])} s)"
+            )
     return out
 
 
@@ -225,7 +280,11 @@ def write_campaign_report(doc: dict[str, Any], traces: dict[Any, Any], out: Path
     est_cfg = meta.get("estimator_config") or defaults()["estimators"]
     kf_rule = est_cfg["kf"].get("detector", "threshold")
     imm_rule = {n: est_cfg[n].get("detector", "probability") for n in ("imm_gain", "imm_delay")}
-    default_rules = {n: (est_cfg[n]["threshold_raise"], est_cfg[n]["hold"]) for n in imm_rule if imm_rule[n] == "probability"}
+    default_rules = {
+        n: (est_cfg[n]["threshold_raise"], est_cfg[n]["hold"])
+        for n in imm_rule
+        if imm_rule[n] == "probability"
+    }
     if kf_rule == "threshold":
         default_rules["kf"] = (est_cfg["kf"]["threshold_raise"], est_cfg["kf"]["hold"])
     L = [f"# Evaluation of the fault estimators: campaign `{meta['campaign']}`", ""]
@@ -240,32 +299,59 @@ def write_campaign_report(doc: dict[str, Any], traces: dict[Any, Any], out: Path
     if meta.get("note"):
         L += [f"**{meta['note']}**", ""]
     kf = est_cfg["kf"]
-    kf_desc = {"threshold": f"threshold: sigma_hat < {kf['threshold_raise']} held {kf['hold']} s",
-               "derivative": f"derivative: d sigma_hat/dt < {kf.get('derivative_threshold')} 1/s"}.get(
-        kf_rule, f"{kf_rule}: target mean time between false alarms {kf.get('cusum_mtbfa_hours')} h")
-    L += ["Estimator configuration (base scenario, snapshotted when the campaign started): "
-          f"KF detector **{kf_desc}** (clear above {kf['threshold_clear']}); "
-          + "; ".join(f"{LABELS[n]}: " + (f"1 - mu_nominal > {est_cfg[n]['threshold_raise']} held {est_cfg[n]['hold']} s"
-                                           if imm_rule[n] == "probability" else
-                                           f"**likelihood-ratio CUSUM of the modes, h = {est_cfg[n].get('cusum_h')}** "
-                                           f"(clear: 1 - mu_nominal < {est_cfg[n]['threshold_clear']} for {est_cfg[n]['hold']} s)")
-                      + f", pi11 {est_cfg[n]['pi11']}" for n in ("imm_gain", "imm_delay")) + ".", ""]
+    kf_desc = {
+        "threshold": f"threshold: sigma_hat < {kf['threshold_raise']} held {kf['hold']} s",
+        "derivative": f"derivative: d sigma_hat/dt < {kf.get('derivative_threshold')} 1/s",
+    }.get(
+        kf_rule, f"{kf_rule}: target mean time between false alarms {kf.get('cusum_mtbfa_hours')} h"
+    )
+    L += [
+        "Estimator configuration (base scenario, snapshotted when the campaign started): "
+        f"KF detector **{kf_desc}** (clear above {kf['threshold_clear']}); "
+        + "; ".join(
+            f"{LABELS[n]}: "
+            + (
+                f"1 - mu_nominal > {est_cfg[n]['threshold_raise']} held {est_cfg[n]['hold']} s"
+                if imm_rule[n] == "probability"
+                else f"**likelihood-ratio CUSUM of the modes, h = {est_cfg[n].get('cusum_h')}** "
+                f"(clear: 1 - mu_nominal < {est_cfg[n]['threshold_clear']} for {est_cfg[n]['hold']} s)"
+            )
+            + f", pi11 {est_cfg[n]['pi11']}"
+            for n in ("imm_gain", "imm_delay")
+        )
+        + ".",
+        "",
+    ]
     L += ["## Targets", ""]
     rows = []
     for tg in doc["targets"]:
         measured, goal = tg["measured"], tg["value"]
-        what = f"{LABELS[tg['estimator']]}: {TARGET_TEXT.get(tg['metric'], tg['metric'])}" + (f" on `{tg['scenario']}`" if tg.get("scenario") else "")
+        what = f"{LABELS[tg['estimator']]}: {TARGET_TEXT.get(tg['metric'], tg['metric'])}" + (
+            f" on `{tg['scenario']}`" if tg.get("scenario") else ""
+        )
         if tg["status"] == "met":
             by = "-"
         elif tg["status"] == "not verified":
             by = f"{tg['note'].split('; ')[-1]}"
         elif measured is None or (isinstance(measured, float) and math.isinf(measured)):
-            by = "not measurable (half or more of the runs missed)" if tg["metric"] == "median_delay" else "not measured"
+            by = (
+                "not measurable (half or more of the runs missed)"
+                if tg["metric"] == "median_delay"
+                else "not measured"
+            )
         else:
-            by = f"by {_f(abs(measured - goal))}" + (f" ({_f(100 * abs(measured - goal) / goal, 3)} % of the target)" if goal else "")
-        rows.append([what, f"{tg['op']} {_f(goal)}", _f(measured), f"**{tg['status']}**", by, tg["note"]])
+            by = f"by {_f(abs(measured - goal))}" + (
+                f" ({_f(100 * abs(measured - goal) / goal, 3)} % of the target)" if goal else ""
+            )
+        rows.append(
+            [what, f"{tg['op']} {_f(goal)}", _f(measured), f"**{tg['status']}**", by, tg["note"]]
+        )
     L += _table(["target", "required", "measured", "status", "missed by", "basis"], rows)
-    L += ["", "Median delays count missed detections as infinitely late. Standard noise, default wind, seeds as listed below.", ""]
+    L += [
+        "",
+        "Median delays count missed detections as infinitely late. Standard noise, default wind, seeds as listed below.",
+        "",
+    ]
 
     L += ["## Results per scenario", ""]
     rows = []
@@ -275,59 +361,121 @@ def write_campaign_report(doc: dict[str, Any], traces: dict[Any, Any], out: Path
         d = r.get("delay") or {}
         idd = r.get("id_error") or {}
         ct = r.get("clear_time") or {}
-        rows.append([
-            r["scenario"], r["variant"], r["estimator"], r["runs"],
-            f"{r['missed']}" if "missed" in r else "-",
-            f"{_f(d.get('median'))} [{_f(d.get('p10'))}, {_f(d.get('p90'))}]" if d else "-",
-            _f(idd.get("median")) if idd else "-",
-            (_f(r.get("isolated")) + f" ({r.get('true_mode')})") if "isolated" in r else "-",
-            (f"{_f(ct.get('median'))} ({r.get('never_cleared', 0)} never)" if ct else "-"),
-            r["false_alarms"], f"{r['fault_free_hours']:.2f}", _f(r["false_alarms_per_hour"]),
-            _f((r.get("vaf_wind") or {}).get("median"), 4),
-        ])
-    L += _table(["scenario", "variant", "estimator", "runs", "missed", "delay median [p10, p90] s", "id. error median", "isolated",
-                 "clear time median s", "false alarms", "fault-free h", "FA/h", "wind VAF median %"], rows)
+        rows.append(
+            [
+                r["scenario"],
+                r["variant"],
+                r["estimator"],
+                r["runs"],
+                f"{r['missed']}" if "missed" in r else "-",
+                f"{_f(d.get('median'))} [{_f(d.get('p10'))}, {_f(d.get('p90'))}]" if d else "-",
+                _f(idd.get("median")) if idd else "-",
+                (_f(r.get("isolated")) + f" ({r.get('true_mode')})") if "isolated" in r else "-",
+                (f"{_f(ct.get('median'))} ({r.get('never_cleared', 0)} never)" if ct else "-"),
+                r["false_alarms"],
+                f"{r['fault_free_hours']:.2f}",
+                _f(r["false_alarms_per_hour"]),
+                _f((r.get("vaf_wind") or {}).get("median"), 4),
+            ]
+        )
+    L += _table(
+        [
+            "scenario",
+            "variant",
+            "estimator",
+            "runs",
+            "missed",
+            "delay median [p10, p90] s",
+            "id. error median",
+            "isolated",
+            "clear time median s",
+            "false alarms",
+            "fault-free h",
+            "FA/h",
+            "wind VAF median %",
+        ],
+        rows,
+    )
     L += [""]
     tot = doc["false_alarm_totals"]
-    L += ["False alarms over all standard-noise fault-free time (fault-free runs plus the time before the onset of every fault run):", ""]
-    L += _table(["estimator", "false alarms", "fault-free hours", "per hour"],
-                [[LABELS[k], v["false_alarms"], f"{v['fault_free_hours']:.1f}", _f(v["false_alarms_per_hour"])] for k, v in tot.items()])
+    L += [
+        "False alarms over all standard-noise fault-free time (fault-free runs plus the time before the onset of every fault run):",
+        "",
+    ]
+    L += _table(
+        ["estimator", "false alarms", "fault-free hours", "per hour"],
+        [
+            [
+                LABELS[k],
+                v["false_alarms"],
+                f"{v['fault_free_hours']:.1f}",
+                _f(v["false_alarms_per_hour"]),
+            ]
+            for k, v in tot.items()
+        ],
+    )
     L += [""]
 
     obs = _variant_observations(doc["summary"])
     if obs:
-        L += ["Variants compared with standard noise (same scenarios, fewer seeds):", ""] + obs + [""]
+        L += (
+            ["Variants compared with standard noise (same scenarios, fewer seeds):", ""]
+            + obs
+            + [""]
+        )
     L += ["## Trade-off: false alarms vs detection delay", ""]
     sweep = doc["sweep"]
-    defaults_pts = {n: p for n, s in sweep.items() if (p := _default_point(n, s, default_rules)) is not None}
+    defaults_pts = {
+        n: p for n, s in sweep.items() if (p := _default_point(n, s, default_rules)) is not None
+    }
     tradeoff_figure(out / "tradeoff.png", sweep, defaults_pts)
     L += [
         "Detection threshold and hold time swept offline on the stored per-sample detection statistic "
         "(KF: sigma_hat < threshold, clear above threshold + 0.1, `ThresholdDetector`; IMM: 1 - mu_nominal > threshold, "
         "clear below the configured clear threshold, `HoldHysteresis`). False alarms: all standard-noise fault-free time; "
         "delay: the scenario named in the legend. No re-simulation."
-        + ("" if kf_rule == "threshold" else f" The KF's configured detector is `{kf_rule}`, not the threshold rule swept here, so the KF curve "
-           "has no star and its points are not the alarms of the tables above.")
-        + "".join(f" The {LABELS[n]} detector is the likelihood-ratio CUSUM, not the probability rule swept here (no star)."
-                  for n in imm_rule if imm_rule[n] == "cusum"),
+        + (
+            ""
+            if kf_rule == "threshold"
+            else f" The KF's configured detector is `{kf_rule}`, not the threshold rule swept here, so the KF curve "
+            "has no star and its points are not the alarms of the tables above."
+        )
+        + "".join(
+            f" The {LABELS[n]} detector is the likelihood-ratio CUSUM, not the probability rule swept here (no star)."
+            for n in imm_rule
+            if imm_rule[n] == "cusum"
+        ),
         "",
         "![trade-off](tradeoff.png)",
         "",
     ]
     for name, s in sweep.items():
-        L += [f"**{LABELS[name]}** (delay on `{s['delay_scenario']}`, {s['runs']} runs; {s['fault_free_hours']:.1f} fault-free h): "
-              "median delay [s] / false alarms per hour; rows threshold, columns hold [s]", ""]
+        L += [
+            f"**{LABELS[name]}** (delay on `{s['delay_scenario']}`, {s['runs']} runs; {s['fault_free_hours']:.1f} fault-free h): "
+            "median delay [s] / false alarms per hour; rows threshold, columns hold [s]",
+            "",
+        ]
         hdr = ["threshold"] + [f"hold {h:g}" for h in s["holds"]]
         rr = []
         for i, thr in enumerate(s["thresholds"]):
-            rr.append([f"{thr:g}"] + [f"{_f(s['median_delay'][i][j])} / {_f(s['false_alarms_per_hour'][i][j])}" for j in range(len(s["holds"]))])
+            rr.append(
+                [f"{thr:g}"]
+                + [
+                    f"{_f(s['median_delay'][i][j])} / {_f(s['false_alarms_per_hour'][i][j])}"
+                    for j in range(len(s["holds"]))
+                ]
+            )
         L += _table(hdr, rr) + [""]
 
     L += ["## Detection-delay distributions", "", "![delays](delays.png)", ""]
     delay_figure(out / "delays.png", doc["summary"])
 
-    L += ["## Representative runs (first seed of each scenario, standard noise)", "",
-          "Black: truth; coloured: estimates; shaded: ERROR; dashed: alarm (rising edge into ERROR); red lines: fault start / end.", ""]
+    L += [
+        "## Representative runs (first seed of each scenario, standard noise)",
+        "",
+        "Black: truth; coloured: estimates; shaded: ERROR; dashed: alarm (rising edge into ERROR); red lines: fault start / end.",
+        "",
+    ]
     faults = {(r["scenario"], r["variant"]): r["fault"] for r in doc["runs"]}
     for (sc, var), tr in sorted(traces.items()):
         if var != "standard":
@@ -339,27 +487,48 @@ def write_campaign_report(doc: dict[str, Any], traces: dict[Any, Any], out: Path
         L += [f"### {sc}", "", desc, "", f"![{sc}]({fn})", ""]
 
     L += ["## Campaign", ""]
-    L += _table(["scenario", "duration s", "estimators", "overrides"],
-                [[k, _f(v.get("duration") or 300.0), ", ".join(v.get("estimators") or []), "`" + " ".join(v.get("overrides") or []) + "`"]
-                 for k, v in meta["scenarios"].items()])
-    L += ["", "Variants: " + "; ".join(f"`{k}` ({', '.join((v or {}).get('overrides') or []) or 'standard noise'}"
-                                        f"{', seeds ' + str(v['seeds']) if (v or {}).get('seeds') else ''}"
-                                        f"{', at most ' + _f(v['max_duration']) + ' s' if (v or {}).get('max_duration') else ''})"
-                                        for k, v in meta["variants"].items()) + f". Seeds per scenario: {meta['seeds']}. "
-          f"Warm-up excluded from false alarms and VAF: {meta['warmup']} s.", ""]
-    L += ["## Definitions", "",
-          "* **alarm**: a rising edge of the estimator's alarm level into ERROR;",
-          "* **detection delay**: first sample in ERROR at or after the fault onset, minus the onset; none = **missed**;",
-          "* **false alarm**: an alarm raised while the plant is fault-free (whole fault-free runs, and before the onset in fault runs); "
-          "per hour of that time;",
-          "* **identification error**: mean |estimate - truth| from the alarm to the end of the fault (or of the run); "
-          "KF: sigma_hat, IMM: the combined estimate (7.9); **isolated**: the mode the alarm names "
-          "(probability rule: the most probable faulty mode; CUSUM: the mode of the largest CUSUM) is the bank mode nearest the true value "
-          "(with one faulty mode, as in the two-mode banks, every detection is isolated);",
-          "* **clear time**: intermittent fault detected while on, time from its end until the level leaves ERROR "
-          "(\"never\": still in ERROR at the end of the run);",
-          "* **wind VAF**: 100 (1 - var(v - v_hat) / var(v)) % of the rotor-effective wind estimate over the whole run.",
-          "", "Full numbers per run: `results.json`."]
+    L += _table(
+        ["scenario", "duration s", "estimators", "overrides"],
+        [
+            [
+                k,
+                _f(v.get("duration") or 300.0),
+                ", ".join(v.get("estimators") or []),
+                "`" + " ".join(v.get("overrides") or []) + "`",
+            ]
+            for k, v in meta["scenarios"].items()
+        ],
+    )
+    L += [
+        "",
+        "Variants: "
+        + "; ".join(
+            f"`{k}` ({', '.join((v or {}).get('overrides') or []) or 'standard noise'}"
+            f"{', seeds ' + str(v['seeds']) if (v or {}).get('seeds') else ''}"
+            f"{', at most ' + _f(v['max_duration']) + ' s' if (v or {}).get('max_duration') else ''})"
+            for k, v in meta["variants"].items()
+        )
+        + f". Seeds per scenario: {meta['seeds']}. "
+        f"Warm-up excluded from false alarms and VAF: {meta['warmup']} s.",
+        "",
+    ]
+    L += [
+        "## Definitions",
+        "",
+        "* **alarm**: a rising edge of the estimator's alarm level into ERROR;",
+        "* **detection delay**: first sample in ERROR at or after the fault onset, minus the onset; none = **missed**;",
+        "* **false alarm**: an alarm raised while the plant is fault-free (whole fault-free runs, and before the onset in fault runs); "
+        "per hour of that time;",
+        "* **identification error**: mean |estimate - truth| from the alarm to the end of the fault (or of the run); "
+        "KF: sigma_hat, IMM: the combined estimate (7.9); **isolated**: the mode the alarm names "
+        "(probability rule: the most probable faulty mode; CUSUM: the mode of the largest CUSUM) is the bank mode nearest the true value "
+        "(with one faulty mode, as in the two-mode banks, every detection is isolated);",
+        "* **clear time**: intermittent fault detected while on, time from its end until the level leaves ERROR "
+        '("never": still in ERROR at the end of the run);',
+        "* **wind VAF**: 100 (1 - var(v - v_hat) / var(v)) % of the rotor-effective wind estimate over the whole run.",
+        "",
+        "Full numbers per run: `results.json`.",
+    ]
     (out / "report.md").write_text("\n".join(L) + "\n")
 
 
@@ -373,8 +542,18 @@ def _bag_series(bag: Path) -> dict[str, Any]:
     with BagReader(bag) as r:
         topics = dict(r.topics())
     s: dict[str, Any] = {"topics": topics}
-    for key in ("truth/pitch_gain", "truth/pitch_delay", "truth/wind_speed", "fdi/kf/pitch_gain", "fdi/kf/wind_speed", "fdi/imm/pitch_gain",
-                "fdi/imm/pitch_delay", "fdi/imm/gain/wind_speed", "fdi/imm/delay/wind_speed", "measurements/rotor_speed"):
+    for key in (
+        "truth/pitch_gain",
+        "truth/pitch_delay",
+        "truth/wind_speed",
+        "fdi/kf/pitch_gain",
+        "fdi/kf/wind_speed",
+        "fdi/imm/pitch_gain",
+        "fdi/imm/pitch_delay",
+        "fdi/imm/gain/wind_speed",
+        "fdi/imm/delay/wind_speed",
+        "measurements/rotor_speed",
+    ):
         t, v = topic_series(bag, key)
         if len(t):
             s[key] = (t, v)
@@ -396,7 +575,11 @@ def _bag_series(bag: Path) -> dict[str, Any]:
                     alarms[topic][0].append(t)
                     alarms[topic][1].append(lvl)
     s["probs"] = {k: (np.array(v[0], dtype=np.int64), v[1], v[2]) for k, v in probs.items() if v[0]}
-    s["alarms"] = {k: (np.array(v[0], dtype=np.int64), np.array(v[1], dtype=int)) for k, v in alarms.items() if v[0]}
+    s["alarms"] = {
+        k: (np.array(v[0], dtype=np.int64), np.array(v[1], dtype=int))
+        for k, v in alarms.items()
+        if v[0]
+    }
     return s
 
 
@@ -422,8 +605,12 @@ def bag_report(bag: str | Path, out: str | Path) -> dict[str, Any]:
         return (np.asarray(t) - t0) * 1e-9
 
     lines: list[str] = [f"bag {bag}: {len(s['topics'])} topics"]
-    L = [f"# Report of bag `{bag.name}`", "",
-         f"Generated by `hawt report {bag}`. Time axis: seconds from the first message; estimates and truth are paired by log time (interpolated).", ""]
+    L = [
+        f"# Report of bag `{bag.name}`",
+        "",
+        f"Generated by `hawt report {bag}`. Time axis: seconds from the first message; estimates and truth are paired by log time (interpolated).",
+        "",
+    ]
     # alarms and detection
     rows = []
     onset = None
@@ -439,21 +626,53 @@ def bag_report(bag: str | Path, out: str | Path) -> dict[str, Any]:
         edges = [float(x) for x in stats.alarm_times(tl, al)]
         delay = stats.detection_delay(tl, al, onset[1]) if onset else math.nan
         fa = stats.false_alarms(tl, al, onset[1] if onset else None)
-        rows.append([f"`{topic}`", len(edges), ", ".join(f"{x:.1f}" for x in edges[:8]) + (" ..." if len(edges) > 8 else ""),
-                     _f(delay) if onset else "n/a", fa, {0: "OK", 1: "WARN", 2: "ERROR"}.get(int(al[-1]), al[-1])])
+        rows.append(
+            [
+                f"`{topic}`",
+                len(edges),
+                ", ".join(f"{x:.1f}" for x in edges[:8]) + (" ..." if len(edges) > 8 else ""),
+                _f(delay) if onset else "n/a",
+                fa,
+                {0: "OK", 1: "WARN", 2: "ERROR"}.get(int(al[-1]), al[-1]),
+            ]
+        )
         tail = f", delay {_f(delay)} s after the {onset[0]} fault onset" if onset else ""
         lines.append(f"{topic}: {len(edges)} alarm(s) at {[round(x, 1) for x in edges[:8]]}{tail}")
     L += ["## Fault and alarms", ""]
-    L += [f"True fault: **{onset[0]}** fault from t = {onset[1]:.1f} s (value {onset[2]:.4g})." if onset else
-          ("No fault in the recorded truth." if "truth/pitch_gain" in s else "No truth topics in the bag (not a simulation recording)."), ""]
+    L += [
+        f"True fault: **{onset[0]}** fault from t = {onset[1]:.1f} s (value {onset[2]:.4g})."
+        if onset
+        else (
+            "No fault in the recorded truth."
+            if "truth/pitch_gain" in s
+            else "No truth topics in the bag (not a simulation recording)."
+        ),
+        "",
+    ]
     if rows:
-        L += _table(["alarm topic", "alarms", "alarm times s", "detection delay s", "alarms before onset", "final level"], rows) + [""]
+        L += _table(
+            [
+                "alarm topic",
+                "alarms",
+                "alarm times s",
+                "detection delay s",
+                "alarms before onset",
+                "final level",
+            ],
+            rows,
+        ) + [""]
     else:
         L += ["No alarm topics in the bag.", ""]
     # identification and VAF
     rows = []
-    pairs = (("fdi/kf/pitch_gain", "truth/pitch_gain"), ("fdi/imm/pitch_gain", "truth/pitch_gain"), ("fdi/imm/pitch_delay", "truth/pitch_delay"),
-             ("fdi/kf/wind_speed", "truth/wind_speed"), ("fdi/imm/gain/wind_speed", "truth/wind_speed"), ("fdi/imm/delay/wind_speed", "truth/wind_speed"))
+    pairs = (
+        ("fdi/kf/pitch_gain", "truth/pitch_gain"),
+        ("fdi/imm/pitch_gain", "truth/pitch_gain"),
+        ("fdi/imm/pitch_delay", "truth/pitch_delay"),
+        ("fdi/kf/wind_speed", "truth/wind_speed"),
+        ("fdi/imm/gain/wind_speed", "truth/wind_speed"),
+        ("fdi/imm/delay/wind_speed", "truth/wind_speed"),
+    )
     for key, truth_key in pairs:
         if key in s and truth_key in s:
             te, ve = s[key]
@@ -464,18 +683,33 @@ def bag_report(bag: str | Path, out: str | Path) -> dict[str, Any]:
             else:
                 sel = rel(te) >= (onset[1] if onset else 0.0)
                 err = float(np.mean(np.abs(ve[sel] - truth_i[sel]))) if sel.any() else None
-                rows.append([f"`{key}`", "mean abs error after the onset" if onset else "mean abs error", _f(err)])
+                rows.append(
+                    [
+                        f"`{key}`",
+                        "mean abs error after the onset" if onset else "mean abs error",
+                        _f(err),
+                    ]
+                )
     if rows:
         L += ["## Estimation quality", ""] + _table(["topic", "metric", "value"], rows) + [""]
         lines += [f"{r[0].strip('`')}: {r[1]} {r[2]}" for r in rows]
     # figures
     plt = _plt()
-    panels = [p for p in ("gain", "delay", "probs", "wind") if
-              (p == "gain" and any(k in s for k in ("fdi/kf/pitch_gain", "fdi/imm/pitch_gain", "truth/pitch_gain"))) or
-              (p == "delay" and any(k in s for k in ("fdi/imm/pitch_delay", "truth/pitch_delay"))) or
-              (p == "probs" and s["probs"]) or (p == "wind" and any(k.endswith("wind_speed") for k in s if isinstance(s[k], tuple)))]
+    panels = [
+        p
+        for p in ("gain", "delay", "probs", "wind")
+        if (
+            p == "gain"
+            and any(k in s for k in ("fdi/kf/pitch_gain", "fdi/imm/pitch_gain", "truth/pitch_gain"))
+        )
+        or (p == "delay" and any(k in s for k in ("fdi/imm/pitch_delay", "truth/pitch_delay")))
+        or (p == "probs" and s["probs"])
+        or (p == "wind" and any(k.endswith("wind_speed") for k in s if isinstance(s[k], tuple)))
+    ]
     if panels:
-        fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.4 * len(panels)), sharex=True, squeeze=False)
+        fig, axes = plt.subplots(
+            len(panels), 1, figsize=(10, 2.4 * len(panels)), sharex=True, squeeze=False
+        )
         colors = {"kf": "tab:blue", "imm/gain": "tab:orange", "imm/delay": "tab:green"}
         for ax, p in zip(axes[:, 0], panels):
             if p in ("gain", "delay"):
@@ -484,14 +718,34 @@ def bag_report(bag: str | Path, out: str | Path) -> dict[str, Any]:
                     ax.plot(rel(s[tk][0]), s[tk][1], "k", lw=1.5, label=tk)
                 for key in (f"fdi/kf/pitch_{p}", f"fdi/imm/pitch_{p}"):
                     if key in s:
-                        ax.plot(rel(s[key][0]), s[key][1], lw=0.9, label=key, color=colors["kf" if "/kf/" in key else f"imm/{p}"])
+                        ax.plot(
+                            rel(s[key][0]),
+                            s[key][1],
+                            lw=0.9,
+                            label=key,
+                            color=colors["kf" if "/kf/" in key else f"imm/{p}"],
+                        )
                 for topic, (at, al) in s["alarms"].items():
-                    src = "kf" if "/kf/" in topic else ("imm/gain" if "/gain/" in topic else ("imm/delay" if "/delay/" in topic else None))
+                    src = (
+                        "kf"
+                        if "/kf/" in topic
+                        else (
+                            "imm/gain"
+                            if "/gain/" in topic
+                            else ("imm/delay" if "/delay/" in topic else None)
+                        )
+                    )
                     if src is None or (p == "gain") != (src in ("kf", "imm/gain")):
                         continue
                     tl = rel(at)
                     for i, a in enumerate(stats.alarm_times(tl, al)):
-                        ax.axvline(a, color=colors[src], ls="--", lw=1.0, label=f"{topic} ERROR" if i == 0 else None)
+                        ax.axvline(
+                            a,
+                            color=colors[src],
+                            ls="--",
+                            lw=1.0,
+                            label=f"{topic} ERROR" if i == 0 else None,
+                        )
                 ax.set_ylabel("sigma [-]" if p == "gain" else "delay [s]")
             elif p == "probs":
                 for topic, (pt, pv, _label) in s["probs"].items():
@@ -501,9 +755,20 @@ def bag_report(bag: str | Path, out: str | Path) -> dict[str, Any]:
                 ax.set_ylabel("mode probability")
                 ax.set_ylim(-0.05, 1.05)
             else:
-                for key in ("truth/wind_speed", "fdi/kf/wind_speed", "fdi/imm/gain/wind_speed", "fdi/imm/delay/wind_speed"):
+                for key in (
+                    "truth/wind_speed",
+                    "fdi/kf/wind_speed",
+                    "fdi/imm/gain/wind_speed",
+                    "fdi/imm/delay/wind_speed",
+                ):
                     if key in s:
-                        ax.plot(rel(s[key][0]), s[key][1], "k" if key.startswith("truth") else "-", lw=1.2 if key.startswith("truth") else 0.7, label=key)
+                        ax.plot(
+                            rel(s[key][0]),
+                            s[key][1],
+                            "k" if key.startswith("truth") else "-",
+                            lw=1.2 if key.startswith("truth") else 0.7,
+                            label=key,
+                        )
                 ax.set_ylabel("wind [m/s]")
             if onset:
                 ax.axvline(onset[1], color="r", lw=0.8, alpha=0.6)
@@ -513,7 +778,16 @@ def bag_report(bag: str | Path, out: str | Path) -> dict[str, Any]:
         fig.tight_layout()
         fig.savefig(out / "bag_estimates.png", dpi=90)
         plt.close(fig)
-        L += ["## Figures", "", "Black: truth; dashed: alarms (rising edge into ERROR); red: fault onset.", "", "![estimates](bag_estimates.png)", ""]
-    L += ["## Topics", ""] + _table(["topic", "type"], [[f"`{k}`", v] for k, v in sorted(s["topics"].items())])
+        L += [
+            "## Figures",
+            "",
+            "Black: truth; dashed: alarms (rising edge into ERROR); red: fault onset.",
+            "",
+            "![estimates](bag_estimates.png)",
+            "",
+        ]
+    L += ["## Topics", ""] + _table(
+        ["topic", "type"], [[f"`{k}`", v] for k, v in sorted(s["topics"].items())]
+    )
     (out / "report.md").write_text("\n".join(L) + "\n")
     return {"lines": lines, "onset": onset}

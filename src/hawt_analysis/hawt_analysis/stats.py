@@ -44,7 +44,9 @@ def alarm_times(t: Sequence[float], level: Sequence[int]) -> np.ndarray:
     return t[edge]
 
 
-def detection_delay(t: Sequence[float], level: Sequence[int], onset: float, until: float | None = None) -> float:
+def detection_delay(
+    t: Sequence[float], level: Sequence[int], onset: float, until: float | None = None
+) -> float:
     """Delay [s] from ``onset`` to the first sample in ERROR with onset <= t (<= ``until`` if
     given); NaN when there is none (a missed detection)."""
     t, lv = _arrays(t, level)
@@ -60,7 +62,9 @@ def missed(delay: float) -> bool:
     return not math.isfinite(delay)
 
 
-def false_alarms(t: Sequence[float], level: Sequence[int], onset: float | None = None, warmup: float = 0.0) -> int:
+def false_alarms(
+    t: Sequence[float], level: Sequence[int], onset: float | None = None, warmup: float = 0.0
+) -> int:
     """Alarms raised in fault-free operation: rising edges into ERROR at t >= ``warmup`` and
     before ``onset`` (None: the whole trace is fault-free)."""
     times = alarm_times(t, level)
@@ -70,7 +74,9 @@ def false_alarms(t: Sequence[float], level: Sequence[int], onset: float | None =
     return int(np.count_nonzero(sel))
 
 
-def fault_free_hours(t: Sequence[float], onset: float | None = None, warmup: float = 0.0, Ts: float | None = None) -> float:
+def fault_free_hours(
+    t: Sequence[float], onset: float | None = None, warmup: float = 0.0, Ts: float | None = None
+) -> float:
     """Hours of fault-free operation observed: samples in [warmup, onset) times the sample time."""
     t = np.asarray(t, dtype=float)
     if t.size == 0:
@@ -100,7 +106,11 @@ def clear_time(t: Sequence[float], level: Sequence[int], fault_end: float) -> fl
 
 
 def identification_error(
-    t: Sequence[float], estimate: Sequence[float], truth: Sequence[float], alarm_time: float, end: float | None = None
+    t: Sequence[float],
+    estimate: Sequence[float],
+    truth: Sequence[float],
+    alarm_time: float,
+    end: float | None = None,
 ) -> float:
     """Mean |estimate - truth| over alarm_time <= t (< end); NaN when no sample is selected
     (e.g. no alarm: alarm_time NaN)."""
@@ -112,7 +122,11 @@ def identification_error(
         sel &= t < end - 1e-9
     if not np.any(sel):
         return math.nan
-    return float(np.mean(np.abs(np.asarray(estimate, dtype=float)[sel] - np.asarray(truth, dtype=float)[sel])))
+    return float(
+        np.mean(
+            np.abs(np.asarray(estimate, dtype=float)[sel] - np.asarray(truth, dtype=float)[sel])
+        )
+    )
 
 
 def vaf(y: Sequence[float], y_hat: Sequence[float]) -> float:
@@ -130,8 +144,12 @@ def summarize(values: Sequence[float]) -> dict[str, Any]:
     out: dict[str, Any] = {"n": int(v.size), "finite": int(f.size)}
     if f.size:
         out.update(
-            median=float(np.median(f)), p10=float(np.quantile(f, 0.1)), p90=float(np.quantile(f, 0.9)),
-            mean=float(np.mean(f)), min=float(np.min(f)), max=float(np.max(f)),
+            median=float(np.median(f)),
+            p10=float(np.quantile(f, 0.1)),
+            p90=float(np.quantile(f, 0.9)),
+            mean=float(np.mean(f)),
+            min=float(np.min(f)),
+            max=float(np.max(f)),
         )
     else:
         out.update(median=None, p10=None, p90=None, mean=None, min=None, max=None)
@@ -139,7 +157,12 @@ def summarize(values: Sequence[float]) -> dict[str, Any]:
 
 
 # -- offline threshold x hold sweep --------------------------------------------------------
-def replay_levels(t: Sequence[float], stat: Sequence[float], make: Callable[[], Any], feed: Callable[[Any, float, float], int]) -> np.ndarray:
+def replay_levels(
+    t: Sequence[float],
+    stat: Sequence[float],
+    make: Callable[[], Any],
+    feed: Callable[[Any, float, float], int],
+) -> np.ndarray:
     """Levels of a fresh detector ``make()`` fed sample by sample: ``feed(det, t, s) -> level``."""
     det = make()
     tl = np.asarray(t, dtype=float).tolist()
@@ -147,17 +170,35 @@ def replay_levels(t: Sequence[float], stat: Sequence[float], make: Callable[[], 
     return np.fromiter((feed(det, tk, sk) for tk, sk in zip(tl, sl)), dtype=np.int8, count=len(tl))
 
 
-def kf_threshold_levels(t: Sequence[float], sigma_hat: Sequence[float], threshold: float, hold: float, clear_gap: float = 0.1, Ts: float = 0.1) -> np.ndarray:
+def kf_threshold_levels(
+    t: Sequence[float],
+    sigma_hat: Sequence[float],
+    threshold: float,
+    hold: float,
+    clear_gap: float = 0.1,
+    Ts: float = 0.1,
+) -> np.ndarray:
     """ERROR levels of the KF's :class:`ThresholdDetector` (sigma_hat < threshold held ``hold`` s)
     with the clear threshold ``threshold + clear_gap`` (capped below 1)."""
     from hawt_fdi_common.detectors import ThresholdDetector
 
     clear = min(threshold + clear_gap, 0.999)
-    return replay_levels(t, sigma_hat, lambda: ThresholdDetector(threshold, clear, hold, Ts), lambda d, tk, s: d.update(tk, s).level)
+    return replay_levels(
+        t,
+        sigma_hat,
+        lambda: ThresholdDetector(threshold, clear, hold, Ts),
+        lambda d, tk, s: d.update(tk, s).level,
+    )
 
 
 def probability_levels(
-    t: Sequence[float], p_fault: Sequence[float], threshold: float, hold: float, clear: float, clear_hold: float | None = None, Ts: float = 0.1
+    t: Sequence[float],
+    p_fault: Sequence[float],
+    threshold: float,
+    hold: float,
+    clear: float,
+    clear_hold: float | None = None,
+    Ts: float = 0.1,
 ) -> np.ndarray:
     """ERROR levels of the IMM rule (:class:`HoldHysteresis`): p_fault > threshold held ``hold``
     s raises, p_fault < min(clear, threshold) held ``clear_hold`` (default hold) s clears."""
@@ -165,7 +206,12 @@ def probability_levels(
 
     lo = min(clear, threshold)
     ch = hold if clear_hold is None else clear_hold
-    return replay_levels(t, p_fault, lambda: HoldHysteresis(hold, ch, Ts), lambda d, tk, p: d.update(tk, p > threshold, p < lo))
+    return replay_levels(
+        t,
+        p_fault,
+        lambda: HoldHysteresis(hold, ch, Ts),
+        lambda d, tk, p: d.update(tk, p > threshold, p < lo),
+    )
 
 
 def sweep_detector(

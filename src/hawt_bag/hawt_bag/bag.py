@@ -45,8 +45,23 @@ LIBRARY = "hawt_bag.bag (rosbag2_storage_mcap compatible)"
 DEFAULT_CHUNK_SIZE = 768 * 1024  # rosbag2_storage_mcap's default
 
 # MCAP opcodes
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX, OP_CHUNK_INDEX = 1, 2, 3, 4, 5, 6, 7, 8
-OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0B, 0x0C, 0x0D, 0x0E, 0x0F
+(
+    OP_HEADER,
+    OP_FOOTER,
+    OP_SCHEMA,
+    OP_CHANNEL,
+    OP_MESSAGE,
+    OP_CHUNK,
+    OP_MESSAGE_INDEX,
+    OP_CHUNK_INDEX,
+) = 1, 2, 3, 4, 5, 6, 7, 8
+OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = (
+    0x0B,
+    0x0C,
+    0x0D,
+    0x0E,
+    0x0F,
+)
 
 _rec = struct.Struct("<BQ")
 _msg = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log_time, publish_time
@@ -96,7 +111,9 @@ def offered_qos_profiles(qos_class: str) -> list[dict]:
     try:
         history, depth, reliability, durability = _QOS_CLASSES[qos_class]
     except KeyError:
-        raise BagError(f"unknown QoS class {qos_class!r}: expected one of {', '.join(_QOS_CLASSES)}") from None
+        raise BagError(
+            f"unknown QoS class {qos_class!r}: expected one of {', '.join(_QOS_CLASSES)}"
+        ) from None
     return [
         {
             "history": history,
@@ -124,9 +141,13 @@ def _parse_qos(value) -> list[dict]:
         try:
             value = _load(value)
         except yaml.YAMLError as exc:
-            raise BagError(f"offered_qos_profiles: expected YAML, found unparsable text ({exc})") from None
+            raise BagError(
+                f"offered_qos_profiles: expected YAML, found unparsable text ({exc})"
+            ) from None
     if not isinstance(value, list) or not all(isinstance(x, dict) for x in value):
-        raise BagError(f"offered_qos_profiles: expected a list of QoS mappings, found {type(value).__name__}")
+        raise BagError(
+            f"offered_qos_profiles: expected a list of QoS mappings, found {type(value).__name__}"
+        )
     return value
 
 
@@ -140,7 +161,11 @@ def qos_profile_from_offered(profiles: list[dict]):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     if not profiles:
-        return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_ALL,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
     p = profiles[0]
 
     def name(value, table):
@@ -151,8 +176,12 @@ def qos_profile_from_offered(profiles: list[dict]):
     durability = name(p.get("durability"), _DURABILITY_INT)
     depth = int(p.get("depth") or 0)
     kwargs = {
-        "reliability": ReliabilityPolicy.BEST_EFFORT if reliability == "best_effort" else ReliabilityPolicy.RELIABLE,
-        "durability": DurabilityPolicy.TRANSIENT_LOCAL if durability == "transient_local" else DurabilityPolicy.VOLATILE,
+        "reliability": ReliabilityPolicy.BEST_EFFORT
+        if reliability == "best_effort"
+        else ReliabilityPolicy.RELIABLE,
+        "durability": DurabilityPolicy.TRANSIENT_LOCAL
+        if durability == "transient_local"
+        else DurabilityPolicy.VOLATILE,
     }
     if history == "keep_last":
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(depth, 1), **kwargs)
@@ -172,99 +201,105 @@ def _typestore():
 # (definition, RIHS01 hash) of the types of the topic contract, as rosbags' Jazzy typestore generates them
 # (test_bag.py checks them): importing the typestore costs ~0.2 s, more than replaying minutes of data
 _KNOWN_DEFINITIONS: dict[str, tuple[str, str]] = {
-    'std_msgs/msg/Float64': (
-        'float64 data\n'
-        , 'RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a'),
-    'std_msgs/msg/Float64MultiArray': (
-        'std_msgs/MultiArrayLayout layout\n'
-        'float64[] data\n'
-        '================================================================================\n'
-        'MSG: std_msgs/MultiArrayLayout\n'
-        'std_msgs/MultiArrayDimension[] dim\n'
-        'uint32 data_offset\n'
-        '================================================================================\n'
-        'MSG: std_msgs/MultiArrayDimension\n'
-        'string label\n'
-        'uint32 size\n'
-        'uint32 stride\n'
-        , 'RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f'),
-    'diagnostic_msgs/msg/DiagnosticArray': (
-        'std_msgs/Header header\n'
-        'diagnostic_msgs/DiagnosticStatus[] status\n'
-        '================================================================================\n'
-        'MSG: std_msgs/Header\n'
-        'builtin_interfaces/Time stamp\n'
-        'string frame_id\n'
-        '================================================================================\n'
-        'MSG: builtin_interfaces/Time\n'
-        'int32 sec\n'
-        'uint32 nanosec\n'
-        '================================================================================\n'
-        'MSG: diagnostic_msgs/DiagnosticStatus\n'
-        'byte OK=0\n'
-        'byte WARN=1\n'
-        'byte ERROR=2\n'
-        'byte STALE=3\n'
-        'byte level\n'
-        'string name\n'
-        'string message\n'
-        'string hardware_id\n'
-        'diagnostic_msgs/KeyValue[] values\n'
-        '================================================================================\n'
-        'MSG: diagnostic_msgs/KeyValue\n'
-        'string key\n'
-        'string value\n'
-        , 'RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e'),
-    'sensor_msgs/msg/JointState': (
-        'std_msgs/Header header\n'
-        'string[] name\n'
-        'float64[] position\n'
-        'float64[] velocity\n'
-        'float64[] effort\n'
-        '================================================================================\n'
-        'MSG: std_msgs/Header\n'
-        'builtin_interfaces/Time stamp\n'
-        'string frame_id\n'
-        '================================================================================\n'
-        'MSG: builtin_interfaces/Time\n'
-        'int32 sec\n'
-        'uint32 nanosec\n'
-        , 'RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e'),
-    'sensor_msgs/msg/Imu': (
-        'std_msgs/Header header\n'
-        'geometry_msgs/Quaternion orientation\n'
-        'float64[9] orientation_covariance\n'
-        'geometry_msgs/Vector3 angular_velocity\n'
-        'float64[9] angular_velocity_covariance\n'
-        'geometry_msgs/Vector3 linear_acceleration\n'
-        'float64[9] linear_acceleration_covariance\n'
-        '================================================================================\n'
-        'MSG: std_msgs/Header\n'
-        'builtin_interfaces/Time stamp\n'
-        'string frame_id\n'
-        '================================================================================\n'
-        'MSG: builtin_interfaces/Time\n'
-        'int32 sec\n'
-        'uint32 nanosec\n'
-        '================================================================================\n'
-        'MSG: geometry_msgs/Quaternion\n'
-        'float64 x\n'
-        'float64 y\n'
-        'float64 z\n'
-        'float64 w\n'
-        '================================================================================\n'
-        'MSG: geometry_msgs/Vector3\n'
-        'float64 x\n'
-        'float64 y\n'
-        'float64 z\n'
-        , 'RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b'),
-    'rosgraph_msgs/msg/Clock': (
-        'builtin_interfaces/Time clock\n'
-        '================================================================================\n'
-        'MSG: builtin_interfaces/Time\n'
-        'int32 sec\n'
-        'uint32 nanosec\n'
-        , 'RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564'),
+    "std_msgs/msg/Float64": (
+        "float64 data\n",
+        "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a",
+    ),
+    "std_msgs/msg/Float64MultiArray": (
+        "std_msgs/MultiArrayLayout layout\n"
+        "float64[] data\n"
+        "================================================================================\n"
+        "MSG: std_msgs/MultiArrayLayout\n"
+        "std_msgs/MultiArrayDimension[] dim\n"
+        "uint32 data_offset\n"
+        "================================================================================\n"
+        "MSG: std_msgs/MultiArrayDimension\n"
+        "string label\n"
+        "uint32 size\n"
+        "uint32 stride\n",
+        "RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f",
+    ),
+    "diagnostic_msgs/msg/DiagnosticArray": (
+        "std_msgs/Header header\n"
+        "diagnostic_msgs/DiagnosticStatus[] status\n"
+        "================================================================================\n"
+        "MSG: std_msgs/Header\n"
+        "builtin_interfaces/Time stamp\n"
+        "string frame_id\n"
+        "================================================================================\n"
+        "MSG: builtin_interfaces/Time\n"
+        "int32 sec\n"
+        "uint32 nanosec\n"
+        "================================================================================\n"
+        "MSG: diagnostic_msgs/DiagnosticStatus\n"
+        "byte OK=0\n"
+        "byte WARN=1\n"
+        "byte ERROR=2\n"
+        "byte STALE=3\n"
+        "byte level\n"
+        "string name\n"
+        "string message\n"
+        "string hardware_id\n"
+        "diagnostic_msgs/KeyValue[] values\n"
+        "================================================================================\n"
+        "MSG: diagnostic_msgs/KeyValue\n"
+        "string key\n"
+        "string value\n",
+        "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
+    ),
+    "sensor_msgs/msg/JointState": (
+        "std_msgs/Header header\n"
+        "string[] name\n"
+        "float64[] position\n"
+        "float64[] velocity\n"
+        "float64[] effort\n"
+        "================================================================================\n"
+        "MSG: std_msgs/Header\n"
+        "builtin_interfaces/Time stamp\n"
+        "string frame_id\n"
+        "================================================================================\n"
+        "MSG: builtin_interfaces/Time\n"
+        "int32 sec\n"
+        "uint32 nanosec\n",
+        "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e",
+    ),
+    "sensor_msgs/msg/Imu": (
+        "std_msgs/Header header\n"
+        "geometry_msgs/Quaternion orientation\n"
+        "float64[9] orientation_covariance\n"
+        "geometry_msgs/Vector3 angular_velocity\n"
+        "float64[9] angular_velocity_covariance\n"
+        "geometry_msgs/Vector3 linear_acceleration\n"
+        "float64[9] linear_acceleration_covariance\n"
+        "================================================================================\n"
+        "MSG: std_msgs/Header\n"
+        "builtin_interfaces/Time stamp\n"
+        "string frame_id\n"
+        "================================================================================\n"
+        "MSG: builtin_interfaces/Time\n"
+        "int32 sec\n"
+        "uint32 nanosec\n"
+        "================================================================================\n"
+        "MSG: geometry_msgs/Quaternion\n"
+        "float64 x\n"
+        "float64 y\n"
+        "float64 z\n"
+        "float64 w\n"
+        "================================================================================\n"
+        "MSG: geometry_msgs/Vector3\n"
+        "float64 x\n"
+        "float64 y\n"
+        "float64 z\n",
+        "RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b",
+    ),
+    "rosgraph_msgs/msg/Clock": (
+        "builtin_interfaces/Time clock\n"
+        "================================================================================\n"
+        "MSG: builtin_interfaces/Time\n"
+        "int32 sec\n"
+        "uint32 nanosec\n",
+        "RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564",
+    ),
 }
 
 
@@ -276,7 +311,9 @@ def message_definition(msgtype: str) -> tuple[str, str]:
         return known
     store = _typestore()
     if msgtype not in store.types:
-        raise BagError(f"unknown message type {msgtype!r}: expected a ROS 2 Jazzy type such as 'std_msgs/msg/Float64'")
+        raise BagError(
+            f"unknown message type {msgtype!r}: expected a ROS 2 Jazzy type such as 'std_msgs/msg/Float64'"
+        )
     text, _ = store.generate_msgdef(msgtype, ros_version=2)
     return text, store.hash_rihs01(msgtype)
 
@@ -312,7 +349,9 @@ class _Compressor:
         elif self.name == "":
             self.compress = bytes
         else:
-            raise BagError(f"unsupported compression {compression!r}: expected 'zstd', 'lz4' or None")
+            raise BagError(
+                f"unsupported compression {compression!r}: expected 'zstd', 'lz4' or None"
+            )
 
 
 def _decompress(data: bytes, compression: str, size: int) -> bytes:
@@ -340,12 +379,19 @@ class BagWriter:
     index, metadata.yaml) on exit, also when the block raises.
     """
 
-    def __init__(self, path_dir: str | os.PathLike, compression: str | None = "zstd", chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
+    def __init__(
+        self,
+        path_dir: str | os.PathLike,
+        compression: str | None = "zstd",
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+    ) -> None:
         self.path = Path(path_dir)
         self._compressor = _Compressor(compression)
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
             found = "directory with files" if self.path.is_dir() else "file"
-            raise BagError(f"bag directory {self.path}: expected a new or empty directory, found an existing {found}")
+            raise BagError(
+                f"bag directory {self.path}: expected a new or empty directory, found an existing {found}"
+            )
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -354,11 +400,15 @@ class BagWriter:
         self._fh = open(self.path / self.file_name, "wb")  # noqa: SIM115 - closed in close()
         self._chunk_size = chunk_size
         self._closed = False
-        self._topics: dict[str, tuple[int, str, str, list[dict]]] = {}  # name -> (channel id, msgtype, hash, qos)
+        self._topics: dict[
+            str, tuple[int, str, str, list[dict]]
+        ] = {}  # name -> (channel id, msgtype, hash, qos)
         self._schemas: dict[str, int] = {}
         self._schema_records: list[bytes] = []
         self._channel_records: list[bytes] = []
-        self._counts: list[int] = [0]  # per channel id (index 0 unused): message count == last sequence number
+        self._counts: list[int] = [
+            0
+        ]  # per channel id (index 0 unused): message count == last sequence number
         self._start = None
         self._end = None
         self._chunk_indexes: list[bytes] = []
@@ -370,7 +420,9 @@ class BagWriter:
     def _new_chunk(self) -> None:
         self._parts: list[bytes] = []
         self._size = 0
-        self._index: list[list[int]] = [[] for _ in self._counts]  # per channel id: log time, offset, ...
+        self._index: list[list[int]] = [
+            [] for _ in self._counts
+        ]  # per channel id: log time, offset, ...
         self._cstart = None
         self._cend = None
 
@@ -382,7 +434,9 @@ class BagWriter:
         self._check_open()
         if name in self._topics:
             if self._topics[name][1] != msgtype:
-                raise BagError(f"topic {name}: already added with type {self._topics[name][1]}, found a second type {msgtype}")
+                raise BagError(
+                    f"topic {name}: already added with type {self._topics[name][1]}, found a second type {msgtype}"
+                )
             return
         qos = offered_qos_profiles(qos_class)
         text, rihs = message_definition(msgtype)
@@ -391,12 +445,29 @@ class BagWriter:
         if msgtype not in self._schemas:
             sid = len(self._schemas) + 1
             self._schemas[msgtype] = sid
-            rec = _record(OP_SCHEMA, _u16.pack(sid) + _str(msgtype) + _str("ros2msg") + _u32.pack(len(text.encode())) + text.encode())
+            rec = _record(
+                OP_SCHEMA,
+                _u16.pack(sid)
+                + _str(msgtype)
+                + _str("ros2msg")
+                + _u32.pack(len(text.encode()))
+                + text.encode(),
+            )
             self._schema_records.append(rec)
             records += rec
         cid = len(self._topics) + 1
-        meta = {"offered_qos_profiles": _dump(qos, default_flow_style=False, sort_keys=False).strip(), "topic_type_hash": rihs}
-        rec = _record(OP_CHANNEL, _u16.pack(cid) + _u16.pack(self._schemas[msgtype]) + _str(name) + _str("cdr") + _map_ss(meta))
+        meta = {
+            "offered_qos_profiles": _dump(qos, default_flow_style=False, sort_keys=False).strip(),
+            "topic_type_hash": rihs,
+        }
+        rec = _record(
+            OP_CHANNEL,
+            _u16.pack(cid)
+            + _u16.pack(self._schemas[msgtype])
+            + _str(name)
+            + _str("cdr")
+            + _map_ss(meta),
+        )
         self._channel_records.append(rec)
         records += rec
         self._out(records)
@@ -410,7 +481,9 @@ class BagWriter:
             return self._topics[name][0]
         except KeyError:
             self._check_open()
-            raise BagError(f"write to topic {name}: expected one of the added topics ({', '.join(self._topics) or 'none'}), found an unknown topic") from None
+            raise BagError(
+                f"write to topic {name}: expected one of the added topics ({', '.join(self._topics) or 'none'}), found an unknown topic"
+            ) from None
 
     def write(self, name: str, log_time_ns: int, data: bytes) -> None:
         self._write_records(int(log_time_ns), ((self._cid(name), data),), name)
@@ -431,13 +504,24 @@ class BagWriter:
 
         def write(log_time_ns: int, payloads) -> None:
             if len(payloads) != len(cids):
-                raise BagError(f"group write to {', '.join(names)}: expected {len(cids)} payloads, found {len(payloads)}")
-            records(log_time_ns if type(log_time_ns) is int else int(log_time_ns), zip(cids, payloads), names[0] if names else "")
+                raise BagError(
+                    f"group write to {', '.join(names)}: expected {len(cids)} payloads, found {len(payloads)}"
+                )
+            records(
+                log_time_ns if type(log_time_ns) is int else int(log_time_ns),
+                zip(cids, payloads),
+                names[0] if names else "",
+            )
 
         return write
 
-    def write_rows(self, names: Sequence[str], log_times_ns: np.ndarray, payloads: Sequence[np.ndarray],
-                   inserts: Sequence[tuple[int, Sequence[tuple[str, bytes]]]] = ()) -> None:
+    def write_rows(
+        self,
+        names: Sequence[str],
+        log_times_ns: np.ndarray,
+        payloads: Sequence[np.ndarray],
+        inserts: Sequence[tuple[int, Sequence[tuple[str, bytes]]]] = (),
+    ) -> None:
         """Fixed-size messages of several topics, a row per log time, built with numpy.
 
         For each row i in order: ``payloads[k][i]`` (row i of a 2-D uint8 array, one payload per
@@ -449,19 +533,27 @@ class BagWriter:
         """
         names = tuple(names)
         if len(payloads) != len(names):
-            raise BagError(f"write rows to {', '.join(names)}: expected {len(names)} payload columns, found {len(payloads)}")
+            raise BagError(
+                f"write rows to {', '.join(names)}: expected {len(names)} payload columns, found {len(payloads)}"
+            )
         times = np.asarray(log_times_ns, dtype=np.int64).reshape(-1)
         n_rows = len(times)
         cids = [self._cid(n) for n in names]
         for name, col in zip(names, payloads):
             if col.ndim != 2 or col.dtype != np.uint8 or col.shape[0] != n_rows:
-                raise BagError(f"write rows to {name}: expected a ({n_rows}, size) uint8 array, found {col.dtype} {col.shape}")
+                raise BagError(
+                    f"write rows to {name}: expected a ({n_rows}, size) uint8 array, found {col.dtype} {col.shape}"
+                )
         if n_rows == 0:
             if inserts:
-                raise BagError(f"write rows: insert after row {inserts[0][0]}, but there are no rows")
+                raise BagError(
+                    f"write rows: insert after row {inserts[0][0]}, but there are no rows"
+                )
             return
         if int(times.min()) < 0:
-            raise BagError(f"write to topic {names[0] if names else ''}: expected a log time >= 0 ns, found {int(times.min())}")
+            raise BagError(
+                f"write to topic {names[0] if names else ''}: expected a log time >= 0 ns, found {int(times.min())}"
+            )
         if self._closed:
             self._check_open()
         if not names:
@@ -471,18 +563,29 @@ class BagWriter:
         last = -1
         for i, recs in inserts:
             if not last < i < n_rows:
-                raise BagError(f"write rows: expected insert rows increasing within [0, {n_rows}), found {i} after {last}")
+                raise BagError(
+                    f"write rows: expected insert rows increasing within [0, {n_rows}), found {i} after {last}"
+                )
             last = i
             for name, _data in recs:
                 if self._cid(name) in row_cids:
-                    raise BagError(f"write rows: insert to {name}, a topic of the rows; expected another topic")
+                    raise BagError(
+                        f"write rows: insert to {name}, a topic of the rows; expected another topic"
+                    )
             checked.append((i, [(self._cid(name), data) for name, data in recs]))
         # one structured row: K message records (opcode, length, channel, sequence, log and publish time, data)
         K = len(cids)
         fields = []
         for k, col in enumerate(payloads):
-            fields += [(f"o{k}", "u1"), (f"l{k}", "<u8"), (f"c{k}", "<u2"), (f"s{k}", "<u4"), (f"t{k}", "<u8"), (f"p{k}", "<u8"),
-                       (f"d{k}", "u1", (col.shape[1],))]
+            fields += [
+                (f"o{k}", "u1"),
+                (f"l{k}", "<u8"),
+                (f"c{k}", "<u2"),
+                (f"s{k}", "<u4"),
+                (f"t{k}", "<u8"),
+                (f"p{k}", "<u8"),
+                (f"d{k}", "u1", (col.shape[1],)),
+            ]
         rows = np.empty(n_rows, np.dtype(fields))
         ar = np.arange(1, n_rows + 1, dtype=np.int64)
         counts = self._counts
@@ -501,7 +604,10 @@ class BagWriter:
         starts = np.concatenate([[0], np.cumsum(rec_sizes)[:-1]])  # record offsets within a row
         # the inserted records, at their stream positions: after their row and what was inserted before
         ins_rows, ins_cids, ins_t, ins_bytes, ins_pos = [], [], [], [], []
-        group_rows, group_end = [], []  # per insert group: its row, the inserted bytes up to its end
+        group_rows, group_end = (
+            [],
+            [],
+        )  # per insert group: its row, the inserted bytes up to its end
         acc = 0
         for i, recs in checked:
             t = int(times[i])
@@ -518,15 +624,28 @@ class BagWriter:
             group_end.append(acc)
         ins_size = np.array([len(r) for r in ins_bytes], np.int64)
         # stream position of every row record: its row-major place plus the bytes inserted before its row
-        before = np.concatenate([[0], np.array(group_end, np.int64)])[np.searchsorted(np.array(group_rows, np.int64),
-                                                                                      np.arange(n_rows), side="left")]
+        before = np.concatenate([[0], np.array(group_end, np.int64)])[
+            np.searchsorted(np.array(group_rows, np.int64), np.arange(n_rows), side="left")
+        ]
         row_pos = (np.arange(n_rows, dtype=np.int64) * row_size + before)[:, None] + starts[None, :]
         rec_start = np.concatenate([row_pos.ravel(), np.array(ins_pos, np.int64)])
-        rec_end = rec_start + np.concatenate([np.broadcast_to(rec_sizes, (n_rows, K)).ravel(), ins_size])
-        rec_cid = np.concatenate([np.broadcast_to(np.array(cids, np.int64), (n_rows, K)).ravel(), np.array(ins_cids, np.int64)])
+        rec_end = rec_start + np.concatenate(
+            [np.broadcast_to(rec_sizes, (n_rows, K)).ravel(), ins_size]
+        )
+        rec_cid = np.concatenate(
+            [
+                np.broadcast_to(np.array(cids, np.int64), (n_rows, K)).ravel(),
+                np.array(ins_cids, np.int64),
+            ]
+        )
         rec_t = np.concatenate([np.repeat(times, K), np.array(ins_t, np.int64)])
         order = np.argsort(rec_start, kind="stable")
-        rec_start, rec_end, rec_cid, rec_t = rec_start[order], rec_end[order], rec_cid[order], rec_t[order]
+        rec_start, rec_end, rec_cid, rec_t = (
+            rec_start[order],
+            rec_end[order],
+            rec_cid[order],
+            rec_t[order],
+        )
         pieces, at = [], 0
         for i, b in zip(ins_rows, ins_bytes):
             cut = (i + 1) * row_size
@@ -605,7 +724,11 @@ class BagWriter:
             return
         raw = b"".join(self._parts)
         comp = self._compressor.compress(raw)
-        body = _chunk_head.pack(self._cstart, self._cend, len(raw), zlib.crc32(raw)) + _str(self._compressor.name) + _u64.pack(len(comp))
+        body = (
+            _chunk_head.pack(self._cstart, self._cend, len(raw), zlib.crc32(raw))
+            + _str(self._compressor.name)
+            + _u64.pack(len(comp))
+        )
         chunk_start = self._pos
         self._fh.write(_rec.pack(OP_CHUNK, len(body) + len(comp)))
         self._fh.write(body)
@@ -699,14 +822,18 @@ class BagWriter:
             info = self.metadata()
             info_yaml = _dump(info, default_flow_style=False, sort_keys=False)
             meta_offset = self._pos
-            meta_rec = _record(OP_METADATA, _str("rosbag2") + _map_ss({"serialized_metadata": info_yaml}))
+            meta_rec = _record(
+                OP_METADATA, _str("rosbag2") + _map_ss({"serialized_metadata": info_yaml})
+            )
             self._out(meta_rec)
             self._out(_record(OP_DATA_END, _u32.pack(0)))
             summary_start = self._pos
             groups: list[tuple[int, bytes]] = []
             groups.append((OP_SCHEMA, b"".join(self._schema_records)))
             groups.append((OP_CHANNEL, b"".join(self._channel_records)))
-            counts = b"".join(_u16.pack(cid) + _u64.pack(n) for cid, n in enumerate(self._counts) if cid)
+            counts = b"".join(
+                _u16.pack(cid) + _u64.pack(n) for cid, n in enumerate(self._counts) if cid
+            )
             stats = (
                 _u64.pack(sum(self._counts))
                 + _u16.pack(len(self._schemas))
@@ -720,12 +847,24 @@ class BagWriter:
             )
             groups.append((OP_STATISTICS, _record(OP_STATISTICS, stats)))
             groups.append((OP_CHUNK_INDEX, b"".join(self._chunk_indexes)))
-            groups.append((OP_METADATA_INDEX, _record(OP_METADATA_INDEX, _qq.pack(meta_offset, len(meta_rec)) + _str("rosbag2"))))
+            groups.append(
+                (
+                    OP_METADATA_INDEX,
+                    _record(
+                        OP_METADATA_INDEX, _qq.pack(meta_offset, len(meta_rec)) + _str("rosbag2")
+                    ),
+                )
+            )
             summary = io.BytesIO()
             offsets = []
             for op, blob in groups:
                 if blob:
-                    offsets.append(_record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, summary_start + summary.tell(), len(blob))))
+                    offsets.append(
+                        _record(
+                            OP_SUMMARY_OFFSET,
+                            struct.pack("<BQQ", op, summary_start + summary.tell(), len(blob)),
+                        )
+                    )
                     summary.write(blob)
             summary_offset_start = summary_start + summary.tell()
             summary.write(b"".join(offsets))
@@ -737,7 +876,9 @@ class BagWriter:
         finally:
             self._fh.close()
         tmp = self.path / (METADATA_FILE + ".tmp")
-        tmp.write_text(_dump({"rosbag2_bagfile_information": info}, default_flow_style=False, sort_keys=False))
+        tmp.write_text(
+            _dump({"rosbag2_bagfile_information": info}, default_flow_style=False, sort_keys=False)
+        )
         tmp.replace(self.path / METADATA_FILE)
 
     def __enter__(self) -> BagWriter:
@@ -753,10 +894,26 @@ class BagWriter:
 class _Chunk:
     __slots__ = ("start", "end", "offset", "length", "order", "index_offsets", "index_length")
 
-    def __init__(self, start: int, end: int, offset: int, length: int, order: int,
-                 index_offsets: dict[int, int] | None = None, index_length: int = 0) -> None:
-        self.start, self.end, self.offset, self.length, self.order = start, end, offset, length, order
-        self.index_offsets = index_offsets or {}  # channel id -> file offset of its message index record
+    def __init__(
+        self,
+        start: int,
+        end: int,
+        offset: int,
+        length: int,
+        order: int,
+        index_offsets: dict[int, int] | None = None,
+        index_length: int = 0,
+    ) -> None:
+        self.start, self.end, self.offset, self.length, self.order = (
+            start,
+            end,
+            offset,
+            length,
+            order,
+        )
+        self.index_offsets = (
+            index_offsets or {}
+        )  # channel id -> file offset of its message index record
         self.index_length = index_length
 
 
@@ -815,7 +972,9 @@ class BagReader:
 
     def _open(self) -> None:
         if not self.path.exists():
-            raise BagError(f"bag {self.path}: expected a bag directory or .mcap file, found nothing at that path")
+            raise BagError(
+                f"bag {self.path}: expected a bag directory or .mcap file, found nothing at that path"
+            )
         if self.path.is_dir():
             meta_path = self.path / METADATA_FILE
             files: list[Path] = []
@@ -827,12 +986,20 @@ class BagReader:
             if not files:
                 files = sorted(self.path.glob("*.mcap"))
             if not files:
-                found = ", ".join(sorted(p.name for p in self.path.iterdir())) or "an empty directory"
-                raise BagError(f"bag {self.path}: expected an .mcap file in the directory, found {found}")
+                found = (
+                    ", ".join(sorted(p.name for p in self.path.iterdir())) or "an empty directory"
+                )
+                raise BagError(
+                    f"bag {self.path}: expected an .mcap file in the directory, found {found}"
+                )
             if not meta_path.exists():
-                self._warn("metadata.yaml missing (recorder killed?), reading the MCAP file directly")
+                self._warn(
+                    "metadata.yaml missing (recorder killed?), reading the MCAP file directly"
+                )
             if len(files) > 1:
-                raise BagError(f"bag {self.path}: expected one .mcap file (split bags are not supported), found {len(files)}")
+                raise BagError(
+                    f"bag {self.path}: expected one .mcap file (split bags are not supported), found {len(files)}"
+                )
             self.file = files[0]
         else:
             self.file = self.path
@@ -845,7 +1012,9 @@ class BagReader:
             head = self._fh.read(8)
             if head != MAGIC:
                 self.close()
-                raise BagError(f"bag file {self.file}: expected the MCAP magic {MAGIC!r}, found {head!r} ({self._size} bytes): not an MCAP file or truncated")
+                raise BagError(
+                    f"bag file {self.file}: expected the MCAP magic {MAGIC!r}, found {head!r} ({self._size} bytes): not an MCAP file or truncated"
+                )
             if not self._read_summary():
                 self._scan()
         except BagError:
@@ -863,30 +1032,42 @@ class BagReader:
             return None
         info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
         if not isinstance(info, dict):
-            self._warn("metadata.yaml: expected a 'rosbag2_bagfile_information' mapping, found none; ignoring it")
+            self._warn(
+                "metadata.yaml: expected a 'rosbag2_bagfile_information' mapping, found none; ignoring it"
+            )
             return None
         if info.get("storage_identifier") not in ("mcap", None):
-            raise BagError(f"bag {self.path}: expected storage_identifier 'mcap', found {info.get('storage_identifier')!r}")
+            raise BagError(
+                f"bag {self.path}: expected storage_identifier 'mcap', found {info.get('storage_identifier')!r}"
+            )
         if info.get("compression_mode") not in ("", None):
-            raise BagError(f"bag {self.path}: expected no file/message compression, found compression_mode {info.get('compression_mode')!r}")
+            raise BagError(
+                f"bag {self.path}: expected no file/message compression, found compression_mode {info.get('compression_mode')!r}"
+            )
         return info
 
     # summary path
     def _read_summary(self) -> bool:
         fh, size = self._fh, self._size
         if size < 8 + 9 + 8 + 29 + 8:
-            self._warn(f"MCAP file {self.file.name} has {size} bytes, too short for a summary: writer killed? reading the complete chunks")
+            self._warn(
+                f"MCAP file {self.file.name} has {size} bytes, too short for a summary: writer killed? reading the complete chunks"
+            )
             return False
         fh.seek(size - 37)
         tail = fh.read(37)
         if tail[-8:] != MAGIC or tail[0] != OP_FOOTER:
-            self._warn(f"MCAP file {self.file.name} has no footer (writer killed?): reading the complete chunks")
+            self._warn(
+                f"MCAP file {self.file.name} has no footer (writer killed?): reading the complete chunks"
+            )
             return False
         summary_start, _summary_offset_start = _qq.unpack_from(tail, 9)
         if summary_start == 0:
             return False
         if not 8 <= summary_start <= size - 37:
-            raise BagError(f"bag file {self.file}: footer points at summary offset {summary_start}, expected a value in 8..{size - 37}")
+            raise BagError(
+                f"bag file {self.file}: footer points at summary offset {summary_start}, expected a value in 8..{size - 37}"
+            )
         fh.seek(summary_start)
         buf = fh.read(size - 37 - summary_start)
         pos = 0
@@ -895,7 +1076,9 @@ class BagReader:
             op, ln = _rec.unpack_from(buf, pos)
             body = pos + 9
             if body + ln > len(buf):
-                raise BagError(f"bag file {self.file}: summary record at {summary_start + pos} has length {ln}, beyond the summary end")
+                raise BagError(
+                    f"bag file {self.file}: summary record at {summary_start + pos} has length {ln}, beyond the summary end"
+                )
             if op == OP_SCHEMA:
                 self._schema(buf, body)
             elif op == OP_CHANNEL:
@@ -903,7 +1086,11 @@ class BagReader:
             elif op == OP_CHUNK_INDEX:
                 start, end, offset, length, n_off = struct.unpack_from("<QQQQI", buf, body)
                 p = body + 36
-                offs = dict(struct.unpack_from("<HQ", buf, p + 10 * k) for k in range(n_off // 10)) if n_off % 10 == 0 else {}
+                offs = (
+                    dict(struct.unpack_from("<HQ", buf, p + 10 * k) for k in range(n_off // 10))
+                    if n_off % 10 == 0
+                    else {}
+                )
                 (index_length,) = _u64.unpack_from(buf, p + n_off)
                 self._chunks.append(_Chunk(start, end, offset, length, order, offs, index_length))
                 order += 1
@@ -922,9 +1109,13 @@ class BagReader:
         encoding, p = _parse_str(buf, p)
         meta, _ = _parse_map_ss(buf, p)
         if encoding != "cdr":
-            raise BagError(f"bag file {self.file}: topic {topic}: expected message encoding 'cdr', found {encoding!r}")
+            raise BagError(
+                f"bag file {self.file}: topic {topic}: expected message encoding 'cdr', found {encoding!r}"
+            )
         if sid not in self._schemas:
-            raise BagError(f"bag file {self.file}: topic {topic}: expected schema {sid} before the channel, found none")
+            raise BagError(
+                f"bag file {self.file}: topic {topic}: expected schema {sid} before the channel, found none"
+            )
         self._channels[cid] = (topic, self._schemas[sid])
         self._channel_meta[cid] = meta
 
@@ -936,16 +1127,22 @@ class BagReader:
         fh.seek(pos)
         while True:
             if pos == size:
-                self._warn(f"MCAP file {self.file.name} ends after {order} complete chunks without summary (writer killed?)")
+                self._warn(
+                    f"MCAP file {self.file.name} ends after {order} complete chunks without summary (writer killed?)"
+                )
                 break
             head = fh.read(9)
             if len(head) < 9:
-                self._warn(f"MCAP file {self.file.name} truncated at offset {pos} inside a record header; read {order} complete chunks")
+                self._warn(
+                    f"MCAP file {self.file.name} truncated at offset {pos} inside a record header; read {order} complete chunks"
+                )
                 break
             op, ln = _rec.unpack(head)
             if pos + 9 + ln > size:
                 have = size - pos - 9
-                self._warn(f"MCAP file {self.file.name} truncated: record at offset {pos} needs {ln} bytes, found {have}; read {order} complete chunks")
+                self._warn(
+                    f"MCAP file {self.file.name} truncated: record at offset {pos} needs {ln} bytes, found {have}; read {order} complete chunks"
+                )
                 break
             if op in (OP_SCHEMA, OP_CHANNEL, OP_CHUNK):
                 body = fh.read(ln)
@@ -958,7 +1155,9 @@ class BagReader:
                     try:
                         records = self._chunk_records(body)
                     except BagError as exc:
-                        self._warn(f"chunk at offset {pos} is corrupt ({exc}); read {order} complete chunks")
+                        self._warn(
+                            f"chunk at offset {pos} is corrupt ({exc}); read {order} complete chunks"
+                        )
                         break
                     self._scan_chunk_defs(records)
                     self._chunks.append(_Chunk(start, end, pos, 9 + ln, order))
@@ -1009,7 +1208,10 @@ class BagReader:
         """Per-topic message counts from metadata.yaml (None without metadata)."""
         if not self.metadata:
             return None
-        return {t["topic_metadata"]["name"]: t["message_count"] for t in self.metadata.get("topics_with_message_count") or []}
+        return {
+            t["topic_metadata"]["name"]: t["message_count"]
+            for t in self.metadata.get("topics_with_message_count") or []
+        }
 
     def qos(self, name: str) -> list[dict]:
         if self.metadata:
@@ -1019,7 +1221,9 @@ class BagReader:
         for cid, (topic, _) in self._channels.items():
             if topic == name:
                 return _parse_qos(self._channel_meta[cid].get("offered_qos_profiles"))
-        raise BagError(f"bag {self.path}: expected topic {name} in the bag, found only {', '.join(sorted(self.topics())) or 'no topics'}")
+        raise BagError(
+            f"bag {self.path}: expected topic {name} in the bag, found only {', '.join(sorted(self.topics())) or 'no topics'}"
+        )
 
     def qos_profile(self, name: str):
         return qos_profile_from_offered(self.qos(name))
@@ -1031,10 +1235,14 @@ class BagReader:
         rec = self._fh.read(ck.length + (ck.index_length if with_index else 0))
         if len(rec) < ck.length or rec[0] != OP_CHUNK:
             found = f"{len(rec)} bytes (opcode {rec[:1].hex()})"
-            raise BagError(f"bag file {self.file}: expected a chunk record of {ck.length} bytes at offset {ck.offset}, found {found}")
+            raise BagError(
+                f"bag file {self.file}: expected a chunk record of {ck.length} bytes at offset {ck.offset}, found {found}"
+            )
         return rec, self._chunk_records(memoryview(rec)[9 : ck.length].tobytes())
 
-    def _load_chunk(self, ck: _Chunk, wanted: dict[int, tuple[str, str]]) -> list[tuple[int, int, str, str, bytes]]:
+    def _load_chunk(
+        self, ck: _Chunk, wanted: dict[int, tuple[str, str]]
+    ) -> list[tuple[int, int, str, str, bytes]]:
         """The wanted messages of a chunk as (log time, offset in the chunk, topic, msgtype, data), in
         log-time order (file order for equal times). With the chunk's message indexes (summary)
         only the wanted channels' records are visited; else every record of the chunk."""
@@ -1060,11 +1268,15 @@ class BagReader:
                     append((t, pos, w[0], w[1], buf[pos + 31 : pos + 9 + ln]))
             pos += 9 + ln
         if pos != n:
-            raise BagError(f"bag file {self.file}: chunk at offset {ck.offset}: last record overruns the chunk by {pos - n} bytes")
+            raise BagError(
+                f"bag file {self.file}: chunk at offset {ck.offset}: last record overruns the chunk by {pos - n} bytes"
+            )
         out.sort()  # (log time, offset) are unique: the sort never compares further
         return out
 
-    def _indexed_messages(self, ck: _Chunk, rec: bytes, buf: bytes, wanted: dict[int, tuple[str, str]]) -> list | None:
+    def _indexed_messages(
+        self, ck: _Chunk, rec: bytes, buf: bytes, wanted: dict[int, tuple[str, str]]
+    ) -> list | None:
         """Messages of the wanted channels read through their message indexes; None if an index
         does not match the chunk (then the caller scans the chunk)."""
         out = []
@@ -1087,12 +1299,16 @@ class BagReader:
         out.sort()  # (log time, offset) are unique: the sort never compares further
         return out
 
-    def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
+    def messages(
+        self, topics: Iterable[str] | None = None
+    ) -> Iterator[tuple[str, str, int, bytes]]:
         for batch in self.message_batches(topics):
             for t, _pos, topic, msgtype, data in batch:
                 yield topic, msgtype, t, data
 
-    def message_batches(self, topics: Iterable[str] | None = None) -> Iterator[list[tuple[int, int, str, str, bytes]]]:
+    def message_batches(
+        self, topics: Iterable[str] | None = None
+    ) -> Iterator[list[tuple[int, int, str, str, bytes]]]:
         """What :meth:`messages` yields, a chunk (or a cluster of chunks with overlapping time
         ranges) at a time: non-empty lists of ``(log_time_ns, offset, topic, msgtype, data)`` in
         log-time order (``offset``: of the record in its chunk)."""
@@ -1105,7 +1321,9 @@ class BagReader:
         except (struct.error, UnicodeDecodeError) as exc:
             raise BagError(f"bag file {self.file}: corrupt chunk data ({exc})") from None
 
-    def column_batches(self, topics: Sequence[str]) -> Iterator[tuple[list[tuple[np.ndarray, list[bytes]]], np.ndarray]]:
+    def column_batches(
+        self, topics: Sequence[str]
+    ) -> Iterator[tuple[list[tuple[np.ndarray, list[bytes]]], np.ndarray]]:
         """What :meth:`message_batches` yields for ``topics``, by topic: for each batch,
         ``(columns, order)`` with ``columns[i] = (log times int64, payloads)`` of ``topics[i]``'s
         messages and ``order`` the indices into their concatenation in the batch's log-time order
@@ -1117,7 +1335,11 @@ class BagReader:
         col_of = {name: k for k, name in enumerate(topics)}
         try:
             for cluster in self._clusters():
-                got = self._indexed_columns(cluster[0], wanted, col_of, len(topics)) if len(cluster) == 1 else None
+                got = (
+                    self._indexed_columns(cluster[0], wanted, col_of, len(topics))
+                    if len(cluster) == 1
+                    else None
+                )
                 if got is None:  # the general path, regrouped by topic
                     got = _regroup(self._cluster_messages(cluster, wanted), col_of, len(topics))
                 if len(got[1]):
@@ -1134,7 +1356,9 @@ class BagReader:
         topics = set(topics)
         missing = topics - set(self.topics())
         if missing:
-            raise BagError(f"bag {self.path}: expected topics {', '.join(sorted(missing))}, found only {', '.join(sorted(self.topics())) or 'no topics'}")
+            raise BagError(
+                f"bag {self.path}: expected topics {', '.join(sorted(missing))}, found only {', '.join(sorted(self.topics())) or 'no topics'}"
+            )
         return {cid: v for cid, v in self._channels.items() if v[0] in topics}
 
     def _clusters(self) -> Iterator[list[_Chunk]]:
@@ -1150,7 +1374,9 @@ class BagReader:
             yield chunks[i:j]
             i = j
 
-    def _cluster_messages(self, cluster: list[_Chunk], wanted: dict[int, tuple[str, str]]) -> list[tuple[int, int, str, str, bytes]]:
+    def _cluster_messages(
+        self, cluster: list[_Chunk], wanted: dict[int, tuple[str, str]]
+    ) -> list[tuple[int, int, str, str, bytes]]:
         if len(cluster) == 1:
             return self._load_chunk(cluster[0], wanted)
         msgs = []
@@ -1159,7 +1385,9 @@ class BagReader:
         msgs.sort(key=_first)  # stable: equal times keep chunk then file order
         return msgs
 
-    def _indexed_columns(self, ck: _Chunk, wanted: dict[int, tuple[str, str]], col_of: dict[str, int], n_cols: int):
+    def _indexed_columns(
+        self, ck: _Chunk, wanted: dict[int, tuple[str, str]], col_of: dict[str, int], n_cols: int
+    ):
         """:meth:`column_batches` of one chunk through its message indexes with numpy; None when
         the indexes are missing or do not match the records (the caller takes the general path)."""
         if not _has_index(ck):
@@ -1169,7 +1397,9 @@ class BagReader:
         rec, buf = self._read_chunk(ck, True)
         raw = np.frombuffer(buf, np.uint8)
         n = len(buf)
-        cols: list[tuple[np.ndarray, list[bytes]]] = [(np.zeros(0, np.int64), []) for _ in range(n_cols)]
+        cols: list[tuple[np.ndarray, list[bytes]]] = [
+            (np.zeros(0, np.int64), []) for _ in range(n_cols)
+        ]
         keys = []
         spans = _index_spans(ck, rec, wanted)
         if spans is None:
@@ -1183,16 +1413,25 @@ class BagReader:
             head = raw[pos[:, None] + np.arange(31)]
             length = head[:, 1:9].copy().view("<u8")[:, 0].astype(np.int64)
             ends = pos + 9 + length
-            if len(pos) and (np.any(head[:, 0] != OP_MESSAGE) or np.any(head[:, 9:11].copy().view("<u2")[:, 0] != cid) or ends.max() > n):
+            if len(pos) and (
+                np.any(head[:, 0] != OP_MESSAGE)
+                or np.any(head[:, 9:11].copy().view("<u2")[:, 0] != cid)
+                or ends.max() > n
+            ):
                 return None
             t = head[:, 15:23].copy().view("<u8")[:, 0].astype(np.int64)
             k = np.lexsort((pos, t))  # log time, then offset (as message_batches)
             pos, ends, t = pos[k], ends[k], t[k]
-            cols[col_of[topic]] = (t, [buf[a + 31 : b] for a, b in zip(pos.tolist(), ends.tolist())])
+            cols[col_of[topic]] = (
+                t,
+                [buf[a + 31 : b] for a, b in zip(pos.tolist(), ends.tolist())],
+            )
             keys.append((col_of[topic], t, pos))
         keys.sort(key=lambda x: x[0])
         t_all = np.concatenate([cols[c][0] for c in range(n_cols)])
-        pos_all = np.concatenate([next((x[2] for x in keys if x[0] == c), np.zeros(0, np.int64)) for c in range(n_cols)])
+        pos_all = np.concatenate(
+            [next((x[2] for x in keys if x[0] == c), np.zeros(0, np.int64)) for c in range(n_cols)]
+        )
         return cols, np.lexsort((pos_all, t_all))
 
     def close(self) -> None:
@@ -1210,10 +1449,14 @@ class BagReader:
 def _has_index(ck: _Chunk) -> bool:
     """The chunk's message index records (from the summary) lie right after it."""
     lo = ck.offset + ck.length
-    return bool(ck.index_offsets) and all(lo <= o < lo + ck.index_length for o in ck.index_offsets.values())
+    return bool(ck.index_offsets) and all(
+        lo <= o < lo + ck.index_length for o in ck.index_offsets.values()
+    )
 
 
-def _index_spans(ck: _Chunk, rec: bytes, wanted: dict[int, tuple[str, str]]) -> list[tuple[int, str, str, int, int]] | None:
+def _index_spans(
+    ck: _Chunk, rec: bytes, wanted: dict[int, tuple[str, str]]
+) -> list[tuple[int, str, str, int, int]] | None:
     """Where the wanted channels' message index entries lie in ``rec`` (a chunk record followed by
     its message indexes): (channel, topic, msgtype, start, length in bytes) for each channel the
     chunk indexes; None if an index record does not match (the caller then scans the chunk)."""
@@ -1226,13 +1469,21 @@ def _index_spans(ck: _Chunk, rec: bytes, wanted: dict[int, tuple[str, str]]) -> 
         if p + 15 > len(rec):
             return None
         op, ln, icid, rlen = _msg_index_head.unpack_from(rec, p)
-        if op != OP_MESSAGE_INDEX or icid != cid or rlen % 16 or p + 15 + rlen > len(rec) or ln != 6 + rlen:
+        if (
+            op != OP_MESSAGE_INDEX
+            or icid != cid
+            or rlen % 16
+            or p + 15 + rlen > len(rec)
+            or ln != 6 + rlen
+        ):
             return None
         out.append((cid, topic, msgtype, p + 15, rlen))
     return out
 
 
-def _regroup(msgs: list, col_of: dict[str, int], n_cols: int) -> tuple[list[tuple[np.ndarray, list[bytes]]], np.ndarray]:
+def _regroup(
+    msgs: list, col_of: dict[str, int], n_cols: int
+) -> tuple[list[tuple[np.ndarray, list[bytes]]], np.ndarray]:
     """message_batches' tuples, in their order, as column_batches' (columns, order)."""
     times: list[list[int]] = [[] for _ in range(n_cols)]
     datas: list[list[bytes]] = [[] for _ in range(n_cols)]
@@ -1246,7 +1497,9 @@ def _regroup(msgs: list, col_of: dict[str, int], n_cols: int) -> tuple[list[tupl
     base = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
     w = np.array(which, np.int64)
     order = np.empty(len(w), np.int64)
-    for c in range(n_cols):  # the k-th message of column c is entry base[c] + k of the concatenation
+    for c in range(
+        n_cols
+    ):  # the k-th message of column c is entry base[c] + k of the concatenation
         sel = np.flatnonzero(w == c)
         order[sel] = base[c] + np.arange(len(sel))
     return [(np.array(times[c], np.int64), datas[c]) for c in range(n_cols)], order

@@ -59,7 +59,9 @@ def _check_header(data: bytes, what: str, minimum: int) -> None:
     if len(data) < minimum:
         raise CdrError(f"truncated {what}: expected at least {minimum} bytes, found {len(data)}")
     if data[0:2] != b"\x00\x01":
-        raise CdrError(f"{what}: expected CDR little-endian encapsulation 00 01, found {data[0:2].hex(' ')}")
+        raise CdrError(
+            f"{what}: expected CDR little-endian encapsulation 00 01, found {data[0:2].hex(' ')}"
+        )
 
 
 class _Enc:
@@ -117,7 +119,9 @@ class _Dec:
 
     def need(self, n: int) -> None:
         if self.pos + n > len(self.data):
-            raise CdrError(f"truncated {self.what}: expected {n} more bytes at offset {self.pos}, found {max(0, len(self.data) - self.pos)}")
+            raise CdrError(
+                f"truncated {self.what}: expected {n} more bytes at offset {self.pos}, found {max(0, len(self.data) - self.pos)}"
+            )
 
     def align(self, n: int) -> None:
         self.pos += -(self.pos - 4) % n
@@ -139,14 +143,18 @@ class _Dec:
     def string(self) -> str:
         n = self.u32()
         if n == 0:
-            raise CdrError(f"{self.what}: string length 0 at offset {self.pos - 4} (expected >= 1 including the NUL)")
+            raise CdrError(
+                f"{self.what}: string length 0 at offset {self.pos - 4} (expected >= 1 including the NUL)"
+            )
         self.need(n)
         raw = self.data[self.pos : self.pos + n - 1]
         self.pos += n
         try:
             return raw.decode()
         except UnicodeDecodeError as exc:
-            raise CdrError(f"{self.what}: string at offset {self.pos - n} is not UTF-8 ({exc.reason})") from None
+            raise CdrError(
+                f"{self.what}: string at offset {self.pos - n} is not UTF-8 ({exc.reason})"
+            ) from None
 
     def strings(self) -> list[str]:
         n = self.u32()
@@ -166,7 +174,11 @@ class _Dec:
     def fixed_doubles(self, n: int) -> tuple[float, ...]:
         self.align(8)
         self.need(8 * n)
-        v = _37d.unpack_from(self.data, self.pos) if n == 37 else struct.unpack_from(f"<{n}d", self.data, self.pos)
+        v = (
+            _37d.unpack_from(self.data, self.pos)
+            if n == 37
+            else struct.unpack_from(f"<{n}d", self.data, self.pos)
+        )
         self.pos += 8 * n
         return v
 
@@ -304,7 +316,13 @@ def _read_string(data: bytes, pos: int, what: str) -> tuple[str, int]:
     (n,) = _u32.unpack_from(data, pos)
     end = pos + 4 + n
     if n == 0 or end > len(data):
-        raise _trunc(what, end, len(data)) if n else CdrError(f"{what}: string length 0 at offset {pos} (expected >= 1 including the NUL)")
+        raise (
+            _trunc(what, end, len(data))
+            if n
+            else CdrError(
+                f"{what}: string length 0 at offset {pos} (expected >= 1 including the NUL)"
+            )
+        )
     try:
         return data[pos + 4 : end - 1].decode(), end
     except UnicodeDecodeError as exc:
@@ -314,7 +332,9 @@ def _read_string(data: bytes, pos: int, what: str) -> tuple[str, int]:
 _JS = "sensor_msgs/msg/JointState"
 
 
-def decode_joint_state(data: bytes) -> tuple[int, list[str], tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+def decode_joint_state(
+    data: bytes,
+) -> tuple[int, list[str], tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
     """-> (stamp_ns, names, position, velocity, effort)"""
     # positions are absolute: 4-alignment is the same as relative to the header end, 8 is not
     if len(data) < 32 or data[0:2] != b"\x00\x01":
@@ -375,9 +395,15 @@ def encode_imu(
 ) -> bytes:
     """Imu; orientation as (x, y, z, w). Covariances have 9 entries (row major)."""
     if len(linear_acceleration) != 3 or len(orientation) != 4 or len(angular_velocity) != 3:
-        raise CdrError(f"{_IMU}: expected 3 linear_acceleration, 4 orientation and 3 angular_velocity values, found "
-                       f"{len(linear_acceleration)}, {len(orientation)}, {len(angular_velocity)}")
-    if len(linear_acceleration_covariance) != 9 or len(orientation_covariance) != 9 or len(angular_velocity_covariance) != 9:
+        raise CdrError(
+            f"{_IMU}: expected 3 linear_acceleration, 4 orientation and 3 angular_velocity values, found "
+            f"{len(linear_acceleration)}, {len(orientation)}, {len(angular_velocity)}"
+        )
+    if (
+        len(linear_acceleration_covariance) != 9
+        or len(orientation_covariance) != 9
+        or len(angular_velocity_covariance) != 9
+    ):
         raise CdrError(f"{_IMU}: expected covariances of 9 values")
     fb = frame_id.encode()
     sec, nsec = divmod(int(stamp_ns), _NS)
@@ -432,7 +458,9 @@ _FMA = "std_msgs/msg/Float64MultiArray"
 _FMA_LAYOUTS: dict[tuple, _Layout] = {}
 
 
-def encode_float64_multi_array(data: Sequence[float], dims: Sequence[tuple[str, int, int]] = (), data_offset: int = 0) -> bytes:
+def encode_float64_multi_array(
+    data: Sequence[float], dims: Sequence[tuple[str, int, int]] = (), data_offset: int = 0
+) -> bytes:
     """dims: [(label, size, stride), ...]"""
     key = (tuple(tuple(d) for d in dims), data_offset, len(data))
     lay = _FMA_LAYOUTS.get(key)
@@ -456,7 +484,9 @@ def encode_float64_multi_array(data: Sequence[float], dims: Sequence[tuple[str, 
     return lay.struct.pack(CDR_LE, lay.consts[0], *data)
 
 
-def decode_float64_multi_array(data: bytes) -> tuple[tuple[float, ...], list[tuple[str, int, int]], int]:
+def decode_float64_multi_array(
+    data: bytes,
+) -> tuple[tuple[float, ...], list[tuple[str, int, int]], int]:
     """-> (data, dims [(label, size, stride)], data_offset)"""
     if len(data) < 16 or data[0:2] != b"\x00\x01":
         _check_header(data, _FMA, 16)

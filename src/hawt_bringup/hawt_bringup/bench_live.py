@@ -17,7 +17,9 @@ from typing import Any
 import numpy as np
 
 
-def _probe(ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: dict[str, list[int]]) -> None:
+def _probe(
+    ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: dict[str, list[int]]
+) -> None:
     import rclpy
     from hawt_common.qos import profile
     from rclpy.executors import SingleThreadedExecutor
@@ -37,7 +39,9 @@ def _probe(ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: di
     node.create_subscription(Imu, "measurements/tower_acceleration", on_tower, profile("stream"))
     for name, typ in topics.items():
         got[name] = []
-        node.create_subscription(typ, name, lambda _m, name=name: got[name].append(time.time_ns()), profile("stream"))
+        node.create_subscription(
+            typ, name, lambda _m, name=name: got[name].append(time.time_ns()), profile("stream")
+        )
     try:
         while not stop.is_set():
             ex.spin_once(timeout_sec=0.05)
@@ -47,7 +51,9 @@ def _probe(ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: di
         ex.shutdown()
 
 
-def bench_latency(duration: float = 60.0, in_process: bool = False, executor: str = "single") -> dict[str, Any]:
+def bench_latency(
+    duration: float = 60.0, in_process: bool = False, executor: str = "single"
+) -> dict[str, Any]:
     """p50/p99 latency from measurement publication to each estimator's output, real-time pacing;
     ``executor``: the node processes' (``HAWT_EXECUTOR``, see hawt_common.runtime.make_executor)."""
     import os
@@ -59,14 +65,27 @@ def bench_latency(duration: float = 60.0, in_process: bool = False, executor: st
 
     from hawt_bringup.launch import launch
 
-    cfg = load_scenario(None, [f"duration={duration}", "pacing=realtime", "estimators.kf.enabled=true",
-                               "estimators.imm_gain.enabled=true", "estimators.imm_delay.enabled=true"])
-    topics = {"fdi/kf/pitch_gain": Float64, "fdi/imm/gain/mode_probabilities": Float64MultiArray,
-              "fdi/imm/delay/mode_probabilities": Float64MultiArray}
+    cfg = load_scenario(
+        None,
+        [
+            f"duration={duration}",
+            "pacing=realtime",
+            "estimators.kf.enabled=true",
+            "estimators.imm_gain.enabled=true",
+            "estimators.imm_delay.enabled=true",
+        ],
+    )
+    topics = {
+        "fdi/kf/pitch_gain": Float64,
+        "fdi/imm/gain/mode_probabilities": Float64MultiArray,
+        "fdi/imm/delay/mode_probabilities": Float64MultiArray,
+    }
     ctx = init_context()
     stop = threading.Event()
     got: dict[str, list[int]] = {"measurement": [], "tower": []}
-    th = threading.Thread(target=_probe, args=(ctx, cfg["namespace"], topics, stop, got), daemon=True)
+    th = threading.Thread(
+        target=_probe, args=(ctx, cfg["namespace"], topics, stop, got), daemon=True
+    )
     th.start()
     time.sleep(1.0)
     try:
@@ -79,13 +98,26 @@ def bench_latency(duration: float = 60.0, in_process: bool = False, executor: st
 
         rclpy.shutdown(context=ctx)
     os.environ.pop("HAWT_EXECUTOR", None)
-    out: dict[str, Any] = {"duration_s": duration, "steps": res.steps, "missed_steps": res.missed, "pacing": "realtime",
-                           "nodes": "one process" if in_process else "one process per node", "executor": executor}
+    out: dict[str, Any] = {
+        "duration_s": duration,
+        "steps": res.steps,
+        "missed_steps": res.missed,
+        "pacing": "realtime",
+        "nodes": "one process" if in_process else "one process per node",
+        "executor": executor,
+    }
+
     def stats(start: np.ndarray, recv: np.ndarray) -> dict[str, Any]:
         n = min(len(start), len(recv))
-        lat_ms = (recv[len(recv) - n:] - start[len(start) - n:]) / 1e6  # aligned at the last sample
-        return {"samples": int(n), "p50_ms": float(np.percentile(lat_ms, 50)) if n else None,
-                "p99_ms": float(np.percentile(lat_ms, 99)) if n else None, "max_ms": float(lat_ms.max()) if n else None}
+        lat_ms = (
+            recv[len(recv) - n :] - start[len(start) - n :]
+        ) / 1e6  # aligned at the last sample
+        return {
+            "samples": int(n),
+            "p50_ms": float(np.percentile(lat_ms, 50)) if n else None,
+            "p99_ms": float(np.percentile(lat_ms, 99)) if n else None,
+            "max_ms": float(lat_ms.max()) if n else None,
+        }
 
     meas = np.array(got["measurement"], dtype=np.int64)
     tower = np.array(got["tower"], dtype=np.int64)
@@ -109,9 +141,21 @@ def bench_graph(duration: float = 300.0) -> dict[str, Any]:
 
     from hawt_bringup.launch import launch
 
-    cfg = load_scenario(None, [f"duration={duration}", "estimators.kf.enabled=true",
-                               "estimators.imm_gain.enabled=true", "estimators.imm_delay.enabled=true"])
+    cfg = load_scenario(
+        None,
+        [
+            f"duration={duration}",
+            "estimators.kf.enabled=true",
+            "estimators.imm_gain.enabled=true",
+            "estimators.imm_delay.enabled=true",
+        ],
+    )
     with tempfile.TemporaryDirectory() as tmp:
         res = launch(cfg, in_process=False, record=Path(tmp) / "bag")
-    return {"steps": res.steps, "missed_steps": res.missed, "loop_steps_per_s": res.loop_steps_per_s,
-            "launch_overhead_s": res.wall_s - res.loop_wall_s, "nodes": "plant, controller, fault_injector, kf, imm_gain, imm_delay, recorder"}
+    return {
+        "steps": res.steps,
+        "missed_steps": res.missed,
+        "loop_steps_per_s": res.loop_steps_per_s,
+        "launch_overhead_s": res.wall_s - res.loop_wall_s,
+        "nodes": "plant, controller, fault_injector, kf, imm_gain, imm_delay, recorder",
+    }

@@ -24,9 +24,21 @@ class UsageError(Exception):
 
 
 def _scenario_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", default=None, help="scenario YAML (default: ros2_ws/config/default.yaml)")
+    p.add_argument(
+        "scenario",
+        nargs="?",
+        default=None,
+        help="scenario YAML (default: ros2_ws/config/default.yaml)",
+    )
     p.add_argument("--seed", type=int, default=None, help="wind and noise seed")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario field",
+    )
 
 
 def scenario_from_args(args: argparse.Namespace, extra: list[str] | None = None) -> dict[str, Any]:
@@ -48,13 +60,22 @@ def model_report(delay: float, cfg: dict[str, Any]) -> dict[str, Any]:
 
     ms = modes(cont.A)
     return {
-        "A": rows(cont.A), "B": rows(cont.B), "C": rows(cont.C), "D": rows(cont.D),
-        "Ad": rows(disc.A), "Bd": rows(disc.B), "Cd": rows(disc.C), "Dd": rows(disc.D),
+        "A": rows(cont.A),
+        "B": rows(cont.B),
+        "C": rows(cont.C),
+        "D": rows(cont.D),
+        "Ad": rows(disc.A),
+        "Bd": rows(disc.B),
+        "Cd": rows(disc.C),
+        "Dd": rows(disc.D),
         "eigenvalues": [[m.eigenvalue.real, m.eigenvalue.imag] for m in ms],
         "natural_frequencies": [m.natural_frequency for m in ms],
         "damping": [m.damping for m in ms],
-        "inputs": list(cont.inputs), "outputs": list(cont.outputs), "states": list(cont.states),
-        "Ts": cfg["sample_time"], "delay": delay,
+        "inputs": list(cont.inputs),
+        "outputs": list(cont.outputs),
+        "states": list(cont.states),
+        "Ts": cfg["sample_time"],
+        "delay": delay,
         "state_scaling": [float(v) for v in pieces.plant_c.T.diagonal()] + [1.0, 1.0],
     }
 
@@ -87,7 +108,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     run = simulate(cfg)
     run.save(args.out)
     om = run["rotor_speed"]
-    print(f"simulated {len(om)} steps -> {args.out}; rotor speed {om.min():.4f} .. {om.max():.4f} rad/s")
+    print(
+        f"simulated {len(om)} steps -> {args.out}; rotor speed {om.min():.4f} .. {om.max():.4f} rad/s"
+    )
     return 0
 
 
@@ -120,21 +143,36 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def _launch_args(p: argparse.ArgumentParser) -> None:
     _scenario_args(p)
-    p.add_argument("--record", metavar="DIR", default=None, help="record every topic to a new MCAP bag directory")
+    p.add_argument(
+        "--record",
+        metavar="DIR",
+        default=None,
+        help="record every topic to a new MCAP bag directory",
+    )
     p.add_argument("--duration", type=float, default=None, metavar="S", help="simulated seconds")
-    p.add_argument("--realtime", action="store_true", help="pace at the sample rate (10 Hz wall clock)")
-    p.add_argument("--namespace", default=None, metavar="NS", help="turbine namespace (default /wt01)")
-    p.add_argument("--in-process", action="store_true", help="all nodes in one process on one executor")
+    p.add_argument(
+        "--realtime", action="store_true", help="pace at the sample rate (10 Hz wall clock)"
+    )
+    p.add_argument(
+        "--namespace", default=None, metavar="NS", help="turbine namespace (default /wt01)"
+    )
+    p.add_argument(
+        "--in-process", action="store_true", help="all nodes in one process on one executor"
+    )
     p.add_argument("--verbose", action="store_true", help="show the nodes' log output")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hawt", description="HAWT fault monitoring: simulation, recording, replay, estimation.")
+    parser = argparse.ArgumentParser(
+        prog="hawt", description="HAWT fault monitoring: simulation, recording, replay, estimation."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("launch", help="run the ROS 2 node graph of a scenario")
     _launch_args(p)
     p.set_defaults(func=cmd_launch)
-    p = sub.add_parser("demo", help="launch the default scenario and record it to bags/<timestamp>/")
+    p = sub.add_parser(
+        "demo", help="launch the default scenario and record it to bags/<timestamp>/"
+    )
     _launch_args(p)
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("model", help="print the linear model (continuous and discrete)")

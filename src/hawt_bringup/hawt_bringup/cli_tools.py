@@ -19,9 +19,13 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     cfg = scenario_from_args(args)
     st = replay(args.bag, args.estimator, cfg, args.out, args.namespace)
-    print(f"replayed {st.samples} samples ({st.input_messages} messages) through {args.estimator} in {st.wall_s:.2f} s"
-          f" ({st.samples_per_s:.0f} samples/s) -> {st.out}")
-    bad = {k: v for k, v in st.counters.items() if v and k not in ("samples", "updates", "released")}
+    print(
+        f"replayed {st.samples} samples ({st.input_messages} messages) through {args.estimator} in {st.wall_s:.2f} s"
+        f" ({st.samples_per_s:.0f} samples/s) -> {st.out}"
+    )
+    bad = {
+        k: v for k, v in st.counters.items() if v and k not in ("samples", "updates", "released")
+    }
     if bad:
         print(f"input problems: {bad}")
     return 0
@@ -30,7 +34,12 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def machine() -> dict[str, Any]:
     import os
 
-    return {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(), "date": time.strftime("%Y-%m-%d %H:%M")}
+    return {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "date": time.strftime("%Y-%m-%d %H:%M"),
+    }
 
 
 def write_results(name: str, data: dict[str, Any]) -> Path:
@@ -69,7 +78,9 @@ def bench_sim(duration: float = 300.0) -> dict[str, Any]:
             out[f"ros_{mode}_recording_steps_per_s"] = res.loop_steps_per_s
             out[f"recorder_{mode}_messages_per_s"] = n / res.loop_wall_s
     out["target_ros_steps_per_s"] = 500
-    out["note"] = "ROS steps/s over the stepping loop (start-up and shutdown excluded: see *_launch_overhead_s)"
+    out["note"] = (
+        "ROS steps/s over the stepping loop (start-up and shutdown excluded: see *_launch_overhead_s)"
+    )
     return out
 
 
@@ -86,8 +97,13 @@ def bench_replay(kind: str, duration: float = 3600.0) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         write_run_bag(simulate(cfg), Path(tmp) / "bag")
         st = replay(Path(tmp) / "bag", kind, cfg, Path(tmp) / "out")
-    return {"replay_samples_per_s": st.samples_per_s, "replay_samples": st.samples, "replay_output_messages": st.output_messages,
-            "replay_wall_s": st.wall_s, "replay_bag_hours": duration / 3600}
+    return {
+        "replay_samples_per_s": st.samples_per_s,
+        "replay_samples": st.samples,
+        "replay_output_messages": st.output_messages,
+        "replay_wall_s": st.wall_s,
+        "replay_bag_hours": duration / 3600,
+    }
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -100,21 +116,35 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if w == "live":
             from hawt_bringup.bench_live import bench_graph, bench_latency
 
-            write_results("live", {"latency_realtime": bench_latency(60.0), "latency_realtime_events": bench_latency(60.0, executor="events"),
-                                   "graph_fast": bench_graph(300.0)})
+            write_results(
+                "live",
+                {
+                    "latency_realtime": bench_latency(60.0),
+                    "latency_realtime_events": bench_latency(60.0, executor="events"),
+                    "graph_fast": bench_graph(300.0),
+                },
+            )
         if w == "sim":
             write_results("sim", bench_sim())
         elif w == "kf":
             from hawt_analysis.bench_kf import bench_filter
 
-            data = {"filter": bench_filter(20000), **bench_replay("kf"), "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 20000}}
+            data = {
+                "filter": bench_filter(20000),
+                **bench_replay("kf"),
+                "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 20000},
+            }
             write_results("kf", data)
         elif w == "imm":
             from hawt_analysis.bench_imm import bench_imm
 
             delay = bench_replay("imm-delay")
-            data = {"imm": bench_imm(3000), **bench_replay("imm-gain"), "delay_replay_samples_per_s": delay["replay_samples_per_s"],
-                    "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 10000}}
+            data = {
+                "imm": bench_imm(3000),
+                **bench_replay("imm-gain"),
+                "delay_replay_samples_per_s": delay["replay_samples_per_s"],
+                "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 10000},
+            }
             write_results("imm", data)
     from hawt_analysis.bench_report import write_report
 
@@ -123,12 +153,20 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("replay", help="run an estimator on a recorded bag (no DDS) and write its outputs to a new bag")
+    p = sub.add_parser(
+        "replay",
+        help="run an estimator on a recorded bag (no DDS) and write its outputs to a new bag",
+    )
     p.add_argument("bag")
     p.add_argument("--estimator", required=True, choices=["kf", "imm-gain", "imm-delay"])
     p.add_argument("--out", default=None, metavar="DIR")
     p.add_argument("--namespace", default=None)
-    p.add_argument("--scenario", dest="scenario", default=None, help="scenario whose tuning to use (default ros2_ws/config/default.yaml)")
+    p.add_argument(
+        "--scenario",
+        dest="scenario",
+        default=None,
+        help="scenario whose tuning to use (default ros2_ws/config/default.yaml)",
+    )
     p.add_argument("--seed", type=int, default=None, help=argparse.SUPPRESS)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     p.set_defaults(func=cmd_replay)

@@ -48,7 +48,9 @@ class LaunchResult:
     bag: Path | None
     returncodes: dict[str, int]
     interrupted: bool = False
-    loop_wall_s: float = 0.0  # wall time of the stepping loop alone (start-up and shutdown excluded)
+    loop_wall_s: float = (
+        0.0  # wall time of the stepping loop alone (start-up and shutdown excluded)
+    )
     missed: int = 0
 
     @property
@@ -62,18 +64,34 @@ def estimator_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
     est = cfg["estimators"]
     meas = (T.ROTOR_SPEED, T.TOWER_ACCELERATION, T.PITCH_COMMAND)
     if est["kf"]["enabled"]:
-        specs.append(NodeSpec("kf_estimator", "hawt_fdi_kf.kf_node", "hawt_fdi_kf.kf_node:KFNode", meas, stage=2))
+        specs.append(
+            NodeSpec(
+                "kf_estimator", "hawt_fdi_kf.kf_node", "hawt_fdi_kf.kf_node:KFNode", meas, stage=2
+            )
+        )
     for kind in ("gain", "delay"):
         if est[f"imm_{kind}"]["enabled"]:
             specs.append(
-                NodeSpec(f"imm_{kind}", "hawt_fdi_imm.imm_node", "hawt_fdi_imm.imm_node:IMMNode", meas, {"kind": kind}, stage=2)
+                NodeSpec(
+                    f"imm_{kind}",
+                    "hawt_fdi_imm.imm_node",
+                    "hawt_fdi_imm.imm_node:IMMNode",
+                    meas,
+                    {"kind": kind},
+                    stage=2,
+                )
             )
     return specs
 
 
 def graph_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
     return [
-        NodeSpec("controller", "hawt_controller.controller_node", "hawt_controller.controller_node:ControllerNode", (T.ROTOR_SPEED,)),
+        NodeSpec(
+            "controller",
+            "hawt_controller.controller_node",
+            "hawt_controller.controller_node:ControllerNode",
+            (T.ROTOR_SPEED,),
+        ),
         NodeSpec(
             "fault_injector",
             "hawt_controller.fault_injector_node",
@@ -94,7 +112,9 @@ def recorded_topics(cfg: dict[str, Any]) -> list[tuple[str, str, str]]:
     return out
 
 
-def expected_subscribers(specs: list[NodeSpec], record: bool, cfg: dict[str, Any] | None = None) -> list[str]:
+def expected_subscribers(
+    specs: list[NodeSpec], record: bool, cfg: dict[str, Any] | None = None
+) -> list[str]:
     """'topic=count' for every topic: how many subscriptions each publisher must match first."""
     counts: dict[str, int] = {T.PITCH_APPLIED.name: 1}  # the plant
     if cfg is not None:
@@ -151,14 +171,23 @@ def launch(
     expected = expected_subscribers(specs, bag is not None, cfg)
     steps = n_steps(cfg)
     if timeout_s is None:
-        timeout_s = 120.0 + (steps * cfg["sample_time"] * 1.5 if cfg["pacing"] == "realtime" else steps * 0.05)
+        timeout_s = 120.0 + (
+            steps * cfg["sample_time"] * 1.5 if cfg["pacing"] == "realtime" else steps * 0.05
+        )
     if in_process:
         return _launch_in_process(cfg, specs, bag, expected, timeout_s)
     return _launch_processes(cfg, specs, bag, expected, timeout_s, quiet)
 
 
 def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
-    from hawt_common.runtime import StopFlag, drain, init_context, install_signal_handlers, shutdown, wait_acked
+    from hawt_common.runtime import (
+        StopFlag,
+        drain,
+        init_context,
+        install_signal_handlers,
+        shutdown,
+        wait_acked,
+    )
     from hawt_plant_sim.plant_node import PlantNode
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
@@ -179,22 +208,39 @@ def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
             recorder = Recorder(recorded_topics(cfg), str(bag), context=ctx)
             nodes.append(recorder)
         for spec in specs:
-            overrides = [Parameter(k, value=v) for k, v in spec.extra.items()] + [Parameter("expected_subscribers", value=expected)]
-            nodes.append(_factory(spec.factory)(cfg, context=ctx, namespace=ns, parameter_overrides=overrides))
-        plant = PlantNode(cfg, context=ctx, namespace=ns, parameter_overrides=[
-            Parameter("expected_subscribers", value=expected), Parameter("sync_topics", value=sync_names(cfg) or [""])])
+            overrides = [Parameter(k, value=v) for k, v in spec.extra.items()] + [
+                Parameter("expected_subscribers", value=expected)
+            ]
+            nodes.append(
+                _factory(spec.factory)(
+                    cfg, context=ctx, namespace=ns, parameter_overrides=overrides
+                )
+            )
+        plant = PlantNode(
+            cfg,
+            context=ctx,
+            namespace=ns,
+            parameter_overrides=[
+                Parameter("expected_subscribers", value=expected),
+                Parameter("sync_topics", value=sync_names(cfg) or [""]),
+            ],
+        )
         nodes.append(plant)
         for n in nodes:
             executor.add_node(n)
         while not flag and not plant.done:
             executor.spin_once(timeout_sec=0.1)
             if time.monotonic() - t0 > timeout_s:
-                raise LaunchError(f"graph did not finish within {timeout_s:.0f} s (plant at step {plant.k})")
+                raise LaunchError(
+                    f"graph did not finish within {timeout_s:.0f} s (plant at step {plant.k})"
+                )
         drain(executor)
         wait_acked(nodes)
         drain(executor)
         st = plant.loop_stats()
-        return LaunchResult(plant.k, time.monotonic() - t0, bag, {}, bool(flag), st["loop_wall_s"], st["missed"])
+        return LaunchResult(
+            plant.k, time.monotonic() - t0, bag, {}, bool(flag), st["loop_wall_s"], st["missed"]
+        )
     finally:
         if recorder is not None:
             recorder.close()
@@ -203,7 +249,12 @@ def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
 
 def _spawn(module: str, args: list[str], quiet: bool) -> subprocess.Popen:
     out = subprocess.DEVNULL if quiet else None
-    return subprocess.Popen([sys.executable, "-m", module, *args], stdout=out, stderr=None if not quiet else subprocess.PIPE, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", module, *args],
+        stdout=out,
+        stderr=None if not quiet else subprocess.PIPE,
+        start_new_session=True,
+    )
 
 
 def _stop(procs: dict[str, subprocess.Popen], names: list[str], timeout: float = 15.0) -> None:
@@ -242,13 +293,23 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
         try:
             if bag is not None:
                 topic_args = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
-                procs["recorder"] = _spawn("hawt_bringup.recorder_node", ["--bag", str(bag), "--topic", *topic_args], quiet)
+                procs["recorder"] = _spawn(
+                    "hawt_bringup.recorder_node", ["--bag", str(bag), "--topic", *topic_args], quiet
+                )
             for spec in specs:
-                args = ros_args(scenario, ns, extra={**spec.extra, "expected_subscribers": expected})
+                args = ros_args(
+                    scenario, ns, extra={**spec.extra, "expected_subscribers": expected}
+                )
                 procs[spec.name] = _spawn(spec.module, [*args, "-r", f"__node:={spec.name}"], quiet)
             stats_file = os.path.join(tmp, "plant_stats.json")
-            plant_params = {"expected_subscribers": expected, "stats_file": stats_file, "sync_topics": sync_names(cfg) or [""]}
-            procs["plant"] = _spawn("hawt_plant_sim.plant_node", ros_args(scenario, ns, plant_params), quiet)
+            plant_params = {
+                "expected_subscribers": expected,
+                "stats_file": stats_file,
+                "sync_topics": sync_names(cfg) or [""],
+            }
+            procs["plant"] = _spawn(
+                "hawt_plant_sim.plant_node", ros_args(scenario, ns, plant_params), quiet
+            )
             while procs["plant"].poll() is None:
                 if flag["stop"]:
                     interrupted = True
@@ -258,12 +319,18 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
                 for name, p in procs.items():
                     if name != "plant" and p.poll() is not None:
                         err = p.stderr.read().decode(errors="replace")[-2000:] if p.stderr else ""
-                        raise LaunchError(f"node {name!r} exited early with code {p.returncode}: {err}")
+                        raise LaunchError(
+                            f"node {name!r} exited early with code {p.returncode}: {err}"
+                        )
                 if time.monotonic() - t0 > timeout_s:
                     raise LaunchError(f"graph did not finish within {timeout_s:.0f} s")
                 time.sleep(0.05)
             if procs["plant"].returncode not in (0, None):
-                err = procs["plant"].stderr.read().decode(errors="replace")[-2000:] if procs["plant"].stderr else ""
+                err = (
+                    procs["plant"].stderr.read().decode(errors="replace")[-2000:]
+                    if procs["plant"].stderr
+                    else ""
+                )
                 raise LaunchError(f"plant exited with code {procs['plant'].returncode}: {err}")
         finally:
             by_stage: dict[int, list[str]] = {1: ["plant"], 2: [], 3: ["recorder"]}
@@ -277,5 +344,12 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
         if os.path.exists(stats_file):
             with open(stats_file) as fh:
                 stats = json.load(fh)
-    return LaunchResult(stats["steps"], time.monotonic() - t0, bag, {k: p.returncode for k, p in procs.items()}, interrupted,
-                        stats["loop_wall_s"], stats["missed"])
+    return LaunchResult(
+        stats["steps"],
+        time.monotonic() - t0,
+        bag,
+        {k: p.returncode for k, p in procs.items()},
+        interrupted,
+        stats["loop_wall_s"],
+        stats["missed"],
+    )

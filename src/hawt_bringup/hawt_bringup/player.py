@@ -86,7 +86,9 @@ def play(
         selected = list(available) if topics is None else list(topics)
         missing = [t for t in selected if t not in available]
         if missing:
-            raise BagError(f"bag {bag_dir}: expected topics {', '.join(missing)}, found only {', '.join(sorted(available)) or 'none'}")
+            raise BagError(
+                f"bag {bag_dir}: expected topics {', '.join(missing)}, found only {', '.join(sorted(available)) or 'none'}"
+            )
         types = {t: import_message(available[t]) for t in selected}
         if publish_clock is None:
             publish_clock = CLOCK_TOPIC not in available
@@ -99,14 +101,25 @@ def play(
         t_start = time.monotonic()
         try:
             node = rclpy.create_node("player", context=context)
-            pubs = {t: node.create_publisher(types[t], _remap(t, remap), qos_profile_from_offered(reader.qos(t))) for t in selected}
+            pubs = {
+                t: node.create_publisher(
+                    types[t], _remap(t, remap), qos_profile_from_offered(reader.qos(t))
+                )
+                for t in selected
+            }
             clock_pub = None
             if publish_clock:
-                clock_pub = node.create_publisher(import_message(CLOCK_TYPE), CLOCK_TOPIC, qos_profile_from_offered([]))
+                clock_pub = node.create_publisher(
+                    import_message(CLOCK_TYPE), CLOCK_TOPIC, qos_profile_from_offered([])
+                )
             if start_delay_s > 0:
                 time.sleep(start_delay_s)
             t_wait = time.monotonic() + wait_for_subscribers_s
-            while wait_for_subscribers_s > 0 and time.monotonic() < t_wait and not all(p.get_subscription_count() for p in pubs.values()):
+            while (
+                wait_for_subscribers_s > 0
+                and time.monotonic() < t_wait
+                and not all(p.get_subscription_count() for p in pubs.values())
+            ):
                 time.sleep(0.01)
             t_start = time.monotonic()
             last_clock = None
@@ -135,7 +148,9 @@ def play(
                     break
                 if last_log is not None and first_log is not None:
                     # next loop continues the time line
-                    t_start = time.monotonic() - ((last_log - first_log) / 1e9 / rate if rate > 0 else 0.0)
+                    t_start = time.monotonic() - (
+                        (last_log - first_log) / 1e9 / rate if rate > 0 else 0.0
+                    )
             if hold_s > 0 and not stats.interrupted:
                 time.sleep(hold_s)
             for p in pubs.values():
@@ -160,12 +175,22 @@ def play(
 
 def add_play_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("bag", help="bag directory (or .mcap file)")
-    parser.add_argument("--rate", type=float, default=1.0, help="time scale, 0 = as fast as possible (default 1)")
-    parser.add_argument("--remap-namespace", default=None, metavar="FROM:TO", help="e.g. /wt01:/wt02")
+    parser.add_argument(
+        "--rate", type=float, default=1.0, help="time scale, 0 = as fast as possible (default 1)"
+    )
+    parser.add_argument(
+        "--remap-namespace", default=None, metavar="FROM:TO", help="e.g. /wt01:/wt02"
+    )
     parser.add_argument("--loop", action="store_true", help="play the bag in a loop")
-    parser.add_argument("--topics", nargs="+", default=None, help="only these topics (recorded names)")
-    parser.add_argument("--delay", type=float, default=0.5, help="seconds for discovery before the first message")
-    parser.add_argument("--hold", type=float, default=0.0, help="seconds to keep latched topics alive at the end")
+    parser.add_argument(
+        "--topics", nargs="+", default=None, help="only these topics (recorded names)"
+    )
+    parser.add_argument(
+        "--delay", type=float, default=0.5, help="seconds for discovery before the first message"
+    )
+    parser.add_argument(
+        "--hold", type=float, default=0.0, help="seconds to keep latched topics alive at the end"
+    )
     return parser
 
 
@@ -197,12 +222,17 @@ def run_play(args: argparse.Namespace) -> int:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
-    print(f"played {stats.messages} messages ({stats.bag_s:.2f} s of bag) in {stats.wall_s:.2f} s" + (" (interrupted)" if stats.interrupted else ""))
+    print(
+        f"played {stats.messages} messages ({stats.bag_s:.2f} s of bag) in {stats.wall_s:.2f} s"
+        + (" (interrupted)" if stats.interrupted else "")
+    )
     return 130 if stats.interrupted else 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = add_play_arguments(argparse.ArgumentParser(prog="player", description="Play a rosbag2 MCAP bag."))
+    parser = add_play_arguments(
+        argparse.ArgumentParser(prog="player", description="Play a rosbag2 MCAP bag.")
+    )
     return run_play(parser.parse_args(argv))
 
 

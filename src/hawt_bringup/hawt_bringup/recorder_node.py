@@ -30,7 +30,9 @@ from rclpy.node import Node
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
-MAX_PENDING = 20000  # headerless messages waiting for a later /clock (bounds memory if /clock stops)
+MAX_PENDING = (
+    20000  # headerless messages waiting for a later /clock (bounds memory if /clock stops)
+)
 MAX_CLOCKS = 20000
 
 
@@ -48,7 +50,9 @@ def import_message(msgtype: str):
         pkg, kind, name = msgtype.split("/")
         return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
     except (ValueError, ImportError, AttributeError):
-        raise BagError(f"message type {msgtype!r}: expected an installed ROS 2 type 'pkg/msg/Name', found none") from None
+        raise BagError(
+            f"message type {msgtype!r}: expected an installed ROS 2 type 'pkg/msg/Name', found none"
+        ) from None
 
 
 class Recorder(Node):
@@ -85,11 +89,15 @@ class Recorder(Node):
             for name, msgtype, qos in topics:
                 self.writer.add_topic(name, msgtype, qos)
                 self.counts[name] = 0
-            self._subs = [self._subscribe(name, msgtype, profile(qos)) for name, msgtype, qos in topics]
+            self._subs = [
+                self._subscribe(name, msgtype, profile(qos)) for name, msgtype, qos in topics
+            ]
         except Exception:
             self.writer.close()
             raise
-        self._timer = self.create_timer(flush_period_s, self._periodic_flush) if flush_period_s > 0 else None
+        self._timer = (
+            self.create_timer(flush_period_s, self._periodic_flush) if flush_period_s > 0 else None
+        )
         self.get_logger().info(f"recording {len(topics)} topics to {bag_dir}")
 
     def _subscribe(self, name: str, msgtype: str, qos):
@@ -203,7 +211,9 @@ class Recorder(Node):
         super().destroy_node()
 
 
-def make_recorder(topics: Sequence[tuple[str, str, str]], bag_dir: str, context=None, **kwargs) -> Recorder:
+def make_recorder(
+    topics: Sequence[tuple[str, str, str]], bag_dir: str, context=None, **kwargs
+) -> Recorder:
     """In-process use: a Recorder node for an executor the caller spins (call ``close()`` at the end)."""
     return Recorder(topics, bag_dir, context=context, **kwargs)
 
@@ -211,7 +221,9 @@ def make_recorder(topics: Sequence[tuple[str, str, str]], bag_dir: str, context=
 def parse_topic(spec: str) -> tuple[str, str, str]:
     parts = spec.rsplit(":", 2)
     if len(parts) != 3 or not all(parts):
-        raise BagError(f"--topic {spec!r}: expected name:type:qos, e.g. /wt01/truth/wind_speed:std_msgs/msg/Float64:stream")
+        raise BagError(
+            f"--topic {spec!r}: expected name:type:qos, e.g. /wt01/truth/wind_speed:std_msgs/msg/Float64:stream"
+        )
     return parts[0], parts[1], parts[2]
 
 
@@ -231,11 +243,26 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.utilities import remove_ros_args
 
     argv = sys.argv[1:] if args is None else list(args)
-    parser = argparse.ArgumentParser(prog="recorder", description="Record the turbine graph into a rosbag2 (Jazzy) MCAP bag.")
+    parser = argparse.ArgumentParser(
+        prog="recorder", description="Record the turbine graph into a rosbag2 (Jazzy) MCAP bag."
+    )
     parser.add_argument("--bag", required=True, help="bag directory to create")
-    parser.add_argument("--namespace", default="/wt01", help="namespace of relative topic names (default /wt01)")
-    parser.add_argument("--topic", nargs="+", action="extend", default=[], help="name:type:qos (default: the topic contract)")
-    parser.add_argument("--compression", default="zstd", choices=["zstd", "lz4", "none"], help="per-chunk compression")
+    parser.add_argument(
+        "--namespace", default="/wt01", help="namespace of relative topic names (default /wt01)"
+    )
+    parser.add_argument(
+        "--topic",
+        nargs="+",
+        action="extend",
+        default=[],
+        help="name:type:qos (default: the topic contract)",
+    )
+    parser.add_argument(
+        "--compression",
+        default="zstd",
+        choices=["zstd", "lz4", "none"],
+        help="per-chunk compression",
+    )
     ns = parser.parse_args(remove_ros_args(["recorder", *argv])[1:])
     try:
         topics = resolve_topics(ns.namespace, ns.topic)
@@ -248,7 +275,14 @@ def main(args: list[str] | None = None) -> int:
     holder: list[Recorder] = []
 
     def make(ctx):
-        holder.append(Recorder(topics, ns.bag, compression=None if ns.compression == "none" else ns.compression, context=ctx))
+        holder.append(
+            Recorder(
+                topics,
+                ns.bag,
+                compression=None if ns.compression == "none" else ns.compression,
+                context=ctx,
+            )
+        )
         return holder
 
     def on_stop() -> None:
@@ -256,7 +290,9 @@ def main(args: list[str] | None = None) -> int:
         print(f"recorder: wrote {sum(counts.values())} messages to {ns.bag}", file=sys.stderr)
 
     try:
-        return run_nodes(make, args=["recorder", *argv], on_stop=on_stop, allow_events=False)  # raw subscriptions
+        return run_nodes(
+            make, args=["recorder", *argv], on_stop=on_stop, allow_events=False
+        )  # raw subscriptions
     except BagError as exc:
         print(f"recorder: {exc}", file=sys.stderr)
         return 2

@@ -8,9 +8,13 @@ from hawt_bringup.launch import LaunchResult
 
 
 def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
-    print(f"scenario {cfg['name']!r}, namespace {cfg['namespace']}, pacing {cfg['pacing']}, seed {cfg['seed']}")
-    print(f"steps: {res.steps} ({res.missed} missed) in {res.wall_s:.1f} s wall; loop {res.loop_steps_per_s:.0f} steps/s"
-          f" (start-up and shutdown excluded){' (interrupted)' if res.interrupted else ''}")
+    print(
+        f"scenario {cfg['name']!r}, namespace {cfg['namespace']}, pacing {cfg['pacing']}, seed {cfg['seed']}"
+    )
+    print(
+        f"steps: {res.steps} ({res.missed} missed) in {res.wall_s:.1f} s wall; loop {res.loop_steps_per_s:.0f} steps/s"
+        f" (start-up and shutdown excluded){' (interrupted)' if res.interrupted else ''}"
+    )
     if res.bag is None:
         return
     from hawt_analysis.bag_summary import bag_summary
@@ -22,6 +26,8 @@ def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
     if s.get("rotor_speed"):
         lo, hi = s["rotor_speed"]
         bar = cfg["turbine"]["Omega_r"]
-        print(f"rotor speed: {lo:.4f} .. {hi:.4f} rad/s ({(lo / bar - 1) * 100:+.1f} % .. {(hi / bar - 1) * 100:+.1f} % of {bar})")
+        print(
+            f"rotor speed: {lo:.4f} .. {hi:.4f} rad/s ({(lo / bar - 1) * 100:+.1f} % .. {(hi / bar - 1) * 100:+.1f} % of {bar})"
+        )
     for line in s.get("alarms", []):
         print(line)

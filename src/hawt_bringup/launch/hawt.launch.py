@@ -47,22 +47,45 @@ def _nodes(context, *args, **kwargs) -> list:  # noqa: ANN002, ANN003 - launch's
     actions = []
     if record is not None:
         topics = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
-        actions.append(Node(package="hawt_bringup", executable="recorder", name="recorder",
-                            arguments=["--bag", record, "--topic", *topics]))
+        actions.append(
+            Node(
+                package="hawt_bringup",
+                executable="recorder",
+                name="recorder",
+                arguments=["--bag", record, "--topic", *topics],
+            )
+        )
     for spec in specs:
         pkg, exe = EXECUTABLES[spec.module]
         params = {"scenario": scenario, "expected_subscribers": expected, **spec.extra}
-        actions.append(Node(package=pkg, executable=exe, name=spec.name, namespace=ns, parameters=[params]))
-    plant = {"scenario": scenario, "expected_subscribers": expected, "sync_topics": sync_names(cfg) or [""]}
-    actions.append(Node(package="hawt_plant_sim", executable="plant", name="plant", namespace=ns,
-                        parameters=[plant]))
+        actions.append(
+            Node(package=pkg, executable=exe, name=spec.name, namespace=ns, parameters=[params])
+        )
+    plant = {
+        "scenario": scenario,
+        "expected_subscribers": expected,
+        "sync_topics": sync_names(cfg) or [""],
+    }
+    actions.append(
+        Node(
+            package="hawt_plant_sim",
+            executable="plant",
+            name="plant",
+            namespace=ns,
+            parameters=[plant],
+        )
+    )
     return actions
 
 
 def generate_launch_description() -> LaunchDescription:
     """The launch description: the two arguments, then the graph of the scenario."""
-    return LaunchDescription([
-        DeclareLaunchArgument("scenario", default_value="", description="scenario YAML file"),
-        DeclareLaunchArgument("record", default_value="", description="new bag directory ('' = none)"),
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument("scenario", default_value="", description="scenario YAML file"),
+            DeclareLaunchArgument(
+                "record", default_value="", description="new bag directory ('' = none)"
+            ),
+            OpaqueFunction(function=_nodes),
+        ]
+    )

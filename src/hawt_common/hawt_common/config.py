@@ -31,7 +31,9 @@ class _Loader(yaml.SafeLoader):
 
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"),
+    re.compile(
+        r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"
+    ),
     list("-+0123456789."),
 )
 
@@ -51,7 +53,12 @@ class Field:
     nullable: bool = False
 
 
-def _num(default: float, check: Callable[[float], bool] | None = None, expect: str = "", nullable: bool = False) -> Field:
+def _num(
+    default: float,
+    check: Callable[[float], bool] | None = None,
+    expect: str = "",
+    nullable: bool = False,
+) -> Field:
     return Field((int, float), default, check, expect, nullable)
 
 
@@ -79,7 +86,9 @@ _FAULT = {
     "value": _pos(1.0),  # faulty value: sigma [-] or delay [s]
     "ramp": _pos(60.0),  # incipient: drift duration T [s]
     "end": _nonneg(200.0),  # intermittent: end of the on window [s]
-    "period": _num(None, lambda v: v > 0, "a positive number or null", nullable=True),  # intermittent repeat
+    "period": _num(
+        None, lambda v: v > 0, "a positive number or null", nullable=True
+    ),  # intermittent repeat
 }
 
 _KF = {
@@ -99,7 +108,9 @@ _KF = {
     "hold": _nonneg(0.5),
     "derivative_threshold": _num(-1.0, lambda v: v < 0, "a negative number [1/s]"),
     "cusum_shift": _pos(1.0 / 3.0),  # sigma shift to detect (1 -> 2/3)
-    "cusum_mtbfa_hours": _pos(30.0),  # target mean time between false alarms [h] (measured MTBFA is 15-40x larger)
+    "cusum_mtbfa_hours": _pos(
+        30.0
+    ),  # target mean time between false alarms [h] (measured MTBFA is 15-40x larger)
     # fault-free calibration constants (calibration.py; 60 h at standard noise, Psi 2e-4, Q_vw 0.08)
     "cusum_beta": _pos(119.0),
     "cusum_z_var": _pos(0.236),
@@ -134,10 +145,17 @@ SCHEMA: dict[str, Any] = {
     "duration": _pos(300.0),
     "sample_time": _pos(0.1),
     "seed": Field(int, 1, lambda v: v >= 0, "an integer >= 0"),
-    "namespace": Field(str, "/wt01", lambda v: v.startswith("/") and " " not in v, "an absolute namespace like /wt01"),
+    "namespace": Field(
+        str,
+        "/wt01",
+        lambda v: v.startswith("/") and " " not in v,
+        "an absolute namespace like /wt01",
+    ),
     "pacing": _choice("fast", ("fast", "realtime")),
     "pitch_timeout": _pos(2.0),  # bounded wait for the applied pitch [s wall]
-    "turbine": {f: _num(getattr(TurbineParameters(), f)) for f in TurbineParameters.__dataclass_fields__},
+    "turbine": {
+        f: _num(getattr(TurbineParameters(), f)) for f in TurbineParameters.__dataclass_fields__
+    },
     "controller": {"K_PD": _num(-4.02508e-2), "tau_PD": _pos(14.254)},
     "actuator": {"delay": _num(0.2, lambda v: 0.0 < v <= 2.0, "a delay in (0, 2] s")},
     "noise": {
@@ -156,14 +174,24 @@ SCHEMA: dict[str, Any] = {
         "p6_fraction": _nonneg(0.005),  # and to 6p
         "peak_width": _pos(0.02),  # relative width of the 3p/6p peaks
     },
-    "faults": {"gain": dict(_FAULT, value=_pos(2.0 / 3.0), kind=_choice("abrupt", FAULT_KINDS)), "delay": dict(_FAULT, value=_pos(0.4))},
+    "faults": {
+        "gain": dict(_FAULT, value=_pos(2.0 / 3.0), kind=_choice("abrupt", FAULT_KINDS)),
+        "delay": dict(_FAULT, value=_pos(0.4)),
+    },
     "estimators": {
         "kf": _KF,
         # the likelihood-ratio CUSUM detects sigma 1 -> 2/3 in a median 2.6 s against 5.8 s for the
         # probability rule (docs/evaluation/report.md); the delay bank keeps the probability rule
         "imm_gain": dict(_IMM, detector=_choice("cusum", ("probability", "cusum"))),
         # Q_vw 0.1 instead of the thesis's 0.5: measured delays 22-36 s with 0.5, ~10 s with 0.1
-        "imm_delay": dict(_IMM, pi11=_unit(0.9995), Q_vw=_pos(0.1), threshold_raise=_unit(0.9), threshold_clear=_unit(0.5), hold=_nonneg(1.0)),
+        "imm_delay": dict(
+            _IMM,
+            pi11=_unit(0.9995),
+            Q_vw=_pos(0.1),
+            threshold_raise=_unit(0.9),
+            threshold_clear=_unit(0.5),
+            hold=_nonneg(1.0),
+        ),
     },
 }
 
@@ -202,7 +230,9 @@ def _validate(data: Any, schema: dict[str, Any], path: str) -> dict[str, Any]:
             raise ConfigError(f"{where}: expected {spec.expect or spec.kind}, found null")
         kinds = spec.kind if isinstance(spec.kind, tuple) else (spec.kind,)
         if isinstance(value, bool) and bool not in kinds:
-            raise ConfigError(f"{where}: expected {spec.expect or 'a number'}, found {_describe(value)}")
+            raise ConfigError(
+                f"{where}: expected {spec.expect or 'a number'}, found {_describe(value)}"
+            )
         if not isinstance(value, kinds):
             names = "/".join(k.__name__ for k in kinds)
             raise ConfigError(f"{where}: expected {spec.expect or names}, found {_describe(value)}")
@@ -223,21 +253,36 @@ def _cross_checks(cfg: dict[str, Any]) -> None:
     if dur < Ts:
         raise ConfigError(f"duration: expected at least one sample_time ({Ts} s), found {dur!r}")
     if cfg["wind"]["source"] == "csv" and not cfg["wind"]["csv"]:
-        raise ConfigError("wind.csv: expected a CSV file path when wind.source is 'csv', found null")
+        raise ConfigError(
+            "wind.csv: expected a CSV file path when wind.source is 'csv', found null"
+        )
     for kind in ("gain", "delay"):
         f = cfg["faults"][kind]
         if f["kind"] == "intermittent" and f["end"] <= f["start"]:
-            raise ConfigError(f"faults.{kind}.end: expected a time after start ({f['start']}), found {f['end']!r}")
+            raise ConfigError(
+                f"faults.{kind}.end: expected a time after start ({f['start']}), found {f['end']!r}"
+            )
     for name in ("imm_gain", "imm_delay"):
         imm = cfg["estimators"][name]
         vals = imm["values"]
-        if vals is not None and (len(vals) < 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in vals)):
-            raise ConfigError(f"estimators.{name}.values: expected a list of at least 2 positive numbers, found {vals!r}")
+        if vals is not None and (
+            len(vals) < 2
+            or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in vals
+            )
+        ):
+            raise ConfigError(
+                f"estimators.{name}.values: expected a list of at least 2 positive numbers, found {vals!r}"
+            )
         if imm["threshold_clear"] >= imm["threshold_raise"]:
-            raise ConfigError(f"estimators.{name}.threshold_clear: expected below threshold_raise ({imm['threshold_raise']}), found {imm['threshold_clear']!r}")
+            raise ConfigError(
+                f"estimators.{name}.threshold_clear: expected below threshold_raise ({imm['threshold_raise']}), found {imm['threshold_clear']!r}"
+            )
     kf = cfg["estimators"]["kf"]
     if kf["threshold_clear"] <= kf["threshold_raise"]:
-        raise ConfigError(f"estimators.kf.threshold_clear: expected above threshold_raise ({kf['threshold_raise']}), found {kf['threshold_clear']!r}")
+        raise ConfigError(
+            f"estimators.kf.threshold_clear: expected above threshold_raise ({kf['threshold_raise']}), found {kf['threshold_clear']!r}"
+        )
 
 
 def validate(data: Any) -> dict[str, Any]:
@@ -266,18 +311,24 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
         spec: Any = SCHEMA
         for i, k in enumerate(keys):
             if not isinstance(spec, dict) or k not in spec:
-                raise ConfigError(f"--set {'.'.join(keys)}: unknown field {'.'.join(keys[: i + 1])!r}")
+                raise ConfigError(
+                    f"--set {'.'.join(keys)}: unknown field {'.'.join(keys[: i + 1])!r}"
+                )
             spec = spec[k]
             if i == len(keys) - 1:
                 node[k] = value
             else:
                 node = node.setdefault(k, {})
                 if not isinstance(node, dict):
-                    raise ConfigError(f"--set {'.'.join(keys)}: {'.'.join(keys[: i + 1])} is not a mapping")
+                    raise ConfigError(
+                        f"--set {'.'.join(keys)}: {'.'.join(keys[: i + 1])} is not a mapping"
+                    )
     return data
 
 
-def load_scenario(path: str | Path | None, overrides: list[str] | None = None, seed: int | None = None) -> dict[str, Any]:
+def load_scenario(
+    path: str | Path | None, overrides: list[str] | None = None, seed: int | None = None
+) -> dict[str, Any]:
     """Read, override and validate a scenario file (None: the built-in default scenario)."""
     data: Any = {}
     if path is not None:
@@ -291,7 +342,9 @@ def load_scenario(path: str | Path | None, overrides: list[str] | None = None, s
         except yaml.YAMLError as exc:
             raise ConfigError(f"scenario {str(p)!r}: not valid YAML: {exc}") from None
         if not isinstance(data, dict):
-            raise ConfigError(f"scenario {str(p)!r}: expected a mapping at top level, found {_describe(data)}")
+            raise ConfigError(
+                f"scenario {str(p)!r}: expected a mapping at top level, found {_describe(data)}"
+            )
     data = apply_overrides(data, overrides or [])
     if seed is not None:
         data["seed"] = seed

@@ -17,7 +17,9 @@ def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def joint_state(stamp: int, joint: str, *, position: float | None = None, velocity: float | None = None) -> JointState:
+def joint_state(
+    stamp: int, joint: str, *, position: float | None = None, velocity: float | None = None
+) -> JointState:
     msg = JointState()
     msg.header.stamp = to_time(stamp)
     msg.name = [joint]
@@ -50,7 +52,9 @@ def joint_value(msg: JointState, joint: str, field: str) -> float:
         return float("nan")
 
 
-def diagnostic_array(stamp: int, name: str, level: int, message: str, values: dict[str, str], hardware_id: str = "") -> DiagnosticArray:
+def diagnostic_array(
+    stamp: int, name: str, level: int, message: str, values: dict[str, str], hardware_id: str = ""
+) -> DiagnosticArray:
     arr = DiagnosticArray()
     arr.header.stamp = to_time(stamp)
     st = DiagnosticStatus()

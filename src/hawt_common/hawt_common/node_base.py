@@ -27,10 +27,14 @@ class ScenarioNode(Node):
             if item:
                 name, _, count = item.rpartition("=")
                 self.expected[self.resolve_topic_name(name)] = int(count)
-        self._diag = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, profile(T.DIAGNOSTICS.qos))
+        self._diag = self.create_publisher(
+            DiagnosticArray, T.DIAGNOSTICS.name, profile(T.DIAGNOSTICS.qos)
+        )
         self.ready = False
         self._on_ready: list = []
-        self._ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._ready_timer = self.create_timer(
+            0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
 
     def when_ready(self, callback) -> None:
         """Call ``callback`` once every publisher of this node has matched its expected subscribers.
@@ -70,4 +74,6 @@ class ScenarioNode(Node):
 
     def report_bad_input(self, stamp: int, message: str, count: int) -> None:
         self.get_logger().warning(f"{message} (count {count})", throttle_duration_sec=5.0)
-        self._diag.publish(diagnostic_array(stamp, self.status_name, 1, message, {"rejected_inputs": str(count)}))
+        self._diag.publish(
+            diagnostic_array(stamp, self.status_name, 1, message, {"rejected_inputs": str(count)})
+        )

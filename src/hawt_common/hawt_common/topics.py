@@ -25,18 +25,78 @@ class Topic:
     description: str
 
 
-ROTOR_SPEED = Topic("measurements/rotor_speed", "sensor_msgs/msg/JointState", "stream", "rad/s", 'name ["rotor"], velocity [Omega_r], measured')
-TOWER_ACCELERATION = Topic("measurements/tower_acceleration", "sensor_msgs/msg/Imu", "stream", "m/s^2", "linear_acceleration.x nodding, .y naying, measured")
-PITCH_COMMAND = Topic("control/pitch_command", "sensor_msgs/msg/JointState", "stream", "rad", 'name ["blade_pitch"], position [theta], controller output')
-PITCH_APPLIED = Topic("actuator/pitch", "sensor_msgs/msg/JointState", "stream", "rad", "pitch applied after the fault injector")
-TRUTH_WIND = Topic("truth/wind_speed", "std_msgs/msg/Float64", "stream", "m/s", "rotor-effective wind speed (simulation only)")
-TRUTH_GAIN = Topic("truth/pitch_gain", "std_msgs/msg/Float64", "stream", "-", "true actuator gain sigma (simulation only)")
-TRUTH_DELAY = Topic("truth/pitch_delay", "std_msgs/msg/Float64", "stream", "s", "true actuator delay (simulation only)")
-CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "clock", "s", "simulation time, published by the plant")
-DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "diagnostics", "-", "node health and alarms")
+ROTOR_SPEED = Topic(
+    "measurements/rotor_speed",
+    "sensor_msgs/msg/JointState",
+    "stream",
+    "rad/s",
+    'name ["rotor"], velocity [Omega_r], measured',
+)
+TOWER_ACCELERATION = Topic(
+    "measurements/tower_acceleration",
+    "sensor_msgs/msg/Imu",
+    "stream",
+    "m/s^2",
+    "linear_acceleration.x nodding, .y naying, measured",
+)
+PITCH_COMMAND = Topic(
+    "control/pitch_command",
+    "sensor_msgs/msg/JointState",
+    "stream",
+    "rad",
+    'name ["blade_pitch"], position [theta], controller output',
+)
+PITCH_APPLIED = Topic(
+    "actuator/pitch",
+    "sensor_msgs/msg/JointState",
+    "stream",
+    "rad",
+    "pitch applied after the fault injector",
+)
+TRUTH_WIND = Topic(
+    "truth/wind_speed",
+    "std_msgs/msg/Float64",
+    "stream",
+    "m/s",
+    "rotor-effective wind speed (simulation only)",
+)
+TRUTH_GAIN = Topic(
+    "truth/pitch_gain",
+    "std_msgs/msg/Float64",
+    "stream",
+    "-",
+    "true actuator gain sigma (simulation only)",
+)
+TRUTH_DELAY = Topic(
+    "truth/pitch_delay",
+    "std_msgs/msg/Float64",
+    "stream",
+    "s",
+    "true actuator delay (simulation only)",
+)
+CLOCK = Topic(
+    "/clock", "rosgraph_msgs/msg/Clock", "clock", "s", "simulation time, published by the plant"
+)
+DIAGNOSTICS = Topic(
+    "/diagnostics",
+    "diagnostic_msgs/msg/DiagnosticArray",
+    "diagnostics",
+    "-",
+    "node health and alarms",
+)
 
 MEASUREMENT_TOPICS = (ROTOR_SPEED, TOWER_ACCELERATION, PITCH_COMMAND)
-SIM_TOPICS = (CLOCK, ROTOR_SPEED, TOWER_ACCELERATION, PITCH_COMMAND, PITCH_APPLIED, TRUTH_WIND, TRUTH_GAIN, TRUTH_DELAY, DIAGNOSTICS)
+SIM_TOPICS = (
+    CLOCK,
+    ROTOR_SPEED,
+    TOWER_ACCELERATION,
+    PITCH_COMMAND,
+    PITCH_APPLIED,
+    TRUTH_WIND,
+    TRUTH_GAIN,
+    TRUTH_DELAY,
+    DIAGNOSTICS,
+)
 
 ROTOR_JOINT = "rotor"
 PITCH_JOINT = "blade_pitch"

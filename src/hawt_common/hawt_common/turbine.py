@@ -43,7 +43,9 @@ class TurbineParameters:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
-            raise ValueError(f"unknown turbine parameter(s) {unknown}; expected some of {sorted(known)}")
+            raise ValueError(
+                f"unknown turbine parameter(s) {unknown}; expected some of {sorted(known)}"
+            )
         return cls(**{k: float(v) for k, v in values.items()})
 
     @property

@@ -19,8 +19,15 @@ from hawt_controller.injector import FaultInjector
 from hawt_controller.pi import PIController, pi_matrices
 
 SIGNALS = (
-    "time", "wind_speed", "pitch_gain", "pitch_delay", "rotor_speed",
-    "acc_nodding", "acc_naying", "pitch_command", "pitch_applied",
+    "time",
+    "wind_speed",
+    "pitch_gain",
+    "pitch_delay",
+    "rotor_speed",
+    "acc_nodding",
+    "acc_naying",
+    "pitch_command",
+    "pitch_applied",
 )
 
 
@@ -58,13 +65,25 @@ def simulate(cfg: dict[str, Any], steps: int | None = None) -> Run:
         cmd = ctrl.step(omega)
         app = inj.step(k, cmd)
         nd, ny = plant.complete(app)
-        row = (k * dt_ns * 1e-9, truth.wind_speed, truth.pitch_gain, truth.pitch_delay, omega, nd, ny, cmd, app)
+        row = (
+            k * dt_ns * 1e-9,
+            truth.wind_speed,
+            truth.pitch_gain,
+            truth.pitch_delay,
+            omega,
+            nd,
+            ny,
+            cmd,
+            app,
+        )
         for name, v in zip(SIGNALS, row):
             out[name][k] = v
     return Run(np.arange(n, dtype=np.int64) * dt_ns, out, cfg)
 
 
-def closed_loop_matrix(pieces: ModelPieces, K_PD: float, tau_PD: float, sigma: float, delay: float) -> np.ndarray:
+def closed_loop_matrix(
+    pieces: ModelPieces, K_PD: float, tau_PD: float, sigma: float, delay: float
+) -> np.ndarray:
     """Discrete closed-loop A (4.21) for gain sigma and delay T; state [x, x_delay, x_pi]."""
     G = pieces.plant_d
     d = discretize(delay_model(delay), pieces.Ts)
@@ -77,11 +96,11 @@ def closed_loop_matrix(pieces: ModelPieces, K_PD: float, tau_PD: float, sigma: f
     K_pi = -pi.C  # u_bar from x_pi
     A = np.zeros((n + 3, n + 3))
     A[:n, :n] = G.A + B_th @ (d.D * sigma) @ K_x
-    A[:n, n:n + 2] = B_th @ d.C
-    A[:n, n + 2:] = B_th @ (d.D * sigma) * K_pi
-    A[n:n + 2, :n] = d.B * sigma @ K_x
-    A[n:n + 2, n:n + 2] = d.A
-    A[n:n + 2, n + 2:] = d.B * sigma * K_pi
-    A[n + 2:, :n] = pi.B * C_om
+    A[:n, n : n + 2] = B_th @ d.C
+    A[:n, n + 2 :] = B_th @ (d.D * sigma) * K_pi
+    A[n : n + 2, :n] = d.B * sigma @ K_x
+    A[n : n + 2, n : n + 2] = d.A
+    A[n : n + 2, n + 2 :] = d.B * sigma * K_pi
+    A[n + 2 :, :n] = pi.B * C_om
     A[n + 2, n + 2] = pi.A
     return A

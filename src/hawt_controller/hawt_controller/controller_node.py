@@ -24,7 +24,11 @@ class ControllerNode(ScenarioNode):
         before = self.core.rejected
         theta = self.core.step(joint_value(msg, T.ROTOR_JOINT, "velocity"))
         if self.core.rejected != before:
-            self.report_bad_input(stamp, "non-finite or missing rotor speed: holding the last pitch command", self.core.rejected)
+            self.report_bad_input(
+                stamp,
+                "non-finite or missing rotor speed: holding the last pitch command",
+                self.core.rejected,
+            )
         self.pub.publish(joint_state(stamp, T.PITCH_JOINT, position=theta))
 
 

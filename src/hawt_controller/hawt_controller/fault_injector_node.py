@@ -30,10 +30,16 @@ class FaultInjectorNode(ScenarioNode):
         cmd = joint_value(msg, T.PITCH_JOINT, "position")
         if not math.isfinite(cmd):
             self.rejected += 1
-            self.report_bad_input(stamp, "non-finite or missing pitch command: holding the last command", self.rejected)
+            self.report_bad_input(
+                stamp,
+                "non-finite or missing pitch command: holding the last command",
+                self.rejected,
+            )
             cmd = self.last
         self.last = cmd
-        self.pub.publish(joint_state(stamp, T.PITCH_JOINT, position=self.core.step(stamp // self.dt_ns, cmd)))
+        self.pub.publish(
+            joint_state(stamp, T.PITCH_JOINT, position=self.core.step(stamp // self.dt_ns, cmd))
+        )
 
 
 def main(args: list[str] | None = None) -> int:

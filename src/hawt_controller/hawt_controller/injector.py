@@ -15,7 +15,9 @@ from hawt_plant_sim.model import StateSpace, delay_model, discretize
 
 
 class FaultInjector:
-    def __init__(self, gain: FaultSchedule, delay: FaultSchedule, Ts: float, theta_bar: float) -> None:
+    def __init__(
+        self, gain: FaultSchedule, delay: FaultSchedule, Ts: float, theta_bar: float
+    ) -> None:
         self.gain = gain
         self.delay = delay
         self.Ts = Ts
@@ -25,7 +27,9 @@ class FaultInjector:
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> FaultInjector:
-        return cls(gain_schedule(cfg), delay_schedule(cfg), cfg["sample_time"], cfg["turbine"]["theta_p"])
+        return cls(
+            gain_schedule(cfg), delay_schedule(cfg), cfg["sample_time"], cfg["turbine"]["theta_p"]
+        )
 
     def block(self, delay: float) -> StateSpace:
         blk = self._blocks.get(delay)

@@ -24,13 +24,17 @@ class PIMatrices:
 def pi_matrices(K_PD: float, tau_PD: float, Ts: float) -> PIMatrices:
     """ZOH discretization of K_PD (1/s + tau_PD) with scipy (an exact forward-Euler integrator)."""
     Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete(
-        (np.zeros((1, 1)), np.ones((1, 1)), np.array([[K_PD]]), np.array([[K_PD * tau_PD]])), Ts, method="zoh"
+        (np.zeros((1, 1)), np.ones((1, 1)), np.array([[K_PD]]), np.array([[K_PD * tau_PD]])),
+        Ts,
+        method="zoh",
     )
     return PIMatrices(float(Ad[0, 0]), float(Bd[0, 0]), float(Cd[0, 0]), float(Dd[0, 0]))
 
 
 class PIController:
-    def __init__(self, K_PD: float, tau_PD: float, Ts: float, omega_ref: float, theta_bar: float) -> None:
+    def __init__(
+        self, K_PD: float, tau_PD: float, Ts: float, omega_ref: float, theta_bar: float
+    ) -> None:
         self.m = pi_matrices(K_PD, tau_PD, Ts)
         self.omega_ref = omega_ref
         self.theta_bar = theta_bar

@@ -46,7 +46,10 @@ class AlarmThrottle:
         self.last_stamp: int | None = None
 
     def due(self, stamp_ns: int, alarm: AlarmState) -> bool:
-        changed = self.last is None or (alarm.level, alarm.fault_type) != (self.last.level, self.last.fault_type)
+        changed = self.last is None or (alarm.level, alarm.fault_type) != (
+            self.last.level,
+            self.last.fault_type,
+        )
         if changed or self.last_stamp is None or stamp_ns - self.last_stamp >= self.period_ns:
             self.last, self.last_stamp = alarm, stamp_ns
             return True

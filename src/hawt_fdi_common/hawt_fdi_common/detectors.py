@@ -86,14 +86,26 @@ class ThresholdDetector:
 
     name = "threshold"
 
-    def __init__(self, threshold_raise: float = 0.8, threshold_clear: float = 0.9, hold: float = 0.5, Ts: float = 0.1) -> None:
+    def __init__(
+        self,
+        threshold_raise: float = 0.8,
+        threshold_clear: float = 0.9,
+        hold: float = 0.5,
+        Ts: float = 0.1,
+    ) -> None:
         self.raise_ = threshold_raise
         self.clear = threshold_clear
         self.hh = HoldHysteresis(hold, hold, Ts)
 
     def update(self, t: float, sigma_hat: float, z: float = 0.0) -> AlarmState:
         lvl = self.hh.update(t, sigma_hat < self.raise_, sigma_hat > self.clear)
-        return _state(lvl, sigma_hat, self.hh.onset_time, self.name, f"sigma_hat {sigma_hat:.3f} < {self.raise_}")
+        return _state(
+            lvl,
+            sigma_hat,
+            self.hh.onset_time,
+            self.name,
+            f"sigma_hat {sigma_hat:.3f} < {self.raise_}",
+        )
 
 
 class DerivativeDetector:
@@ -102,7 +114,13 @@ class DerivativeDetector:
 
     name = "derivative"
 
-    def __init__(self, derivative_threshold: float = -1.0, threshold_clear: float = 0.9, hold: float = 0.0, Ts: float = 0.1) -> None:
+    def __init__(
+        self,
+        derivative_threshold: float = -1.0,
+        threshold_clear: float = 0.9,
+        hold: float = 0.0,
+        Ts: float = 0.1,
+    ) -> None:
         self.thr = derivative_threshold
         self.clear = threshold_clear
         self.Ts = Ts
@@ -118,7 +136,13 @@ class DerivativeDetector:
         self._prev = (t, sigma_hat)
         self.derivative = d
         lvl = self.hh.update(t, d < self.thr, sigma_hat > self.clear)
-        return _state(lvl, sigma_hat, self.hh.onset_time, self.name, f"d sigma_hat/dt {d:.3f} < {self.thr} 1/s")
+        return _state(
+            lvl,
+            sigma_hat,
+            self.hh.onset_time,
+            self.name,
+            f"d sigma_hat/dt {d:.3f} < {self.thr} 1/s",
+        )
 
 
 def siegmund_arl(h: float, mu: float, sd: float) -> float:
@@ -155,7 +179,11 @@ def long_run_variance(x: np.ndarray, max_lag: int | None = None) -> float:
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)] - np.mean(x[np.isfinite(x)])
     n = len(x)
-    L = max_lag if max_lag is not None else int(min(n - 1, max(10, 4 * (n / 100.0) ** (2.0 / 9.0) * 10)))
+    L = (
+        max_lag
+        if max_lag is not None
+        else int(min(n - 1, max(10, 4 * (n / 100.0) ** (2.0 / 9.0) * 10)))
+    )
     g0 = float(x @ x) / n
     s = g0
     for lag in range(1, L + 1):
@@ -204,7 +232,13 @@ class IncrementCusumDetector:
                 self.g = 0.0
                 self._zero_time = None
             else:
-                return _state(ERROR, sigma_hat, self.hh.onset_time, self.name, f"CUSUM {self.g:.2f} > h {self.h:.2f}")
+                return _state(
+                    ERROR,
+                    sigma_hat,
+                    self.hh.onset_time,
+                    self.name,
+                    f"CUSUM {self.g:.2f} > h {self.h:.2f}",
+                )
         w = -z * self.scale if math.isfinite(z) else 0.0
         g = self.g + self.shift * w - 0.5 * self.shift * self.shift
         if g <= 0.0:
@@ -214,9 +248,13 @@ class IncrementCusumDetector:
         if g > self.h:
             self.hh.update(t, True, False)
             self.hh.onset_time = self._zero_time if self._zero_time is not None else t
-            return _state(ERROR, sigma_hat, self.hh.onset_time, self.name, f"CUSUM {g:.2f} > h {self.h:.2f}")
+            return _state(
+                ERROR, sigma_hat, self.hh.onset_time, self.name, f"CUSUM {g:.2f} > h {self.h:.2f}"
+            )
         if g > self.warn:
-            return _state(WARN, sigma_hat, self._zero_time, self.name, f"CUSUM {g:.2f} > {self.warn:.2f}")
+            return _state(
+                WARN, sigma_hat, self._zero_time, self.name, f"CUSUM {g:.2f} > {self.warn:.2f}"
+            )
         return _state(OK, sigma_hat, None, self.name, "")
 
 
@@ -313,13 +351,25 @@ class GainCusumDetector:
             L = 0.0
         else:
             c = self.beta * abs((sigma_hat - prev) / z)
-            L = -self.shift * c * (z - (self.nominal - prev) * c + 0.5 * self.shift * c) / self.z_var
+            L = (
+                -self.shift
+                * c
+                * (z - (self.nominal - prev) * c + 0.5 * self.shift * c)
+                / self.z_var
+            )
         if t - self._t0 < self.warmup - _EPS_T:
             L = 0.0  # filter start-up: P_sigma far from the calibrated steady state
         self.llr = L
         if self.hh.level == ERROR:
             if self.hh.update(t, False, sigma_hat > self.clear) == ERROR:
-                return AlarmState(ERROR, FAULT, sigma_hat, self.hh.onset_time, f"CUSUM {self.g:.2f} > h {self.h:.2f}", self.name)
+                return AlarmState(
+                    ERROR,
+                    FAULT,
+                    sigma_hat,
+                    self.hh.onset_time,
+                    f"CUSUM {self.g:.2f} > h {self.h:.2f}",
+                    self.name,
+                )
             self.g = 0.0
             self._start = None
             return AlarmState(OK, "none", sigma_hat, None, "no fault", self.name)
@@ -333,9 +383,13 @@ class GainCusumDetector:
         if g > self.h:
             self.hh.update(t, True, False)
             self.hh.onset_time = self._start
-            return AlarmState(ERROR, FAULT, sigma_hat, self._start, f"CUSUM {g:.2f} > h {self.h:.2f}", self.name)
+            return AlarmState(
+                ERROR, FAULT, sigma_hat, self._start, f"CUSUM {g:.2f} > h {self.h:.2f}", self.name
+            )
         if g > self.warn:
-            return AlarmState(WARN, FAULT, sigma_hat, self._start, f"CUSUM {g:.2f} > {self.warn:.2f}", self.name)
+            return AlarmState(
+                WARN, FAULT, sigma_hat, self._start, f"CUSUM {g:.2f} > {self.warn:.2f}", self.name
+            )
         return AlarmState(OK, "none", sigma_hat, None, "no fault", self.name)
 
 
@@ -347,10 +401,17 @@ def make_detector(kf: dict, Ts: float):
     if kind == "threshold":
         return ThresholdDetector(kf["threshold_raise"], kf["threshold_clear"], kf["hold"], Ts)
     if kind == "derivative":
-        return DerivativeDetector(kf["derivative_threshold"], kf["threshold_clear"], kf.get("derivative_hold", 0.0), Ts)
+        return DerivativeDetector(
+            kf["derivative_threshold"], kf["threshold_clear"], kf.get("derivative_hold", 0.0), Ts
+        )
     if kind == "cusum_z":
         return IncrementCusumDetector(
-            kf.get("cusum_mtbfa_hours", 1000.0), kf.get("cusum_z_shift", 1.0), kf.get("cusum_lrv", 1.0), Ts, kf["threshold_clear"], kf["hold"]
+            kf.get("cusum_mtbfa_hours", 1000.0),
+            kf.get("cusum_z_shift", 1.0),
+            kf.get("cusum_lrv", 1.0),
+            Ts,
+            kf["threshold_clear"],
+            kf["hold"],
         )
     return GainCusumDetector(
         mtbfa_hours=kf.get("cusum_mtbfa_hours", 1000.0),

@@ -26,13 +26,17 @@ from hawt_fdi_common.pairing import Pairer
 ALARM_PERIOD_NS = 1_000_000_000
 
 
-def alarm_message(stamp: int, name: str, alarm: AlarmState, counters: dict[str, int] | None = None) -> DiagnosticArray:
+def alarm_message(
+    stamp: int, name: str, alarm: AlarmState, counters: dict[str, int] | None = None
+) -> DiagnosticArray:
     return diagnostic_array(stamp, name, alarm.level, alarm.message, alarm.key_values(counters))
 
 
 def labelled_array(values: list[float], labels: list[str]) -> Float64MultiArray:
     msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=",".join(labels), size=len(values), stride=len(values))]
+    msg.layout.dim = [
+        MultiArrayDimension(label=",".join(labels), size=len(values), stride=len(values))
+    ]
     msg.data = [float(v) for v in values]
     return msg
 
@@ -60,15 +64,27 @@ class EstimatorNode(ScenarioNode):
 
     def on_rotor_speed(self, msg: JointState) -> None:
         ACTIVITY.tick()
-        self.process(self.pairer.add_rotor_speed(stamp_ns(msg.header.stamp), joint_value(msg, T.ROTOR_JOINT, "velocity")))
+        self.process(
+            self.pairer.add_rotor_speed(
+                stamp_ns(msg.header.stamp), joint_value(msg, T.ROTOR_JOINT, "velocity")
+            )
+        )
 
     def on_tower(self, msg: Imu) -> None:
         ACTIVITY.tick()
-        self.process(self.pairer.add_tower_acceleration(stamp_ns(msg.header.stamp), msg.linear_acceleration.x))
+        self.process(
+            self.pairer.add_tower_acceleration(
+                stamp_ns(msg.header.stamp), msg.linear_acceleration.x
+            )
+        )
 
     def on_command(self, msg: JointState) -> None:
         ACTIVITY.tick()
-        self.process(self.pairer.add_pitch_command(stamp_ns(msg.header.stamp), joint_value(msg, T.PITCH_JOINT, "position")))
+        self.process(
+            self.pairer.add_pitch_command(
+                stamp_ns(msg.header.stamp), joint_value(msg, T.PITCH_JOINT, "position")
+            )
+        )
 
     def process(self, samples: list) -> None:
         for sample in samples:

@@ -28,7 +28,13 @@ class Pairer:
         self.max_pending = max_pending
         self._pending: dict[int, list[float | None]] = {}
         self.last_released: int | None = None
-        self.counters = {"released": 0, "released_incomplete": 0, "dropped_duplicate": 0, "dropped_old": 0, "overflow": 0}
+        self.counters = {
+            "released": 0,
+            "released_incomplete": 0,
+            "dropped_duplicate": 0,
+            "dropped_old": 0,
+            "overflow": 0,
+        }
 
     def add_rotor_speed(self, stamp_ns: int, value: float) -> list[Sample]:
         return self._add(stamp_ns, 0, value)
@@ -39,7 +45,9 @@ class Pairer:
     def add_pitch_command(self, stamp_ns: int, value: float) -> list[Sample]:
         return self._add(stamp_ns, 2, value)
 
-    def add_triples(self, kinds: np.ndarray, stamps: np.ndarray, values: np.ndarray) -> tuple[int, np.ndarray]:
+    def add_triples(
+        self, kinds: np.ndarray, stamps: np.ndarray, values: np.ndarray
+    ) -> tuple[int, np.ndarray]:
         """Pair the leading complete triples of a block of messages in one go.
 
         ``kinds[i]`` is 0 (rotor speed), 1 (tower acceleration) or 2 (pitch command) for message i
@@ -60,7 +68,7 @@ class Pairer:
         st = np.asarray(stamps[: 3 * n]).reshape(n, 3)
         first = st[:, 0]
         ok = (st[:, 1] == first) & (st[:, 2] == first)
-        ok &= ((1 << k.astype(np.int64)).sum(axis=1) == 7)  # each kind once
+        ok &= (1 << k.astype(np.int64)).sum(axis=1) == 7  # each kind once
         prev = np.empty(n, np.int64)
         prev[0] = np.iinfo(np.int64).min if self.last_released is None else self.last_released
         prev[1:] = first[:-1]
@@ -70,12 +78,16 @@ class Pairer:
         if n_ok == 0:
             return 0, np.empty((0, 3))
         out = np.empty((n_ok, 3))
-        out[np.arange(n_ok)[:, None], k[:n_ok]] = np.asarray(values[: 3 * n_ok], dtype=np.float64).reshape(n_ok, 3)
+        out[np.arange(n_ok)[:, None], k[:n_ok]] = np.asarray(
+            values[: 3 * n_ok], dtype=np.float64
+        ).reshape(n_ok, 3)
         self.counters["released"] += n_ok
         self.last_released = int(first[n_ok - 1])
         return 3 * n_ok, out
 
-    def add_messages(self, kinds: np.ndarray, stamps: np.ndarray, values: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray, bool]]:
+    def add_messages(
+        self, kinds: np.ndarray, stamps: np.ndarray, values: np.ndarray
+    ) -> Iterator[tuple[np.ndarray, np.ndarray, bool]]:
         """Every message of a block, in order (``kinds``, ``stamps``, ``values`` as for
         :meth:`add_triples`): the runs of complete triples in bulk, anything else one message at a
         time, with the samples the per-message calls would release, in the same order.
@@ -97,7 +109,11 @@ class Pairer:
             while i < m and (i < stop or self._pending):
                 out = adders[int(kinds[i])](int(stamps[i]), float(values[i]))
                 if out:
-                    yield (np.array([o.stamp_ns for o in out], np.int64), np.array([o[1:] for o in out], np.float64), False)
+                    yield (
+                        np.array([o.stamp_ns for o in out], np.int64),
+                        np.array([o[1:] for o in out], np.float64),
+                        False,
+                    )
                 i += 1
 
     def _add(self, stamp_ns: int, i: int, value: float) -> list[Sample]:

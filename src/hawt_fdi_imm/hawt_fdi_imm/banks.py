@@ -62,18 +62,29 @@ def _values(kind: str, values: Any, nominal: float) -> tuple[float, ...]:
     if len(vals) < 2:
         raise IMMError(f"imm_{kind}.values: an IMM needs at least 2 modes, found {list(vals)}")
     if any(not (math.isfinite(v) and v > 0.0) for v in vals):
-        raise IMMError(f"imm_{kind}.values: every value must be a positive number, found {list(vals)}")
+        raise IMMError(
+            f"imm_{kind}.values: every value must be a positive number, found {list(vals)}"
+        )
     if len({round(v, 9) for v in vals}) != len(vals):
         raise IMMError(f"imm_{kind}.values: duplicate mode values in {list(vals)}")
     if not any(abs(v - nominal) < 1e-9 for v in vals):
-        raise IMMError(f"imm_{kind}.values: the set {list(vals)} must contain the nominal value {nominal:g}")
+        raise IMMError(
+            f"imm_{kind}.values: the set {list(vals)} must contain the nominal value {nominal:g}"
+        )
     if kind == "delay" and max(vals) > 2.0:
         raise IMMError(f"imm_delay.values: delays must lie in (0, 2] s, found {list(vals)}")
     return vals
 
 
-def build_bank(cfg: dict[str, Any], kind: str, values: Any = None, *, Q_vw: float | None = None, R_scale: float | None = None,
-               measurements: str | None = None) -> ModelBank:
+def build_bank(
+    cfg: dict[str, Any],
+    kind: str,
+    values: Any = None,
+    *,
+    Q_vw: float | None = None,
+    R_scale: float | None = None,
+    measurements: str | None = None,
+) -> ModelBank:
     """The model set of ``kind`` ('gain' or 'delay') from the scenario; keyword arguments override the config."""
     if kind not in KINDS:
         raise IMMError(f"IMM kind: expected one of {KINDS}, found {kind!r}")
@@ -83,7 +94,9 @@ def build_bank(cfg: dict[str, Any], kind: str, values: Any = None, *, Q_vw: floa
     meas = ecfg["measurements"] if measurements is None else measurements
     R = R_scale * r_smn(cfg, meas)
     if np.min(np.diag(R)) <= 0.0:
-        raise IMMError("IMM measurement noise covariance must be positive: check noise.std_* and R_scale")
+        raise IMMError(
+            "IMM measurement noise covariance must be positive: check noise.std_* and R_scale"
+        )
     nominal = 1.0 if kind == "gain" else float(cfg["actuator"]["delay"])
     vals = _values(kind, ecfg.get("values") if values is None else values, nominal)
     pieces = pieces_for(cfg)

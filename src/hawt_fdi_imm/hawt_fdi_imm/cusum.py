@@ -27,7 +27,15 @@ from hawt_fdi_common.detectors import _EPS_T, HoldHysteresis
 class ModeCusum:
     """A bank of CUSUMs, one per faulty mode, against the nominal mode."""
 
-    def __init__(self, n_modes: int, nominal: int, h: float, warmup_s: float, threshold_clear: float, clear_hold_s: float) -> None:
+    def __init__(
+        self,
+        n_modes: int,
+        nominal: int,
+        h: float,
+        warmup_s: float,
+        threshold_clear: float,
+        clear_hold_s: float,
+    ) -> None:
         if not h > 0.0:
             raise ValueError(f"cusum_h: expected a positive threshold, found {h!r}")
         self.nominal = nominal
@@ -36,7 +44,9 @@ class ModeCusum:
         self.warn = 0.5 * self.h
         self.warmup = max(0.0, float(warmup_s))
         self.clear = float(threshold_clear)
-        self.hh = HoldHysteresis(0.0, clear_hold_s)  # ERROR and its clearing, as the KF's CUSUM does
+        self.hh = HoldHysteresis(
+            0.0, clear_hold_s
+        )  # ERROR and its clearing, as the KF's CUSUM does
         self.reset()
 
     def reset(self) -> None:

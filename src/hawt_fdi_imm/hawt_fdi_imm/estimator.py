@@ -51,9 +51,13 @@ def initial_covariance(model: Any) -> np.ndarray:
     """Steady-state prior covariance of the nominal model (DARE), or a diagonal fallback."""
     n = model.A.shape[0]
     try:
-        P = scipy.linalg.solve_discrete_are(model.A.T, model.C.T, model.Q + 1e-12 * np.eye(n), model.R)
+        P = scipy.linalg.solve_discrete_are(
+            model.A.T, model.C.T, model.Q + 1e-12 * np.eye(n), model.R
+        )
         P = 0.5 * (P + P.T)
-        if np.all(np.isfinite(P)) and np.min(np.linalg.eigvalsh(P)) > -1e-9 * max(1.0, np.abs(P).max()):
+        if np.all(np.isfinite(P)) and np.min(np.linalg.eigvalsh(P)) > -1e-9 * max(
+            1.0, np.abs(P).max()
+        ):
             return P + 1e-12 * np.eye(n)
     except (np.linalg.LinAlgError, ValueError):
         pass
@@ -88,21 +92,36 @@ class IMMEstimator:
         self.threshold_raise = check_probability("threshold_raise", threshold_raise)
         self.threshold_clear = check_probability("threshold_clear", threshold_clear)
         if self.threshold_clear > self.threshold_raise:
-            raise IMMError(f"threshold_clear ({threshold_clear}) must not exceed threshold_raise ({threshold_raise})")
+            raise IMMError(
+                f"threshold_clear ({threshold_clear}) must not exceed threshold_raise ({threshold_raise})"
+            )
         hold = float(hold)
         if not (hold >= 0.0 and math.isfinite(hold)):
             raise IMMError(f"hold: expected a non-negative number of seconds, found {hold!r}")
         self.hold = hold
         self.clear_hold = hold if clear_hold is None else float(clear_hold)
         self.Ts = float(Ts)
-        self.theta_bar, self.Omega_bar, self.V_w_bar = float(theta_bar), float(Omega_bar), float(V_w_bar)
+        self.theta_bar, self.Omega_bar, self.V_w_bar = (
+            float(theta_bar),
+            float(Omega_bar),
+            float(V_w_bar),
+        )
         self.values = np.array(bank.values)
         self.nominal = bank.nominal
         nom = bank.models[bank.nominal]
         self._mu0 = np.full(bank.n_modes, prob_floor)
-        self._mu0[bank.nominal] = 1.0 - prob_floor * (bank.n_modes - 1)  # thesis: start in the nominal mode
+        self._mu0[bank.nominal] = 1.0 - prob_floor * (
+            bank.n_modes - 1
+        )  # thesis: start in the nominal mode
         self._P0 = initial_covariance(nom)
-        self.imm = IMM(bank.models, pi11=pi11, transition=transition, mu0=self._mu0, P0=self._P0, prob_floor=prob_floor)
+        self.imm = IMM(
+            bank.models,
+            pi11=pi11,
+            transition=transition,
+            mu0=self._mu0,
+            P0=self._P0,
+            prob_floor=prob_floor,
+        )
         self.wind_index = nom.wind_index
         # rows of y whose D-term involves the command (masked when the command is missing)
         self._d_rows = np.any(np.abs(np.stack([m.D[:, 0] for m in bank.models])) > 0.0, axis=0)
@@ -112,11 +131,26 @@ class IMMEstimator:
         if detector not in ("probability", "cusum"):
             raise IMMError(f"detector: expected 'probability' or 'cusum', found {detector!r}")
         self.detector_kind = detector
-        self._cusum = (ModeCusum(bank.n_modes, bank.nominal, cusum_h, cusum_warmup, self.threshold_clear, self.clear_hold)
-                       if detector == "cusum" else None)
+        self._cusum = (
+            ModeCusum(
+                bank.n_modes,
+                bank.nominal,
+                cusum_h,
+                cusum_warmup,
+                self.threshold_clear,
+                self.clear_hold,
+            )
+            if detector == "cusum"
+            else None
+        )
         self._faulty = np.array([j for j in range(bank.n_modes) if j != bank.nominal])
         self._faulty_list = self._faulty.tolist()
-        self.output_keys = (*(f"p_{j}" for j in range(bank.n_modes)), self.estimate_key, "wind_speed", "most_likely")
+        self.output_keys = (
+            *(f"p_{j}" for j in range(bank.n_modes)),
+            self.estimate_key,
+            "wind_speed",
+            "most_likely",
+        )
         self._mode_range = range(bank.n_modes)
         self._two_modes = bank.n_modes == 2
         self._dt_ns = int(round(self.Ts * 1e9))  # the stamp step of consecutive samples
@@ -125,8 +159,15 @@ class IMMEstimator:
         self._messages: dict[tuple[int, int], str] = {}
         self.alarm_mode: int | None = None  # the mode the current alarm names (None: no alarm)
         self.counters = {
-            "samples": 0, "updates": 0, "skipped_updates": 0, "rows_skipped": 0, "missing_command": 0,
-            "stale_samples": 0, "gap_predictions": 0, "resets": 0, "non_finite_outputs": 0,
+            "samples": 0,
+            "updates": 0,
+            "skipped_updates": 0,
+            "rows_skipped": 0,
+            "missing_command": 0,
+            "stale_samples": 0,
+            "gap_predictions": 0,
+            "resets": 0,
+            "non_finite_outputs": 0,
         }
         self._y = np.empty(self.m)
         self._valid = np.ones(self.m, dtype=bool)
@@ -212,7 +253,9 @@ class IMMEstimator:
         values, alarm, updated = self.advance(*sample)
         return Output(int(sample.stamp_ns), dict(zip(self.output_keys, values)), alarm, updated)
 
-    def advance(self, stamp: int, rotor_speed: float, acc_nodding: float, pitch_command: float) -> tuple[tuple[float, ...], AlarmState, bool]:
+    def advance(
+        self, stamp: int, rotor_speed: float, acc_nodding: float, pitch_command: float
+    ) -> tuple[tuple[float, ...], AlarmState, bool]:
         """:meth:`step` without the wrappers: (the values in :attr:`output_keys` order, the alarm,
         whether the update ran). Bag replay calls it directly, the node through :meth:`step`."""
         c = self.counters
@@ -225,7 +268,9 @@ class IMMEstimator:
             c["skipped_updates"] += 1
             return self._values, self._alarm, False
         gap = 1
-        if last is not None and stamp - last != self._dt_ns:  # not the next sample: count the missing ones
+        if (
+            last is not None and stamp - last != self._dt_ns
+        ):  # not the next sample: count the missing ones
             gap = max(1, int(round((stamp - last) * 1e-9 / self.Ts)))
             if gap > MAX_GAP_SAMPLES:
                 c["resets"] += 1
@@ -238,7 +283,9 @@ class IMMEstimator:
 
         u = float(pitch_command) - self.theta_bar
         y0 = float(rotor_speed) - self.Omega_bar
-        y = (y0, float(acc_nodding)) if self.m > 1 else (y0,)  # the operating-point acceleration is zero
+        y = (
+            (y0, float(acc_nodding)) if self.m > 1 else (y0,)
+        )  # the operating-point acceleration is zero
         u_ok = _isfinite(u)
         fast = u_ok and _isfinite(sum(y))  # the common case: every row valid (fused fast path)
         before = imm.counters["probability_update_skipped"]
@@ -281,7 +328,11 @@ class IMMEstimator:
         mu = imm.mu_list
         est = sum(map(mul, mu, self._value_list))
         wind = self.V_w_bar + imm.x_at(self.wind_index)
-        most = (1.0 if mu[1] > mu[0] else 0.0) if self._two_modes else float(max(self._mode_range, key=mu.__getitem__))
+        most = (
+            (1.0 if mu[1] > mu[0] else 0.0)
+            if self._two_modes
+            else float(max(self._mode_range, key=mu.__getitem__))
+        )
         values = (*mu, est, wind, most)
         if not _isfinite(sum(mu) + est + wind):
             c["non_finite_outputs"] += 1
@@ -294,10 +345,14 @@ class IMMEstimator:
         p_fault = 1.0 - mu[self.nominal]
         cusum = self._cusum
         if cusum is None:
-            level = self.detector.update(t, p_fault > self.threshold_raise, p_fault < self.threshold_clear)
+            level = self.detector.update(
+                t, p_fault > self.threshold_raise, p_fault < self.threshold_clear
+            )
         else:
             ll = self.imm.log_likelihood_list if updated else None
-            level = cusum.update(t, ll if ll is None or _isfinite(ll[self.nominal]) else None, p_fault)
+            level = cusum.update(
+                t, ll if ll is None or _isfinite(ll[self.nominal]) else None, p_fault
+            )
         if level == OK:
             self.alarm_mode = None
             return AlarmState(OK, "none", estimate, None, "no fault", self._detector_name)
@@ -307,10 +362,20 @@ class IMMEstimator:
             j, onset, estimate = cusum.mode, cusum.onset_time, self._value_list[cusum.mode]
         self.alarm_mode = j
         msg = self._messages.get((level, j))
-        if msg is None:  # the identified estimate is in the key-values, the probabilities on their topic
+        if (
+            msg is None
+        ):  # the identified estimate is in the key-values, the probabilities on their topic
             state = "detected" if level == ERROR else "suspected"
-            how = "most likely" if cusum is None else f"(likelihood-ratio CUSUM > {cusum.h:g})" if level == ERROR else "(likelihood-ratio CUSUM)"
-            msg = self._messages[(level, j)] = f"{self.fault_type} fault {state}: mode {self.mode_names[j]} {how}"
+            how = (
+                "most likely"
+                if cusum is None
+                else f"(likelihood-ratio CUSUM > {cusum.h:g})"
+                if level == ERROR
+                else "(likelihood-ratio CUSUM)"
+            )
+            msg = self._messages[(level, j)] = (
+                f"{self.fault_type} fault {state}: mode {self.mode_names[j]} {how}"
+            )
         return AlarmState(level, self.fault_type, estimate, onset, msg, self._detector_name)
 
     def run(self, samples) -> list[Output]:

@@ -52,7 +52,9 @@ class IMMError(ValueError):
     """An IMM estimator cannot be built from the given models or parameters."""
 
 
-def transition_matrix(n_modes: int, pi11: float | None = None, transition: Any = None) -> np.ndarray:
+def transition_matrix(
+    n_modes: int, pi11: float | None = None, transition: Any = None
+) -> np.ndarray:
     """Mode transition matrix: the full matrix when given, else symmetric from pi11 (section 7.4.2).
 
     Symmetric: pi_jj = pi11 on the diagonal and (1 - pi11)/(N - 1) off the diagonal.
@@ -64,9 +66,13 @@ def transition_matrix(n_modes: int, pi11: float | None = None, transition: Any =
         try:
             Pi = np.array(transition, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise IMMError(f"transition matrix: expected an {n_modes}x{n_modes} array of numbers ({exc})") from None
+            raise IMMError(
+                f"transition matrix: expected an {n_modes}x{n_modes} array of numbers ({exc})"
+            ) from None
         if Pi.shape != (n_modes, n_modes):
-            raise IMMError(f"transition matrix: expected shape ({n_modes}, {n_modes}) for {n_modes} modes, found {Pi.shape}")
+            raise IMMError(
+                f"transition matrix: expected shape ({n_modes}, {n_modes}) for {n_modes} modes, found {Pi.shape}"
+            )
     else:
         if pi11 is None:
             raise IMMError("give either pi11 or a full transition matrix")
@@ -76,10 +82,14 @@ def transition_matrix(n_modes: int, pi11: float | None = None, transition: Any =
         Pi = np.full((n_modes, n_modes), (1.0 - pi11) / (n_modes - 1))
         np.fill_diagonal(Pi, pi11)
     if not np.all(np.isfinite(Pi)) or Pi.min() < 0.0 or Pi.max() > 1.0:
-        raise IMMError(f"transition matrix is not stochastic: entries must lie in [0, 1], found {Pi.tolist()}")
+        raise IMMError(
+            f"transition matrix is not stochastic: entries must lie in [0, 1], found {Pi.tolist()}"
+        )
     rows = Pi.sum(axis=1)
     if np.max(np.abs(rows - 1.0)) > 1e-9:
-        raise IMMError(f"transition matrix is not stochastic: every row must sum to 1, row sums are {rows.tolist()}")
+        raise IMMError(
+            f"transition matrix is not stochastic: every row must sum to 1, row sums are {rows.tolist()}"
+        )
     return Pi / rows[:, None]
 
 
@@ -138,15 +148,25 @@ class IMM:
             raise IMMError(f"every A must be square, found shapes {dims}")
         n_states = sorted({s[0] for s in dims})
         if len(n_states) > 1:
-            raise IMMError(f"all models must have the same state dimension, found {[s[0] for s in dims]}")
+            raise IMMError(
+                f"all models must have the same state dimension, found {[s[0] for s in dims]}"
+            )
         n = n_states[0]
         m_out = mats[0]["C"].shape[0]
         p_in = mats[0]["B"].shape[1]
         for j, d in enumerate(mats):
-            want = {"B": (n, p_in), "C": (m_out, n), "D": (m_out, p_in), "Q": (n, n), "R": (m_out, m_out)}
+            want = {
+                "B": (n, p_in),
+                "C": (m_out, n),
+                "D": (m_out, p_in),
+                "Q": (n, n),
+                "R": (m_out, m_out),
+            }
             for k, shape in want.items():
                 if d[k].shape != shape:
-                    raise IMMError(f"model {j}: {k} has shape {d[k].shape}, expected {shape} (n={n}, outputs={m_out}, inputs={p_in})")
+                    raise IMMError(
+                        f"model {j}: {k} has shape {d[k].shape}, expected {shape} (n={n}, outputs={m_out}, inputs={p_in})"
+                    )
             if np.min(np.linalg.eigvalsh(0.5 * (d["R"] + d["R"].T))) <= 0.0:
                 raise IMMError(f"model {j}: R must be symmetric positive definite")
         self.N, self.n, self.m, self.p = N, n, m_out, p_in
@@ -154,7 +174,9 @@ class IMM:
         self._PiT_rows = self.Pi.T.tolist()  # PiT_rows[j][i] = pi_ij
         floor = float(prob_floor)
         if not (0.0 <= floor < 1.0 / N):
-            raise IMMError(f"prob_floor must lie in [0, 1/N) = [0, {1.0 / N:.3g}), found {prob_floor!r}")
+            raise IMMError(
+                f"prob_floor must lie in [0, 1/N) = [0, {1.0 / N:.3g}), found {prob_floor!r}"
+            )
         self.prob_floor = floor
 
         st = {k: np.stack([d[k] for d in mats]) for k in mats[0]}
@@ -169,11 +191,18 @@ class IMM:
         self._BA = np.ascontiguousarray(np.concatenate([B, A], axis=2))  # (N, n, p+n)
         # joint prediction of (y, x): G = [C A; A], Qy = [[C Q C' + R, C Q], [Q C', Q]]
         G = np.concatenate([C @ A, A], axis=1)  # (N, m+n, n)
-        Qy = np.concatenate([np.concatenate([C @ Q @ C.transpose(0, 2, 1) + R, C @ Q], axis=2),
-                             np.concatenate([Q @ C.transpose(0, 2, 1), Q], axis=2)], axis=1)
+        Qy = np.concatenate(
+            [
+                np.concatenate([C @ Q @ C.transpose(0, 2, 1) + R, C @ Q], axis=2),
+                np.concatenate([Q @ C.transpose(0, 2, 1), Q], axis=2),
+            ],
+            axis=1,
+        )
         self._GG = np.ascontiguousarray(np.concatenate([G, G], axis=2))  # (N, m+n, 2n)
         self._G = np.ascontiguousarray(G)
-        self._GTQ = np.ascontiguousarray(np.concatenate([G.transpose(0, 2, 1), Qy], axis=1))  # (N, n+m+n, m+n)
+        self._GTQ = np.ascontiguousarray(
+            np.concatenate([G.transpose(0, 2, 1), Qy], axis=1)
+        )  # (N, n+m+n, m+n)
         self._CDI = np.ascontiguousarray(np.concatenate([-C, -D, eye_m], axis=2))  # (N, m, n+p+m)
         # buffers (views are created once: a numpy view costs as much as a small operation)
         # filtered [x | vec P] of each mode; for two modes a third row [0 | vec d d'] (d = x_1 - x_2)
@@ -190,7 +219,9 @@ class IMM:
         self._Z0x = self._Z0[:, p : p + n]
         self._Z0ux = self._Z0[:, : p + n, None]
         self._Z0PS = self._Z0[:, p + n :].reshape(N, 2 * n, n)  # [P0; spread]
-        self._Z0P = self._Z0[:, p + n : p + n + n * n].reshape(N, n, n)  # P0 (two modes: spread included)
+        self._Z0P = self._Z0[:, p + n : p + n + n * n].reshape(
+            N, n, n
+        )  # P0 (two modes: spread included)
         self._d = np.empty(n)
         self._d_col, self._d_row = self._d[:, None], self._d[None, :]
         self._dd = self._XP3[N, n:].reshape(n, n)
@@ -237,11 +268,20 @@ class IMM:
         self._x = np.empty(n)
         self._eye = np.eye(n)
         self._masks: dict[bytes, tuple] = {}
-        self._Xf_cols = [self._Xf[:, i] for i in range(n)]  # column views (a view costs as much as a small operation)
+        self._Xf_cols = [
+            self._Xf[:, i] for i in range(n)
+        ]  # column views (a view costs as much as a small operation)
         self._Zpx_cols = [self._Zpx[:, i] for i in range(n)]
         self._fuse = None
         if N == 2 and m == 2 and p == 1:
-            self._fuse = (self._Zp_tail, self._CDI, self._Zp_col, self._J_nu, self._J_S, self._J_nu2)
+            self._fuse = (
+                self._Zp_tail,
+                self._CDI,
+                self._Zp_col,
+                self._J_nu,
+                self._J_S,
+                self._J_nu2,
+            )
 
         # state (probabilities as Python floats)
         self._mu: list[float] = [1.0 / N] * N
@@ -251,8 +291,14 @@ class IMM:
         self._pred = False  # True: the current mode states are the (uncommitted) predictions
         self._ll: list[float] = [0.0] * N
         self._klog2pi = 0.0
-        self.counters = {"predictions": 0, "updates": 0, "prediction_only": 0, "rows_skipped": 0, "mode_update_rejected": 0,
-                         "probability_update_skipped": 0}
+        self.counters = {
+            "predictions": 0,
+            "updates": 0,
+            "prediction_only": 0,
+            "rows_skipped": 0,
+            "mode_update_rejected": 0,
+            "probability_update_skipped": 0,
+        }
         self.reset(mu0, x0, P0)
 
     # ------------------------------------------------------------------ setup
@@ -320,7 +366,9 @@ class IMM:
 
     def x_at(self, i: int) -> float:
         """Entry i of the combined state, sum_j mu_j x_j[i], as a Python float."""
-        return sum(map(mul, self._mu, (self._Zpx_cols if self._pred else self._Xf_cols)[i].tolist()))
+        return sum(
+            map(mul, self._mu, (self._Zpx_cols if self._pred else self._Xf_cols)[i].tolist())
+        )
 
     def _set_mu(self, mu: list[float]) -> None:
         self._mu = mu
@@ -438,8 +486,10 @@ class IMM:
             return
         v0, v1, v2, v3 = s11 / det1, -s01 / det1, -s10 / det1, s00 / det1
         q0, q1, q2, q3 = t11 / det2, -t01 / det2, -t10 / det2, t00 / det2
-        ll = [_log(det1) + (n0 * (v0 * n0 + v1 * n1) + n1 * (v2 * n0 + v3 * n1)),
-              _log(det2) + (m0 * (q0 * m0 + q1 * m1) + m1 * (q2 * m0 + q3 * m1))]
+        ll = [
+            _log(det1) + (n0 * (v0 * n0 + v1 * n1) + n1 * (v2 * n0 + v3 * n1)),
+            _log(det2) + (m0 * (q0 * m0 + q1 * m1) + m1 * (q2 * m0 + q3 * m1)),
+        ]
         if not _isfinite(ll[0] + ll[1]):
             self.update_full(y, u)
             return
@@ -487,7 +537,9 @@ class IMM:
             return
         self._gain_and_covariance([-v for v in Wv], ll, y, u)
 
-    def _gain_and_covariance(self, neg_S_inv: Sequence[float], ll: list[float], y: Sequence[float], u: Any) -> None:
+    def _gain_and_covariance(
+        self, neg_S_inv: Sequence[float], ll: list[float], y: Sequence[float], u: Any
+    ) -> None:
         """The rest of a full update once -S_j^-1 (flattened) and the log-likelihood terms are
         known: gain, Joseph-form covariance, state, then the probabilities (:meth:`_finish`)."""
         self._Wflat[:] = neg_S_inv
@@ -499,7 +551,9 @@ class IMM:
         np.multiply(self._XPflat, 0.5, out=self._XPflat)  # (x is written next)
         np.subtract(self._Zpx, self._T2Knu, out=self._Xf)  # x + K nu
         if not _isfinite(self._XPflat.dot(self._ones)):
-            self._update_general(np.asarray(y, dtype=float).reshape(-1), u, np.ones(self.m, dtype=bool))
+            self._update_general(
+                np.asarray(y, dtype=float).reshape(-1), u, np.ones(self.m, dtype=bool)
+            )
             return
         self._pred = False
         self._klog2pi = self.m * LOG_2PI
@@ -537,7 +591,9 @@ class IMM:
         n = self.n
         Xp, Pp = self._Zpx[:, :, None], self._J_P
         uv = np.broadcast_to(np.asarray(u, dtype=float).reshape(-1), (self.p,))
-        nu = y[rows][None, :, None] - (np.matmul(C, Xp) + np.matmul(D, uv)[:, :, None])  # y - C x - D u
+        nu = y[rows][None, :, None] - (
+            np.matmul(C, Xp) + np.matmul(D, uv)[:, :, None]
+        )  # y - C x - D u
         CP = np.matmul(C, Pp)
         S = np.matmul(CP, C.transpose(0, 2, 1)) + R
         sign, logdet = np.linalg.slogdet(S)
@@ -553,13 +609,18 @@ class IMM:
                     pass
         KT = sol[:, :, :n]
         K = KT.transpose(0, 2, 1)
-        ll = (np.matmul(nu.transpose(0, 2, 1), sol[:, :, n:])[:, 0, 0] + logdet)
+        ll = np.matmul(nu.transpose(0, 2, 1), sol[:, :, n:])[:, 0, 0] + logdet
         Xn = Xp + np.matmul(K, nu)
         IKC = self._eye - np.matmul(K, C)
         Pn = np.matmul(np.matmul(IKC, Pp), IKC.transpose(0, 2, 1)) + np.matmul(np.matmul(K, R), KT)
         Pn = 0.5 * (Pn + Pn.transpose(0, 2, 1))
         with np.errstate(invalid="ignore"):
-            ok = (sign > 0.0) & np.isfinite(ll) & np.isfinite(Xn).all(axis=(1, 2)) & np.isfinite(Pn).all(axis=(1, 2))
+            ok = (
+                (sign > 0.0)
+                & np.isfinite(ll)
+                & np.isfinite(Xn).all(axis=(1, 2))
+                & np.isfinite(Pn).all(axis=(1, 2))
+            )
         if not ok.any():
             self._reject_all()
             return

@@ -84,7 +84,9 @@ class IMMNode(EstimatorNode):
         v = out.values
         self.pub_estimate.publish(Float64(data=v[self.estimate_key]))
         self.pub_wind.publish(Float64(data=v["wind_speed"]))
-        self.pub_probabilities.publish(labelled_array([v[f"p_{j}"] for j in range(len(self.mode_names))], self.mode_names))
+        self.pub_probabilities.publish(
+            labelled_array([v[f"p_{j}"] for j in range(len(self.mode_names))], self.mode_names)
+        )
 
 
 def main(args: list[str] | None = None) -> int:

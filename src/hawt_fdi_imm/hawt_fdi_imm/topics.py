@@ -13,10 +13,32 @@ def imm_topics(kind: str) -> dict[str, Topic]:
     estimate = "pitch_gain" if kind == "gain" else "pitch_delay"
     unit = "-" if kind == "gain" else "s"
     return {
-        "estimate": Topic(f"fdi/imm/{estimate}", "std_msgs/msg/Float64", "stream", unit, f"combined estimate (7.9) of the {estimate}"),
-        "probabilities": Topic(
-            f"fdi/imm/{kind}/mode_probabilities", "std_msgs/msg/Float64MultiArray", "stream", "-", "mode probabilities, mode names in layout.dim[0].label"
+        "estimate": Topic(
+            f"fdi/imm/{estimate}",
+            "std_msgs/msg/Float64",
+            "stream",
+            unit,
+            f"combined estimate (7.9) of the {estimate}",
         ),
-        "wind": Topic(f"fdi/imm/{kind}/wind_speed", "std_msgs/msg/Float64", "stream", "m/s", "combined wind speed estimate (absolute)"),
-        "alarm": Topic(f"fdi/imm/{kind}/alarm", "diagnostic_msgs/msg/DiagnosticArray", "state", "-", "alarm state, latched"),
+        "probabilities": Topic(
+            f"fdi/imm/{kind}/mode_probabilities",
+            "std_msgs/msg/Float64MultiArray",
+            "stream",
+            "-",
+            "mode probabilities, mode names in layout.dim[0].label",
+        ),
+        "wind": Topic(
+            f"fdi/imm/{kind}/wind_speed",
+            "std_msgs/msg/Float64",
+            "stream",
+            "m/s",
+            "combined wind speed estimate (absolute)",
+        ),
+        "alarm": Topic(
+            f"fdi/imm/{kind}/alarm",
+            "diagnostic_msgs/msg/DiagnosticArray",
+            "state",
+            "-",
+            "alarm state, latched",
+        ),
     }

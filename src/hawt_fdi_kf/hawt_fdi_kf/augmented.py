@@ -18,7 +18,13 @@ from typing import Any
 
 import numpy as np
 from hawt_common.config import turbine_parameters
-from hawt_plant_sim.model import ModelPieces, build_pieces, delay_model, discretize, series_with_delay
+from hawt_plant_sim.model import (
+    ModelPieces,
+    build_pieces,
+    delay_model,
+    discretize,
+    series_with_delay,
+)
 
 MEASUREMENT_ROWS = {"siso": (0,), "mimo": (0, 1)}  # rows of [dOmega_r, xdd_nd, xdd_ny]
 
@@ -72,7 +78,11 @@ def r_smn(cfg: dict[str, Any], measurements: str) -> np.ndarray:
 
 def pieces_for(cfg: dict[str, Any], delay: float | None = None) -> ModelPieces:
     """Model pieces of the scenario's turbine, with the nominal (or a given) actuator delay."""
-    return build_pieces(turbine_parameters(cfg), cfg["sample_time"], cfg["actuator"]["delay"] if delay is None else delay)
+    return build_pieces(
+        turbine_parameters(cfg),
+        cfg["sample_time"],
+        cfg["actuator"]["delay"] if delay is None else delay,
+    )
 
 
 def series_for_delay(pieces: ModelPieces, delay: float):

@@ -22,7 +22,14 @@ from hawt_fdi_common.estimator import Output, Sample
 from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
 from hawt_fdi_kf.kalman import AugmentedKalman
 
-OUTPUT_KEYS = ("wind_speed", "wind_speed_std", "pitch_gain", "pitch_gain_std", "innovation_rotor_speed", "innovation_acc_nodding")
+OUTPUT_KEYS = (
+    "wind_speed",
+    "wind_speed_std",
+    "pitch_gain",
+    "pitch_gain_std",
+    "innovation_rotor_speed",
+    "innovation_acc_nodding",
+)
 
 
 _isfinite = math.isfinite
@@ -51,7 +58,16 @@ class KFEstimator:
         self.kf.watch = (self.iw,) if self.isg is None else (self.iw, self.isg)
         self.mimo = self.measurements == "mimo"
         self.last_u = 0.0
-        for k in ("samples", "updates", "skipped_nonfinite", "skipped_missing", "partial_updates", "command_held", "resets", "out_of_order"):
+        for k in (
+            "samples",
+            "updates",
+            "skipped_nonfinite",
+            "skipped_missing",
+            "partial_updates",
+            "command_held",
+            "resets",
+            "out_of_order",
+        ):
             self.counters.setdefault(k, 0)
         self._last_stamp: int | None = None
         self._last_good: tuple[float, ...] | None = None
@@ -61,14 +77,30 @@ class KFEstimator:
         kf = cfg["estimators"]["kf"]
         with_sigma = kf["config"] == "wind_sigma"
         R = kf["R_scale"] * r_smn(cfg, kf["measurements"])
-        model = augment(pieces_for(cfg).series_d, kf["measurements"], kf["Q_vw"], R, with_sigma=with_sigma, Psi=kf["Psi"])
+        model = augment(
+            pieces_for(cfg).series_d,
+            kf["measurements"],
+            kf["Q_vw"],
+            R,
+            with_sigma=with_sigma,
+            Psi=kf["Psi"],
+        )
         n = model.n
         p0 = [kf["P0_x"]] * model.n_plant + [kf["P0_vw"]] + ([kf["P0_sigma"]] if with_sigma else [])
         x0 = np.zeros(n)
         if with_sigma:
             x0[model.sigma_index] = 1.0
         t = cfg["turbine"]
-        return cls(model, t["Omega_r"], t["theta_p"], t["V_w"], kf["measurements"], make_detector(kf, cfg["sample_time"]), x0, np.diag(p0))
+        return cls(
+            model,
+            t["Omega_r"],
+            t["theta_p"],
+            t["V_w"],
+            kf["measurements"],
+            make_detector(kf, cfg["sample_time"]),
+            x0,
+            np.diag(p0),
+        )
 
     def reset(self) -> None:
         self.kf = AugmentedKalman(self.model, self.x0, self.P0)
@@ -81,7 +113,9 @@ class KFEstimator:
         values, alarm, updated = self.advance(*sample)
         return Output(sample.stamp_ns, dict(zip(OUTPUT_KEYS, values)), alarm, updated)
 
-    def advance(self, stamp: int, rs: float, acc: float, pc: float) -> tuple[tuple[float, ...], AlarmState, bool]:
+    def advance(
+        self, stamp: int, rs: float, acc: float, pc: float
+    ) -> tuple[tuple[float, ...], AlarmState, bool]:
         """:meth:`step` without the wrappers: (the values in :data:`OUTPUT_KEYS` order, the alarm,
         whether the measurement update ran). Bag replay calls it directly, the node through
         :meth:`step`: the same arithmetic, so the same numbers to the last bit."""
@@ -102,7 +136,10 @@ class KFEstimator:
         rs_ok = (rs - rs == 0.0) if type(rs) is float else _finite(rs)
         if rs_ok and (not mimo or ((acc - acc == 0.0) if type(acc) is float else _finite(acc))):
             # all rows valid (the common case): the fused filter step
-            kf.fast_step(u, [float(rs) - self.Omega_bar, float(acc)] if mimo else [float(rs) - self.Omega_bar])
+            kf.fast_step(
+                u,
+                [float(rs) - self.Omega_bar, float(acc)] if mimo else [float(rs) - self.Omega_bar],
+            )
             updated = True
             c["updates"] += 1
             inn = kf.y_innov.tolist()
@@ -117,7 +154,14 @@ class KFEstimator:
             z = dsg / math.sqrt(vsg) if vsg > 0.0 else 0.0
         else:
             sg, psg, z = 1.0, 0.0, 0.0
-        values = (self.V_bar + vw, math.sqrt(pvw) if pvw > 0.0 else 0.0, sg, math.sqrt(psg) if psg > 0.0 else 0.0, i0, i1)
+        values = (
+            self.V_bar + vw,
+            math.sqrt(pvw) if pvw > 0.0 else 0.0,
+            sg,
+            math.sqrt(psg) if psg > 0.0 else 0.0,
+            i0,
+            i1,
+        )
         if _isfinite(sum(values)) and _isfinite(z):
             self._last_good = values
         else:
@@ -165,7 +209,11 @@ def run_offline(cfg: dict[str, Any], run=None) -> dict[str, np.ndarray]:
     out = {k: np.empty(n) for k in OUTPUT_KEYS}
     out["level"] = np.empty(n, dtype=int)
     out["z"] = np.empty(n)
-    rs, acc, cmd = run["rotor_speed"].tolist(), run["acc_nodding"].tolist(), run["pitch_command"].tolist()
+    rs, acc, cmd = (
+        run["rotor_speed"].tolist(),
+        run["acc_nodding"].tolist(),
+        run["pitch_command"].tolist(),
+    )
     for k, st in enumerate(run.stamps_ns.tolist()):
         o = est.step(Sample(st, rs[k], acc[k], cmd[k]))
         for key in OUTPUT_KEYS:

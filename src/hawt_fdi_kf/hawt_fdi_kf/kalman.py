@@ -244,7 +244,9 @@ class AugmentedKalman(KalmanFilter):
         self._bu_active = not self.has_sigma
         self.u = 0.0
         if self.has_sigma and self.s != n - 1:
-            raise ValueError(f"AugmentedKalman: expected sigma as the last state {n - 1}, found {self.s}")
+            raise ValueError(
+                f"AugmentedKalman: expected sigma as the last state {n - 1}, found {self.s}"
+            )
         C0 = np.array(self.Ct.T)
         if self.has_sigma:
             C0[:, self.s] = 0.0
@@ -306,7 +308,7 @@ class AugmentedKalman(KalmanFilter):
         self._G = np.zeros((ne - g0, ne - g0))
         self._Gflat = self._G.reshape(-1)
         self._Yg = np.zeros((ne - g0, n + 1))
-        self._Sg = Z[g0:ne, :n + 1]  # the last column is a placeholder, overwritten in _Yg
+        self._Sg = Z[g0:ne, : n + 1]  # the last column is a placeholder, overwritten in _Yg
         self._H = np.zeros((ne, Nz + 1))  # Le Z = [.. | [x(k+1|k); C0 x(k+1|k)]]
         self._Hp = self._H[:, :Nz]
         self._Hx = self._H[:, Nz]
@@ -331,7 +333,7 @@ class AugmentedKalman(KalmanFilter):
         self._watch = tuple(int(i) for i in idx)
         lo = min(self._watch + (self._g0,))
         self._lo = lo
-        self._blk = self._Z[lo:self._ne, lo:self._ne]
+        self._blk = self._Z[lo : self._ne, lo : self._ne]
         self._hxl = self._H[lo:, self._Nz]
         self._wj = tuple(i - lo for i in self._watch)
 
@@ -374,7 +376,9 @@ class AugmentedKalman(KalmanFilter):
 
         Returns whether the measurement update used any row. With all rows finite (and m <= 2,
         diagonal R) this runs :meth:`fast_step`; otherwise the general two-step path."""
-        u = float(u)  # a numpy scalar would make all the float arithmetic below numpy scalar arithmetic
+        u = float(
+            u
+        )  # a numpy scalar would make all the float arithmetic below numpy scalar arithmetic
         if mask is None and self._fast_ok:
             vals = y.tolist() if isinstance(y, np.ndarray) else [float(v) for v in y]
             if math.isfinite(sum(vals)):
@@ -470,7 +474,11 @@ class AugmentedKalman(KalmanFilter):
                 self._Gflat[:] = (g00, g01, g02, g10, -i00, -i01, g20, -i01, -i11)
                 # column s of those rows: G Sigma[g0:ne, s] (+ 1)
                 r0, r1, r2 = B[ps][ps], B[p0][ps], B[p1][ps]
-                ys = (1.0 + g00 * r0 + g01 * r1 + g02 * r2, g10 * r0 - i00 * r1 - i01 * r2, g20 * r0 - i01 * r1 - i11 * r2)
+                ys = (
+                    1.0 + g00 * r0 + g01 * r1 + g02 * r2,
+                    g10 * r0 - i00 * r1 - i01 * r2,
+                    g20 * r0 - i01 * r1 - i11 * r2,
+                )
             else:
                 self._Gflat[:] = (-i00, -i01, -i01, -i11)
         else:

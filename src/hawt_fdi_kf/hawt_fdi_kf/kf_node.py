@@ -26,7 +26,9 @@ class KFNode(EstimatorNode):
     def publish_output(self, out: Output) -> None:
         for key, pub in self.pubs.items():
             pub.publish(Float64(data=out.values[key]))
-        self.pub_innovation.publish(labelled_array([out.values[k] for k in INNOVATION_KEYS], list(KT.KF_INNOVATION_LABELS)))
+        self.pub_innovation.publish(
+            labelled_array([out.values[k] for k in INNOVATION_KEYS], list(KT.KF_INNOVATION_LABELS))
+        )
 
 
 def main(args: list[str] | None = None) -> int:

@@ -4,18 +4,53 @@ from __future__ import annotations
 
 from hawt_common.topics import Topic
 
-KF_WIND = Topic("fdi/kf/wind_speed", "std_msgs/msg/Float64", "stream", "m/s", "estimated rotor-effective wind speed (absolute)")
-KF_WIND_STD = Topic("fdi/kf/wind_speed_std", "std_msgs/msg/Float64", "stream", "m/s", "standard deviation of the wind estimate")
-KF_GAIN = Topic("fdi/kf/pitch_gain", "std_msgs/msg/Float64", "stream", "-", "estimated pitch actuator gain sigma")
-KF_GAIN_STD = Topic("fdi/kf/pitch_gain_std", "std_msgs/msg/Float64", "stream", "-", "standard deviation of the sigma estimate")
-KF_INNOVATION = Topic(
-    "fdi/kf/innovation", "std_msgs/msg/Float64MultiArray", "stream", "rad/s, m/s^2", "innovation [rotor_speed, acc_nodding], labelled"
+KF_WIND = Topic(
+    "fdi/kf/wind_speed",
+    "std_msgs/msg/Float64",
+    "stream",
+    "m/s",
+    "estimated rotor-effective wind speed (absolute)",
 )
-KF_ALARM = Topic("fdi/kf/alarm", "diagnostic_msgs/msg/DiagnosticArray", "state", "-", "alarm state, latched")
+KF_WIND_STD = Topic(
+    "fdi/kf/wind_speed_std",
+    "std_msgs/msg/Float64",
+    "stream",
+    "m/s",
+    "standard deviation of the wind estimate",
+)
+KF_GAIN = Topic(
+    "fdi/kf/pitch_gain",
+    "std_msgs/msg/Float64",
+    "stream",
+    "-",
+    "estimated pitch actuator gain sigma",
+)
+KF_GAIN_STD = Topic(
+    "fdi/kf/pitch_gain_std",
+    "std_msgs/msg/Float64",
+    "stream",
+    "-",
+    "standard deviation of the sigma estimate",
+)
+KF_INNOVATION = Topic(
+    "fdi/kf/innovation",
+    "std_msgs/msg/Float64MultiArray",
+    "stream",
+    "rad/s, m/s^2",
+    "innovation [rotor_speed, acc_nodding], labelled",
+)
+KF_ALARM = Topic(
+    "fdi/kf/alarm", "diagnostic_msgs/msg/DiagnosticArray", "state", "-", "alarm state, latched"
+)
 
 KF_TOPICS = (KF_WIND, KF_WIND_STD, KF_GAIN, KF_GAIN_STD, KF_INNOVATION, KF_ALARM)
 
 # What the node publishes per sample: Output.values key -> Float64 topic, and the innovation array.
-KF_SCALAR_OUTPUTS = {"wind_speed": KF_WIND, "wind_speed_std": KF_WIND_STD, "pitch_gain": KF_GAIN, "pitch_gain_std": KF_GAIN_STD}
+KF_SCALAR_OUTPUTS = {
+    "wind_speed": KF_WIND,
+    "wind_speed_std": KF_WIND_STD,
+    "pitch_gain": KF_GAIN,
+    "pitch_gain_std": KF_GAIN_STD,
+}
 KF_INNOVATION_KEYS = ("innovation_rotor_speed", "innovation_acc_nodding")
 KF_INNOVATION_LABELS = ("rotor_speed", "acc_nodding")

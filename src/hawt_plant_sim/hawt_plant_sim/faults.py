@@ -23,7 +23,15 @@ class FaultSchedule:
 
     @classmethod
     def from_config(cls, fault: dict[str, Any], nominal: float) -> FaultSchedule:
-        return cls(fault["kind"], nominal, fault["value"], fault["start"], fault["ramp"], fault["end"], fault["period"])
+        return cls(
+            fault["kind"],
+            nominal,
+            fault["value"],
+            fault["start"],
+            fault["ramp"],
+            fault["end"],
+            fault["period"],
+        )
 
     def at(self, t: float) -> float:
         """The parameter's true value at time t [s]."""
@@ -39,7 +47,9 @@ class FaultSchedule:
             if self.period is not None:
                 tau = tau % self.period
             return self.value if tau < self.end - self.start else self.nominal
-        raise ValueError(f"fault kind: expected one of none/abrupt/incipient/intermittent, found {self.kind!r}")
+        raise ValueError(
+            f"fault kind: expected one of none/abrupt/incipient/intermittent, found {self.kind!r}"
+        )
 
     def is_faulty(self, t: float) -> bool:
         return self.at(t) != self.nominal

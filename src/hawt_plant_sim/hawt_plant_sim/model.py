@@ -140,7 +140,9 @@ def physical_plant(p: TurbineParameters) -> StateSpace:
     te_ref = -p.P_nom / p.Omega_g**2 * om_g  # (3.31)
     te_dot = (te_ref - row({TE: 1.0})) / p.tau_g  # (3.15)
     dT_nac = p.J_g * om_dot + row({TE: 1.0})  # (3.28)
-    xdd_ny = row({XD_NY: -p.k_t / p.m_t, X_NY: -p.c_t / p.m_t}) + 1.5 / (p.m_t * p.L_t) * dT_nac  # (3.24)
+    xdd_ny = (
+        row({XD_NY: -p.k_t / p.m_t, X_NY: -p.c_t / p.m_t}) + 1.5 / (p.m_t * p.L_t) * dT_nac
+    )  # (3.24)
 
     derivs = {
         X_ND: row({XD_ND: 1.0}),
@@ -191,7 +193,9 @@ def plant_model(p: TurbineParameters) -> StateSpace:
 def pade_coefficients(delay: float) -> tuple[float, float]:
     """p1 = 3/T, p2 = p1/sqrt(3) of the second-order Pade approximation (3.6), table 4.1."""
     if not (delay > 0.0 and math.isfinite(delay)):
-        raise ModelError(f"pitch delay must be a positive finite number of seconds, found {delay!r}")
+        raise ModelError(
+            f"pitch delay must be a positive finite number of seconds, found {delay!r}"
+        )
     p1 = 3.0 / delay
     return p1, p1 / math.sqrt(3.0)
 
@@ -256,7 +260,9 @@ def build_pieces(p: TurbineParameters, Ts: float = 0.1, delay: float = 0.2) -> M
     delay_c = delay_model(delay)
     plant_d = discretize(plant_c, Ts)
     delay_d = discretize(delay_c, Ts)
-    return ModelPieces(p, Ts, delay, plant_c, delay_c, plant_d, delay_d, series_with_delay(plant_d, delay_d))
+    return ModelPieces(
+        p, Ts, delay, plant_c, delay_c, plant_d, delay_d, series_with_delay(plant_d, delay_d)
+    )
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,9 @@ class PlantCore:
     def __init__(self, cfg: dict[str, Any], pieces: ModelPieces | None = None) -> None:
         self.cfg = cfg
         self.params = turbine_parameters(cfg)
-        self.pieces = pieces or build_pieces(self.params, cfg["sample_time"], cfg["actuator"]["delay"])
+        self.pieces = pieces or build_pieces(
+            self.params, cfg["sample_time"], cfg["actuator"]["delay"]
+        )
         sys = self.pieces.plant_d
         self.A, self.B, self.C, self.D = sys.A, sys.B, sys.C, sys.D
         self.x = np.zeros(sys.n)
@@ -42,10 +44,14 @@ class PlantCore:
         self.gain = gain_schedule(cfg)
         self.delay = delay_schedule(cfg)
         noise = cfg["noise"]
-        self.noise_std = np.array([noise["std_rotor_speed"], noise["std_acceleration"], noise["std_acceleration"]])
+        self.noise_std = np.array(
+            [noise["std_rotor_speed"], noise["std_acceleration"], noise["std_acceleration"]]
+        )
         if not noise["enabled"]:
             self.noise_std = np.zeros(3)
-        self.rng = np.random.default_rng(np.random.SeedSequence([cfg["seed"], 0x4E4F4953]))  # "NOIS"
+        self.rng = np.random.default_rng(
+            np.random.SeedSequence([cfg["seed"], 0x4E4F4953])
+        )  # "NOIS"
         self.k = 0
         self._noise = np.zeros(3)
         self._dv = 0.0

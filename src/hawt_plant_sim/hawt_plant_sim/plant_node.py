@@ -12,7 +12,14 @@ import json
 import time
 
 from hawt_common.config import sample_time_ns
-from hawt_common.messages import diagnostic_array, joint_state, joint_value, stamp_ns, to_time, tower_imu
+from hawt_common.messages import (
+    diagnostic_array,
+    joint_state,
+    joint_value,
+    stamp_ns,
+    to_time,
+    tower_imu,
+)
 from hawt_common.node_base import ScenarioNode
 from hawt_common.qos import profile
 from hawt_common.runtime import ACTIVITY, run_nodes
@@ -32,7 +39,9 @@ class PlantNode(ScenarioNode):
         self.dt_ns = sample_time_ns(self.cfg)
         self.realtime = self.cfg["pacing"] == "realtime"
         self.timeout = self.cfg["pitch_timeout"]
-        self.acc_var = self.cfg["noise"]["std_acceleration"] ** 2 if self.cfg["noise"]["enabled"] else 0.0
+        self.acc_var = (
+            self.cfg["noise"]["std_acceleration"] ** 2 if self.cfg["noise"]["enabled"] else 0.0
+        )
         pub = self.publisher  # relative names: the node namespace applies
         self.pub_clock = pub(T.CLOCK, ClockMsg)
         self.pub_rotor = pub(T.ROTOR_SPEED, JointState)
@@ -47,7 +56,9 @@ class PlantNode(ScenarioNode):
         for name in self.declare_parameter("sync_topics", [""]).value:
             if name:
                 self.sync_counts[name] = 0
-                self.create_subscription(Float64MultiArray, name, lambda _m, n=name: self.on_sync(n), profile("stream"))
+                self.create_subscription(
+                    Float64MultiArray, name, lambda _m, n=name: self.on_sync(n), profile("stream")
+                )
         self.sync_wait_since: float | None = None
         self.late_estimators = 0
 
@@ -64,11 +75,15 @@ class PlantNode(ScenarioNode):
         self.t_done = 0.0
         self.stats_file = self.declare_parameter("stats_file", "").value
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.tick_timer = self.create_timer(self.cfg["sample_time"] if self.realtime else 0.01, self.on_tick, clock=steady)
+        self.tick_timer = self.create_timer(
+            self.cfg["sample_time"] if self.realtime else 0.01, self.on_tick, clock=steady
+        )
 
     # -- start-up: wait until the graph is connected -------------------------------------------
     def graph_ready(self) -> bool:
-        return self.ready and self.count_publishers(self.resolve_topic_name(T.PITCH_APPLIED.name)) >= 1
+        return (
+            self.ready and self.count_publishers(self.resolve_topic_name(T.PITCH_APPLIED.name)) >= 1
+        )
 
     def on_tick(self) -> None:
         now = time.monotonic()
@@ -88,13 +103,17 @@ class PlantNode(ScenarioNode):
             return
         if self.sync_wait_since is not None and now - self.sync_wait_since > self.timeout:
             self.late_estimators += 1
-            self.get_logger().warning(f"estimator outputs of step {self.k - 1} missing: advancing without them")
+            self.get_logger().warning(
+                f"estimator outputs of step {self.k - 1} missing: advancing without them"
+            )
             self.sync_wait_since = None
             self.publish_step()
             return
         if self.awaiting is not None and (self.realtime or now - self.waiting_since > self.timeout):
             self.missed += 1
-            self.get_logger().warning(f"applied pitch of step {self.awaiting} missing: holding {self.last_pitch:.5f} rad")
+            self.get_logger().warning(
+                f"applied pitch of step {self.awaiting} missing: holding {self.last_pitch:.5f} rad"
+            )
             self.complete(self.last_pitch)
             self.publish_diagnostics(force=True)
         if self.awaiting is None and self.sync_wait_since is None and not self.done:
@@ -166,13 +185,23 @@ class PlantNode(ScenarioNode):
 
     def loop_stats(self) -> dict:
         """Steps, missed steps and the wall time of the loop itself (start-up excluded)."""
-        return {"steps": self.k, "missed": self.missed, "late": self.late, "loop_wall_s": self.t_done - self.t_first_step}
+        return {
+            "steps": self.k,
+            "missed": self.missed,
+            "late": self.late,
+            "loop_wall_s": self.t_done - self.t_first_step,
+        }
 
     def publish_diagnostics(self, force: bool = False) -> None:
         level = 0 if self.missed == 0 else 1
         msg = f"{self.k} steps, {self.missed} missed" + (", done" if self.done else "")
-        values = {"steps": str(self.k), "missed_steps": str(self.missed), "late_messages": str(self.late),
-                  "late_estimator_steps": str(self.late_estimators), "done": str(self.done).lower()}
+        values = {
+            "steps": str(self.k),
+            "missed_steps": str(self.missed),
+            "late_messages": str(self.late),
+            "late_estimator_steps": str(self.late_estimators),
+            "done": str(self.done).lower(),
+        }
         stamp = max(self.k - 1, 0) * self.dt_ns
         self._diag.publish(diagnostic_array(stamp, self.status_name, level, msg, values))
 

@@ -25,7 +25,9 @@ def kaimal_psd(f: np.ndarray, mean: float, sigma: float, length: float) -> np.nd
     return sigma**2 * 4.0 * length / mean / (1.0 + 6.0 * f * length / mean) ** (5.0 / 3.0)
 
 
-def rotor_effective_psd(f: np.ndarray, wind: dict[str, Any], rotor_radius: float, rotor_speed: float) -> np.ndarray:
+def rotor_effective_psd(
+    f: np.ndarray, wind: dict[str, Any], rotor_radius: float, rotor_speed: float
+) -> np.ndarray:
     """Kaimal spectrum, rotor-averaged, with variance shares moved to 3p and 6p peaks."""
     mean = wind["mean"]
     sigma = wind["turbulence_intensity"] * mean
@@ -47,7 +49,9 @@ def rotor_effective_psd(f: np.ndarray, wind: dict[str, Any], rotor_radius: float
     return S
 
 
-def synthetic_wind(n: int, Ts: float, wind: dict[str, Any], seed: int, rotor_radius: float, rotor_speed: float) -> np.ndarray:
+def synthetic_wind(
+    n: int, Ts: float, wind: dict[str, Any], seed: int, rotor_radius: float, rotor_speed: float
+) -> np.ndarray:
     """Absolute rotor-effective wind speed V_w(k Ts), k = 0..n-1 [m/s]."""
     if n < 2:
         return np.full(n, wind["mean"])
@@ -71,19 +75,29 @@ def csv_wind(path: str | Path, n: int, Ts: float) -> np.ndarray:
     except OSError as exc:
         raise WindError(f"wind CSV {str(p)!r}: cannot read: {exc}") from None
     except ValueError as exc:
-        raise WindError(f"wind CSV {str(p)!r}: expected numeric 'time,wind_speed' rows: {exc}") from None
+        raise WindError(
+            f"wind CSV {str(p)!r}: expected numeric 'time,wind_speed' rows: {exc}"
+        ) from None
     raw = np.atleast_2d(raw)
     if raw.shape[1] != 2:
-        raise WindError(f"wind CSV {str(p)!r}: expected 2 columns (time [s], wind speed [m/s]), found {raw.shape[1]}")
+        raise WindError(
+            f"wind CSV {str(p)!r}: expected 2 columns (time [s], wind speed [m/s]), found {raw.shape[1]}"
+        )
     raw = raw[~np.isnan(raw).all(axis=1)]
     if np.isnan(raw).any():
-        raise WindError(f"wind CSV {str(p)!r}: expected numbers in every row, found an empty or non-numeric cell")
+        raise WindError(
+            f"wind CSV {str(p)!r}: expected numbers in every row, found an empty or non-numeric cell"
+        )
     t, v = raw[:, 0], raw[:, 1]
     if len(t) < 2 or np.any(np.diff(t) <= 0):
-        raise WindError(f"wind CSV {str(p)!r}: expected at least 2 rows with strictly increasing time")
+        raise WindError(
+            f"wind CSV {str(p)!r}: expected at least 2 rows with strictly increasing time"
+        )
     t_end = (n - 1) * Ts
     if t[0] > 0.0 or t[-1] < t_end - 1e-9:
-        raise WindError(f"wind CSV {str(p)!r}: expected time to cover [0, {t_end:g}] s, found [{t[0]:g}, {t[-1]:g}] s")
+        raise WindError(
+            f"wind CSV {str(p)!r}: expected time to cover [0, {t_end:g}] s, found [{t[0]:g}, {t[-1]:g}] s"
+        )
     if np.any(v <= 0) or not np.all(np.isfinite(v)):
         raise WindError(f"wind CSV {str(p)!r}: expected positive finite wind speeds")
     return np.interp(np.arange(n) * Ts, t, v)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from hawt_analysis.calibration_kf import calibrate
 from hawt_fdi_common.alarm import ERROR, OK, WARN
+from hawt_common.config import defaults
 from hawt_fdi_common.detectors import (
-    CAL_BETA,
     DerivativeDetector,
     GainCusumDetector,
     HoldHysteresis,
@@ -18,10 +18,28 @@ from hawt_fdi_common.detectors import (
 )
 
 TS = 0.1
+KF = defaults()["estimators"]["kf"]  # the schema's defaults, the only source of them
+
+
+def gain_cusum(**kw) -> GainCusumDetector:
+    """A GainCusumDetector with the schema's defaults except ``kw``."""
+    args = dict(
+        mtbfa_hours=KF["cusum_mtbfa_hours"],
+        shift=KF["cusum_shift"],
+        beta=KF["cusum_beta"],
+        z_var=KF["cusum_z_var"],
+        mean_vsg=KF["cusum_mean_vsg"],
+        Ts=TS,
+        threshold_clear=KF["threshold_clear"],
+        hold=KF["hold"],
+        h=None,
+        warmup_s=KF["cusum_warmup"],
+    )
+    return GainCusumDetector(**{**args, **kw})
 
 
 def test_hold_hysteresis():
-    h = HoldHysteresis(0.5, 0.3, TS)
+    h = HoldHysteresis(0.5, 0.3)
     lv = [h.update(k * TS, 10 <= k < 30, k >= 30) for k in range(40)]
     assert lv[9] == OK and lv[10] == WARN and lv[14] == WARN and lv[15] == ERROR
     assert lv[32] == ERROR and lv[33] == OK
@@ -29,7 +47,7 @@ def test_hold_hysteresis():
 
 
 def test_threshold_delay_and_hysteresis():
-    d = ThresholdDetector(0.8, 0.9, 0.5, TS)
+    d = ThresholdDetector(threshold_raise=0.8, threshold_clear=0.9, hold=0.5)
     sig = np.r_[
         np.ones(50), np.linspace(1, 2 / 3, 10), np.full(50, 2 / 3), np.full(20, 0.85), np.ones(20)
     ]
@@ -45,7 +63,7 @@ def test_threshold_delay_and_hysteresis():
 
 
 def test_derivative():
-    d = DerivativeDetector(-1.0, 0.9, 0.0, TS)
+    d = DerivativeDetector(derivative_threshold=-1.0, threshold_clear=0.9, hold=0.0)
     sig = np.r_[np.ones(10), 0.8, np.full(10, 0.8)]
     out = [d.update(k * TS, s) for k, s in enumerate(sig)]
     assert (
@@ -54,14 +72,16 @@ def test_derivative():
 
 
 def test_increment_cusum_known_delay_and_onset():
-    det = IncrementCusumDetector(mtbfa_hours=1000, shift=1.0, Ts=TS)
+    det = IncrementCusumDetector(
+        mtbfa_hours=1000, shift=1.0, lrv=1.0, Ts=TS, threshold_clear=0.9, hold=0.5
+    )
     z = np.r_[np.zeros(100), -np.full(100, 2.0)]
     out = [det.update(k * TS, 0.7 if k >= 100 else 1.0, zk) for k, zk in enumerate(z)]
     first = next(k for k, o in enumerate(out) if o.level == ERROR)
     assert (
         first - 100 + 1 == int(np.floor(det.h / 1.5)) + 1
     )  # increments 1*2 - 0.5 = 1.5 per sample
-    assert out[first].onset_time == pytest.approx(9.9)
+    assert out[first].onset_time == pytest.approx(10.0)  # first sample after the last zero
 
 
 def test_cusum_threshold_matches_arl_on_white_noise():
@@ -116,7 +136,7 @@ def test_gain_cusum_llr_delay_and_onset_on_constructed_trace():
     # deterministic trace: sigma_hat constant 1 until k = 100, then falls by 0.01 per sample with z = -1
     # (so sqrt(v) = 0.01); the expected alarm is the first k where the cumulated Gaussian LLR exceeds h
     beta, z_var, shift = 100.0, 0.25, 1.0 / 3.0
-    det = GainCusumDetector(
+    det = gain_cusum(
         mtbfa_hours=10.0, shift=shift, beta=beta, z_var=z_var, mean_vsg=1e-4, Ts=TS, warmup_s=0.0
     )
     n = 160
@@ -150,7 +170,7 @@ def test_gain_cusum_known_number_of_alarms_and_clearing():
     sigma_true[300:500] = 2.0 / 3.0
     sigma_true[900:1100] = 2.0 / 3.0
     s, z = _model_trace(n, rng, beta, z_var, np.full(n, sv), sigma_true)
-    det = GainCusumDetector(
+    det = gain_cusum(
         mtbfa_hours=1000.0,
         shift=1.0 / 3.0,
         beta=beta,
@@ -177,7 +197,7 @@ def test_gain_cusum_threshold_matches_arl_on_white_noise():
     rng = np.random.default_rng(11)
     beta, z_var, sv, shift = 120.0, 0.24, 0.012, 1.0 / 3.0
     arl0 = 1500.0
-    det = GainCusumDetector(
+    det = gain_cusum(
         mtbfa_hours=arl0 * TS / 3600.0,
         shift=shift,
         beta=beta,
@@ -214,20 +234,16 @@ def test_calibration_recovers_model_constants():
 
 
 def test_make_detector_default_is_gain_cusum():
-    kf = {
-        "detector": "cusum",
-        "threshold_raise": 0.8,
-        "threshold_clear": 0.9,
-        "hold": 0.5,
-        "cusum_mtbfa_hours": 10.0,
-        "cusum_shift": 1.0 / 3.0,
-    }
+    kf = dict(KF, cusum_mtbfa_hours=10.0)
     d = make_detector(kf, TS)
-    assert isinstance(d, GainCusumDetector) and d.beta == CAL_BETA
+    assert isinstance(d, GainCusumDetector) and d.beta == KF["cusum_beta"]
     assert d.h == pytest.approx(cusum_threshold(10.0 * 36000.0, d.b_eff))
     assert isinstance(make_detector(dict(kf, detector="threshold"), TS), ThresholdDetector)
     assert isinstance(make_detector(dict(kf, detector="cusum_z"), TS), IncrementCusumDetector)
     assert make_detector(dict(kf, cusum_h=9.0), TS).h == 9.0
+    # every parameter comes from the scenario: a missing one is an error, not a hidden default
+    with pytest.raises(KeyError, match="cusum_lrv"):
+        make_detector({k: v for k, v in kf.items() if k != "cusum_lrv"} | {"detector": "cusum_z"}, TS)
 
 
 def test_gain_cusum_closed_loop_default_fault():
@@ -251,7 +267,7 @@ def test_gain_cusum_warmup_ignores_startup_transient():
     ]
     z = np.r_[-np.ones(30), np.zeros(260)]
     for warmup, expect_alarm in ((10.0, False), (0.0, True)):
-        det = GainCusumDetector(mtbfa_hours=10.0, Ts=TS, warmup_s=warmup)
+        det = gain_cusum(mtbfa_hours=10.0, Ts=TS, warmup_s=warmup)
         lv = [det.update(k * TS, s, zk).level for k, (s, zk) in enumerate(zip(sig, z))]
         assert (ERROR in lv) == expect_alarm
         assert lv[-1] == OK
@@ -259,7 +275,7 @@ def test_gain_cusum_warmup_ignores_startup_transient():
 
 def test_gain_cusum_reset_sample_carries_no_evidence():
     # an estimator reset passes z = 0 and then restarts sigma_hat: the jump is not one increment
-    det = GainCusumDetector(mtbfa_hours=10.0, Ts=TS, warmup_s=0.0)
+    det = gain_cusum(mtbfa_hours=10.0, Ts=TS, warmup_s=0.0)
     det.update(0.0, 1.0, 0.1)
     det.update(0.1, 1.0, 0.0)
     det.update(0.2, 0.5, -0.01)  # would imply sqrt(v) = 50 and a huge LLR

@@ -115,7 +115,7 @@ def test_sweep_matches_the_live_detector():
     for k in range(t.size):
         x = 0.95 * x + 0.05 * rng.standard_normal()
         sigma[k] = 1.0 + x
-    det = ThresholdDetector(0.8, 0.9, 0.5, TS)
+    det = ThresholdDetector(threshold_raise=0.8, threshold_clear=0.9, hold=0.5)
     live = np.array([det.update(tk, s).level for tk, s in zip(t, sigma)])
     assert np.array_equal(stats.kf_threshold_levels(t, sigma, 0.8, 0.5, clear_gap=0.1), live)
     assert stats.false_alarms(t, live) > 0

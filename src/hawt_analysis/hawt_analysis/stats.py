@@ -186,7 +186,7 @@ def kf_threshold_levels(
     return replay_levels(
         t,
         sigma_hat,
-        lambda: ThresholdDetector(threshold, clear, hold, Ts),
+        lambda: ThresholdDetector(threshold_raise=threshold, threshold_clear=clear, hold=hold),
         lambda d, tk, s: d.update(tk, s).level,
     )
 
@@ -209,7 +209,7 @@ def probability_levels(
     return replay_levels(
         t,
         p_fault,
-        lambda: HoldHysteresis(hold, ch, Ts),
+        lambda: HoldHysteresis(hold, ch),
         lambda d, tk, p: d.update(tk, p > threshold, p < lo),
     )
 

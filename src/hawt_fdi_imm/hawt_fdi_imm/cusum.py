@@ -20,12 +20,11 @@ set from fault-free runs rather than from Siegmund's formula: see ``docs/evaluat
 
 from __future__ import annotations
 
-from hawt_fdi_common.alarm import ERROR, OK, WARN
-from hawt_fdi_common.detectors import _EPS_T, HoldHysteresis
+from hawt_fdi_common.cusum import CusumAlarm
 
 
 class ModeCusum:
-    """A bank of CUSUMs, one per faulty mode, against the nominal mode."""
+    """A CUSUM per faulty mode against the nominal mode (one :class:`CusumAlarm`)."""
 
     def __init__(
         self,
@@ -36,62 +35,46 @@ class ModeCusum:
         threshold_clear: float,
         clear_hold_s: float,
     ) -> None:
-        if not h > 0.0:
-            raise ValueError(f"cusum_h: expected a positive threshold, found {h!r}")
         self.nominal = nominal
         self.faulty = [j for j in range(n_modes) if j != nominal]
-        self.h = float(h)
-        self.warn = 0.5 * self.h
-        self.warmup = max(0.0, float(warmup_s))
         self.clear = float(threshold_clear)
-        self.hh = HoldHysteresis(
-            0.0, clear_hold_s
-        )  # ERROR and its clearing, as the KF's CUSUM does
-        self.reset()
+        self.alarm = CusumAlarm(len(self.faulty), h, 0.5 * h, clear_hold_s, warmup_s)
+
+    @property
+    def h(self) -> float:
+        """The CUSUM threshold [nats]."""
+        return self.alarm.h
+
+    @property
+    def g(self) -> dict[int, float]:
+        """The CUSUM of each faulty mode."""
+        return {j: c.g for j, c in zip(self.faulty, self.alarm.cusums)}
+
+    @property
+    def mode(self) -> int:
+        """The faulty mode of the largest CUSUM: the one an alarm names."""
+        return self.faulty[self.alarm.winner]
+
+    @property
+    def onset_time(self) -> float | None:
+        """The change-time estimate of the alarm (None while OK)."""
+        return self.alarm.onset_time
+
+    @property
+    def level(self) -> int:
+        """The alarm level."""
+        return self.alarm.level
 
     def reset(self) -> None:
-        self.g = {j: 0.0 for j in self.faulty}
-        self.start: dict[int, float | None] = {j: None for j in self.faulty}
-        self.level = OK
-        self.mode = self.faulty[0]
-        self.onset_time: float | None = None
-        self._t0: float | None = None
-        self.hh.reset()
+        """Every CUSUM to 0 and a new warm-up (the filters were re-initialised)."""
+        self.alarm.reset()
 
     def update(self, t: float, log_likelihoods: list[float] | None, p_fault: float) -> int:
         """One sample: ``log_likelihoods`` of every mode (None: no update this sample), the
         probability of the faulty modes together. Returns the level; ``mode`` and
         ``onset_time`` describe the alarm."""
-        if self._t0 is None:
-            self._t0 = t
-        if self.level == ERROR:
-            if self.hh.update(t, False, p_fault < self.clear) != ERROR:
-                self.reset()
-                self._t0 = t - self.warmup  # no new warm-up after a clear
-            return self.level
-        if log_likelihoods is not None and t - self._t0 >= self.warmup - _EPS_T:
+        llrs = None
+        if log_likelihoods is not None:
             ref = log_likelihoods[self.nominal]
-            g, start = self.g, self.start
-            for j in self.faulty:
-                v = g[j] + (log_likelihoods[j] - ref)
-                if v <= 0.0:
-                    g[j] = 0.0
-                    start[j] = None
-                else:
-                    g[j] = v
-                    if start[j] is None:
-                        start[j] = t
-        j = self.faulty[0] if len(self.faulty) == 1 else max(self.faulty, key=self.g.__getitem__)
-        top = self.g[j]
-        self.mode = j
-        if top > self.h:
-            self.hh.update(t, True, False)
-            self.level = ERROR
-            self.onset_time = self.start[j]
-        elif top > self.warn:
-            self.level = WARN
-            self.onset_time = self.start[j]
-        else:
-            self.level = OK
-            self.onset_time = None
-        return self.level
+            llrs = [log_likelihoods[j] - ref for j in self.faulty]
+        return self.alarm.update(t, llrs, p_fault < self.clear)

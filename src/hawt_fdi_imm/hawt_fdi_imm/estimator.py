@@ -127,7 +127,7 @@ class IMMEstimator:
         self._d_rows = np.any(np.abs(np.stack([m.D[:, 0] for m in bank.models])) > 0.0, axis=0)
         self.m = nom.C.shape[0]
         self._meas = nom.C.shape[0]
-        self.detector = HoldHysteresis(self.hold, self.clear_hold, self.Ts)
+        self.detector = HoldHysteresis(self.hold, self.clear_hold)
         if detector not in ("probability", "cusum"):
             raise IMMError(f"detector: expected 'probability' or 'cusum', found {detector!r}")
         self.detector_kind = detector

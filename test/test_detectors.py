@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 from hawt_analysis.calibration_kf import calibrate
-from hawt_fdi_common.alarm import ERROR, OK, WARN
 from hawt_common.config import defaults
+from hawt_fdi_common.alarm import ERROR, OK, WARN
 from hawt_fdi_common.detectors import (
     DerivativeDetector,
     GainCusumDetector,

@@ -18,6 +18,7 @@ PACKAGES = sorted(
 )
 
 
+@pytest.mark.slow
 def test_colcon_build_on_a_copy(tmp_path):
     colcon = Path(sys.executable).parent / "colcon"
     if not colcon.exists():
@@ -28,7 +29,9 @@ def test_colcon_build_on_a_copy(tmp_path):
             REPO / "src" / pkg,
             ws / "src" / pkg,
             ignore=shutil.ignore_patterns("*.egg-info", "__pycache__"),
+            symlinks=True,
         )
+    shutil.copytree(REPO / "test", ws / "test", ignore=shutil.ignore_patterns("__pycache__"))
     env = dict(os.environ, PATH=f"{colcon.parent}:{os.environ['PATH']}")
     r = subprocess.run(
         [str(colcon), "build"], cwd=ws, env=env, capture_output=True, text=True, timeout=600
@@ -44,3 +47,80 @@ def test_colcon_build_on_a_copy(tmp_path):
     assert (
         ws / "install" / "hawt_controller" / "lib" / "hawt_controller" / "fault_injector"
     ).exists()
+    launch_file = ws / "install" / "hawt_bringup" / "share" / "hawt_bringup" / "launch"
+    assert (launch_file / "hawt.launch.py").exists()
+    # colcon test finds the suite through src/hawt_bringup/test -> ../../test (a fast subset here)
+    r = subprocess.run(
+        [
+            str(colcon),
+            "test",
+            "--packages-select",
+            "hawt_bringup",
+            "--pytest-args",
+            "-k",
+            "doctest",
+        ],
+        cwd=ws,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    r = subprocess.run(
+        [str(colcon), "test-result", "--all", "--verbose"],
+        cwd=ws,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert "tests, 0 errors, 0 failures" in r.stdout and " 0 tests" not in r.stdout, r.stdout
+
+
+def test_launch_file_starts_every_node_of_the_graph(monkeypatch):
+    """hawt.launch.py maps every node the launcher starts to an installed console script."""
+    import importlib.util
+    import re
+    import types
+
+    launch = types.ModuleType("launch")
+    launch.LaunchDescription = list
+    actions = types.ModuleType("launch.actions")
+    actions.DeclareLaunchArgument = actions.OpaqueFunction = lambda *a, **k: (a, k)
+    subst = types.ModuleType("launch.substitutions")
+    subst.LaunchConfiguration = lambda name: None
+    ros_actions = types.ModuleType("launch_ros.actions")
+    ros_actions.Node = lambda **k: k
+    for name, mod in [
+        ("launch", launch),
+        ("launch.actions", actions),
+        ("launch.substitutions", subst),
+        ("launch_ros", types.ModuleType("x")),
+        ("launch_ros.actions", ros_actions),
+    ]:
+        monkeypatch.setitem(sys.modules, name, mod)
+    path = REPO / "src" / "hawt_bringup" / "launch" / "hawt.launch.py"
+    spec = importlib.util.spec_from_file_location("hawt_launch_file", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    from hawt_common.config import load_scenario
+
+    from hawt_bringup.launch import graph_specs
+
+    cfg = load_scenario(
+        None,
+        [
+            "estimators.kf.enabled=true",
+            "estimators.imm_gain.enabled=true",
+            "estimators.imm_delay.enabled=true",
+        ],
+    )
+    scripts = {}
+    for setup in (REPO / "src").glob("*/setup.py"):
+        for exe, target in re.findall(r'"(\w+) = ([\w.]+):main"', setup.read_text()):
+            scripts[(setup.parent.name, exe)] = target
+    for node_spec in graph_specs(cfg):
+        pkg, exe = mod.EXECUTABLES[node_spec.module]
+        assert scripts[(pkg, exe)] == node_spec.module
+    assert scripts[("hawt_plant_sim", "plant")] == "hawt_plant_sim.plant_node"

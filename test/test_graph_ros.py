@@ -27,7 +27,11 @@ def _scenario(duration: float = 20.0):
 
 @pytest.mark.parametrize(
     "in_process, executor",
-    [(True, "single"), (False, "single"), (False, "events")],
+    [
+        (True, "single"),
+        pytest.param(False, "single", marks=pytest.mark.slow),
+        pytest.param(False, "events", marks=pytest.mark.slow),
+    ],
     ids=["in-process", "processes", "processes-events-executor"],
 )
 def test_graph_reproduces_offline_simulation(tmp_path, monkeypatch, in_process, executor):

@@ -22,6 +22,7 @@ from hawt_bringup.launch import launch
 HAWT = [sys.executable, "-m", "hawt_bringup.cli"]
 
 
+@pytest.mark.slow
 def test_sigint_leaves_a_complete_indexed_bag(tmp_path):
     bag = tmp_path / "bag"
     p = subprocess.Popen(
@@ -65,6 +66,7 @@ def test_sigint_leaves_a_complete_indexed_bag(tmp_path):
         assert n - 1 <= counts[topic] <= n, topic
 
 
+@pytest.mark.slow
 def test_realtime_pacing_runs_at_the_sample_rate(tmp_path):
     cfg = load_scenario(None, ["duration=3", "pacing=realtime"])
     res = launch(cfg, in_process=True)
@@ -72,6 +74,7 @@ def test_realtime_pacing_runs_at_the_sample_rate(tmp_path):
     assert 2.5 < res.loop_wall_s < 4.5  # 30 samples at 10 Hz
 
 
+@pytest.mark.slow
 def test_two_turbines_side_by_side(tmp_path):
     procs = {}
     for ns in ("/wt01", "/wt002"):
@@ -153,6 +156,7 @@ def test_late_subscriber_gets_the_latched_alarm(ros_graph):
     assert got[0].status[0].name == "wt01/kf_estimator"
 
 
+@pytest.mark.slow
 def test_play_publishes_a_bag(tmp_path):
     cfg = load_scenario(None, ["duration=5"])
     launch(cfg, record=tmp_path / "src", in_process=True)

@@ -16,7 +16,7 @@ setup(
     maintainer_email="dev@hawt-fdi.invalid",
     description="Offline analysis: bag replay, evaluation campaigns, statistics, reports, thesis experiments, benchmarks",
     license="Apache-2.0",
-    tests_require=["pytest"],
+    extras_require={"test": ["pytest"]},
     entry_points={
         "console_scripts": [],
     },

@@ -17,7 +17,7 @@ setup(
     maintainer_email="dev@hawt-fdi.invalid",
     description="The hawt command: launcher, MCAP recorder and player, and the Jazzy launch file",
     license="Apache-2.0",
-    tests_require=["pytest"],
+    extras_require={"test": ["pytest"]},
     entry_points={
         "console_scripts": [
             "hawt = hawt_bringup.cli:main",

@@ -16,7 +16,7 @@ setup(
     maintainer_email="dev@hawt-fdi.invalid",
     description="PI pitch controller, gain/delay fault injector and the offline closed loop",
     license="Apache-2.0",
-    tests_require=["pytest"],
+    extras_require={"test": ["pytest"]},
     entry_points={
         "console_scripts": [
             "controller = hawt_controller.controller_node:main",

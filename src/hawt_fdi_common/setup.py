@@ -16,7 +16,7 @@ setup(
     maintainer_email="dev@hawt-fdi.invalid",
     description="Shared FDI pieces: alarm, pairing, detectors, the estimator interface and node base",
     license="Apache-2.0",
-    tests_require=["pytest"],
+    extras_require={"test": ["pytest"]},
     entry_points={
         "console_scripts": [],
     },

@@ -16,7 +16,7 @@ setup(
     maintainer_email="dev@hawt-fdi.invalid",
     description="IMM fault detection and identification of the pitch actuator gain and delay",
     license="Apache-2.0",
-    tests_require=["pytest"],
+    extras_require={"test": ["pytest"]},
     entry_points={
         "console_scripts": [
             "imm_estimator = hawt_fdi_imm.imm_node:main",

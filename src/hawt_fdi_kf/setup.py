@@ -16,7 +16,7 @@ setup(
     maintainer_email="dev@hawt-fdi.invalid",
     description="Kalman-filter fault detection and identification of the pitch actuator gain",
     license="Apache-2.0",
-    tests_require=["pytest"],
+    extras_require={"test": ["pytest"]},
     entry_points={
         "console_scripts": [
             "kf_estimator = hawt_fdi_kf.kf_node:main",

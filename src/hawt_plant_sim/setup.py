@@ -16,7 +16,7 @@ setup(
     maintainer_email="dev@hawt-fdi.invalid",
     description="Linear 6 MW pitch-to-vane turbine model, wind generator and the plant simulator node",
     license="Apache-2.0",
-    tests_require=["pytest"],
+    extras_require={"test": ["pytest"]},
     entry_points={
         "console_scripts": [
             "plant = hawt_plant_sim.plant_node:main",

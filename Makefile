@@ -7,7 +7,7 @@ PACKAGES := src/hawt_common src/hawt_bag src/hawt_plant_sim src/hawt_controller 
 
 .PHONY: install demo test check lint bench clean
 
-$(STAMP): requirements.txt constraints.txt $(wildcard src/*/setup.py)
+$(STAMP): requirements.txt constraints.txt $(wildcard src/*/setup.py src/*/setup.cfg)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check -r requirements.txt -c constraints.txt
 	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation $(addprefix -e ,$(PACKAGES))

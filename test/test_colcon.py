@@ -117,8 +117,8 @@ def test_launch_file_starts_every_node_of_the_graph(monkeypatch):
         ],
     )
     scripts = {}
-    for setup in (REPO / "src").glob("*/setup.py"):
-        for exe, target in re.findall(r'"(\w+) = ([\w.]+):main"', setup.read_text()):
+    for setup in (REPO / "src").glob("*/setup.cfg"):
+        for exe, target in re.findall(r"^\s+(\w+) = ([\w.]+):main$", setup.read_text(), re.M):
             scripts[(setup.parent.name, exe)] = target
     for node_spec in graph_specs(cfg):
         pkg, exe = mod.EXECUTABLES[node_spec.module]

@@ -1,25 +1,5 @@
-from setuptools import find_packages, setup
+"""ament_python package: the metadata is in setup.cfg."""
 
-package_name = "hawt_plant_sim"
+from setuptools import setup
 
-setup(
-    name=package_name,
-    version="0.2.0",
-    packages=find_packages(exclude=["test"]),
-    data_files=[
-        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
-        ("share/" + package_name, ["package.xml"]),
-    ],
-    install_requires=["setuptools"],
-    zip_safe=True,
-    maintainer="HAWT FDI team",
-    maintainer_email="dev@hawt-fdi.invalid",
-    description="Linear 6 MW pitch-to-vane turbine model, wind generator and the plant simulator node",
-    license="Apache-2.0",
-    extras_require={"test": ["pytest"]},
-    entry_points={
-        "console_scripts": [
-            "plant = hawt_plant_sim.plant_node:main",
-        ],
-    },
-)
+setup()

@@ -1,0 +1,209 @@
+"""An evaluation campaign: its file, its jobs and running them on a process pool.
+
+A campaign (``ros2_ws/config/campaign.yaml``) lists scenarios (overrides of a base scenario),
+variants (standard noise, no noise, ...), seeds and the estimators to run on each. One job is one
+(scenario, variant, seed), run by :func:`hawt_analysis.campaign_job.run_job`. Jobs run on a
+process pool; a progress bar with the estimated time left goes to stderr.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import yaml
+
+from hawt_analysis.campaign_job import run_job
+from hawt_analysis.run import ESTIMATOR_KINDS
+
+COST = {
+    "sim": 0.7,
+    "kf": 1.0,
+    "imm_gain": 2.0,
+    "imm_delay": 2.0,
+}  # relative cost per step (for the ETA)
+
+
+class CampaignError(ValueError):
+    """A campaign file does not describe a valid campaign."""
+
+
+# -- the campaign file -------------------------------------------------------------------------
+def load_campaign(path: str | Path) -> dict[str, Any]:
+    """The campaign of ``path`` with its defaults filled in and its base scenario snapshotted."""
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text()) or {}
+    except OSError as exc:
+        raise CampaignError(f"campaign {str(p)!r}: cannot read: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise CampaignError(f"campaign {str(p)!r}: not valid YAML: {exc}") from None
+    if (
+        not isinstance(data, dict)
+        or not isinstance(data.get("scenarios"), dict)
+        or not data["scenarios"]
+    ):
+        raise CampaignError(
+            f"campaign {str(p)!r}: expected a mapping with a non-empty 'scenarios' mapping"
+        )
+    base = data.get("base")
+    data["base_path"] = str((p.parent / base).resolve()) if base else None
+    # snapshot of the base scenario: every job uses the same configuration even if the file is
+    # edited while the campaign runs
+    data["base_data"] = _read_base(data["base_path"])
+    data["path"] = str(p)
+    data.setdefault("name", p.stem)
+    data.setdefault("seeds", 20)
+    data.setdefault("warmup", 0.0)
+    data.setdefault("variants", {"standard": {"overrides": []}})
+    data.setdefault("defaults", {})
+    data.setdefault("sweep", {})
+    data.setdefault("targets", [])
+    _check_scenarios(data)
+    return data
+
+
+def _check_scenarios(data: dict[str, Any]) -> None:
+    for name, sc in data["scenarios"].items():
+        if not isinstance(sc, dict):
+            raise CampaignError(f"scenarios.{name}: expected a mapping")
+        bad = [e for e in sc.get("estimators", []) if e not in ESTIMATOR_KINDS]
+        if bad or not sc.get("estimators"):
+            raise CampaignError(
+                f"scenarios.{name}.estimators: expected a non-empty list of "
+                f"{list(ESTIMATOR_KINDS)}, found {sc.get('estimators')!r}"
+            )
+        for v in sc.get("variants", list(data["variants"])):
+            if v not in data["variants"]:
+                raise CampaignError(
+                    f"scenarios.{name}.variants: unknown variant {v!r}; "
+                    f"expected one of {sorted(data['variants'])}"
+                )
+
+
+def _read_base(path: str | None) -> dict[str, Any]:
+    from hawt_common.config import load_scenario
+
+    if path is None:
+        return {}
+    load_scenario(path)  # validate now: a bad base is refused before any job starts
+    return yaml.safe_load(Path(path).read_text()) or {}
+
+
+def _seeds(spec: Any) -> list[int]:
+    if isinstance(spec, int):
+        return list(range(1, spec + 1))
+    return [int(s) for s in spec]
+
+
+def plan(campaign: dict[str, Any]) -> list[dict[str, Any]]:
+    """One job per (scenario, variant, seed)."""
+    jobs = []
+    for name, sc in campaign["scenarios"].items():
+        for vname in sc.get("variants", list(campaign["variants"])):
+            var = campaign["variants"][vname] or {}
+            dur = float(sc.get("duration", campaign["defaults"].get("duration", 300.0)))
+            if var.get("max_duration") is not None:
+                dur = min(dur, float(var["max_duration"]))
+            seeds = _seeds(sc.get("seeds", var.get("seeds", campaign["seeds"])))
+            for i, seed in enumerate(seeds):
+                jobs.append(
+                    {
+                        "scenario": name,
+                        "variant": vname,
+                        "seed": seed,
+                        "representative": i == 0,
+                        "base_data": campaign["base_data"],
+                        "overrides": [
+                            *sc.get("overrides", []),
+                            *var.get("overrides", []),
+                            f"duration={dur}",
+                        ],
+                        "estimators": list(sc["estimators"]),
+                        "warmup": float(campaign["warmup"]),
+                        "sweep": campaign["sweep"],
+                        "cost": dur * (COST["sim"] + sum(COST[e] for e in sc["estimators"])),
+                    }
+                )
+    return jobs
+
+
+# -- progress ----------------------------------------------------------------------------------
+def _fmt_s(s: float) -> str:
+    s = max(0, int(round(s)))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+
+
+class Progress:
+    """A one-line progress bar on stderr weighted by the jobs' estimated cost, with ETA."""
+
+    def __init__(
+        self, total_cost: float, n_jobs: int, stream: IO[str] | None = None, width: int = 30
+    ) -> None:
+        self.total, self.n, self.width = total_cost, n_jobs, width
+        self.done_cost, self.done = 0.0, 0
+        self.t0 = time.monotonic()
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self._last_print = -1.0
+
+    def update(self, cost: float, label: str = "") -> None:
+        """One more job done, of estimated ``cost``."""
+        self.done_cost += cost
+        self.done += 1
+        el = time.monotonic() - self.t0
+        frac = self.done_cost / self.total if self.total > 0 else 1.0
+        eta = el * (1.0 - frac) / frac if frac > 0 else float("nan")
+        fill = int(round(frac * self.width))
+        line = (
+            f"[{'#' * fill}{'.' * (self.width - fill)}] {self.done}/{self.n} jobs "
+            f"{100 * frac:5.1f}% elapsed {_fmt_s(el)} ETA {_fmt_s(eta)} {label}"
+        )
+        if self.tty:
+            self.stream.write("\r" + line[:150].ljust(150))
+            if self.done == self.n:
+                self.stream.write("\n")
+        elif self.done == self.n or el - self._last_print >= 10.0:
+            self._last_print = el
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+# -- running -----------------------------------------------------------------------------------
+def run_campaign(
+    campaign: dict[str, Any], jobs: int | None = None, progress: bool = True
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Run every job (in a pool of ``jobs`` processes; 1: in this process). -> (results, traces)."""
+    todo = sorted(plan(campaign), key=lambda j: -j["cost"])  # longest first: better load balance
+    n = jobs or os.cpu_count() or 1
+    bar = Progress(sum(j["cost"] for j in todo), len(todo)) if progress else None
+    results, traces = [], {}
+
+    def take(job: dict[str, Any], res: dict[str, Any]) -> None:
+        results.append(res["result"])
+        if res["traces"]:
+            traces[(job["scenario"], job["variant"])] = res["traces"]
+        if bar:
+            bar.update(job["cost"], f"{job['scenario']}/{job['variant']}/seed {job['seed']}")
+
+    if n <= 1 or len(todo) <= 1:
+        for job in todo:
+            take(job, run_job(job))
+    else:
+        import multiprocessing as mp
+
+        with mp.get_context("fork" if sys.platform.startswith("linux") else None).Pool(
+            min(n, len(todo))
+        ) as pool:
+            for idx, res in pool.imap_unordered(_indexed, list(enumerate(todo))):
+                take(todo[idx], res)
+    results.sort(key=lambda r: (r["scenario"], r["variant"], r["seed"]))
+    return results, traces
+
+
+def _indexed(item: tuple[int, dict[str, Any]]) -> tuple[int, dict[str, Any]]:
+    i, job = item
+    return i, run_job(job)

@@ -1,0 +1,302 @@
+"""``hawt report BAG``: figures and a Markdown summary of a recorded or replayed bag: the alarms
+and their delay after the fault onset in the recorded truth, the estimation quality, and the
+estimates against the truth over time."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hawt_analysis import stats
+from hawt_analysis.figures import pyplot
+from hawt_analysis.markdown import fmt as _f
+from hawt_analysis.markdown import table as _table
+
+SERIES = (
+    "truth/pitch_gain",
+    "truth/pitch_delay",
+    "truth/wind_speed",
+    "fdi/kf/pitch_gain",
+    "fdi/kf/wind_speed",
+    "fdi/imm/pitch_gain",
+    "fdi/imm/pitch_delay",
+    "fdi/imm/gain/wind_speed",
+    "fdi/imm/delay/wind_speed",
+    "measurements/rotor_speed",
+)
+QUALITY = (  # (estimate, truth)
+    ("fdi/kf/pitch_gain", "truth/pitch_gain"),
+    ("fdi/imm/pitch_gain", "truth/pitch_gain"),
+    ("fdi/imm/pitch_delay", "truth/pitch_delay"),
+    ("fdi/kf/wind_speed", "truth/wind_speed"),
+    ("fdi/imm/gain/wind_speed", "truth/wind_speed"),
+    ("fdi/imm/delay/wind_speed", "truth/wind_speed"),
+)
+WIND = (
+    "truth/wind_speed",
+    "fdi/kf/wind_speed",
+    "fdi/imm/gain/wind_speed",
+    "fdi/imm/delay/wind_speed",
+)
+COLORS = {"kf": "tab:blue", "imm/gain": "tab:orange", "imm/delay": "tab:green"}
+ALARM_HEADER = [
+    "alarm topic",
+    "alarms",
+    "alarm times s",
+    "detection delay s",
+    "alarms before onset",
+    "final level",
+]
+
+
+# -- reading -----------------------------------------------------------------------------------
+def _probs_and_alarms(bag: Path, topics: dict[str, str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Mode probabilities (stamps, vectors, label) and alarm levels (stamps, levels) per topic."""
+    from hawt_bag.bag import BagReader
+    from hawt_bag.cdr import decode_float64_multi_array
+
+    from hawt_analysis.bag_summary import decode_diagnostic_level
+
+    probs_topics = [n for n in topics if n.endswith("mode_probabilities")]
+    alarm_topics = [n for n in topics if n.endswith("/alarm")]
+    probs: dict[str, Any] = {n: ([], [], None) for n in probs_topics}
+    alarms: dict[str, Any] = {n: ([], []) for n in alarm_topics}
+    if probs_topics or alarm_topics:
+        with BagReader(bag) as r:
+            for topic, _mt, t, data in r.messages(probs_topics + alarm_topics):
+                if topic in probs:
+                    vals, dims, _ = decode_float64_multi_array(data)
+                    probs[topic][0].append(t)
+                    probs[topic][1].append(vals)
+                    if probs[topic][2] is None and dims:
+                        probs[topic] = (probs[topic][0], probs[topic][1], dims[0][0])
+                else:
+                    lvl, _kv = decode_diagnostic_level(data)
+                    alarms[topic][0].append(t)
+                    alarms[topic][1].append(lvl)
+    return (
+        {k: (np.array(v[0], dtype=np.int64), v[1], v[2]) for k, v in probs.items() if v[0]},
+        {
+            k: (np.array(v[0], dtype=np.int64), np.array(v[1], dtype=int))
+            for k, v in alarms.items()
+            if v[0]
+        },
+    )
+
+
+def _bag_series(bag: Path) -> dict[str, Any]:
+    from hawt_bag.bag import BagReader
+
+    from hawt_analysis.bag_summary import topic_series
+
+    with BagReader(bag) as r:
+        topics = dict(r.topics())
+    s: dict[str, Any] = {"topics": topics}
+    for key in SERIES:
+        t, v = topic_series(bag, key)
+        if len(t):
+            s[key] = (t, v)
+    s["probs"], s["alarms"] = _probs_and_alarms(bag, topics)
+    return s
+
+
+class BagData:
+    """The series of a bag with times relative to its first message."""
+
+    def __init__(self, bag: Path) -> None:
+        self.bag = bag
+        self.s = _bag_series(bag)
+        starts = [v[0][0] for v in self.s.values() if isinstance(v, tuple) and len(v[0])]
+        self.t0 = min(starts) if starts else 0
+        self.onset = self._onset()
+
+    def rel(self, t: Any) -> np.ndarray:
+        """Log times [ns] as seconds from the first message."""
+        return (np.asarray(t) - self.t0) * 1e-9
+
+    def _onset(self) -> tuple[str, float, float] | None:
+        """(fault kind, onset [s], value) of the first change of the recorded truth."""
+        for key, kind in (("truth/pitch_gain", "gain"), ("truth/pitch_delay", "delay")):
+            if key in self.s:
+                t, v = self.s[key]
+                dev = np.flatnonzero(np.abs(v - v[0]) > 1e-9)
+                if dev.size:
+                    return kind, float(self.rel(t[dev[0]])), float(v[dev[0]])
+        return None
+
+
+# -- alarms and quality ------------------------------------------------------------------------
+def _alarms(b: BagData, lines: list[str]) -> list[str]:
+    s, onset = b.s, b.onset
+    rows = []
+    for topic, (at, al) in sorted(s["alarms"].items()):
+        tl = b.rel(at)
+        edges = [float(x) for x in stats.alarm_times(tl, al)]
+        delay = stats.detection_delay(tl, al, onset[1]) if onset else math.nan
+        rows.append(
+            [
+                f"`{topic}`",
+                len(edges),
+                ", ".join(f"{x:.1f}" for x in edges[:8]) + (" ..." if len(edges) > 8 else ""),
+                _f(delay) if onset else "n/a",
+                stats.false_alarms(tl, al, onset[1] if onset else None),
+                {0: "OK", 1: "WARN", 2: "ERROR"}.get(int(al[-1]), al[-1]),
+            ]
+        )
+        tail = f", delay {_f(delay)} s after the {onset[0]} fault onset" if onset else ""
+        lines.append(f"{topic}: {len(edges)} alarm(s) at {[round(x, 1) for x in edges[:8]]}{tail}")
+    if onset:
+        fault = (
+            f"True fault: **{onset[0]}** fault from t = {onset[1]:.1f} s (value {onset[2]:.4g})."
+        )
+    elif "truth/pitch_gain" in s:
+        fault = "No fault in the recorded truth."
+    else:
+        fault = "No truth topics in the bag (not a simulation recording)."
+    L = ["## Fault and alarms", "", fault, ""]
+    return L + (_table(ALARM_HEADER, rows) + [""] if rows else ["No alarm topics in the bag.", ""])
+
+
+def _quality(b: BagData, lines: list[str]) -> list[str]:
+    s, onset = b.s, b.onset
+    rows = []
+    for key, truth_key in QUALITY:
+        if key not in s or truth_key not in s:
+            continue
+        te, ve = s[key]
+        tt, vt = s[truth_key]
+        truth_i = np.interp(te, tt, vt)
+        if "wind" in key:
+            rows.append([f"`{key}`", "wind VAF %", _f(stats.vaf(truth_i, ve), 4)])
+        else:
+            sel = b.rel(te) >= (onset[1] if onset else 0.0)
+            err = float(np.mean(np.abs(ve[sel] - truth_i[sel]))) if sel.any() else None
+            what = "mean abs error after the onset" if onset else "mean abs error"
+            rows.append([f"`{key}`", what, _f(err)])
+    if not rows:
+        return []
+    lines += [f"{r[0].strip('`')}: {r[1]} {r[2]}" for r in rows]
+    return ["## Estimation quality", ""] + _table(["topic", "metric", "value"], rows) + [""]
+
+
+# -- figure ------------------------------------------------------------------------------------
+def _panels(s: dict[str, Any]) -> list[str]:
+    gain = ("fdi/kf/pitch_gain", "fdi/imm/pitch_gain", "truth/pitch_gain")
+    wanted = {
+        "gain": any(k in s for k in gain),
+        "delay": any(k in s for k in ("fdi/imm/pitch_delay", "truth/pitch_delay")),
+        "probs": bool(s["probs"]),
+        "wind": any(k.endswith("wind_speed") for k in s if isinstance(s[k], tuple)),
+    }
+    return [p for p, on in wanted.items() if on]
+
+
+def _alarm_source(topic: str) -> str | None:
+    if "/kf/" in topic:
+        return "kf"
+    if "/gain/" in topic:
+        return "imm/gain"
+    return "imm/delay" if "/delay/" in topic else None
+
+
+def _parameter_panel(ax: Any, b: BagData, p: str) -> None:
+    """Truth, estimates and alarm onsets of the pitch ``p`` (gain or delay)."""
+    s = b.s
+    tk = f"truth/pitch_{p}"
+    if tk in s:
+        ax.plot(b.rel(s[tk][0]), s[tk][1], "k", lw=1.5, label=tk)
+    for key in (f"fdi/kf/pitch_{p}", f"fdi/imm/pitch_{p}"):
+        if key in s:
+            color = COLORS["kf" if "/kf/" in key else f"imm/{p}"]
+            ax.plot(b.rel(s[key][0]), s[key][1], lw=0.9, label=key, color=color)
+    for topic, (at, al) in s["alarms"].items():
+        src = _alarm_source(topic)
+        if src is None or (p == "gain") != (src in ("kf", "imm/gain")):
+            continue
+        for i, a in enumerate(stats.alarm_times(b.rel(at), al)):
+            label = f"{topic} ERROR" if i == 0 else None
+            ax.axvline(a, color=COLORS[src], ls="--", lw=1.0, label=label)
+    ax.set_ylabel("sigma [-]" if p == "gain" else "delay [s]")
+
+
+def _probs_panel(ax: Any, b: BagData) -> None:
+    for topic, (pt, pv, _label) in b.s["probs"].items():
+        arr = np.array([list(v) for v in pv], dtype=float)
+        for j in range(arr.shape[1]):
+            ax.plot(b.rel(pt), arr[:, j], lw=0.9, label=f"{topic.split('/')[-2]} p_{j}")
+    ax.set_ylabel("mode probability")
+    ax.set_ylim(-0.05, 1.05)
+
+
+def _wind_panel(ax: Any, b: BagData) -> None:
+    for key in WIND:
+        if key in b.s:
+            truth = key.startswith("truth")
+            ax.plot(
+                b.rel(b.s[key][0]),
+                b.s[key][1],
+                "k" if truth else "-",
+                lw=1.2 if truth else 0.7,
+                label=key,
+            )
+    ax.set_ylabel("wind [m/s]")
+
+
+def _figure(b: BagData, out: Path) -> list[str]:
+    panels = _panels(b.s)
+    if not panels:
+        return []
+    plt = pyplot()
+    fig, axes = plt.subplots(
+        len(panels), 1, figsize=(10, 2.4 * len(panels)), sharex=True, squeeze=False
+    )
+    for ax, p in zip(axes[:, 0], panels):
+        if p in ("gain", "delay"):
+            _parameter_panel(ax, b, p)
+        elif p == "probs":
+            _probs_panel(ax, b)
+        else:
+            _wind_panel(ax, b)
+        if b.onset:
+            ax.axvline(b.onset[1], color="r", lw=0.8, alpha=0.6)
+        ax.legend(fontsize=7, loc="best", ncol=2)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(f"bag {b.bag.name}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "bag_estimates.png", dpi=90)
+    plt.close(fig)
+    return [
+        "## Figures",
+        "",
+        "Black: truth; dashed: alarms (rising edge into ERROR); red: fault onset.",
+        "",
+        "![estimates](bag_estimates.png)",
+        "",
+    ]
+
+
+def bag_report(bag: str | Path, out: str | Path) -> dict[str, Any]:
+    """Figures (estimates vs truth with alarms, mode probabilities) and a summary of a bag."""
+    bag = Path(bag)
+    if not bag.exists():
+        raise FileNotFoundError(f"bag {str(bag)!r}: no such file or directory")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    b = BagData(bag)
+    lines: list[str] = [f"bag {bag}: {len(b.s['topics'])} topics"]
+    L = [
+        f"# Report of bag `{bag.name}`",
+        "",
+        f"Generated by `hawt report {bag}`. Time axis: seconds from the first message; estimates "
+        "and truth are paired by log time (interpolated).",
+        "",
+    ]
+    L += _alarms(b, lines) + _quality(b, lines) + _figure(b, out)
+    L += ["## Topics", ""] + _table(
+        ["topic", "type"], [[f"`{k}`", v] for k, v in sorted(b.s["topics"].items())]
+    )
+    (out / "report.md").write_text("\n".join(L) + "\n")
+    return {"lines": lines, "onset": b.onset}

@@ -55,7 +55,8 @@ def test_small_campaign_end_to_end(tmp_path, capsys):
     assert ("fault_free", "no_noise", "imm_gain") in rows
     inter = rows[("gain_intermittent", "standard", "imm_gain")]
     assert "clear_time" in inter
-    # the offline sweep at the configured rule (when on the grid) reproduces the estimators' own alarms
+    # the offline sweep at the configured rule (when on the grid) reproduces the estimators'
+    # own alarms
     est_cfg = doc["meta"]["estimator_config"]
     checked = 0
     for name in ("kf", "imm_gain", "imm_delay"):
@@ -119,3 +120,43 @@ def test_report_of_a_bag(tmp_path):
     assert args.func(args) == 0
     assert "Fault and alarms" in (tmp_path / "rep" / "report.md").read_text()
     assert (tmp_path / "rep" / "bag_estimates.png").stat().st_size > 0
+
+
+def test_targets_against_constructed_aggregate():
+    from hawt_analysis.aggregate import median_with_missed
+    from hawt_analysis.targets import check_targets
+
+    assert median_with_missed([1.0, math.nan, 3.0]) == 3.0  # the missed one counts as latest
+    assert median_with_missed([1.0, math.nan]) == math.inf  # half missed: not measurable
+    agg = {
+        "table": [
+            {
+                "estimator": "kf",
+                "scenario": "g",
+                "variant": "standard",
+                "runs": 3,
+                "missed": 1,
+                "median_delay": 3.0,
+            },
+        ],
+        "false_alarm_totals": {"kf": {"false_alarms": 0, "fault_free_hours": 10.0}},
+    }
+    camp = {
+        "targets": [
+            {
+                "estimator": "kf",
+                "scenario": "g",
+                "metric": "median_delay",
+                "op": "<=",
+                "value": 2.0,
+            },
+            {"estimator": "kf", "scenario": "g", "metric": "missed", "op": "<=", "value": 1},
+            {"estimator": "kf", "metric": "false_alarms", "value": 0, "min_hours": 50.0},
+            {"estimator": "kf", "metric": "false_alarms", "value": 0, "min_hours": 5.0},
+            {"estimator": "imm_gain", "scenario": "g", "metric": "missed", "value": 0},
+        ]
+    }
+    got = [(t["status"], t["measured"]) for t in check_targets(camp, agg)]
+    assert got[0] == ("missed", 3.0) and got[1] == ("met", 1.0)
+    assert got[2] == ("not verified", 0.0) and got[3] == ("met", 0.0)
+    assert got[4][0] == "missed" and math.isnan(got[4][1])  # not run

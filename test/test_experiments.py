@@ -6,16 +6,13 @@ import argparse
 import json
 import math
 
-import numpy as np
 import pytest
-from hawt_analysis.experiments import EXPERIMENTS, register, run_experiment, vaf, write_markdown
+from hawt_analysis.experiments import EXPERIMENTS, register, run_experiment, write_markdown
+from hawt_analysis.run import ESTIMATOR_KINDS
 
 
-def test_vaf_definition():
-    a = np.sin(np.linspace(0.0, 10.0, 200))
-    assert vaf(a, a) == pytest.approx(100.0)
-    assert vaf(a, np.zeros_like(a)) == pytest.approx(0.0)
-    assert math.isnan(vaf(np.ones(5), np.zeros(5)))
+def test_every_experiment_names_an_estimator_kind():
+    assert {e.estimator for e in EXPERIMENTS.values()} == set(ESTIMATOR_KINDS)
 
 
 def test_kf_sigma_experiment_end_to_end(tmp_path):

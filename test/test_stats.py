@@ -74,6 +74,7 @@ def test_identification_error_and_vaf():
     assert stats.vaf(y, y) == pytest.approx(100.0)
     assert stats.vaf(y, np.zeros_like(y)) == pytest.approx(0.0)
     assert stats.vaf(y, 0.5 * y) == pytest.approx(75.0)
+    assert math.isnan(stats.vaf(np.ones(5), np.zeros(5)))  # no variance to account for
 
 
 def test_summarize_ignores_missed():

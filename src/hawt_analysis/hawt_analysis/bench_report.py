@@ -135,15 +135,19 @@ ROWS = [
 def write_report(
     results: Path = REPO / "bench" / "results", out: Path = REPO / "docs" / "benchmarks.md"
 ) -> Path:
+    """``out``: the table of :data:`ROWS` from the JSON files in ``results``."""
     data = {p.stem: json.loads(p.read_text()) for p in sorted(results.glob("*.json"))}
     machine = next((d["machine"] for d in data.values() if "machine" in d), {})
     lines = [
         "# Benchmarks",
         "",
-        "Written by `make bench` (`hawt bench all`) from `bench/results/*.json`. Shared, noisy machine:",
-        "compare figures of one run as ratios; absolute numbers move by tens of percent between runs.",
+        "Written by `make bench` (`hawt bench all`) from `bench/results/*.json`. "
+        "Shared, noisy machine:",
+        "compare figures of one run as ratios; absolute numbers move by tens of percent "
+        "between runs.",
         "",
-        f"Machine: {machine.get('cpus', '?')} CPUs, {machine.get('machine', '?')}, Python {machine.get('python', '?')}, run {machine.get('date', '?')}.",
+        f"Machine: {machine.get('cpus', '?')} CPUs, {machine.get('machine', '?')}, "
+        f"Python {machine.get('python', '?')}, run {machine.get('date', '?')}.",
         "",
         "| figure | value | unit | target | file |",
         "|---|---|---|---|---|",

@@ -4,16 +4,17 @@ The detector needs three statistics of the KF's sigma channel in fault-free oper
 functions of the KF tuning (Psi, Q_vw, R_scale), the noise and the wind, so they must be
 re-estimated whenever those change:
 
-* ``cusum_beta``: regression coefficient of z(k) on (1 - sigma(k-1|k-1)) sqrt(v(k)) (the filter's
-  mean reversion; ~ 1 / P_sigma), with sqrt(v(k)) = dsg(k) / z(k) recovered from the detector inputs;
+* ``cusum_beta``: regression coefficient of z(k) on (1 - sigma(k-1|k-1)) sqrt(v(k)) (the
+  filter's mean reversion; ~ 1 / P_sigma), with sqrt(v(k)) = dsg(k) / z(k) recovered from the
+  detector inputs;
 * ``cusum_z_var``: variance of z about that regression;
 * ``cusum_mean_vsg``: E[v(k)], the mean information per sample, used to map the target mean time
   between false alarms to the CUSUM threshold.
 
 Procedure: :func:`calibrate_from_simulation` runs the closed loop without fault (default 10 h: 10
 seeds x 1 h, first ``burn_s`` s of each run discarded: filter start-up), passes each run through
-the estimator and pools the statistics with :func:`calibrate`. The result goes into
-``estimators.kf`` (``cusum_beta``, ``cusum_z_var``, ``cusum_mean_vsg``).
+the estimator (:func:`hawt_analysis.run.run_estimator`) and pools the statistics with
+:func:`calibrate`. The result goes into ``estimators.kf`` (``cusum_beta``, ``cusum_z_var``, ``cusum_mean_vsg``).
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
+
+from hawt_analysis.run import make_estimator, run_estimator
 
 
 def _pieces(
@@ -67,13 +70,16 @@ def calibrate(
 
 
 def _one(args: tuple[dict[str, Any], int]) -> tuple[np.ndarray, np.ndarray]:
-    from hawt_fdi_kf.estimator import run_offline
+    """(sigma_hat, z) of the KF over one fault-free closed-loop run of seed ``args[1]``."""
+    from hawt_controller.closed_loop import simulate
 
     cfg, seed = args
     c = copy.deepcopy(cfg)
     c["seed"] = seed
-    o = run_offline(c)
-    return o["pitch_gain"], o["z"]
+    est = make_estimator("kf", c)
+    z: list[float] = []
+    out = run_estimator(est, simulate(c), lambda *_: z.append(est.last_z))
+    return out.column("pitch_gain"), np.array(z)
 
 
 def fault_free_config(cfg: dict[str, Any], hours_per_run: float = 1.0) -> dict[str, Any]:

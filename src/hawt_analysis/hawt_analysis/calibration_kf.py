@@ -14,7 +14,8 @@ re-estimated whenever those change:
 Procedure: :func:`calibrate_from_simulation` runs the closed loop without fault (default 10 h: 10
 seeds x 1 h, first ``burn_s`` s of each run discarded: filter start-up), passes each run through
 the estimator (:func:`hawt_analysis.run.run_estimator`) and pools the statistics with
-:func:`calibrate`. The result goes into ``estimators.kf`` (``cusum_beta``, ``cusum_z_var``, ``cusum_mean_vsg``).
+:func:`calibrate`. The result goes into ``estimators.kf`` (``cusum_beta``, ``cusum_z_var``,
+``cusum_mean_vsg``).
 """
 
 from __future__ import annotations

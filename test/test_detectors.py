@@ -247,14 +247,15 @@ def test_make_detector_default_is_gain_cusum():
 
 
 def test_gain_cusum_closed_loop_default_fault():
+    from hawt_analysis.run import make_estimator, run_estimator
     from hawt_common.config import load_scenario
-    from hawt_fdi_kf.estimator import run_offline
+    from hawt_controller.closed_loop import simulate
 
     cfg = load_scenario(None, ["seed=3", "duration=200"])
     kf = cfg["estimators"]["kf"]
     kf.update(detector="cusum", cusum_mtbfa_hours=10.0, cusum_shift=1.0 / 3.0)
-    o = run_offline(cfg)
-    t, lv = o["time"], o["level"]
+    o = run_estimator(make_estimator("kf", cfg), simulate(cfg))
+    t, lv = o.time, o.level
     assert not np.any(lv[t < 150.0] == ERROR)
     first = t[np.argmax(lv == ERROR)]
     assert 150.0 < first < 155.0

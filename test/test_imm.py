@@ -11,6 +11,7 @@ import pytest
 from hawt_analysis.bench_imm import _inputs, bench_imm, filterpy_imm
 from hawt_common.config import load_scenario
 from hawt_fdi_imm.banks import DELAY_VALUES_3, build_bank, mode_name
+from hawt_fdi_imm import imm as imm_module
 from hawt_fdi_imm.imm import IMM, IMMError, check_probability, transition_matrix
 
 
@@ -45,7 +46,7 @@ def test_transition_from_pi11_is_symmetric_stochastic():
 
 def test_different_state_dimensions_refused():
     with pytest.raises(IMMError, match="same state dimension"):
-        IMM([_model(2), _model(3)], pi11=0.99)
+        IMM([_model(2), _model(3)], pi11=0.99, prob_floor=1e-6)
 
 
 @pytest.mark.parametrize(
@@ -59,14 +60,14 @@ def test_different_state_dimensions_refused():
 )
 def test_non_stochastic_transition_refused(transition, match):
     with pytest.raises(IMMError, match=match):
-        IMM([_model(), _model()], transition=transition)
+        IMM([_model(), _model()], transition=transition, prob_floor=1e-6)
 
 
 def test_bad_parameters_refused():
     with pytest.raises(IMMError, match="pi11"):
-        IMM([_model(), _model()], pi11=1.5)
+        IMM([_model(), _model()], pi11=1.5, prob_floor=1e-6)
     with pytest.raises(IMMError, match="at least 2"):
-        IMM([_model()], pi11=0.9)
+        IMM([_model()], pi11=0.9, prob_floor=1e-6)
     with pytest.raises(IMMError, match="prob_floor"):
         IMM([_model(), _model()], pi11=0.9, prob_floor=0.6)
     for bad in (0.0, 1.0, -0.1, 1.5, "x"):
@@ -122,30 +123,96 @@ def test_agrees_with_filterpy(cfg, kind, values):
     assert worst_x < 1e-7
     assert np.allclose(ours.covariance, fp.P, rtol=1e-6, atol=1e-9 * np.abs(fp.P).max())
     assert np.allclose(
-        ours.log_likelihoods, [f.log_likelihood for f in filters], rtol=1e-8, atol=1e-8
+        ours.log_likelihood, [f.log_likelihood for f in filters], rtol=1e-8, atol=1e-8
     )
 
 
-@pytest.mark.parametrize("kind", ["gain", "delay"])
-def test_fused_cycle_equals_predict_then_update(cfg, kind):
-    """IMM.cycle (the estimator's hot path) gives predict + update_full's numbers to the last bit,
-    including the mode probabilities near the floor, over a run with a mode switch."""
-    bank = build_bank(cfg, kind)
-    a = IMM(bank.models, pi11=0.999, mu0=[0.9, 0.1])
-    b = IMM(bank.models, pi11=0.999, mu0=[0.9, 0.1])
-    assert a._fuse is not None
-    u, y = _inputs(400, 2, seed=5)
-    y[200:] += 0.02  # a shift the modes explain differently
-    mu1 = []
-    for k in range(400):
-        a.cycle(u[k], y[k].tolist(), u[k + 1])
-        b.predict(u[k])
-        b.update_full(y[k].tolist(), u[k + 1])
-        assert a.mu_list == b.mu_list
-        mu1.append(a.mu_list[0])
-    assert np.array_equal(a.X, b.X) and np.array_equal(a.P, b.P)
-    assert a.counters == b.counters
-    assert max(mu1) - min(mu1) > 0.3  # the run moved the probabilities
+def _pure_python(monkeypatch):
+    """Replace every compiled function of hawt_fdi_imm.imm by its uncompiled Python (.py_func)."""
+    for name, obj in vars(imm_module).items():
+        if hasattr(obj, "py_func"):
+            monkeypatch.setattr(imm_module, name, obj.py_func)
+
+
+def _drive(imm, u, y, valid):
+    mus, xs = [], []
+    for k in range(len(y)):
+        imm.step(u[k], y[k], u[k + 1], valid[k])
+        mus.append(imm.mu.copy())
+        xs.append(np.concatenate([imm.X.ravel(), imm.P.ravel(), imm.log_likelihood]))
+    return np.array(mus), np.array(xs)
+
+
+def _random_models(rng, N, n=4, m=2, p=1):
+    models = []
+    for _ in range(N):
+        A = rng.standard_normal((n, n))
+        A *= 0.95 / max(abs(np.linalg.eigvals(A)))
+        G = rng.standard_normal((n, n))
+        H = rng.standard_normal((m, m))
+        models.append(
+            SimpleNamespace(
+                A=A,
+                B=rng.standard_normal((n, p)),
+                C=rng.standard_normal((m, n)),
+                D=rng.standard_normal((m, p)),
+                Q=0.1 * G @ G.T,
+                R=0.1 * H @ H.T + 0.05 * np.eye(m),
+            )
+        )
+    return models
+
+
+@pytest.mark.parametrize("source", ["random", "gain", "delay"])
+@pytest.mark.parametrize("N", [2, 3])
+def test_compiled_equals_pure_python(cfg, monkeypatch, source, N):
+    """The numba-compiled cycle gives the numbers of the same functions run as plain Python
+    (.py_func) to 1e-12, with masked rows, NaN rows, prediction-only cycles and a rejected mode."""
+    rng = np.random.default_rng(N)
+    if source == "random":
+        models = _random_models(rng, N)
+    else:
+        values = (1.0, 2 / 3, 1 / 3) if source == "gain" else (0.2, 0.3, 0.4)
+        models = list(build_bank(cfg, source, values[:N]).models)
+    if N == 3:  # a mode whose residual covariance is not positive definite: always rejected
+        models[2] = SimpleNamespace(**{**vars(models[2]), "R": -1e6 * np.eye(2)})
+    K = 150
+    u, y = _inputs(K, 2, seed=N)
+    y = y + 0.03 * np.sin(0.2 * np.arange(K))[:, None]
+    valid = np.ones((K, 2), dtype=bool)
+    valid[20:30, 0] = False
+    valid[40:45] = False
+    y[60, 1] = np.nan
+    kw = dict(pi11=0.98, prob_floor=1e-6, P0=np.eye(models[0].A.shape[0]))
+    compiled = _make_imm(models, kw)
+    mu_c, s_c = _drive(compiled, u, y, valid)
+    _pure_python(monkeypatch)
+    pure = _make_imm(models, kw)
+    mu_p, s_p = _drive(pure, u, y, valid)
+    assert np.max(np.abs(mu_c - mu_p)) < 1e-12
+    fin = np.isfinite(s_p)
+    assert np.array_equal(fin, np.isfinite(s_c))
+    scale = np.maximum(1.0, np.abs(s_p[fin]))
+    assert np.max(np.abs(s_c[fin] - s_p[fin]) / scale) < 1e-12
+    assert compiled.counters == pure.counters
+    assert compiled.counters["prediction_only"] == 5 and compiled.counters["rows_skipped"] == 11
+    assert np.ptp(mu_c[:, 0]) > 0.05  # the run moved the probabilities
+    if N == 3:
+        assert compiled.counters["mode_update_rejected"] == compiled.counters["updates"]
+        assert np.all(mu_c[50:, 2] < 2e-6)
+
+
+def _make_imm(models, kw):
+    """IMM with the rejected-mode override applied to R after the construction check."""
+    bad = [j for j, m in enumerate(models) if np.min(np.linalg.eigvalsh(m.R)) <= 0]
+    good = [
+        m if j not in bad else SimpleNamespace(**{**vars(m), "R": np.eye(2)})
+        for j, m in enumerate(models)
+    ]
+    imm = IMM(good, **kw)
+    for j in bad:  # bypass the construction check: S = C P C' + R is then indefinite
+        imm.model[6][j] = models[j].R
+    return imm
 
 
 # ---------------------------------------------------------------- masks and robustness
@@ -197,8 +264,7 @@ def test_million_steps_stay_finite(gain_bank):
         if k % 50_000 == 49_999:  # outliers and a dropout once in a while
             imm.step(u_prev, [1e3, -1e3], u)
             imm.step(u, [np.nan, np.nan], u)
-        imm.predict(u_prev)
-        imm.update(Y[j], u)
+        imm.step(u_prev, Y[j], u)
         u_prev = u
     assert time.perf_counter() - t0 < 300
     assert (

@@ -28,7 +28,6 @@ the last command held; a long gap re-initializes the filter bank. Outputs are ne
 from __future__ import annotations
 
 import math
-from operator import mul
 from typing import Any
 
 import numpy as np
@@ -45,6 +44,17 @@ __all__ = ["IMMEstimator", "Output", "Sample", "initial_covariance"]
 
 _isfinite = math.isfinite
 MAX_GAP_SAMPLES = 50  # longer stamp gaps re-initialize the filters [samples]
+COUNTERS = (  # one set of names with the KF estimator
+    "samples",
+    "updates",
+    "skipped_updates",
+    "rows_skipped",
+    "command_held",
+    "stale_samples",
+    "gap_predictions",
+    "resets",
+    "non_finite_outputs",
+)
 
 
 def initial_covariance(model: Any) -> np.ndarray:
@@ -67,52 +77,36 @@ def initial_covariance(model: Any) -> np.ndarray:
 
 
 class IMMEstimator:
-    """The IMM over a gain or delay bank, with detection and counters."""
+    """The IMM over a gain or delay bank, with detection and counters (the Estimator protocol)."""
 
     def __init__(
         self,
         bank: ModelBank,
         *,
         pi11: float,
-        transition: Any = None,
-        prob_floor: float = 1e-6,
-        threshold_raise: float = 0.9,
-        threshold_clear: float = 0.5,
-        hold: float = 0.5,
-        clear_hold: float | None = None,
-        Ts: float = 0.1,
-        theta_bar: float = 0.0,
-        Omega_bar: float = 0.0,
-        V_w_bar: float = 0.0,
-        detector: str = "probability",
-        cusum_h: float = 2.5,
-        cusum_warmup: float = 30.0,
+        transition: Any,
+        prob_floor: float,
+        threshold_raise: float,
+        threshold_clear: float,
+        hold: float,
+        clear_hold: float | None,
+        Ts: float,
+        theta_bar: float,
+        Omega_bar: float,
+        V_w_bar: float,
+        detector: str,
+        cusum_h: float,
+        cusum_warmup: float,
     ) -> None:
         self.bank = bank
-        self.threshold_raise = check_probability("threshold_raise", threshold_raise)
-        self.threshold_clear = check_probability("threshold_clear", threshold_clear)
-        if self.threshold_clear > self.threshold_raise:
-            raise IMMError(
-                f"threshold_clear ({threshold_clear}) must not exceed threshold_raise ({threshold_raise})"
-            )
-        hold = float(hold)
-        if not (hold >= 0.0 and math.isfinite(hold)):
-            raise IMMError(f"hold: expected a non-negative number of seconds, found {hold!r}")
-        self.hold = hold
-        self.clear_hold = hold if clear_hold is None else float(clear_hold)
-        self.Ts = float(Ts)
-        self.theta_bar, self.Omega_bar, self.V_w_bar = (
-            float(theta_bar),
-            float(Omega_bar),
-            float(V_w_bar),
-        )
+        self._detection(threshold_raise, threshold_clear, hold, clear_hold, Ts)
+        self.theta_bar, self.Omega_bar, self.V_w_bar = map(float, (theta_bar, Omega_bar, V_w_bar))
         self.values = np.array(bank.values)
+        self._value_list = [float(v) for v in self.values]
         self.nominal = bank.nominal
         nom = bank.models[bank.nominal]
-        self._mu0 = np.full(bank.n_modes, prob_floor)
-        self._mu0[bank.nominal] = 1.0 - prob_floor * (
-            bank.n_modes - 1
-        )  # thesis: start in the nominal mode
+        self._mu0 = np.full(bank.n_modes, prob_floor)  # thesis: start in the nominal mode
+        self._mu0[bank.nominal] = 1.0 - prob_floor * (bank.n_modes - 1)
         self._P0 = initial_covariance(nom)
         self.imm = IMM(
             bank.models,
@@ -123,122 +117,129 @@ class IMMEstimator:
             prob_floor=prob_floor,
         )
         self.wind_index = nom.wind_index
+        self.m = nom.C.shape[0]
         # rows of y whose D-term involves the command (masked when the command is missing)
         self._d_rows = np.any(np.abs(np.stack([m.D[:, 0] for m in bank.models])) > 0.0, axis=0)
-        self.m = nom.C.shape[0]
-        self._meas = nom.C.shape[0]
-        self.detector = HoldHysteresis(self.hold, self.clear_hold, self.Ts)
-        if detector not in ("probability", "cusum"):
-            raise IMMError(f"detector: expected 'probability' or 'cusum', found {detector!r}")
-        self.detector_kind = detector
-        self._cusum = (
-            ModeCusum(
-                bank.n_modes,
-                bank.nominal,
-                cusum_h,
-                cusum_warmup,
-                self.threshold_clear,
-                self.clear_hold,
-            )
-            if detector == "cusum"
-            else None
-        )
-        self._faulty = np.array([j for j in range(bank.n_modes) if j != bank.nominal])
-        self._faulty_list = self._faulty.tolist()
+        self._detector_rule(detector, cusum_h, cusum_warmup)
         self.output_keys = (
             *(f"p_{j}" for j in range(bank.n_modes)),
             self.estimate_key,
             "wind_speed",
             "most_likely",
         )
-        self._mode_range = range(bank.n_modes)
-        self._two_modes = bank.n_modes == 2
         self._dt_ns = int(round(self.Ts * 1e9))  # the stamp step of consecutive samples
-        self._value_list = [float(v) for v in self.values]
-        self._detector_name = self.detector_name
+        self.counters = dict.fromkeys(COUNTERS, 0)
+        self._y, self._valid = np.empty(self.m), np.ones(self.m, dtype=bool)
+        self._u_prev, self._u = np.zeros(1), np.zeros(1)
         self._messages: dict[tuple[int, int], str] = {}
-        self.alarm_mode: int | None = None  # the mode the current alarm names (None: no alarm)
-        self.counters = {
-            "samples": 0,
-            "updates": 0,
-            "skipped_updates": 0,
-            "rows_skipped": 0,
-            "missing_command": 0,
-            "stale_samples": 0,
-            "gap_predictions": 0,
-            "resets": 0,
-            "non_finite_outputs": 0,
-        }
-        self._y = np.empty(self.m)
-        self._valid = np.ones(self.m, dtype=bool)
-        self._last_stamp: int | None = None
-        self._u_last = 0.0
-        self._started = False
-        self._values = self._initial_values()
-        self._alarm = AlarmState(detector=self.detector_name)
+        self.reset()
+
+    def _detection(
+        self,
+        threshold_raise: float,
+        threshold_clear: float,
+        hold: float,
+        clear_hold: float | None,
+        Ts: float,
+    ) -> None:
+        """Check and keep the probability rule's thresholds and hold times."""
+        self.threshold_raise = check_probability("threshold_raise", threshold_raise)
+        self.threshold_clear = check_probability("threshold_clear", threshold_clear)
+        if self.threshold_clear > self.threshold_raise:
+            raise IMMError(
+                f"threshold_clear ({threshold_clear}) must not exceed "
+                f"threshold_raise ({threshold_raise})"
+            )
+        hold = float(hold)
+        if not (hold >= 0.0 and math.isfinite(hold)):
+            raise IMMError(f"hold: expected a non-negative number of seconds, found {hold!r}")
+        self.hold = hold
+        self.clear_hold = hold if clear_hold is None else float(clear_hold)
+        self.Ts = float(Ts)
+
+    def _detector_rule(self, detector: str, cusum_h: float, cusum_warmup: float) -> None:
+        """The probability rule and, for ``detector == 'cusum'``, the likelihood-ratio CUSUM."""
+        if detector not in ("probability", "cusum"):
+            raise IMMError(f"detector: expected 'probability' or 'cusum', found {detector!r}")
+        self.detector_kind = detector
+        self.detector = HoldHysteresis(self.hold, self.clear_hold, self.Ts)
+        self._cusum = None
+        if detector == "cusum":
+            self._cusum = ModeCusum(
+                self.bank.n_modes,
+                self.nominal,
+                cusum_h,
+                cusum_warmup,
+                self.threshold_clear,
+                self.clear_hold,
+            )
+        self._faulty_list = [j for j in range(self.bank.n_modes) if j != self.nominal]
+        self._detector_name = self.detector_name
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_config(cls, cfg: dict[str, Any], kind: str) -> IMMEstimator:
+        """The estimator of the bank ``kind`` ('gain' | 'delay') from a validated scenario."""
         if kind not in ("gain", "delay"):
             raise IMMError(f"IMM kind: expected 'gain' or 'delay', found {kind!r}")
         e = cfg["estimators"][f"imm_{kind}"]
         t = cfg["turbine"]
+        keys = ("pi11", "transition", "prob_floor", "threshold_raise", "threshold_clear", "hold")
+        keys += ("clear_hold", "detector", "cusum_h", "cusum_warmup")
         return cls(
             build_bank(cfg, kind),
-            pi11=e["pi11"],
-            transition=e.get("transition"),
-            prob_floor=e.get("prob_floor", 1e-6),
-            threshold_raise=e.get("threshold_raise", 0.9),
-            threshold_clear=e.get("threshold_clear", 0.5),
-            hold=e.get("hold", 0.5),
-            clear_hold=e.get("clear_hold"),
+            **{k: e[k] for k in keys},
             Ts=cfg["sample_time"],
             theta_bar=t["theta_p"],
             Omega_bar=t["Omega_r"],
             V_w_bar=t["V_w"],
-            detector=e.get("detector", "probability"),
-            cusum_h=e.get("cusum_h", 2.5),
-            cusum_warmup=e.get("cusum_warmup", 30.0),
         )
 
     # ------------------------------------------------------------------ properties
     @property
     def kind(self) -> str:
-        return self.bank.kind
+        """The estimator kind, 'imm_gain' or 'imm_delay'."""
+        return f"imm_{self.bank.kind}"
 
     @property
     def fault_type(self) -> str:
+        """'pitch_gain' or 'pitch_delay'."""
         return self.bank.fault_type
 
     @property
     def estimate_key(self) -> str:
-        return self.bank.fault_type  # 'pitch_gain' | 'pitch_delay'
+        """The output key of the combined estimate (7.9): the fault type."""
+        return self.bank.fault_type
 
     @property
     def detector_name(self) -> str:
-        return f"imm_{self.bank.kind}" + ("_cusum" if self.detector_kind == "cusum" else "")
+        """The detector named in the alarms, e.g. 'imm_gain' or 'imm_gain_cusum'."""
+        return self.kind + ("_cusum" if self.detector_kind == "cusum" else "")
 
     @property
     def mode_names(self) -> tuple[str, ...]:
+        """The names of the modes, e.g. ('sigma=1', 'sigma=0.667')."""
         return self.bank.names
 
     @property
     def last_probabilities(self) -> np.ndarray:
+        """A copy of the current mode probabilities."""
         return self.imm.mu.copy()
 
     @property
     def alarm(self) -> AlarmState:
+        """The alarm of the last sample."""
         return self._alarm
 
     def reset(self) -> None:
+        """Re-initialise the filter bank and the detectors."""
         self.imm.reset(self._mu0, None, self._P0)
         self.detector.reset()
         if self._cusum is not None:
             self._cusum.reset()
-        self.alarm_mode = None
+        self.alarm_mode: int | None = None  # the mode the current alarm names (None: no alarm)
         self._started = False
-        self._last_stamp = None
+        self._last_stamp: int | None = None
         self._u_last = 0.0
         self._values = self._initial_values()
         self._alarm = AlarmState(detector=self.detector_name)
@@ -249,7 +250,7 @@ class IMMEstimator:
         return (*(float(p) for p in mu), float(mu @ self.values), self.V_w_bar, float(self.nominal))
 
     def step(self, sample: Sample) -> Output:
-        """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` does the work)."""
+        """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` works)."""
         values, alarm, updated = self.advance(*sample)
         return Output(int(sample.stamp_ns), dict(zip(self.output_keys, values)), alarm, updated)
 
@@ -261,87 +262,84 @@ class IMMEstimator:
         c = self.counters
         c["samples"] += 1
         stamp = int(stamp)
-        imm = self.imm
-        last = self._last_stamp
-        if last is not None and stamp <= last:
+        gap = self._gap(stamp)
+        if gap == 0:
             c["stale_samples"] += 1
             c["skipped_updates"] += 1
             return self._values, self._alarm, False
-        gap = 1
-        if (
-            last is not None and stamp - last != self._dt_ns
-        ):  # not the next sample: count the missing ones
-            gap = max(1, int(round((stamp - last) * 1e-9 / self.Ts)))
-            if gap > MAX_GAP_SAMPLES:
-                c["resets"] += 1
-                imm.reset(self._mu0, None, self._P0)
-                if self._cusum is not None:
-                    self._cusum.reset()  # with a new warm-up
-                self._started = False
-                gap = 1
-        self._last_stamp = stamp
-
-        u = float(pitch_command) - self.theta_bar
-        y0 = float(rotor_speed) - self.Omega_bar
-        y = (
-            (y0, float(acc_nodding)) if self.m > 1 else (y0,)
-        )  # the operating-point acceleration is zero
-        u_ok = _isfinite(u)
-        fast = u_ok and _isfinite(sum(y))  # the common case: every row valid (fused fast path)
-        before = imm.counters["probability_update_skipped"]
-        if self._started:
-            u_last = self._u_last
-            for _ in range(gap - 1):  # missing samples: predictions only, command held
-                imm.predict(u_last)
-                c["gap_predictions"] += 1
-            if fast:
-                imm.cycle(u_last, y, u)
-            else:
-                imm.predict(u_last)
-        elif fast:
-            imm.update_full(y, u)
-        self._started = True
-        if fast:
-            updated = imm.counters["probability_update_skipped"] == before
-        else:
-            valid = self._valid
-            yv = self._y
-            yv[:] = y
-            np.isfinite(yv, out=valid)
-            if not u_ok:
-                c["missing_command"] += 1
-                valid &= ~self._d_rows
-            nvalid = int(valid.sum())
-            updated = nvalid > 0
-            imm.update(yv, u if u_ok else self._u_last, valid)
-            if nvalid < self.m:
-                c["rows_skipped"] += self.m - nvalid
-            if imm.counters["probability_update_skipped"] != before:
-                updated = False
-        if updated:
-            c["updates"] += 1
-        else:
-            c["skipped_updates"] += 1
-        if u_ok:
-            self._u_last = u
-
-        mu = imm.mu_list
-        est = sum(map(mul, mu, self._value_list))
-        wind = self.V_w_bar + imm.x_at(self.wind_index)
-        most = (
-            (1.0 if mu[1] > mu[0] else 0.0)
-            if self._two_modes
-            else float(max(self._mode_range, key=mu.__getitem__))
-        )
-        values = (*mu, est, wind, most)
-        if not _isfinite(sum(mu) + est + wind):
-            c["non_finite_outputs"] += 1
-            values = tuple(v if _isfinite(v) else old for v, old in zip(values, self._values))
-        self._values = values
+        u = self._measurement(rotor_speed, acc_nodding, pitch_command)
+        updated = self._filter(gap, u)
+        c["updates" if updated else "skipped_updates"] += 1
+        values = self._outputs()
         self._alarm = self._detect(stamp * 1e-9, values[:-3], values[-3], updated)
         return values, self._alarm, updated
 
-    def _detect(self, t: float, mu: Any, estimate: float, updated: bool = True) -> AlarmState:
+    def _gap(self, stamp: int) -> int:
+        """Samples since the last one (0: stale or repeated stamp); a long gap resets the bank."""
+        last = self._last_stamp
+        if last is not None and stamp <= last:
+            return 0
+        self._last_stamp = stamp
+        if last is None or stamp - last == self._dt_ns:
+            return 1
+        gap = max(1, int(round((stamp - last) * 1e-9 / self.Ts)))
+        if gap > MAX_GAP_SAMPLES:
+            self.counters["resets"] += 1
+            self.imm.reset(self._mu0, None, self._P0)
+            if self._cusum is not None:
+                self._cusum.reset()  # with a new warm-up
+            self._started = False
+            return 1
+        return gap
+
+    def _measurement(self, rotor_speed: float, acc_nodding: float, pitch_command: float) -> float:
+        """Deviations from the operating point into y and its valid rows; the command u(k) (the
+        last valid one, and the D-term rows masked, when it is missing)."""
+        u = float(pitch_command) - self.theta_bar
+        self._y[0] = float(rotor_speed) - self.Omega_bar
+        if self.m > 1:
+            self._y[1] = float(acc_nodding)  # the operating-point acceleration is zero
+        np.isfinite(self._y, out=self._valid)
+        held = not _isfinite(u)
+        if held:
+            self.counters["command_held"] += 1
+            self._valid &= ~self._d_rows
+        self.counters["rows_skipped"] += self.m - int(np.count_nonzero(self._valid))
+        return self._u_last if held else u
+
+    def _filter(self, gap: int, u: float) -> bool:
+        """The IMM cycles of this sample: ``gap - 1`` predictions for the missing samples (command
+        held), then one cycle (the first sample: an update only). Whether the update ran."""
+        imm, c = self.imm, self.counters
+        before = imm.counters["updates"]
+        self._u[0] = u
+        if self._started:
+            self._u_prev[0] = self._u_last
+            for _ in range(gap - 1):
+                imm.predict(self._u_prev)
+                c["gap_predictions"] += 1
+            imm.step(self._u_prev, self._y, self._u, self._valid)
+        else:
+            imm.update(self._y, self._u, self._valid)
+        self._started = True
+        self._u_last = u
+        return imm.counters["updates"] != before
+
+    def _outputs(self) -> tuple[float, ...]:
+        """Probabilities, the combined estimate (7.9), wind speed and most likely mode; a non-finite
+        value keeps its last finite one (counted)."""
+        mu = self.imm.mu.tolist()
+        estimate = sum(p * v for p, v in zip(mu, self._value_list))
+        wind = self.V_w_bar + float(self.imm.x[self.wind_index])
+        values = (*mu, estimate, wind, float(mu.index(max(mu))))
+        if not _isfinite(sum(mu) + estimate + wind):
+            self.counters["non_finite_outputs"] += 1
+            values = tuple(v if _isfinite(v) else old for v, old in zip(values, self._values))
+        self._values = values
+        return values
+
+    def _detect(self, t: float, mu: Any, estimate: float, updated: bool) -> AlarmState:
+        """The alarm of this sample (probability rule or CUSUM, see the module docstring)."""
         p_fault = 1.0 - mu[self.nominal]
         cusum = self._cusum
         if cusum is None:
@@ -349,7 +347,7 @@ class IMMEstimator:
                 t, p_fault > self.threshold_raise, p_fault < self.threshold_clear
             )
         else:
-            ll = self.imm.log_likelihood_list if updated else None
+            ll = self.imm.log_likelihood.tolist() if updated else None
             level = cusum.update(
                 t, ll if ll is None or _isfinite(ll[self.nominal]) else None, p_fault
             )
@@ -361,22 +359,25 @@ class IMMEstimator:
         else:  # the hypothesis that won identifies the fault
             j, onset, estimate = cusum.mode, cusum.onset_time, self._value_list[cusum.mode]
         self.alarm_mode = j
-        msg = self._messages.get((level, j))
-        if (
-            msg is None
-        ):  # the identified estimate is in the key-values, the probabilities on their topic
-            state = "detected" if level == ERROR else "suspected"
-            how = (
-                "most likely"
-                if cusum is None
-                else f"(likelihood-ratio CUSUM > {cusum.h:g})"
-                if level == ERROR
-                else "(likelihood-ratio CUSUM)"
-            )
-            msg = self._messages[(level, j)] = (
-                f"{self.fault_type} fault {state}: mode {self.mode_names[j]} {how}"
-            )
-        return AlarmState(level, self.fault_type, estimate, onset, msg, self._detector_name)
+        return AlarmState(
+            level, self.fault_type, estimate, onset, self._message(level, j), self._detector_name
+        )
 
-    def run(self, samples) -> list[Output]:
+    def _message(self, level: int, j: int) -> str:
+        """The alarm text for ``level`` naming mode ``j`` (cached)."""
+        msg = self._messages.get((level, j))
+        if msg is None:  # the identified estimate is in the key-values
+            state = "detected" if level == ERROR else "suspected"
+            if self._cusum is None:
+                how = "most likely"
+            elif level == ERROR:
+                how = f"(likelihood-ratio CUSUM > {self._cusum.h:g})"
+            else:
+                how = "(likelihood-ratio CUSUM)"
+            msg = f"{self.fault_type} fault {state}: mode {self.mode_names[j]} {how}"
+            self._messages[(level, j)] = msg
+        return msg
+
+    def run(self, samples: Any) -> list[Output]:
+        """:meth:`step` over ``samples``."""
         return [self.step(s) for s in samples]

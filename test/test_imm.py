@@ -11,8 +11,9 @@ import pytest
 from hawt_analysis.bench_imm import _inputs, bench_imm, filterpy_imm
 from hawt_common.config import load_scenario
 from hawt_fdi_imm.banks import DELAY_VALUES_3, build_bank, mode_name
-from hawt_fdi_imm import imm as imm_module
 from hawt_fdi_imm.imm import IMM, IMMError, check_probability, transition_matrix
+
+from hawt_fdi_imm import imm as imm_module
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +98,7 @@ def test_bank_names_and_dimensions(cfg):
     "kind, values", [("gain", (1.0, 2 / 3)), ("gain", (1.0, 2 / 3, 1 / 3)), ("delay", (0.2, 0.4))]
 )
 def test_agrees_with_filterpy(cfg, kind, values):
-    """Same cycle as filterpy's IMMEstimator (mixing in predict); filterpy gets y - D_j u per filter."""
+    """Same cycle as filterpy's IMMEstimator (mixing in predict); filterpy gets y - D_j u."""
     bank = build_bank(cfg, kind, values)
     N, n = bank.n_modes, bank.models[0].n
     Pi = transition_matrix(N, 0.99)

@@ -112,19 +112,49 @@ def test_missing_and_stale_samples(gain_free):
         if k == 300:
             outs.append(est.step(s))  # duplicate stamp
     c = est.counters
-    assert c["gap_predictions"] == 10 and c["stale_samples"] == 1 and c["missing_command"] == 2
+    assert c["gap_predictions"] == 10 and c["stale_samples"] == 1 and c["command_held"] == 2
     assert c["skipped_updates"] == 2 and c["rows_skipped"] >= 2
     assert all(math.isfinite(v) for o in outs for v in o.values.values())
     assert all(o.alarm.level == OK for o in outs[-50:])
+
+
+def _kw(cfg, **override):
+    """Every keyword argument of IMMEstimator from the scenario, some overridden."""
+    e = cfg["estimators"]["imm_gain"]
+    keys = ("pi11", "transition", "prob_floor", "threshold_raise", "threshold_clear", "hold")
+    keys += ("clear_hold", "detector", "cusum_h", "cusum_warmup")
+    t = cfg["turbine"]
+    kw = {k: e[k] for k in keys}
+    kw.update(
+        Ts=cfg["sample_time"], theta_bar=t["theta_p"], Omega_bar=t["Omega_r"], V_w_bar=t["V_w"]
+    )
+    return {**kw, **override}
+
+
+def test_protocol_kind_and_counters(gain_free):
+    _, _, est, _ = gain_free
+    assert est.kind == "imm_gain"
+    assert set(est.counters) == {
+        "samples",
+        "updates",
+        "skipped_updates",
+        "rows_skipped",
+        "command_held",
+        "stale_samples",
+        "gap_predictions",
+        "resets",
+        "non_finite_outputs",
+    }
+    assert est.counters["samples"] == est.counters["updates"] > 0
 
 
 def test_bad_detection_parameters_refused():
     cfg = load_scenario(None)
     bank = IMMEstimator.from_config(cfg, "gain").bank
     with pytest.raises(IMMError, match="threshold_clear"):
-        IMMEstimator(bank, pi11=0.999, threshold_raise=0.4, threshold_clear=0.6)
+        IMMEstimator(bank, **_kw(cfg, threshold_raise=0.4, threshold_clear=0.6))
     with pytest.raises(IMMError, match=r"threshold_raise: expected a probability in \(0, 1\)"):
-        IMMEstimator(bank, pi11=0.999, threshold_raise=1.0)
+        IMMEstimator(bank, **_kw(cfg, threshold_raise=1.0))
     with pytest.raises(IMMError, match="kind"):
         IMMEstimator.from_config(cfg, "speed")
 
@@ -179,7 +209,7 @@ def test_cusum_detector_gain_fault_and_no_false_alarm():
     assert alarm.estimate == pytest.approx(2 / 3) and "sigma=0.667" in alarm.message
     assert 149.9 <= alarm.onset_time <= 152.0
     with pytest.raises(IMMError, match="detector: expected 'probability' or 'cusum'"):
-        IMMEstimator(est.bank, pi11=0.999, detector="glr")
+        IMMEstimator(est.bank, **_kw(load_scenario(None), detector="glr"))
 
 
 def test_calibration_statistic_has_the_sign_of_the_evidence():

@@ -1,4 +1,4 @@
-"""The gain and delay IMM nodes run side by side in the graph and reproduce the offline estimator."""
+"""The gain and delay IMM nodes run side by side in the graph, reproducing the offline estimator."""
 
 from __future__ import annotations
 

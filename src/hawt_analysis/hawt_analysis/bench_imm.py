@@ -15,8 +15,10 @@ from hawt_fdi_imm.banks import GAIN_VALUES, GAIN_VALUES_3, build_bank
 from hawt_fdi_imm.imm import IMM, transition_matrix
 
 
-def filterpy_imm(models, Pi: np.ndarray, mu0: np.ndarray, P0: np.ndarray):
-    """filterpy IMMEstimator with one KalmanFilter per model (D-term handled by :class:`DKalmanFilter`)."""
+def filterpy_imm(
+    models: Any, Pi: np.ndarray, mu0: np.ndarray, P0: np.ndarray
+) -> tuple[Any, list[Any]]:
+    """Filterpy IMMEstimator with one KalmanFilter per model (D-term: :class:`DKalmanFilter`)."""
     from filterpy.kalman import IMMEstimator, KalmanFilter
 
     class DKalmanFilter(KalmanFilter):
@@ -25,7 +27,7 @@ def filterpy_imm(models, Pi: np.ndarray, mu0: np.ndarray, P0: np.ndarray):
         D = None
         u_meas = 0.0
 
-        def update(self, z, R=None, H=None):
+        def update(self, z: Any, R: Any = None, H: Any = None) -> None:
             return super().update(
                 np.asarray(z, dtype=float).reshape(-1, 1) - self.D * self.u_meas, R, H
             )
@@ -53,26 +55,27 @@ def bench_imm(
 ) -> dict[str, Any]:
     """Microseconds per IMM cycle (predict + update) for 2 and 3 modes, ours and filterpy's.
 
-    Ours runs :meth:`IMM.cycle`, the estimator's path for a sample with every row valid (for two
-    modes the fused cycle, otherwise predict + update_full)."""
+    Ours runs :meth:`IMM.step` (one compiled call per cycle, the estimator's path), filterpy's
+    IMMEstimator predict + update on the same models and inputs; ``max_abs_mu_difference`` is
+    their largest disagreement in the mode probabilities."""
     from hawt_common.config import load_scenario
 
     cfg = cfg or load_scenario(None)
     out: dict[str, Any] = {"n_steps": n_steps}
     for values in (GAIN_VALUES, GAIN_VALUES_3):
         N = len(values)
-        bank = build_bank(cfg, "gain", values)
-        models = bank.models
-        n = models[0].A.shape[0]
+        models = build_bank(cfg, "gain", values).models
         Pi = transition_matrix(N, pi11)
         mu0 = np.full(N, 1.0 / N)
-        P0 = np.eye(n)
+        P0 = np.eye(models[0].A.shape[0])
         u, y = _inputs(n_steps, models[0].C.shape[0])
         ours = IMM(models, transition=Pi, mu0=mu0, P0=P0, prob_floor=0.0)
-        ys, us = y.tolist(), u.tolist()
+        ours.step(u[0], y[0], u[1])  # compile (or load the cache) outside the timing
+        ours.reset(mu0, None, P0)
+        U = [np.array([v]) for v in u.tolist()]
         t0 = time.perf_counter()
         for k in range(n_steps):
-            ours.cycle(us[k], ys[k], us[k + 1])
+            ours.step(U[k], y[k], U[k + 1])
         t_ours = (time.perf_counter() - t0) / n_steps * 1e6
         fp, filters = filterpy_imm(models, Pi, mu0, P0)
         uk = np.zeros((1, 1))
@@ -90,10 +93,42 @@ def bench_imm(
             "speedup": t_fp / t_ours,
             "max_abs_mu_difference": float(np.max(np.abs(ours.mu - fp.mu))),
         }
+    out.update(bench_compile())
     return out
 
 
+_FIRST_CYCLE = """
+import time
+t0 = time.perf_counter()
+from hawt_common.config import load_scenario
+from hawt_fdi_imm.estimator import IMMEstimator
+est = IMMEstimator.from_config(load_scenario(None), "gain")
+est.advance(0, 1.0, 0.0, 0.1)
+est.advance(100_000_000, 1.0, 0.0, 0.1)
+print(time.perf_counter() - t0)
+"""
+
+
+def bench_compile() -> dict[str, float]:
+    """Seconds from a fresh interpreter to the IMM estimator's second sample: with an empty numba
+    cache (the cold compile) and again with the cache it wrote (the usual start-up)."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        run = [sys.executable, "-c", _FIRST_CYCLE]
+        cold, cached = (
+            float(subprocess.run(run, env=env, check=True, capture_output=True).stdout)
+            for _ in range(2)
+        )
+    return {"numba_cold_start_s": cold, "numba_cached_start_s": cached}
+
+
 def main() -> None:  # pragma: no cover - manual entry point
+    """Print :func:`bench_imm` as JSON."""
     import json
 
     print(json.dumps(bench_imm(), indent=2))

@@ -9,7 +9,7 @@ the detection delay for the same thresholds and the mean of l after the fault, t
 information per sample that bounds any detector on these filters (delay >= h / K).
 
 ``python -m hawt_analysis.calibration_imm [--hours H] [--fault-runs N]``: prints the table that
-``docs/evaluation/gain_detection_limit.md`` quotes (default scenario ``ros2_ws/config/default.yaml``).
+``docs/evaluation/gain_detection_limit.md`` quotes (scenario ``ros2_ws/config/default.yaml``).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ def llr_series(cfg: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
 
     run = simulate(cfg)
     est = IMMEstimator.from_config(cfg, "gain")
-    imm, nominal, faulty = est.imm, est.nominal, 1 - est.nominal
+    nominal, faulty = est.nominal, 1 - est.nominal
     out = np.zeros(len(run.stamps_ns))
     level = np.zeros(len(run.stamps_ns), np.int8)
     for k, (s, r, a, c) in enumerate(
@@ -48,8 +48,8 @@ def llr_series(cfg: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         _, alarm, updated = est.advance(s, r, a, c)
         level[k] = alarm.level
         if updated:
-            ll = imm.log_likelihood_list
-            out[k] = ll[faulty] - ll[nominal]
+            log_likelihood = est.imm.log_likelihood
+            out[k] = log_likelihood[faulty] - log_likelihood[nominal]
     return out, level
 
 
@@ -139,6 +139,7 @@ def calibrate(
 
 
 def main(argv: list[str] | None = None) -> int:  # pragma: no cover - manual entry point
+    """Print the calibration table (see the module docstring)."""
     p = argparse.ArgumentParser(
         prog="python -m hawt_analysis.calibration_imm", description=__doc__.split("\n\n")[0]
     )
@@ -147,14 +148,16 @@ def main(argv: list[str] | None = None) -> int:  # pragma: no cover - manual ent
     a = p.parse_args(argv)
     res = calibrate(a.hours, a.fault_runs)
     print(
-        f"fault-free {res['fault_free_hours']:.1f} h: mean l {res['mean_l_fault_free']:.3f}, std {res['std_l_fault_free']:.3f}; "
-        f"after the fault ({res['fault_runs']} runs): mean l {res['mean_l_after_fault']:.3f} per sample; "
+        f"fault-free {res['fault_free_hours']:.1f} h: mean l {res['mean_l_fault_free']:.3f}, "
+        f"std {res['std_l_fault_free']:.3f}; after the fault ({res['fault_runs']} runs): "
+        f"mean l {res['mean_l_after_fault']:.3f} per sample; "
         f"the configured detector entered WARN {res['warn_entries']} times fault-free"
     )
     print("| h | false alarms | per hour | median delay s | p90 delay s |\n|---|---|---|---|---|")
     for r in res["rows"]:
         print(
-            f"| {r['h']:g} | {r['false_alarms']} | {r['per_hour']:.3f} | {r['median_delay_s']:.2f} | {r['p90_delay_s']:.2f} |"
+            f"| {r['h']:g} | {r['false_alarms']} | {r['per_hour']:.3f} "
+            f"| {r['median_delay_s']:.2f} | {r['p90_delay_s']:.2f} |"
         )
     return 0
 

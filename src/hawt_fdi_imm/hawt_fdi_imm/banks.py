@@ -40,10 +40,12 @@ class ModelBank:
 
     @property
     def fault_type(self) -> str:
+        """'pitch_gain' or 'pitch_delay'."""
         return FAULT_TYPES[self.kind]
 
     @property
     def n_modes(self) -> int:
+        """The number of modes N."""
         return len(self.values)
 
 
@@ -85,7 +87,9 @@ def build_bank(
     R_scale: float | None = None,
     measurements: str | None = None,
 ) -> ModelBank:
-    """The model set of ``kind`` ('gain' or 'delay') from the scenario; keyword arguments override the config."""
+    """The model set of ``kind`` ('gain' or 'delay') from the scenario.
+
+    Keyword arguments override the configuration."""
     if kind not in KINDS:
         raise IMMError(f"IMM kind: expected one of {KINDS}, found {kind!r}")
     ecfg = cfg["estimators"][f"imm_{kind}"]
@@ -98,7 +102,7 @@ def build_bank(
             "IMM measurement noise covariance must be positive: check noise.std_* and R_scale"
         )
     nominal = 1.0 if kind == "gain" else float(cfg["actuator"]["delay"])
-    vals = _values(kind, ecfg.get("values") if values is None else values, nominal)
+    vals = _values(kind, ecfg["values"] if values is None else values, nominal)
     pieces = pieces_for(cfg)
     if kind == "gain":
         models = tuple(augment(pieces.series_d, meas, Q_vw, R, sigma=v) for v in vals)
@@ -109,8 +113,5 @@ def build_bank(
 
 
 def gain_bank(cfg: dict[str, Any], values: Any = None, **kw: Any) -> ModelBank:
+    """:func:`build_bank` of kind 'gain'."""
     return build_bank(cfg, "gain", values, **kw)
-
-
-def delay_bank(cfg: dict[str, Any], values: Any = None, **kw: Any) -> ModelBank:
-    return build_bank(cfg, "delay", values, **kw)

@@ -39,7 +39,9 @@ def kind_override(parameter_overrides: list[Parameter] | None) -> str | None:
 
 
 def kind_from_args(args: list[str] | None) -> str | None:
-    """The ``kind`` given on a command line as ``--ros-args ... -p [node:]kind:=X``, if any (last wins)."""
+    """The ``kind`` given on a command line as ``--ros-args ... -p [node:]kind:=X``, if any.
+
+    The last one wins."""
     argv = list(sys.argv if args is None else args)
     kind = None
     in_ros = False
@@ -56,6 +58,8 @@ def kind_from_args(args: list[str] | None) -> str | None:
 
 
 class IMMNode(EstimatorNode):
+    """One IMM bank ('gain' or 'delay') as a node: estimate, wind speed, probabilities, alarm."""
+
     def __init__(self, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
         hint = kind_override(kwargs.get("parameter_overrides")) or DEFAULT_KIND
         super().__init__(f"imm_{hint}", cfg, **kwargs)  # reads self.alarm_topic -> self.kind
@@ -69,7 +73,7 @@ class IMMNode(EstimatorNode):
 
     @property
     def kind(self) -> str:
-        """The declared ``kind`` parameter (declared on first use, i.e. while the base class builds)."""
+        """The declared ``kind`` parameter (declared on first use: while the base class builds)."""
         if not self.has_parameter("kind"):
             kind = self.declare_parameter("kind", DEFAULT_KIND).value
             if kind not in KINDS:
@@ -78,9 +82,11 @@ class IMMNode(EstimatorNode):
 
     @property
     def alarm_topic(self) -> T.Topic:  # type: ignore[override]
+        """The alarm topic of this kind."""
         return imm_topics(self.kind)["alarm"]
 
     def publish_output(self, out: Output) -> None:
+        """Publish the estimate, the wind speed and the labelled mode probabilities."""
         v = out.values
         self.pub_estimate.publish(Float64(data=v[self.estimate_key]))
         self.pub_wind.publish(Float64(data=v["wind_speed"]))
@@ -90,6 +96,7 @@ class IMMNode(EstimatorNode):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Run one IMM node; ``-p kind:=gain|delay`` on the command line picks the bank."""
     kind = kind_from_args(args)
     overrides = [Parameter("kind", value=kind)] if kind is not None else []
     return run_nodes(lambda ctx: [IMMNode(context=ctx, parameter_overrides=overrides)], args)

@@ -10,6 +10,7 @@ from hawt_common.topics import Topic
 
 
 def imm_topics(kind: str) -> dict[str, Topic]:
+    """The output topics of the IMM node of ``kind`` ('gain' | 'delay'), by role."""
     estimate = "pitch_gain" if kind == "gain" else "pitch_delay"
     unit = "-" if kind == "gain" else "s"
     return {

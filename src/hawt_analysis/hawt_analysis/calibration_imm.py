@@ -64,6 +64,13 @@ def cusum_alarms(l: np.ndarray, h: float, start: int = 0) -> list[int]:
     return alarms
 
 
+def _fault_runs(scenario: Path | None, base: list[str], n: int) -> list[np.ndarray]:
+    """l(k) of ``n`` seeded runs with the gain fault sigma 1 -> 2/3 at 150 s."""
+    fault = ["duration=200", "faults.gain.kind=abrupt", "faults.gain.start=150"]
+    fault.append("faults.gain.value=0.6666666666666666")
+    return [llr_series(load_scenario(scenario, base + fault, seed=1 + i))[0] for i in range(n)]
+
+
 def calibrate(
     hours: float = 20.0,
     fault_runs: int = 20,
@@ -92,22 +99,7 @@ def calibrate(
     )  # the configured detector's
     w = int(round(warmup_s / 0.1))
     free_h = sum(len(x) - w for x in free) * 0.1 / 3600.0
-    faults = [
-        llr_series(
-            load_scenario(
-                scenario,
-                base
-                + [
-                    "duration=200",
-                    "faults.gain.kind=abrupt",
-                    "faults.gain.start=150",
-                    "faults.gain.value=0.6666666666666666",
-                ],
-                seed=1 + i,
-            )
-        )[0]
-        for i in range(fault_runs)
-    ]
+    faults = _fault_runs(scenario, base, fault_runs)
     k0 = 1500
     rows = []
     for h in THRESHOLDS:

@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 from hawt_fdi_common.alarm import ERROR, OK, AlarmState
-from hawt_fdi_common.hysteresis import HoldHysteresis
 from hawt_fdi_common.estimator import Output, Sample
+from hawt_fdi_common.hysteresis import HoldHysteresis
 
 from hawt_fdi_imm.banks import ModelBank, build_bank
 from hawt_fdi_imm.cusum import ModeCusum

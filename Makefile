@@ -11,6 +11,7 @@ $(STAMP): requirements.txt constraints.txt $(wildcard src/*/setup.py src/*/setup
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check -r requirements.txt -c constraints.txt
 	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation $(addprefix -e ,$(PACKAGES))
+	$(BIN)/python -m hawt_analysis.warmup
 	touch $(STAMP)
 
 install: $(STAMP)

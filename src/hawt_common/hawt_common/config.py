@@ -32,13 +32,14 @@ class _Loader(yaml.SafeLoader):
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(
-        r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"
+        r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$"
+        r"|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"
     ),
     list("-+0123456789."),
 )
 
 
-def _yaml_load(text: str):
+def _yaml_load(text: str) -> Any:
     return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
@@ -101,7 +102,8 @@ _KF = {
     "P0_x": _nonneg(1.0e-6),
     "P0_vw": _nonneg(1.0),
     "P0_sigma": _nonneg(1.0e-2),
-    # default: likelihood-ratio CUSUM on (sigma_hat, z), threshold from a target MTBFA (detectors.py)
+    # default: likelihood-ratio CUSUM on (sigma_hat, z), threshold from a target MTBFA
+    # (detectors.py)
     "detector": _choice("cusum", ("threshold", "derivative", "cusum", "cusum_z")),
     "threshold_raise": _unit(0.8),
     "threshold_clear": _unit(0.9),
@@ -197,6 +199,7 @@ SCHEMA: dict[str, Any] = {
 
 
 def defaults(schema: dict[str, Any] = SCHEMA) -> dict[str, Any]:
+    """The scenario (or the sub-schema ``schema``) with every field at its default."""
     out: dict[str, Any] = {}
     for key, spec in schema.items():
         out[key] = defaults(spec) if isinstance(spec, dict) else copy.deepcopy(spec.default)
@@ -272,16 +275,19 @@ def _cross_checks(cfg: dict[str, Any]) -> None:
             )
         ):
             raise ConfigError(
-                f"estimators.{name}.values: expected a list of at least 2 positive numbers, found {vals!r}"
+                f"estimators.{name}.values: expected a list of at least 2 positive numbers, "
+                f"found {vals!r}"
             )
         if imm["threshold_clear"] >= imm["threshold_raise"]:
             raise ConfigError(
-                f"estimators.{name}.threshold_clear: expected below threshold_raise ({imm['threshold_raise']}), found {imm['threshold_clear']!r}"
+                f"estimators.{name}.threshold_clear: expected below threshold_raise "
+                f"({imm['threshold_raise']}), found {imm['threshold_clear']!r}"
             )
     kf = cfg["estimators"]["kf"]
     if kf["threshold_clear"] <= kf["threshold_raise"]:
         raise ConfigError(
-            f"estimators.kf.threshold_clear: expected above threshold_raise ({kf['threshold_raise']}), found {kf['threshold_clear']!r}"
+            f"estimators.kf.threshold_clear: expected above threshold_raise "
+            f"({kf['threshold_raise']}), found {kf['threshold_clear']!r}"
         )
 
 
@@ -293,6 +299,7 @@ def validate(data: Any) -> dict[str, Any]:
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
+    """Split a ``--set`` override 'a.b=value' into its key path and YAML-parsed value."""
     if "=" not in text:
         raise ConfigError(f"--set: expected key=value, found {text!r}")
     key, raw = text.split("=", 1)
@@ -304,6 +311,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
 
 def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """A copy of the raw scenario ``data`` with the ``--set`` overrides applied (keys checked)."""
     data = copy.deepcopy(data) if data else {}
     for text in overrides:
         keys, value = parse_override(text)
@@ -352,12 +360,15 @@ def load_scenario(
 
 
 def turbine_parameters(cfg: dict[str, Any]) -> TurbineParameters:
+    """The scenario's turbine parameters."""
     return TurbineParameters.from_mapping(cfg["turbine"])
 
 
 def n_steps(cfg: dict[str, Any]) -> int:
+    """Number of samples of the run: duration / sample_time, rounded."""
     return int(round(cfg["duration"] / cfg["sample_time"]))
 
 
 def sample_time_ns(cfg: dict[str, Any]) -> int:
+    """The sample time in integer nanoseconds."""
     return int(round(cfg["sample_time"] * 1e9))

@@ -10,16 +10,19 @@ from hawt_common.topics import TOWER_FRAME
 
 
 def to_time(stamp_ns: int) -> Time:
+    """A ROS ``Time`` from a stamp in integer nanoseconds."""
     return Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
 
 
 def stamp_ns(stamp: Time) -> int:
+    """Integer nanoseconds of a ROS ``Time`` (inverse of :func:`to_time`)."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def joint_state(
     stamp: int, joint: str, *, position: float | None = None, velocity: float | None = None
 ) -> JointState:
+    """A one-joint ``JointState`` at ``stamp`` [ns] with the given position and/or velocity."""
     msg = JointState()
     msg.header.stamp = to_time(stamp)
     msg.name = [joint]
@@ -31,6 +34,7 @@ def joint_state(
 
 
 def tower_imu(stamp: int, nodding: float, naying: float, acc_variance: float) -> Imu:
+    """The tower-top ``Imu``: nodding (x), naying (y) accelerations [m/s^2]; variance [m^2/s^4]."""
     msg = Imu()
     msg.header.stamp = to_time(stamp)
     msg.header.frame_id = TOWER_FRAME
@@ -55,6 +59,7 @@ def joint_value(msg: JointState, joint: str, field: str) -> float:
 def diagnostic_array(
     stamp: int, name: str, level: int, message: str, values: dict[str, str], hardware_id: str = ""
 ) -> DiagnosticArray:
+    """A ``DiagnosticArray`` with one status (``level`` 0 OK, 1 WARN, 2 ERROR) and key values."""
     arr = DiagnosticArray()
     arr.header.stamp = to_time(stamp)
     st = DiagnosticStatus()

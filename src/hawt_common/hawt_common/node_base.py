@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
 
 from hawt_common import topics as T
 from hawt_common.messages import diagnostic_array
@@ -36,7 +39,7 @@ class ScenarioNode(Node):
             0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
 
-    def when_ready(self, callback) -> None:
+    def when_ready(self, callback: Callable[[], None]) -> None:
         """Call ``callback`` once every publisher of this node has matched its expected subscribers.
 
         Nodes create their input subscriptions only then, so that upstream nodes (and at the
@@ -48,6 +51,7 @@ class ScenarioNode(Node):
             self._on_ready.append(callback)
 
     def publishers_matched(self) -> bool:
+        """Whether every publisher has at least its expected number of matched subscribers."""
         for pub in self.publishers:
             if pub.get_subscription_count() < self.expected.get(pub.topic_name, 0):
                 return False
@@ -62,17 +66,23 @@ class ScenarioNode(Node):
             cb()
         self._on_ready.clear()
 
-    def publisher(self, topic: T.Topic, msg_type: type):
+    def publisher(self, topic: T.Topic, msg_type: type) -> Publisher:
+        """A publisher of ``topic`` with the QoS profile of its class."""
         return self.create_publisher(msg_type, topic.name, profile(topic.qos))
 
-    def subscribe(self, topic: T.Topic, msg_type: type, callback):
+    def subscribe(
+        self, topic: T.Topic, msg_type: type, callback: Callable[[Any], None]
+    ) -> Subscription:
+        """A subscription to ``topic`` with the QoS profile of its class."""
         return self.create_subscription(msg_type, topic.name, callback, profile(topic.qos))
 
     @property
     def status_name(self) -> str:
+        """The name of this node's diagnostic status: 'namespace/node'."""
         return f"{self.get_namespace().strip('/')}/{self.get_name()}"
 
     def report_bad_input(self, stamp: int, message: str, count: int) -> None:
+        """Log (throttled) and publish a WARN diagnostic for a rejected input; ``count`` so far."""
         self.get_logger().warning(f"{message} (count {count})", throttle_duration_sec=5.0)
         self._diag.publish(
             diagnostic_array(stamp, self.status_name, 1, message, {"rejected_inputs": str(count)})

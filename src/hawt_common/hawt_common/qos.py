@@ -31,4 +31,5 @@ PROFILES = {
 
 
 def profile(qos_class: str) -> QoSProfile:
+    """The rclpy QoS profile of a topic's QoS class ('stream', 'state', 'clock', 'diagnostics')."""
     return PROFILES[qos_class]

@@ -17,7 +17,7 @@ from typing import Any
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -29,6 +29,7 @@ class Activity:
         self.count = 0
 
     def tick(self) -> None:
+        """Record that one callback ran."""
         self.count += 1
 
 
@@ -36,11 +37,14 @@ ACTIVITY = Activity()
 
 
 class StopFlag:
+    """Set by a signal handler (with the signal's name as reason); true once set."""
+
     def __init__(self) -> None:
         self.event = threading.Event()
         self.reason = ""
 
     def set(self, reason: str) -> None:
+        """Raise the flag, recording why."""
         self.reason = reason
         self.event.set()
 
@@ -49,6 +53,8 @@ class StopFlag:
 
 
 def install_signal_handlers(flag: StopFlag) -> None:
+    """Make SIGINT and SIGTERM set ``flag`` instead of interrupting a callback."""
+
     def handler(signum: int, _frame: Any) -> None:
         flag.set(signal.Signals(signum).name)
 
@@ -57,12 +63,13 @@ def install_signal_handlers(flag: StopFlag) -> None:
 
 
 def init_context(args: list[str] | None = None) -> Context:
+    """A fresh rclpy context initialised with ``args`` and without rclpy's own signal handlers."""
     ctx = Context()
     rclpy.init(args=args, context=ctx, signal_handler_options=SignalHandlerOptions.NO)
     return ctx
 
 
-def make_executor(ctx: Context, allow_events: bool = True):
+def make_executor(ctx: Context, allow_events: bool = True) -> Executor:
     """The nodes' executor: rclpy's SingleThreadedExecutor; with ``HAWT_EXECUTOR=events`` (and
     ``allow_events``) rclpy's experimental EventsExecutor (C++), which cuts the real-time latency of
     the loop by half (docs/benchmarks.md) but is experimental in Jazzy: its open issues include
@@ -76,7 +83,7 @@ def make_executor(ctx: Context, allow_events: bool = True):
     return SingleThreadedExecutor(context=ctx)
 
 
-def drain(executor: SingleThreadedExecutor, quiet_s: float = 0.3, limit_s: float = 10.0) -> None:
+def drain(executor: Executor, quiet_s: float = 0.3, limit_s: float = 10.0) -> None:
     """Spin until no callback ran for ``quiet_s`` seconds (bounded by ``limit_s``)."""
     t_end = time.monotonic() + limit_s
     last = ACTIVITY.count
@@ -91,6 +98,7 @@ def drain(executor: SingleThreadedExecutor, quiet_s: float = 0.3, limit_s: float
 
 
 def wait_acked(nodes: Iterable[Node], timeout_s: float = 2.0) -> None:
+    """Wait (best effort, ``timeout_s`` per publisher) until subscribers acked every sample."""
     from rclpy.duration import Duration
 
     for node in nodes:
@@ -130,7 +138,7 @@ def run_nodes(
         shutdown(executor, nodes, ctx)
 
 
-def shutdown(executor: SingleThreadedExecutor, nodes: Iterable[Node], ctx: Context) -> None:
+def shutdown(executor: Executor, nodes: Iterable[Node], ctx: Context) -> None:
     """Remove and destroy the nodes, stop the executor and shut the context down."""
     for n in nodes:
         executor.remove_node(n)

@@ -18,7 +18,10 @@ def declare_scenario(node: Node) -> dict[str, Any]:
 
 
 def ros_args(scenario: str, namespace: str, extra: dict[str, Any] | None = None) -> list[str]:
-    """Command-line ROS arguments for a node process started by the launcher (a resolved scenario file)."""
+    """Command-line ROS arguments of a node process started by the launcher.
+
+    ``scenario`` is the path of the resolved scenario file, ``extra`` further parameters.
+    """
     out = ["--ros-args", "-r", f"__ns:={namespace}", "-p", f"scenario:={scenario}"]
     for key, value in (extra or {}).items():
         if isinstance(value, list):

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Topic:
+    """One topic of the contract: name, ROS type, QoS class, unit and content."""
+
     name: str  # relative to the namespace unless it starts with '/'
     type: str  # ROS 2 message type, e.g. 'sensor_msgs/msg/JointState'
     qos: str  # 'stream' | 'state' | 'clock' | 'diagnostics'

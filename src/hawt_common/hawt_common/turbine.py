@@ -40,6 +40,7 @@ class TurbineParameters:
 
     @classmethod
     def from_mapping(cls, values: dict[str, float]) -> TurbineParameters:
+        """Parameters from a mapping of field names to values; unknown names raise ValueError."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:

@@ -13,6 +13,8 @@ from typing import Any
 
 @dataclass(frozen=True)
 class FaultSchedule:
+    """The schedule of one actuator parameter (gain [-] or delay [s]) as in the module text."""
+
     kind: str
     nominal: float
     value: float
@@ -23,6 +25,7 @@ class FaultSchedule:
 
     @classmethod
     def from_config(cls, fault: dict[str, Any], nominal: float) -> FaultSchedule:
+        """The schedule of a scenario's ``faults.gain``/``faults.delay`` section."""
         return cls(
             fault["kind"],
             nominal,
@@ -52,12 +55,15 @@ class FaultSchedule:
         )
 
     def is_faulty(self, t: float) -> bool:
+        """Whether the parameter differs from its nominal value at time t [s]."""
         return self.at(t) != self.nominal
 
 
 def gain_schedule(cfg: dict[str, Any]) -> FaultSchedule:
+    """The schedule of the pitch actuator gain sigma (nominal 1)."""
     return FaultSchedule.from_config(cfg["faults"]["gain"], 1.0)
 
 
 def delay_schedule(cfg: dict[str, Any]) -> FaultSchedule:
+    """The schedule of the pitch actuator delay T [s] (nominal: ``actuator.delay``)."""
     return FaultSchedule.from_config(cfg["faults"]["delay"], cfg["actuator"]["delay"])

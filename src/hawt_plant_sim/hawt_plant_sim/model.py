@@ -92,6 +92,7 @@ class StateSpace:
 
     @property
     def n(self) -> int:
+        """Number of states."""
         return self.A.shape[0]
 
     def frequency_response(self, w: np.ndarray) -> np.ndarray:
@@ -104,63 +105,95 @@ class StateSpace:
         return out
 
 
+# Rows of [A B] of G0* in physical coordinates: state indices, then input indices.
+NX, NU = 8, 2
+X_ND, XD_ND, X_NY, XD_NY, GAM, GAM_D, OM, TE = range(NX)
+V, TH = range(NU)
+
+
+def _row(
+    states: dict[int, float] | None = None, inputs: dict[int, float] | None = None
+) -> np.ndarray:
+    """A linear combination of the states and inputs as one row of [A B] (length NX + NU)."""
+    r = np.zeros(NX + NU)
+    for i, v in (states or {}).items():
+        r[i] += v
+    for i, v in (inputs or {}).items():
+        r[NX + i] += v
+    return r
+
+
+def _aerodynamics(p: TurbineParameters) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of the aerodynamic torque dT_a [N m] and axial force dF_a [N] (section 3.2.1)."""
+    a = aero_derivatives(p)
+    # Rotor speed seen by the aerodynamics, (3.29): dOmega_r^a = dOmega_r - xd_ny / L_t.
+    om_a = _row({OM: 1.0, XD_NY: -1.0 / p.L_t})
+    eff_wind = _row({XD_ND: -1.0}, {V: 1.0})  # dV_w - xd_nd
+    pitch = _row(inputs={TH: 1.0})
+    dT_a = a.Ta_theta * pitch + a.Ta_Omega * om_a + a.Ta_V * eff_wind  # (3.21)
+    dF_a = a.Fa_theta * pitch + a.Fa_Omega * om_a + a.Fa_V * eff_wind  # (3.22)
+    return dT_a, dF_a
+
+
+def _drive_train(p: TurbineParameters, dT_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of the rotor acceleration dOmega_r' [rad/s^2] and the shaft torsion gamma''
+    [rad/s^2] (section 3.2.2)."""
+    J_sum = (p.J_r + p.J_g) / (p.J_r * p.J_g)
+    om_dot = _row({GAM_D: -p.k_d / p.J_r, GAM: -p.c_d / p.J_r}) + dT_a / p.J_r  # (3.26)
+    gam_dd = (
+        _row({GAM_D: -p.k_d * J_sum, GAM: -p.c_d * J_sum, TE: 1.0 / p.J_g}) + dT_a / p.J_r
+    )  # (3.25)
+    return om_dot, gam_dd
+
+
+def _generator(p: TurbineParameters) -> np.ndarray:
+    """Row of the generator torque rate dT_e' [N m/s] (section 3.2.3 and the servo (3.15))."""
+    om_g = _row({OM: 1.0, GAM_D: -1.0})  # (3.27): dOmega_g = dOmega_r - gamma_d
+    te_ref = -p.P_nom / p.Omega_g**2 * om_g  # (3.31)
+    te_dot = (te_ref - _row({TE: 1.0})) / p.tau_g  # (3.15)
+    return te_dot
+
+
+def _tower(
+    p: TurbineParameters, dF_a: np.ndarray, om_dot: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of the tower-top nodding and naying accelerations xdd_nd, xdd_ny [m/s^2]
+    (section 3.2.2)."""
+    xdd_nd = _row({XD_ND: -p.k_t / p.m_t, X_ND: -p.c_t / p.m_t}) + dF_a / p.m_t  # (3.23)
+    dT_nac = p.J_g * om_dot + _row({TE: 1.0})  # (3.28)
+    xdd_ny = (
+        _row({XD_NY: -p.k_t / p.m_t, X_NY: -p.c_t / p.m_t}) + 1.5 / (p.m_t * p.L_t) * dT_nac
+    )  # (3.24)
+    return xdd_nd, xdd_ny
+
+
 def physical_plant(p: TurbineParameters) -> StateSpace:
     """Continuous G0* in physical coordinates, equations (3.21)-(3.31).
 
     State order: :data:`STATE_NAMES_PHYSICAL`; inputs ``[dV_w, dtheta_d]`` (delayed pitch);
     outputs ``[dOmega_r, xdd_nd, xdd_ny]``.
     """
-    a = aero_derivatives(p)
-    nx, nu = 8, 2
-    X_ND, XD_ND, X_NY, XD_NY, GAM, GAM_D, OM, TE = range(nx)
-    V, TH = range(nu)
-
-    def row(states: dict[int, float] | None = None, inputs: dict[int, float] | None = None):
-        r = np.zeros(nx + nu)
-        for i, v in (states or {}).items():
-            r[i] += v
-        for i, v in (inputs or {}).items():
-            r[nx + i] += v
-        return r
-
-    # Rotor speed seen by the aerodynamics, (3.29): dOmega_r^a = dOmega_r - xd_ny / L_t.
-    om_a = row({OM: 1.0, XD_NY: -1.0 / p.L_t})
-    eff_wind = row({XD_ND: -1.0}, {V: 1.0})  # dV_w - xd_nd
-    pitch = row(inputs={TH: 1.0})
-    dT_a = a.Ta_theta * pitch + a.Ta_Omega * om_a + a.Ta_V * eff_wind  # (3.21)
-    dF_a = a.Fa_theta * pitch + a.Fa_Omega * om_a + a.Fa_V * eff_wind  # (3.22)
-
-    J_sum = (p.J_r + p.J_g) / (p.J_r * p.J_g)
-    xdd_nd = row({XD_ND: -p.k_t / p.m_t, X_ND: -p.c_t / p.m_t}) + dF_a / p.m_t  # (3.23)
-    om_dot = row({GAM_D: -p.k_d / p.J_r, GAM: -p.c_d / p.J_r}) + dT_a / p.J_r  # (3.26)
-    gam_dd = (
-        row({GAM_D: -p.k_d * J_sum, GAM: -p.c_d * J_sum, TE: 1.0 / p.J_g}) + dT_a / p.J_r
-    )  # (3.25)
-    om_g = row({OM: 1.0, GAM_D: -1.0})  # (3.27): dOmega_g = dOmega_r - gamma_d
-    te_ref = -p.P_nom / p.Omega_g**2 * om_g  # (3.31)
-    te_dot = (te_ref - row({TE: 1.0})) / p.tau_g  # (3.15)
-    dT_nac = p.J_g * om_dot + row({TE: 1.0})  # (3.28)
-    xdd_ny = (
-        row({XD_NY: -p.k_t / p.m_t, X_NY: -p.c_t / p.m_t}) + 1.5 / (p.m_t * p.L_t) * dT_nac
-    )  # (3.24)
-
+    dT_a, dF_a = _aerodynamics(p)
+    om_dot, gam_dd = _drive_train(p, dT_a)
+    te_dot = _generator(p)
+    xdd_nd, xdd_ny = _tower(p, dF_a, om_dot)
     derivs = {
-        X_ND: row({XD_ND: 1.0}),
+        X_ND: _row({XD_ND: 1.0}),
         XD_ND: xdd_nd,
-        X_NY: row({XD_NY: 1.0}),
+        X_NY: _row({XD_NY: 1.0}),
         XD_NY: xdd_ny,
-        GAM: row({GAM_D: 1.0}),
+        GAM: _row({GAM_D: 1.0}),
         GAM_D: gam_dd,
         OM: om_dot,
         TE: te_dot,
     }
-    AB = np.vstack([derivs[i] for i in range(nx)])
-    CD = np.vstack([row({OM: 1.0}), xdd_nd, xdd_ny])
+    AB = np.vstack([derivs[i] for i in range(NX)])
+    CD = np.vstack([_row({OM: 1.0}), xdd_nd, xdd_ny])
     return StateSpace(
-        A=AB[:, :nx],
-        B=AB[:, nx:],
-        C=CD[:, :nx],
-        D=CD[:, nx:],
+        A=AB[:, :NX],
+        B=AB[:, NX:],
+        C=CD[:, :NX],
+        D=CD[:, NX:],
         states=STATE_NAMES_PHYSICAL,
         inputs=("dV_w", "dtheta_d"),
         outputs=OUTPUT_NAMES,
@@ -256,6 +289,7 @@ class ModelPieces:
 
 
 def build_pieces(p: TurbineParameters, Ts: float = 0.1, delay: float = 0.2) -> ModelPieces:
+    """G0*, d0 and G0 for sample time ``Ts`` [s] and pitch delay ``delay`` [s]."""
     plant_c = plant_model(p)
     delay_c = delay_model(delay)
     plant_d = discretize(plant_c, Ts)
@@ -267,6 +301,8 @@ def build_pieces(p: TurbineParameters, Ts: float = 0.1, delay: float = 0.2) -> M
 
 @dataclass(frozen=True)
 class Mode:
+    """One eigenvalue of a continuous A with its natural frequency and damping ratio."""
+
     eigenvalue: complex
     natural_frequency: float  # |lambda| [rad/s]
     damping: float  # -Re(lambda)/|lambda|

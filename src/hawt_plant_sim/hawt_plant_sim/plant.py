@@ -21,6 +21,8 @@ from hawt_plant_sim.wind import wind_series
 
 @dataclass(frozen=True)
 class Truth:
+    """The true wind and actuator parameters of one sample (simulation only)."""
+
     wind_speed: float  # [m/s]
     pitch_gain: float  # [-]
     pitch_delay: float  # [s]
@@ -57,9 +59,11 @@ class PlantCore:
         self._dv = 0.0
 
     def time(self, k: int) -> float:
+        """Time of sample ``k`` [s]."""
         return k * self.Ts
 
     def truth(self, k: int) -> Truth:
+        """The true wind speed, pitch gain and delay at sample ``k``."""
         t = self.time(k)
         return Truth(float(self.wind[k]), self.gain.at(t), self.delay.at(t))
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import time
+from typing import Any
 
 from hawt_common.config import sample_time_ns
 from hawt_common.messages import (
@@ -24,6 +25,7 @@ from hawt_common.node_base import ScenarioNode
 from hawt_common.qos import profile
 from hawt_common.runtime import ACTIVITY, run_nodes
 from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -33,7 +35,9 @@ from hawt_plant_sim.plant import PlantCore
 
 
 class PlantNode(ScenarioNode):
-    def __init__(self, cfg: dict | None = None, **kwargs) -> None:
+    """The simulated turbine as a node: publishes clock, truth and measurements, reads the pitch."""
+
+    def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
         super().__init__("plant", cfg, **kwargs)
         self.core = PlantCore(self.cfg)
         self.dt_ns = sample_time_ns(self.cfg)
@@ -81,11 +85,13 @@ class PlantNode(ScenarioNode):
 
     # -- start-up: wait until the graph is connected -------------------------------------------
     def graph_ready(self) -> bool:
+        """Whether the outputs are matched and some node publishes the applied pitch."""
         return (
             self.ready and self.count_publishers(self.resolve_topic_name(T.PITCH_APPLIED.name)) >= 1
         )
 
     def on_tick(self) -> None:
+        """Timer: start once the graph is ready; handle missing pitch/estimator outputs; pace."""
         now = time.monotonic()
         if self.done:
             self.tick_timer.cancel()
@@ -124,6 +130,7 @@ class PlantNode(ScenarioNode):
 
     # -- the loop --------------------------------------------------------------------------
     def publish_step(self) -> None:
+        """Publish /clock, the truth and the measured rotor speed of step k; await its pitch."""
         k = self.k
         stamp = k * self.dt_ns
         t = to_time(stamp)
@@ -137,6 +144,7 @@ class PlantNode(ScenarioNode):
         self.waiting_since = time.monotonic()
 
     def on_pitch(self, msg: JointState) -> None:
+        """Applied pitch [rad]: complete the awaited step (non-finite: hold the last pitch)."""
         ACTIVITY.tick()
         if self.awaiting is None or stamp_ns(msg.header.stamp) != self.awaiting * self.dt_ns:
             self.late += 1
@@ -150,9 +158,11 @@ class PlantNode(ScenarioNode):
             self.advance_when_synced()
 
     def synced(self) -> bool:
+        """Whether every synced estimator topic has delivered its output of each step so far."""
         return all(c >= self.k for c in self.sync_counts.values())
 
     def advance_when_synced(self) -> None:
+        """Publish the next step now if the estimators are synced, else start waiting for them."""
         if self.synced():
             self.sync_wait_since = None
             self.publish_step()
@@ -160,6 +170,7 @@ class PlantNode(ScenarioNode):
             self.sync_wait_since = time.monotonic()
 
     def on_sync(self, name: str) -> None:
+        """An estimator output on ``name``: count it and advance if it was the last one awaited."""
         ACTIVITY.tick()
         self.sync_counts[name] += 1
         if self.sync_wait_since is not None and not self.done and self.synced():
@@ -167,6 +178,7 @@ class PlantNode(ScenarioNode):
             self.publish_step()
 
     def complete(self, pitch: float) -> None:
+        """Publish step k's tower accelerations for the applied ``pitch`` [rad] and advance."""
         k = self.awaiting
         self.last_pitch = pitch
         nd, ny = self.core.complete(pitch)
@@ -193,6 +205,7 @@ class PlantNode(ScenarioNode):
         }
 
     def publish_diagnostics(self, force: bool = False) -> None:
+        """Publish the loop's health on /diagnostics (WARN once a step was missed)."""
         level = 0 if self.missed == 0 else 1
         msg = f"{self.k} steps, {self.missed} missed" + (", done" if self.done else "")
         values = {
@@ -207,9 +220,10 @@ class PlantNode(ScenarioNode):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Console script: run the plant node until its scenario is simulated."""
     holder: list[PlantNode] = []
 
-    def make(ctx):
+    def make(ctx: Context) -> list[PlantNode]:
         holder.append(PlantNode(context=ctx))
         return holder
 

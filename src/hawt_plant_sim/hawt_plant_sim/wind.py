@@ -81,12 +81,14 @@ def csv_wind(path: str | Path, n: int, Ts: float) -> np.ndarray:
     raw = np.atleast_2d(raw)
     if raw.shape[1] != 2:
         raise WindError(
-            f"wind CSV {str(p)!r}: expected 2 columns (time [s], wind speed [m/s]), found {raw.shape[1]}"
+            f"wind CSV {str(p)!r}: expected 2 columns (time [s], wind speed [m/s]), "
+            f"found {raw.shape[1]}"
         )
     raw = raw[~np.isnan(raw).all(axis=1)]
     if np.isnan(raw).any():
         raise WindError(
-            f"wind CSV {str(p)!r}: expected numbers in every row, found an empty or non-numeric cell"
+            f"wind CSV {str(p)!r}: expected numbers in every row, "
+            "found an empty or non-numeric cell"
         )
     t, v = raw[:, 0], raw[:, 1]
     if len(t) < 2 or np.any(np.diff(t) <= 0):
@@ -96,7 +98,8 @@ def csv_wind(path: str | Path, n: int, Ts: float) -> np.ndarray:
     t_end = (n - 1) * Ts
     if t[0] > 0.0 or t[-1] < t_end - 1e-9:
         raise WindError(
-            f"wind CSV {str(p)!r}: expected time to cover [0, {t_end:g}] s, found [{t[0]:g}, {t[-1]:g}] s"
+            f"wind CSV {str(p)!r}: expected time to cover [0, {t_end:g}] s, "
+            f"found [{t[0]:g}, {t[-1]:g}] s"
         )
     if np.any(v <= 0) or not np.all(np.isfinite(v)):
         raise WindError(f"wind CSV {str(p)!r}: expected positive finite wind speeds")

@@ -43,10 +43,12 @@ class Run:
         return self.signals[name]
 
     def save(self, path: str) -> None:
+        """Write the stamps and signals to an ``.npz`` file."""
         np.savez(path, stamps_ns=self.stamps_ns, **self.signals)
 
 
 def make_controller(cfg: dict[str, Any]) -> PIController:
+    """The scenario's PI controller (gains, sample time, reference speed and pitch trim)."""
     c, t = cfg["controller"], cfg["turbine"]
     return PIController(c["K_PD"], c["tau_PD"], cfg["sample_time"], t["Omega_r"], t["theta_p"])
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from hawt_common.messages import joint_state, joint_value, stamp_ns
 from hawt_common.node_base import ScenarioNode
 from hawt_common.runtime import ACTIVITY, run_nodes
@@ -12,13 +14,16 @@ from hawt_controller.closed_loop import make_controller
 
 
 class ControllerNode(ScenarioNode):
-    def __init__(self, cfg: dict | None = None, **kwargs) -> None:
+    """The PI pitch controller as a node: measured rotor speed in, pitch command out."""
+
+    def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
         super().__init__("controller", cfg, **kwargs)
         self.core = make_controller(self.cfg)
         self.pub = self.publisher(T.PITCH_COMMAND, JointState)
         self.when_ready(lambda: self.subscribe(T.ROTOR_SPEED, JointState, self.on_rotor_speed))
 
     def on_rotor_speed(self, msg: JointState) -> None:
+        """Measured rotor speed [rad/s]: publish the pitch command [rad] with the same stamp."""
         ACTIVITY.tick()
         stamp = stamp_ns(msg.header.stamp)
         before = self.core.rejected
@@ -33,6 +38,7 @@ class ControllerNode(ScenarioNode):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Console script: run the controller node until interrupted."""
     return run_nodes(lambda ctx: [ControllerNode(context=ctx)], args)
 
 

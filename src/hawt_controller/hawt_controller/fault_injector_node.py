@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from hawt_common.config import sample_time_ns
 from hawt_common.messages import joint_state, joint_value, stamp_ns
@@ -15,7 +16,9 @@ from hawt_controller.injector import FaultInjector
 
 
 class FaultInjectorNode(ScenarioNode):
-    def __init__(self, cfg: dict | None = None, **kwargs) -> None:
+    """The pitch actuator with its faults as a node: pitch command in, applied pitch out."""
+
+    def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
         super().__init__("fault_injector", cfg, **kwargs)
         self.core = FaultInjector.from_config(self.cfg)
         self.dt_ns = sample_time_ns(self.cfg)
@@ -25,6 +28,7 @@ class FaultInjectorNode(ScenarioNode):
         self.when_ready(lambda: self.subscribe(T.PITCH_COMMAND, JointState, self.on_command))
 
     def on_command(self, msg: JointState) -> None:
+        """Pitch command [rad]: publish the applied pitch (non-finite: hold the last command)."""
         ACTIVITY.tick()
         stamp = stamp_ns(msg.header.stamp)
         cmd = joint_value(msg, T.PITCH_JOINT, "position")
@@ -43,6 +47,7 @@ class FaultInjectorNode(ScenarioNode):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Console script: run the fault injector node until interrupted."""
     return run_nodes(lambda ctx: [FaultInjectorNode(context=ctx)], args)
 
 

@@ -15,6 +15,8 @@ from hawt_plant_sim.model import StateSpace, delay_model, discretize
 
 
 class FaultInjector:
+    """Pitch actuator: gain sigma and delay block d0 driven by the fault schedules."""
+
     def __init__(
         self, gain: FaultSchedule, delay: FaultSchedule, Ts: float, theta_bar: float
     ) -> None:
@@ -27,11 +29,13 @@ class FaultInjector:
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> FaultInjector:
+        """The injector of a scenario (its fault schedules, sample time and pitch trim)."""
         return cls(
             gain_schedule(cfg), delay_schedule(cfg), cfg["sample_time"], cfg["turbine"]["theta_p"]
         )
 
     def block(self, delay: float) -> StateSpace:
+        """The ZOH-discretized delay block d0 for ``delay`` [s] (cached)."""
         blk = self._blocks.get(delay)
         if blk is None:
             blk = discretize(delay_model(delay), self.Ts)

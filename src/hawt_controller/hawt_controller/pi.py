@@ -15,6 +15,8 @@ import scipy.signal
 
 @dataclass(frozen=True)
 class PIMatrices:
+    """Scalar discrete state-space matrices of the PI controller."""
+
     A: float
     B: float
     C: float
@@ -32,6 +34,8 @@ def pi_matrices(K_PD: float, tau_PD: float, Ts: float) -> PIMatrices:
 
 
 class PIController:
+    """Discrete PI pitch controller on the rotor-speed error, around the pitch trim theta_bar."""
+
     def __init__(
         self, K_PD: float, tau_PD: float, Ts: float, omega_ref: float, theta_bar: float
     ) -> None:

@@ -46,6 +46,7 @@ class AlarmThrottle:
         self.last_stamp: int | None = None
 
     def due(self, stamp_ns: int, alarm: AlarmState) -> bool:
+        """Whether to publish ``alarm`` at ``stamp_ns``; if so, it becomes the last published."""
         changed = self.last is None or (alarm.level, alarm.fault_type) != (
             self.last.level,
             self.last.fault_type,

@@ -15,12 +15,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hawt_common.messages import diagnostic_array, joint_value, stamp_ns
 from hawt_common.node_base import ScenarioNode
 from hawt_common.runtime import ACTIVITY
+from rclpy.publisher import Publisher
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from hawt_common import topics as T
 from hawt_fdi_common.alarm import AlarmState, AlarmThrottle
-from hawt_fdi_common.estimator import Output
+from hawt_fdi_common.estimator import Output, Sample
 from hawt_fdi_common.pairing import Pairer
 
 ALARM_PERIOD_NS = 1_000_000_000
@@ -29,10 +30,12 @@ ALARM_PERIOD_NS = 1_000_000_000
 def alarm_message(
     stamp: int, name: str, alarm: AlarmState, counters: dict[str, int] | None = None
 ) -> DiagnosticArray:
+    """The alarm as a ``DiagnosticArray`` (its key values followed by the input counters)."""
     return diagnostic_array(stamp, name, alarm.level, alarm.message, alarm.key_values(counters))
 
 
 def labelled_array(values: list[float], labels: list[str]) -> Float64MultiArray:
+    """A ``Float64MultiArray`` of ``values`` whose single dimension is labelled 'a,b,...'."""
     msg = Float64MultiArray()
     msg.layout.dim = [
         MultiArrayDimension(label=",".join(labels), size=len(values), stride=len(values))
@@ -59,10 +62,12 @@ class EstimatorNode(ScenarioNode):
         self.subscribe(T.TOWER_ACCELERATION, Imu, self.on_tower)
         self.subscribe(T.PITCH_COMMAND, JointState, self.on_command)
 
-    def float_publishers(self, topics: dict[str, T.Topic]) -> dict[str, Any]:
+    def float_publishers(self, topics: dict[str, T.Topic]) -> dict[str, Publisher]:
+        """A ``Float64`` publisher for each topic, under the same keys."""
         return {key: self.publisher(topic, Float64) for key, topic in topics.items()}
 
     def on_rotor_speed(self, msg: JointState) -> None:
+        """Measured rotor speed [rad/s] into the pairer; step the samples it releases."""
         ACTIVITY.tick()
         self.process(
             self.pairer.add_rotor_speed(
@@ -71,6 +76,7 @@ class EstimatorNode(ScenarioNode):
         )
 
     def on_tower(self, msg: Imu) -> None:
+        """Measured nodding acceleration [m/s^2] into the pairer; step the released samples."""
         ACTIVITY.tick()
         self.process(
             self.pairer.add_tower_acceleration(
@@ -79,6 +85,7 @@ class EstimatorNode(ScenarioNode):
         )
 
     def on_command(self, msg: JointState) -> None:
+        """Pitch command [rad] into the pairer; step the samples it releases."""
         ACTIVITY.tick()
         self.process(
             self.pairer.add_pitch_command(
@@ -86,19 +93,23 @@ class EstimatorNode(ScenarioNode):
             )
         )
 
-    def process(self, samples: list) -> None:
+    def process(self, samples: list[Sample]) -> None:
+        """Step the estimator on each sample in order; publish its output and the alarm."""
         for sample in samples:
             out = self.estimator.step(sample)
             self.publish_output(out)
             self.publish_alarm(out)
 
     def publish_output(self, out: Output) -> None:
+        """Publish the estimator's output of one sample (implemented by the subclass)."""
         raise NotImplementedError
 
     def counters(self) -> dict[str, int]:
+        """The pairer's and the estimator's input counters."""
         return {**self.pairer.counters, **self.estimator.counters}
 
     def publish_alarm(self, out: Output) -> None:
+        """Publish the alarm (latched topic and /diagnostics) when the throttle says it is due."""
         if self._throttle.due(out.stamp_ns, out.alarm):
             msg = alarm_message(out.stamp_ns, self.status_name, out.alarm, self.counters())
             self._alarm_pub.publish(msg)

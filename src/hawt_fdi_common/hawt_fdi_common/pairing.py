@@ -24,6 +24,8 @@ _FIELDS = ("rotor_speed", "acc_nodding", "pitch_command")
 
 
 class Pairer:
+    """Pairs the three inputs by exact stamp into samples released in stamp order (module text)."""
+
     def __init__(self, max_pending: int = 100) -> None:
         self.max_pending = max_pending
         self._pending: dict[int, list[float | None]] = {}
@@ -37,12 +39,15 @@ class Pairer:
         }
 
     def add_rotor_speed(self, stamp_ns: int, value: float) -> list[Sample]:
+        """Add a measured rotor speed [rad/s]; return the samples this releases."""
         return self._add(stamp_ns, 0, value)
 
     def add_tower_acceleration(self, stamp_ns: int, nodding: float) -> list[Sample]:
+        """Add a measured nodding acceleration [m/s^2]; return the samples this releases."""
         return self._add(stamp_ns, 1, nodding)
 
     def add_pitch_command(self, stamp_ns: int, value: float) -> list[Sample]:
+        """Add a pitch command [rad]; return the samples this releases."""
         return self._add(stamp_ns, 2, value)
 
     def add_triples(
@@ -165,4 +170,5 @@ class Pairer:
 
     @property
     def pending(self) -> int:
+        """Number of stamps waiting for a partner."""
         return len(self._pending)

@@ -15,7 +15,8 @@ evidence, nor do the first ``warmup_s`` s (the filters' start-up).
 Why: the probability rule waits until the IMM's mixing has moved the probability mass, which
 with pi11 = 0.999 takes several seconds of evidence more than the likelihoods themselves carry.
 The l_j are not exact log-likelihood ratios (the interacting filters share mixed states), so h is
-set from fault-free runs rather than from Siegmund's formula: see ``docs/evaluation/gain_detection_limit.md``.
+set from fault-free runs rather than from Siegmund's formula: see
+``docs/evaluation/gain_detection_limit.md``.
 """
 
 from __future__ import annotations

@@ -2,24 +2,32 @@
 
 Latency of sample k = reception time (in a probe node) of an estimator's output for sample k
 minus the source (publication) timestamp of the measurement ``measurements/rotor_speed`` of
-sample k. Outputs are matched to samples by order, aligned at the last sample (the probe may join after
-the first samples), which is exact in real-time pacing where each sample is processed before
-the next is published. Both times come from the same machine
-clock (DDS source timestamps and ``time.time_ns``).
+sample k. Outputs are matched to samples by order, aligned at the last sample (the probe may join
+after the first samples), which is exact in real-time pacing where each sample is processed
+before the next is published. Both times come from the same machine clock (DDS source timestamps
+and ``time.time_ns``).
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+if TYPE_CHECKING:
+    from rclpy.context import Context
+    from sensor_msgs.msg import Imu, JointState
+
+    from hawt_bringup.launch import LaunchResult
+
 
 def _probe(
-    ctx, ns: str, topics: dict[str, type], stop: threading.Event, got: dict[str, list[int]]
+    ctx: Context, ns: str, topics: dict[str, type], stop: threading.Event, got: dict[str, list[int]]
 ) -> None:
+    """Spin a node in namespace ``ns`` until ``stop`` that appends to ``got`` the source times [ns]
+    of the measurements and the reception times [ns] of ``topics`` (name -> message class)."""
     import rclpy
     from hawt_common.qos import profile
     from rclpy.executors import SingleThreadedExecutor
@@ -29,10 +37,10 @@ def _probe(
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
 
-    def on_measure(_msg, info) -> None:
+    def on_measure(_msg: JointState, info: dict[str, Any]) -> None:
         got["measurement"].append(int(info["source_timestamp"]))
 
-    def on_tower(_msg, info) -> None:
+    def on_tower(_msg: Imu, info: dict[str, Any]) -> None:
         got["tower"].append(int(info["source_timestamp"]))
 
     node.create_subscription(JointState, "measurements/rotor_speed", on_measure, profile("stream"))
@@ -51,6 +59,46 @@ def _probe(
         ex.shutdown()
 
 
+def _latency_stats(start: np.ndarray, recv: np.ndarray) -> dict[str, Any]:
+    """Samples and p50/p99/max latency [ms] of reception times ``recv`` after ``start`` [ns]."""
+    n = min(len(start), len(recv))
+    lat_ms = (recv[len(recv) - n :] - start[len(start) - n :]) / 1e6  # aligned at the last sample
+    return {
+        "samples": int(n),
+        "p50_ms": float(np.percentile(lat_ms, 50)) if n else None,
+        "p99_ms": float(np.percentile(lat_ms, 99)) if n else None,
+        "max_ms": float(lat_ms.max()) if n else None,
+    }
+
+
+def _launch_probed(
+    cfg: dict[str, Any], topics: dict[str, type], in_process: bool
+) -> tuple[LaunchResult, dict[str, list[int]]]:
+    """Launch the graph with the probe running in a thread (own context); return the launch
+    result and the probe's times [ns] per topic ('measurement', 'tower' and ``topics``)."""
+    import rclpy
+    from hawt_common.runtime import init_context
+
+    from hawt_bringup.launch import launch
+
+    ctx = init_context()
+    stop = threading.Event()
+    got: dict[str, list[int]] = {"measurement": [], "tower": []}
+    th = threading.Thread(
+        target=_probe, args=(ctx, cfg["namespace"], topics, stop, got), daemon=True
+    )
+    th.start()
+    time.sleep(1.0)
+    try:
+        res = launch(cfg, in_process=in_process)
+        time.sleep(0.5)
+    finally:
+        stop.set()
+        th.join(timeout=10)
+        rclpy.shutdown(context=ctx)
+    return res, got
+
+
 def bench_latency(
     duration: float = 60.0, in_process: bool = False, executor: str = "single"
 ) -> dict[str, Any]:
@@ -60,10 +108,7 @@ def bench_latency(
 
     os.environ["HAWT_EXECUTOR"] = executor
     from hawt_common.config import load_scenario
-    from hawt_common.runtime import init_context
     from std_msgs.msg import Float64, Float64MultiArray
-
-    from hawt_bringup.launch import launch
 
     cfg = load_scenario(
         None,
@@ -80,23 +125,7 @@ def bench_latency(
         "fdi/imm/gain/mode_probabilities": Float64MultiArray,
         "fdi/imm/delay/mode_probabilities": Float64MultiArray,
     }
-    ctx = init_context()
-    stop = threading.Event()
-    got: dict[str, list[int]] = {"measurement": [], "tower": []}
-    th = threading.Thread(
-        target=_probe, args=(ctx, cfg["namespace"], topics, stop, got), daemon=True
-    )
-    th.start()
-    time.sleep(1.0)
-    try:
-        res = launch(cfg, in_process=in_process)
-        time.sleep(0.5)
-    finally:
-        stop.set()
-        th.join(timeout=10)
-        import rclpy
-
-        rclpy.shutdown(context=ctx)
+    res, got = _launch_probed(cfg, topics, in_process)
     os.environ.pop("HAWT_EXECUTOR", None)
     out: dict[str, Any] = {
         "duration_s": duration,
@@ -106,34 +135,23 @@ def bench_latency(
         "nodes": "one process" if in_process else "one process per node",
         "executor": executor,
     }
-
-    def stats(start: np.ndarray, recv: np.ndarray) -> dict[str, Any]:
-        n = min(len(start), len(recv))
-        lat_ms = (
-            recv[len(recv) - n :] - start[len(start) - n :]
-        ) / 1e6  # aligned at the last sample
-        return {
-            "samples": int(n),
-            "p50_ms": float(np.percentile(lat_ms, 50)) if n else None,
-            "p99_ms": float(np.percentile(lat_ms, 99)) if n else None,
-            "max_ms": float(lat_ms.max()) if n else None,
-        }
-
     meas = np.array(got["measurement"], dtype=np.int64)
     tower = np.array(got["tower"], dtype=np.int64)
     for name in topics:
         recv = np.array(got[name], dtype=np.int64)
-        # from the rotor speed: includes the control loop (controller, injector) that must run before
-        # the plant can publish the sample's tower acceleration (direct feed-through of the pitch)
-        out[name] = stats(meas, recv)
-        # from the tower acceleration, the measurement that completes the sample: the estimator alone
-        out[name + " (from tower_acceleration)"] = stats(tower, recv)
+        # from the rotor speed: includes the control loop (controller, injector) that must run
+        # before the plant can publish the sample's tower acceleration (direct feed-through of
+        # the pitch)
+        out[name] = _latency_stats(meas, recv)
+        # from the tower acceleration, the measurement that completes the sample: the estimator
+        # alone
+        out[name + " (from tower_acceleration)"] = _latency_stats(tower, recv)
     out["target_p99_ms"] = 10.0
     return out
 
 
 def bench_graph(duration: float = 300.0) -> dict[str, Any]:
-    """Steps per second with every node and the recorder running, as fast as possible (processes)."""
+    """Steps per second with every node and the recorder running as fast as possible (processes)."""
     import tempfile
     from pathlib import Path
 

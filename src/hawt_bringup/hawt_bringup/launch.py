@@ -17,14 +17,23 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from types import FrameType
+from typing import TYPE_CHECKING, Any
 
 import yaml
 from hawt_common.config import n_steps
 
 from hawt_common import topics as T
+
+if TYPE_CHECKING:  # rclpy and the nodes are imported only when a graph is launched
+    from hawt_common.runtime import StopFlag
+    from hawt_plant_sim.plant_node import PlantNode
+    from rclpy.context import Context
+    from rclpy.executors import Executor
+    from rclpy.node import Node
 
 
 class LaunchError(RuntimeError):
@@ -33,6 +42,8 @@ class LaunchError(RuntimeError):
 
 @dataclass(frozen=True)
 class NodeSpec:
+    """One node of the graph: how to start it (process or in-process) and what it subscribes to."""
+
     name: str
     module: str  # python -m module
     factory: str  # "module:Class" for in-process
@@ -43,6 +54,8 @@ class NodeSpec:
 
 @dataclass
 class LaunchResult:
+    """Outcome of a launch: steps simulated, wall times [s], bag, exit codes, missed steps."""
+
     steps: int
     wall_s: float
     bag: Path | None
@@ -55,6 +68,7 @@ class LaunchResult:
 
     @property
     def loop_steps_per_s(self) -> float:
+        """Throughput of the stepping loop [steps/s] (0 when not measured)."""
         return self.steps / self.loop_wall_s if self.loop_wall_s > 0 else 0.0
 
 
@@ -85,6 +99,7 @@ def estimator_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
 
 
 def graph_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
+    """The nodes launched besides the plant: controller, fault injector, enabled estimators."""
     return [
         NodeSpec(
             "controller",
@@ -134,12 +149,14 @@ def expected_subscribers(
 
 
 def sync_names(cfg: dict[str, Any]) -> list[str]:
+    """Names of the estimator output topics the plant waits for before advancing (fast pacing)."""
     from hawt_bringup.graph_topics import sync_topics
 
     return [t.name for t in sync_topics(cfg)]
 
 
-def _factory(path: str):
+def _factory(path: str) -> Callable[..., Node]:
+    """The node class named by 'module:Class' (imported on demand)."""
     import importlib
 
     module, cls = path.split(":")
@@ -147,6 +164,7 @@ def _factory(path: str):
 
 
 def write_scenario(cfg: dict[str, Any], directory: str) -> str:
+    """Write the resolved scenario to ``directory``/scenario.yaml and return its path."""
     path = os.path.join(directory, "scenario.yaml")
     with open(path, "w") as fh:
         yaml.safe_dump(cfg, fh, sort_keys=False)
@@ -179,7 +197,55 @@ def launch(
     return _launch_processes(cfg, specs, bag, expected, timeout_s, quiet)
 
 
-def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
+def _add_graph_nodes(
+    cfg: dict[str, Any], specs: list[NodeSpec], expected: list[str], ctx: Context, nodes: list[Node]
+) -> PlantNode:
+    """Create the nodes of ``specs`` and then the plant in ``ctx``, appending each to ``nodes``
+    (so that the caller shuts down those already made if one fails); return the plant."""
+    from hawt_plant_sim.plant_node import PlantNode
+    from rclpy.parameter import Parameter
+
+    ns = cfg["namespace"]
+    for spec in specs:
+        overrides = [Parameter(k, value=v) for k, v in spec.extra.items()] + [
+            Parameter("expected_subscribers", value=expected)
+        ]
+        nodes.append(
+            _factory(spec.factory)(cfg, context=ctx, namespace=ns, parameter_overrides=overrides)
+        )
+    plant = PlantNode(
+        cfg,
+        context=ctx,
+        namespace=ns,
+        parameter_overrides=[
+            Parameter("expected_subscribers", value=expected),
+            Parameter("sync_topics", value=sync_names(cfg) or [""]),
+        ],
+    )
+    nodes.append(plant)
+    return plant
+
+
+def _spin_until_done(
+    executor: Executor, plant: PlantNode, flag: StopFlag, t0: float, timeout_s: float
+) -> None:
+    """Spin until the plant is done or ``flag`` is set; LaunchError after ``timeout_s`` [s]."""
+    while not flag and not plant.done:
+        executor.spin_once(timeout_sec=0.1)
+        if time.monotonic() - t0 > timeout_s:
+            raise LaunchError(
+                f"graph did not finish within {timeout_s:.0f} s (plant at step {plant.k})"
+            )
+
+
+def _launch_in_process(
+    cfg: dict[str, Any],
+    specs: list[NodeSpec],
+    bag: Path | None,
+    expected: list[str],
+    timeout_s: float,
+) -> LaunchResult:
+    """Run every node (and the recorder) in this process on one executor."""
     from hawt_common.runtime import (
         StopFlag,
         drain,
@@ -188,52 +254,26 @@ def _launch_in_process(cfg, specs, bag, expected, timeout_s) -> LaunchResult:
         shutdown,
         wait_acked,
     )
-    from hawt_plant_sim.plant_node import PlantNode
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
 
     flag = StopFlag()
     install_signal_handlers(flag)
     ctx = init_context()
     # one executor for every node: the SingleThreadedExecutor (see runtime.make_executor)
     executor = SingleThreadedExecutor(context=ctx)
-    nodes = []
+    nodes: list[Node] = []
     recorder = None
     t0 = time.monotonic()
     try:
-        ns = cfg["namespace"]
         if bag is not None:
             from hawt_bringup.recorder_node import Recorder
 
             recorder = Recorder(recorded_topics(cfg), str(bag), context=ctx)
             nodes.append(recorder)
-        for spec in specs:
-            overrides = [Parameter(k, value=v) for k, v in spec.extra.items()] + [
-                Parameter("expected_subscribers", value=expected)
-            ]
-            nodes.append(
-                _factory(spec.factory)(
-                    cfg, context=ctx, namespace=ns, parameter_overrides=overrides
-                )
-            )
-        plant = PlantNode(
-            cfg,
-            context=ctx,
-            namespace=ns,
-            parameter_overrides=[
-                Parameter("expected_subscribers", value=expected),
-                Parameter("sync_topics", value=sync_names(cfg) or [""]),
-            ],
-        )
-        nodes.append(plant)
+        plant = _add_graph_nodes(cfg, specs, expected, ctx, nodes)
         for n in nodes:
             executor.add_node(n)
-        while not flag and not plant.done:
-            executor.spin_once(timeout_sec=0.1)
-            if time.monotonic() - t0 > timeout_s:
-                raise LaunchError(
-                    f"graph did not finish within {timeout_s:.0f} s (plant at step {plant.k})"
-                )
+        _spin_until_done(executor, plant, flag, t0, timeout_s)
         drain(executor)
         wait_acked(nodes)
         drain(executor)
@@ -273,16 +313,94 @@ def _stop(procs: dict[str, subprocess.Popen], names: list[str], timeout: float =
             p.wait()
 
 
-def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResult:
+def _spawn_graph(
+    cfg: dict[str, Any],
+    specs: list[NodeSpec],
+    bag: Path | None,
+    expected: list[str],
+    files: tuple[str, str],
+    quiet: bool,
+    procs: dict[str, subprocess.Popen],
+) -> None:
+    """Start the recorder, the nodes of ``specs`` and the plant last, each in its own process,
+    into ``procs``; ``files``: the scenario file they read and the plant's stats file."""
     from hawt_common.scenario_node import ros_args
 
+    scenario, stats_file = files
     ns = cfg["namespace"]
+    if bag is not None:
+        topic_args = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
+        procs["recorder"] = _spawn(
+            "hawt_bringup.recorder_node", ["--bag", str(bag), "--topic", *topic_args], quiet
+        )
+    for spec in specs:
+        args = ros_args(scenario, ns, extra={**spec.extra, "expected_subscribers": expected})
+        procs[spec.name] = _spawn(spec.module, [*args, "-r", f"__node:={spec.name}"], quiet)
+    plant_params = {
+        "expected_subscribers": expected,
+        "stats_file": stats_file,
+        "sync_topics": sync_names(cfg) or [""],
+    }
+    procs["plant"] = _spawn(
+        "hawt_plant_sim.plant_node", ros_args(scenario, ns, plant_params), quiet
+    )
+
+
+def _stderr_tail(p: subprocess.Popen) -> str:
+    """The last 2000 characters of a process's captured stderr ('' when not captured)."""
+    return p.stderr.read().decode(errors="replace")[-2000:] if p.stderr else ""
+
+
+def _wait_plant(
+    procs: dict[str, subprocess.Popen], flag: dict[str, bool], t0: float, timeout_s: float
+) -> bool:
+    """Wait for the plant process to finish; on a stop request (``flag``) interrupt it and
+    return True. LaunchError if another node exits first, the plant fails, or on timeout."""
+    interrupted = False
+    while procs["plant"].poll() is None:
+        if flag["stop"]:
+            interrupted = True
+            procs["plant"].send_signal(signal.SIGINT)
+            procs["plant"].wait(timeout=15)
+            break
+        for name, p in procs.items():
+            if name != "plant" and p.poll() is not None:
+                raise LaunchError(
+                    f"node {name!r} exited early with code {p.returncode}: {_stderr_tail(p)}"
+                )
+        if time.monotonic() - t0 > timeout_s:
+            raise LaunchError(f"graph did not finish within {timeout_s:.0f} s")
+        time.sleep(0.05)
+    if procs["plant"].returncode not in (0, None):
+        err = _stderr_tail(procs["plant"])
+        raise LaunchError(f"plant exited with code {procs['plant'].returncode}: {err}")
+    return interrupted
+
+
+def _stop_graph(procs: dict[str, subprocess.Popen], specs: list[NodeSpec]) -> None:
+    """Stop the processes in data-flow order: plant and loop nodes, estimators, recorder."""
+    by_stage: dict[int, list[str]] = {1: ["plant"], 2: [], 3: ["recorder"]}
+    for spec in specs:
+        by_stage[1 if spec.stage == 1 else 2].append(spec.name)
+    for stage in (1, 2, 3):
+        _stop(procs, by_stage[stage])
+
+
+def _launch_processes(
+    cfg: dict[str, Any],
+    specs: list[NodeSpec],
+    bag: Path | None,
+    expected: list[str],
+    timeout_s: float,
+    quiet: bool,
+) -> LaunchResult:
+    """Run every node (and the recorder) in its own process; Ctrl-C/SIGTERM stop the graph."""
     procs: dict[str, subprocess.Popen] = {}
     interrupted = False
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     flag = {"stop": False}
 
-    def handler(signum, _frame):
+    def handler(signum: int, _frame: FrameType | None) -> None:
         flag["stop"] = True
 
     for s in previous:
@@ -290,54 +408,12 @@ def _launch_processes(cfg, specs, bag, expected, timeout_s, quiet) -> LaunchResu
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="hawt-launch-") as tmp:
         scenario = write_scenario(cfg, tmp)
+        stats_file = os.path.join(tmp, "plant_stats.json")
         try:
-            if bag is not None:
-                topic_args = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
-                procs["recorder"] = _spawn(
-                    "hawt_bringup.recorder_node", ["--bag", str(bag), "--topic", *topic_args], quiet
-                )
-            for spec in specs:
-                args = ros_args(
-                    scenario, ns, extra={**spec.extra, "expected_subscribers": expected}
-                )
-                procs[spec.name] = _spawn(spec.module, [*args, "-r", f"__node:={spec.name}"], quiet)
-            stats_file = os.path.join(tmp, "plant_stats.json")
-            plant_params = {
-                "expected_subscribers": expected,
-                "stats_file": stats_file,
-                "sync_topics": sync_names(cfg) or [""],
-            }
-            procs["plant"] = _spawn(
-                "hawt_plant_sim.plant_node", ros_args(scenario, ns, plant_params), quiet
-            )
-            while procs["plant"].poll() is None:
-                if flag["stop"]:
-                    interrupted = True
-                    procs["plant"].send_signal(signal.SIGINT)
-                    procs["plant"].wait(timeout=15)
-                    break
-                for name, p in procs.items():
-                    if name != "plant" and p.poll() is not None:
-                        err = p.stderr.read().decode(errors="replace")[-2000:] if p.stderr else ""
-                        raise LaunchError(
-                            f"node {name!r} exited early with code {p.returncode}: {err}"
-                        )
-                if time.monotonic() - t0 > timeout_s:
-                    raise LaunchError(f"graph did not finish within {timeout_s:.0f} s")
-                time.sleep(0.05)
-            if procs["plant"].returncode not in (0, None):
-                err = (
-                    procs["plant"].stderr.read().decode(errors="replace")[-2000:]
-                    if procs["plant"].stderr
-                    else ""
-                )
-                raise LaunchError(f"plant exited with code {procs['plant'].returncode}: {err}")
+            _spawn_graph(cfg, specs, bag, expected, (scenario, stats_file), quiet, procs)
+            interrupted = _wait_plant(procs, flag, t0, timeout_s)
         finally:
-            by_stage: dict[int, list[str]] = {1: ["plant"], 2: [], 3: ["recorder"]}
-            for spec in specs:
-                by_stage[1 if spec.stage == 1 else 2].append(spec.name)
-            for stage in (1, 2, 3):
-                _stop(procs, by_stage[stage])
+            _stop_graph(procs, specs)
             for s, h in previous.items():
                 signal.signal(s, h)
         stats = {"steps": -1, "loop_wall_s": 0.0, "missed": 0}

@@ -10,10 +10,14 @@ import argparse
 import datetime as _dt
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hawt_common.config import ConfigError, load_scenario
+
+if TYPE_CHECKING:
+    import numpy as np
 
 REPO = Path(__file__).resolve().parents[3]
 DEFAULT_SCENARIO = REPO / "ros2_ws" / "config" / "default.yaml"
@@ -42,12 +46,14 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
 
 
 def scenario_from_args(args: argparse.Namespace, extra: list[str] | None = None) -> dict[str, Any]:
+    """The validated scenario of the command line (file, --set, --seed) plus ``extra`` overrides."""
     path = args.scenario or (DEFAULT_SCENARIO if DEFAULT_SCENARIO.exists() else None)
     return load_scenario(path, [*args.overrides, *(extra or [])], args.seed)
 
 
 # -- hawt model ------------------------------------------------------------------------------
 def model_report(delay: float, cfg: dict[str, Any]) -> dict[str, Any]:
+    """G0 (continuous and discrete) for pitch delay ``delay`` [s]: matrices, modes, signals."""
     from hawt_common.config import turbine_parameters
     from hawt_plant_sim.model import build_pieces, modes, series_with_delay
 
@@ -55,7 +61,7 @@ def model_report(delay: float, cfg: dict[str, Any]) -> dict[str, Any]:
     cont = series_with_delay(pieces.plant_c, pieces.delay_c)
     disc = pieces.series_d
 
-    def rows(M):
+    def rows(M: np.ndarray) -> list[list[float]]:
         return [[float(v) for v in r] for r in M]
 
     ms = modes(cont.A)
@@ -81,6 +87,7 @@ def model_report(delay: float, cfg: dict[str, Any]) -> dict[str, Any]:
 
 
 def cmd_model(args: argparse.Namespace) -> int:
+    """``hawt model``: print the linear model (or its JSON report)."""
     cfg = scenario_from_args(args)
     delay = args.delay if args.delay is not None else cfg["actuator"]["delay"]
     rep = model_report(delay, cfg)
@@ -102,6 +109,7 @@ def cmd_model(args: argparse.Namespace) -> int:
 
 # -- hawt simulate ---------------------------------------------------------------------------
 def cmd_simulate(args: argparse.Namespace) -> int:
+    """``hawt simulate``: run the closed loop offline and save the signals to an .npz file."""
     from hawt_controller.closed_loop import simulate
 
     cfg = scenario_from_args(args, [f"duration={args.duration}"] if args.duration else None)
@@ -109,7 +117,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     run.save(args.out)
     om = run["rotor_speed"]
     print(
-        f"simulated {len(om)} steps -> {args.out}; rotor speed {om.min():.4f} .. {om.max():.4f} rad/s"
+        f"simulated {len(om)} steps -> {args.out}; "
+        f"rotor speed {om.min():.4f} .. {om.max():.4f} rad/s"
     )
     return 0
 
@@ -127,6 +136,7 @@ def _launch_cfg(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
+    """``hawt launch``: run the node graph, print its summary (exit 130 when interrupted)."""
     from hawt_bringup.launch import launch
     from hawt_bringup.summary import print_summary
 
@@ -137,6 +147,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    """``hawt demo``: launch and record to bags/<timestamp>/."""
     args.record = str(REPO / "bags" / _dt.datetime.now().strftime("%Y%m%d-%H%M%S"))
     return cmd_launch(args)
 
@@ -163,6 +174,7 @@ def _launch_args(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``hawt`` argument parser with its own and the plugins' sub-commands."""
     parser = argparse.ArgumentParser(
         prog="hawt", description="HAWT fault monitoring: simulation, recording, replay, estimation."
     )
@@ -190,7 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _plugins():
+def _plugins() -> list[Callable[[argparse._SubParsersAction], None]]:
     """Sub-commands contributed by other modules (replay, play, bench, experiment, ...)."""
     import importlib
 
@@ -205,6 +217,7 @@ def _plugins():
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Console script ``hawt``: run a sub-command; user errors exit 2 with one line."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -13,6 +13,7 @@ RESULTS = Path(__file__).resolve().parents[3] / "bench" / "results"
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
+    """``hawt replay``: run an estimator on a bag and report throughput and input problems."""
     from hawt_analysis.replay import replay
 
     from hawt_bringup.cli import scenario_from_args
@@ -20,7 +21,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     cfg = scenario_from_args(args)
     st = replay(args.bag, args.estimator, cfg, args.out, args.namespace)
     print(
-        f"replayed {st.samples} samples ({st.input_messages} messages) through {args.estimator} in {st.wall_s:.2f} s"
+        f"replayed {st.samples} samples ({st.input_messages} messages) through {args.estimator}"
+        f" in {st.wall_s:.2f} s"
         f" ({st.samples_per_s:.0f} samples/s) -> {st.out}"
     )
     bad = {
@@ -32,6 +34,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def machine() -> dict[str, Any]:
+    """The machine a benchmark ran on: Python version, architecture, CPUs, date."""
     import os
 
     return {
@@ -43,6 +46,7 @@ def machine() -> dict[str, Any]:
 
 
 def write_results(name: str, data: dict[str, Any]) -> Path:
+    """Write bench/results/<name>.json (with the machine), print it and return its path."""
     RESULTS.mkdir(parents=True, exist_ok=True)
     path = RESULTS / f"{name}.json"
     path.write_text(json.dumps({"machine": machine(), **data}, indent=2) + "\n")
@@ -52,6 +56,7 @@ def write_results(name: str, data: dict[str, Any]) -> Path:
 
 
 def bench_sim(duration: float = 300.0) -> dict[str, Any]:
+    """Closed-loop steps/s offline and as a ROS graph (processes, in-process; with recording)."""
     import tempfile
 
     from hawt_common.config import load_scenario
@@ -79,7 +84,8 @@ def bench_sim(duration: float = 300.0) -> dict[str, Any]:
             out[f"recorder_{mode}_messages_per_s"] = n / res.loop_wall_s
     out["target_ros_steps_per_s"] = 500
     out["note"] = (
-        "ROS steps/s over the stepping loop (start-up and shutdown excluded: see *_launch_overhead_s)"
+        "ROS steps/s over the stepping loop "
+        "(start-up and shutdown excluded: see *_launch_overhead_s)"
     )
     return out
 
@@ -107,6 +113,7 @@ def bench_replay(kind: str, duration: float = 3600.0) -> dict[str, Any]:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    """``hawt bench``: run the chosen benchmarks, write their results and the report."""
     which = ["sim", "kf", "imm", "bag", "live"] if args.what == "all" else [args.what]
     for w in which:
         if w == "bag":
@@ -153,6 +160,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``replay``, ``play`` and ``bench`` sub-commands to ``hawt``."""
     p = sub.add_parser(
         "replay",
         help="run an estimator on a recorded bag (no DDS) and write its outputs to a new bag",

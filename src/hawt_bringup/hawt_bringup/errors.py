@@ -4,6 +4,7 @@ from __future__ import annotations
 
 
 def user_errors() -> tuple[type[Exception], ...]:
+    """The exception classes whose message the CLI prints as a one-line error (installed ones)."""
     from hawt_common.config import ConfigError
     from hawt_plant_sim.model import ModelError
     from hawt_plant_sim.wind import WindError

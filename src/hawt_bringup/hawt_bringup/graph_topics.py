@@ -10,6 +10,7 @@ from hawt_fdi_kf.topics import KF_TOPICS
 
 
 def output_topics(cfg: dict[str, Any]) -> list[Topic]:
+    """Every output topic of the estimators the scenario enables."""
     est = cfg["estimators"]
     out: list[Topic] = []
     if est["kf"]["enabled"]:
@@ -21,7 +22,8 @@ def output_topics(cfg: dict[str, Any]) -> list[Topic]:
 
 
 def sync_topics(cfg: dict[str, Any]) -> list[Topic]:
-    """The last headerless output each enabled estimator publishes per sample (the plant waits for it)."""
+    """The last headerless output each enabled estimator publishes per sample (the plant waits
+    for it)."""
     from hawt_fdi_kf.topics import KF_INNOVATION
 
     est = cfg["estimators"]

@@ -8,11 +8,14 @@ from hawt_bringup.launch import LaunchResult
 
 
 def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
+    """Print the scenario, the loop's steps and speed and, when recorded, the bag's contents."""
     print(
-        f"scenario {cfg['name']!r}, namespace {cfg['namespace']}, pacing {cfg['pacing']}, seed {cfg['seed']}"
+        f"scenario {cfg['name']!r}, namespace {cfg['namespace']}, pacing {cfg['pacing']}, "
+        f"seed {cfg['seed']}"
     )
     print(
-        f"steps: {res.steps} ({res.missed} missed) in {res.wall_s:.1f} s wall; loop {res.loop_steps_per_s:.0f} steps/s"
+        f"steps: {res.steps} ({res.missed} missed) in {res.wall_s:.1f} s wall; "
+        f"loop {res.loop_steps_per_s:.0f} steps/s"
         f" (start-up and shutdown excluded){' (interrupted)' if res.interrupted else ''}"
     )
     if res.bag is None:
@@ -27,7 +30,8 @@ def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
         lo, hi = s["rotor_speed"]
         bar = cfg["turbine"]["Omega_r"]
         print(
-            f"rotor speed: {lo:.4f} .. {hi:.4f} rad/s ({(lo / bar - 1) * 100:+.1f} % .. {(hi / bar - 1) * 100:+.1f} % of {bar})"
+            f"rotor speed: {lo:.4f} .. {hi:.4f} rad/s "
+            f"({(lo / bar - 1) * 100:+.1f} % .. {(hi / bar - 1) * 100:+.1f} % of {bar})"
         )
     for line in s.get("alarms", []):
         print(line)

@@ -9,7 +9,7 @@ supervised launcher of this project; this file is for sites that use ``ros2 laun
 
 from __future__ import annotations
 
-from launch import LaunchDescription
+from launch import LaunchContext, LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
@@ -24,7 +24,7 @@ EXECUTABLES = {
 }
 
 
-def _nodes(context, *args, **kwargs) -> list:  # noqa: ANN002, ANN003 - launch's signature
+def _nodes(context: LaunchContext, *args, **kwargs) -> list[Node]:  # noqa: ANN002, ANN003 - launch's signature
     import tempfile
 
     from hawt_common.config import load_scenario

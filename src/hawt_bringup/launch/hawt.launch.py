@@ -9,10 +9,15 @@ supervised launcher of this project; this file is for sites that use ``ros2 laun
 
 from __future__ import annotations
 
-from launch import LaunchContext, LaunchDescription
+from typing import TYPE_CHECKING
+
+from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+if TYPE_CHECKING:
+    from launch import LaunchContext
 
 # package and executable of each node module the launcher starts
 EXECUTABLES = {

@@ -9,10 +9,15 @@ supervised launcher of this project; this file is for sites that use ``ros2 laun
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+if TYPE_CHECKING:
+    from launch import LaunchContext
 
 # package and executable of each node module the launcher starts
 EXECUTABLES = {
@@ -24,7 +29,7 @@ EXECUTABLES = {
 }
 
 
-def _nodes(context, *args, **kwargs) -> list:  # noqa: ANN002, ANN003 - launch's signature
+def _nodes(context: LaunchContext, *args, **kwargs) -> list[Node]:  # noqa: ANN002, ANN003 - launch's signature
     import tempfile
 
     from hawt_common.config import load_scenario

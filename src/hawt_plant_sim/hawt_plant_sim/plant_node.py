@@ -121,7 +121,7 @@ class PlantNode(ScenarioNode):
                 f"applied pitch of step {self.awaiting} missing: holding {self.last_pitch:.5f} rad"
             )
             self.complete(self.last_pitch)
-            self.publish_diagnostics(force=True)
+            self.publish_diagnostics()
         if self.awaiting is None and self.sync_wait_since is None and not self.done:
             if self.realtime:
                 self.publish_step()  # the 10 Hz tick paces the loop
@@ -190,7 +190,7 @@ class PlantNode(ScenarioNode):
         if self.k >= self.core.n_steps:
             self.done = True
             self.t_done = time.monotonic()
-            self.publish_diagnostics(force=True)
+            self.publish_diagnostics()
             if self.stats_file:
                 with open(self.stats_file, "w") as fh:
                     json.dump(self.loop_stats(), fh)
@@ -204,7 +204,7 @@ class PlantNode(ScenarioNode):
             "loop_wall_s": self.t_done - self.t_first_step,
         }
 
-    def publish_diagnostics(self, force: bool = False) -> None:
+    def publish_diagnostics(self) -> None:
         """Publish the loop's health on /diagnostics (WARN once a step was missed)."""
         level = 0 if self.missed == 0 else 1
         msg = f"{self.k} steps, {self.missed} missed" + (", done" if self.done else "")

@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PACKAGES := src/hawt_common src/hawt_bag src/hawt_plant_sim src/hawt_controller src/hawt_fdi_common src/hawt_fdi_kf src/hawt_fdi_imm src/hawt_analysis src/hawt_bringup
 
-.PHONY: install demo test check lint bench clean
+.PHONY: install demo test check fuzz lint bench clean
 
 $(STAMP): requirements.txt constraints.txt $(wildcard src/*/setup.py src/*/setup.cfg)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,9 @@ test: $(STAMP)
 check: $(STAMP)
 	$(BIN)/ruff check src test
 	$(BIN)/python -m pytest -q -m "not slow" test
+
+fuzz: $(STAMP)
+	HYPOTHESIS_PROFILE=fuzz $(BIN)/python -m pytest -q -m fuzz --hypothesis-show-statistics test
 
 lint: $(STAMP)
 	$(BIN)/ruff check src test

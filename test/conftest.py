@@ -10,6 +10,15 @@ os.environ.setdefault("RCUTILS_LOGGING_SEVERITY", "ERROR")
 
 
 import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
+
+# fuzz tests (@pytest.mark.fuzz) run a few examples in `make test` and many in `make fuzz`
+# (HYPOTHESIS_PROFILE=fuzz); `make fuzz` reports how many cases ran
+settings.register_profile("ci", max_examples=25, deadline=None, derandomize=True)
+settings.register_profile(
+    "fuzz", max_examples=2500, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 @pytest.fixture

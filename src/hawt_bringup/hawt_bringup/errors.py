@@ -10,8 +10,9 @@ def user_errors() -> tuple[type[Exception], ...]:
     from hawt_plant_sim.wind import WindError
 
     from hawt_bringup.launch import LaunchError
+    from hawt_bringup.preflight import PreflightError
 
-    out: list[type[Exception]] = [ConfigError, ModelError, WindError, LaunchError]
+    out: list[type[Exception]] = [ConfigError, ModelError, WindError, LaunchError, PreflightError]
     try:
         from hawt_bag.bag import BagError
 

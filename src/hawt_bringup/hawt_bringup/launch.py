@@ -180,6 +180,9 @@ def launch(
     quiet: bool = True,
 ) -> LaunchResult:
     """Run the graph for the scenario ``cfg`` (validated) and return when it is done."""
+    from hawt_bringup.preflight import preflight
+
+    preflight(cfg)  # before anything is created
     specs = graph_specs(cfg)
     bag = Path(record) if record is not None else None
     if bag is not None and bag.exists():

@@ -9,15 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hawt_bag.bag import (
+from hawt_bag import (
     BagError,
     BagReader,
     BagWarning,
     BagWriter,
-    _typestore,
     offered_qos_profiles,
     offered_qos_yaml,
 )
+from hawt_bag.definitions import typestore as _typestore
 
 from hawt_bag import cdr
 
@@ -525,7 +525,7 @@ def test_bench_small():
 
 
 def test_known_message_definitions_equal_the_typestore():
-    from hawt_bag.bag import _KNOWN_DEFINITIONS
+    from hawt_bag.definitions import KNOWN_DEFINITIONS as _KNOWN_DEFINITIONS
 
     store = _typestore()
     for msgtype, (text, rihs) in _KNOWN_DEFINITIONS.items():

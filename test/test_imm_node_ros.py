@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hawt_bag.bag import BagReader
+from hawt_bag import BagReader
 from hawt_common.config import load_scenario
 from hawt_fdi_common.pairing import Pairer
 from hawt_fdi_imm.estimator import IMMEstimator

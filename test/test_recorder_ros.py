@@ -12,7 +12,7 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 rclpy = pytest.importorskip("rclpy")
 
-from hawt_bag.bag import BagReader  # noqa: E402
+from hawt_bag import BagReader  # noqa: E402
 from hawt_bringup.recorder_node import Recorder, import_message  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -146,7 +146,7 @@ def test_player_into_recorder(ros_context, tmp_path):
     """play() (rate 0, namespace remap, latched QoS kept) into a Recorder: every message arrives."""
     import threading
 
-    from hawt_bag.bag import BagWriter
+    from hawt_bag import BagWriter
     from hawt_bringup.player import play
 
     ctx, executor, nodes = ros_context

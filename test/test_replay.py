@@ -17,7 +17,7 @@ from hawt_analysis.replay import (
     encode_alarm,
     replay,
 )
-from hawt_bag.bag import BagReader, BagWriter
+from hawt_bag import BagReader, BagWriter
 from hawt_bag.cdr import (
     decode_imu_linear_acceleration,
     decode_joint_state,

@@ -6,7 +6,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from hawt_bag.bag import BagReader, _typestore
+from hawt_bag import BagReader
+from hawt_bag.definitions import typestore
 from hawt_bag.cdr import decode_float64, decode_imu_linear_acceleration, decode_joint_state
 
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR"}
@@ -14,7 +15,7 @@ LEVELS = {0: "OK", 1: "WARN", 2: "ERROR"}
 
 def decode_diagnostic_level(data: bytes) -> tuple[int, dict[str, str]]:
     """Level and key-values of the first status of a DiagnosticArray (rosbags deserializer)."""
-    msg = _typestore().deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray")
+    msg = typestore().deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray")
     if not msg.status:
         return 0, {}
     st = msg.status[0]

@@ -8,7 +8,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from hawt_bag.bag import BagReader, BagWriter
+from hawt_bag import BagReader, BagWriter
 
 from hawt_bag import cdr
 
@@ -21,7 +21,7 @@ def _rate(n: int, t0: float) -> float:
 
 def _bench_mcap_library(path: Path, topics, payloads, compression: str | None) -> dict[str, float]:
     """The same messages through the ``mcap`` library's own writer and reader (the alternative)."""
-    from hawt_bag.bag import message_definition
+    from hawt_bag import message_definition
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
 
@@ -98,9 +98,9 @@ def bench_bag(n: int = 20000, compression: str | None = "zstd") -> dict:
     out["cdr_decode_joint_state_per_s"] = _rate(m, t0)
     try:
         import numpy as np
-        from hawt_bag.bag import _typestore
+        from hawt_bag.definitions import typestore
 
-        store = _typestore()
+        store = typestore()
         T = store.types
         msg = T[JS](
             header=T["std_msgs/msg/Header"](

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from hawt_bag.bag import BagError, BagReader, BagWriter
+from hawt_bag import BagError, BagReader, BagWriter
 from hawt_bag.cdr import (
     CDR_LE,
     CdrError,

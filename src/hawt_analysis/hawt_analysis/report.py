@@ -534,7 +534,7 @@ def write_campaign_report(doc: dict[str, Any], traces: dict[Any, Any], out: Path
 
 # -- bag report --------------------------------------------------------------------------------
 def _bag_series(bag: Path) -> dict[str, Any]:
-    from hawt_bag.bag import BagReader
+    from hawt_bag import BagReader
     from hawt_bag.cdr import decode_float64_multi_array
 
     from hawt_analysis.bag_summary import decode_diagnostic_level, topic_series

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from hawt_bag.bag import BagWriter
+from hawt_bag import BagWriter
 from hawt_bag.cdr import encode_clock, encode_float64, encode_imu, encode_joint_state
 from hawt_controller.closed_loop import Run
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 
-from hawt_bag.bag import BagError
+from hawt_bag.errors import CdrError
 
 __all__ = [
     "CdrError",
@@ -34,10 +34,6 @@ __all__ = [
 
 CDR_LE = b"\x00\x01\x00\x00"
 _NS = 1_000_000_000
-
-
-class CdrError(BagError, ValueError):
-    """CDR data that cannot be decoded (truncated, wrong type, wrong encapsulation)."""
 
 
 _u32 = struct.Struct("<I")

@@ -71,7 +71,7 @@ def bench_sim(duration: float = 300.0) -> dict[str, Any]:
             out[f"ros_{mode}_launch_overhead_s"] = res.wall_s - res.loop_wall_s
             bag = Path(tmp) / "bag"
             res = launch(cfg, in_process=in_process, record=bag)
-            from hawt_bag.bag import BagReader
+            from hawt_bag import BagReader
 
             with BagReader(bag) as r:
                 n = sum((r.counts() or {}).values())

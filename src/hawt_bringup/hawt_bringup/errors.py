@@ -12,7 +12,7 @@ def user_errors() -> tuple[type[Exception], ...]:
 
     out: list[type[Exception]] = [ConfigError, ModelError, WindError, LaunchError]
     try:
-        from hawt_bag.bag import BagError
+        from hawt_bag import BagError
 
         out.append(BagError)
     except ImportError:

@@ -12,7 +12,8 @@ import argparse
 import time
 from dataclasses import dataclass, field
 
-from hawt_bag.bag import BagError, BagReader, qos_profile_from_offered
+from hawt_bag import BagError, BagReader
+from hawt_common.qos import qos_profile_from_offered
 from hawt_bag.cdr import encode_clock
 
 from hawt_bringup.recorder_node import CLOCK_TOPIC, CLOCK_TYPE, import_message

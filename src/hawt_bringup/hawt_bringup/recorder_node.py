@@ -24,7 +24,7 @@ import sys
 from collections import deque
 from collections.abc import Sequence
 
-from hawt_bag.bag import BagError, BagWriter, message_definition
+from hawt_bag import BagError, BagWriter, message_definition
 from hawt_bag.cdr import CdrError, decode_clock, stamp_ns_of
 from rclpy.node import Node
 

@@ -361,3 +361,25 @@ def n_steps(cfg: dict[str, Any]) -> int:
 
 def sample_time_ns(cfg: dict[str, Any]) -> int:
     return int(round(cfg["sample_time"] * 1e9))
+
+
+# --- QoS contract ----------------------------------------------------------------------------
+# The QoS classes of the topic contract (hawt_common.topics gives each topic one), as plain data
+# in rosbag2's metadata spelling: the ONE table that hawt_common.qos turns into rclpy profiles
+# and hawt_bag writes as a bag's offered_qos_profiles. depth 0 with keep_all: unbounded.
+QOS_CLASSES: dict[str, dict[str, Any]] = {
+    "stream": {"history": "keep_all", "depth": 0, "reliability": "reliable", "durability": "volatile"},
+    "clock": {"history": "keep_all", "depth": 0, "reliability": "reliable", "durability": "volatile"},
+    "state": {
+        "history": "keep_last",
+        "depth": 1,
+        "reliability": "reliable",
+        "durability": "transient_local",
+    },
+    "diagnostics": {
+        "history": "keep_last",
+        "depth": 100,
+        "reliability": "reliable",
+        "durability": "volatile",
+    },
+}

@@ -1,34 +1,54 @@
-"""rclpy QoS profiles for the QoS classes of :mod:`hawt_common.topics`."""
+"""rclpy QoS profiles of the QoS classes of :mod:`hawt_common.topics`.
+
+The classes are the plain-data table :data:`hawt_common.config.QOS_CLASSES`; this module turns a
+class, or the ``offered_qos_profiles`` recorded in a bag, into an rclpy ``QoSProfile``.
+"""
 
 from __future__ import annotations
 
+from typing import Any
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-PROFILES = {
-    "stream": QoSProfile(
-        history=HistoryPolicy.KEEP_ALL,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    ),
-    "clock": QoSProfile(
-        history=HistoryPolicy.KEEP_ALL,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    ),
-    "state": QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=1,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    ),
-    "diagnostics": QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=100,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    ),
+from hawt_common.config import QOS_CLASSES
+
+__all__ = ["PROFILES", "profile", "qos_profile_from_offered"]
+
+# rosbag2 writes the policies by name; older bags (and rmw) by their enum value
+_HISTORY_INT = {1: "keep_last", 2: "keep_all"}
+_RELIABILITY_INT = {1: "reliable", 2: "best_effort"}
+_DURABILITY_INT = {1: "transient_local", 2: "volatile"}
+
+
+def _name(value: Any, table: dict[int, str]) -> str:
+    return table.get(value, "") if isinstance(value, int) else str(value).lower()
+
+
+def qos_profile_from_offered(profiles: list[dict[str, Any]]) -> QoSProfile:
+    """The ``QoSProfile`` of the first of ``offered_qos_profiles`` (a bag's or a QoS class's
+    entry of :data:`QOS_CLASSES`); keep-all, reliable, volatile if there is none."""
+    p = profiles[0] if profiles else {}
+    reliability = _name(p.get("reliability"), _RELIABILITY_INT)
+    durability = _name(p.get("durability"), _DURABILITY_INT)
+    kwargs = {
+        "reliability": ReliabilityPolicy.BEST_EFFORT
+        if reliability == "best_effort"
+        else ReliabilityPolicy.RELIABLE,
+        "durability": DurabilityPolicy.TRANSIENT_LOCAL
+        if durability == "transient_local"
+        else DurabilityPolicy.VOLATILE,
+    }
+    if _name(p.get("history"), _HISTORY_INT) == "keep_last":
+        depth = int(p.get("depth") or 0)
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(depth, 1), **kwargs)
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, **kwargs)
+
+
+PROFILES: dict[str, QoSProfile] = {
+    name: qos_profile_from_offered([policies]) for name, policies in QOS_CLASSES.items()
 }
 
 
 def profile(qos_class: str) -> QoSProfile:
+    """The rclpy profile of a QoS class of the topic contract."""
     return PROFILES[qos_class]

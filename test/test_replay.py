@@ -8,31 +8,17 @@ import sys
 import numpy as np
 import pytest
 from hawt_analysis.bag_summary import topic_series
-from hawt_analysis.replay import (
-    ReplayError,
-    _decode_column,
-    _FixedLayout,
-    _imu_nodding,
-    _joint_value,
-    encode_alarm,
-    replay,
-)
-from hawt_bag import BagReader, BagWriter
-from hawt_bag.cdr import (
-    decode_imu_linear_acceleration,
-    decode_joint_state,
-    encode_float64,
-    encode_imu,
-    encode_joint_state,
-)
+from hawt_analysis.replay import ReplayError, encode_alarm, estimator_kind, replay
+from hawt_bag.cdr import encode_float64, encode_imu, encode_joint_state
 from hawt_common.config import load_scenario
 from hawt_fdi_common.alarm import ERROR, OK, WARN, AlarmState
 
+from hawt_bag import BagReader, BagWriter
 from hawt_bringup.launch import launch
 
 
 def alarm_cdr(stamp: int, name: str, alarm, counters: dict[str, int]) -> bytes:
-    """The live node's alarm DiagnosticArray, serialized by rclpy (the reference of encode_alarm)."""
+    """The live node's alarm DiagnosticArray, serialized by rclpy (encode_alarm's reference)."""
     from hawt_fdi_common.estimator_node import alarm_message
     from rclpy.serialization import serialize_message
 
@@ -92,7 +78,7 @@ def test_imm_replay_equals_live_to_the_last_bit(live_bag, tmp_path, kind):
     the live node's, byte for byte, at the same log times."""
     cfg, bag = live_bag
     assert cfg["estimators"][f"imm_{kind}"]["enabled"]
-    st = replay(bag, f"imm-{kind}", cfg, tmp_path / "out")
+    st = replay(bag, f"imm_{kind}", cfg, tmp_path / "out")
     assert st.samples == 400
     with BagReader(bag) as live, BagReader(tmp_path / "out") as rep:
         for topic in (
@@ -115,7 +101,8 @@ def _same_diagnostics(a: bytes, b: bytes) -> bool:
 
 
 def test_alarm_encoder_equals_rclpy():
-    """Same length and fields as rclpy's serialization (whose padding bytes are uninitialized; ours are 0)."""
+    """Same length and fields as rclpy's serialization (whose padding bytes are uninitialized;
+    ours are 0)."""
     states = [
         AlarmState(),
         AlarmState(WARN, "pitch_gain", 0.7123456, 12.3, "CUSUM 3.21 > 2.00", "cusum"),
@@ -130,33 +117,6 @@ def test_alarm_encoder_equals_rclpy():
                 ours = encode_alarm(stamp, name, st, c)
                 assert _same_diagnostics(ours, alarm_cdr(stamp, name, st, c))
                 assert ours == encode_alarm(stamp, name, st, c)  # deterministic
-
-
-def test_fixed_layout_readers_equal_generic_decoders():
-    msgs = [encode_joint_state(10 * k, "", ["rotor"], velocity=[0.1 * k]) for k in range(5)]
-    msgs += [encode_joint_state(100, "f", ["a", "rotor"], [1.0, 2.0], [3.0, 4.0])]  # layout change
-    msgs += [encode_joint_state(110, "f", ["a", "rotor"], [1.5, 2.5], [3.5, 4.5])]
-    msgs += [encode_joint_state(120, "", ["pitch"], velocity=[1.0])]  # joint absent: NaN
-    msgs += [encode_joint_state(130 + k, "", ["rotor"], [9.0], [0.5 * k]) for k in range(3)]
-    for field in (0, 1):
-        cache = _FixedLayout(True)
-        for data in msgs:
-            stamp, names, pos, vel, _e = decode_joint_state(data)
-            arr = (pos, vel)[field]
-            ref = (
-                arr[names.index("rotor")]
-                if "rotor" in names and len(arr) > names.index("rotor")
-                else float("nan")
-            )
-            got = _joint_value(data, "rotor", field, cache)
-            assert got[0] == stamp and (got[1] == ref or (np.isnan(ref) and np.isnan(got[1])))
-    cache = _FixedLayout(False)
-    imus = [encode_imu(5 * k, "tower", [0.01 * k, 0.2, 0.3], [0.1] * 9) for k in range(4)] + [
-        encode_imu(99, "tower_long", [1.5, 0, 0])
-    ]
-    for data in imus:
-        stamp, acc = decode_imu_linear_acceleration(data)
-        assert _imu_nodding(data, cache) == (stamp, acc[0])
 
 
 def test_missing_topic_and_wrong_type(tmp_path):
@@ -192,33 +152,6 @@ def test_cli_on_corrupt_bag_exits_2_without_traceback(tmp_path):
     assert "Traceback" not in r.stderr and "hawt replay:" in r.stderr
 
 
-def test_column_decoder_equals_per_message_decoding():
-    """The numpy reading of a chunk's messages gives the per-message numbers, also across layout
-    changes, absent joints and a bad message (reported at its position)."""
-    msgs = [encode_joint_state(10 * k, "", ["rotor"], velocity=[0.1 * k]) for k in range(6)]
-    msgs += [encode_joint_state(100, "f", ["a", "rotor"], [1.0, 2.0], [3.0, 4.0])]
-    msgs += [encode_joint_state(120, "", ["pitch"], velocity=[1.0])]
-    msgs += [encode_joint_state(130 + k, "", ["rotor"], velocity=[0.5 * k]) for k in range(3)]
-    msgs += [encode_joint_state(140, "", ["rotor"], [7.0], [8.0])]  # same length as none before
-    ref = [_joint_value(d, "rotor", 1, _FixedLayout(True)) for d in msgs]
-    cache = _FixedLayout(True)
-    for lo, hi in ((0, 3), (3, len(msgs)), (0, len(msgs))):
-        batch, want = msgs[lo:hi], ref[lo:hi]
-        st, va, k, exc = _decode_column(batch, lambda d: _joint_value(d, "rotor", 1, cache), cache)
-        assert exc is None and k == len(batch)
-        assert st.tolist() == [w[0] for w in want]
-        np.testing.assert_array_equal(va, [w[1] for w in want])
-    imus = [encode_imu(5 * k, "tower", [0.01 * k, 0.2, 0.3], [0.1] * 9) for k in range(4)]
-    cache = _FixedLayout(False)
-    st, va, k, exc = _decode_column(
-        imus + [b"\x00\x01\x00\x00bad"] + imus, lambda d: _imu_nodding(d, cache), cache
-    )
-    assert k == 4 and exc is not None
-    assert st[:4].tolist() == [5 * j for j in range(4)] and va[:4].tolist() == [
-        0.01 * j for j in range(4)
-    ]
-
-
 def test_bad_message_is_reported_by_number(tmp_path):
     cfg = load_scenario(None)
     with BagWriter(tmp_path / "b") as w:
@@ -247,6 +180,15 @@ def test_bad_message_is_reported_by_number(tmp_path):
             )
     with pytest.raises(
         ReplayError,
-        match=r"topic '/wt01/measurements/rotor_speed': message 10 is not a valid sensor_msgs/msg/JointState",
+        match=r"topic '/wt01/measurements/rotor_speed': message 10 is not a valid "
+        r"sensor_msgs/msg/JointState",
     ):
         replay(tmp_path / "b", "kf", cfg, tmp_path / "o")
+
+
+def test_estimator_kinds_one_spelling_old_one_deprecated():
+    assert estimator_kind("imm_gain") == "imm_gain"
+    with pytest.warns(DeprecationWarning, match="use 'imm_delay'"):
+        assert estimator_kind("imm-delay") == "imm_delay"
+    with pytest.raises(ReplayError, match="expected one of"):
+        estimator_kind("imm")

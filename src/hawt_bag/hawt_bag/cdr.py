@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
+from functools import lru_cache
+from itertools import chain
 
 from hawt_bag.errors import CdrError
 
@@ -24,7 +26,10 @@ __all__ = [
     "decode_float64_multi_array",
     "decode_imu",
     "decode_joint_state",
+    "imu_doubles_offset",
+    "joint_state_spans",
     "encode_clock",
+    "encode_diagnostic_array",
     "encode_float64",
     "encode_float64_multi_array",
     "encode_imu",
@@ -93,91 +98,6 @@ class _Enc:
         for s in items:
             self.string(s)
 
-    def doubles(self, values: Sequence[float]) -> None:
-        self.u32(len(values))
-        if len(values):
-            self.align(8)
-            self.buf += struct.pack(f"<{len(values)}d", *values)
-
-    def fixed_doubles(self, values: Sequence[float]) -> None:
-        self.align(8)
-        self.buf += struct.pack(f"<{len(values)}d", *values)
-
-
-class _Dec:
-    __slots__ = ("data", "pos", "what")
-
-    def __init__(self, data: bytes, what: str, minimum: int) -> None:
-        _check_header(data, what, minimum)
-        self.data = data
-        self.pos = 4
-        self.what = what
-
-    def need(self, n: int) -> None:
-        if self.pos + n > len(self.data):
-            raise CdrError(
-                f"truncated {self.what}: expected {n} more bytes at offset {self.pos}, found {max(0, len(self.data) - self.pos)}"
-            )
-
-    def align(self, n: int) -> None:
-        self.pos += -(self.pos - 4) % n
-
-    def u32(self) -> int:
-        self.align(4)
-        self.need(4)
-        (v,) = _u32.unpack_from(self.data, self.pos)
-        self.pos += 4
-        return v
-
-    def stamp(self) -> int:
-        self.align(4)
-        self.need(8)
-        sec, nsec = _stamp.unpack_from(self.data, self.pos)
-        self.pos += 8
-        return sec * _NS + nsec
-
-    def string(self) -> str:
-        n = self.u32()
-        if n == 0:
-            raise CdrError(
-                f"{self.what}: string length 0 at offset {self.pos - 4} (expected >= 1 including the NUL)"
-            )
-        self.need(n)
-        raw = self.data[self.pos : self.pos + n - 1]
-        self.pos += n
-        try:
-            return raw.decode()
-        except UnicodeDecodeError as exc:
-            raise CdrError(
-                f"{self.what}: string at offset {self.pos - n} is not UTF-8 ({exc.reason})"
-            ) from None
-
-    def strings(self) -> list[str]:
-        n = self.u32()
-        self.need(4 * n)  # each string takes at least 4 bytes: cheap sanity check on the count
-        return [self.string() for _ in range(n)]
-
-    def doubles(self) -> tuple[float, ...]:
-        n = self.u32()
-        if not n:
-            return ()
-        self.align(8)
-        self.need(8 * n)
-        v = struct.unpack_from(f"<{n}d", self.data, self.pos)
-        self.pos += 8 * n
-        return v
-
-    def fixed_doubles(self, n: int) -> tuple[float, ...]:
-        self.align(8)
-        self.need(8 * n)
-        v = (
-            _37d.unpack_from(self.data, self.pos)
-            if n == 37
-            else struct.unpack_from(f"<{n}d", self.data, self.pos)
-        )
-        self.pos += 8 * n
-        return v
-
 
 # --- Header stamps ---------------------------------------------------------------------------
 
@@ -195,10 +115,12 @@ def stamp_ns_of(data: bytes) -> int:
 
 
 def encode_clock(stamp_ns: int) -> bytes:
+    """rosgraph_msgs/msg/Clock."""
     return _clock.pack(CDR_LE, *_split(stamp_ns))
 
 
 def decode_clock(data: bytes) -> int:
+    """-> stamp_ns of a rosgraph_msgs/msg/Clock."""
     _check_header(data, "rosgraph_msgs/msg/Clock", 12)
     _, sec, nsec = _clock.unpack_from(data, 0)
     return sec * _NS + nsec
@@ -208,10 +130,12 @@ def decode_clock(data: bytes) -> int:
 
 
 def encode_float64(value: float) -> bytes:
+    """std_msgs/msg/Float64."""
     return _float64_msg.pack(CDR_LE, value)
 
 
 def decode_float64(data: bytes) -> float:
+    """-> data of a std_msgs/msg/Float64."""
     _check_header(data, "std_msgs/msg/Float64", 12)
     return _float64_msg.unpack_from(data, 0)[1]
 
@@ -272,6 +196,7 @@ def encode_joint_state(
     velocity: Sequence[float] = (),
     effort: Sequence[float] = (),
 ) -> bytes:
+    """sensor_msgs/msg/JointState (empty sequences for the fields not given)."""
     lay = _js_layout(frame_id, tuple(names), len(position), len(velocity), len(effort))
     c = lay.consts
     sec, nsec = divmod(int(stamp_ns), _NS)
@@ -290,19 +215,28 @@ def _trunc(what: str, need: int, have: int) -> CdrError:
     return CdrError(f"truncated {what}: expected at least {need} bytes, found {have}")
 
 
-def _read_doubles(data: bytes, pos: int, what: str) -> tuple[tuple[float, ...], int]:
+def _doubles_span(data: bytes, pos: int, what: str) -> tuple[int, int]:
+    """(start, count) of the float64 sequence whose length field is at ``pos`` (before
+    alignment); its doubles end at ``start + 8 * count``."""
     pos += -pos % 4
     if pos + 4 > len(data):
         raise _trunc(what, pos + 4, len(data))
     (n,) = _u32.unpack_from(data, pos)
     pos += 4
     if not n:
-        return (), pos
+        return pos, 0
     pos += -(pos - 4) % 8
-    end = pos + 8 * n
-    if end > len(data):
-        raise _trunc(what, end, len(data))
-    return (_f64.unpack_from(data, pos) if n == 1 else struct.unpack_from(f"<{n}d", data, pos)), end
+    if pos + 8 * n > len(data):
+        raise _trunc(what, pos + 8 * n, len(data))
+    return pos, n
+
+
+def _read_doubles(data: bytes, pos: int, what: str) -> tuple[tuple[float, ...], int]:
+    start, n = _doubles_span(data, pos, what)
+    if not n:
+        return (), start
+    values = _f64.unpack_from(data, start) if n == 1 else struct.unpack_from(f"<{n}d", data, start)
+    return values, start + 8 * n
 
 
 def _read_string(data: bytes, pos: int, what: str) -> tuple[str, int]:
@@ -328,10 +262,11 @@ def _read_string(data: bytes, pos: int, what: str) -> tuple[str, int]:
 _JS = "sensor_msgs/msg/JointState"
 
 
-def decode_joint_state(
+def joint_state_spans(
     data: bytes,
-) -> tuple[int, list[str], tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
-    """-> (stamp_ns, names, position, velocity, effort)"""
+) -> tuple[int, list[str], tuple[tuple[int, int], tuple[int, int], tuple[int, int]]]:
+    """-> (stamp_ns, names, ((start, count) of position, of velocity, of effort)): where the
+    JointState's double sequences lie in ``data`` (the walk :func:`decode_joint_state` reads)."""
     # positions are absolute: 4-alignment is the same as relative to the header end, 8 is not
     if len(data) < 32 or data[0:2] != b"\x00\x01":
         _check_header(data, _JS, 32)
@@ -350,13 +285,32 @@ def decode_joint_state(
     for _ in range(count):
         name, pos = _read_string(data, pos, _JS)
         names.append(name)
-    position, pos = _read_doubles(data, pos, _JS)
-    velocity, pos = _read_doubles(data, pos, _JS)
-    effort, pos = _read_doubles(data, pos, _JS)
-    return sec * _NS + nsec, names, position, velocity, effort
+    spans = []
+    for _ in range(3):
+        start, n = _doubles_span(data, pos, _JS)
+        spans.append((start, n))
+        pos = start + 8 * n
+    return sec * _NS + nsec, names, (spans[0], spans[1], spans[2])
+
+
+def decode_joint_state(
+    data: bytes,
+) -> tuple[int, list[str], tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """-> (stamp_ns, names, position, velocity, effort)"""
+    stamp, names, spans = joint_state_spans(data)
+    arrays = [
+        ()
+        if not n
+        else _f64.unpack_from(data, a)
+        if n == 1
+        else struct.unpack_from(f"<{n}d", data, a)
+        for a, n in spans
+    ]
+    return stamp, names, arrays[0], arrays[1], arrays[2]
 
 
 def decode_joint_state_frame(data: bytes) -> str:
+    """-> header.frame_id of a JointState."""
     _check_header(data, _JS, 16)
     return _read_string(data, 12, _JS)[0]
 
@@ -392,7 +346,8 @@ def encode_imu(
     """Imu; orientation as (x, y, z, w). Covariances have 9 entries (row major)."""
     if len(linear_acceleration) != 3 or len(orientation) != 4 or len(angular_velocity) != 3:
         raise CdrError(
-            f"{_IMU}: expected 3 linear_acceleration, 4 orientation and 3 angular_velocity values, found "
+            f"{_IMU}: expected 3 linear_acceleration, 4 orientation and 3 angular_velocity "
+            "values, found "
             f"{len(linear_acceleration)}, {len(orientation)}, {len(angular_velocity)}"
         )
     if (
@@ -405,11 +360,15 @@ def encode_imu(
     sec, nsec = divmod(int(stamp_ns), _NS)
     return _imu_struct(frame_id).pack(
         CDR_LE, sec, nsec, len(fb) + 1, fb,
-        *orientation, *orientation_covariance, *angular_velocity, *angular_velocity_covariance, *linear_acceleration, *linear_acceleration_covariance,
+        *orientation, *orientation_covariance,
+        *angular_velocity, *angular_velocity_covariance,
+        *linear_acceleration, *linear_acceleration_covariance,
     )  # fmt: skip
 
 
-def _imu_values(data: bytes) -> tuple[int, str, tuple[float, ...]]:
+def imu_doubles_offset(data: bytes) -> tuple[int, str, int]:
+    """-> (stamp_ns, frame_id, offset of the 37 doubles: orientation (4), its covariance (9),
+    angular_velocity (3), its covariance (9), linear_acceleration (3), its covariance (9))."""
     if len(data) < 16 + 37 * 8 or data[0:2] != b"\x00\x01":
         _check_header(data, _IMU, 16 + 37 * 8)
     sec, nsec, flen = _stamp_len.unpack_from(data, 4)
@@ -423,7 +382,15 @@ def _imu_values(data: bytes) -> tuple[int, str, tuple[float, ...]]:
     pos += -(pos - 4) % 8
     if pos + 37 * 8 > len(data):
         raise _trunc(_IMU, pos + 37 * 8, len(data))
-    return sec * _NS + nsec, frame, _37d.unpack_from(data, pos)
+    return sec * _NS + nsec, frame, pos
+
+
+IMU_LINEAR_ACCELERATION = 25  # index of linear_acceleration.x among the 37 doubles
+
+
+def _imu_values(data: bytes) -> tuple[int, str, tuple[float, ...]]:
+    stamp, frame, pos = imu_doubles_offset(data)
+    return stamp, frame, _37d.unpack_from(data, pos)
 
 
 def decode_imu(data: bytes) -> dict:
@@ -507,5 +474,57 @@ def decode_float64_multi_array(
     return values, dims, offset
 
 
-def decode_float64_multi_array_data(data: bytes) -> tuple[float, ...]:
-    return decode_float64_multi_array(data)[0]
+# --- diagnostic_msgs/msg/DiagnosticArray -----------------------------------------------------
+
+
+def encode_diagnostic_array(
+    stamp_ns: int,
+    level: int,
+    name: str,
+    message: str,
+    values: dict[str, str],
+    hardware_id: str = "",
+    frame_id: str = "",
+) -> bytes:
+    """A DiagnosticArray of one DiagnosticStatus (``values``: its key-value pairs, in order).
+
+    The strings are packed by one :class:`struct.Struct` per pattern of string lengths (cached:
+    the lengths rarely change)."""
+    texts = [frame_id, name, message, hardware_id]
+    for kv in values.items():
+        texts += kv
+    encoded = [t.encode() for t in texts]
+    sizes = [len(b) + 1 for b in encoded]  # CDR string lengths count the NUL
+    sec, nsec = divmod(int(stamp_ns), _NS)
+    return _diagnostic_struct(tuple(sizes)).pack(
+        CDR_LE, sec, nsec, sizes[0], encoded[0], 1, level,
+        *chain.from_iterable(zip(sizes[1:4], encoded[1:4])),
+        len(values),
+        *chain.from_iterable(zip(sizes[4:], encoded[4:])),
+    )  # fmt: skip
+
+
+@lru_cache(maxsize=256)
+def _diagnostic_struct(sizes: tuple[int, ...]) -> struct.Struct:
+    """The layout for these string sizes (with the NUL): encapsulation, stamp, frame_id, the
+    status count, one status (level, name, message, hardware_id, the key-value count, the
+    pairs). A CDR string (uint32 size, the bytes, NUL) is 4-aligned relative to the data after
+    the 4-byte encapsulation header: so absolutely too."""
+    fmt = ["<4siI"]
+    pos = 12
+
+    def field(code: str, size: int) -> None:
+        nonlocal pos
+        pad = -pos & 3
+        fmt.append(f"{pad}x{code}")
+        pos += pad + size
+
+    for i, size in enumerate(sizes):
+        field(f"I{size}s", 4 + size)  # 's' pads the bytes with the NUL
+        if i == 0:  # after frame_id: the status count, then the level (a byte, unaligned)
+            field("I", 4)
+            fmt.append("B")
+            pos += 1
+        elif i == 3:  # after hardware_id: the key-value count
+            field("I", 4)
+    return struct.Struct("".join(fmt))

@@ -9,17 +9,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hawt_bag.definitions import typestore as _typestore
+
 from hawt_bag import (
     BagError,
     BagReader,
     BagWarning,
     BagWriter,
+    cdr,
     offered_qos_profiles,
     offered_qos_yaml,
 )
-from hawt_bag.definitions import typestore as _typestore
-
-from hawt_bag import cdr
 
 JS = "sensor_msgs/msg/JointState"
 IMU = "sensor_msgs/msg/Imu"
@@ -573,7 +573,8 @@ def test_group_writer_and_write_many_equal_single_writes(tmp_path):
 
 
 def test_indexed_read_equals_full_scan(bag):
-    """Reading a subset of topics through the message indexes gives what a scan of every record gives."""
+    """Reading a subset of topics through the message indexes gives what a scan of every record
+    gives."""
     wanted = ["/wt01/measurements/rotor_speed", "/wt01/fdi/kf/state"]
     with BagReader(bag) as r:
         assert all(ck.index_offsets for ck in r._chunks)

@@ -12,13 +12,12 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 rclpy = pytest.importorskip("rclpy")
 
-from hawt_bag import BagReader  # noqa: E402
 from hawt_bringup.recorder_node import Recorder, import_message  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
-from hawt_bag import cdr  # noqa: E402
+from hawt_bag import BagReader, cdr  # noqa: E402
 
 NS = "/wt01test"
 JS_TOPIC = f"{NS}/measurements/rotor_speed"
@@ -146,8 +145,9 @@ def test_player_into_recorder(ros_context, tmp_path):
     """play() (rate 0, namespace remap, latched QoS kept) into a Recorder: every message arrives."""
     import threading
 
-    from hawt_bag import BagWriter
     from hawt_bringup.player import play
+
+    from hawt_bag import BagWriter
 
     ctx, executor, nodes = ros_context
     src = tmp_path / "src"

@@ -7,6 +7,7 @@
   <maintainer email="dev@hawt-fdi.invalid">HAWT FDI team</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>hawt_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>

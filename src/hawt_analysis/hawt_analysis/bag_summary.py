@@ -6,9 +6,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from hawt_bag import BagReader
-from hawt_bag.definitions import typestore
 from hawt_bag.cdr import decode_float64, decode_imu_linear_acceleration, decode_joint_state
+from hawt_bag.definitions import typestore
+
+from hawt_bag import BagReader
 
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR"}
 
@@ -42,6 +43,7 @@ def topic_series(bag: str | Path, topic_suffix: str) -> tuple[np.ndarray, np.nda
 
 
 def bag_summary(bag: str | Path) -> dict[str, Any]:
+    """Message counts, the rotor speed range, the alarm changes and final estimates of a bag."""
     counts: dict[str, int] = {}
     omega: list[float] = []
     alarms: list[str] = []
@@ -63,7 +65,8 @@ def bag_summary(bag: str | Path) -> dict[str, Any]:
                     if level > 0 or topic in last_level:
                         alarms.append(
                             f"{topic}: {LEVELS.get(level, level)} at t = {t / 1e9:.1f} s"
-                            f" ({kv.get('fault_type', '')}, estimate {kv.get('estimate', '')}, onset {kv.get('onset_time', '')})"
+                            f" ({kv.get('fault_type', '')}, estimate {kv.get('estimate', '')},"
+                            f" onset {kv.get('onset_time', '')})"
                         )
     identified = [
         f"identified: {topic} = {v:.4f} at t = {t / 1e9:.1f} s"

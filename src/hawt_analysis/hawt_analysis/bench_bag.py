@@ -1,4 +1,4 @@
-"""Throughput of the bag writer/reader and of the CDR codecs (``python -m hawt_analysis.bench_bag``)."""
+"""Throughput of the bag writer, reader and CDR codecs (``python -m hawt_analysis.bench_bag``)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from hawt_bag import BagReader, BagWriter
-
-from hawt_bag import cdr
+from hawt_bag import BagReader, BagWriter, cdr
 
 JS = "sensor_msgs/msg/JointState"
 
@@ -19,11 +17,14 @@ def _rate(n: int, t0: float) -> float:
     return n / max(time.perf_counter() - t0, 1e-9)
 
 
-def _bench_mcap_library(path: Path, topics, payloads, compression: str | None) -> dict[str, float]:
+def _bench_mcap_library(
+    path: Path, topics: list[tuple[str, str]], payloads: list[tuple], compression: str | None
+) -> dict[str, float]:
     """The same messages through the ``mcap`` library's own writer and reader (the alternative)."""
-    from hawt_bag import message_definition
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
+
+    from hawt_bag import message_definition
 
     comp = CompressionType.ZSTD if compression == "zstd" else CompressionType.NONE
     t0 = time.perf_counter()
@@ -48,14 +49,15 @@ def _bench_mcap_library(path: Path, topics, payloads, compression: str | None) -
     return out
 
 
-def bench_bag(n: int = 20000, compression: str | None = "zstd") -> dict:
+_TOPICS = [
+    ("/clock", "rosgraph_msgs/msg/Clock"),
+    ("/wt01/measurements/rotor_speed", JS),
+    ("/wt01/truth/wind_speed", "std_msgs/msg/Float64"),
+]
+
+
+def bench_bag(n: int = 20000, compression: str | None = "zstd") -> dict[str, float]:
     """Messages/s: bag write and read (n samples x 3 topics), cdr.py vs rosbags encode/decode."""
-    out: dict[str, float] = {}
-    topics = [
-        ("/clock", "rosgraph_msgs/msg/Clock"),
-        ("/wt01/measurements/rotor_speed", JS),
-        ("/wt01/truth/wind_speed", "std_msgs/msg/Float64"),
-    ]
     payloads = []
     for k in range(n):
         t = 1_000_000_000 + k * 10_000_000
@@ -68,26 +70,38 @@ def bench_bag(n: int = 20000, compression: str | None = "zstd") -> dict:
             )
         )
     with tempfile.TemporaryDirectory() as tmp:
-        bag = Path(tmp) / "bench"
-        t0 = time.perf_counter()
-        with BagWriter(bag, compression=compression) as w:
-            for name, msgtype in topics:
-                w.add_topic(name, msgtype, "stream")
-            write = w.write
-            a, b, c = (x[0] for x in topics)
-            for t, d1, d2, d3 in payloads:
-                write(a, t, d1)
-                write(b, t, d2)
-                write(c, t, d3)
-        out["bag_write_msgs_per_s"] = _rate(3 * n, t0)
-        t0 = time.perf_counter()
-        with BagReader(bag) as r:
-            count = sum(1 for _ in r.messages())
-        out["bag_read_msgs_per_s"] = _rate(count, t0)
-        out["bag_bytes"] = float(sum(p.stat().st_size for p in bag.iterdir()))
-        out.update(_bench_mcap_library(Path(tmp) / "lib.mcap", topics, payloads, compression))
-    # codecs
-    m = min(n, 20000)
+        out = _bench_write_read(Path(tmp) / "bench", payloads, compression)
+        out.update(_bench_mcap_library(Path(tmp) / "lib.mcap", _TOPICS, payloads, compression))
+    out.update(_bench_codecs(min(n, 20000)))
+    return out
+
+
+def _bench_write_read(
+    bag: Path, payloads: list[tuple], compression: str | None
+) -> dict[str, float]:
+    out: dict[str, float] = {}
+    t0 = time.perf_counter()
+    with BagWriter(bag, compression=compression) as w:
+        for name, msgtype in _TOPICS:
+            w.add_topic(name, msgtype, "stream")
+        write = w.write
+        a, b, c = (x[0] for x in _TOPICS)
+        for t, d1, d2, d3 in payloads:
+            write(a, t, d1)
+            write(b, t, d2)
+            write(c, t, d3)
+    out["bag_write_msgs_per_s"] = _rate(3 * len(payloads), t0)
+    t0 = time.perf_counter()
+    with BagReader(bag) as r:
+        count = sum(1 for _ in r.messages())
+    out["bag_read_msgs_per_s"] = _rate(count, t0)
+    out["bag_bytes"] = float(sum(p.stat().st_size for p in bag.iterdir()))
+    return out
+
+
+def _bench_codecs(m: int) -> dict[str, float]:
+    """cdr.py's JointState codecs against rosbags' generic (de)serializer."""
+    out: dict[str, float] = {}
     t0 = time.perf_counter()
     for k in range(m):
         data = cdr.encode_joint_state(k, "", ["rotor"], (), (1.0,), ())
@@ -101,30 +115,31 @@ def bench_bag(n: int = 20000, compression: str | None = "zstd") -> dict:
         from hawt_bag.definitions import typestore
 
         store = typestore()
-        T = store.types
-        msg = T[JS](
-            header=T["std_msgs/msg/Header"](
-                stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=1), frame_id=""
-            ),
-            name=["rotor"],
-            position=np.zeros(0),
-            velocity=np.ones(1),
-            effort=np.zeros(0),
-        )
-        t0 = time.perf_counter()
-        for _ in range(m):
-            raw = store.serialize_cdr(msg, JS)
-        out["rosbags_serialize_joint_state_per_s"] = _rate(m, t0)
-        t0 = time.perf_counter()
-        for _ in range(m):
-            store.deserialize_cdr(raw, JS)
-        out["rosbags_deserialize_joint_state_per_s"] = _rate(m, t0)
     except ImportError:  # pragma: no cover
-        pass
+        return out
+    T = store.types
+    msg = T[JS](
+        header=T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=1), frame_id=""
+        ),
+        name=["rotor"],
+        position=np.zeros(0),
+        velocity=np.ones(1),
+        effort=np.zeros(0),
+    )
+    t0 = time.perf_counter()
+    for _ in range(m):
+        raw = store.serialize_cdr(msg, JS)
+    out["rosbags_serialize_joint_state_per_s"] = _rate(m, t0)
+    t0 = time.perf_counter()
+    for _ in range(m):
+        store.deserialize_cdr(raw, JS)
+    out["rosbags_deserialize_joint_state_per_s"] = _rate(m, t0)
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Print :func:`bench_bag`'s figures (argument: the number of samples)."""
     argv = sys.argv[1:] if argv is None else argv
     n = int(argv[0]) if argv else 20000
     print(json.dumps({k: round(v) for k, v in bench_bag(n).items()}, indent=2))

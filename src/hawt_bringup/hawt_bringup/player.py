@@ -10,17 +10,21 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
+
+from hawt_bag.cdr import encode_clock
+from hawt_common.qos import qos_profile_from_offered
 
 from hawt_bag import BagError, BagReader
-from hawt_common.qos import qos_profile_from_offered
-from hawt_bag.cdr import encode_clock
-
 from hawt_bringup.recorder_node import CLOCK_TOPIC, CLOCK_TYPE, import_message
 
 
 @dataclass
 class PlayStats:
+    """What a play did: messages (per topic, /clock), wall and bag seconds, loops."""
+
     messages: int = 0
     per_topic: dict[str, int] = field(default_factory=dict)
     clock_messages: int = 0
@@ -31,6 +35,7 @@ class PlayStats:
 
     @property
     def rate_msgs_per_s(self) -> float:
+        """Messages published per wall second."""
         return self.messages / self.wall_s if self.wall_s > 0 else 0.0
 
 
@@ -52,6 +57,15 @@ def parse_remap(text: str | dict | None) -> dict[str, str] | None:
     return {old: new}
 
 
+@dataclass
+class _Timeline:
+    """Log time of the first and last message played, and the wall time of the first."""
+
+    first_log: int | None = None
+    last_log: int | None = None
+    t_start: float = field(default_factory=time.monotonic)
+
+
 def play(
     bag_dir: str,
     rate: float = 1.0,
@@ -59,12 +73,12 @@ def play(
     loop: bool = False,
     topics: list[str] | None = None,
     *,
-    context=None,
+    context: Any = None,
     start_delay_s: float = 0.5,
     wait_for_subscribers_s: float = 0.0,
     hold_s: float = 0.0,
     publish_clock: bool | None = None,
-    stop=None,
+    stop: Callable[[], bool] | None = None,
 ) -> PlayStats:
     """Publish the bag's messages; returns :class:`PlayStats`. Ctrl-C stops cleanly.
 
@@ -83,90 +97,31 @@ def play(
     remap = parse_remap(namespace_remap)
     stats = PlayStats()
     with BagReader(bag_dir) as reader:
-        available = reader.topics()
-        selected = list(available) if topics is None else list(topics)
-        missing = [t for t in selected if t not in available]
-        if missing:
-            raise BagError(
-                f"bag {bag_dir}: expected topics {', '.join(missing)}, found only {', '.join(sorted(available)) or 'none'}"
-            )
-        types = {t: import_message(available[t]) for t in selected}
+        selected = _selected_topics(reader, topics, bag_dir)
+        types = {t: import_message(reader.topics()[t]) for t in selected}
         if publish_clock is None:
-            publish_clock = CLOCK_TOPIC not in available
+            publish_clock = CLOCK_TOPIC not in reader.topics()
         own_ctx = context is None
         if own_ctx:
             context = Context()
             rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
         node = None
-        first_log = last_log = None
-        t_start = time.monotonic()
+        tl = _Timeline()
         try:
             node = rclpy.create_node("player", context=context)
-            pubs = {
-                t: node.create_publisher(
-                    types[t], _remap(t, remap), qos_profile_from_offered(reader.qos(t))
-                )
-                for t in selected
-            }
-            clock_pub = None
-            if publish_clock:
-                clock_pub = node.create_publisher(
-                    import_message(CLOCK_TYPE), CLOCK_TOPIC, qos_profile_from_offered([])
-                )
-            if start_delay_s > 0:
-                time.sleep(start_delay_s)
-            t_wait = time.monotonic() + wait_for_subscribers_s
-            while (
-                wait_for_subscribers_s > 0
-                and time.monotonic() < t_wait
-                and not all(p.get_subscription_count() for p in pubs.values())
-            ):
-                time.sleep(0.01)
-            t_start = time.monotonic()
-            last_clock = None
-            while True:
-                for topic, _msgtype, t, data in reader.messages(topics=selected):
-                    if stop is not None and stop():
-                        stats.interrupted = True
-                        break
-                    if first_log is None:
-                        first_log = t
-                        t_start = time.monotonic()
-                    if rate > 0:
-                        delay = t_start + (t - first_log) / 1e9 / rate - time.monotonic()
-                        if delay > 0:
-                            time.sleep(delay)
-                    if clock_pub is not None and t != last_clock:
-                        clock_pub.publish(encode_clock(t))
-                        stats.clock_messages += 1
-                        last_clock = t
-                    pubs[topic].publish(data)
-                    stats.messages += 1
-                    stats.per_topic[topic] = stats.per_topic.get(topic, 0) + 1
-                    last_log = t
-                stats.loops += 1
-                if not loop or stats.interrupted:
-                    break
-                if last_log is not None and first_log is not None:
-                    # next loop continues the time line
-                    t_start = time.monotonic() - (
-                        (last_log - first_log) / 1e9 / rate if rate > 0 else 0.0
-                    )
+            pubs, clock_pub = _publishers(node, reader, types, remap, publish_clock)
+            _wait_for_subscribers(pubs, start_delay_s, wait_for_subscribers_s)
+            tl.t_start = time.monotonic()
+            _play_loop(reader, selected, pubs, clock_pub, rate, loop, stop, stats, tl)
             if hold_s > 0 and not stats.interrupted:
                 time.sleep(hold_s)
-            for p in pubs.values():
-                try:
-                    from rclpy.duration import Duration
-
-                    p.wait_for_all_acked(Duration(seconds=2.0))
-                except Exception:  # noqa: BLE001 - best effort
-                    pass
+            _wait_for_acks(pubs)
         except KeyboardInterrupt:
             stats.interrupted = True
         finally:
-            stats.wall_s = time.monotonic() - t_start
-            if first_log is not None and last_log is not None:
-                stats.bag_s = (last_log - first_log) / 1e9
+            stats.wall_s = time.monotonic() - tl.t_start
+            if tl.first_log is not None and tl.last_log is not None:
+                stats.bag_s = (tl.last_log - tl.first_log) / 1e9
             if node is not None:
                 node.destroy_node()
             if own_ctx and context.ok():
@@ -174,7 +129,105 @@ def play(
     return stats
 
 
+def _selected_topics(reader: BagReader, topics: list[str] | None, bag_dir: str) -> list[str]:
+    available = reader.topics()
+    selected = list(available) if topics is None else list(topics)
+    missing = [t for t in selected if t not in available]
+    if missing:
+        raise BagError(
+            f"bag {bag_dir}: expected topics {', '.join(missing)}, "
+            f"found only {', '.join(sorted(available)) or 'none'}"
+        )
+    return selected
+
+
+def _publishers(
+    node: Any,
+    reader: BagReader,
+    types: dict[str, Any],
+    remap: dict[str, str] | None,
+    publish_clock: bool,
+) -> tuple[dict[str, Any], Any]:
+    """A publisher per topic (``types``: their message classes) with its recorded QoS, and one
+    for /clock (or None)."""
+    pubs = {
+        t: node.create_publisher(typ, _remap(t, remap), qos_profile_from_offered(reader.qos(t)))
+        for t, typ in types.items()
+    }
+    clock_pub = None
+    if publish_clock:
+        clock_pub = node.create_publisher(
+            import_message(CLOCK_TYPE), CLOCK_TOPIC, qos_profile_from_offered([])
+        )
+    return pubs, clock_pub
+
+
+def _wait_for_subscribers(pubs: dict[str, Any], delay_s: float, wait_s: float) -> None:
+    if delay_s > 0:
+        time.sleep(delay_s)
+    t_wait = time.monotonic() + wait_s
+    while (
+        wait_s > 0
+        and time.monotonic() < t_wait
+        and not all(p.get_subscription_count() for p in pubs.values())
+    ):
+        time.sleep(0.01)
+
+
+def _play_loop(
+    reader: BagReader,
+    selected: list[str],
+    pubs: dict[str, Any],
+    clock_pub: Any,
+    rate: float,
+    loop: bool,
+    stop: Callable[[], bool] | None,
+    stats: PlayStats,
+    tl: _Timeline,
+) -> None:
+    """Publish the messages at ``rate`` (0: as fast as possible), once or in a loop."""
+    last_clock = None
+    while True:
+        for topic, _msgtype, t, data in reader.messages(topics=selected):
+            if stop is not None and stop():
+                stats.interrupted = True
+                break
+            if tl.first_log is None:
+                tl.first_log = t
+                tl.t_start = time.monotonic()
+            if rate > 0:
+                delay = tl.t_start + (t - tl.first_log) / 1e9 / rate - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            if clock_pub is not None and t != last_clock:
+                clock_pub.publish(encode_clock(t))
+                stats.clock_messages += 1
+                last_clock = t
+            pubs[topic].publish(data)
+            stats.messages += 1
+            stats.per_topic[topic] = stats.per_topic.get(topic, 0) + 1
+            tl.last_log = t
+        stats.loops += 1
+        if not loop or stats.interrupted:
+            break
+        if tl.last_log is not None and tl.first_log is not None:
+            # next loop continues the time line
+            span = (tl.last_log - tl.first_log) / 1e9 / rate if rate > 0 else 0.0
+            tl.t_start = time.monotonic() - span
+
+
+def _wait_for_acks(pubs: dict[str, Any]) -> None:
+    from rclpy.duration import Duration
+
+    for p in pubs.values():
+        try:
+            p.wait_for_all_acked(Duration(seconds=2.0))
+        except Exception:  # noqa: BLE001 - best effort
+            pass
+
+
 def add_play_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add ``hawt play``'s arguments to ``parser``."""
     parser.add_argument("bag", help="bag directory (or .mcap file)")
     parser.add_argument(
         "--rate", type=float, default=1.0, help="time scale, 0 = as fast as possible (default 1)"
@@ -202,7 +255,7 @@ def run_play(args: argparse.Namespace) -> int:
 
     stop_flag = {"stop": False}
 
-    def handler(signum, _frame):
+    def handler(signum: int, _frame: object) -> None:
         stop_flag["stop"] = True
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -231,6 +284,7 @@ def run_play(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``player`` entry point."""
     parser = add_play_arguments(
         argparse.ArgumentParser(prog="player", description="Play a rosbag2 MCAP bag.")
     )

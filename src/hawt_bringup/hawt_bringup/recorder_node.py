@@ -23,10 +23,12 @@ import bisect
 import sys
 from collections import deque
 from collections.abc import Sequence
+from typing import Any
 
-from hawt_bag import BagError, BagWriter, message_definition
 from hawt_bag.cdr import CdrError, decode_clock, stamp_ns_of
 from rclpy.node import Node
+
+from hawt_bag import BagError, BagWriter, message_definition
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -43,7 +45,8 @@ def is_stamped(msgtype: str) -> bool:
     return bool(first) and first[0] in ("std_msgs/Header", "builtin_interfaces/Time", "Header")
 
 
-def import_message(msgtype: str):
+def import_message(msgtype: str) -> Any:
+    """The rclpy message class of ``msgtype`` ('pkg/msg/Name')."""
     import importlib
 
     try:
@@ -56,7 +59,7 @@ def import_message(msgtype: str):
 
 
 class Recorder(Node):
-    """Records ``topics`` [(absolute name, msgtype, qos class)] into the bag directory ``bag_dir``."""
+    """Records ``topics`` [(absolute name, msgtype, qos class)] into the bag ``bag_dir``."""
 
     def __init__(
         self,
@@ -66,7 +69,7 @@ class Recorder(Node):
         compression: str | None = "zstd",
         flush_period_s: float = 1.0,
         node_name: str = "recorder",
-        **node_kwargs,
+        **node_kwargs: Any,
     ) -> None:
         super().__init__(node_name, **node_kwargs)
         from hawt_common.qos import profile
@@ -100,19 +103,19 @@ class Recorder(Node):
         )
         self.get_logger().info(f"recording {len(topics)} topics to {bag_dir}")
 
-    def _subscribe(self, name: str, msgtype: str, qos):
+    def _subscribe(self, name: str, msgtype: str, qos: Any) -> Any:
         cls = import_message(msgtype)
         if name == CLOCK_TOPIC and msgtype == CLOCK_TYPE:
 
-            def cb(data: bytes, info) -> None:
+            def cb(data: bytes, info: dict[str, int]) -> None:
                 self._on_clock(data, info)
         elif self._stamped[name]:
 
-            def cb(data: bytes, info) -> None:
+            def cb(data: bytes, info: dict[str, int]) -> None:
                 self._on_stamped(name, data)
         else:
 
-            def cb(data: bytes, info) -> None:
+            def cb(data: bytes, info: dict[str, int]) -> None:
                 self._on_headerless(name, data, info)
 
         return self.create_subscription(cls, name, cb, qos, raw=True)
@@ -141,7 +144,7 @@ class Recorder(Node):
             return
         self._write(name, t, data)
 
-    def _on_clock(self, data: bytes, info) -> None:
+    def _on_clock(self, data: bytes, info: dict[str, int]) -> None:
         self._tick()
         try:
             sim = decode_clock(data)
@@ -162,7 +165,7 @@ class Recorder(Node):
             s, name, payload = self._pending.popleft()
             self._write(name, self.sim_time_of(s), payload)
 
-    def _on_headerless(self, name: str, data: bytes, info) -> None:
+    def _on_headerless(self, name: str, data: bytes, info: dict[str, int]) -> None:
         self._tick()
         src = int(info["source_timestamp"])
         if not self._has_clock:
@@ -207,27 +210,25 @@ class Recorder(Node):
         return dict(self.counts)
 
     def destroy_node(self) -> None:
+        """Close the bag, then destroy the node."""
         self.close()
         super().destroy_node()
 
 
-def make_recorder(
-    topics: Sequence[tuple[str, str, str]], bag_dir: str, context=None, **kwargs
-) -> Recorder:
-    """In-process use: a Recorder node for an executor the caller spins (call ``close()`` at the end)."""
-    return Recorder(topics, bag_dir, context=context, **kwargs)
-
-
 def parse_topic(spec: str) -> tuple[str, str, str]:
+    """'name:type:qos' -> (name, type, qos class)."""
     parts = spec.rsplit(":", 2)
     if len(parts) != 3 or not all(parts):
         raise BagError(
-            f"--topic {spec!r}: expected name:type:qos, e.g. /wt01/truth/wind_speed:std_msgs/msg/Float64:stream"
+            f"--topic {spec!r}: expected name:type:qos, "
+            "e.g. /wt01/truth/wind_speed:std_msgs/msg/Float64:stream"
         )
     return parts[0], parts[1], parts[2]
 
 
 def resolve_topics(namespace: str, specs: Sequence[str] | None) -> list[tuple[str, str, str]]:
+    """The topics to record: ``specs`` ('name:type:qos') resolved in ``namespace``, or the
+    simulation's topics."""
     from hawt_common import topics as T
 
     if not specs:
@@ -240,6 +241,7 @@ def resolve_topics(namespace: str, specs: Sequence[str] | None) -> list[tuple[st
 
 
 def main(args: list[str] | None = None) -> int:
+    """The ``recorder`` entry point."""
     from rclpy.utilities import remove_ros_args
 
     argv = sys.argv[1:] if args is None else list(args)
@@ -274,7 +276,7 @@ def main(args: list[str] | None = None) -> int:
 
     holder: list[Recorder] = []
 
-    def make(ctx):
+    def make(ctx: Any) -> list[Recorder]:
         holder.append(
             Recorder(
                 topics,

@@ -368,8 +368,18 @@ def sample_time_ns(cfg: dict[str, Any]) -> int:
 # in rosbag2's metadata spelling: the ONE table that hawt_common.qos turns into rclpy profiles
 # and hawt_bag writes as a bag's offered_qos_profiles. depth 0 with keep_all: unbounded.
 QOS_CLASSES: dict[str, dict[str, Any]] = {
-    "stream": {"history": "keep_all", "depth": 0, "reliability": "reliable", "durability": "volatile"},
-    "clock": {"history": "keep_all", "depth": 0, "reliability": "reliable", "durability": "volatile"},
+    "stream": {
+        "history": "keep_all",
+        "depth": 0,
+        "reliability": "reliable",
+        "durability": "volatile",
+    },
+    "clock": {
+        "history": "keep_all",
+        "depth": 0,
+        "reliability": "reliable",
+        "durability": "volatile",
+    },
     "state": {
         "history": "keep_last",
         "depth": 1,

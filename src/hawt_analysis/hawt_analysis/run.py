@@ -97,15 +97,18 @@ def run_estimator(
     rows: list[tuple[float, ...]] = []
     levels: list[int] = []
     updated: list[bool] = []
+    add_row, add_level, add_updated = rows.append, levels.append, updated.append
     for block_stamps, block_rows in blocks:
-        for stamp, rs, acc, pc in zip(block_stamps.tolist(), *np.asarray(block_rows).T.tolist()):
+        st = block_stamps.tolist()
+        samples = zip(st, *np.asarray(block_rows).T.tolist())
+        for i, (stamp, rs, acc, pc) in enumerate(samples, len(stamps)):
             values, alarm, ok = advance(stamp, rs, acc, pc)
             if on_sample is not None:
-                on_sample(len(stamps), stamp, values, alarm, ok)
-            stamps.append(stamp)
-            rows.append(values)
-            levels.append(alarm.level)
-            updated.append(ok)
+                on_sample(i, stamp, values, alarm, ok)
+            add_row(values)
+            add_level(alarm.level)
+            add_updated(ok)
+        stamps += st
     keys = tuple(estimator.output_keys)
     return EstimatorRun(
         keys,

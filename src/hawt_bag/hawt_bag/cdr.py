@@ -232,11 +232,20 @@ def _doubles_span(data: bytes, pos: int, what: str) -> tuple[int, int]:
 
 
 def _read_doubles(data: bytes, pos: int, what: str) -> tuple[tuple[float, ...], int]:
-    start, n = _doubles_span(data, pos, what)
+    """(the float64 sequence at ``pos``, the offset after it): :func:`_doubles_span` and the
+    values in one step (the decoders' hot path)."""
+    pos += -pos % 4
+    if pos + 4 > len(data):
+        raise _trunc(what, pos + 4, len(data))
+    (n,) = _u32.unpack_from(data, pos)
+    pos += 4
     if not n:
-        return (), start
-    values = _f64.unpack_from(data, start) if n == 1 else struct.unpack_from(f"<{n}d", data, start)
-    return values, start + 8 * n
+        return (), pos
+    pos += -(pos - 4) % 8
+    end = pos + 8 * n
+    if end > len(data):
+        raise _trunc(what, end, len(data))
+    return (_f64.unpack_from(data, pos) if n == 1 else struct.unpack_from(f"<{n}d", data, pos)), end
 
 
 def _read_string(data: bytes, pos: int, what: str) -> tuple[str, int]:
@@ -262,11 +271,8 @@ def _read_string(data: bytes, pos: int, what: str) -> tuple[str, int]:
 _JS = "sensor_msgs/msg/JointState"
 
 
-def joint_state_spans(
-    data: bytes,
-) -> tuple[int, list[str], tuple[tuple[int, int], tuple[int, int], tuple[int, int]]]:
-    """-> (stamp_ns, names, ((start, count) of position, of velocity, of effort)): where the
-    JointState's double sequences lie in ``data`` (the walk :func:`decode_joint_state` reads)."""
+def _joint_state_names(data: bytes) -> tuple[int, list[str], int]:
+    """-> (stamp_ns, names, the offset after the names) of a JointState."""
     # positions are absolute: 4-alignment is the same as relative to the header end, 8 is not
     if len(data) < 32 or data[0:2] != b"\x00\x01":
         _check_header(data, _JS, 32)
@@ -285,28 +291,30 @@ def joint_state_spans(
     for _ in range(count):
         name, pos = _read_string(data, pos, _JS)
         names.append(name)
-    spans = []
-    for _ in range(3):
-        start, n = _doubles_span(data, pos, _JS)
-        spans.append((start, n))
-        pos = start + 8 * n
-    return sec * _NS + nsec, names, (spans[0], spans[1], spans[2])
+    return sec * _NS + nsec, names, pos
+
+
+def joint_state_spans(
+    data: bytes,
+) -> tuple[int, list[str], tuple[tuple[int, int], tuple[int, int], tuple[int, int]]]:
+    """-> (stamp_ns, names, ((start, count) of position, of velocity, of effort)): where the
+    JointState's double sequences lie in ``data`` (the walk :func:`decode_joint_state` reads)."""
+    stamp, names, pos = _joint_state_names(data)
+    position = _doubles_span(data, pos, _JS)
+    velocity = _doubles_span(data, position[0] + 8 * position[1], _JS)
+    effort = _doubles_span(data, velocity[0] + 8 * velocity[1], _JS)
+    return stamp, names, (position, velocity, effort)
 
 
 def decode_joint_state(
     data: bytes,
 ) -> tuple[int, list[str], tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
     """-> (stamp_ns, names, position, velocity, effort)"""
-    stamp, names, spans = joint_state_spans(data)
-    arrays = [
-        ()
-        if not n
-        else _f64.unpack_from(data, a)
-        if n == 1
-        else struct.unpack_from(f"<{n}d", data, a)
-        for a, n in spans
-    ]
-    return stamp, names, arrays[0], arrays[1], arrays[2]
+    stamp, names, pos = _joint_state_names(data)
+    position, pos = _read_doubles(data, pos, _JS)
+    velocity, pos = _read_doubles(data, pos, _JS)
+    effort, pos = _read_doubles(data, pos, _JS)
+    return stamp, names, position, velocity, effort
 
 
 def decode_joint_state_frame(data: bytes) -> str:
@@ -388,15 +396,11 @@ def imu_doubles_offset(data: bytes) -> tuple[int, str, int]:
 IMU_LINEAR_ACCELERATION = 25  # index of linear_acceleration.x among the 37 doubles
 
 
-def _imu_values(data: bytes) -> tuple[int, str, tuple[float, ...]]:
-    stamp, frame, pos = imu_doubles_offset(data)
-    return stamp, frame, _37d.unpack_from(data, pos)
-
-
 def decode_imu(data: bytes) -> dict:
     """-> dict(stamp_ns, frame_id, orientation, orientation_covariance, angular_velocity,
     angular_velocity_covariance, linear_acceleration, linear_acceleration_covariance)"""
-    stamp, frame, v = _imu_values(data)
+    stamp, frame, pos = imu_doubles_offset(data)
+    v = _37d.unpack_from(data, pos)
     return {
         "stamp_ns": stamp,
         "frame_id": frame,
@@ -411,8 +415,8 @@ def decode_imu(data: bytes) -> dict:
 
 def decode_imu_linear_acceleration(data: bytes) -> tuple[int, tuple[float, ...]]:
     """Fast path: -> (stamp_ns, (ax, ay, az))."""
-    stamp, _, v = _imu_values(data)
-    return stamp, v[25:28]
+    stamp, _, pos = imu_doubles_offset(data)
+    return stamp, _37d.unpack_from(data, pos)[25:28]
 
 
 # --- std_msgs/msg/Float64MultiArray ----------------------------------------------------------

@@ -74,7 +74,7 @@ def test_replay_equals_live_to_the_last_bit(live_bag, tmp_path):
 
 @pytest.mark.parametrize("kind", ["gain", "delay"])
 def test_imm_replay_equals_live_to_the_last_bit(live_bag, tmp_path, kind):
-    """hawt replay --estimator imm-gain|imm-delay: every estimate and probability payload equals
+    """hawt replay --estimator imm_gain|imm_delay: every estimate and probability payload equals
     the live node's, byte for byte, at the same log times."""
     cfg, bag = live_bag
     assert cfg["estimators"][f"imm_{kind}"]["enabled"]

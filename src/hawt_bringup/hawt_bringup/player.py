@@ -85,9 +85,7 @@ def play(
     ``context``: an initialized rclpy Context (else one is created and shut down here).
     ``start_delay_s``: time for discovery before the first message; ``wait_for_subscribers_s``:
     additionally wait up to this long until every publisher has a subscriber; ``hold_s``: keep
-    the publishers (latched values) alive after the last message; ``stop``: a callable, truthy
-    to stop early.
-    """
+    the publishers (latched values) alive after the last message; ``stop``: truthy to stop."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions

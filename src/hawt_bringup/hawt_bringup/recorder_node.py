@@ -240,11 +240,7 @@ def resolve_topics(namespace: str, specs: Sequence[str] | None) -> list[tuple[st
     return out
 
 
-def main(args: list[str] | None = None) -> int:
-    """The ``recorder`` entry point."""
-    from rclpy.utilities import remove_ros_args
-
-    argv = sys.argv[1:] if args is None else list(args)
+def _arguments() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="recorder", description="Record the turbine graph into a rosbag2 (Jazzy) MCAP bag."
     )
@@ -265,7 +261,15 @@ def main(args: list[str] | None = None) -> int:
         choices=["zstd", "lz4", "none"],
         help="per-chunk compression",
     )
-    ns = parser.parse_args(remove_ros_args(["recorder", *argv])[1:])
+    return parser
+
+
+def main(args: list[str] | None = None) -> int:
+    """The ``recorder`` entry point."""
+    from rclpy.utilities import remove_ros_args
+
+    argv = sys.argv[1:] if args is None else list(args)
+    ns = _arguments().parse_args(remove_ros_args(["recorder", *argv])[1:])
     try:
         topics = resolve_topics(ns.namespace, ns.topic)
     except BagError as exc:

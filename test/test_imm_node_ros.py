@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-from hawt_bag.bag import BagReader
 from hawt_common.config import load_scenario
 from hawt_fdi_common.pairing import Pairer
 from hawt_fdi_imm.estimator import IMMEstimator
 from hawt_fdi_imm.imm_node import kind_from_args
 
-from hawt_bag import cdr
+from hawt_bag import BagReader, cdr
 from hawt_bringup.launch import launch
 from hawt_common import topics as T
 

@@ -55,10 +55,10 @@ ALARM_HEADER = [
 # -- reading -----------------------------------------------------------------------------------
 def _probs_and_alarms(bag: Path, topics: dict[str, str]) -> tuple[dict[str, Any], dict[str, Any]]:
     """Mode probabilities (stamps, vectors, label) and alarm levels (stamps, levels) per topic."""
-    from hawt_bag.bag import BagReader
     from hawt_bag.cdr import decode_float64_multi_array
 
     from hawt_analysis.bag_summary import decode_diagnostic_level
+    from hawt_bag import BagReader
 
     probs_topics = [n for n in topics if n.endswith("mode_probabilities")]
     alarm_topics = [n for n in topics if n.endswith("/alarm")]
@@ -88,9 +88,8 @@ def _probs_and_alarms(bag: Path, topics: dict[str, str]) -> tuple[dict[str, Any]
 
 
 def _bag_series(bag: Path) -> dict[str, Any]:
-    from hawt_bag.bag import BagReader
-
     from hawt_analysis.bag_summary import topic_series
+    from hawt_bag import BagReader
 
     with BagReader(bag) as r:
         topics = dict(r.topics())

@@ -186,9 +186,8 @@ def test_bad_message_is_reported_by_number(tmp_path):
         replay(tmp_path / "b", "kf", cfg, tmp_path / "o")
 
 
-def test_estimator_kinds_one_spelling_old_one_deprecated():
+def test_estimator_kinds_one_spelling():
     assert estimator_kind("imm_gain") == "imm_gain"
-    with pytest.warns(DeprecationWarning, match="use 'imm_delay'"):
-        assert estimator_kind("imm-delay") == "imm_delay"
-    with pytest.raises(ReplayError, match="expected one of"):
-        estimator_kind("imm")
+    for other in ("imm-delay", "imm", "gain"):
+        with pytest.raises(ReplayError, match=r"expected one of \['kf', 'imm_gain', 'imm_delay'\]"):
+            estimator_kind(other)

@@ -22,12 +22,10 @@ from hawt_analysis.aggregate import aggregate, aggregate_sweep, median_with_miss
 from hawt_analysis.campaign import CampaignError, Progress, load_campaign, plan, run_campaign
 from hawt_analysis.campaign_job import run_job, scenario_of
 from hawt_analysis.jsonable import json_default, json_safe
-from hawt_analysis.run import ESTIMATOR_KINDS
 from hawt_analysis.targets import check_targets
 
 __all__ = [
     "DEFAULT_OUT",
-    "ESTIMATORS",
     "CampaignError",
     "Progress",
     "aggregate",
@@ -46,7 +44,6 @@ __all__ = [
 
 REPO = Path(__file__).resolve().parents[3]
 DEFAULT_OUT = REPO / "docs" / "evaluation"
-ESTIMATORS = ESTIMATOR_KINDS
 
 
 def _meta(camp: dict[str, Any], jobs: int | None, wall_s: float, results: list[Any]) -> dict:

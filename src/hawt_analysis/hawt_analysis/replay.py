@@ -11,7 +11,6 @@ bit-for-bit those the live node published. The CDR work is :mod:`hawt_bag.cdr_ba
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,12 +30,16 @@ from hawt_fdi_common.alarm import AlarmState, AlarmThrottle
 from hawt_fdi_common.estimator import Estimator
 from hawt_fdi_common.pairing import Pairer
 
-from hawt_analysis.run import ESTIMATOR_KINDS, EstimatorRun, SampleHook, run_estimator
-from hawt_analysis.run import make_estimator as _make_estimator
+from hawt_analysis.run import (
+    ESTIMATOR_KINDS,
+    EstimatorRun,
+    SampleHook,
+    make_estimator,
+    run_estimator,
+)
 from hawt_bag import BagError, BagReader, BagWriter
 from hawt_common import topics as T
 
-ESTIMATORS = ESTIMATOR_KINDS
 INPUTS = {
     T.ROTOR_SPEED.name: T.ROTOR_SPEED.type,
     T.TOWER_ACCELERATION.name: T.TOWER_ACCELERATION.type,
@@ -67,20 +70,10 @@ class ReplayStats:
 
 
 def estimator_kind(kind: str) -> str:
-    """``kind`` in the one spelling (``kf``, ``imm_gain``, ``imm_delay``); the old ``imm-gain``
-    and ``imm-delay`` are accepted with a :class:`DeprecationWarning`."""
-    if kind in ("imm-gain", "imm-delay"):
-        new = kind.replace("-", "_")
-        warnings.warn(f"estimator {kind!r} is deprecated: use {new!r}", DeprecationWarning, 2)
-        return new
-    if kind not in ESTIMATORS:
-        raise ReplayError(f"estimator: expected one of {list(ESTIMATORS)}, found {kind!r}")
+    """``kind`` if it is one of :data:`ESTIMATOR_KINDS` (``kf``, ``imm_gain``, ``imm_delay``)."""
+    if kind not in ESTIMATOR_KINDS:
+        raise ReplayError(f"estimator: expected one of {list(ESTIMATOR_KINDS)}, found {kind!r}")
     return kind
-
-
-def make_estimator(kind: str, cfg: dict[str, Any]) -> Estimator:
-    """:func:`hawt_analysis.run.make_estimator` for either spelling of ``kind``."""
-    return _make_estimator(estimator_kind(kind), cfg)
 
 
 def find_namespace(topics: dict[str, str]) -> str:
@@ -269,7 +262,7 @@ def replay(
     if out.exists():
         raise ReplayError(f"--out {str(out)!r} already exists; expected a new directory")
     t0 = time.perf_counter()
-    estimator = _make_estimator(kind, cfg)
+    estimator = make_estimator(kind, cfg)
     pairer = Pairer()
     n_samples = 0
     try:

@@ -145,10 +145,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         elif w == "imm":
             from hawt_analysis.bench_imm import bench_imm
 
-            delay = bench_replay("imm-delay")
+            delay = bench_replay("imm_delay")
             data = {
                 "imm": bench_imm(3000),
-                **bench_replay("imm-gain"),
+                **bench_replay("imm_gain"),
                 "delay_replay_samples_per_s": delay["replay_samples_per_s"],
                 "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 10000},
             }
@@ -161,12 +161,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``replay``, ``play`` and ``bench`` sub-commands to ``hawt``."""
+    from hawt_analysis.run import ESTIMATOR_KINDS
+
     p = sub.add_parser(
         "replay",
         help="run an estimator on a recorded bag (no DDS) and write its outputs to a new bag",
     )
     p.add_argument("bag")
-    p.add_argument("--estimator", required=True, choices=["kf", "imm-gain", "imm-delay"])
+    p.add_argument("--estimator", required=True, choices=ESTIMATOR_KINDS)
     p.add_argument("--out", default=None, metavar="DIR")
     p.add_argument("--namespace", default=None)
     p.add_argument(

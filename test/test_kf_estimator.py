@@ -48,8 +48,10 @@ def test_nan_measurement_skips_update_and_counts():
             assert not o.updated
         if k == 60:
             assert o.updated and o.values["innovation_acc_nodding"] == 0.0
-    assert est.counters["skipped_missing"] == 1 and est.counters["skipped_nonfinite"] == 1
-    assert est.counters["command_held"] == 1 and est.counters["updates"] == len(run.stamps_ns) - 1
+    c = est.counters
+    assert c["rows_skipped"] == 3 and c["skipped_updates"] == 1  # k=50: both rows, k=60: one
+    assert c["command_held"] == 1 and c["updates"] == len(run.stamps_ns) - 1
+    assert c["samples"] == len(run.stamps_ns) and c["resets"] == c["non_finite_outputs"] == 0
 
 
 def test_wind_only_config_gain_is_one():

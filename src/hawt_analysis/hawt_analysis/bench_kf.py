@@ -1,8 +1,18 @@
-"""Per-step cost of our filter against ``filterpy.kalman.KalmanFilter`` on the same model."""
+"""Per-step cost of our filter against ``filterpy.kalman.KalmanFilter`` on the same model.
+
+``python -m hawt_analysis.bench_kf`` (or ``hawt bench kf``) measures it, with the replay
+throughput, and writes ``bench/results/kf.json``; it also reports the start-up of the compiled
+filter (numba): the first step with an empty cache (compilation) and with the cache filled.
+"""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -20,19 +30,9 @@ def _inputs(n_steps: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return u, y
 
 
-def _median_block_us(step, n_steps: int, block: int) -> float:
-    times = []
-    k = 0
-    while k + block <= n_steps:
-        t0 = time.perf_counter()
-        for i in range(k, k + block):
-            step(i)
-        times.append((time.perf_counter() - t0) / block)
-        k += block
-    return float(np.median(times) * 1e6)
-
-
-def _interleaved_median_block_us(steps, n_steps: int, block: int) -> list[float]:
+def _interleaved_median_block_us(
+    steps: list[Callable[[int], None]], n_steps: int, block: int
+) -> list[float]:
     """Median microseconds per step of each of ``steps``, run over the same inputs in alternating
     blocks of ``block`` steps (A block, B block, A block, ...), so that a change of machine load
     during the run affects all of them alike."""
@@ -72,10 +72,13 @@ def bench_filter(
     x0[model.sigma_index] = 1.0
     u, y = _inputs(n_steps)
 
-    ours = AugmentedKalman(model, x0, P0)
+    ours = AugmentedKalman(model, x0, P0, (model.wind_index, model.sigma_index))
+    ours_y, ours_step = ours.y, ours.step_u
+    u_list, y_list = u.tolist(), y.tolist()
 
-    def step_ours(i: int) -> None:
-        ours.step(u[i], y[i])
+    def step_ours(i: int) -> None:  # as KFEstimator.advance does it
+        ours_y[0], ours_y[1] = y_list[i]
+        ours_step(u_list[i])
 
     fp = FPKalman(dim_x=n, dim_z=model.C.shape[0])
     fp.x = x0.reshape(n, 1).copy()
@@ -91,6 +94,8 @@ def bench_filter(
         fp.F = A
         fp.predict()
 
+    step_ours(0)  # compile (or load from the cache) outside the timing
+    ours.reset()
     us_ours, us_fp = _interleaved_median_block_us([step_ours, step_fp], n_steps, block)
     diff = float(np.max(np.abs(ours.x - fp.x[:, 0])))
     return {
@@ -101,3 +106,53 @@ def bench_filter(
         "speedup": us_fp / us_ours,
         "max_state_difference": diff,
     }
+
+
+_START = """
+import time
+t0 = time.perf_counter()
+from hawt_common.config import load_scenario
+from hawt_fdi_kf.estimator import KFEstimator
+est = KFEstimator.from_config(load_scenario(None))
+t1 = time.perf_counter()
+est.advance(0, 1.0, 0.0, 0.1)
+print(t1 - t0, time.perf_counter() - t1)
+"""
+
+
+def bench_start() -> dict[str, float]:
+    """Start-up of the compiled filter in a fresh interpreter: import + build, and the first
+    :meth:`KFEstimator.advance` with an empty numba cache (compiles) and with the cache filled
+    (loads), in seconds."""
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for name in ("cold", "cached"):
+            r = subprocess.run(
+                [sys.executable, "-c", _START], env=env, capture_output=True, text=True, check=True
+            )
+            build, first = (float(v) for v in r.stdout.split())
+            out[f"start_{name}_import_build_s"] = build
+            out[f"start_{name}_first_step_s"] = first
+    return out
+
+
+def main() -> int:
+    """Measure the filter, its start-up and the replay; write ``bench/results/kf.json``."""
+    from hawt_bringup.cli_tools import bench_replay, write_results
+
+    data = {
+        "filter": {**bench_filter(20000), **bench_start()},
+        **bench_replay("kf"),
+        "targets": {
+            "speedup_vs_filterpy": 5.0,
+            "us_per_step_ours": 4.0,
+            "replay_samples_per_s": 20000,
+        },
+    }
+    write_results("kf", data)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -20,6 +20,7 @@ import numpy as np
 from hawt_common.config import turbine_parameters
 from hawt_plant_sim.model import (
     ModelPieces,
+    StateSpace,
     build_pieces,
     delay_model,
     discretize,
@@ -31,7 +32,7 @@ MEASUREMENT_ROWS = {"siso": (0,), "mimo": (0, 1)}  # rows of [dOmega_r, xdd_nd, 
 
 @dataclass(frozen=True)
 class AugmentedModel:
-    """x(k+1) = A x + B u + w, y = C x + D u + v; for ``has_sigma`` the u-terms sit in A(k), C(k)."""
+    """x(k+1) = A x + B u + w, y = C x + D u + v; with ``has_sigma`` the u-terms in A(k), C(k)."""
 
     A: np.ndarray
     B: np.ndarray  # (n, 1): input column of the known command (zero column when has_sigma)
@@ -46,14 +47,17 @@ class AugmentedModel:
 
     @property
     def n(self) -> int:
+        """Number of states."""
         return self.A.shape[0]
 
     @property
     def wind_index(self) -> int:
+        """Index of the wind state v_w."""
         return self.n_plant
 
     @property
     def sigma_index(self) -> int | None:
+        """Index of the sigma state (None without it)."""
         return self.n_plant + 1 if self.has_sigma else None
 
     def at(self, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -85,13 +89,13 @@ def pieces_for(cfg: dict[str, Any], delay: float | None = None) -> ModelPieces:
     )
 
 
-def series_for_delay(pieces: ModelPieces, delay: float):
+def series_for_delay(pieces: ModelPieces, delay: float) -> StateSpace:
     """Discrete G0 for another delay, from the same plant piece (used by the delay IMM bank)."""
     return series_with_delay(pieces.plant_d, discretize(delay_model(delay), pieces.Ts))
 
 
 def augment(
-    G0,
+    G0: StateSpace,
     measurements: str,
     Q_vw: float,
     R: np.ndarray,

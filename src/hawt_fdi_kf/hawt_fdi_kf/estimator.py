@@ -11,6 +11,7 @@ outputs from x(k|k); time update to k+1 (6.4)-(6.5).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,7 +20,7 @@ from hawt_fdi_common.alarm import AlarmState
 from hawt_fdi_common.detectors import make_detector
 from hawt_fdi_common.estimator import Output, Sample
 
-from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
+from hawt_fdi_kf.augmented import AugmentedModel, augment, pieces_for, r_smn
 from hawt_fdi_kf.kalman import AugmentedKalman
 
 OUTPUT_KEYS = (
@@ -31,129 +32,150 @@ OUTPUT_KEYS = (
     "innovation_acc_nodding",
 )
 
+# the input and health counters, one set of names for every estimator (see the IMM's)
+COUNTER_NAMES = (
+    "samples",
+    "updates",  # samples with a measurement update
+    "skipped_updates",  # samples without one (no valid row, or S not positive definite)
+    "rows_skipped",  # missing or non-finite measurement rows
+    "command_held",  # non-finite command: the last valid one is used
+    "stale_samples",  # stamp not after the previous one (the KF still steps them)
+    "gap_predictions",  # (IMM only: the KF does not bridge gaps)
+    "resets",  # filter re-initialised
+    "non_finite_outputs",  # ... because its outputs were not finite
+)
 
 _isfinite = math.isfinite
+_NAN = math.nan
 
 
-def _finite(v: float) -> bool:
-    return isinstance(v, (int, float)) and _isfinite(v)
+def _value(v: object) -> float:
+    """A measurement as a float, NaN if it is not a finite number (None, inf, a string...)."""
+    return float(v) if isinstance(v, (int, float)) and _isfinite(v) else _NAN
 
 
 @dataclass
 class KFEstimator:
-    model: Any
+    """The KF estimator of section 6.1: :class:`AugmentedKalman` on the wind (or wind + sigma)
+    model, with the alarm detector on (sigma(k|k), z(k)); z is the sigma increment normalized by
+    its standard deviation."""
+
+    model: AugmentedModel
     Omega_bar: float
     theta_bar: float
     V_bar: float
     measurements: str
-    detector: Any
+    new_detector: Callable[[], Any]  # builds the alarm detector (again on :meth:`reset`)
     x0: np.ndarray
     P0: np.ndarray
-    counters: dict[str, int] = field(default_factory=dict)
+    counters: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTER_NAMES, 0))
+
+    kind = "kf"
+    output_keys = OUTPUT_KEYS  # the order of the values :meth:`advance` returns
 
     def __post_init__(self) -> None:
-        self.kf = AugmentedKalman(self.model, self.x0, self.P0)
         self.iw = self.model.wind_index
         self.isg = self.model.sigma_index
-        self.kf.watch = (self.iw,) if self.isg is None else (self.iw, self.isg)
+        watch = (self.iw,) if self.isg is None else (self.iw, self.isg)
+        self.kf = AugmentedKalman(self.model, self.x0, self.P0, watch)
         self.mimo = self.measurements == "mimo"
+        self.m = 2 if self.mimo else 1
+        self._y, self._out, self._kf_step = self.kf.y, self.kf.out, self.kf.step_u
+        self.detector = self.new_detector()
         self.last_u = 0.0
-        for k in (
-            "samples",
-            "updates",
-            "skipped_nonfinite",
-            "skipped_missing",
-            "partial_updates",
-            "command_held",
-            "resets",
-            "out_of_order",
-        ):
-            self.counters.setdefault(k, 0)
+        self.last_z = 0.0
         self._last_stamp: int | None = None
         self._last_good: tuple[float, ...] | None = None
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> KFEstimator:
+        """The estimator of ``cfg["estimators"]["kf"]`` of a validated scenario (its schema in
+        :mod:`hawt_common.config` holds every default)."""
         kf = cfg["estimators"]["kf"]
         with_sigma = kf["config"] == "wind_sigma"
-        R = kf["R_scale"] * r_smn(cfg, kf["measurements"])
         model = augment(
             pieces_for(cfg).series_d,
             kf["measurements"],
             kf["Q_vw"],
-            R,
+            kf["R_scale"] * r_smn(cfg, kf["measurements"]),
             with_sigma=with_sigma,
             Psi=kf["Psi"],
         )
-        n = model.n
         p0 = [kf["P0_x"]] * model.n_plant + [kf["P0_vw"]] + ([kf["P0_sigma"]] if with_sigma else [])
-        x0 = np.zeros(n)
+        x0 = np.zeros(model.n)
         if with_sigma:
             x0[model.sigma_index] = 1.0
-        t = cfg["turbine"]
+        t, Ts = cfg["turbine"], cfg["sample_time"]
         return cls(
             model,
             t["Omega_r"],
             t["theta_p"],
             t["V_w"],
             kf["measurements"],
-            make_detector(kf, cfg["sample_time"]),
+            lambda: make_detector(kf, Ts),
             x0,
             np.diag(p0),
         )
 
     def reset(self) -> None:
-        self.kf = AugmentedKalman(self.model, self.x0, self.P0)
-        self.kf.watch = (self.iw,) if self.isg is None else (self.iw, self.isg)
-
-    output_keys = OUTPUT_KEYS  # the order of the values :meth:`advance` returns
+        """Re-initialise the filter (x0, P0), the detector and the input state."""
+        self.kf.reset()
+        self.detector = self.new_detector()
+        self.last_u = 0.0
+        self.last_z = 0.0
+        self._last_stamp = None
+        self._last_good = None
 
     def step(self, sample: Sample) -> Output:
-        """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` does the work)."""
+        """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` computes)."""
         values, alarm, updated = self.advance(*sample)
         return Output(sample.stamp_ns, dict(zip(OUTPUT_KEYS, values)), alarm, updated)
 
     def advance(
-        self, stamp: int, rs: float, acc: float, pc: float
+        self, stamp: int, rotor_speed: float, acc_nodding: float, pitch_command: float
     ) -> tuple[tuple[float, ...], AlarmState, bool]:
         """:meth:`step` without the wrappers: (the values in :data:`OUTPUT_KEYS` order, the alarm,
         whether the measurement update ran). Bag replay calls it directly, the node through
-        :meth:`step`: the same arithmetic, so the same numbers to the last bit."""
+        :meth:`step`: the same arithmetic, so the same numbers to the last bit.
+
+        The measurement rows that are missing or not finite are skipped (a prediction only if
+        none is left); a non-finite command is replaced by the last valid one.
+        """
         c = self.counters
         c["samples"] += 1
         if self._last_stamp is not None and stamp <= self._last_stamp:
-            c["out_of_order"] += 1
+            c["stale_samples"] += 1
         self._last_stamp = stamp
+        pc = pitch_command
         # finite? (x - x == 0 only for a finite float: the fast test for the usual Python floats)
-        if (pc - pc == 0.0) if type(pc) is float else _finite(pc):
-            u = float(pc) - self.theta_bar
-            self.last_u = u
+        if (pc - pc == 0.0) if type(pc) is float else _isfinite(_value(pc)):
+            u = self.last_u = float(pc) - self.theta_bar
         else:
             u = self.last_u
             c["command_held"] += 1
-        kf = self.kf
-        mimo = self.mimo
-        rs_ok = (rs - rs == 0.0) if type(rs) is float else _finite(rs)
-        if rs_ok and (not mimo or ((acc - acc == 0.0) if type(acc) is float else _finite(acc))):
-            # all rows valid (the common case): the fused filter step
-            kf.fast_step(
-                u,
-                [float(rs) - self.Omega_bar, float(acc)] if mimo else [float(rs) - self.Omega_bar],
-            )
-            updated = True
+        y = self._y
+        y[0] = (rotor_speed if type(rotor_speed) is float else _value(rotor_speed)) - self.Omega_bar
+        if self.mimo:
+            y[1] = acc_nodding if type(acc_nodding) is float else _value(acc_nodding)
+        status = self._kf_step(u)  # (6.1)-(6.5): rows used, 0 none valid, < 0 rejected
+        if status > 0:
             c["updates"] += 1
-            inn = kf.y_innov.tolist()
-            i0 = inn[0]
-            i1 = inn[1] if mimo else 0.0
         else:
-            updated, i0, i1 = self._partial_step(u, rs, acc)
-        post = kf.watch_post
-        vw, pvw = post[0][0], post[0][1]
-        if self.isg is not None:
-            sg, psg, dsg, vsg = post[1]
-            z = dsg / math.sqrt(vsg) if vsg > 0.0 else 0.0
-        else:
+            c["skipped_updates"] += 1
+        if status != self.m and status != -self.m:
+            c["rows_skipped"] += self.m - abs(status)
+        return self._outputs(stamp, status > 0)
+
+    def _outputs(self, stamp: int, updated: bool) -> tuple[tuple[float, ...], AlarmState, bool]:
+        """Values and alarm from the filter outputs; a reset if they are not finite."""
+        out, m = self._out.tolist(), self.m  # [nu(k), then (x_i, P_ii, dx_i, var dx_i) per state]
+        i0, i1 = out[0], (out[1] if self.mimo else 0.0)
+        vw, pvw = out[m], out[m + 1]
+        if self.isg is None:
             sg, psg, z = 1.0, 0.0, 0.0
+        else:
+            sg, psg, dsg, vsg = out[m + 4 : m + 8]
+            z = dsg / math.sqrt(vsg) if vsg > 0.0 else 0.0
         values = (
             self.V_bar + vw,
             math.sqrt(pvw) if pvw > 0.0 else 0.0,
@@ -165,40 +187,17 @@ class KFEstimator:
         if _isfinite(sum(values)) and _isfinite(z):
             self._last_good = values
         else:
-            c["resets"] += 1
-            self.reset()
+            self.counters["resets"] += 1
+            self.counters["non_finite_outputs"] += 1
+            self.kf.reset()
             values = self._last_good or (self.V_bar, 0.0, 1.0, 0.0, 0.0, 0.0)
             z = 0.0
             updated = False
         self.last_z = z
         return values, self.detector.update(stamp * 1e-9, values[2], z), updated
 
-    def _partial_step(self, u: float, rs: float, acc: float) -> tuple[bool, float, float]:
-        """A sample with a missing or non-finite measurement: update with the valid rows, if any."""
-        c, kf, mimo = self.counters, self.kf, self.mimo
-        raw = [rs, acc] if mimo else [rs]
-        ok = [_finite(v) for v in raw]
-        if any(isinstance(v, float) and math.isnan(v) for v in raw):
-            c["skipped_missing"] += 1
-        else:
-            c["skipped_nonfinite"] += 1
-        y = [float(v) if good else 0.0 for v, good in zip(raw, ok)]
-        if ok[0]:
-            y[0] -= self.Omega_bar
-        kf.set_input(u)
-        updated = kf.measurement_update(np.array(y), mask=np.array(ok))
-        kf.watch_post = kf._watch_from_general(updated)
-        kf.time_update()
-        if updated:
-            c["partial_updates"] += 1
-            c["updates"] += 1
-        inn = kf.y_innov.tolist()
-        i0 = inn[0] if updated and ok[0] else 0.0
-        i1 = inn[1] if updated and mimo and ok[1] else 0.0
-        return updated, i0, i1
 
-
-def run_offline(cfg: dict[str, Any], run=None) -> dict[str, np.ndarray]:
+def run_offline(cfg: dict[str, Any], run: Any = None) -> dict[str, np.ndarray]:
     """Run the estimator over a closed-loop simulation (or a given Run): arrays per output key,
     plus ``level``, ``z`` and ``time``."""
     from hawt_controller.closed_loop import simulate

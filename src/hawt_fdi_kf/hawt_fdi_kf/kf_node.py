@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from hawt_common.runtime import run_nodes
 from hawt_fdi_common.estimator import Output
 from hawt_fdi_common.estimator_node import EstimatorNode, labelled_array
@@ -15,15 +17,19 @@ INNOVATION_KEYS = KT.KF_INNOVATION_KEYS
 
 
 class KFNode(EstimatorNode):
+    """The ROS node of :class:`KFEstimator`: its values on Float64 topics, the labelled
+    innovation, the alarm (the sample loop is :class:`EstimatorNode`'s)."""
+
     alarm_topic = KT.KF_ALARM
 
-    def __init__(self, cfg: dict | None = None, **kwargs) -> None:
+    def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
         super().__init__("kf_estimator", cfg, **kwargs)
         self.estimator = KFEstimator.from_config(self.cfg)
         self.pubs = self.float_publishers(SCALARS)
         self.pub_innovation = self.publisher(KT.KF_INNOVATION, Float64MultiArray)
 
     def publish_output(self, out: Output) -> None:
+        """Publish one estimator output."""
         for key, pub in self.pubs.items():
             pub.publish(Float64(data=out.values[key]))
         self.pub_innovation.publish(
@@ -32,6 +38,7 @@ class KFNode(EstimatorNode):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Run the KF estimator node."""
     return run_nodes(lambda ctx: [KFNode(context=ctx)], args)
 
 

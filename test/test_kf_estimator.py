@@ -59,3 +59,66 @@ def test_wind_only_config_gain_is_one():
     o = run_offline(cfg)
     assert np.all(o["pitch_gain"] == 1.0) and np.all(o["pitch_gain_std"] == 0.0)
     assert np.isfinite(o["wind_speed"]).all()
+
+
+COUNTER_NAMES = {
+    "samples",
+    "updates",
+    "skipped_updates",
+    "rows_skipped",
+    "command_held",
+    "stale_samples",
+    "gap_predictions",
+    "resets",
+    "non_finite_outputs",
+}
+
+
+def test_protocol_counters_stale_and_reset():
+    cfg = load_scenario(None, ["duration=10", "estimators.kf.detector=threshold"])
+    run = simulate(cfg)
+    est = KFEstimator.from_config(cfg)
+    assert est.kind == "kf"
+    assert set(est.counters) == COUNTER_NAMES and not any(est.counters.values())
+    rows = list(zip(run.stamps_ns.tolist(), run["rotor_speed"], run["acc_nodding"],
+                    run["pitch_command"]))  # fmt: skip
+    first = [est.advance(*r)[0] for r in rows[:20]]
+    assert len(first[0]) == len(est.output_keys) == 6
+    o = est.step(Sample(*rows[20]))
+    assert list(o.values) == list(est.output_keys) and o.stamp_ns == rows[20][0]
+    est.reset()
+    assert [est.advance(*r)[0] for r in rows[:20]] == first
+    values, _, updated = est.advance(*rows[19])  # the same stamp again: stale, still stepped
+    assert est.counters["stale_samples"] == 1 and updated and values != first[-1]
+    est.reset()
+    assert [est.advance(*r)[0] for r in rows[:20]] == first  # the same numbers after reset
+    assert est.counters["stale_samples"] == 1  # counters are not reset
+
+
+def test_non_finite_output_resets_the_filter():
+    cfg = load_scenario(None, ["duration=10"])
+    run = simulate(cfg)
+    est = KFEstimator.from_config(cfg)
+    stamps = run.stamps_ns.tolist()
+    for k in range(30):
+        if k == 20:
+            est.kf.P[:] = np.nan  # a filter gone bad: S not positive definite, NaN outputs
+        values, _, updated = est.advance(
+            stamps[k], run["rotor_speed"][k], run["acc_nodding"][k], 0.1
+        )
+        assert all(math.isfinite(v) for v in values)
+        assert updated == (k != 20)
+    assert np.isfinite(est.kf.P).all()  # reset to P0, then stepped on
+    c = est.counters
+    assert c["resets"] == 1 and c["non_finite_outputs"] == 1
+    assert c["updates"] == 29 and c["skipped_updates"] == 1 and c["rows_skipped"] == 0
+
+
+def test_from_config_reads_only_the_scenario():
+    """Every KF parameter comes from the scenario: a change shows in the filter."""
+    base = KFEstimator.from_config(load_scenario(None))
+    cfg = load_scenario(None, ["estimators.kf.P0_vw=4.0", "estimators.kf.R_scale=2.0"])
+    est = KFEstimator.from_config(cfg)
+    iw = est.model.wind_index
+    assert est.P0[iw, iw] == 4.0 and base.P0[iw, iw] == cfg["estimators"]["kf"]["P0_vw"] / 4.0
+    np.testing.assert_allclose(est.model.R, 2.0 * base.model.R)

@@ -4,8 +4,8 @@ Used identically by the ROS node, bag replay and offline evaluation. Inputs and 
 absolute physical values; inside, the augmented model (wind, or wind+sigma, section 6.1) works in
 operating-point deviations: y = [Omega_r - Omega_r_bar, xdd_nd] (mimo) or [Omega_r - Omega_r_bar]
 (siso), known input u = pitch_command - theta_bar (the controller's command, not the applied pitch).
-Per sample k: A(k), C(k) from u(k); measurement update with the finite rows of y(k) (6.1)-(6.3);
-outputs from x(k|k); time update to k+1 (6.4)-(6.5).
+Per sample k: one :func:`hawt_fdi_kf.kalman.kf_step` (A(k), C(k) from u(k); measurement update
+with the finite rows of y(k); time update to k+1); the outputs are read from x(k|k), P(k|k).
 """
 
 from __future__ import annotations
@@ -157,7 +157,7 @@ class KFEstimator:
         y[0] = (rotor_speed if type(rotor_speed) is float else _value(rotor_speed)) - self.Omega_bar
         if self.mimo:
             y[1] = acc_nodding if type(acc_nodding) is float else _value(acc_nodding)
-        status = self._kf_step(u)  # (6.1)-(6.5): rows used, 0 none valid, < 0 rejected
+        status = self._kf_step(u)  # rows used; 0: none valid; < 0: update rejected
         if status > 0:
             c["updates"] += 1
         else:
@@ -184,7 +184,7 @@ class KFEstimator:
             i0,
             i1,
         )
-        if _isfinite(sum(values)) and _isfinite(z):
+        if _isfinite(sum(values)) and _isfinite(z + pvw + psg):  # (sqrt hides a NaN variance)
             self._last_good = values
         else:
             self.counters["resets"] += 1

@@ -7,11 +7,11 @@ The model (thesis section 6.1, Verhaegen & Verdult's notation)::
 
 One sample k is the thesis' recursion, one function per step:
 
-* :func:`set_input`: A(k), C(k) from the command u(k) (6.14)-(6.15): only the sigma column
-  depends on u; for the wind-only model (6.10)-(6.11) the known-input terms B u(k), D u(k);
-* :func:`gain`: S = C P C^T + R and K = P C^T S^-1 (6.1), S solved by Cholesky;
-* :func:`measurement_update`: x(k|k) (6.2) and P(k|k) (6.3) in Joseph form;
-* :func:`time_update`: x(k+1|k), P(k+1|k) (6.4)-(6.5).
+* :func:`set_input`: A(k), C(k) from the command u(k) (only the sigma column depends on u), or
+  the known-input terms B u(k), D u(k) of the wind-only model;
+* :func:`gain`: the innovation covariance S = C P C^T + R and the Kalman gain K;
+* :func:`measurement_update`: x(k|k), P(k|k) (Joseph form);
+* :func:`time_update`: x(k+1|k), P(k+1|k).
 
 :func:`kf_step` runs them for one sample, on the valid rows of y(k) (finite, NaN marks a
 missing row); no valid row, or an innovation covariance S that is not positive definite, leaves a

@@ -144,6 +144,10 @@ def main() -> int:
     data = {
         "filter": {**bench_filter(20000), **bench_start()},
         **bench_replay("kf"),
+        "replay_note": (
+            "replay in the process that ran the filter benchmark (numba code already loaded); "
+            "a fresh process adds filter.start_cached_first_step_s"
+        ),
         "targets": {
             "speedup_vs_filterpy": 5.0,
             "us_per_step_ours": 4.0,

@@ -1,33 +1,38 @@
 import math
 
 import numpy as np
+from hawt_analysis.run import make_estimator, run_estimator
+from hawt_analysis.stats import vaf
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.alarm import ERROR
 from hawt_fdi_common.estimator import Sample
-from hawt_fdi_kf.estimator import KFEstimator, run_offline
+from hawt_fdi_kf.estimator import KFEstimator
+
+
+def run_kf(cfg):
+    """The KF over the closed-loop run of ``cfg``: (run, outputs)."""
+    run = simulate(cfg)
+    return run, run_estimator(make_estimator("kf", cfg), run)
 
 
 def test_fault_free_no_error_default_detector():
     cfg = load_scenario(None, ["seed=11", "faults.gain.kind=none"])
-    o = run_offline(cfg)
-    assert not (o["level"] == ERROR).any()
-    assert all(np.isfinite(o[k]).all() for k in ("wind_speed", "pitch_gain", "pitch_gain_std"))
+    _, o = run_kf(cfg)
+    assert not (o.level == ERROR).any()
+    assert all(
+        np.isfinite(o.column(k)).all() for k in ("wind_speed", "pitch_gain", "pitch_gain_std")
+    )
 
 
 def test_abrupt_fault_detected_and_identified():
     cfg = load_scenario(None, ["seed=2", "estimators.kf.detector=threshold"])
-    o = run_offline(cfg)
-    t, lv = o["time"], o["level"]
+    run, o = run_kf(cfg)
+    t, lv = o.time, o.level
     assert not (lv[t < 150] == ERROR).any()
     assert (lv[t >= 150] == ERROR).any()
-    assert abs(o["pitch_gain"][t > 240].mean() - 2 / 3) < 0.05
-    vaf = 100 * (
-        1
-        - np.var(simulate(cfg)["wind_speed"] - o["wind_speed"])
-        / np.var(simulate(cfg)["wind_speed"])
-    )
-    assert vaf > 90
+    assert abs(o.column("pitch_gain")[t > 240].mean() - 2 / 3) < 0.05
+    assert vaf(run["wind_speed"], o.column("wind_speed")) > 90
 
 
 def test_nan_measurement_skips_update_and_counts():
@@ -56,9 +61,9 @@ def test_nan_measurement_skips_update_and_counts():
 
 def test_wind_only_config_gain_is_one():
     cfg = load_scenario(None, ["duration=30", "estimators.kf.config=wind"])
-    o = run_offline(cfg)
-    assert np.all(o["pitch_gain"] == 1.0) and np.all(o["pitch_gain_std"] == 0.0)
-    assert np.isfinite(o["wind_speed"]).all()
+    _, o = run_kf(cfg)
+    assert np.all(o.column("pitch_gain") == 1.0) and np.all(o.column("pitch_gain_std") == 0.0)
+    assert np.isfinite(o.column("wind_speed")).all()
 
 
 COUNTER_NAMES = {

@@ -195,30 +195,3 @@ class KFEstimator:
             updated = False
         self.last_z = z
         return values, self.detector.update(stamp * 1e-9, values[2], z), updated
-
-
-def run_offline(cfg: dict[str, Any], run: Any = None) -> dict[str, np.ndarray]:
-    """Run the estimator over a closed-loop simulation (or a given Run): arrays per output key,
-    plus ``level``, ``z`` and ``time``."""
-    from hawt_controller.closed_loop import simulate
-
-    run = run if run is not None else simulate(cfg)
-    est = KFEstimator.from_config(cfg)
-    n = len(run.stamps_ns)
-    out = {k: np.empty(n) for k in OUTPUT_KEYS}
-    out["level"] = np.empty(n, dtype=int)
-    out["z"] = np.empty(n)
-    rs, acc, cmd = (
-        run["rotor_speed"].tolist(),
-        run["acc_nodding"].tolist(),
-        run["pitch_command"].tolist(),
-    )
-    for k, st in enumerate(run.stamps_ns.tolist()):
-        o = est.step(Sample(st, rs[k], acc[k], cmd[k]))
-        for key in OUTPUT_KEYS:
-            out[key][k] = o.values[key]
-        out["level"][k] = o.alarm.level
-        out["z"][k] = est.last_z
-    out["time"] = run.stamps_ns * 1e-9
-    out["counters"] = dict(est.counters)
-    return out

@@ -21,21 +21,25 @@ TS = 0.1
 KF = defaults()["estimators"]["kf"]  # the schema's defaults, the only source of them
 
 
-def gain_cusum(**kw) -> GainCusumDetector:
-    """A GainCusumDetector with the schema's defaults except ``kw``."""
-    args = dict(
-        mtbfa_hours=KF["cusum_mtbfa_hours"],
-        shift=KF["cusum_shift"],
-        beta=KF["cusum_beta"],
-        z_var=KF["cusum_z_var"],
-        mean_vsg=KF["cusum_mean_vsg"],
-        Ts=TS,
-        threshold_clear=KF["threshold_clear"],
-        hold=KF["hold"],
-        h=None,
-        warmup_s=KF["cusum_warmup"],
+# GainCusumDetector's arguments and the scenario keys make_detector reads them from
+CUSUM_KEYS = {
+    "mtbfa_hours": "cusum_mtbfa_hours",
+    "shift": "cusum_shift",
+    "beta": "cusum_beta",
+    "z_var": "cusum_z_var",
+    "mean_vsg": "cusum_mean_vsg",
+    "warmup_s": "cusum_warmup",
+    "h": "cusum_h",
+    "threshold_clear": "threshold_clear",
+    "hold": "hold",
+}
+
+
+def gain_cusum(Ts: float = TS, **kw) -> GainCusumDetector:
+    """The default detector (make_detector) with the schema's defaults except ``kw``."""
+    return make_detector(
+        {**KF, "detector": "cusum", **{CUSUM_KEYS[k]: v for k, v in kw.items()}}, Ts
     )
-    return GainCusumDetector(**{**args, **kw})
 
 
 def test_hold_hysteresis():
@@ -243,7 +247,9 @@ def test_make_detector_default_is_gain_cusum():
     assert make_detector(dict(kf, cusum_h=9.0), TS).h == 9.0
     # every parameter comes from the scenario: a missing one is an error, not a hidden default
     with pytest.raises(KeyError, match="cusum_lrv"):
-        make_detector({k: v for k, v in kf.items() if k != "cusum_lrv"} | {"detector": "cusum_z"}, TS)
+        make_detector(
+            {k: v for k, v in kf.items() if k != "cusum_lrv"} | {"detector": "cusum_z"}, TS
+        )
 
 
 def test_gain_cusum_closed_loop_default_fault():

@@ -127,12 +127,25 @@ def bench_compile() -> dict[str, float]:
     return {"numba_cold_start_s": cold, "numba_cached_start_s": cached}
 
 
-def main() -> None:  # pragma: no cover - manual entry point
-    """Print :func:`bench_imm` as JSON."""
-    import json
+def main() -> int:
+    """Measure the IMM cycle against filterpy, its start-up and the gain and delay replay; write
+    ``bench/results/imm.json``."""
+    from hawt_analysis.bench_results import bench_replay, write_results
 
-    print(json.dumps(bench_imm(), indent=2))
+    delay = bench_replay("imm_delay")
+    data = {
+        "imm": bench_imm(3000),
+        **bench_replay("imm_gain"),
+        "delay_replay_samples_per_s": delay["replay_samples_per_s"],
+        "targets": {
+            "us_per_cycle_2_modes": 20.0,
+            "speedup_vs_filterpy": 3.0,
+            "replay_samples_per_s": 10000,
+        },
+    }
+    write_results("imm", data)
+    return 0
 
 
-if __name__ == "__main__":  # pragma: no cover
-    main()
+if __name__ == "__main__":
+    raise SystemExit(main())

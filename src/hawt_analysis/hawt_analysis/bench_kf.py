@@ -139,7 +139,7 @@ def bench_start() -> dict[str, float]:
 
 def main() -> int:
     """Measure the filter, its start-up and the replay; write ``bench/results/kf.json``."""
-    from hawt_bringup.cli_tools import bench_replay, write_results
+    from hawt_analysis.bench_results import bench_replay, write_results
 
     data = {
         "filter": {**bench_filter(20000), **bench_start()},

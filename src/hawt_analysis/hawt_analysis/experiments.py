@@ -51,12 +51,14 @@ def run_all(
     return results
 
 
+class ExperimentError(ValueError):
+    """A thesis experiment cannot run with the given arguments."""
+
+
 def cmd_experiment(args: argparse.Namespace) -> int:
     """``hawt experiment NAME``: run, print the metrics (text or JSON)."""
-    from hawt_bringup.cli import UsageError
-
     if args.seeds < 1:
-        raise UsageError(f"--seeds: expected a positive integer, found {args.seeds}")
+        raise ExperimentError(f"--seeds: expected a positive integer, found {args.seeds}")
     names = list(EXPERIMENTS) if args.name == "all" else [args.name]
     results = run_all(
         args.seeds, out=args.out, markdown=args.markdown, names=names, duration=args.duration

@@ -3,13 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import time
 from pathlib import Path
 from typing import Any
-
-RESULTS = Path(__file__).resolve().parents[3] / "bench" / "results"
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -31,28 +27,6 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if bad:
         print(f"input problems: {bad}")
     return 0
-
-
-def machine() -> dict[str, Any]:
-    """The machine a benchmark ran on: Python version, architecture, CPUs, date."""
-    import os
-
-    return {
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-        "date": time.strftime("%Y-%m-%d %H:%M"),
-    }
-
-
-def write_results(name: str, data: dict[str, Any]) -> Path:
-    """Write bench/results/<name>.json (with the machine), print it and return its path."""
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / f"{name}.json"
-    path.write_text(json.dumps({"machine": machine(), **data}, indent=2) + "\n")
-    print(json.dumps(data, indent=2))
-    print(f"-> {path}")
-    return path
 
 
 def bench_sim(duration: float = 300.0) -> dict[str, Any]:
@@ -90,30 +64,10 @@ def bench_sim(duration: float = 300.0) -> dict[str, Any]:
     return out
 
 
-def bench_replay(kind: str, duration: float = 3600.0) -> dict[str, Any]:
-    """Replay throughput on a one-hour bag (written from an offline run with the live topics)."""
-    import tempfile
-
-    from hawt_analysis.replay import replay
-    from hawt_analysis.sim_bag import write_run_bag
-    from hawt_common.config import load_scenario
-    from hawt_controller.closed_loop import simulate
-
-    cfg = load_scenario(None, [f"duration={duration}", "faults.gain.start=1800"])
-    with tempfile.TemporaryDirectory() as tmp:
-        write_run_bag(simulate(cfg), Path(tmp) / "bag")
-        st = replay(Path(tmp) / "bag", kind, cfg, Path(tmp) / "out")
-    return {
-        "replay_samples_per_s": st.samples_per_s,
-        "replay_samples": st.samples,
-        "replay_output_messages": st.output_messages,
-        "replay_wall_s": st.wall_s,
-        "replay_bag_hours": duration / 3600,
-    }
-
-
 def cmd_bench(args: argparse.Namespace) -> int:
     """``hawt bench``: run the chosen benchmarks, write their results and the report."""
+    from hawt_analysis.bench_results import write_results
+
     which = ["sim", "kf", "imm", "bag", "live"] if args.what == "all" else [args.what]
     for w in which:
         if w == "bag":
@@ -134,25 +88,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if w == "sim":
             write_results("sim", bench_sim())
         elif w == "kf":
-            from hawt_analysis.bench_kf import bench_filter
+            from hawt_analysis.bench_kf import main as bench_kf
 
-            data = {
-                "filter": bench_filter(20000),
-                **bench_replay("kf"),
-                "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 20000},
-            }
-            write_results("kf", data)
+            bench_kf()
         elif w == "imm":
-            from hawt_analysis.bench_imm import bench_imm
+            from hawt_analysis.bench_imm import main as bench_imm
 
-            delay = bench_replay("imm_delay")
-            data = {
-                "imm": bench_imm(3000),
-                **bench_replay("imm_gain"),
-                "delay_replay_samples_per_s": delay["replay_samples_per_s"],
-                "targets": {"speedup_vs_filterpy": 3.0, "replay_samples_per_s": 10000},
-            }
-            write_results("imm", data)
+            bench_imm()
     from hawt_analysis.bench_report import write_report
 
     print(f"-> {write_report()}")

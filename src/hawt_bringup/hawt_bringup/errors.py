@@ -20,9 +20,10 @@ def user_errors() -> tuple[type[Exception], ...]:
     except ImportError:
         pass
     try:
+        from hawt_analysis.experiments import ExperimentError
         from hawt_analysis.replay import ReplayError
 
-        out.append(ReplayError)
+        out += [ReplayError, ExperimentError]
     except ImportError:
         pass
     return tuple(out)

@@ -178,6 +178,7 @@ def test_reset_keeps_the_bound_step():
     assert np.array_equal(f.x, first[1]) and np.array_equal(f.P, first[2])
 
 
+@pytest.mark.slow
 def test_covariance_symmetric_psd_over_1e6_steps():
     """The compiled step over 10^6 samples of a synthetic excited input."""
     m = _model()

@@ -93,7 +93,6 @@ def bench_imm(
             "speedup": t_fp / t_ours,
             "max_abs_mu_difference": float(np.max(np.abs(ours.mu - fp.mu))),
         }
-    out.update(bench_compile())
     return out
 
 
@@ -134,7 +133,7 @@ def main() -> int:
 
     delay = bench_replay("imm_delay")
     data = {
-        "imm": bench_imm(3000),
+        "imm": {**bench_imm(3000), **bench_compile()},
         **bench_replay("imm_gain"),
         "delay_replay_samples_per_s": delay["replay_samples_per_s"],
         "targets": {

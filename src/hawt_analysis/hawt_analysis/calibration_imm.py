@@ -20,8 +20,10 @@ from typing import Any
 
 import numpy as np
 from hawt_common.config import load_scenario
-from hawt_fdi_common.alarm import OK, WARN
-from hawt_fdi_imm.estimator import IMMEstimator
+from hawt_fdi_common.alarm import OK, WARN, AlarmState
+from hawt_fdi_common.cusum import Cusum
+
+from hawt_analysis.run import make_estimator, run_estimator
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[3] / "ros2_ws" / "config" / "default.yaml"
 THRESHOLDS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
@@ -32,35 +34,25 @@ def llr_series(cfg: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     alarm level of the configured detector per sample."""
     from hawt_controller.closed_loop import simulate
 
-    run = simulate(cfg)
-    est = IMMEstimator.from_config(cfg, "gain")
+    est = make_estimator("imm_gain", cfg)
     nominal, faulty = est.nominal, 1 - est.nominal
-    out = np.zeros(len(run.stamps_ns))
-    level = np.zeros(len(run.stamps_ns), np.int8)
-    for k, (s, r, a, c) in enumerate(
-        zip(
-            run.stamps_ns.tolist(),
-            run["rotor_speed"].tolist(),
-            run["acc_nodding"].tolist(),
-            run["pitch_command"].tolist(),
-        )
-    ):
-        _, alarm, updated = est.advance(s, r, a, c)
-        level[k] = alarm.level
-        if updated:
-            log_likelihood = est.imm.log_likelihood
-            out[k] = log_likelihood[faulty] - log_likelihood[nominal]
-    return out, level
+    llr: list[float] = []
+
+    def record(_k: int, _stamp: int, _values: tuple, _alarm: AlarmState, updated: bool) -> None:
+        log_likelihood = est.imm.log_likelihood
+        llr.append(log_likelihood[faulty] - log_likelihood[nominal] if updated else 0.0)
+
+    out = run_estimator(est, simulate(cfg), on_sample=record)
+    return np.array(llr), out.level
 
 
 def cusum_alarms(l: np.ndarray, h: float, start: int = 0) -> list[int]:
     """Sample indices of the alarms of g = max(0, g + l) from ``start``, g reset after each."""
-    g, alarms = 0.0, []
+    cusum, alarms = Cusum(), []
     for k, v in enumerate(l[start:].tolist(), start):
-        g = max(0.0, g + v)
-        if g > h:
+        if cusum.add(k, v) > h:
             alarms.append(k)
-            g = 0.0
+            cusum.reset()
     return alarms
 
 

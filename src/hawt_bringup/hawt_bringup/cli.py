@@ -199,6 +199,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_simulate)
     for register in _plugins():
         register(sub)
+    __import__("hawt_analysis.identify", fromlist=["register"]).register(sub)
+    __import__("hawt_analysis.closed_loop_analysis", fromlist=["register"]).register(sub)
     return parser
 
 

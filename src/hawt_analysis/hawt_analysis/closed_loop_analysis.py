@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -193,14 +194,20 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     """``hawt analyze``: print the stability ranges and the poles (text or JSON)."""
     from hawt_common.config import load_scenario
 
-    res = analyze(load_scenario(args.scenario, args.overrides), args.out)
+    try:
+        res = analyze(load_scenario(args.scenario, args.overrides), args.out)
+    except AnalysisError as exc:
+        print(f"hawt analyze: {exc}", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
     lo, hi = res["sigma_stable_range"]
-    print(f"stable for sigma in ({lo:.4g}, {'>' + str(SIGMA_SCAN_MAX) if hi is None else f'{hi:.4g}'})")
     dm = res["delay_margin_s"]
-    print(f"delay margin (sigma = 1, Pade): {'>' + str(DELAY_SCAN[1]) if dm is None else f'{dm:.4f}'} s")
+    high = f"> {SIGMA_SCAN_MAX:g}" if hi is None else f"{hi:.4g}"
+    margin = f"> {DELAY_SCAN[1]:g}" if dm is None else f"{dm:.4f}"
+    print(f"stable for sigma in ({lo:.4g}, {high})")
+    print(f"delay margin (sigma = 1, Pade): {margin} s")
     for name, r in res["spectral_radius"].items():
         print(f"  {name:14s} spectral radius {r:.6f}")
     print("nominal closed-loop poles (natural frequency [rad/s], damping):")

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+
 import numpy as np
 
 from hawt_analysis.closed_loop_analysis import (

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -157,7 +158,9 @@ def read_bag(bag: str | Path, namespace: str | None = None) -> tuple[np.ndarray,
                 reader = FieldReader(check_suffix=True)
                 datas = [d for _t, _m, _lt, d in r.messages(names[rel][:1])]
                 st, val, k, exc = decode_column(
-                    datas, lambda b, j=joint, f=field, rd=reader: joint_state_field(b, j, f, rd), reader
+                    datas,
+                    lambda b, j=joint, f=field, rd=reader: joint_state_field(b, j, f, rd),
+                    reader,
                 )
                 if exc is not None:
                     raise IdentifyError(f"{bag}: {rel} message {k}: {exc}")
@@ -199,13 +202,17 @@ def identify_bag(
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    """``hawt identify BAG``: print the comparison (text or JSON)."""
+    """``hawt identify BAG``: print the comparison (text or JSON); a user error exits 2."""
     from hawt_common.config import load_scenario
 
-    if args.order < 1:
-        raise IdentifyError(f"--order: expected a positive integer, found {args.order}")
-    cfg = load_scenario(args.scenario, args.overrides)
-    res = identify_bag(args.bag, cfg, args.order, args.out, args.namespace)
+    try:
+        if args.order < 1:
+            raise IdentifyError(f"--order: expected a positive integer, found {args.order}")
+        cfg = load_scenario(args.scenario, args.overrides)
+        res = identify_bag(args.bag, cfg, args.order, args.out, args.namespace)
+    except IdentifyError as exc:
+        print(f"hawt identify: {exc}", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps(res, indent=1))
         return 0

@@ -69,8 +69,10 @@ class DiscreteModel:
 
     def simulate(self, u: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         """The output for input ``u`` from state ``x0`` (default zero)."""
-        return self.D * u + _state_regressor(self.A, self.C, u) @ self.B[:, 0] + (
-            0.0 if x0 is None else _free_response(self.A, self.C, len(u)) @ x0
+        return (
+            self.D * u
+            + _state_regressor(self.A, self.C, u) @ self.B[:, 0]
+            + (0.0 if x0 is None else _free_response(self.A, self.C, len(u)) @ x0)
         )
 
 
@@ -129,7 +131,9 @@ def po_moesp(
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     if u.shape != y.shape or u.ndim != 1:
-        raise SubspaceError(f"u and y: expected two 1-D arrays of one length, found {u.shape}, {y.shape}")
+        raise SubspaceError(
+            f"u and y: expected two 1-D arrays of one length, found {u.shape}, {y.shape}"
+        )
     if not (np.isfinite(u).all() and np.isfinite(y).all()):
         raise SubspaceError("u and y: expected finite samples, found NaN or inf")
     if order < 1:

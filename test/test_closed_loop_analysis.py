@@ -97,3 +97,32 @@ def test_cli_json_and_figures(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         f"fig4_{i}.png" for i in (3, 4, 5, 7, 8, 9)
     ]
+
+
+def test_the_thesis_statements_on_figures_4_3_and_4_7(parts):
+    """4.3: at low frequencies |dV_w -> dOmega_r| rises as sigma falls; 4.7: a longer delay
+    raises it below 5 rad/s and lowers it above."""
+
+    def gain(sigma, delay, w):
+        return abs(frequency_response(closed_loop(parts, sigma, delay), np.array([w]))[0, 0])
+
+    assert gain(1.0, 0.2, 0.1) < gain(2 / 3, 0.2, 0.1) < gain(1 / 3, 0.2, 0.1)
+    assert gain(1.0, 0.2, 1.0) < gain(1.0, 0.3, 1.0) < gain(1.0, 0.4, 1.0)
+    assert gain(1.0, 0.2, 8.0) > gain(1.0, 0.3, 8.0) > gain(1.0, 0.4, 8.0)
+
+
+@pytest.mark.slow
+def test_figure_experiments_render_beside_the_thesis(tmp_path):
+    from hawt_analysis.experiment_report import write_markdown
+    from hawt_analysis.thesis_figures import run_figure_experiment
+
+    res = {
+        n: run_figure_experiment(n, 1, tmp_path)
+        for n in ("fig5.2-closed-loop-identification", "fig4.3-4.9-closed-loop-analysis")
+    }
+    assert (
+        res["fig5.2-closed-loop-identification"]["per_seed"][0]["verdict_inverse_controller"] == 1
+    )
+    text = write_markdown(res, tmp_path / "r.md").read_text()
+    assert "fig5_2.png" in text and "fig4_3.png" in text
+    assert (tmp_path / "fig5_2_bode.png").exists() and (tmp_path / "fig4_9.png").exists()

@@ -257,3 +257,40 @@ def scenario(exp: Experiment, seed: int, duration: float = DURATION) -> dict[str
         "faults.delay.kind=none",
     ]
     return load_scenario(None, [*base, *exp.overrides], seed)
+
+
+# -- figure 5.2 and figures 4.3-4.9: the identification (5.3) and closed-loop analysis (chapter 4)
+# They run no estimator, so they are kept out of EXPERIMENTS: hawt_analysis.thesis_figures runs
+# them (hawt identify / hawt analyze cores) and returns results of the same shape.
+FIGURE_EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        Experiment(
+            "fig5.2-closed-loop-identification",
+            "identify",
+            "5.3",
+            "direct PO-MOESP identification pitch command -> rotor speed on the default scenario "
+            "(no excitation, standard noise), order 5 requested",
+            ("duration=600",),
+            {
+                "verdict_inverse_controller": "the model is -1/C_d",
+                "vaf_validation": 100.0,
+                "order": 5,
+            },
+        ),
+        Experiment(
+            "fig4.3-4.9-closed-loop-analysis",
+            "analyze",
+            "4.1.2, 4.2.2",
+            "closed-loop Bode plots dV_w -> dOmega_r, dtheta_p, xdd_nd for sigma in {1, 2/3, 1/3} "
+            "and delays 0.1-0.4 s; stability ranges",
+            (),
+            {
+                "lowfreq_gain_ratio_sigma_2_3": "> 1 (magnitude rises as sigma falls)",
+                "lowfreq_gain_ratio_sigma_1_3": "> 1",
+                "gain_ratio_delay_0_4_at_1rad": "> 1 below 5 rad/s",
+                "gain_ratio_delay_0_4_at_8rad": "< 1 above 5 rad/s",
+            },
+        ),
+    )
+}

@@ -158,3 +158,22 @@ def print_text(res: dict[str, Any]) -> None:
         print(f"  {METRIC_LABELS.get(key, key):44s} ours {mine:40s} thesis {th}")
     if res.get("figure"):
         print(f"  figure: {res['figure']}")
+
+
+# -- labels of figure 5.2 and figures 4.3-4.9 (hawt_analysis.thesis_figures) --------------------
+METRIC_LABELS.update(
+    {
+        "verdict_inverse_controller": "fraction of seeds whose model is nearer -1/C_d than G0",
+        "distance_plant": "relative FR distance to G0, 0.3-3 rad/s",
+        "distance_inverse_controller": "relative FR distance to -1/C_d, 0.3-3 rad/s",
+        "vaf_validation": "VAF on validation data [%]",
+        "order": "model order (numerical rank; requested 5)",
+        "sigma_low": "lowest stable sigma",
+        "sigma_high": "highest stable sigma",
+        "delay_margin_s": "delay margin at sigma = 1 (Pade) [s]",
+        "lowfreq_gain_ratio_sigma_2_3": "gain dV_w -> dOmega_r at 0.1 rad/s, sigma 2/3 : 1",
+        "lowfreq_gain_ratio_sigma_1_3": "gain dV_w -> dOmega_r at 0.1 rad/s, sigma 1/3 : 1",
+        "gain_ratio_delay_0_4_at_1rad": "gain dV_w -> dOmega_r at 1 rad/s, delay 0.4 : 0.2 s",
+        "gain_ratio_delay_0_4_at_8rad": "gain dV_w -> dOmega_r at 8 rad/s, delay 0.4 : 0.2 s",
+    }
+)

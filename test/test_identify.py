@@ -115,6 +115,14 @@ def test_non_finite_samples_use_the_longest_finite_stretch(cfg):
     assert res["verdict"] == "inverse_controller"
 
 
+def test_too_few_finite_samples_are_refused(cfg):
+    u = np.full(5000, np.nan)
+    with pytest.raises(IdentifyError, match="found 0"):
+        identify_arrays(u, np.zeros(5000), cfg)
+    with pytest.raises(IdentifyError, match="found 100"):
+        identify_arrays(np.arange(100.0), np.zeros(100), cfg)
+
+
 def test_bag_without_the_topics_is_refused(tmp_path):
     from hawt_bag import BagWriter
 

@@ -32,6 +32,7 @@ BAND = (0.3, 3.0)  # [rad/s] compared frequency band (the issue's)
 N_FREQ = 60
 DEFAULT_ORDER = 5  # the thesis's EIV-MOESP order (5.3)
 VALIDATION_FRACTION = 1.0 / 3.0  # the last third of the data validates
+MIN_SAMPLES = 600  # 60 s at Ts = 0.1 s: two validation segments
 
 
 class IdentifyError(ValueError):
@@ -86,14 +87,23 @@ def longest_finite_run(u: np.ndarray, y: np.ndarray) -> slice:
 def identify_arrays(
     u: np.ndarray, y: np.ndarray, cfg: dict[str, Any], order: int = DEFAULT_ORDER
 ) -> dict[str, Any]:
-    """Identify u -> y (absolute pitch [rad] and rotor speed [rad/s]) and compare; JSON-able.
+    """Identify u -> y (absolute pitch [rad] and rotor speed [rad/s]) and compare.
+
+    JSON-able except for the keys ``_w`` (the compared frequencies) and ``_models`` (the
+    identified model and the :class:`References`), which :func:`identify_bag` drops.
 
     The model is identified on the first two thirds of the longest finite stretch (means
-    removed) and validated on the last third (VAF with the least-squares initial state).
+    removed) and validated on the last third (VAF over segments of
+    :data:`hawt_analysis.subspace.SEGMENT` samples, each from its least-squares initial state).
     """
     u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
     span = longest_finite_run(u, y)
     u, y = u[span], y[span]
+    if len(u) < MIN_SAMPLES:
+        raise IdentifyError(
+            f"expected at least {MIN_SAMPLES} consecutive finite samples of pitch command and"
+            f" rotor speed, found {len(u)}"
+        )
     n_val = int(len(u) * VALIDATION_FRACTION)
     n_id = len(u) - n_val
     u0, y0 = u - u[:n_id].mean(), y - y[:n_id].mean()
@@ -195,9 +205,8 @@ def identify_bag(
         from hawt_analysis.identify_report import figures
 
         res["figures"] = [str(p) for p in figures(res, Path(out))]
-    w, _models = res.pop("_w"), res.pop("_models")
+    del res["_w"], res["_models"]
     res["wall_s"] = time.perf_counter() - t0
-    del w
     return res
 
 

@@ -42,9 +42,14 @@ def run_all(
 ) -> dict[str, dict[str, Any]]:
     """Every experiment (or ``names``); optional figures in ``out`` and a results page
     ``markdown``."""
+    from hawt_analysis.experiment_catalog import FIGURE_EXPERIMENTS
+    from hawt_analysis.thesis_figures import run_figure_experiment
+
     results = {
-        n: run_experiment(n, seeds, out=out, duration=duration)
-        for n in (names or list(EXPERIMENTS))
+        n: run_figure_experiment(n, seeds, out)
+        if n in FIGURE_EXPERIMENTS
+        else run_experiment(n, seeds, out=out, duration=duration)
+        for n in (names or [*EXPERIMENTS, *FIGURE_EXPERIMENTS])
     }
     if markdown is not None:
         write_markdown(results, markdown)
@@ -59,7 +64,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     """``hawt experiment NAME``: run, print the metrics (text or JSON)."""
     if args.seeds < 1:
         raise ExperimentError(f"--seeds: expected a positive integer, found {args.seeds}")
-    names = list(EXPERIMENTS) if args.name == "all" else [args.name]
+    names = None if args.name == "all" else [args.name]
     results = run_all(
         args.seeds, out=args.out, markdown=args.markdown, names=names, duration=args.duration
     )
@@ -73,15 +78,17 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``hawt experiment NAME [--seeds N] [--out DIR] [--json]``."""
+    from hawt_analysis.experiment_catalog import FIGURE_EXPERIMENTS
+
     p = sub.add_parser(
         "experiment",
         help="reproduce a thesis experiment (KF 6.1, IMM 7.4/7.5) offline and report its metrics",
     )
     p.add_argument(
         "name",
-        choices=[*EXPERIMENTS, "all"],
+        choices=[*EXPERIMENTS, *FIGURE_EXPERIMENTS, "all"],
         metavar="NAME",
-        help=f"one of: {', '.join(EXPERIMENTS)}, all",
+        help=f"one of: {', '.join([*EXPERIMENTS, *FIGURE_EXPERIMENTS])}, all",
     )
     p.add_argument(
         "--seeds", type=int, default=5, metavar="N", help="run seeds 1..N and summarize (default 5)"

@@ -20,10 +20,12 @@ def user_errors() -> tuple[type[Exception], ...]:
     except ImportError:
         pass
     try:
+        from hawt_analysis.closed_loop_analysis import AnalysisError
         from hawt_analysis.experiments import ExperimentError
+        from hawt_analysis.identify import IdentifyError
         from hawt_analysis.replay import ReplayError
 
-        out += [ReplayError, ExperimentError]
+        out += [ReplayError, ExperimentError, IdentifyError, AnalysisError]
     except ImportError:
         pass
     return tuple(out)

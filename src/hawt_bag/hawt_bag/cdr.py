@@ -259,13 +259,15 @@ def _read_string(data: bytes, pos: int, what: str) -> tuple[str, int]:
             _trunc(what, end, len(data))
             if n
             else CdrError(
-                f"{what}: string length 0 at offset {pos} (expected >= 1 including the NUL)"
+                f"{what}: expected a string length >= 1 (with the NUL) at offset {pos}, found 0"
             )
         )
     try:
         return data[pos + 4 : end - 1].decode(), end
     except UnicodeDecodeError as exc:
-        raise CdrError(f"{what}: string at offset {pos} is not UTF-8 ({exc.reason})") from None
+        raise CdrError(
+            f"{what}: expected a UTF-8 string at offset {pos}, found invalid bytes ({exc.reason})"
+        ) from None
 
 
 _JS = "sensor_msgs/msg/JointState"
@@ -363,7 +365,11 @@ def encode_imu(
         or len(orientation_covariance) != 9
         or len(angular_velocity_covariance) != 9
     ):
-        raise CdrError(f"{_IMU}: expected covariances of 9 values")
+        raise CdrError(
+            f"{_IMU}: expected covariances of 9 values, found "
+            f"{len(linear_acceleration_covariance)}, {len(orientation_covariance)}, "
+            f"{len(angular_velocity_covariance)}"
+        )
     fb = frame_id.encode()
     sec, nsec = divmod(int(stamp_ns), _NS)
     return _imu_struct(frame_id).pack(
@@ -382,11 +388,13 @@ def imu_doubles_offset(data: bytes) -> tuple[int, str, int]:
     sec, nsec, flen = _stamp_len.unpack_from(data, 4)
     pos = 16 + flen
     if flen == 0:
-        raise CdrError(f"{_IMU}: frame_id length 0 (expected >= 1 including the NUL)")
+        raise CdrError(f"{_IMU}: expected a frame_id length >= 1 (with the NUL), found 0")
     try:
         frame = data[16 : pos - 1].decode()
     except UnicodeDecodeError as exc:
-        raise CdrError(f"{_IMU}: frame_id is not UTF-8 ({exc.reason})") from None
+        raise CdrError(
+            f"{_IMU}: expected a UTF-8 frame_id, found invalid bytes ({exc.reason})"
+        ) from None
     pos += -(pos - 4) % 8
     if pos + 37 * 8 > len(data):
         raise _trunc(_IMU, pos + 37 * 8, len(data))

@@ -58,7 +58,10 @@ def chunk_records(body: bytes) -> bytes:
         comp, p = parse_str(body, 28)
         (csize,) = U64.unpack_from(body, p)
     except (struct.error, UnicodeDecodeError) as exc:
-        raise BagError(f"bad chunk header ({exc})") from None
+        raise BagError(
+            f"chunk header: expected times, sizes, CRC and compression ({len(body)} bytes), "
+            f"found a truncated or undecodable header ({exc})"
+        ) from None
     data = body[p + 8 : p + 8 + csize]
     if len(data) != csize:
         raise BagError(f"chunk data: expected {csize} bytes, found {len(data)}")
@@ -67,11 +70,17 @@ def chunk_records(body: bytes) -> bytes:
     except BagError:
         raise
     except Exception as exc:  # zstd/lz4 errors have library-specific types
-        raise BagError(f"chunk does not decompress with {comp} ({exc})") from None
+        raise BagError(
+            f"chunk: expected {comp}-compressed records, found data that does not decompress "
+            f"({exc})"
+        ) from None
     if len(raw) != usize:
-        raise BagError(f"chunk: expected {usize} uncompressed bytes, found {len(raw)}")
+        found = f"{len(raw)}" if len(raw) <= usize else "more"
+        raise BagError(f"chunk: expected {usize} uncompressed bytes, found {found}")
     if crc and zlib.crc32(raw) != crc:
-        raise BagError("chunk CRC mismatch")
+        raise BagError(
+            f"chunk: expected the CRC {crc:#010x} of its records, found {zlib.crc32(raw):#010x}"
+        )
     return raw
 
 
@@ -126,15 +135,27 @@ def index_spans(
 
 def scan_messages(buf: bytes, wanted: Wanted) -> tuple[list[Message], int]:
     """The wanted messages of the records ``buf``, visiting every record, in log-time order;
-    and the number of bytes the last record overruns ``buf`` by (0 for a sound chunk)."""
+    and the number of bytes the last record overruns ``buf`` by (0 for a sound chunk).
+    :class:`BagError` for a record header cut short or a message record too short for its
+    fields."""
     out: list[Message] = []
     append = out.append
     unpack = HIQQ.unpack_from
     rec_unpack = REC.unpack_from
     pos, n = 0, len(buf)
     while pos < n:
+        if pos + 9 > n:
+            raise BagError(
+                f"chunk records: expected a 9-byte record header at offset {pos}, found "
+                f"{n - pos} bytes"
+            )
         op, ln = rec_unpack(buf, pos)
         if op == OP_MESSAGE:
+            if ln < 22 or pos + 31 > n:
+                raise BagError(
+                    f"message record at offset {pos} of its chunk: expected at least 22 bytes "
+                    f"of channel, sequence and times, found {min(ln, n - pos - 9)}"
+                )
             cid, _seq, t, _pub = unpack(buf, pos + 9)
             w = wanted.get(cid)
             if w is not None:
@@ -156,12 +177,14 @@ def indexed_messages(ck: Chunk, rec: bytes, buf: bytes, wanted: Wanted) -> list[
         return None
     for cid, topic, msgtype, start, rlen in spans:
         flat = struct.unpack_from(f"<{rlen // 8}Q", rec, start)
+        if len(set(flat[1::2])) != len(flat) // 2:
+            return None  # an index that lists a record twice
         for pos in flat[1::2]:
             if pos + 31 > n:
                 return None
             op, ln, mcid, _seq, t = head(buf, pos)
             end = pos + 9 + ln
-            if op != OP_MESSAGE or mcid != cid or end > n:
+            if op != OP_MESSAGE or mcid != cid or end > n or ln < 22:
                 return None
             append((t, pos, topic, msgtype, buf[pos + 31 : end]))
     out.sort()  # (log time, offset) are unique: the sort never compares further
@@ -187,7 +210,7 @@ def indexed_columns(
         return None
     for cid, topic, _msgtype, start, rlen in spans:
         pos = np.frombuffer(rec, "<u8", rlen // 8, start).astype(np.int64).reshape(-1, 2)[:, 1]
-        if len(pos) and (pos.min() < 0 or pos.max() + 31 > n):
+        if len(pos) and (pos.min() < 0 or pos.max() + 31 > n or len(np.unique(pos)) < len(pos)):
             return None
         # record heads: opcode, length, channel, sequence, log time
         head = raw[pos[:, None] + np.arange(31)]
@@ -197,6 +220,7 @@ def indexed_columns(
             np.any(head[:, 0] != OP_MESSAGE)
             or np.any(head[:, 9:11].copy().view("<u2")[:, 0] != cid)
             or ends.max() > n
+            or length.min() < 22
         ):
             return None
         t = head[:, 15:23].copy().view("<u8")[:, 0].astype(np.int64)

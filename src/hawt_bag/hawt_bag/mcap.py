@@ -7,7 +7,7 @@ chunk compressors (zstd, lz4 or none), after the MCAP specification (https://mca
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 from hawt_bag.errors import BagError
 
@@ -86,16 +86,43 @@ def compressor(compression: str | None) -> tuple[str, Callable[[bytes], bytes]]:
     raise BagError(f"unsupported compression {compression!r}: expected 'zstd', 'lz4' or None")
 
 
+_PIECE = 1 << 20  # decompressed bytes produced at a time
+
+
 def decompress(data: bytes, compression: str, size: int) -> bytes:
-    """The ``size`` bytes of a chunk compressed with ``compression`` ('', 'zstd' or 'lz4')."""
+    """The ``size`` bytes of a chunk compressed with ``compression`` ('', 'zstd' or 'lz4').
+
+    Decompressed a piece at a time and never beyond ``size`` + one piece: a corrupt size field
+    (of the chunk or of the compressed frame) cannot make the reader allocate gigabytes. The
+    result is longer or shorter than ``size`` when the data do not match it (the caller checks).
+    """
     if compression == "":
         return data
     if compression == "zstd":
         import zstandard
 
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame
+        pieces = zstandard.ZstdDecompressor().read_to_iter(data, write_size=_PIECE)
+    elif compression == "lz4":
+        pieces = _lz4_pieces(data)
+    else:
+        raise BagError(
+            f"unsupported chunk compression {compression!r}: expected '', 'zstd' or 'lz4'"
+        )
+    out = bytearray()
+    for piece in pieces:
+        out += piece
+        if len(out) > size:
+            break
+    return bytes(out)
 
-        return lz4.frame.decompress(data)
-    raise BagError(f"unsupported chunk compression {compression!r}: expected '', 'zstd' or 'lz4'")
+
+def _lz4_pieces(data: bytes) -> Iterator[bytes]:
+    """The decompressed bytes of an LZ4 frame, a piece at a time; BagError if it is cut short."""
+    import lz4.frame
+
+    dec = lz4.frame.LZ4FrameDecompressor()
+    yield dec.decompress(data, max_length=_PIECE)
+    while not dec.eof and not dec.needs_input:
+        yield dec.decompress(b"", max_length=_PIECE)
+    if not dec.eof:
+        raise BagError("lz4 frame: expected a complete frame, found it cut short")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import struct
 import warnings
+import zlib
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,7 @@ from hawt_bag.mcap import (
     QQ,
     REC,
     U16,
+    U32,
     U64,
     parse_map,
     parse_str,
@@ -51,6 +53,47 @@ __all__ = ["BagReader"]
 
 def _log_time(item: Message) -> int:
     return item[0]
+
+
+def metadata_problem(info: dict[str, Any]) -> str | None:
+    """What is wrong with the metadata.yaml fields the reader uses (file names, topic names and
+    counts), or None."""
+    files = info.get("relative_file_paths")
+    if files is not None and not (
+        isinstance(files, list)
+        and all(isinstance(f, str) and "\0" not in f and f and Path(f).name == f for f in files)
+    ):
+        return f"expected relative_file_paths as a list of file names, found {files!r:.80}"
+    topics = info.get("topics_with_message_count")
+    if topics is not None and not isinstance(topics, list):
+        return f"expected topics_with_message_count as a list, found {topics!r:.80}"
+    for t in topics or []:
+        meta = t.get("topic_metadata") if isinstance(t, dict) else None
+        count = t.get("message_count") if isinstance(t, dict) else None
+        if not (
+            isinstance(meta, dict)
+            and isinstance(meta.get("name"), str)
+            and isinstance(count, int)
+            and not isinstance(count, bool)
+        ):
+            return (
+                "expected topics_with_message_count entries with topic_metadata.name and "
+                f"message_count, found {t!r:.80}"
+            )
+    return None
+
+
+def _qos(value: Any, where: str) -> list[dict[str, Any]]:
+    """:func:`parse_qos` with every failure a :class:`BagError` naming ``where``."""
+    try:
+        return parse_qos(value)
+    except BagError as exc:
+        raise BagError(f"{where}: {exc}") from None
+    except (ValueError, TypeError, RecursionError) as exc:  # e.g. a bad date in the YAML
+        raise BagError(
+            f"{where}: offered_qos_profiles: expected YAML QoS profiles, found text that does "
+            f"not load ({exc.__class__.__name__}: {exc})"
+        ) from None
 
 
 class BagReader:
@@ -89,10 +132,10 @@ class BagReader:
             meta_path = self.path / METADATA_FILE
             files: list[Path] = []
             if meta_path.exists():
-                self.metadata = load_metadata(self.path, self._warn)
+                self.metadata = self._load_metadata()
                 if self.metadata is not None:
                     files = [self.path / p for p in self.metadata.get("relative_file_paths") or []]
-                    files = [f for f in files if f.exists()]
+                    files = [f for f in files if f.is_file()]
             if not files:
                 files = sorted(self.path.glob("*.mcap"))
             if not files:
@@ -134,17 +177,64 @@ class BagReader:
             raise
         except (struct.error, UnicodeDecodeError, OSError) as exc:
             self.close()
-            raise BagError(f"bag file {self.file}: corrupt MCAP structure ({exc})") from None
+            raise BagError(
+                f"bag file {self.file}: expected complete MCAP records, found a corrupt "
+                f"structure ({exc})"
+            ) from None
+
+    def _load_metadata(self) -> dict[str, Any] | None:
+        """metadata.yaml if it parses and the fields the reader uses have their types; else
+        None, after a warning (the MCAP file holds everything needed)."""
+        try:
+            info = load_metadata(self.path, self._warn)
+        except BagError:
+            raise
+        except (ValueError, TypeError, OSError, RecursionError) as exc:  # e.g. a bad date
+            self._warn(
+                f"metadata.yaml does not load ({exc.__class__.__name__}: {exc}); ignoring it"
+            )
+            return None
+        if info is None:
+            return None
+        problem = metadata_problem(info)
+        if problem:
+            self._warn(f"metadata.yaml: {problem}; ignoring it")
+            return None
+        return info
 
     # summary path
     def _read_summary(self) -> bool:
+        """Schemas, channels and chunk indexes from the summary; False (and nothing read) when
+        there is none or it is unusable: the caller then scans the chunks."""
+        got = self._summary_bytes()
+        if got is None:
+            return False
+        buf, summary_start = got
+        try:
+            self._parse_summary(buf, summary_start)
+        except (BagError, struct.error, UnicodeDecodeError) as exc:
+            self._warn(
+                f"MCAP file {self.file.name}: summary unusable ({exc}); reading the complete chunks"
+            )
+            self._schemas.clear()
+            self._channels.clear()
+            self._channel_meta.clear()
+            self._chunks.clear()
+            return False
+        self.complete = True
+        return True
+
+    def _summary_bytes(self) -> tuple[bytes, int] | None:
+        """(the summary section, its file offset) if the footer points at one whose CRC (when
+        the writer gave one) matches; else None, after a warning for a missing footer or a CRC
+        mismatch."""
         fh, size = self._fh, self._size
         if size < 8 + 9 + 8 + 29 + 8:
             self._warn(
                 f"MCAP file {self.file.name} has {size} bytes, too short for a summary: writer "
                 "killed? reading the complete chunks"
             )
-            return False
+            return None
         fh.seek(size - 37)
         tail = fh.read(37)
         if tail[-8:] != MAGIC or tail[0] != OP_FOOTER:
@@ -152,45 +242,64 @@ class BagReader:
                 f"MCAP file {self.file.name} has no footer (writer killed?): reading the "
                 "complete chunks"
             )
-            return False
+            return None
         summary_start, _summary_offset_start = QQ.unpack_from(tail, 9)
+        (crc,) = U32.unpack_from(tail, 25)
         if summary_start == 0:
-            return False
+            return None
         if not 8 <= summary_start <= size - 37:
-            raise BagError(
-                f"bag file {self.file}: footer points at summary offset {summary_start}, "
-                f"expected a value in 8..{size - 37}"
+            self._warn(
+                f"MCAP file {self.file.name}: footer points at summary offset {summary_start}, "
+                f"expected a value in 8..{size - 37}; reading the complete chunks"
             )
+            return None
         fh.seek(summary_start)
         buf = fh.read(size - 37 - summary_start)
+        found = zlib.crc32(tail[:25], zlib.crc32(buf))
+        if crc and found != crc:
+            self._warn(
+                f"MCAP file {self.file.name}: summary CRC expected {crc:#010x}, found "
+                f"{found:#010x}; reading the complete chunks"
+            )
+            return None
+        return buf, summary_start
+
+    def _parse_summary(self, buf: bytes, summary_start: int) -> None:
         pos = 0
-        order = 0
         while pos < len(buf):
             op, ln = REC.unpack_from(buf, pos)
             body = pos + 9
             if body + ln > len(buf):
                 raise BagError(
-                    f"bag file {self.file}: summary record at {summary_start + pos} has length "
-                    f"{ln}, beyond the summary end"
+                    f"summary record at {summary_start + pos}: expected at most "
+                    f"{len(buf) - body} bytes (the summary end), found a length of {ln}"
                 )
             if op == OP_SCHEMA:
                 self._schema(buf, body)
             elif op == OP_CHANNEL:
                 self._channel(buf, body)
             elif op == OP_CHUNK_INDEX:
-                start, end, offset, length, n_off = struct.unpack_from("<QQQQI", buf, body)
-                p = body + 36
-                offs = (
-                    dict(struct.unpack_from("<HQ", buf, p + 10 * k) for k in range(n_off // 10))
-                    if n_off % 10 == 0
-                    else {}
-                )
-                (index_length,) = U64.unpack_from(buf, p + n_off)
-                self._chunks.append(Chunk(start, end, offset, length, order, offs, index_length))
-                order += 1
+                self._chunk_index(buf, body, summary_start)
             pos = body + ln
-        self.complete = True
-        return True
+
+    def _chunk_index(self, buf: bytes, body: int, data_end: int) -> None:
+        start, end, offset, length, n_off = struct.unpack_from("<QQQQI", buf, body)
+        p = body + 36
+        offs = (
+            dict(struct.unpack_from("<HQ", buf, p + 10 * k) for k in range(n_off // 10))
+            if n_off % 10 == 0
+            else {}
+        )
+        (index_length,) = U64.unpack_from(buf, p + n_off)
+        if not (8 <= offset and 9 + 32 <= length and offset + length + index_length <= data_end):
+            raise BagError(
+                f"chunk index: expected a chunk and its message indexes inside the data section "
+                f"(8..{data_end}), found offset {offset}, length {length}, index length "
+                f"{index_length}"
+            )
+        self._chunks.append(
+            Chunk(start, end, offset, length, len(self._chunks), offs, index_length)
+        )
 
     def _schema(self, buf: bytes, pos: int) -> None:
         (sid,) = U16.unpack_from(buf, pos)
@@ -271,6 +380,11 @@ class BagReader:
     def _scan_chunk_defs(self, records: bytes) -> None:
         pos, n = 0, len(records)
         while pos < n:
+            if pos + 9 > n:
+                raise BagError(
+                    f"bag file {self.file}: chunk records: expected a 9-byte record header at "
+                    f"offset {pos}, found {n - pos} bytes"
+                )
             op, ln = REC.unpack_from(records, pos)
             if op == OP_SCHEMA:
                 self._schema(records, pos + 9)
@@ -297,10 +411,12 @@ class BagReader:
         if self.metadata:
             for t in self.metadata.get("topics_with_message_count") or []:
                 if t["topic_metadata"]["name"] == name:
-                    return parse_qos(t["topic_metadata"].get("offered_qos_profiles"))
+                    qos = t["topic_metadata"].get("offered_qos_profiles")
+                    return _qos(qos, f"bag {self.path}: metadata.yaml: topic {name}")
         for cid, (topic, _) in self._channels.items():
             if topic == name:
-                return parse_qos(self._channel_meta[cid].get("offered_qos_profiles"))
+                qos = self._channel_meta[cid].get("offered_qos_profiles")
+                return _qos(qos, f"bag file {self.file}: channel {name}")
         raise BagError(
             f"bag {self.path}: expected topic {name} in the bag, found only "
             f"{', '.join(sorted(self.topics())) or 'no topics'}"
@@ -334,8 +450,8 @@ class BagReader:
         out, overrun = scan_messages(buf, wanted)
         if overrun:
             raise BagError(
-                f"bag file {self.file}: chunk at offset {ck.offset}: last record overruns the "
-                f"chunk by {overrun} bytes"
+                f"bag file {self.file}: chunk at offset {ck.offset}: expected records that end "
+                f"with the chunk, found the last one {overrun} bytes beyond it"
             )
         return out
 
@@ -358,7 +474,9 @@ class BagReader:
                 if msgs:
                     yield msgs
         except (struct.error, UnicodeDecodeError) as exc:
-            raise BagError(f"bag file {self.file}: corrupt chunk data ({exc})") from None
+            raise BagError(
+                f"bag file {self.file}: expected complete chunk records, found corrupt data ({exc})"
+            ) from None
 
     def column_batches(self, topics: Sequence[str]) -> Iterator[Columns]:
         """What :meth:`message_batches` yields for ``topics``, by topic: for each batch,
@@ -380,7 +498,9 @@ class BagReader:
                 if len(got[1]):
                     yield got
         except (struct.error, UnicodeDecodeError) as exc:
-            raise BagError(f"bag file {self.file}: corrupt chunk data ({exc})") from None
+            raise BagError(
+                f"bag file {self.file}: expected complete chunk records, found corrupt data ({exc})"
+            ) from None
 
     def _wanted(self, topics: Iterable[str] | None) -> dict[int, tuple[str, str]]:
         """The channels of ``topics`` (None: all), id -> (topic, msgtype); refuses unknown "

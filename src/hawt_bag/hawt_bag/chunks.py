@@ -84,6 +84,19 @@ def chunk_records(body: bytes) -> bytes:
     return raw
 
 
+MAX_TIME = 2**63 - 1  # rosbag2 log times are int64 nanoseconds
+
+
+def check_times(ck: Chunk, lo: int, hi: int) -> None:
+    """:class:`BagError` unless the log times ``lo``..``hi`` of messages of chunk ``ck`` lie in
+    its time range (and in int64): a message outside it would break the log-time order."""
+    if lo < ck.start or hi > ck.end or hi > MAX_TIME:
+        raise BagError(
+            f"chunk at offset {ck.offset}: expected log times in {ck.start}.."
+            f"{min(ck.end, MAX_TIME)} ns (its time range), found {lo}..{hi}"
+        )
+
+
 def clusters(chunks: list[Chunk]) -> Iterator[list[Chunk]]:
     """The chunks in time order: a cluster of chunks whose time ranges overlap together (they
     are merged), the others one by one (they stream)."""
@@ -223,7 +236,10 @@ def indexed_columns(
             or length.min() < 22
         ):
             return None
-        t = head[:, 15:23].copy().view("<u8")[:, 0].astype(np.int64)
+        t_u = head[:, 15:23].copy().view("<u8")[:, 0]
+        if len(t_u):
+            check_times(ck, int(t_u.min()), int(t_u.max()))
+        t = t_u.astype(np.int64)
         k = np.lexsort((pos, t))  # log time, then offset (as message_batches)
         pos, ends, t = pos[k], ends[k], t[k]
         c = col_of[topic]

@@ -106,7 +106,7 @@ def decompress(data: bytes, compression: str, size: int) -> bytes:
         pieces = _lz4_pieces(data)
     else:
         raise BagError(
-            f"unsupported chunk compression {compression!r}: expected '', 'zstd' or 'lz4'"
+            f"unsupported chunk compression: expected '', 'zstd' or 'lz4', found {compression!r}"
         )
     out = bytearray()
     for piece in pieces:

@@ -20,6 +20,7 @@ from hawt_bag.chunks import (
     Columns,
     Message,
     Wanted,
+    check_times,
     chunk_records,
     clusters,
     empty_columns,
@@ -443,16 +444,16 @@ class BagReader:
         if use_index and not any(cid in ck.index_offsets for cid in wanted):
             return []  # the chunk holds none of the wanted channels
         rec, buf = self._read_chunk(ck, use_index)
-        if use_index:
-            out = indexed_messages(ck, rec, buf, wanted)
-            if out is not None:
-                return out
-        out, overrun = scan_messages(buf, wanted)
-        if overrun:
-            raise BagError(
-                f"bag file {self.file}: chunk at offset {ck.offset}: expected records that end "
-                f"with the chunk, found the last one {overrun} bytes beyond it"
-            )
+        out = indexed_messages(ck, rec, buf, wanted) if use_index else None
+        if out is None:
+            out, overrun = scan_messages(buf, wanted)
+            if overrun:
+                raise BagError(
+                    f"bag file {self.file}: chunk at offset {ck.offset}: expected records that "
+                    f"end with the chunk, found the last one {overrun} bytes beyond it"
+                )
+        if out:  # sorted by log time
+            check_times(ck, out[0][0], out[-1][0])
         return out
 
     def messages(

@@ -330,9 +330,13 @@ def chunk_mutations(draw) -> tuple:
     data_at = _chunk_fields(BASES[name], off)[4]
     raw = CHUNK_RAW[name][c]
     n_inner = len(_inner_records(raw))
-    kind = draw(st.sampled_from(["flip", "bytes", "length", "opcode", "truncate", "dup", "drop"]))
+    kind = draw(
+        st.sampled_from(["flip", "crc", "bytes", "length", "opcode", "truncate", "dup", "drop"])
+    )
     if kind == "flip":
         args = (draw(st.integers(0, off + ln - 1 - data_at)), draw(st.integers(0, 7)))
+    elif kind == "crc":  # the CRC field (0: no CRC, valid)
+        args = (draw(st.one_of(st.just(0), st.integers(0, 2**32 - 1))),)
     elif kind == "bytes":
         args = (draw(st.integers(0, len(raw) - 1)), draw(st.binary(min_size=1, max_size=8)))
     elif kind == "truncate":
@@ -344,7 +348,7 @@ def chunk_mutations(draw) -> tuple:
         args = (draw(st.integers(0, n_inner - 1)), draw(st.integers(0, 255)))
     else:
         args = (draw(st.integers(0, n_inner - 1)),)
-    return name, c, kind, args, kind != "flip" and draw(st.booleans())
+    return name, c, kind, args, kind not in ("flip", "crc") and draw(st.booleans())
 
 
 def mutate_chunk(case: tuple) -> tuple[bytes, bool]:
@@ -352,9 +356,12 @@ def mutate_chunk(case: tuple) -> tuple[bytes, bool]:
     name, c, kind, args, cut = case
     buf = bytearray(BASES[name])
     off, ln = CHUNKS[name][c]
-    *_, comp, data_at = _chunk_fields(buf, off)
+    *_, crc_at, comp, data_at = _chunk_fields(buf, off)
     if kind == "flip":
         buf[data_at + args[0]] ^= 1 << args[1]
+        return bytes(buf), True
+    if kind == "crc":  # the records are unchanged: what is read must be in the bag
+        struct.pack_into("<I", buf, crc_at, args[0])
         return bytes(buf), True
     raw = bytearray(CHUNK_RAW[name][c])
     inner = _inner_records(bytes(raw))

@@ -167,7 +167,7 @@ def test_decoders_reject_truncated_and_wrong_data():
             try:
                 decode(data[:cut])
             except cdr.CdrError as exc:
-                assert "expected" in str(exc) and "found" in str(exc) or "length 0" in str(exc)
+                assert "expected" in str(exc) and "found" in str(exc)
             else:  # a prefix can only decode if it is itself a valid, shorter message
                 assert decode in (cdr.decode_joint_state, cdr.decode_float64_multi_array)
     with pytest.raises(cdr.CdrError, match="encapsulation"):

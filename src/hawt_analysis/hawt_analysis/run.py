@@ -30,7 +30,7 @@ from hawt_controller.closed_loop import Run
 from hawt_fdi_common.alarm import AlarmState
 from hawt_fdi_common.estimator import Estimator
 
-ESTIMATOR_KINDS = ("kf", "imm_gain", "imm_delay")
+ESTIMATOR_KINDS = ("kf", "imm_gain", "imm_delay", "window")
 
 # on_sample(index, stamp_ns, values, alarm, updated): a per-sample hook (alarm throttling in
 # replay, likelihood ratios in the calibration)
@@ -51,6 +51,10 @@ def make_estimator(kind: str, cfg: dict[str, Any]) -> Estimator:
         from hawt_fdi_imm.estimator import IMMEstimator
 
         return IMMEstimator.from_config(cfg, kind.removeprefix("imm_"))
+    if kind == "window":
+        from hawt_fdi_kf.window import WindowEstimator
+
+        return WindowEstimator.from_config(cfg)
     raise EstimatorKindError(f"estimator: expected one of {list(ESTIMATOR_KINDS)}, found {kind!r}")
 
 

@@ -142,6 +142,29 @@ _IMM = {
     "cusum_warmup": _nonneg(30.0),  # s without evidence after the start (filter start-up)
 }
 
+# estimators.window: the Kalman filter over a moving window (section 6.3, hawt_fdi_kf.window);
+# defaults: the first experiment of 6.3.2 (w = 25, q = 1e-3, Q_vw = 0.1, R = R_smn)
+_WINDOW = {
+    "enabled": Field(bool, False),
+    # window [samples]; w = 1 diverges (sigma-hat fits each innovation, the prior feeds it back)
+    "w": Field(int, 25, lambda v: 2 <= v <= 5000, "an integer window size in [2, 5000] samples"),
+    "q": _pos(1.0e-3),  # Q = q * diag(Q_diag) on the plant states (6.42)
+    "Q_diag": Field(
+        list,
+        [1.5e-3, 1.5e-3, 7.0e-5, 5.5e-4, 2.1e-3, 4.5e-7, 8.2e-7, 1.5e-7, 1.2e-7, 2.2e-8],
+        lambda v: all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x < math.inf for x in v
+        ),
+        "a list of positive numbers, one per plant state (6.42)",
+    ),
+    "Q_vw": _pos(0.1),  # wind random walk
+    "R_scale": _pos(1.0),  # R = R_scale * R_smn (MIMO: rotor speed and nodding acceleration)
+    "filter_gain": _unit(0.02),  # low-pass (6.43) of sigma-hat that the alarm watches
+    "threshold_raise": _unit(0.8),  # alarm: filtered sigma-hat below this for hold s
+    "threshold_clear": _unit(0.9),  # clear: above this for hold s
+    "hold": _nonneg(0.5),
+}
+
 SCHEMA: dict[str, Any] = {
     "name": Field(str, "default"),
     "duration": _pos(300.0),
@@ -194,6 +217,7 @@ SCHEMA: dict[str, Any] = {
             threshold_clear=_unit(0.5),
             hold=_nonneg(1.0),
         ),
+        "window": _WINDOW,
     },
 }
 

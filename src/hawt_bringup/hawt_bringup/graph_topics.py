@@ -6,7 +6,7 @@ from typing import Any
 
 from hawt_common.topics import Topic
 from hawt_fdi_imm.topics import imm_topics
-from hawt_fdi_kf.topics import KF_TOPICS
+from hawt_fdi_kf.topics import KF_TOPICS, WINDOW_TOPICS
 
 
 def output_topics(cfg: dict[str, Any]) -> list[Topic]:
@@ -15,6 +15,8 @@ def output_topics(cfg: dict[str, Any]) -> list[Topic]:
     out: list[Topic] = []
     if est["kf"]["enabled"]:
         out += list(KF_TOPICS)
+    if est["window"]["enabled"]:
+        out += list(WINDOW_TOPICS)
     for kind in ("gain", "delay"):
         if est[f"imm_{kind}"]["enabled"]:
             out += list(imm_topics(kind).values())
@@ -28,6 +30,10 @@ def sync_topics(cfg: dict[str, Any]) -> list[Topic]:
 
     est = cfg["estimators"]
     out = [KF_INNOVATION] if est["kf"]["enabled"] else []
+    if est["window"]["enabled"]:
+        from hawt_fdi_kf.topics import WINDOW_SYNC
+
+        out.append(WINDOW_SYNC)
     for kind in ("gain", "delay"):
         if est[f"imm_{kind}"]["enabled"]:
             out.append(imm_topics(kind)["probabilities"])

@@ -83,6 +83,16 @@ def estimator_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
                 "kf_estimator", "hawt_fdi_kf.kf_node", "hawt_fdi_kf.kf_node:KFNode", meas, stage=2
             )
         )
+    if est["window"]["enabled"]:
+        specs.append(
+            NodeSpec(
+                "window_estimator",
+                "hawt_fdi_kf.window_node",
+                "hawt_fdi_kf.window_node:WindowNode",
+                meas,
+                stage=2,
+            )
+        )
     for kind in ("gain", "delay"):
         if est[f"imm_{kind}"]["enabled"]:
             specs.append(

@@ -54,3 +54,39 @@ KF_SCALAR_OUTPUTS = {
 }
 KF_INNOVATION_KEYS = ("innovation_rotor_speed", "innovation_acc_nodding")
 KF_INNOVATION_LABELS = ("rotor_speed", "acc_nodding")
+
+# The window Kalman filter (section 6.3, hawt_fdi_kf.window_node): the KF's types and QoS.
+WINDOW_WIND = Topic(
+    "fdi/window/wind_speed",
+    "std_msgs/msg/Float64",
+    "stream",
+    "m/s",
+    "window KF: rotor-effective wind speed x(k|k) given the window's sigma (absolute)",
+)
+WINDOW_GAIN = Topic(
+    "fdi/window/pitch_gain",
+    "std_msgs/msg/Float64",
+    "stream",
+    "-",
+    "window KF: pitch actuator gain sigma, the average over the last w samples",
+)
+WINDOW_ALARM = Topic(
+    "fdi/window/alarm",
+    "diagnostic_msgs/msg/DiagnosticArray",
+    "state",
+    "-",
+    "window KF alarm state (low-pass of sigma under a threshold), latched",
+)
+WINDOW_INNOVATION = Topic(
+    "fdi/window/innovation",
+    "std_msgs/msg/Float64MultiArray",
+    "stream",
+    "rad/s, m/s^2",
+    "window KF: innovation e(k) [rotor_speed, acc_nodding] given the window's sigma, labelled",
+)
+WINDOW_TOPICS = (WINDOW_WIND, WINDOW_GAIN, WINDOW_INNOVATION, WINDOW_ALARM)
+# What the node publishes per sample: Output.values key -> Float64 topic, then the innovation
+WINDOW_SCALAR_OUTPUTS = {"wind_speed": WINDOW_WIND, "pitch_gain": WINDOW_GAIN}
+WINDOW_INNOVATION_KEYS = KF_INNOVATION_KEYS
+WINDOW_SYNC = WINDOW_INNOVATION  # the last headerless output the node publishes per sample
+WINDOW_NODE = "window_estimator"

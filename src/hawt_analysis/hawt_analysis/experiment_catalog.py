@@ -1,9 +1,10 @@
-"""The thesis experiments (sections 6.1.2, 6.1.3, 7.4, 7.5) as scenarios: :data:`EXPERIMENTS`.
+"""The thesis experiments (sections 6.1.2, 6.1.3, 6.3.2, 7.4, 7.5) as scenarios:
+:data:`EXPERIMENTS`.
 
 Each experiment is the built-in default scenario with an abrupt gain fault sigma 1 -> 2/3 at
 k = 500 (t = 50 s), plus the experiment's dotted overrides, and the estimator it runs (``kf``,
-``imm_gain`` or ``imm_delay``, as :func:`hawt_analysis.run.make_estimator` spells them). The
-thesis's numbers are stored beside each for the results page.
+``window``, ``imm_gain`` or ``imm_delay``, as :func:`hawt_analysis.run.make_estimator` spells
+them). The thesis's numbers are stored beside each for the results page.
 """
 
 from __future__ import annotations
@@ -109,6 +110,15 @@ def _imm_delay(
         f"estimators.imm_delay.R_scale={r}",
         "estimators.imm_delay.measurements=mimo",
     )
+
+
+def _window(w: int, q: float, Q_vw: float) -> tuple[str, ...]:
+    return (
+        f"estimators.window.w={w}",
+        f"estimators.window.q={_num(q)}",
+        f"estimators.window.Q_vw={_num(Q_vw)}",
+        "estimators.window.R_scale=1",
+    )  # standard noise, R = R_smn, MIMO (6.3)
 
 
 _LIST = [
@@ -221,6 +231,22 @@ _LIST = [
         "pi11 = 0.9995, Q_vw = 0.5",
         _imm_delay(True, 0.4, (0.2, 0.4), 0.9995, 0.5),
         {"wind_vaf": 98.2, "mu_true_late": "identified, noisier mu"},
+    ),
+    Experiment(
+        "window-sigma-noise",
+        "window",
+        "6.3.2",
+        "window KF, w = 25, Q = 1e-3 diag(6.42), Q_vw = 0.1, standard noise, R = R_smn",
+        _window(25, 1e-3, 0.1),
+        {"wind_vaf": 99.5, "sigma_vaf": 91.9, "sigma_bias_late": "noisy, unbiased"},
+    ),
+    Experiment(
+        "window-sigma-noise-biased",
+        "window",
+        "6.3.2",
+        "window KF, w = 30, Q = 1 diag(6.42), Q_vw = 1.4, standard noise, R = R_smn",
+        _window(30, 1.0, 1.4),
+        {"sigma_bias_early": 0.1, "sigma_bias_late": 0.1},
     ),
     # sensitivity variants (ours, not the thesis's)
     Experiment(

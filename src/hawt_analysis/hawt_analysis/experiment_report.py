@@ -22,6 +22,9 @@ METRIC_LABELS = {
     "mu_true_min_late": "min mu(true mode), k > 600",
     "mu_fault_early": "mean mu(faulty modes), k < 400",
     "alarm_s": "first ERROR alarm [s]",
+    "sigma_bias_early": "mean sigma_hat - sigma, w <= k < 500",
+    "sigma_bias_late": "mean sigma_hat - sigma, k > 600",
+    "sigma_std_late": "std of sigma_hat - sigma, k > 600",
 }
 
 

@@ -14,6 +14,8 @@ quotes:
 * ``mu_late[mode]``, ``mu_fault_early``: mean mode probabilities for k > 600, mean faulty-mode
   probability for k < 400,
 * ``estimate_late``: mean sigma_hat or delay_hat for k > 600,
+* ``sigma_bias_early`` / ``sigma_bias_late`` / ``sigma_std_late``: mean of sigma_hat - sigma for
+  w <= k < 500 and k > 600, and its std for k > 600 (window KF, 6.3.2: "biased" or "noisy"),
 * ``alarm_s``: time of the first ERROR of the estimator's own detector [s] (None: never).
 
 Sample k is the k-th row of the run (k = 0 at t = 0, k = 500 at t = 50 s, the first faulty
@@ -37,6 +39,7 @@ from hawt_analysis.run import make_estimator, run_estimator
 from hawt_analysis.stats import vaf
 
 K_EARLY, K_LATE = 400, 600
+SIGMA_ESTIMATORS = ("kf", "window")  # estimate sigma directly (no mode probabilities)
 IDENTIFY_TOL = 0.05
 
 
@@ -47,7 +50,7 @@ def estimate(exp: Experiment, cfg: dict[str, Any], run: Any) -> dict[str, Any]:
 
     est = make_estimator(exp.estimator, cfg)
     out = run_estimator(est, run)
-    if exp.estimator == "kf":
+    if exp.estimator in SIGMA_ESTIMATORS:
         key, names, values, mu = "pitch_gain", (), None, None
     else:
         key, names, values = est.estimate_key, est.mode_names, np.array(est.values, dtype=float)
@@ -111,8 +114,14 @@ def metrics(exp: Experiment, cfg: dict[str, Any], run: Any, e: dict[str, Any]) -
     has_late = len(e["wind"]) > K_LATE + 1
     if e["key"] == "pitch_gain" and exp.gain_fault:
         m.update(_gain_metrics(run, e["estimate"], cfg["sample_time"]))
-    if exp.estimator == "kf" and exp.gain_fault and has_late:
+    if exp.estimator in SIGMA_ESTIMATORS and exp.gain_fault and has_late:
         m["estimate_late"] = float(np.mean(e["estimate"][K_LATE + 1 :]))
+    if exp.estimator == "window" and exp.gain_fault and has_late:
+        w = cfg["estimators"]["window"]["w"]  # sigma-hat is held at 1 while the window fills
+        err = e["estimate"] - run["pitch_gain"]
+        m["sigma_bias_early"] = float(np.mean(err[w:K_FAULT]))
+        m["sigma_bias_late"] = float(np.mean(err[K_LATE + 1 :]))
+        m["sigma_std_late"] = float(np.std(err[K_LATE + 1 :]))
     if e["mu"] is not None and has_late:
         m.update(_mode_metrics(cfg, run, e))
     return m

@@ -167,6 +167,14 @@ def test_gain_fault_is_identified_and_alarmed():
     assert np.all(out.level[k < 150] == OK)
     assert np.any(out.level[k > 150] == ERROR)
     assert np.all(np.isfinite(out.values))
+    # the reported standard deviations match the actual errors (wind within 1.5x, sigma 3x)
+    err_w = np.std(out.column("wind_speed")[300:] - run["wind_speed"][300:])
+    assert 1 / 1.5 < np.median(out.column("wind_speed_std")[300:]) / err_w < 1.5
+    err_s = np.std(sig[300:] - run["pitch_gain"][300:])
+    assert 1 / 3 < np.median(out.column("pitch_gain_std")[300:]) / err_s < 3
+    # while the window fills sigma-hat is held at 1 and its std says it is unknown
+    assert np.all(sig[: 25 - 1] == 1.0) and np.all(out.column("pitch_gain_std")[:24] >= 1e3)
+    assert not out.updated[:24].any() and out.updated[24:].all()
 
 
 def test_bad_input_is_counted_not_fatal(run30):

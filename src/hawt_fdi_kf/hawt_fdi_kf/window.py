@@ -156,6 +156,18 @@ def _impute(st: np.ndarray, wm: tuple, y: np.ndarray, u: float, nw: int, sig: fl
 
 
 @numba.njit(cache=True)
+def _push(
+    bufs: np.ndarray, ubuf: np.ndarray, pos: int, a: np.ndarray, g: np.ndarray, u: float
+) -> None:
+    """Write W a(k), W g(k), u(k) at ring position ``pos`` and ``pos + w`` (see window_step)."""
+    w = ubuf.shape[0] // 2
+    for r in range(a.shape[0]):
+        bufs[0, pos, r] = bufs[0, pos + w, r] = a[r]
+        bufs[1, pos, r] = bufs[1, pos + w, r] = g[r]
+    ubuf[pos] = ubuf[pos + w] = u
+
+
+@numba.njit(cache=True)
 def window_step(
     st: np.ndarray,
     bufs: np.ndarray,
@@ -185,30 +197,24 @@ def window_step(
     sig_prev = out[0]
     bad = _impute(st, wm, y, u, nw, sig_prev)
     cnt[1] += bad
-    a = W @ (y - C @ z)
-    g = W @ (Du * u + C @ zeta)
-    pos = k % w
-    for r in range(m):
-        bufs[0, pos, r] = bufs[0, pos + w, r] = a[r]
-        bufs[1, pos, r] = bufs[1, pos + w, r] = g[r]
-    ubuf[pos] = ubuf[pos + w] = u
+    _push(bufs, ubuf, k % w, W @ (y - C @ z), W @ (Du * u + C @ zeta), u)
     start = (k + 1 - nw) % w
     Hw = H[: nw * m]
     p = bufs[0, start : start + nw].copy().reshape(nw * m) - Hw @ delta
     q = bufs[1, start : start + nw].copy().reshape(nw * m) - Hw @ gamma
     info = q @ q
     status = m - bad
-    if info > INFO_MIN and nw == w:
-        sig = (q @ p) / info
-    else:
-        sig, info, status = sig_prev, INFO_MIN, -1 - status
+    held = not (info > INFO_MIN and nw == w)
+    sig = sig_prev if held else (q @ p) / info
+    if held:  # sigma-hat taken as known for the states (no sigma term in their variance)
+        info, status = INFO_MIN, -1 - status
     Pn = Phipow[nw - 1]
     xp = Pn @ (delta - sig * gamma) + z + sig * zeta
     e = y - C @ xp - Du * (sig * u)
     xf = xp + K @ e
     beta = IKC @ (zeta - Pn @ gamma) - K @ Du * u
     out[0], out[1] = sig, 1.0 / info
-    out[2], out[3] = xf[iw], Pf[iw, iw] + beta[iw] * beta[iw] / info
+    out[2], out[3] = xf[iw], Pf[iw, iw] + (0.0 if held else beta[iw] * beta[iw] / info)
     out[4 : 4 + m] = e
     z[:] = Phi @ z + AK @ y
     zeta[:] = Phi @ zeta + bt * u

@@ -189,5 +189,7 @@ def test_bad_message_is_reported_by_number(tmp_path):
 def test_estimator_kinds_one_spelling():
     assert estimator_kind("imm_gain") == "imm_gain"
     for other in ("imm-delay", "imm", "gain"):
-        with pytest.raises(ReplayError, match=r"expected one of \['kf', 'imm_gain', 'imm_delay'\]"):
+        with pytest.raises(
+            ReplayError, match=r"expected one of \['kf', 'imm_gain', 'imm_delay', 'window'\]"
+        ):
             estimator_kind(other)

@@ -106,6 +106,14 @@ def _output_topics(kind: str, ns: str, estimator: Estimator) -> tuple[list, list
         inn = (KT.KF_INNOVATION, list(KT.KF_INNOVATION_KEYS), list(KT.KF_INNOVATION_LABELS))
         arrays = [(T.resolve(ns, inn[0].name), inn[1], inn[2])]
         return scalars, arrays, T.resolve(ns, KT.KF_ALARM.name), f"{ns.strip('/')}/kf_estimator"
+    if kind == "window":
+        from hawt_fdi_kf import topics as KT
+
+        scalars = [(T.resolve(ns, t.name), key) for key, t in KT.WINDOW_SCALAR_OUTPUTS.items()]
+        inn = (KT.WINDOW_INNOVATION, list(KT.WINDOW_INNOVATION_KEYS), list(KT.KF_INNOVATION_LABELS))
+        arrays = [(T.resolve(ns, inn[0].name), inn[1], inn[2])]
+        alarm = T.resolve(ns, KT.WINDOW_ALARM.name)
+        return scalars, arrays, alarm, f"{ns.strip('/')}/{KT.WINDOW_NODE}"
     from hawt_fdi_imm.topics import imm_topics
 
     k = kind.removeprefix("imm_")

@@ -1,4 +1,5 @@
-"""rosbag2 ``metadata.yaml`` (version 9, as Jazzy writes it) and the offered QoS YAML.
+"""rosbag2 ``metadata.yaml`` (version 9, as Jazzy writes it; split bags list every file) and the
+offered QoS YAML.
 
 The QoS classes come from the scenario schema's table :data:`hawt_common.config.QOS_CLASSES`
 (plain data, no rclpy); here they are spelled as rosbag2 records them.
@@ -18,12 +19,14 @@ from hawt_bag.errors import BagError
 __all__ = [
     "METADATA_FILE",
     "bag_info",
+    "bag_info_files",
     "dump_yaml",
     "load_metadata",
     "load_yaml",
     "offered_qos_profiles",
     "offered_qos_yaml",
     "parse_qos",
+    "topics_of_files",
     "write_metadata",
 ]
 
@@ -100,15 +103,45 @@ def bag_info(
 ) -> dict[str, Any]:
     """The ``rosbag2_bagfile_information`` of a one-file MCAP bag; ``topics``: (name, type,
     RIHS01 hash, offered QoS, message count) in channel order."""
-    start = start_ns or 0
-    duration = (end_ns - start_ns) if start_ns is not None and end_ns is not None else 0
-    total = sum(t[4] for t in topics)
+    from hawt_bag.recover import FileInfo
+
+    counts = {t[0]: t[4] for t in topics}
+    return bag_info_files([FileInfo(file_name, start_ns, end_ns, counts)], topics)
+
+
+def _span(start_ns: int | None, end_ns: int | None) -> tuple[int, int]:
+    """(starting time, duration) [ns] as metadata.yaml writes them (0, 0 when empty)."""
+    if start_ns is None or end_ns is None:
+        return start_ns or 0, 0
+    return start_ns, end_ns - start_ns
+
+
+def bag_info_files(
+    files: list[Any], topics: list[tuple[str, str, str, list[dict[str, Any]], int]]
+) -> dict[str, Any]:
+    """The ``rosbag2_bagfile_information`` of a bag of one or more (split) MCAP files, as
+    ``ros2 bag record --max-bag-size`` writes it: ``files`` (:class:`~hawt_bag.recover.FileInfo`
+    in order), ``topics``: (name, type, RIHS01 hash, offered QoS, count over all files)."""
+    starts = [f.start for f in files if f.start is not None]
+    ends = [f.end for f in files if f.end is not None]
+    start, duration = _span(min(starts) if starts else None, max(ends) if ends else None)
+    entries = []
+    for f in files:
+        f_start, f_duration = _span(f.start, f.end)
+        entries.append(
+            {
+                "path": f.path,
+                "starting_time": {"nanoseconds_since_epoch": f_start},
+                "duration": {"nanoseconds": f_duration},
+                "message_count": f.message_count,
+            }
+        )
     return {
         "version": 9,
         "storage_identifier": "mcap",
         "duration": {"nanoseconds": duration},
         "starting_time": {"nanoseconds_since_epoch": start},
-        "message_count": total,
+        "message_count": sum(t[4] for t in topics),
         "topics_with_message_count": [
             {
                 "topic_metadata": {
@@ -124,18 +157,39 @@ def bag_info(
         ],
         "compression_format": "",
         "compression_mode": "",
-        "relative_file_paths": [file_name],
-        "files": [
-            {
-                "path": file_name,
-                "starting_time": {"nanoseconds_since_epoch": start},
-                "duration": {"nanoseconds": duration},
-                "message_count": total,
-            }
-        ],
+        "relative_file_paths": [f.path for f in files],
+        "files": entries,
         "custom_data": None,
         "ros_distro": ROS_DISTRO,
     }
+
+
+def topics_of_files(
+    paths: list[Path], infos: list[Any]
+) -> list[tuple[str, str, str, list[dict[str, Any]], int]]:
+    """The topics of MCAP files ``paths`` (their :class:`~hawt_bag.recover.FileInfo`
+    ``infos``) in first-seen channel order: (name, type, RIHS01 hash, offered QoS, count)."""
+    import warnings
+
+    from hawt_bag.definitions import message_definition
+    from hawt_bag.errors import BagWarning
+    from hawt_bag.reader import BagReader
+
+    out: dict[str, list[Any]] = {}
+    for path, info in zip(paths, infos, strict=True):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", BagWarning)
+            with BagReader(path) as reader:
+                for name, msgtype in reader.topics().items():
+                    if name not in out:
+                        try:
+                            rihs = message_definition(msgtype)[1]
+                        except BagError:
+                            rihs = ""
+                        out[name] = [name, msgtype, rihs, reader.qos(name), 0]
+        for name, n in info.counts.items():
+            out[name][4] += n
+    return [tuple(v) for v in out.values()]
 
 
 def write_metadata(bag_dir: Path, info: dict[str, Any]) -> None:

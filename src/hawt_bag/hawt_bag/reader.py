@@ -3,10 +3,13 @@
 Reads the summary (schemas, channels, chunk indexes) and then the chunks in log-time order,
 through their message indexes (:mod:`hawt_bag.chunks`). A file without summary (writer killed)
 is read by a linear scan of its complete chunks, with a :class:`~hawt_bag.errors.BagWarning`.
+A split bag (several files in metadata.yaml, e.g. after a recorder restart) is read as one, its
+files merged in log-time order.
 """
 
 from __future__ import annotations
 
+import heapq
 import os
 import struct
 import warnings
@@ -73,7 +76,28 @@ class BagReader:
         self._chunks: list[Chunk] = []
         self.complete = False
         self._fh = None
+        self._parts: list[BagReader] = []  # a split bag: one reader per file, in order
         self._open()
+
+    def _open_split(self, files: list[Path]) -> None:
+        """A bag of several files (split by a restarted recorder or ``--max-bag-size``)."""
+        self.file = files[0]
+        try:
+            for f in files:
+                self._parts.append(BagReader(f))
+        except BagError:
+            self.close()
+            raise
+        for part in self._parts:
+            for text in part.warnings:
+                self.warnings.append(f"{part.file.name}: {text}")
+            for cid, value in part._channels.items():
+                if value[0] not in self.topics():
+                    key = len(self._channels) + 1
+                    self._channels[key] = value
+                    self._channel_meta[key] = part._channel_meta[cid]
+        self.complete = all(p.complete for p in self._parts)
+        self._fh = self._parts[0]._fh
 
     def _warn(self, text: str) -> None:
         self.warnings.append(text)
@@ -107,10 +131,8 @@ class BagReader:
                     "metadata.yaml missing (recorder killed?), reading the MCAP file directly"
                 )
             if len(files) > 1:
-                raise BagError(
-                    f"bag {self.path}: expected one .mcap file (split bags are not supported), "
-                    f"found {len(files)}"
-                )
+                self._open_split(files)
+                return
             self.file = files[0]
         else:
             self.file = self.path
@@ -352,6 +374,9 @@ class BagReader:
         ranges) at a time: non-empty lists of ``(log_time_ns, offset, topic, msgtype, data)`` in
         log-time order (``offset``: of the record in its chunk)."""
         wanted = self._wanted(topics)
+        if self._parts:
+            yield from self._split_batches(topics)
+            return
         try:
             for cluster in clusters(self._chunks):
                 msgs = self._cluster_messages(cluster, wanted)
@@ -370,6 +395,10 @@ class BagReader:
         topics = list(topics)
         wanted = self._wanted(topics)
         col_of = {name: k for k, name in enumerate(topics)}
+        if self._parts:
+            for batch in self._split_batches(topics):
+                yield regroup(batch, col_of)
+            return
         try:
             for cluster in clusters(self._chunks):
                 got = (
@@ -419,8 +448,35 @@ class BagReader:
         rec, buf = self._read_chunk(ck, True)
         return indexed_columns(ck, rec, buf, wanted, col_of)
 
+    def _split_batches(
+        self, topics: Iterable[str] | None, size: int = 65536
+    ) -> Iterator[list[Message]]:
+        """The messages of a split bag's files merged in log-time order (equal times: file
+        order), in batches of ``size``."""
+        streams = []
+        for k, part in enumerate(self._parts):
+            mine = None if topics is None else [t for t in topics if t in part.topics()]
+            if mine == []:
+                continue
+            streams.append(
+                ((t, k, pos, topic, typ, data) for b in part.message_batches(mine)
+                 for t, pos, topic, typ, data in b)
+            )  # fmt: skip
+        batch: list[Message] = []
+        for t, _k, pos, topic, typ, data in heapq.merge(*streams, key=lambda m: (m[0], m[1])):
+            batch.append((t, pos, topic, typ, data))
+            if len(batch) >= size:
+                yield batch
+                batch = []
+        if batch:
+            yield batch
+
     def close(self) -> None:
-        """Close the file (idempotent)."""
+        """Close the file(s) (idempotent)."""
+        for part in self._parts:
+            part.close()
+        if self._parts:
+            self._fh = None
         if self._fh is not None:
             self._fh.close()
             self._fh = None

@@ -1,6 +1,10 @@
 """rosbag2 (Jazzy, metadata version 9) MCAP bag writer.
 
-A bag is a directory holding ``metadata.yaml`` and ``<dirname>_0.mcap``. The MCAP file uses
+A bag is a directory holding ``metadata.yaml`` and ``<dirname>_0.mcap`` (and, for a bag split by
+a restarted recorder, ``<dirname>_1.mcap``, ...: ``BagWriter(dir, resume=True)`` closes the files
+a killed writer left open and continues into the next file; metadata.yaml lists them all, as
+``ros2 bag record --max-bag-size`` writes it). metadata.yaml is written at the start and on every
+:meth:`BagWriter.flush`, so a killed writer leaves one. The MCAP file uses
 profile ``ros2``, CDR message encoding, ``ros2msg`` schemas (the full message definitions),
 channel metadata ``offered_qos_profiles`` (the YAML Jazzy's rosbag2 writes) and
 ``topic_type_hash``, chunk compression only (zstd or lz4), message indexes, a summary section
@@ -57,12 +61,14 @@ from hawt_bag.mcap import (
     record,
 )
 from hawt_bag.metadata import (
-    bag_info,
+    bag_info_files,
     dump_yaml,
     offered_qos_profiles,
     offered_qos_yaml,
+    topics_of_files,
     write_metadata,
 )
+from hawt_bag.recover import FileInfo, _file_order, file_info, recover_file
 
 __all__ = ["BagWriter"]
 
@@ -85,20 +91,15 @@ class BagWriter:
         path_dir: str | os.PathLike,
         compression: str | None = "zstd",
         chunk_size: int = DEFAULT_CHUNK_SIZE,
+        *,
+        resume: bool = False,
     ) -> None:
         self.path = Path(path_dir)
         self._compression, self._compress = compressor(compression)
-        if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
-            found = "directory with files" if self.path.is_dir() else "file"
-            raise BagError(
-                f"bag directory {self.path}: expected a new or empty directory, "
-                f"found an existing {found}"
-            )
-        try:
-            self.path.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise BagError(f"cannot create bag directory {self.path}: {exc.strerror}") from None
-        self.file_name = f"{self.path.name}_0.mcap"
+        self._previous: list[FileInfo] = []  # earlier files of a resumed (split) bag
+        self._previous_topics: list[tuple[str, str, str, list[dict], int]] = []
+        index = self._prepare_directory(resume)
+        self.file_name = f"{self.path.name}_{index}.mcap"
         self._fh = open(self.path / self.file_name, "wb")  # noqa: SIM115 - closed in close()
         self._chunk_size = chunk_size
         self._closed = False
@@ -117,6 +118,29 @@ class BagWriter:
         self._new_chunk()
         self._out(MAGIC + record(OP_HEADER, pack_str("ros2") + pack_str(LIBRARY)))
         self._fh.flush()
+        write_metadata(self.path, self.metadata())  # early: a killed writer leaves one
+
+    def _prepare_directory(self, resume: bool) -> int:
+        """Create the bag directory (or, with ``resume``, close the files of the bag there
+        and take them over); returns the index of the file to write."""
+        existing = sorted(self.path.glob("*.mcap"), key=_file_order) if self.path.is_dir() else []
+        if resume and existing:
+            for f in existing:
+                recover_file(f)
+            self._previous = [file_info(f) for f in existing]
+            self._previous_topics = topics_of_files(existing, self._previous)
+            return max(_file_order(f)[0] for f in existing) + 1
+        if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
+            found = "directory with files" if self.path.is_dir() else "file"
+            raise BagError(
+                f"bag directory {self.path}: expected a new or empty directory, "
+                f"found an existing {found}"
+            )
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BagError(f"cannot create bag directory {self.path}: {exc.strerror}") from None
+        return 0
 
     # chunk state
     def _new_chunk(self) -> None:
@@ -367,9 +391,11 @@ class BagWriter:
             self._cstart = self._cend = None
 
     def flush(self) -> None:
-        """Write the current chunk (if any) and flush the file: all so far survives a kill."""
+        """Write the current chunk (if any), flush the file and update ``metadata.yaml``: all so
+        far survives a kill (and :func:`hawt_bag.recover.recover_bag` closes the file)."""
         self._check_open()
         self._flush_chunk()
+        write_metadata(self.path, self.metadata())
 
     def _flush_chunk(self) -> None:
         if not self._parts:
@@ -429,12 +455,15 @@ class BagWriter:
         return {name: self._counts[cid] for name, (cid, *_rest) in self._topics.items()}
 
     def metadata(self) -> dict[str, Any]:
-        """The ``rosbag2_bagfile_information`` of the bag so far."""
-        topics = [
-            (name, msgtype, rihs, qos, self._counts[cid])
-            for name, (cid, msgtype, rihs, qos) in self._topics.items()
-        ]
-        return bag_info(self.file_name, self._start, self._end, topics)
+        """The ``rosbag2_bagfile_information`` of the bag so far (every file of a split bag)."""
+        merged = {t[0]: list(t) for t in self._previous_topics}
+        for name, (cid, msgtype, rihs, qos) in self._topics.items():
+            if name in merged:
+                merged[name][4] += self._counts[cid]
+            else:
+                merged[name] = [name, msgtype, rihs, qos, self._counts[cid]]
+        current = FileInfo(self.file_name, self._start, self._end, self.counts)
+        return bag_info_files([*self._previous, current], [tuple(v) for v in merged.values()])
 
     def close(self) -> None:
         """Write the last chunk, the summary and footer, then ``metadata.yaml``; idempotent."""

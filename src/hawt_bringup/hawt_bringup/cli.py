@@ -132,6 +132,8 @@ def _launch_cfg(args: argparse.Namespace) -> dict[str, Any]:
         extra.append("pacing=realtime")
     if args.namespace:
         extra.append(f"namespace={args.namespace}")
+    if args.domain is not None:
+        extra.append(f"ros.domain_id={args.domain}")
     return scenario_from_args(args, extra)
 
 
@@ -166,6 +168,14 @@ def _launch_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--namespace", default=None, metavar="NS", help="turbine namespace (default /wt01)"
+    )
+    p.add_argument(
+        "--domain",
+        type=int,
+        default=None,
+        metavar="N",
+        help="ROS_DOMAIN_ID of the nodes (default: the scenario's ros.domain_id, else the "
+        "environment's); discovery is localhost-only unless ROS_AUTOMATIC_DISCOVERY_RANGE is set",
     )
     p.add_argument(
         "--in-process", action="store_true", help="all nodes in one process on one executor"

@@ -159,8 +159,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_recover(args: argparse.Namespace) -> int:
+    """``hawt recover DIR``: make a killed recorder's bag readable (rosbags, ros2 bag, ours)."""
+    from hawt_bag.recover import recover_bag
+
+    repaired = recover_bag(args.bag)
+    print(f"{args.bag}: closed {', '.join(repaired) or 'no file (all were complete)'}; "
+          "metadata.yaml rewritten")  # fmt: skip
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add the ``replay``, ``play`` and ``bench`` sub-commands to ``hawt``."""
+    """Add the ``replay``, ``play``, ``recover`` and ``bench`` sub-commands to ``hawt``."""
     from hawt_analysis.run import ESTIMATOR_KINDS
 
     p = sub.add_parser(
@@ -185,6 +195,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("play", help="publish a recorded bag's topics (and /clock)")
     add_play_arguments(p)
     p.set_defaults(func=run_play)
+    p = sub.add_parser(
+        "recover", help="close the MCAP files of a killed recorder's bag, rewrite metadata.yaml"
+    )
+    p.add_argument("bag", help="bag directory")
+    p.set_defaults(func=cmd_recover)
     p = sub.add_parser("bench", help="run benchmarks, write bench/results/*.json")
     p.add_argument("what", choices=["sim", "kf", "imm", "bag", "live", "all"])
     p.set_defaults(func=cmd_bench)

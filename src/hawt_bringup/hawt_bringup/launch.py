@@ -6,6 +6,14 @@ scenario, written to a temporary YAML file, so overrides and seeds cannot diverg
 The run ends when the plant has simulated the scenario's duration, or on Ctrl-C/SIGTERM; nodes
 are then stopped in data-flow order (controller and injector, estimators, recorder last), each
 draining what it already received, so the bag is complete and indexed.
+
+Processes are supervised (:mod:`hawt_bringup.supervisor`): they die with the launcher (kill -9
+included), their output is drained continuously, and the controller, injector, estimators and
+recorder are restarted on failure by the scenario's ``supervision`` policy (a restarted recorder
+continues into the next file of the bag). Loss of the plant, the clock master, ends the run:
+the graph is stopped, the bag closed, and :class:`LaunchError` names the plant's exit code.
+The nodes run on the scenario's ``ros.domain_id`` with localhost-only discovery by default
+(:func:`child_environment`).
 """
 
 from __future__ import annotations
@@ -13,7 +21,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -32,6 +39,8 @@ if TYPE_CHECKING:  # rclpy and the nodes are imported only when a graph is launc
     from hawt_common.runtime import StopFlag
     from hawt_plant_sim.plant_node import PlantNode
     from rclpy.context import Context
+
+    from hawt_bringup.supervisor import Supervisor
     from rclpy.executors import Executor
     from rclpy.node import Node
 
@@ -65,6 +74,8 @@ class LaunchResult:
         0.0  # wall time of the stepping loop alone (start-up and shutdown excluded)
     )
     missed: int = 0
+    # per restarted node: [{code, at (s after the start), respawn_s}] (hawt_bringup.supervisor)
+    restarts: dict[str, list[dict[str, float]]] = field(default_factory=dict)
 
     @property
     def loop_steps_per_s(self) -> float:
@@ -261,6 +272,7 @@ def _launch_in_process(
 
     flag = StopFlag()
     install_signal_handlers(flag)
+    os.environ.update(child_environment(cfg))  # this process is the graph: same discovery
     ctx = init_context()
     # one executor for every node: the SingleThreadedExecutor (see runtime.make_executor)
     executor = SingleThreadedExecutor(context=ctx)
@@ -290,30 +302,16 @@ def _launch_in_process(
         shutdown(executor, nodes, ctx)
 
 
-def _spawn(module: str, args: list[str], quiet: bool) -> subprocess.Popen:
-    out = subprocess.DEVNULL if quiet else None
-    return subprocess.Popen(
-        [sys.executable, "-m", module, *args],
-        stdout=out,
-        stderr=None if not quiet else subprocess.PIPE,
-        start_new_session=True,
-    )
-
-
-def _stop(procs: dict[str, subprocess.Popen], names: list[str], timeout: float = 15.0) -> None:
-    for name in names:
-        p = procs.get(name)
-        if p is not None and p.poll() is None:
-            p.send_signal(signal.SIGINT)
-    for name in names:
-        p = procs.get(name)
-        if p is None:
-            continue
-        try:
-            p.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
+def child_environment(cfg: dict[str, Any], base: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of the nodes: ``ROS_DOMAIN_ID`` from the scenario's ``ros.domain_id``
+    (else the environment's), ``ROS_AUTOMATIC_DISCOVERY_RANGE`` from ``ros.discovery_range``
+    (localhost by default) unless the environment sets it."""
+    env = dict(os.environ if base is None else base)
+    ros = cfg["ros"]
+    if ros["domain_id"] is not None:
+        env["ROS_DOMAIN_ID"] = str(ros["domain_id"])
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", ros["discovery_range"].upper())
+    return env
 
 
 def _spawn_graph(
@@ -322,71 +320,84 @@ def _spawn_graph(
     bag: Path | None,
     expected: list[str],
     files: tuple[str, str],
-    quiet: bool,
-    procs: dict[str, subprocess.Popen],
+    sup: Supervisor,
 ) -> None:
-    """Start the recorder, the nodes of ``specs`` and the plant last, each in its own process,
-    into ``procs``; ``files``: the scenario file they read and the plant's stats file."""
+    """Start the recorder, the nodes of ``specs`` and the plant last, each in its own supervised
+    process; ``files``: the scenario file they read and the plant's stats file. The recorder
+    restarts into the next file of the bag (``--resume``); the plant is never restarted."""
     from hawt_common.scenario_node import ros_args
+
+    from hawt_bringup.supervisor import RestartPolicy
 
     scenario, stats_file = files
     ns = cfg["namespace"]
+    policy = RestartPolicy.from_config(cfg["supervision"])
     if bag is not None:
         topic_args = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
-        procs["recorder"] = _spawn(
-            "hawt_bringup.recorder_node", ["--bag", str(bag), "--topic", *topic_args], quiet
-        )
+        args = ["--bag", str(bag), "--resume", "--topic", *topic_args]
+        sup.start("recorder", "hawt_bringup.recorder_node", args, policy)
     for spec in specs:
         args = ros_args(scenario, ns, extra={**spec.extra, "expected_subscribers": expected})
-        procs[spec.name] = _spawn(spec.module, [*args, "-r", f"__node:={spec.name}"], quiet)
+        sup.start(spec.name, spec.module, [*args, "-r", f"__node:={spec.name}"], policy)
     plant_params = {
         "expected_subscribers": expected,
         "stats_file": stats_file,
         "sync_topics": sync_names(cfg) or [""],
     }
-    procs["plant"] = _spawn(
-        "hawt_plant_sim.plant_node", ros_args(scenario, ns, plant_params), quiet
+    sup.start(
+        "plant",
+        "hawt_plant_sim.plant_node",
+        ros_args(scenario, ns, plant_params),
+        RestartPolicy.from_config(cfg["supervision"], restart="no"),
     )
 
 
-def _stderr_tail(p: subprocess.Popen) -> str:
-    """The last 2000 characters of a process's captured stderr ('' when not captured)."""
-    return p.stderr.read().decode(errors="replace")[-2000:] if p.stderr else ""
+def _wait_plant(sup: Supervisor, flag: dict[str, bool], t0: float, timeout_s: float) -> bool:
+    """Supervise until the plant process finishes; on a stop request (``flag``) interrupt it and
+    return True. Other nodes are restarted by their policy; LaunchError if one exceeds it, if the
+    plant fails (the run then ends: the caller stops the graph and the bag is closed), or on
+    timeout."""
+    from hawt_bringup.supervisor import SupervisionError
 
-
-def _wait_plant(
-    procs: dict[str, subprocess.Popen], flag: dict[str, bool], t0: float, timeout_s: float
-) -> bool:
-    """Wait for the plant process to finish; on a stop request (``flag``) interrupt it and
-    return True. LaunchError if another node exits first, the plant fails, or on timeout."""
-    interrupted = False
-    while procs["plant"].poll() is None:
+    plant = sup.children["plant"]
+    while plant.alive:
         if flag["stop"]:
-            interrupted = True
-            procs["plant"].send_signal(signal.SIGINT)
-            procs["plant"].wait(timeout=15)
-            break
-        for name, p in procs.items():
-            if name != "plant" and p.poll() is not None:
-                raise LaunchError(
-                    f"node {name!r} exited early with code {p.returncode}: {_stderr_tail(p)}"
-                )
+            sup.stop(["plant"])
+            return True
+        try:
+            sup.poll()
+        except SupervisionError as exc:
+            raise LaunchError(str(exc)) from None
         if time.monotonic() - t0 > timeout_s:
             raise LaunchError(f"graph did not finish within {timeout_s:.0f} s")
         time.sleep(0.05)
-    if procs["plant"].returncode not in (0, None):
-        err = _stderr_tail(procs["plant"])
-        raise LaunchError(f"plant exited with code {procs['plant'].returncode}: {err}")
-    return interrupted
+    code = plant.proc.returncode if plant.proc else None
+    if code not in (0, None):
+        raise LaunchError(
+            f"plant (the clock master) exited with code {code}; the run ended and the graph was "
+            f"stopped: {plant.output()}"
+        )
+    return False
 
 
-def _stop_graph(procs: dict[str, subprocess.Popen], specs: list[NodeSpec]) -> None:
+def _stop_graph(sup: Supervisor, specs: list[NodeSpec], timeout: float) -> None:
     """Stop the processes in data-flow order: plant and loop nodes, estimators, recorder."""
     by_stage: dict[int, list[str]] = {1: ["plant"], 2: [], 3: ["recorder"]}
     for spec in specs:
         by_stage[1 if spec.stage == 1 else 2].append(spec.name)
     for stage in (1, 2, 3):
-        _stop(procs, by_stage[stage])
+        sup.stop(by_stage[stage], timeout)
+
+
+def _close_bag(sup: Supervisor, bag: Path | None) -> None:
+    """Close the bag's files if the recorder did not (it was killed and not restarted)."""
+    rec = sup.children.get("recorder")
+    if bag is None or rec is None or rec.proc is None or rec.proc.returncode == 0:
+        return
+    from hawt_bag.recover import recover_bag
+
+    if any(bag.glob("*.mcap")):
+        recover_bag(bag)
 
 
 def _launch_processes(
@@ -397,8 +408,11 @@ def _launch_processes(
     timeout_s: float,
     quiet: bool,
 ) -> LaunchResult:
-    """Run every node (and the recorder) in its own process; Ctrl-C/SIGTERM stop the graph."""
-    procs: dict[str, subprocess.Popen] = {}
+    """Run every node (and the recorder) in its own supervised process; Ctrl-C/SIGTERM stop the
+    graph."""
+    from hawt_bringup.supervisor import Supervisor
+
+    sup = Supervisor(child_environment(cfg), quiet=quiet)
     interrupted = False
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     flag = {"stop": False}
@@ -413,22 +427,25 @@ def _launch_processes(
         scenario = write_scenario(cfg, tmp)
         stats_file = os.path.join(tmp, "plant_stats.json")
         try:
-            _spawn_graph(cfg, specs, bag, expected, (scenario, stats_file), quiet, procs)
-            interrupted = _wait_plant(procs, flag, t0, timeout_s)
+            _spawn_graph(cfg, specs, bag, expected, (scenario, stats_file), sup)
+            interrupted = _wait_plant(sup, flag, t0, timeout_s)
         finally:
-            _stop_graph(procs, specs)
+            _stop_graph(sup, specs, cfg["supervision"]["stop_timeout"])
+            _close_bag(sup, bag)
             for s, h in previous.items():
                 signal.signal(s, h)
         stats = {"steps": -1, "loop_wall_s": 0.0, "missed": 0}
         if os.path.exists(stats_file):
             with open(stats_file) as fh:
                 stats = json.load(fh)
+    report = {n: [dict(r, at=r["at"] - t0) for r in rows] for n, rows in sup.restart_report().items()}
     return LaunchResult(
         stats["steps"],
         time.monotonic() - t0,
         bag,
-        {k: p.returncode for k, p in procs.items()},
+        sup.returncodes(),
         interrupted,
         stats["loop_wall_s"],
         stats["missed"],
+        report,
     )

@@ -14,6 +14,11 @@ Log time of a message:
 ``python -m hawt_bringup.recorder_node --bag DIR [--namespace /wt01] [--topic name:type:qos ...]``;
 without ``--topic`` the topics of the contract (``SIM_TOPICS``) in the namespace are recorded.
 SIGINT/SIGTERM drain what was received and close the bag (summary, index, metadata.yaml).
+metadata.yaml is rewritten on every periodic flush (1 s). With ``--resume`` (how ``hawt launch``
+restarts a killed recorder) the files left open in the bag are closed and recording continues
+into the next file ``<bag>_<k>.mcap`` (a split bag); lost are only the messages in flight: those
+of the chunk not yet flushed when the recorder was killed, and those published while it was
+down.
 """
 
 from __future__ import annotations
@@ -69,6 +74,7 @@ class Recorder(Node):
         compression: str | None = "zstd",
         flush_period_s: float = 1.0,
         node_name: str = "recorder",
+        resume: bool = False,
         **node_kwargs: Any,
     ) -> None:
         super().__init__(node_name, **node_kwargs)
@@ -87,7 +93,8 @@ class Recorder(Node):
             self._stamped[name] = is_stamped(msgtype)
             import_message(msgtype)  # fail early on a bad type
             profile(qos)
-        self.writer = BagWriter(bag_dir, compression=compression)
+        # resume: a restarted recorder closes the files left open and writes the next file
+        self.writer = BagWriter(bag_dir, compression=compression, resume=resume)
         try:
             for name, msgtype, qos in topics:
                 self.writer.add_topic(name, msgtype, qos)
@@ -256,6 +263,11 @@ def _arguments() -> argparse.ArgumentParser:
         help="name:type:qos (default: the topic contract)",
     )
     parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an existing bag into its next file (a restarted recorder)",
+    )
+    parser.add_argument(
         "--compression",
         default="zstd",
         choices=["zstd", "lz4", "none"],
@@ -286,6 +298,7 @@ def main(args: list[str] | None = None) -> int:
                 topics,
                 ns.bag,
                 compression=None if ns.compression == "none" else ns.compression,
+                resume=ns.resume,
                 context=ctx,
             )
         )

@@ -18,6 +18,12 @@ def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
         f"loop {res.loop_steps_per_s:.0f} steps/s"
         f" (start-up and shutdown excluded){' (interrupted)' if res.interrupted else ''}"
     )
+    for name, rows in res.restarts.items():
+        text = ", ".join(
+            f"exit {r['code']} at {r['at']:.1f} s, respawned {r['respawn_s']:.1f} s later"
+            for r in rows
+        )
+        print(f"restarted {name} {len(rows)}x ({text}); its filter restarted from scratch")
     if res.bag is None:
         return
     from hawt_analysis.bag_summary import bag_summary

@@ -195,6 +195,24 @@ SCHEMA: dict[str, Any] = {
             hold=_nonneg(1.0),
         ),
     },
+    # -- supervision and discovery (hawt_bringup.supervisor, hawt launch; README "Discovery and
+    # security"): restart policy of the controller, injector, estimators and recorder (the
+    # plant, the clock master, is never restarted: its loss ends the run with a closed bag)
+    "supervision": {
+        "restart": _choice("on-failure", ("on-failure", "no")),
+        "max_restarts": Field(int, 5, lambda v: 0 <= v <= 1000, "an integer in [0, 1000]"),
+        "backoff": _num(0.5, lambda v: 0 < v <= 60, "a delay in (0, 60] s"),  # doubled per restart
+        "backoff_max": _num(8.0, lambda v: 0 < v <= 600, "a delay in (0, 600] s"),
+        "stop_timeout": _num(15.0, lambda v: 0 < v <= 600, "a timeout in (0, 600] s"),
+    },
+    "ros": {
+        # ROS_DOMAIN_ID of the nodes (null: the environment's, else 0); hawt launch --domain N
+        "domain_id": Field(
+            int, None, lambda v: 0 <= v <= 232, "an integer in [0, 232] or null", nullable=True
+        ),
+        # ROS_AUTOMATIC_DISCOVERY_RANGE unless set in the environment
+        "discovery_range": _choice("localhost", ("localhost", "subnet", "off", "system_default")),
+    },
 }
 
 

@@ -1,0 +1,47 @@
+"""The entry of every supervised node process: die with the launcher, then run the node module.
+
+``python -m hawt_bringup.child MODULE ARGS...`` (started by :mod:`hawt_bringup.supervisor`)
+asks the Linux kernel for a signal when its parent dies (``prctl(PR_SET_PDEATHSIG)``, the
+signal named by ``HAWT_PDEATHSIG``, default SIGTERM, so the node drains and a recorder closes its
+bag), exits at once if the parent is already gone (``HAWT_PARENT_PID``), and then runs
+``MODULE`` as ``__main__`` in this same process (``runpy``: the node's pid is this pid). Done
+here rather than in a ``preexec_fn``, which is unsafe in a parent with threads (the launcher
+drains node output in threads).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import runpy
+import signal
+import sys
+
+PR_SET_PDEATHSIG = 1
+
+
+def set_parent_death_signal(sig: int) -> bool:
+    """Ask the kernel to send ``sig`` to this process when its parent dies; False off Linux."""
+    if not sys.platform.startswith("linux"):
+        return False
+    libc = ctypes.CDLL(None, use_errno=True)
+    return libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Arm the parent-death signal, check the parent, run the module named by ``argv[0]``."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv:
+        print("usage: python -m hawt_bringup.child MODULE [ARGS...]", file=sys.stderr)
+        raise SystemExit(2)
+    sig = signal.Signals[os.environ.get("HAWT_PDEATHSIG", "SIGTERM")]
+    set_parent_death_signal(sig)
+    parent = os.environ.get("HAWT_PARENT_PID")
+    if parent is not None and os.getppid() != int(parent):
+        os._exit(1)  # the launcher died before prctl took effect
+    sys.argv = [argv[0], *argv[1:]]
+    runpy.run_module(argv[0], run_name="__main__", alter_sys=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -162,7 +162,7 @@ def test_play_publishes_a_bag(tmp_path):
     launch(cfg, record=tmp_path / "src", in_process=True)
     env = dict(os.environ)
     r = subprocess.run(
-        [*HAWT, "play", str(tmp_path / "src"), "--rate", "0"],
+        [*HAWT, "play", str(tmp_path / "src"), "--fast"],
         capture_output=True,
         text=True,
         timeout=120,

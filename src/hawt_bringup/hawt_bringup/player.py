@@ -3,12 +3,15 @@
 ``publisher.publish(bytes)`` in rclpy publishes serialized data as is (``publish_raw``), so no
 message is deserialized. Latched (transient_local) topics are published latched. ``/clock`` is
 published from the log times when the bag has none. ``rate`` scales time (2.0 = twice as fast),
-``rate=0`` plays as fast as possible (KEEP_ALL/RELIABLE publishers then apply back-pressure).
+``rate=0`` (``hawt play --fast``) plays as fast as possible (KEEP_ALL/RELIABLE publishers then
+apply back-pressure). ``--rate`` must be a finite number > 0 (nan, inf, 0 and negative rates are
+refused); waits are sliced so that even ``--rate 1e-9`` stops at once on Ctrl-C or SIGTERM.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -90,8 +93,7 @@ def play(
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
 
-    if rate < 0:
-        raise BagError(f"rate: expected >= 0 (0 = as fast as possible), found {rate}")
+    check_rate(rate, allow_zero=True)
     remap = parse_remap(namespace_remap)
     stats = PlayStats()
     with BagReader(bag_dir) as reader:
@@ -125,6 +127,35 @@ def play(
             if own_ctx and context.ok():
                 rclpy.shutdown(context=context)
     return stats
+
+
+def check_rate(rate: float, allow_zero: bool = False) -> float:
+    """``rate`` if it is a finite number > 0 (or 0 with ``allow_zero``), else :class:`BagError`."""
+    ok = (
+        isinstance(rate, (int, float))
+        and math.isfinite(rate)
+        and (rate > 0 or (allow_zero and rate == 0))
+    )
+    if not ok:
+        expected = (
+            "a finite number >= 0 (0 = as fast as possible)"
+            if allow_zero
+            else ("a finite number > 0 (--fast plays as fast as possible)")
+        )
+        raise BagError(f"rate: expected {expected}, found {rate!r}")
+    return float(rate)
+
+
+def _sleep_until(deadline: float, stop: Callable[[], bool] | None) -> bool:
+    """Sleep until the monotonic ``deadline`` in slices of <= 0.05 s; True if ``stop()`` said
+    to stop meanwhile (so that a tiny rate still reacts to Ctrl-C/SIGTERM at once)."""
+    while True:
+        if stop is not None and stop():
+            return True
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return False
+        time.sleep(min(left, 0.05))
 
 
 def _selected_topics(reader: BagReader, topics: list[str] | None, bag_dir: str) -> list[str]:
@@ -193,10 +224,9 @@ def _play_loop(
             if tl.first_log is None:
                 tl.first_log = t
                 tl.t_start = time.monotonic()
-            if rate > 0:
-                delay = tl.t_start + (t - tl.first_log) / 1e9 / rate - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
+            if rate > 0 and _sleep_until(tl.t_start + (t - tl.first_log) / 1e9 / rate, stop):
+                stats.interrupted = True
+                break
             if clock_pub is not None and t != last_clock:
                 clock_pub.publish(encode_clock(t))
                 stats.clock_messages += 1
@@ -228,8 +258,9 @@ def add_play_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     """Add ``hawt play``'s arguments to ``parser``."""
     parser.add_argument("bag", help="bag directory (or .mcap file)")
     parser.add_argument(
-        "--rate", type=float, default=1.0, help="time scale, 0 = as fast as possible (default 1)"
+        "--rate", type=float, default=1.0, help="time scale, a finite number > 0 (default 1)"
     )
+    parser.add_argument("--fast", action="store_true", help="play as fast as possible")
     parser.add_argument(
         "--remap-namespace", default=None, metavar="FROM:TO", help="e.g. /wt01:/wt02"
     )
@@ -256,11 +287,16 @@ def run_play(args: argparse.Namespace) -> int:
     def handler(signum: int, _frame: object) -> None:
         stop_flag["stop"] = True
 
+    try:
+        rate = 0.0 if args.fast else check_rate(args.rate)
+    except BagError as exc:
+        print(f"hawt play: --{exc}", file=sys.stderr)
+        return 2
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         stats = play(
             args.bag,
-            rate=args.rate,
+            rate=rate,
             namespace_remap=args.remap_namespace,
             loop=args.loop,
             topics=args.topics,

@@ -42,7 +42,7 @@ class RestartPolicy:
 
     restart: str = "on-failure"
     max_restarts: int = 5
-    backoff: float = 0.5  # first delay [s], doubled on every restart
+    backoff: float = 0.25  # first delay [s], doubled on every restart
     backoff_max: float = 8.0
 
     @classmethod

@@ -201,7 +201,7 @@ SCHEMA: dict[str, Any] = {
     "supervision": {
         "restart": _choice("on-failure", ("on-failure", "no")),
         "max_restarts": Field(int, 5, lambda v: 0 <= v <= 1000, "an integer in [0, 1000]"),
-        "backoff": _num(0.5, lambda v: 0 < v <= 60, "a delay in (0, 60] s"),  # doubled per restart
+        "backoff": _num(0.25, lambda v: 0 < v <= 60, "a delay in (0, 60] s"),  # doubled per restart
         "backoff_max": _num(8.0, lambda v: 0 < v <= 600, "a delay in (0, 600] s"),
         "stop_timeout": _num(15.0, lambda v: 0 < v <= 600, "a timeout in (0, 600] s"),
     },

@@ -14,6 +14,7 @@ from rclpy.subscription import Subscription
 from hawt_common import topics as T
 from hawt_common.messages import diagnostic_array
 from hawt_common.qos import profile
+from hawt_common.runtime import PublishStats, RetryingPublisher
 from hawt_common.scenario_node import declare_scenario
 
 
@@ -30,8 +31,14 @@ class ScenarioNode(Node):
             if item:
                 name, _, count = item.rpartition("=")
                 self.expected[self.resolve_topic_name(name)] = int(count)
-        self._diag = self.create_publisher(
-            DiagnosticArray, T.DIAGNOSTICS.name, profile(T.DIAGNOSTICS.qos)
+        self.publish_stats = PublishStats()
+        # stamp [ns] of the latest input sample (nodes set it): the stamp of publish-failure
+        # diagnostics, so that they stay on the simulation's time line
+        self.sample_stamp_ns = 0
+        self._reporting = False
+        self._diag = RetryingPublisher(
+            self.create_publisher(DiagnosticArray, T.DIAGNOSTICS.name, profile(T.DIAGNOSTICS.qos)),
+            self.publish_stats,
         )
         self.ready = False
         self._on_ready: list = []
@@ -67,8 +74,25 @@ class ScenarioNode(Node):
         self._on_ready.clear()
 
     def publisher(self, topic: T.Topic, msg_type: type) -> Publisher:
-        """A publisher of ``topic`` with the QoS profile of its class."""
-        return self.create_publisher(msg_type, topic.name, profile(topic.qos))
+        """A publisher of ``topic`` with the QoS profile of its class that survives transient
+        RMW errors (:class:`~hawt_common.runtime.RetryingPublisher`; failures are counted in
+        :attr:`publish_stats` and reported on /diagnostics)."""
+        pub = self.create_publisher(msg_type, topic.name, profile(topic.qos))
+        return RetryingPublisher(pub, self.publish_stats, on_failure=self._publish_failed)  # type: ignore[return-value]
+
+    def _publish_failed(self, text: str) -> None:
+        """Log (throttled) and publish a WARN diagnostic with the publish failure counters."""
+        self.get_logger().warning(text, throttle_duration_sec=5.0)
+        if self._reporting:
+            return
+        self._reporting = True  # a failing /diagnostics must not recurse
+        try:
+            st = self.publish_stats
+            now = self.sample_stamp_ns
+            values = {"publish_retried": str(st.retried), "publish_dropped": str(st.dropped)}
+            self._diag.publish(diagnostic_array(now, self.status_name, 1, text, values))
+        finally:
+            self._reporting = False
 
     def subscribe(
         self, topic: T.Topic, msg_type: type, callback: Callable[[Any], None]

@@ -3,7 +3,8 @@
 Every node main of the project calls :func:`run_nodes`. SIGINT and SIGTERM do not kill the
 process mid-callback: they set a flag, the executor then drains what is already queued (so no
 sample that reached the process is lost), publishers wait for their subscribers' acks, and the
-nodes and the context are shut down.
+nodes and the context are shut down. :class:`RetryingPublisher` keeps a node alive through
+transient RMW publish errors (count, back off, retry).
 """
 
 from __future__ import annotations
@@ -60,6 +61,70 @@ def install_signal_handlers(flag: StopFlag) -> None:
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
+
+
+class PublishStats:
+    """Publish failures of one node: transient (retried and delivered) and dropped messages."""
+
+    def __init__(self) -> None:
+        self.retried = 0  # publish calls that failed at first and succeeded on a retry
+        self.dropped = 0  # messages given up after every retry
+        self.last_error = ""
+
+    @property
+    def failures(self) -> int:
+        """Publish calls that failed at least once."""
+        return self.retried + self.dropped
+
+
+class RetryingPublisher:
+    """A publisher that survives transient RMW errors (``RCLError: Failed to publish``, e.g. a
+    full KEEP_ALL history under a burst): a failed publish is retried after a back-off that
+    doubles from ``backoff_s`` for ``retries`` attempts, then dropped and counted; the node never
+    crashes. Every other attribute is the wrapped rclpy publisher's."""
+
+    def __init__(
+        self,
+        pub: Any,
+        stats: PublishStats,
+        retries: int = 5,
+        backoff_s: float = 0.001,
+        on_failure: Callable[[str], None] | None = None,
+    ) -> None:
+        self._pub = pub
+        self.stats = stats
+        self.retries = retries
+        self.backoff_s = backoff_s
+        self.on_failure = on_failure
+
+    def publish(self, msg: Any) -> bool:
+        """Publish ``msg``; True if it was delivered to the RMW (at once or after retries)."""
+        from rclpy._rclpy_pybind11 import RCLError
+
+        delay = self.backoff_s
+        for attempt in range(self.retries + 1):
+            try:
+                self._pub.publish(msg)
+            except RCLError as exc:
+                self.stats.last_error = str(exc).splitlines()[0][:200]
+                if attempt < self.retries:
+                    time.sleep(delay)
+                    delay *= 2.0
+                continue
+            if attempt:
+                self.stats.retried += 1
+                self._report(f"publish on {self._pub.topic_name} succeeded after {attempt} retries")
+            return True
+        self.stats.dropped += 1
+        self._report(f"publish on {self._pub.topic_name} failed: {self.stats.last_error}")
+        return False
+
+    def _report(self, text: str) -> None:
+        if self.on_failure is not None:
+            self.on_failure(text)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._pub, name)
 
 
 def init_context(args: list[str] | None = None) -> Context:

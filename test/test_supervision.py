@@ -1,0 +1,193 @@
+"""The supervisor of hawt launch (no ROS): children die with the launcher, restart on failure
+with backoff and a maximum, drained output; publishers that survive RMW errors; play's rate."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+from rclpy._rclpy_pybind11 import RCLError
+
+from hawt_bag import BagError
+from hawt_bringup.launch import child_environment
+from hawt_bringup.player import check_rate
+from hawt_bringup.supervisor import RestartPolicy, SupervisionError, Supervisor
+from hawt_common.config import load_scenario
+from hawt_common.runtime import PublishStats, RetryingPublisher
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _wait(cond, limit: float = 20.0) -> bool:
+    t_end = time.monotonic() + limit
+    while not cond() and time.monotonic() < t_end:
+        time.sleep(0.05)
+    return cond()
+
+
+@pytest.fixture
+def modules(tmp_path):
+    """Child modules: exit with a code, sleep, or flood the pipe."""
+    (tmp_path / "exit_with.py").write_text("import sys\nsys.exit(int(sys.argv[1]))\n")
+    (tmp_path / "sleeper.py").write_text("import time\nwhile True:\n    time.sleep(1)\n")
+    (tmp_path / "flood.py").write_text(
+        "import sys\nfor i in range(20000):\n    print('x' * 100, i, file=sys.stderr)\n"
+        "print('last line', flush=True)\n"
+    )
+    env = dict(os.environ)
+    env["PYTHONPATH"] = f"{tmp_path}:{env.get('PYTHONPATH', '')}"
+    return env
+
+
+def test_restart_on_failure_doubles_the_backoff_up_to_the_maximum(modules):
+    sup = Supervisor(modules)
+    policy = RestartPolicy("on-failure", max_restarts=3, backoff=0.5, backoff_max=1.5)
+    child = sup.start("node", "exit_with", ["3"], policy)
+    now = 1000.0
+    delays = []
+    try:
+        for _ in range(3):
+            child.proc.wait(timeout=30)
+            assert sup.poll(now) == []
+            delays.append(child.restart_at - now)
+            now = child.restart_at
+            sup.poll(now)  # respawns
+            assert child.restart_at is None
+        child.proc.wait(timeout=30)
+        with pytest.raises(SupervisionError, match="'node' exited with code 3 after 3 restarts"):
+            sup.poll(now + 1)
+    finally:
+        sup.stop_all(5)
+    assert delays == [0.5, 1.0, 1.5]
+    assert child.restarts == 3
+    assert [code for _, code in child.exits] == [3, 3, 3, 3]
+    assert [r["code"] for r in sup.restart_report()["node"]] == [3, 3, 3]
+
+
+def test_policy_no_reports_the_loss_once(modules):
+    sup = Supervisor(modules)
+    child = sup.start("plant", "exit_with", ["9"], RestartPolicy("no"))
+    child.proc.wait(timeout=30)
+    assert sup.poll() == ["plant"]
+    assert sup.poll() == []
+    assert child.restarts == 0
+    assert sup.returncodes() == {"plant": 9}
+
+
+def test_stopping_children_are_not_restarted(modules):
+    sup = Supervisor(modules)
+    child = sup.start("node", "sleeper", [], RestartPolicy())
+    sup.stop(["node"], timeout=10)
+    assert not child.alive
+    assert sup.poll() == []
+    assert child.restart_at is None
+
+
+def test_output_is_drained_so_a_chatty_child_never_blocks(modules):
+    sup = Supervisor(modules, quiet=True)
+    child = sup.start("chatty", "flood", [], RestartPolicy("no"))
+    assert child.proc.wait(timeout=60) == 0  # 2 MB through a 64 kB pipe: blocks if not read
+    assert _wait(lambda: "last line" in child.output())
+
+
+def test_children_die_with_a_killed_launcher(modules, tmp_path):
+    launcher = tmp_path / "launcher.py"
+    launcher.write_text(
+        textwrap.dedent(
+            """
+            import sys, time
+            from hawt_bringup.supervisor import RestartPolicy, Supervisor
+            sup = Supervisor()
+            pids = [sup.start(f"n{i}", "sleeper", [], RestartPolicy()).proc.pid for i in range(3)]
+            print(*pids, flush=True)
+            while True:
+                sup.poll()
+                time.sleep(0.05)
+            """
+        )
+    )
+    p = subprocess.Popen(
+        [sys.executable, str(launcher)], env=modules, stdout=subprocess.PIPE, text=True
+    )
+    pids = [int(x) for x in p.stdout.readline().split()]
+    assert len(pids) == 3 and all(_alive(pid) for pid in pids)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert _wait(lambda: not any(_alive(pid) for pid in pids)), "orphans left"
+
+
+def test_child_environment_is_localhost_and_domain_from_the_scenario():
+    cfg = load_scenario(None, ["ros.domain_id=42"])
+    env = child_environment(cfg, {"PATH": "/bin"})
+    assert env["ROS_DOMAIN_ID"] == "42"
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    user = {"ROS_DOMAIN_ID": "5", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+    env = child_environment(load_scenario(None), user)
+    assert env["ROS_DOMAIN_ID"] == "5"  # no domain in the scenario: the environment's
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"  # the user's choice wins
+
+
+class FlakyPublisher:
+    topic_name = "/wt01/control/pitch_command"
+
+    def __init__(self, failures: int) -> None:
+        self.failures = failures
+        self.sent: list = []
+
+    def publish(self, msg) -> None:
+        if self.failures > 0:
+            self.failures -= 1
+            raise RCLError("Failed to publish: timeout")
+        self.sent.append(msg)
+
+
+def test_publisher_retries_transient_rmw_errors_and_counts_them():
+    stats = PublishStats()
+    reports: list[str] = []
+    pub = RetryingPublisher(FlakyPublisher(2), stats, retries=3, backoff_s=0.0, on_failure=reports.append)
+    assert pub.publish("m1") is True
+    assert pub._pub.sent == ["m1"] and stats.retried == 1 and stats.dropped == 0
+    pub._pub.failures = 10
+    assert pub.publish("m2") is False  # given up, counted, no exception
+    assert stats.dropped == 1 and "Failed to publish" in stats.last_error
+    assert len(reports) == 2 and "after 2 retries" in reports[0]
+    assert pub.topic_name == "/wt01/control/pitch_command"
+
+
+@pytest.mark.parametrize("rate", [float("nan"), float("inf"), 0.0, -1.0, -0.0])
+def test_play_refuses_a_bad_rate(rate):
+    with pytest.raises(BagError, match="rate: expected a finite number > 0"):
+        check_rate(rate)
+
+
+@pytest.mark.parametrize("rate", ["nan", "inf", "0", "-2"])
+def test_hawt_play_bad_rate_is_one_line(rate, tmp_path):
+    p = subprocess.run(
+        [sys.executable, "-m", "hawt_bringup.cli", "play", str(tmp_path), "--rate", rate],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 2
+    assert p.stderr.startswith("hawt play: --rate: expected a finite number > 0"), p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_supervision_block_is_validated():
+    from hawt_common.config import ConfigError
+
+    with pytest.raises(ConfigError, match="supervision.max_restarts: expected an integer"):
+        load_scenario(None, ["supervision.max_restarts=-1"])
+    with pytest.raises(ConfigError, match="ros.domain_id: expected an integer in"):
+        load_scenario(None, ["ros.domain_id=1000"])

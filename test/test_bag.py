@@ -549,3 +549,116 @@ def test_column_batches_equal_message_batches(bag, tmp_path):
         assert _columns_as_messages(r, ["/b", "/a"]) == ref(r, ["/b", "/a"])
         with pytest.raises(BagError, match="expected topics /nope"):
             list(r.column_batches(["/nope"]))
+
+
+# -- split bags and recovery of a killed writer (issue 13) -----------------------------------
+def _killed_writer(path: Path, n: int, torn: bool = True) -> int:
+    """Write ``n`` steps of F64 and JointState like a recorder, flush, then 'die' (no close):
+    with ``torn``, half a chunk more is left at the end of the file. Returns the messages
+    flushed (complete chunks)."""
+    w = BagWriter(path, chunk_size=2048)
+    w.add_topic("/wt01/truth/wind_speed", F64, "stream")
+    w.add_topic("/wt01/measurements/rotor_speed", JS, "stream")
+    for k in range(n):
+        t = T0 + k * DT
+        w.write("/wt01/truth/wind_speed", t, cdr.encode_float64(8.0 + k))
+        w.write("/wt01/measurements/rotor_speed", t, cdr.encode_joint_state(t, "", ["rotor"], (), (1.0,), ()))
+    w.flush()
+    flushed = 2 * n
+    if torn:
+        for k in range(n, n + 20):
+            w.write("/wt01/truth/wind_speed", T0 + k * DT, cdr.encode_float64(0.0))
+        w._fh.write(b"\x06" + bytes(40))  # a chunk record torn by the kill
+    w._fh.flush()
+    w._fh.close()  # the process is gone: no summary, no footer
+    return flushed
+
+
+def _rosbags_count(path: Path) -> int:
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as r:
+        return sum(1 for _ in r.messages())
+
+
+def test_metadata_is_written_early_and_on_flush(tmp_path):
+    path = tmp_path / "b"
+    w = BagWriter(path)
+    assert (path / "metadata.yaml").exists()  # a writer killed at once still leaves one
+    w.add_topic("/wt01/truth/wind_speed", F64, "stream")
+    w.write("/wt01/truth/wind_speed", T0, cdr.encode_float64(1.0))
+    w.flush()
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["message_count"] == 1 and info["relative_file_paths"] == ["b_0.mcap"]
+    w.close()
+
+
+def test_recover_a_killed_writers_bag_for_rosbags(tmp_path):
+    from rosbags.highlevel import AnyReaderError
+
+    from hawt_bag.recover import recover_bag
+
+    path = tmp_path / "killed"
+    flushed = _killed_writer(path, 300)
+    with pytest.raises(AnyReaderError, match="magic"):  # what a user of rosbags sees before the recovery
+        _rosbags_count(path)
+    assert recover_bag(path) == ["killed_0.mcap"]
+    assert recover_bag(path) == []  # idempotent
+    assert _rosbags_count(path) == flushed
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BagWarning)
+        with BagReader(path) as r:
+            assert r.counts() == {"/wt01/truth/wind_speed": 300, "/wt01/measurements/rotor_speed": 300}
+            times = [t for _, _, t, _ in r.messages(["/wt01/truth/wind_speed"])]
+    assert times == [T0 + k * DT for k in range(300)]
+
+
+def test_resumed_writer_continues_into_the_next_file(tmp_path):
+    path = tmp_path / "split"
+    flushed = _killed_writer(path, 200)
+    with BagWriter(path, resume=True, chunk_size=2048) as w:  # the restarted recorder
+        assert w.file_name == "split_1.mcap"
+        w.add_topic("/wt01/truth/wind_speed", F64, "stream")
+        w.add_topic("/clock", CLOCK, "clock")
+        for k in range(250, 400):
+            t = T0 + k * DT
+            w.write("/wt01/truth/wind_speed", t, cdr.encode_float64(8.0 + k))
+            w.write("/clock", t, cdr.encode_clock(t))
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["relative_file_paths"] == ["split_0.mcap", "split_1.mcap"]
+    assert [f["message_count"] for f in info["files"]] == [flushed, 300]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+    assert counts == {
+        "/wt01/truth/wind_speed": 350,
+        "/wt01/measurements/rotor_speed": 200,
+        "/clock": 150,
+    }
+    assert info["message_count"] == flushed + 300
+    assert info["starting_time"]["nanoseconds_since_epoch"] == T0
+    assert info["duration"]["nanoseconds"] == 399 * DT
+    assert _rosbags_count(path) == flushed + 300
+    with BagReader(path) as r:
+        assert not r.complete  # the recovered file has a footer without summary: it is scanned
+        assert set(r.topics()) == set(counts)
+        wind = [(t, cdr.decode_float64(d)) for _, _, t, d in r.messages(["/wt01/truth/wind_speed"])]
+        all_times = [t for _, _, t, _ in r.messages()]
+        cols = list(r.column_batches(["/wt01/truth/wind_speed", "/clock"]))
+    ks = list(range(200)) + list(range(250, 400))
+    assert wind == [(T0 + k * DT, 8.0 + k) for k in ks]
+    assert all_times == sorted(all_times) and len(all_times) == flushed + 300
+    assert sum(len(c[0][0][0]) for c in cols) == 350 and sum(len(c[0][1][0]) for c in cols) == 150
+
+
+def test_resume_of_a_new_directory_is_a_new_bag(tmp_path):
+    with BagWriter(tmp_path / "fresh", resume=True) as w:
+        assert w.file_name == "fresh_0.mcap"
+    with pytest.raises(BagError, match="expected a new or empty directory"):
+        BagWriter(tmp_path / "fresh")  # without resume an existing bag is refused
+
+
+def test_recover_refuses_a_directory_without_mcap(tmp_path):
+    from hawt_bag.recover import recover_bag
+
+    (tmp_path / "x").mkdir()
+    with pytest.raises(BagError, match="expected .mcap files to recover"):
+        recover_bag(tmp_path / "x")

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import warnings
 
 import pytest
 from rclpy._rclpy_pybind11 import RCLError
@@ -191,3 +192,121 @@ def test_supervision_block_is_validated():
         load_scenario(None, ["supervision.max_restarts=-1"])
     with pytest.raises(ConfigError, match="ros.domain_id: expected an integer in"):
         load_scenario(None, ["ros.domain_id=1000"])
+
+
+# -- hawt launch under process faults (ROS, slow) --------------------------------------------
+HAWT = [sys.executable, "-m", "hawt_bringup.cli", "launch"]
+ONLY_KF = ["--set", "estimators.imm_gain.enabled=false", "--set", "estimators.imm_delay.enabled=false"]
+
+
+def _children(ppid: int) -> dict[int, str]:
+    out = {}
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                if int(fh.read().rsplit(")", 1)[1].split()[1]) != ppid:
+                    continue
+            with open(f"/proc/{d}/cmdline") as fh:
+                out[int(d)] = fh.read().replace("\0", " ")
+        except OSError:
+            pass
+    return out
+
+
+def _wait_for_bag_data(bag, p, size=30_000) -> None:
+    mcap = bag / f"{bag.name}_0.mcap"
+    assert _wait(lambda: mcap.exists() and mcap.stat().st_size > size, 120), p.poll()
+
+
+def _times(bag, topic: str) -> list[int]:
+    from hawt_bag import BagReader
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with BagReader(bag) as r:
+            return [t for _, _, t, _ in r.messages([topic])]
+
+
+@pytest.mark.slow
+def test_kill_9_of_the_launcher_leaves_no_orphan_and_a_closed_bag(tmp_path):
+    bag = tmp_path / "bag"
+    p = subprocess.Popen([*HAWT, "--duration", "3000", "--record", str(bag), *ONLY_KF],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _wait_for_bag_data(bag, p)
+    kids = _children(p.pid)
+    assert len(kids) == 5, kids  # recorder, controller, injector, kf, plant
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert _wait(lambda: not any(_alive(pid) for pid in kids), 30), [
+        c for pid, c in kids.items() if _alive(pid)
+    ]
+    assert _rosbags_count(bag) > 100  # the recorder got SIGTERM and closed the bag
+
+
+def _rosbags_count(bag) -> int:
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as r:
+        return sum(1 for _ in r.messages())
+
+
+@pytest.mark.slow
+def test_killed_recorder_restarts_into_the_next_bag_file(tmp_path):
+    bag = tmp_path / "bag"
+    p = subprocess.Popen([*HAWT, "--duration", "300", "--record", str(bag), *ONLY_KF],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_bag_data(bag, p)
+    rec = [pid for pid, c in _children(p.pid).items() if "recorder_node" in c]
+    os.kill(rec[0], signal.SIGKILL)
+    out, err = p.communicate(timeout=600)
+    assert p.returncode == 0, err[-2000:]
+    assert "restarted recorder 1x" in out
+    import yaml
+
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["relative_file_paths"] == ["bag_0.mcap", "bag_1.mcap"]
+    assert _rosbags_count(bag) == info["message_count"]
+    rotor = _times(bag, "/wt01/measurements/rotor_speed")
+    assert rotor == sorted(rotor) and rotor[-1] == 2999 * 100_000_000
+    steps = sorted(set(rotor))
+    gaps = [b - a for a, b in zip(steps, steps[1:]) if b - a > 100_000_000]
+    print(f"recorder restart: {len(gaps)} gap(s) of {[g / 1e9 for g in gaps]} s sim, "
+          f"{3000 - len(steps)} rotor-speed samples lost")
+    assert len(gaps) <= 1  # only what was in flight or published while the recorder was down
+
+
+@pytest.mark.slow
+def test_killed_estimator_is_back_and_the_run_completes(tmp_path):
+    bag = tmp_path / "bag"
+    p = subprocess.Popen([*HAWT, "--duration", "40", "--realtime", "--record", str(bag), *ONLY_KF],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_bag_data(bag, p)
+    time.sleep(3)
+    kf = [pid for pid, c in _children(p.pid).items() if "kf_node" in c]
+    os.kill(kf[0], signal.SIGKILL)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err[-2000:]
+    assert "restarted kf_estimator 1x (exit -9" in out
+    kf_t = _times(bag, "/wt01/fdi/kf/wind_speed")
+    gaps = [(a, b - a) for a, b in zip(kf_t, kf_t[1:]) if b - a > 100_000_000]
+    assert len(gaps) == 1, gaps
+    down_s = gaps[0][1] / 1e9  # real-time pacing: sim time ~ wall time
+    print(f"kf_estimator back {down_s:.2f} s after kill -9 (sim time of the gap in its outputs)")
+    assert down_s <= 5.0
+    assert kf_t[-1] == 399 * 100_000_000  # its outputs are in the bag up to the end
+
+
+@pytest.mark.slow
+def test_loss_of_the_plant_ends_the_run_with_a_closed_bag(tmp_path):
+    bag = tmp_path / "bag"
+    p = subprocess.Popen([*HAWT, "--duration", "3000", "--record", str(bag), *ONLY_KF],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_bag_data(bag, p)
+    plant = [pid for pid, c in _children(p.pid).items() if "plant_node" in c]
+    os.kill(plant[0], signal.SIGKILL)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 2
+    assert "plant (the clock master) exited with code -9; the run ended" in err
+    assert _rosbags_count(bag) > 100

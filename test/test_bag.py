@@ -608,6 +608,7 @@ def test_recover_a_killed_writers_bag_for_rosbags(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BagWarning)
         with BagReader(path) as r:
+            assert r.complete
             assert r.counts() == {"/wt01/truth/wind_speed": 300, "/wt01/measurements/rotor_speed": 300}
             times = [t for _, _, t, _ in r.messages(["/wt01/truth/wind_speed"])]
     assert times == [T0 + k * DT for k in range(300)]
@@ -638,7 +639,7 @@ def test_resumed_writer_continues_into_the_next_file(tmp_path):
     assert info["duration"]["nanoseconds"] == 399 * DT
     assert _rosbags_count(path) == flushed + 300
     with BagReader(path) as r:
-        assert not r.complete  # the recovered file has a footer without summary: it is scanned
+        assert r.complete  # the recovered file has a summary and a footer
         assert set(r.topics()) == set(counts)
         wind = [(t, cdr.decode_float64(d)) for _, _, t, d in r.messages(["/wt01/truth/wind_speed"])]
         all_times = [t for _, _, t, _ in r.messages()]

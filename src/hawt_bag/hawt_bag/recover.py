@@ -2,9 +2,9 @@
 
 A killed :class:`~hawt_bag.writer.BagWriter` leaves MCAP files without data end, summary and
 footer (rosbags refuses them: "Invalid MCAP footer") and a ``metadata.yaml`` of its last flush
-(or none). :func:`recover_file` truncates such a file after its last complete record and appends
-a data end record and a footer without summary (``summary_start = 0``: readers then scan the
-chunks, as the MCAP specification allows); :func:`file_info` gives what ``metadata.yaml``
+(or none). :func:`recover_file` truncates such a file after its last complete record and
+appends what the writer would have written at close: data end, a summary (schemas, channels,
+statistics, chunk indexes) and the footer; :func:`file_info` gives what ``metadata.yaml``
 needs of a file. Both are used by a resumed writer (a restarted recorder continues into the
 next file of the same bag) and by :func:`recover_bag` (``hawt recover DIR``).
 """
@@ -16,21 +16,29 @@ import struct
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from hawt_bag.chunks import chunk_records
 from hawt_bag.errors import BagError, BagWarning
 from hawt_bag.mcap import (
+    CHUNK_HEAD,
     MAGIC,
     OP_CHANNEL,
     OP_CHUNK,
     OP_DATA_END,
     OP_FOOTER,
+    OP_CHUNK_INDEX,
     OP_HEADER,
+    OP_MESSAGE,
     OP_MESSAGE_INDEX,
     OP_SCHEMA,
     QQ,
     REC,
+    U16,
     U32,
+    U64,
+    pack_str,
+    parse_str,
     record,
 )
 
@@ -54,56 +62,113 @@ class FileInfo:
         return sum(self.counts.values())
 
 
-def _closing_records() -> bytes:
-    """Data end (no CRC) and a footer without summary (summary start 0, CRC 0), then magic."""
-    footer = REC.pack(OP_FOOTER, 20) + QQ.pack(0, 0) + U32.pack(0)
-    return record(OP_DATA_END, U32.pack(0)) + footer + MAGIC
+@dataclass
+class _Scan:
+    """What a linear scan of an open MCAP file found, up to its last complete record."""
+
+    end: int = 8
+    closed: bool = False
+    schemas: list[bytes] = field(default_factory=list)
+    channels: list[bytes] = field(default_factory=list)
+    chunk_indexes: list[bytes] = field(default_factory=list)
+    counts: dict[int, int] = field(default_factory=dict)
+    span: list[int] = field(default_factory=list)  # [first, last] log time
 
 
-def _complete_end(fh: object, size: int) -> tuple[int, bool]:
-    """(offset after the last complete, sound record; whether the file is already closed)."""
-    pos = 8
+def _chunk_index(body: bytes, at: tuple[int, int], offsets: list[bytes], idx_len: int) -> bytes:
+    """The chunk index record of the chunk record ``body`` at ``at`` (offset, length)."""
+    start, end, usize, _crc = CHUNK_HEAD.unpack_from(body, 0)
+    comp, p = parse_str(body, 28)
+    (csize,) = U64.unpack_from(body, p)
+    offs = b"".join(offsets)
+    return record(
+        OP_CHUNK_INDEX,
+        QQ.pack(start, end) + QQ.pack(*at) + U32.pack(len(offs)) + offs + U64.pack(idx_len)
+        + pack_str(comp) + QQ.pack(csize, usize),
+    )  # fmt: skip
+
+
+def _count(scan: _Scan, records: bytes, span: tuple[int, int]) -> None:
+    pos, n = 0, len(records)
+    while pos + 9 <= n:
+        op, ln = REC.unpack_from(records, pos)
+        if op == OP_MESSAGE:
+            (cid,) = U16.unpack_from(records, pos + 9)
+            scan.counts[cid] = scan.counts.get(cid, 0) + 1
+        pos += 9 + ln
+    scan.span = [min([span[0], *scan.span[:1]]), max([span[1], *scan.span[1:]])]
+
+
+def _scan(fh: Any, size: int) -> _Scan:
+    """Scan the records after the magic; stop at a torn or corrupt record or at data end."""
+    scan = _Scan()
+    pos, pending = 8, None  # pending: (chunk body, offset, length, index offsets, index bytes)
     fh.seek(pos)
     while pos + 9 <= size:
         op, ln = REC.unpack(fh.read(9))
         if op in (OP_DATA_END, OP_FOOTER):
-            return pos, True
+            scan.closed = True
+            break
         if op not in _KEEP or pos + 9 + ln > size:
             break
         body = fh.read(ln)
         if op == OP_CHUNK:
             try:
-                chunk_records(body)
+                records = chunk_records(body)
             except BagError:
                 break
-        pos += 9 + ln
-    return pos, False
+            if pending is not None:
+                scan.chunk_indexes.append(_chunk_index(*pending))
+            pending = (body, (pos, 9 + ln), [], 0)
+            if CHUNK_HEAD.unpack_from(body, 0)[2]:
+                _count(scan, records, QQ.unpack_from(body, 0))
+        elif op == OP_MESSAGE_INDEX and pending is not None:
+            pending[2].append(body[:2] + U64.pack(pos))
+            pending = (pending[0], pending[1], pending[2], pending[3] + 9 + ln)
+        elif op in (OP_SCHEMA, OP_CHANNEL):
+            (scan.schemas if op == OP_SCHEMA else scan.channels).append(REC.pack(op, ln) + body)
+        scan.end = pos = pos + 9 + ln
+    if pending is not None:
+        scan.chunk_indexes.append(_chunk_index(*pending))
+    return scan
+
+
+def _closing(scan: _Scan) -> bytes:
+    """Data end, summary (schemas, channels, statistics, chunk indexes), footer and magic."""
+    from hawt_bag.writer import summary_section
+
+    n_channels = max([0, *(U16.unpack_from(c, 9)[0] for c in scan.channels)])
+    counts = [0] + [scan.counts.get(cid, 0) for cid in range(1, n_channels + 1)]
+    data_end = record(OP_DATA_END, U32.pack(0))
+    span = (scan.span[0], scan.span[1]) if scan.span else (None, None)
+    records = (scan.schemas, scan.channels, scan.chunk_indexes)
+    return data_end + summary_section(scan.end + len(data_end), records, counts, span, None)
 
 
 def recover_file(path: str | os.PathLike) -> bool:
     """Close an MCAP file left open by a killed writer, in place; True if it was changed.
 
     The file is cut after its last complete record (a torn chunk at the end is dropped: the
-    messages in flight) and given a data end record and a footer. A closed file is left as is;
-    a file without the MCAP magic is a :class:`BagError`."""
+    messages in flight) and given a data end record, a summary (schemas, channels, statistics,
+    chunk indexes with their message index offsets) and a footer: rosbags, ``ros2 bag`` and
+    :class:`~hawt_bag.reader.BagReader` then read it as any closed file. A file that ends with
+    the MCAP magic is left as is; a file without the leading magic is a :class:`BagError`."""
     path = Path(path)
     with open(path, "r+b") as fh:
         size = os.fstat(fh.fileno()).st_size
         if fh.read(8) != MAGIC:
             raise BagError(f"bag file {path}: expected the MCAP magic, found {size} bytes without")
-        tail_ok = False
         if size >= 8 + 37:
             fh.seek(size - 8)
-            tail_ok = fh.read(8) == MAGIC
-        if tail_ok:
-            return False
+            if fh.read(8) == MAGIC:
+                return False
         try:
-            end, _closed = _complete_end(fh, size)
+            scan = _scan(fh, size)
         except struct.error:
-            end = 8
-        fh.truncate(end)  # also when a data end is there but the footer is torn (``closed``)
-        fh.seek(end)
-        fh.write(_closing_records())
+            scan = _Scan()
+        fh.truncate(scan.end)  # also when a data end is there but the footer is torn
+        fh.seek(scan.end)
+        fh.write(_closing(scan))
         fh.flush()
         os.fsync(fh.fileno())
     return True

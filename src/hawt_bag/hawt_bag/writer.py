@@ -70,7 +70,7 @@ from hawt_bag.metadata import (
 )
 from hawt_bag.recover import FileInfo, _file_order, file_info, recover_file
 
-__all__ = ["BagWriter"]
+__all__ = ["BagWriter", "summary_section"]
 
 LIBRARY = "hawt_bag (rosbag2_storage_mcap compatible)"
 
@@ -489,41 +489,64 @@ class BagWriter:
 
     def _summary(self, summary_start: int, meta_offset: int, meta_length: int) -> bytes:
         """The summary section (at ``summary_start``), its summary offsets, footer and magic."""
-        counts = b"".join(U16.pack(cid) + U64.pack(n) for cid, n in enumerate(self._counts) if cid)
-        stats = (
-            U64.pack(sum(self._counts))
-            + U16.pack(len(self._schemas))
-            + U32.pack(len(self._topics))
-            + U32.pack(0)
-            + U32.pack(1)
-            + U32.pack(len(self._chunk_indexes))
-            + QQ.pack(self._start or 0, self._end or 0)
-            + U32.pack(len(counts))
-            + counts
+        return summary_section(
+            summary_start,
+            (self._schema_records, self._channel_records, self._chunk_indexes),
+            self._counts,
+            (self._start, self._end),
+            (meta_offset, meta_length),
         )
-        meta_index = QQ.pack(meta_offset, meta_length) + pack_str("rosbag2")
-        groups = [
-            (OP_SCHEMA, b"".join(self._schema_records)),
-            (OP_CHANNEL, b"".join(self._channel_records)),
-            (OP_STATISTICS, record(OP_STATISTICS, stats)),
-            (OP_CHUNK_INDEX, b"".join(self._chunk_indexes)),
-            (OP_METADATA_INDEX, record(OP_METADATA_INDEX, meta_index)),
-        ]
-        summary = io.BytesIO()
-        offsets = []
-        for op, blob in groups:
-            if blob:
-                at = summary_start + summary.tell()
-                offsets.append(record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, at, len(blob))))
-                summary.write(blob)
-        summary_offset_start = summary_start + summary.tell()
-        summary.write(b"".join(offsets))
-        footer_head = REC.pack(OP_FOOTER, 20) + QQ.pack(summary_start, summary_offset_start)
-        crc = zlib.crc32(footer_head, zlib.crc32(summary.getvalue()))
-        return summary.getvalue() + footer_head + U32.pack(crc) + MAGIC
 
     def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def summary_section(
+    summary_start: int,
+    records: tuple[list[bytes], list[bytes], list[bytes]],
+    counts: list[int],
+    span: tuple[int | None, int | None],
+    meta: tuple[int, int] | None,
+) -> bytes:
+    """An MCAP summary section at ``summary_start``: ``records`` (schema, channel and chunk
+    index records), statistics of ``counts`` (per channel id, index 0 unused) and ``span``
+    (first, last log time), the metadata index of ``meta`` (offset, length of the rosbag2
+    metadata record; None: no metadata), then summary offsets, footer and magic."""
+    schemas, channels, chunk_indexes = records
+    start, end = span
+    per_channel = b"".join(U16.pack(cid) + U64.pack(n) for cid, n in enumerate(counts) if cid)
+    stats = (
+        U64.pack(sum(counts))
+        + U16.pack(len(schemas))
+        + U32.pack(len(channels))
+        + U32.pack(0)
+        + U32.pack(1 if meta else 0)
+        + U32.pack(len(chunk_indexes))
+        + QQ.pack(start or 0, end or 0)
+        + U32.pack(len(per_channel))
+        + per_channel
+    )
+    groups = [
+        (OP_SCHEMA, b"".join(schemas)),
+        (OP_CHANNEL, b"".join(channels)),
+        (OP_STATISTICS, record(OP_STATISTICS, stats)),
+        (OP_CHUNK_INDEX, b"".join(chunk_indexes)),
+    ]
+    if meta:
+        meta_index = QQ.pack(*meta) + pack_str("rosbag2")
+        groups.append((OP_METADATA_INDEX, record(OP_METADATA_INDEX, meta_index)))
+    summary = io.BytesIO()
+    offsets = []
+    for op, blob in groups:
+        if blob:
+            at = summary_start + summary.tell()
+            offsets.append(record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, at, len(blob))))
+            summary.write(blob)
+    summary_offset_start = summary_start + summary.tell()
+    summary.write(b"".join(offsets))
+    footer_head = REC.pack(OP_FOOTER, 20) + QQ.pack(summary_start, summary_offset_start)
+    crc = zlib.crc32(footer_head, zlib.crc32(summary.getvalue()))
+    return summary.getvalue() + footer_head + U32.pack(crc) + MAGIC

@@ -334,8 +334,10 @@ def _spawn_graph(
     policy = RestartPolicy.from_config(cfg["supervision"])
     if bag is not None:
         topic_args = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
+        from hawt_bringup.recorder_node import READY_LINE
+
         args = ["--bag", str(bag), "--resume", "--topic", *topic_args]
-        sup.start("recorder", "hawt_bringup.recorder_node", args, policy)
+        sup.start("recorder", "hawt_bringup.recorder_node", args, policy, ready_marker=READY_LINE)
     for spec in specs:
         args = ros_args(scenario, ns, extra={**spec.extra, "expected_subscribers": expected})
         sup.start(spec.name, spec.module, [*args, "-r", f"__node:={spec.name}"], policy)
@@ -352,25 +354,61 @@ def _spawn_graph(
     )
 
 
+class _RecorderGuard:
+    """Pauses the plant (SIGSTOP: the clock stops, nothing more is published) while the
+    recorder is down, and resumes it (SIGCONT) once the restarted recorder is ready (or after
+    ``limit_s``): a restarted recorder loses only the messages in flight."""
+
+    def __init__(self, sup: Supervisor, limit_s: float = 15.0) -> None:
+        self.sup = sup
+        self.limit_s = limit_s
+        self.paused_at: float | None = None
+        self.pauses = 0
+
+    def update(self) -> None:
+        rec, plant = self.sup.children.get("recorder"), self.sup.children["plant"]
+        if rec is None or not plant.alive:
+            return
+        if self.paused_at is None and not rec.alive:
+            plant.proc.send_signal(signal.SIGSTOP)
+            self.paused_at, self.pauses = time.monotonic(), self.pauses + 1
+        elif self.paused_at is not None and (
+            (rec.alive and rec.ready) or time.monotonic() - self.paused_at > self.limit_s
+        ):
+            self.resume()
+
+    def resume(self) -> None:
+        plant = self.sup.children.get("plant")
+        if self.paused_at is not None and plant is not None and plant.alive:
+            plant.proc.send_signal(signal.SIGCONT)
+        self.paused_at = None
+
+
 def _wait_plant(sup: Supervisor, flag: dict[str, bool], t0: float, timeout_s: float) -> bool:
     """Supervise until the plant process finishes; on a stop request (``flag``) interrupt it and
-    return True. Other nodes are restarted by their policy; LaunchError if one exceeds it, if the
-    plant fails (the run then ends: the caller stops the graph and the bag is closed), or on
-    timeout."""
+    return True. Other nodes are restarted by their policy (the plant is paused while the
+    recorder restarts); LaunchError if one exceeds it, if the plant fails (the run then ends:
+    the caller stops the graph and the bag is closed), or on timeout."""
     from hawt_bringup.supervisor import SupervisionError
 
     plant = sup.children["plant"]
-    while plant.alive:
-        if flag["stop"]:
-            sup.stop(["plant"])
-            return True
-        try:
-            sup.poll()
-        except SupervisionError as exc:
-            raise LaunchError(str(exc)) from None
-        if time.monotonic() - t0 > timeout_s:
-            raise LaunchError(f"graph did not finish within {timeout_s:.0f} s")
-        time.sleep(0.05)
+    guard = _RecorderGuard(sup)
+    try:
+        while plant.alive:
+            if flag["stop"]:
+                guard.resume()
+                sup.stop(["plant"])
+                return True
+            try:
+                sup.poll()
+            except SupervisionError as exc:
+                raise LaunchError(str(exc)) from None
+            guard.update()
+            if time.monotonic() - t0 > timeout_s:
+                raise LaunchError(f"graph did not finish within {timeout_s:.0f} s")
+            time.sleep(0.02)
+    finally:
+        guard.resume()
     code = plant.proc.returncode if plant.proc else None
     if code not in (0, None):
         raise LaunchError(

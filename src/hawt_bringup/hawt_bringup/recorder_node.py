@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import bisect
 import sys
+import time
 from collections import deque
 from collections.abc import Sequence
 from typing import Any
@@ -41,6 +42,8 @@ MAX_PENDING = (
     20000  # headerless messages waiting for a later /clock (bounds memory if /clock stops)
 )
 MAX_CLOCKS = 20000
+READY_LINE = "recorder: ready"  # printed once the subscriptions matched their publishers
+READY_LIMIT_S = 5.0  # ... or after this long (a publisher may be down itself)
 
 
 def is_stamped(msgtype: str) -> bool:
@@ -108,6 +111,8 @@ class Recorder(Node):
         self._timer = (
             self.create_timer(flush_period_s, self._periodic_flush) if flush_period_s > 0 else None
         )
+        self._t_created = time.monotonic()
+        self._ready_timer = self.create_timer(0.05, self._check_ready)
         self.get_logger().info(f"recording {len(topics)} topics to {bag_dir}")
 
     def _subscribe(self, name: str, msgtype: str, qos: Any) -> Any:
@@ -198,6 +203,14 @@ class Recorder(Node):
             self.get_logger().error(f"{name}: dropping undecodable message: {text}")
         self.errors[name] = text
 
+    def _check_ready(self) -> None:
+        """Print READY_LINE once every subscription has matched a publisher (or after
+        READY_LIMIT_S): the launcher resumes a plant it paused while the recorder restarted."""
+        matched = all(sub.get_publisher_count() > 0 for sub in self._subs)
+        if matched or time.monotonic() - self._t_created > READY_LIMIT_S:
+            self._ready_timer.cancel()
+            print(READY_LINE, file=sys.stderr, flush=True)
+
     def _periodic_flush(self) -> None:
         if not self._closed:
             self.writer.flush()
@@ -213,6 +226,7 @@ class Recorder(Node):
         self._closed = True
         if self._timer is not None:
             self._timer.cancel()
+        self._ready_timer.cancel()
         self.writer.close()
         return dict(self.counts)
 

@@ -73,6 +73,8 @@ class Child:
     starts: list[float] = field(default_factory=list)  # monotonic times of (re)starts
     restart_at: float | None = None  # a restart is due at this monotonic time
     exit_seen: bool = False  # the current process's exit was handled
+    ready_marker: str | None = None  # a line of output with this text marks the child ready
+    ready: bool = False  # the current process printed its ready marker
     tail: deque[str] = field(default_factory=lambda: deque(maxlen=200))
 
     @property
@@ -99,10 +101,18 @@ class Supervisor:
         self.stopping: set[str] = set()
         self._lock = threading.Lock()
 
-    def start(self, name: str, module: str, args: Sequence[str], policy: RestartPolicy) -> Child:
-        """Start ``python -m module args`` as the child ``name``."""
+    def start(
+        self,
+        name: str,
+        module: str,
+        args: Sequence[str],
+        policy: RestartPolicy,
+        ready_marker: str | None = None,
+    ) -> Child:
+        """Start ``python -m module args`` as the child ``name`` (``ready_marker``: see
+        :attr:`Child.ready`)."""
         argv = [sys.executable, "-m", "hawt_bringup.child", module, *args]
-        child = Child(name, argv, policy)
+        child = Child(name, argv, policy, ready_marker=ready_marker)
         self.children[name] = child
         self._spawn(child)
         return child
@@ -119,6 +129,7 @@ class Supervisor:
         child.starts.append(time.monotonic())
         child.restart_at = None
         child.exit_seen = False
+        child.ready = False
         t = threading.Thread(
             target=self._drain, args=(child, child.proc.stdout), daemon=True, name=child.name
         )
@@ -129,6 +140,8 @@ class Supervisor:
         for raw in iter(pipe.readline, b""):
             line = raw.decode(errors="replace")
             child.tail.append(line)
+            if child.ready_marker is not None and child.ready_marker in line:
+                child.ready = True
             if not self.quiet:
                 with self._lock:
                     self.echo.write(f"[{child.name}] {line}")

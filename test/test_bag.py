@@ -562,7 +562,11 @@ def _killed_writer(path: Path, n: int, torn: bool = True) -> int:
     for k in range(n):
         t = T0 + k * DT
         w.write("/wt01/truth/wind_speed", t, cdr.encode_float64(8.0 + k))
-        w.write("/wt01/measurements/rotor_speed", t, cdr.encode_joint_state(t, "", ["rotor"], (), (1.0,), ()))
+        w.write(
+            "/wt01/measurements/rotor_speed",
+            t,
+            cdr.encode_joint_state(t, "", ["rotor"], (), (1.0,), ()),
+        )
     w.flush()
     flushed = 2 * n
     if torn:
@@ -594,13 +598,14 @@ def test_metadata_is_written_early_and_on_flush(tmp_path):
 
 
 def test_recover_a_killed_writers_bag_for_rosbags(tmp_path):
-    from rosbags.highlevel import AnyReaderError
-
     from hawt_bag.recover import recover_bag
+    from rosbags.highlevel import AnyReaderError
 
     path = tmp_path / "killed"
     flushed = _killed_writer(path, 300)
-    with pytest.raises(AnyReaderError, match="magic"):  # what a user of rosbags sees before the recovery
+    with pytest.raises(
+        AnyReaderError, match="magic"
+    ):  # what a user of rosbags sees before the recovery
         _rosbags_count(path)
     assert recover_bag(path) == ["killed_0.mcap"]
     assert recover_bag(path) == []  # idempotent
@@ -609,7 +614,10 @@ def test_recover_a_killed_writers_bag_for_rosbags(tmp_path):
         warnings.simplefilter("ignore", BagWarning)
         with BagReader(path) as r:
             assert r.complete
-            assert r.counts() == {"/wt01/truth/wind_speed": 300, "/wt01/measurements/rotor_speed": 300}
+            assert r.counts() == {
+                "/wt01/truth/wind_speed": 300,
+                "/wt01/measurements/rotor_speed": 300,
+            }
             times = [t for _, _, t, _ in r.messages(["/wt01/truth/wind_speed"])]
     assert times == [T0 + k * DT for k in range(300)]
 
@@ -628,7 +636,9 @@ def test_resumed_writer_continues_into_the_next_file(tmp_path):
     info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["relative_file_paths"] == ["split_0.mcap", "split_1.mcap"]
     assert [f["message_count"] for f in info["files"]] == [flushed, 300]
-    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]
+    }
     assert counts == {
         "/wt01/truth/wind_speed": 350,
         "/wt01/measurements/rotor_speed": 200,

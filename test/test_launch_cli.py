@@ -57,7 +57,8 @@ def test_sigint_leaves_a_complete_indexed_bag(tmp_path):
         counts = r.counts()
     n = counts["/wt01/measurements/rotor_speed"]
     assert n > 10
-    # every step that started is in the bag for each loop topic (the step in flight may lack its acceleration)
+    # every step that started is in the bag for each loop topic
+    # (the step in flight may lack its acceleration)
     for topic in (
         "/wt01/control/pitch_command",
         "/wt01/actuator/pitch",

@@ -12,14 +12,14 @@ import time
 import warnings
 
 import pytest
-from rclpy._rclpy_pybind11 import RCLError
-
-from hawt_bag import BagError
-from hawt_bringup.launch import child_environment
 from hawt_bringup.player import check_rate
 from hawt_bringup.supervisor import RestartPolicy, SupervisionError, Supervisor
 from hawt_common.config import load_scenario
 from hawt_common.runtime import PublishStats, RetryingPublisher
+from rclpy._rclpy_pybind11 import RCLError
+
+from hawt_bag import BagError
+from hawt_bringup.launch import child_environment
 
 
 def _alive(pid: int) -> bool:
@@ -156,7 +156,9 @@ class FlakyPublisher:
 def test_publisher_retries_transient_rmw_errors_and_counts_them():
     stats = PublishStats()
     reports: list[str] = []
-    pub = RetryingPublisher(FlakyPublisher(2), stats, retries=3, backoff_s=0.0, on_failure=reports.append)
+    pub = RetryingPublisher(
+        FlakyPublisher(2), stats, retries=3, backoff_s=0.0, on_failure=reports.append
+    )
     assert pub.publish("m1") is True
     assert pub._pub.sent == ["m1"] and stats.retried == 1 and stats.dropped == 0
     pub._pub.failures = 10
@@ -196,7 +198,12 @@ def test_supervision_block_is_validated():
 
 # -- hawt launch under process faults (ROS, slow) --------------------------------------------
 HAWT = [sys.executable, "-m", "hawt_bringup.cli", "launch"]
-ONLY_KF = ["--set", "estimators.imm_gain.enabled=false", "--set", "estimators.imm_delay.enabled=false"]
+ONLY_KF = [
+    "--set",
+    "estimators.imm_gain.enabled=false",
+    "--set",
+    "estimators.imm_delay.enabled=false",
+]
 
 
 def _children(ppid: int) -> dict[int, str]:
@@ -232,8 +239,11 @@ def _times(bag, topic: str) -> list[int]:
 @pytest.mark.slow
 def test_kill_9_of_the_launcher_leaves_no_orphan_and_a_closed_bag(tmp_path):
     bag = tmp_path / "bag"
-    p = subprocess.Popen([*HAWT, "--duration", "3000", "--record", str(bag), *ONLY_KF],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    p = subprocess.Popen(
+        [*HAWT, "--duration", "3000", "--record", str(bag), *ONLY_KF],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     _wait_for_bag_data(bag, p)
     kids = _children(p.pid)
     assert len(kids) == 5, kids  # recorder, controller, injector, kf, plant
@@ -255,8 +265,12 @@ def _rosbags_count(bag) -> int:
 @pytest.mark.slow
 def test_killed_recorder_restarts_into_the_next_bag_file(tmp_path):
     bag = tmp_path / "bag"
-    p = subprocess.Popen([*HAWT, "--duration", "300", "--record", str(bag), *ONLY_KF],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [*HAWT, "--duration", "300", "--record", str(bag), *ONLY_KF],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _wait_for_bag_data(bag, p)
     rec = [pid for pid, c in _children(p.pid).items() if "recorder_node" in c]
     os.kill(rec[0], signal.SIGKILL)
@@ -272,16 +286,22 @@ def test_killed_recorder_restarts_into_the_next_bag_file(tmp_path):
     assert rotor == sorted(rotor) and rotor[-1] == 2999 * 100_000_000
     steps = sorted(set(rotor))
     gaps = [b - a for a, b in zip(steps, steps[1:]) if b - a > 100_000_000]
-    print(f"recorder restart: {len(gaps)} gap(s) of {[g / 1e9 for g in gaps]} s sim, "
-          f"{3000 - len(steps)} rotor-speed samples lost")
+    print(
+        f"recorder restart: {len(gaps)} gap(s) of {[g / 1e9 for g in gaps]} s sim, "
+        f"{3000 - len(steps)} rotor-speed samples lost"
+    )
     assert len(gaps) <= 1  # only what was in flight or published while the recorder was down
 
 
 @pytest.mark.slow
 def test_killed_estimator_is_back_and_the_run_completes(tmp_path):
     bag = tmp_path / "bag"
-    p = subprocess.Popen([*HAWT, "--duration", "40", "--realtime", "--record", str(bag), *ONLY_KF],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [*HAWT, "--duration", "40", "--realtime", "--record", str(bag), *ONLY_KF],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _wait_for_bag_data(bag, p)
     time.sleep(3)
     kf = [pid for pid, c in _children(p.pid).items() if "kf_node" in c]
@@ -301,8 +321,12 @@ def test_killed_estimator_is_back_and_the_run_completes(tmp_path):
 @pytest.mark.slow
 def test_loss_of_the_plant_ends_the_run_with_a_closed_bag(tmp_path):
     bag = tmp_path / "bag"
-    p = subprocess.Popen([*HAWT, "--duration", "3000", "--record", str(bag), *ONLY_KF],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [*HAWT, "--duration", "3000", "--record", str(bag), *ONLY_KF],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _wait_for_bag_data(bag, p)
     plant = [pid for pid, c in _children(p.pid).items() if "plant_node" in c]
     os.kill(plant[0], signal.SIGKILL)

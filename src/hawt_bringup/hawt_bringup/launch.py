@@ -21,7 +21,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -39,10 +38,10 @@ if TYPE_CHECKING:  # rclpy and the nodes are imported only when a graph is launc
     from hawt_common.runtime import StopFlag
     from hawt_plant_sim.plant_node import PlantNode
     from rclpy.context import Context
-
-    from hawt_bringup.supervisor import Supervisor
     from rclpy.executors import Executor
     from rclpy.node import Node
+
+    from hawt_bringup.supervisor import Supervisor
 
 
 class LaunchError(RuntimeError):
@@ -476,7 +475,9 @@ def _launch_processes(
         if os.path.exists(stats_file):
             with open(stats_file) as fh:
                 stats = json.load(fh)
-    report = {n: [dict(r, at=r["at"] - t0) for r in rows] for n, rows in sup.restart_report().items()}
+    report = {
+        n: [dict(r, at=r["at"] - t0) for r in rows] for n, rows in sup.restart_report().items()
+    }
     return LaunchResult(
         stats["steps"],
         time.monotonic() - t0,

@@ -254,4 +254,13 @@ def test_recorder_process_signals(ros_context, tmp_path, sig):
             assert r.complete == (sig == "SIGTERM")
             times = [t for topic, _, t, _ in r.messages(topics=[JS_TOPIC])]
     assert times == [T0 + k * DT for k in range(n)]
-    assert (bag / "metadata.yaml").exists() == (sig == "SIGTERM")
+    assert (bag / "metadata.yaml").exists()  # written at the start and on every flush
+    from hawt_bag.recover import recover_bag
+    from rosbags.highlevel import AnyReader
+
+    assert recover_bag(bag) == ([] if sig == "SIGTERM" else ["proc_0.mcap"])
+    with AnyReader([bag]) as r:  # after a kill -9 too, once recovered
+        conn = [c for c in r.connections if c.topic == JS_TOPIC]
+        assert [t for _, t, _ in r.messages(connections=conn)] == times
+    with BagReader(bag) as r:
+        assert r.complete and r.counts()[JS_TOPIC] == n

@@ -9,11 +9,11 @@ draining what it already received, so the bag is complete and indexed.
 
 Processes are supervised (:mod:`hawt_bringup.supervisor`): they die with the launcher (kill -9
 included), their output is drained continuously, and the controller, injector, estimators and
-recorder are restarted on failure by the scenario's ``supervision`` policy (a restarted recorder
-continues into the next file of the bag). Loss of the plant, the clock master, ends the run:
-the graph is stopped, the bag closed, and :class:`LaunchError` names the plant's exit code.
-The nodes run on the scenario's ``ros.domain_id`` with localhost-only discovery by default
-(:func:`child_environment`).
+recorder are restarted on failure by the scenario's ``supervision`` policy (a restarted
+recorder continues into the next file of the bag; the plant is paused while it is down). Loss
+of the plant, the clock master, ends the run: the graph is stopped, the bag closed, and
+:class:`LaunchError` names the plant's exit code. The nodes run on the scenario's
+``ros.domain_id`` with localhost-only discovery by default (:func:`child_environment`).
 """
 
 from __future__ import annotations
@@ -324,6 +324,7 @@ def _spawn_graph(
     """Start the recorder, the nodes of ``specs`` and the plant last, each in its own supervised
     process; ``files``: the scenario file they read and the plant's stats file. The recorder
     restarts into the next file of the bag (``--resume``); the plant is never restarted."""
+    from hawt_common.runtime import READY_LINE
     from hawt_common.scenario_node import ros_args
 
     from hawt_bringup.supervisor import RestartPolicy
@@ -333,8 +334,6 @@ def _spawn_graph(
     policy = RestartPolicy.from_config(cfg["supervision"])
     if bag is not None:
         topic_args = [f"{n}:{t}:{q}" for n, t, q in recorded_topics(cfg)]
-        from hawt_bringup.recorder_node import READY_LINE
-
         args = ["--bag", str(bag), "--resume", "--topic", *topic_args]
         sup.start("recorder", "hawt_bringup.recorder_node", args, policy, ready_marker=READY_LINE)
     for spec in specs:
@@ -353,10 +352,12 @@ def _spawn_graph(
     )
 
 
-class _RecorderGuard:
+class _PauseGuard:
     """Pauses the plant (SIGSTOP: the clock stops, nothing more is published) while the
-    recorder is down, and resumes it (SIGCONT) once the restarted recorder is ready (or after
-    ``limit_s``): a restarted recorder loses only the messages in flight."""
+    recorder is down, and resumes it (SIGCONT) once the restarted recorder announced that its
+    subscriptions matched (or after ``limit_s``): a restarted recorder loses only the messages
+    in flight. (A restarted estimator needs no pause: in fast pacing the plant waits for its
+    outputs anyway.)"""
 
     def __init__(self, sup: Supervisor, limit_s: float = 15.0) -> None:
         self.sup = sup
@@ -365,6 +366,7 @@ class _RecorderGuard:
         self.pauses = 0
 
     def update(self) -> None:
+        """Pause or resume the plant by the state of the recorder."""
         rec, plant = self.sup.children.get("recorder"), self.sup.children["plant"]
         if rec is None or not plant.alive:
             return
@@ -377,6 +379,7 @@ class _RecorderGuard:
             self.resume()
 
     def resume(self) -> None:
+        """Resume a paused plant (idempotent)."""
         plant = self.sup.children.get("plant")
         if self.paused_at is not None and plant is not None and plant.alive:
             plant.proc.send_signal(signal.SIGCONT)
@@ -391,7 +394,7 @@ def _wait_plant(sup: Supervisor, flag: dict[str, bool], t0: float, timeout_s: fl
     from hawt_bringup.supervisor import SupervisionError
 
     plant = sup.children["plant"]
-    guard = _RecorderGuard(sup)
+    guard = _PauseGuard(sup)
     try:
         while plant.alive:
             if flag["stop"]:

@@ -42,7 +42,6 @@ MAX_PENDING = (
     20000  # headerless messages waiting for a later /clock (bounds memory if /clock stops)
 )
 MAX_CLOCKS = 20000
-READY_LINE = "recorder: ready"  # printed once the subscriptions matched their publishers
 READY_LIMIT_S = 5.0  # ... or after this long (a publisher may be down itself)
 
 
@@ -204,12 +203,15 @@ class Recorder(Node):
         self.errors[name] = text
 
     def _check_ready(self) -> None:
-        """Print READY_LINE once every subscription has matched a publisher (or after
+        """Announce readiness (``hawt_common.runtime.READY_LINE``) once every subscription has
+        matched a publisher (or after
         READY_LIMIT_S): the launcher resumes a plant it paused while the recorder restarted."""
         matched = all(sub.get_publisher_count() > 0 for sub in self._subs)
         if matched or time.monotonic() - self._t_created > READY_LIMIT_S:
             self._ready_timer.cancel()
-            print(READY_LINE, file=sys.stderr, flush=True)
+            from hawt_common.runtime import announce_ready
+
+            announce_ready()
 
     def _periodic_flush(self) -> None:
         if not self._closed:

@@ -36,6 +36,17 @@ class Activity:
 
 ACTIVITY = Activity()
 
+# printed to stderr by the recorder once its subscriptions matched: the launcher resumes the
+# plant it paused while the recorder restarted (hawt_bringup.launch)
+READY_LINE = "hawt: node ready"
+
+
+def announce_ready() -> None:
+    """Print :data:`READY_LINE` to stderr."""
+    import sys
+
+    print(READY_LINE, file=sys.stderr, flush=True)
+
 
 class StopFlag:
     """Set by a signal handler (with the signal's name as reason); true once set."""

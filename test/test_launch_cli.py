@@ -57,7 +57,8 @@ def test_sigint_leaves_a_complete_indexed_bag(tmp_path):
         counts = r.counts()
     n = counts["/wt01/measurements/rotor_speed"]
     assert n > 10
-    # every step that started is in the bag for each loop topic (the step in flight may lack its acceleration)
+    # every step that started is in the bag for each loop topic
+    # (the step in flight may lack its acceleration)
     for topic in (
         "/wt01/control/pitch_command",
         "/wt01/actuator/pitch",
@@ -162,7 +163,7 @@ def test_play_publishes_a_bag(tmp_path):
     launch(cfg, record=tmp_path / "src", in_process=True)
     env = dict(os.environ)
     r = subprocess.run(
-        [*HAWT, "play", str(tmp_path / "src"), "--rate", "0"],
+        [*HAWT, "play", str(tmp_path / "src"), "--fast"],
         capture_output=True,
         text=True,
         timeout=120,

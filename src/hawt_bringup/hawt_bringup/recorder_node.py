@@ -14,6 +14,11 @@ Log time of a message:
 ``python -m hawt_bringup.recorder_node --bag DIR [--namespace /wt01] [--topic name:type:qos ...]``;
 without ``--topic`` the topics of the contract (``SIM_TOPICS``) in the namespace are recorded.
 SIGINT/SIGTERM drain what was received and close the bag (summary, index, metadata.yaml).
+metadata.yaml is rewritten on every periodic flush (1 s). With ``--resume`` (how ``hawt launch``
+restarts a killed recorder) the files left open in the bag are closed and recording continues
+into the next file ``<bag>_<k>.mcap`` (a split bag); lost are only the messages in flight: those
+of the chunk not yet flushed when the recorder was killed, and those published while it was
+down.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from __future__ import annotations
 import argparse
 import bisect
 import sys
+import time
 from collections import deque
 from collections.abc import Sequence
 from typing import Any
@@ -36,6 +42,7 @@ MAX_PENDING = (
     20000  # headerless messages waiting for a later /clock (bounds memory if /clock stops)
 )
 MAX_CLOCKS = 20000
+READY_LIMIT_S = 5.0  # ... or after this long (a publisher may be down itself)
 
 
 def is_stamped(msgtype: str) -> bool:
@@ -69,6 +76,7 @@ class Recorder(Node):
         compression: str | None = "zstd",
         flush_period_s: float = 1.0,
         node_name: str = "recorder",
+        resume: bool = False,
         **node_kwargs: Any,
     ) -> None:
         super().__init__(node_name, **node_kwargs)
@@ -87,7 +95,8 @@ class Recorder(Node):
             self._stamped[name] = is_stamped(msgtype)
             import_message(msgtype)  # fail early on a bad type
             profile(qos)
-        self.writer = BagWriter(bag_dir, compression=compression)
+        # resume: a restarted recorder closes the files left open and writes the next file
+        self.writer = BagWriter(bag_dir, compression=compression, resume=resume)
         try:
             for name, msgtype, qos in topics:
                 self.writer.add_topic(name, msgtype, qos)
@@ -101,6 +110,8 @@ class Recorder(Node):
         self._timer = (
             self.create_timer(flush_period_s, self._periodic_flush) if flush_period_s > 0 else None
         )
+        self._t_created = time.monotonic()
+        self._ready_timer = self.create_timer(0.05, self._check_ready)
         self.get_logger().info(f"recording {len(topics)} topics to {bag_dir}")
 
     def _subscribe(self, name: str, msgtype: str, qos: Any) -> Any:
@@ -191,6 +202,17 @@ class Recorder(Node):
             self.get_logger().error(f"{name}: dropping undecodable message: {text}")
         self.errors[name] = text
 
+    def _check_ready(self) -> None:
+        """Announce readiness (``hawt_common.runtime.READY_LINE``) once every subscription has
+        matched a publisher (or after
+        READY_LIMIT_S): the launcher resumes a plant it paused while the recorder restarted."""
+        matched = all(sub.get_publisher_count() > 0 for sub in self._subs)
+        if matched or time.monotonic() - self._t_created > READY_LIMIT_S:
+            self._ready_timer.cancel()
+            from hawt_common.runtime import announce_ready
+
+            announce_ready()
+
     def _periodic_flush(self) -> None:
         if not self._closed:
             self.writer.flush()
@@ -206,6 +228,7 @@ class Recorder(Node):
         self._closed = True
         if self._timer is not None:
             self._timer.cancel()
+        self._ready_timer.cancel()
         self.writer.close()
         return dict(self.counts)
 
@@ -256,6 +279,11 @@ def _arguments() -> argparse.ArgumentParser:
         help="name:type:qos (default: the topic contract)",
     )
     parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an existing bag into its next file (a restarted recorder)",
+    )
+    parser.add_argument(
         "--compression",
         default="zstd",
         choices=["zstd", "lz4", "none"],
@@ -286,6 +314,7 @@ def main(args: list[str] | None = None) -> int:
                 topics,
                 ns.bag,
                 compression=None if ns.compression == "none" else ns.compression,
+                resume=ns.resume,
                 context=ctx,
             )
         )

@@ -113,6 +113,8 @@ class PlantNode(ScenarioNode):
                 f"estimator outputs of step {self.k - 1} missing: advancing without them"
             )
             self.sync_wait_since = None
+            for name, count in self.sync_counts.items():  # a restarted estimator skipped them
+                self.sync_counts[name] = max(count, self.k)
             self.publish_step()
             return
         if self.awaiting is not None and (self.realtime or now - self.waiting_since > self.timeout):

@@ -2,17 +2,101 @@
 
 :func:`load_scenario` validates every field against the schema. Some errors only show when the
 model is built or a file is opened; :func:`preflight` runs those checks before the launcher
-creates a bag directory or starts a node, so a bad scenario leaves nothing behind.
+creates a bag directory or starts a node, so a bad scenario leaves nothing behind:
+
+- the linear model can be built from the turbine parameters (``turbine``);
+- the closed loop of the configured PI controller is stable for the nominal actuator and for
+  every configured fault (``controller``; skipped with ``controller.allow_unstable: true``);
+- every enabled IMM's model set and transition matrix are valid
+  (``estimators.imm_gain|imm_delay.values|transition``);
+- a CSV wind file exists, is numeric and covers the run (``wind.csv``).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 
 class PreflightError(ValueError):
     """The scenario passed the schema but cannot run; the message names the field."""
 
 
+def check_model(cfg: dict[str, Any]) -> None:
+    """The plant model of the turbine parameters must build and be finite."""
+    from hawt_common.config import turbine_parameters
+    from hawt_plant_sim.model import ModelError, build_pieces
+
+    try:
+        pieces = build_pieces(turbine_parameters(cfg), cfg["sample_time"], cfg["actuator"]["delay"])
+    except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        raise PreflightError(
+            f"turbine: expected parameters of a buildable model, found: {exc}"
+        ) from None
+    if not all(np.all(np.isfinite(M)) for M in (pieces.series_d.A, pieces.series_d.B)):
+        raise PreflightError(
+            "turbine: expected parameters giving a finite discrete model, found non-finite "
+            "matrices (check the magnitudes of the turbine fields)"
+        )
+
+
+def check_stability(cfg: dict[str, Any]) -> None:
+    """The configured closed loop must be stable unless ``controller.allow_unstable``."""
+    if cfg["controller"]["allow_unstable"]:
+        return
+    from hawt_controller.stability import unstable_cases
+
+    bad = unstable_cases(cfg)
+    if bad:
+        c = cfg["controller"]
+        cases = "; ".join(
+            f"{b.label} (sigma {b.sigma:.3g}, delay {b.delay:.3g} s): {b.radius:.6g}" for b in bad
+        )
+        raise PreflightError(
+            f"controller: expected a stable closed loop (largest discrete eigenvalue magnitude "
+            f"< 1) for K_PD {c['K_PD']!r} and tau_PD {c['tau_PD']!r}, found {cases}; set "
+            "controller.allow_unstable: true if the instability is intended"
+        )
+
+
+def check_imm(cfg: dict[str, Any]) -> None:
+    """Every enabled IMM's model set and transition matrix must be valid."""
+    from hawt_fdi_imm.banks import build_bank
+    from hawt_fdi_imm.imm import transition_matrix
+    from hawt_plant_sim.model import ModelError
+
+    for kind in ("gain", "delay"):
+        name = f"imm_{kind}"
+        e = cfg["estimators"][name]
+        if not e["enabled"]:
+            continue
+        try:
+            bank = build_bank(cfg, kind)
+        except (ModelError, ValueError, ArithmeticError) as exc:
+            raise PreflightError(f"estimators.{name}.values: {exc}") from None
+        try:
+            transition_matrix(bank.n_modes, e["pi11"], e["transition"])
+        except (ValueError, TypeError) as exc:
+            raise PreflightError(f"estimators.{name}.transition: {exc}") from None
+
+
+def check_wind(cfg: dict[str, Any]) -> None:
+    """A CSV wind file must exist, be numeric and cover the run."""
+    if cfg["wind"]["source"] != "csv":
+        return
+    from hawt_common.config import n_steps
+    from hawt_plant_sim.wind import WindError, check_csv
+
+    try:
+        check_csv(cfg["wind"]["csv"], n_steps(cfg), cfg["sample_time"])
+    except WindError as exc:
+        raise PreflightError(f"wind.csv: {exc}") from None
+
+
 def preflight(cfg: dict[str, Any]) -> None:
     """Raise :class:`PreflightError` if the validated scenario ``cfg`` cannot run."""
+    check_model(cfg)
+    check_stability(cfg)
+    check_imm(cfg)
+    check_wind(cfg)

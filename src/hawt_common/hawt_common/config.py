@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from hawt_common.turbine import TurbineParameters
+from hawt_common.turbine import NONNEGATIVE_FIELDS, POSITIVE_FIELDS, TurbineParameters
 
 
 class ConfigError(ValueError):
@@ -39,8 +39,48 @@ _Loader.add_implicit_resolver(
 )
 
 
+def _construct_mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> Any:
+    """A mapping that refuses duplicate keys (PyYAML silently keeps the last one)."""
+    seen: dict[Any, Any] = {}
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            first = seen.setdefault(key, key_node)
+        except TypeError:
+            continue  # unhashable: PyYAML's own error follows
+        if first is not key_node:
+            raise yaml.constructor.ConstructorError(
+                "while constructing a mapping",
+                node.start_mark,
+                f"found duplicate key {key!r} (first at line {first.start_mark.line + 1})",
+                key_node.start_mark,
+            )
+    return yaml.SafeLoader.construct_mapping(loader, node, deep)
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+MAX_FILE_BYTES = 1 << 20  # a scenario file is a few kB; refuse anything above 1 MiB
+
+# Memory budget of one run: BYTES_PER_SAMPLE covers the simulator's signals, the wind series
+# and the estimators' outputs (about 16 float64 arrays); duration / sample_time must fit.
+MEMORY_BUDGET_BYTES = 4 << 30
+BYTES_PER_SAMPLE = 128
+
+# ROS 2 namespace rules (rcl): absolute, tokens of letters, digits and underscores that do not
+# start with a digit, separated by single slashes, no trailing slash.
+_NAMESPACE = re.compile(r"/(?:[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*)?")
+
+
 def _yaml_load(text: str) -> Any:
     return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
+
+def valid_namespace(value: str) -> bool:
+    """True if ``value`` is an absolute ROS 2 namespace (``/wt01``, ``/farm/wt_01``)."""
+    return len(value) <= 200 and _NAMESPACE.fullmatch(value) is not None
 
 
 @dataclass(frozen=True)
@@ -77,6 +117,13 @@ def _choice(default: str, options: tuple[str, ...]) -> Field:
 
 def _unit(default: float) -> Field:
     return _num(default, lambda v: 0.0 < v < 1.0, "a number in (0, 1)")
+
+
+def _turbine_field(name: str) -> Field:
+    default = getattr(TurbineParameters(), name)
+    if name in POSITIVE_FIELDS:
+        return _pos(default)
+    return _nonneg(default) if name in NONNEGATIVE_FIELDS else _num(default)
 
 
 FAULT_KINDS = ("none", "abrupt", "incipient", "intermittent")
@@ -146,19 +193,35 @@ SCHEMA: dict[str, Any] = {
     "name": Field(str, "default"),
     "duration": _pos(300.0),
     "sample_time": _pos(0.1),
-    "seed": Field(int, 1, lambda v: v >= 0, "an integer >= 0"),
+    "seed": Field(int, 1, lambda v: 0 <= v < 2**63, "an integer in [0, 2^63)"),
     "namespace": Field(
         str,
         "/wt01",
-        lambda v: v.startswith("/") and " " not in v,
-        "an absolute namespace like /wt01",
+        valid_namespace,
+        "an absolute ROS 2 namespace like /wt01 (letters, digits, '_'; no leading digit)",
     ),
     "pacing": _choice("fast", ("fast", "realtime")),
     "pitch_timeout": _pos(2.0),  # bounded wait for the applied pitch [s wall]
-    "turbine": {
-        f: _num(getattr(TurbineParameters(), f)) for f in TurbineParameters.__dataclass_fields__
+    "turbine": {f: _turbine_field(f) for f in TurbineParameters.__dataclass_fields__},
+    "controller": {
+        "K_PD": _num(-4.02508e-2),  # PI gain (3.18) [rad/(rad/s)/s], ECN design
+        "tau_PD": _pos(14.254),  # PI zero (3.18) [s]
+        # Pitch limits (hawt_controller.pi). The thesis gives none: assumed defaults for a 6 MW
+        # pitch-to-vane turbine after the NREL 5-MW reference (Jonkman et al. 2009,
+        # NREL/TP-500-38060: 0 to 90 deg, 8 deg/s), widened so that they stay inactive in the
+        # thesis experiments: fine pitch -2 deg (sigma 2/3 drives the command to -1.4 deg) and
+        # 15 deg/s (the noise-driven command rate of the linear model reaches 10.8 deg/s).
+        "pitch_min": _num(math.radians(-2.0)),  # fine pitch [rad]
+        "pitch_max": _num(math.pi / 2),  # feather [rad]
+        "pitch_rate_max": _pos(math.radians(15.0)),  # [rad/s]
+        "antiwindup_time": _pos(1.0),  # back-calculation tracking time T_t [s], >= sample_time
+        # measured rotor speeds outside this range hold the last command [rad/s]
+        "rotor_speed_min": _num(0.0),
+        "rotor_speed_max": _num(2.5),  # 2.15 x rated: beyond any overspeed trip
+        # the closed loop (nominal and configured faults) must be stable (hawt_controller
+        # .stability, checked in preflight) unless the instability is intended
+        "allow_unstable": Field(bool, False),
     },
-    "controller": {"K_PD": _num(-4.02508e-2), "tau_PD": _pos(14.254)},
     "actuator": {"delay": _num(0.2, lambda v: 0.0 < v <= 2.0, "a delay in (0, 2] s")},
     "noise": {
         "enabled": Field(bool, True),
@@ -215,7 +278,7 @@ def _validate(data: Any, schema: dict[str, Any], path: str) -> dict[str, Any]:
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path or 'scenario'}: expected a mapping, found {_describe(data)}")
-    unknown = sorted(set(data) - set(schema))
+    unknown = sorted((str(k) for k in data if k not in schema), key=str)
     if unknown:
         where = f"{path}.{unknown[0]}" if path else unknown[0]
         raise ConfigError(f"{where}: unknown field; expected one of {sorted(schema)}")
@@ -242,19 +305,65 @@ def _validate(data: Any, schema: dict[str, Any], path: str) -> dict[str, Any]:
         if isinstance(value, float) and not math.isfinite(value):
             raise ConfigError(f"{where}: expected a finite number, found {value!r}")
         if int in kinds and float in kinds:
-            value = float(value)
+            try:
+                value = float(value)
+            except OverflowError:
+                raise ConfigError(f"{where}: expected a finite number, found {value!r}") from None
         if spec.check is not None and not spec.check(value):
             raise ConfigError(f"{where}: expected {spec.expect}, found {_describe(value)}")
         out[key] = value
     return out
 
 
-def _cross_checks(cfg: dict[str, Any]) -> None:
+def _size_checks(cfg: dict[str, Any]) -> None:
+    """Whole nanoseconds per sample, at least one sample, and the run within the memory budget."""
     Ts, dur = cfg["sample_time"], cfg["duration"]
-    if abs(round(Ts * 1e9) - Ts * 1e9) > 1e-3:
-        raise ConfigError(f"sample_time: expected a whole number of nanoseconds, found {Ts!r}")
+    if Ts < 1e-6 or abs(round(Ts * 1e9) - Ts * 1e9) > 1e-3:
+        raise ConfigError(
+            f"sample_time: expected a whole number of nanoseconds >= 1 us, found {Ts!r}"
+        )
     if dur < Ts:
         raise ConfigError(f"duration: expected at least one sample_time ({Ts} s), found {dur!r}")
+    samples = dur / Ts
+    if samples * BYTES_PER_SAMPLE > MEMORY_BUDGET_BYTES:
+        limit = MEMORY_BUDGET_BYTES // BYTES_PER_SAMPLE
+        raise ConfigError(
+            f"duration: expected duration / sample_time <= {limit} samples (memory budget "
+            f"{MEMORY_BUDGET_BYTES / 2**30:g} GiB at {BYTES_PER_SAMPLE} B per sample, i.e. "
+            f"<= {limit * Ts:g} s at sample_time {Ts:g} s), found {dur!r} s = {samples:.4g} "
+            f"samples ({samples * BYTES_PER_SAMPLE / 2**30:.4g} GiB)"
+        )
+
+
+def _controller_checks(cfg: dict[str, Any]) -> None:
+    """Pitch limits around the trim, plausible speeds around the reference, T_t >= Ts."""
+    c, t = cfg["controller"], cfg["turbine"]
+    if not c["pitch_min"] < c["pitch_max"]:
+        raise ConfigError(
+            f"controller.pitch_max: expected above pitch_min ({c['pitch_min']!r} rad), "
+            f"found {c['pitch_max']!r}"
+        )
+    if not c["pitch_min"] <= t["theta_p"] <= c["pitch_max"]:
+        raise ConfigError(
+            f"turbine.theta_p: expected within the pitch limits [{c['pitch_min']:g}, "
+            f"{c['pitch_max']:g}] rad, found {t['theta_p']!r}"
+        )
+    if not c["rotor_speed_min"] < t["Omega_r"] < c["rotor_speed_max"]:
+        raise ConfigError(
+            f"controller.rotor_speed_max: expected rotor_speed_min < turbine.Omega_r "
+            f"({t['Omega_r']!r} rad/s) < rotor_speed_max, found [{c['rotor_speed_min']!r}, "
+            f"{c['rotor_speed_max']!r}]"
+        )
+    if c["antiwindup_time"] < cfg["sample_time"]:
+        raise ConfigError(
+            f"controller.antiwindup_time: expected >= sample_time ({cfg['sample_time']!r} s), "
+            f"found {c['antiwindup_time']!r}"
+        )
+
+
+def _cross_checks(cfg: dict[str, Any]) -> None:
+    _size_checks(cfg)
+    _controller_checks(cfg)
     if cfg["wind"]["source"] == "csv" and not cfg["wind"]["csv"]:
         raise ConfigError(
             "wind.csv: expected a CSV file path when wind.source is 'csv', found null"
@@ -271,7 +380,8 @@ def _cross_checks(cfg: dict[str, Any]) -> None:
         if vals is not None and (
             len(vals) < 2
             or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in vals
+                isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v < math.inf
+                for v in vals
             )
         ):
             raise ConfigError(
@@ -334,25 +444,51 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     return data
 
 
+def _read_text(p: Path) -> str:
+    """The UTF-8 text of the file ``p`` (at most MAX_FILE_BYTES), or ConfigError."""
+    try:
+        with p.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"scenario {str(p)!r}: cannot read: {exc.strerror or exc}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigError(
+            f"scenario {str(p)!r}: expected a YAML file of at most {MAX_FILE_BYTES} bytes, "
+            "found a larger file"
+        )
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"scenario {str(p)!r}: expected UTF-8 text, found byte {raw[exc.start]:#04x} at "
+            f"offset {exc.start} (binary data or another encoding)"
+        ) from None
+
+
+def read_scenario_file(path: str | Path) -> dict[str, Any]:
+    """The raw (not yet validated) mapping of a scenario file, or ConfigError."""
+    p = Path(path)
+    text = _read_text(p)
+    try:
+        data = _yaml_load(text) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"scenario {str(p)!r}: not valid YAML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"scenario {str(p)!r}: not valid YAML: nested too deeply") from None
+    if not isinstance(data, dict):
+        raise ConfigError(
+            f"scenario {str(p)!r}: expected a mapping at top level, found {_describe(data)}"
+        )
+    return data
+
+
 def load_scenario(
     path: str | Path | None, overrides: list[str] | None = None, seed: int | None = None
 ) -> dict[str, Any]:
     """Read, override and validate a scenario file (None: the built-in default scenario)."""
     data: Any = {}
     if path is not None:
-        p = Path(path)
-        try:
-            text = p.read_text()
-        except OSError as exc:
-            raise ConfigError(f"scenario {str(p)!r}: cannot read: {exc.strerror}") from None
-        try:
-            data = _yaml_load(text) or {}
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"scenario {str(p)!r}: not valid YAML: {exc}") from None
-        if not isinstance(data, dict):
-            raise ConfigError(
-                f"scenario {str(p)!r}: expected a mapping at top level, found {_describe(data)}"
-            )
+        data = read_scenario_file(path)
     data = apply_overrides(data, overrides or [])
     if seed is not None:
         data["seed"] = seed

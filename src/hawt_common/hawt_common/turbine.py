@@ -8,6 +8,28 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+# Physical validity, checked by the scenario schema: masses, lengths, stiffnesses, inertias,
+# air density, speeds, power and time constants must be positive, dampings may be zero; the
+# aerodynamic derivatives may take either sign and theta_p is checked against the pitch limits.
+POSITIVE_FIELDS = (
+    "m_t",
+    "L_t",
+    "R_b",
+    "c_t",
+    "c_d",
+    "J_r",
+    "J_g",
+    "rho",
+    "P_nom",
+    "Omega_r",
+    "Omega_g",
+    "V_w",
+    "Cq",
+    "Ct",
+    "tau_g",
+)
+NONNEGATIVE_FIELDS = ("k_t", "k_d")
+
 
 @dataclass(frozen=True)
 class TurbineParameters:

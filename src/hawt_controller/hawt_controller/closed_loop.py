@@ -7,7 +7,7 @@ numbers. :func:`closed_loop_matrix` gives the discrete closed-loop state matrix 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -16,7 +16,7 @@ from hawt_plant_sim.model import ModelPieces, delay_model, discretize
 from hawt_plant_sim.plant import PlantCore
 
 from hawt_controller.injector import FaultInjector
-from hawt_controller.pi import PIController, pi_matrices
+from hawt_controller.pi import PIController, PitchLimits, pi_matrices
 
 SIGNALS = (
     "time",
@@ -38,6 +38,7 @@ class Run:
     stamps_ns: np.ndarray
     signals: dict[str, np.ndarray]
     cfg: dict[str, Any]
+    counters: dict[str, int] = field(default_factory=dict)  # controller: rejected, limits active
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.signals[name]
@@ -47,10 +48,25 @@ class Run:
         np.savez(path, stamps_ns=self.stamps_ns, **self.signals)
 
 
+def pitch_limits(cfg: dict[str, Any]) -> PitchLimits:
+    """The scenario's pitch angle and rate limits, plausible rotor speeds and tracking time."""
+    c = cfg["controller"]
+    return PitchLimits(
+        c["pitch_min"],
+        c["pitch_max"],
+        c["pitch_rate_max"],
+        c["rotor_speed_min"],
+        c["rotor_speed_max"],
+        c["antiwindup_time"],
+    )
+
+
 def make_controller(cfg: dict[str, Any]) -> PIController:
-    """The scenario's PI controller (gains, sample time, reference speed and pitch trim)."""
+    """The scenario's PI controller (gains, sample time, reference speed, trim and limits)."""
     c, t = cfg["controller"], cfg["turbine"]
-    return PIController(c["K_PD"], c["tau_PD"], cfg["sample_time"], t["Omega_r"], t["theta_p"])
+    return PIController(
+        c["K_PD"], c["tau_PD"], cfg["sample_time"], t["Omega_r"], t["theta_p"], pitch_limits(cfg)
+    )
 
 
 def simulate(cfg: dict[str, Any], steps: int | None = None) -> Run:
@@ -80,7 +96,12 @@ def simulate(cfg: dict[str, Any], steps: int | None = None) -> Run:
         )
         for name, v in zip(SIGNALS, row):
             out[name][k] = v
-    return Run(np.arange(n, dtype=np.int64) * dt_ns, out, cfg)
+    counters = {
+        "rejected": ctrl.rejected,
+        "saturated": ctrl.saturated,
+        "rate_limited": ctrl.rate_limited,
+    }
+    return Run(np.arange(n, dtype=np.int64) * dt_ns, out, cfg, counters)
 
 
 def closed_loop_matrix(

@@ -31,7 +31,7 @@ class ControllerNode(ScenarioNode):
         if self.core.rejected != before:
             self.report_bad_input(
                 stamp,
-                "non-finite or missing rotor speed: holding the last pitch command",
+                "non-finite, missing or implausible rotor speed: holding the last pitch command",
                 self.core.rejected,
             )
         self.pub.publish(joint_state(stamp, T.PITCH_JOINT, position=theta))

@@ -2,6 +2,13 @@
 
 Negative feedback as in (4.2): u(k) = -(C x_c(k) + D e(k)), x_c(k+1) = A x_c(k) + B e(k), with
 e = Omega_r,measured - Omega_r,bar. Absolute values at the boundary: rad/s in, rad out.
+
+The command is limited to the pitch range [pitch_min, pitch_max] and, relative to the last
+command, to the pitch rate pitch_rate_max * Ts. When a limit is active, the integrator is
+corrected by back-calculation (tracking time T_t): x_c += -(Ts / T_t) (u_sat - u) / C, so it
+does not wind up. A measurement that is non-finite or outside [omega_min, omega_max] holds the
+last command and freezes the integrator (counted in ``rejected``): the command stays finite and
+within the limits whatever arrives.
 """
 
 from __future__ import annotations
@@ -23,6 +30,18 @@ class PIMatrices:
     D: float
 
 
+@dataclass(frozen=True)
+class PitchLimits:
+    """Pitch angle range [rad], rate limit [rad/s], plausible rotor speeds [rad/s], T_t [s]."""
+
+    pitch_min: float = -math.inf
+    pitch_max: float = math.inf
+    rate_max: float = math.inf
+    omega_min: float = -math.inf
+    omega_max: float = math.inf
+    tracking_time: float = 1.0
+
+
 def pi_matrices(K_PD: float, tau_PD: float, Ts: float) -> PIMatrices:
     """ZOH discretization of K_PD (1/s + tau_PD) with scipy (an exact forward-Euler integrator)."""
     Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete(
@@ -37,25 +56,62 @@ class PIController:
     """Discrete PI pitch controller on the rotor-speed error, around the pitch trim theta_bar."""
 
     def __init__(
-        self, K_PD: float, tau_PD: float, Ts: float, omega_ref: float, theta_bar: float
+        self,
+        K_PD: float,
+        tau_PD: float,
+        Ts: float,
+        omega_ref: float,
+        theta_bar: float,
+        limits: PitchLimits | None = None,
     ) -> None:
         self.m = pi_matrices(K_PD, tau_PD, Ts)
+        self.Ts = float(Ts)
         self.omega_ref = omega_ref
         self.theta_bar = theta_bar
+        self.limits = limits or PitchLimits()
         self.x = 0.0
         self.last = theta_bar
-        self.rejected = 0
+        self.rejected = 0  # measurements refused (non-finite or implausible)
+        self.saturated = 0  # samples with the angle limit active
+        self.rate_limited = 0  # samples with the rate limit active
+
+    def plausible(self, omega_measured: float) -> bool:
+        """True if the measurement is finite and inside [omega_min, omega_max]."""
+        lim = self.limits
+        return math.isfinite(omega_measured) and lim.omega_min <= omega_measured <= lim.omega_max
+
+    def _limit(self, theta: float) -> float:
+        """The command after the angle and rate limits (counted when active)."""
+        lim = self.limits
+        step = lim.rate_max * self.Ts
+        lo, hi = max(lim.pitch_min, self.last - step), min(lim.pitch_max, self.last + step)
+        out = min(max(theta, lo), hi)
+        if out != theta:
+            if theta < lim.pitch_min or theta > lim.pitch_max:
+                self.saturated += 1
+            else:
+                self.rate_limited += 1
+        return out
 
     def step(self, omega_measured: float) -> float:
         """Pitch command theta(k) [rad] from the measured rotor speed Omega_r(k) [rad/s].
 
-        A non-finite measurement holds the last command and freezes the integrator (counted).
+        A non-finite or implausible measurement holds the last command and freezes the
+        integrator (counted); otherwise the limited command, with back-calculation anti-windup.
         """
-        if not math.isfinite(omega_measured):
+        if not self.plausible(omega_measured):
             self.rejected += 1
             return self.last
         e = omega_measured - self.omega_ref
         u = -(self.m.C * self.x + self.m.D * e)
-        self.x = self.m.A * self.x + self.m.B * e
-        self.last = self.theta_bar + u
-        return self.last
+        theta = self.theta_bar + u
+        if not math.isfinite(theta):  # cannot happen for a plausible e; never publish inf
+            self.rejected += 1
+            return self.last
+        limited = self._limit(theta)
+        x = self.m.A * self.x + self.m.B * e
+        if limited != theta and self.m.C != 0.0:
+            x -= (self.Ts / self.limits.tracking_time) * (limited - theta) / self.m.C
+        self.x = x
+        self.last = limited
+        return limited

@@ -74,6 +74,10 @@ def csv_wind(path: str | Path, n: int, Ts: float) -> np.ndarray:
         raw = np.genfromtxt(p, delimiter=",", comments="#", dtype=float)
     except OSError as exc:
         raise WindError(f"wind CSV {str(p)!r}: cannot read: {exc}") from None
+    except UnicodeDecodeError:
+        raise WindError(
+            f"wind CSV {str(p)!r}: expected UTF-8 text 'time,wind_speed' rows, found binary data"
+        ) from None
     except ValueError as exc:
         raise WindError(
             f"wind CSV {str(p)!r}: expected numeric 'time,wind_speed' rows: {exc}"
@@ -104,6 +108,15 @@ def csv_wind(path: str | Path, n: int, Ts: float) -> np.ndarray:
     if np.any(v <= 0) or not np.all(np.isfinite(v)):
         raise WindError(f"wind CSV {str(p)!r}: expected positive finite wind speeds")
     return np.interp(np.arange(n) * Ts, t, v)
+
+
+def check_csv(path: str | Path, n: int, Ts: float) -> None:
+    """Raise :class:`WindError` unless the CSV at ``path`` gives ``n`` samples at ``Ts``.
+
+    The launcher's preflight calls this before anything starts, so that a missing or malformed
+    file is refused before a bag directory or a node exists.
+    """
+    csv_wind(path, n, Ts)
 
 
 def wind_series(cfg: dict[str, Any]) -> np.ndarray:

@@ -7,10 +7,11 @@ import subprocess
 import sys
 
 import pytest
-from hawt_bringup.launch import launch
 from hawt_bringup.preflight import PreflightError, preflight
 from hawt_common.config import ConfigError, load_scenario
 from hawt_controller.stability import closed_loop_cases, unstable_cases
+
+from hawt_bringup.launch import launch
 
 BAD_TRANSITION = "estimators.imm_gain.transition=[[0.5, 0.6], [0.5, 0.5]]"
 

@@ -39,6 +39,7 @@ def test_default_scenario_passes_and_its_loop_is_stable():
         (["turbine.m_t=1e400"], ConfigError, "turbine.m_t"),
         (["duration=1e12"], ConfigError, "duration: .*memory budget 4 GiB"),
         (["sample_time=1e-9"], ConfigError, "sample_time"),
+        (["sample_time=1.7e299"], ConfigError, "sample_time"),  # found by the fuzzer
         (["namespace=/wt-01"], ConfigError, "namespace"),
         (["namespace=/wt01/"], ConfigError, "namespace"),
         (["namespace=/1wt"], ConfigError, "namespace"),

@@ -96,7 +96,8 @@ def check_wind(cfg: dict[str, Any]) -> None:
 
 def preflight(cfg: dict[str, Any]) -> None:
     """Raise :class:`PreflightError` if the validated scenario ``cfg`` cannot run."""
-    check_model(cfg)
-    check_stability(cfg)
+    with np.errstate(all="ignore"):  # absurd magnitudes end as a PreflightError, not warnings
+        check_model(cfg)
+        check_stability(cfg)
     check_imm(cfg)
     check_wind(cfg)

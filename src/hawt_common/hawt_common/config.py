@@ -318,9 +318,9 @@ def _validate(data: Any, schema: dict[str, Any], path: str) -> dict[str, Any]:
 def _size_checks(cfg: dict[str, Any]) -> None:
     """Whole nanoseconds per sample, at least one sample, and the run within the memory budget."""
     Ts, dur = cfg["sample_time"], cfg["duration"]
-    if Ts < 1e-6 or abs(round(Ts * 1e9) - Ts * 1e9) > 1e-3:
+    if not 1e-6 <= Ts <= 3600.0 or abs(round(Ts * 1e9) - Ts * 1e9) > 1e-3:
         raise ConfigError(
-            f"sample_time: expected a whole number of nanoseconds >= 1 us, found {Ts!r}"
+            f"sample_time: expected a whole number of nanoseconds in [1 us, 3600 s], found {Ts!r}"
         )
     if dur < Ts:
         raise ConfigError(f"duration: expected at least one sample_time ({Ts} s), found {dur!r}")

@@ -59,6 +59,12 @@ def test_default_scenario_passes_and_its_loop_is_stable():
             "estimators.imm_gain.values",
         ),
         (["wind.source=csv", "wind.csv=/nonexistent/wind.csv"], PreflightError, "wind.csv"),
+        (["wind.mean=1e300"], ConfigError, "wind.mean"),
+        (
+            ["estimators.kf.enabled=true", "estimators.kf.cusum_shift=1e9"],
+            PreflightError,
+            "estimators.kf: expected parameters the estimator can be built from",
+        ),
     ],
 )
 def test_probe_is_refused_naming_the_field(overrides, error, field):

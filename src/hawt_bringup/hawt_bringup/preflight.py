@@ -8,7 +8,8 @@ creates a bag directory or starts a node, so a bad scenario leaves nothing behin
 - the closed loop of the configured PI controller is stable for the nominal actuator and for
   every configured fault (``controller``; skipped with ``controller.allow_unstable: true``);
 - every enabled IMM's model set and transition matrix are valid
-  (``estimators.imm_gain|imm_delay.values|transition``);
+  (``estimators.imm_gain|imm_delay.values|transition``), and every enabled estimator builds
+  with its detector (``estimators.<kind>``);
 - a CSV wind file exists, is numeric and covers the run (``wind.csv``).
 """
 
@@ -81,6 +82,22 @@ def check_imm(cfg: dict[str, Any]) -> None:
             raise PreflightError(f"estimators.{name}.transition: {exc}") from None
 
 
+def check_estimators(cfg: dict[str, Any]) -> None:
+    """Every enabled estimator (with its detector) must build from the scenario."""
+    from hawt_analysis.run import ESTIMATOR_KINDS, make_estimator
+
+    for kind in ESTIMATOR_KINDS:
+        if not cfg["estimators"][kind]["enabled"]:
+            continue
+        try:
+            make_estimator(kind, cfg)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            raise PreflightError(
+                f"estimators.{kind}: expected parameters the estimator can be built from, "
+                f"found: {exc}"
+            ) from None
+
+
 def check_wind(cfg: dict[str, Any]) -> None:
     """A CSV wind file must exist, be numeric and cover the run."""
     if cfg["wind"]["source"] != "csv":
@@ -99,5 +116,6 @@ def preflight(cfg: dict[str, Any]) -> None:
     with np.errstate(all="ignore"):  # absurd magnitudes end as a PreflightError, not warnings
         check_model(cfg)
         check_stability(cfg)
-    check_imm(cfg)
+        check_imm(cfg)
+        check_estimators(cfg)
     check_wind(cfg)

@@ -231,7 +231,7 @@ SCHEMA: dict[str, Any] = {
     "wind": {
         "source": _choice("synthetic", ("synthetic", "csv")),
         "csv": Field(str, None, nullable=True),
-        "mean": _pos(14.53),
+        "mean": _num(14.53, lambda v: 0.0 < v <= 100.0, "a mean wind speed in (0, 100] m/s"),
         "turbulence_intensity": _nonneg(0.1),
         "length_scale": _pos(340.2),  # Kaimal integral length [m]
         "rotor_averaging": _nonneg(1.0),  # spatial averaging strength over the rotor disc

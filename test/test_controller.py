@@ -105,3 +105,15 @@ def test_any_measurement_sequence_gives_a_bounded_rate_limited_command(speeds):
         assert abs(th - prev) <= c["pitch_rate_max"] * CFG["sample_time"] * (1 + 1e-12)
         assert math.isfinite(ctrl.x)
         prev = th
+
+
+@pytest.mark.parametrize("cmd", [1e308, -1e308, math.nan, math.inf, 3.0, -1.0])
+def test_injector_holds_an_implausible_command(cmd):
+    inj = FaultInjector.from_config(load_scenario(None, ["faults.gain.start=0"]))
+    for k, th in enumerate((0.14, 0.15, 0.16)):
+        inj.step(k, th)
+    ref = FaultInjector.from_config(load_scenario(None, ["faults.gain.start=0"]))
+    for k, th in enumerate((0.14, 0.15, 0.16, 0.16)):
+        expected = ref.step(k, th)
+    assert inj.step(3, cmd) == expected and inj.rejected == 1  # as if the last one came again
+    assert math.isfinite(inj.step(4, 0.15)) and inj.rejected == 1

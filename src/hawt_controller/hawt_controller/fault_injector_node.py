@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from hawt_common.config import sample_time_ns
@@ -22,28 +21,22 @@ class FaultInjectorNode(ScenarioNode):
         super().__init__("fault_injector", cfg, **kwargs)
         self.core = FaultInjector.from_config(self.cfg)
         self.dt_ns = sample_time_ns(self.cfg)
-        self.last = self.cfg["turbine"]["theta_p"]
-        self.rejected = 0
         self.pub = self.publisher(T.PITCH_APPLIED, JointState)
         self.when_ready(lambda: self.subscribe(T.PITCH_COMMAND, JointState, self.on_command))
 
     def on_command(self, msg: JointState) -> None:
-        """Pitch command [rad]: publish the applied pitch (non-finite: hold the last command)."""
+        """Pitch command [rad]: publish the applied pitch (implausible: hold the last command)."""
         ACTIVITY.tick()
         stamp = stamp_ns(msg.header.stamp)
-        cmd = joint_value(msg, T.PITCH_JOINT, "position")
-        if not math.isfinite(cmd):
-            self.rejected += 1
+        before = self.core.rejected
+        applied = self.core.step(stamp // self.dt_ns, joint_value(msg, T.PITCH_JOINT, "position"))
+        if self.core.rejected != before:
             self.report_bad_input(
                 stamp,
-                "non-finite or missing pitch command: holding the last command",
-                self.rejected,
+                "non-finite, missing or out-of-range pitch command: holding the last command",
+                self.core.rejected,
             )
-            cmd = self.last
-        self.last = cmd
-        self.pub.publish(
-            joint_state(stamp, T.PITCH_JOINT, position=self.core.step(stamp // self.dt_ns, cmd))
-        )
+        self.pub.publish(joint_state(stamp, T.PITCH_JOINT, position=applied))
 
 
 def main(args: list[str] | None = None) -> int:

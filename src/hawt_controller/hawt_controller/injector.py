@@ -2,11 +2,14 @@
 
 The gain scales the command deviation (4.3); the delay is the discretized Pade block d0 (3.6)
 for the current true delay, built from the same model pieces the estimators use. When the delay
-changes, the block's state is carried over.
+changes, the block's state is carried over. A command that is non-finite or outside the pitch
+range [pitch_min, pitch_max] (only a foreign publisher can send one: the controller limits its
+own) is replaced by the last accepted command and counted in ``rejected``.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -18,20 +21,33 @@ class FaultInjector:
     """Pitch actuator: gain sigma and delay block d0 driven by the fault schedules."""
 
     def __init__(
-        self, gain: FaultSchedule, delay: FaultSchedule, Ts: float, theta_bar: float
+        self,
+        gain: FaultSchedule,
+        delay: FaultSchedule,
+        Ts: float,
+        theta_bar: float,
+        pitch_range: tuple[float, float] = (-math.inf, math.inf),
     ) -> None:
         self.gain = gain
         self.delay = delay
         self.Ts = Ts
         self.theta_bar = theta_bar
+        self.pitch_range = pitch_range
+        self.last = theta_bar  # the last accepted command [rad]
+        self.rejected = 0
         self.x = np.zeros(2)
         self._blocks: dict[float, StateSpace] = {}
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> FaultInjector:
-        """The injector of a scenario (its fault schedules, sample time and pitch trim)."""
+        """The injector of a scenario (fault schedules, sample time, pitch trim and range)."""
+        c = cfg["controller"]
         return cls(
-            gain_schedule(cfg), delay_schedule(cfg), cfg["sample_time"], cfg["turbine"]["theta_p"]
+            gain_schedule(cfg),
+            delay_schedule(cfg),
+            cfg["sample_time"],
+            cfg["turbine"]["theta_p"],
+            (c["pitch_min"], c["pitch_max"]),
         )
 
     def block(self, delay: float) -> StateSpace:
@@ -45,7 +61,15 @@ class FaultInjector:
         return blk
 
     def step(self, k: int, theta_command: float) -> float:
-        """Applied pitch theta(k) [rad] for the command theta_cmd(k) [rad] at sample k."""
+        """Applied pitch theta(k) [rad] for the command theta_cmd(k) [rad] at sample k.
+
+        A non-finite or out-of-range command holds the last accepted one (counted).
+        """
+        lo, hi = self.pitch_range
+        if not (math.isfinite(theta_command) and lo <= theta_command <= hi):
+            self.rejected += 1
+            theta_command = self.last
+        self.last = theta_command
         t = k * self.Ts
         v = self.gain.at(t) * (theta_command - self.theta_bar)
         d = self.block(self.delay.at(t))

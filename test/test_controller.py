@@ -35,6 +35,7 @@ def pi(limits: PitchLimits | None = None) -> PIController:
         [],
         ["faults.gain.kind=none"],
         ["faults.gain.kind=none", "faults.delay.kind=abrupt", "faults.delay.value=0.4"],
+        ["faults.gain.value=0.3333333333333333"],  # the command reaches -15 deg
     ],
 )
 def test_default_limits_leave_the_thesis_loop_unchanged(overrides):

@@ -206,14 +206,18 @@ SCHEMA: dict[str, Any] = {
     "controller": {
         "K_PD": _num(-4.02508e-2),  # PI gain (3.18) [rad/(rad/s)/s], ECN design
         "tau_PD": _pos(14.254),  # PI zero (3.18) [s]
-        # Pitch limits (hawt_controller.pi). The thesis gives none: assumed defaults for a 6 MW
-        # pitch-to-vane turbine after the NREL 5-MW reference (Jonkman et al. 2009,
-        # NREL/TP-500-38060: 0 to 90 deg, 8 deg/s), widened so that they stay inactive in the
-        # thesis experiments: fine pitch -2 deg (sigma 2/3 drives the command to -1.4 deg) and
-        # 15 deg/s (the noise-driven command rate of the linear model reaches 10.8 deg/s).
-        "pitch_min": _num(math.radians(-2.0)),  # fine pitch [rad]
+        # Pitch limits (hawt_controller.pi) on the command. The thesis gives none; 90 deg
+        # (feather) and the rate limit are assumptions after the NREL 5-MW reference (Jonkman et
+        # al. 2009, NREL/TP-500-38060: 0 to 90 deg, 8 deg/s), widened so that they stay inactive
+        # in every thesis experiment: the noise-driven command rate of the linear loop reaches
+        # 15.2 deg/s in 12.5 h (20 deg/s: emergency-feathering rates of large pitch systems), and
+        # a gain fault sigma scales the applied deviation, so the command goes to
+        # -15.4 deg for sigma 1/3 while the applied pitch stays >= -0.1 deg. A fine pitch of
+        # -2 deg would clip sigma 1/2 and 1/3 runs, and the open-loop unstable plant then runs
+        # away: the lower limit is -25 deg (a command limit, not the blade's fine pitch).
+        "pitch_min": _num(math.radians(-25.0)),  # [rad]
         "pitch_max": _num(math.pi / 2),  # feather [rad]
-        "pitch_rate_max": _pos(math.radians(15.0)),  # [rad/s]
+        "pitch_rate_max": _pos(math.radians(20.0)),  # [rad/s]
         "antiwindup_time": _pos(1.0),  # back-calculation tracking time T_t [s], >= sample_time
         # measured rotor speeds outside this range hold the last command [rad/s]
         "rotor_speed_min": _num(0.0),

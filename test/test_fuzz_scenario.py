@@ -16,7 +16,7 @@ import pytest
 import yaml
 from hawt_bringup.preflight import PreflightError, preflight
 from hawt_common.config import SCHEMA, ConfigError, load_scenario
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 pytestmark = pytest.mark.fuzz
@@ -32,6 +32,15 @@ def _paths(schema: dict, prefix: str = "") -> list[str]:
 
 
 FIELDS = _paths(SCHEMA)
+
+
+def _spec(path: str):
+    node = SCHEMA
+    for part in path.split("."):
+        node = node[part]
+    return node
+
+
 SECTIONS = sorted({p.rsplit(".", 1)[0] for p in FIELDS if "." in p})
 NAMES = sorted({part for p in FIELDS for part in p.split(".")})
 
@@ -68,7 +77,9 @@ def check(path: Path | None, overrides: list[str] | None = None) -> dict | None:
             preflight(cfg)
         except (ConfigError, PreflightError) as exc:
             assert str(exc) and _named(str(exc)), str(exc)
+            event(type(exc).__name__)  # make fuzz shows the outcomes (--hypothesis-show-statistics)
             return None
+    event("accepted")
     assert isinstance(cfg, dict) and set(cfg) == set(SCHEMA)
     assert math.isfinite(cfg["duration"]) and cfg["duration"] > 0
     return cfg
@@ -158,5 +169,25 @@ def test_random_overrides(tuples):
     check(None, [f"{k}={v}" for k, v in tuples])
 
 
+NUMERIC = [p for p in FIELDS if isinstance(_spec(p).default, float)]
+FACTORS = [0.0, -1.0, 1e-6, 0.1, 0.5, 0.9, 1.1, 2.0, 10.0, 1e3, 1e6, 1e300, math.nan]
+
+
+@FUZZ_SETTINGS
+@given(st.dictionaries(st.sampled_from(NUMERIC), st.sampled_from(FACTORS), min_size=1, max_size=3))
+def test_perturbed_defaults_reach_preflight(tmp_path, factors):
+    """Scaled defaults: most documents pass the schema, so preflight sees absurd magnitudes."""
+    doc: dict = {"estimators": {k: {"enabled": True} for k in ("kf", "imm_gain", "imm_delay")}}
+    for path, factor in factors.items():
+        node = doc
+        *parents, leaf = path.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = _spec(path).default * factor
+    check(_write(tmp_path, doc))
+
+
 def test_the_default_scenario_passes_the_fuzz_property():
-    assert check(None) is not None
+    cfg = load_scenario(None)
+    preflight(cfg)
+    assert set(cfg) == set(SCHEMA)

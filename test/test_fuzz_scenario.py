@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hawt_bringup.preflight import PreflightError, preflight
+from hawt_analysis.preflight import PreflightError, preflight
 from hawt_common.config import SCHEMA, ConfigError, load_scenario
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st

@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from hawt_bringup.preflight import PreflightError, preflight
+from hawt_analysis.preflight import PreflightError, preflight
 from hawt_common.config import ConfigError, load_scenario
 from hawt_controller.stability import closed_loop_cases, unstable_cases
 

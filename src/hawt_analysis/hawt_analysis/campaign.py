@@ -178,6 +178,7 @@ def run_campaign(
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Run every job (in a pool of ``jobs`` processes; 1: in this process). -> (results, traces)."""
     todo = sorted(plan(campaign), key=lambda j: -j["cost"])  # longest first: better load balance
+    check_jobs(todo)
     n = jobs or os.cpu_count() or 1
     bar = Progress(sum(j["cost"] for j in todo), len(todo)) if progress else None
     results, traces = [], {}
@@ -202,6 +203,22 @@ def run_campaign(
                 take(todo[idx], res)
     results.sort(key=lambda r: (r["scenario"], r["variant"], r["seed"]))
     return results, traces
+
+
+def check_jobs(jobs: list[dict[str, Any]]) -> None:
+    """Preflight one scenario of every (scenario, variant) before any job runs."""
+    from hawt_analysis.campaign_job import scenario_of
+    from hawt_analysis.preflight import PreflightError, preflight
+
+    seen = set()
+    for job in jobs:
+        key = (job["scenario"], job["variant"])
+        if key not in seen:
+            seen.add(key)
+            try:
+                preflight(scenario_of(job))
+            except PreflightError as exc:
+                raise PreflightError(f"scenario {key[0]!r}, variant {key[1]!r}: {exc}") from None
 
 
 def _indexed(item: tuple[int, dict[str, Any]]) -> tuple[int, dict[str, Any]]:

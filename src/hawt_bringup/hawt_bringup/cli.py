@@ -110,9 +110,11 @@ def cmd_model(args: argparse.Namespace) -> int:
 # -- hawt simulate ---------------------------------------------------------------------------
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``hawt simulate``: run the closed loop offline and save the signals to an .npz file."""
+    from hawt_analysis.preflight import preflight
     from hawt_controller.closed_loop import simulate
 
     cfg = scenario_from_args(args, [f"duration={args.duration}"] if args.duration else None)
+    preflight(cfg)
     run = simulate(cfg)
     run.save(args.out)
     om = run["rotor_speed"]

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 def user_errors() -> tuple[type[Exception], ...]:
     """The exception classes whose message the CLI prints as a one-line error (installed ones)."""
+    from hawt_analysis.preflight import PreflightError
     from hawt_common.config import ConfigError
     from hawt_plant_sim.model import ModelError
     from hawt_plant_sim.wind import WindError
 
     from hawt_bringup.launch import LaunchError
-    from hawt_bringup.preflight import PreflightError
 
     out: list[type[Exception]] = [ConfigError, ModelError, WindError, LaunchError, PreflightError]
     try:

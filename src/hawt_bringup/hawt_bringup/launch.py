@@ -200,7 +200,7 @@ def launch(
     quiet: bool = True,
 ) -> LaunchResult:
     """Run the graph for the scenario ``cfg`` (validated) and return when it is done."""
-    from hawt_bringup.preflight import preflight
+    from hawt_analysis.preflight import preflight
 
     preflight(cfg)  # before anything is created
     specs = graph_specs(cfg)

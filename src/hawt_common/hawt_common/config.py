@@ -142,6 +142,44 @@ _IMM = {
     "cusum_warmup": _nonneg(30.0),  # s without evidence after the start (filter start-up)
 }
 
+# guard: input validation and estimator health, one guard shared by the KF and both IMMs
+# (hawt_fdi_common.guard). Bounds are physical plausibility limits around the operating point.
+_GUARD = {
+    "rotor_speed_min": _num(0.0),  # [rad/s]
+    "rotor_speed_max_factor": _pos(2.0),  # upper bound = factor x turbine.Omega_r
+    "acc_max": _pos(5.0),  # |tower-top nodding acceleration| bound [m/s^2]
+    "pitch_min": _num(-0.2),  # pitch command range [rad] (about -11 to 92 deg)
+    "pitch_max": _num(1.6),
+    "gate_probability": _num(1e-6, lambda v: 0 < v < 0.5, "a probability in (0, 0.5)"),
+    "future_samples": Field(int, 100, lambda v: v >= 1, "an integer >= 1"),  # stamps ahead
+    "resync_samples": Field(int, 20, lambda v: v >= 2, "an integer >= 2"),  # clock-jump run
+    "error_after": _nonneg(2.0),  # s of rejection / re-convergence before WARN -> ERROR
+    "max_gated": Field(int, 20, lambda v: v >= 1, "an integer >= 1"),  # gated run = divergence
+    "reconverge_time": _nonneg(5.0),  # s shown as estimator_reset after a re-initialisation
+    "reset_warmup": _nonneg(2.0),  # detector warm-up after a re-initialisation [s]
+    "wind_speed_min": _num(0.0),  # wind-estimate bounds [m/s]; outside = divergence
+    "wind_speed_max": _pos(50.0),
+    "gain_min": _num(-1.0),  # KF pitch-gain estimate bounds [-]
+    "gain_max": _pos(3.0),
+    "wind_std_max": _pos(10.0),  # KF wind-estimate standard deviation bound [m/s]
+}
+
+
+def _guard_checks(g: dict[str, Any], omega_r: float) -> None:
+    for lo, hi in (
+        ("rotor_speed_min", None),
+        ("pitch_min", "pitch_max"),
+        ("wind_speed_min", "wind_speed_max"),
+        ("gain_min", "gain_max"),
+    ):
+        top = g["rotor_speed_max_factor"] * omega_r if hi is None else g[hi]
+        if not g[lo] < top:
+            raise ConfigError(
+                f"guard.{lo}: expected below {hi or 'rotor_speed_max_factor x turbine.Omega_r'} "
+                f"({top!r}), found {g[lo]!r}"
+            )
+
+
 SCHEMA: dict[str, Any] = {
     "name": Field(str, "default"),
     "duration": _pos(300.0),
@@ -195,6 +233,7 @@ SCHEMA: dict[str, Any] = {
             hold=_nonneg(1.0),
         ),
     },
+    "guard": _GUARD,
 }
 
 
@@ -283,6 +322,7 @@ def _cross_checks(cfg: dict[str, Any]) -> None:
                 f"estimators.{name}.threshold_clear: expected below threshold_raise "
                 f"({imm['threshold_raise']}), found {imm['threshold_clear']!r}"
             )
+    _guard_checks(cfg["guard"], cfg["turbine"]["Omega_r"])
     kf = cfg["estimators"]["kf"]
     if kf["threshold_clear"] <= kf["threshold_raise"]:
         raise ConfigError(

@@ -11,6 +11,26 @@ from typing import Any, NamedTuple, Protocol
 
 from hawt_fdi_common.alarm import AlarmState
 
+# The input and health counters: ONE set of names for every estimator (KF and both IMMs); the
+# node publishes them on /diagnostics next to the pairer's counters.
+COUNTERS = (
+    "samples",  # samples given to advance()
+    "updates",  # samples with a measurement update
+    "skipped_updates",  # samples without one (no valid row, S not positive definite, gated,
+    # refused stamp)
+    "rows_skipped",  # missing, non-finite or implausible measurement rows
+    "command_held",  # non-finite or implausible command: the last valid one is used
+    "stale_samples",  # stamp not after the last accepted one: refused
+    "gap_predictions",  # prediction-only cycles bridging a stamp gap (IMM only)
+    "resets",  # filter re-initialised (divergence, clock re-synchronisation, long gap)
+    "non_finite_outputs",  # ... of which because its outputs were not finite
+    "rejected_inputs",  # values outside the physical bounds of guard.* (hawt_fdi_common.guard)
+    "rejected_stamps",  # stamps refused: old, duplicated, or too far in the future
+    "gated",  # updates refused by the chi-square gate on the normalized innovation
+    "diverged",  # divergence detected (non-finite, states out of bounds, persistent gating)
+    "resyncs",  # clock jumps accepted after guard.resync_samples consistent stamps
+)
+
 
 class Sample(NamedTuple):
     """One paired sample, absolute values as on the topics (NaN = missing/bad).

@@ -33,7 +33,8 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 from hawt_fdi_common.alarm import ERROR, OK, AlarmState
-from hawt_fdi_common.estimator import Output, Sample
+from hawt_fdi_common.estimator import COUNTERS, Output, Sample
+from hawt_fdi_common.guard import Guard, GuardSettings
 from hawt_fdi_common.hysteresis import HoldHysteresis
 
 from hawt_fdi_imm.banks import ModelBank, build_bank
@@ -44,19 +45,6 @@ __all__ = ["IMMEstimator", "Output", "Sample", "initial_covariance"]
 
 _isfinite = math.isfinite
 MAX_GAP_SAMPLES = 50  # longer stamp gaps re-initialize the filters [samples]
-COUNTERS = (  # one set of names with the KF estimator
-    "samples",
-    "updates",
-    "skipped_updates",
-    "rows_skipped",
-    "command_held",
-    "stale_samples",
-    "gap_predictions",
-    "resets",
-    "non_finite_outputs",
-)
-
-
 def initial_covariance(model: Any) -> np.ndarray:
     """Steady-state prior covariance of the nominal model (DARE), or a diagonal fallback."""
     n = model.A.shape[0]
@@ -97,6 +85,7 @@ class IMMEstimator:
         detector: str,
         cusum_h: float,
         cusum_warmup: float,
+        guard: GuardSettings | None = None,
     ) -> None:
         self.bank = bank
         self._detection(threshold_raise, threshold_clear, hold, clear_hold, Ts)
@@ -120,6 +109,7 @@ class IMMEstimator:
         self.m = nom.C.shape[0]
         # rows of y whose D-term involves the command (masked when the command is missing)
         self._d_rows = np.any(np.abs(np.stack([m.D[:, 0] for m in bank.models])) > 0.0, axis=0)
+        self._cusum_args = (cusum_h, cusum_warmup)
         self._detector_rule(detector, cusum_h, cusum_warmup)
         self.output_keys = (
             *(f"p_{j}" for j in range(bank.n_modes)),
@@ -132,6 +122,9 @@ class IMMEstimator:
         self._y, self._valid = np.empty(self.m), np.ones(self.m, dtype=bool)
         self._u_prev, self._u = np.zeros(1), np.zeros(1)
         self._messages: dict[tuple[int, int], str] = {}
+        self.guard = None if guard is None else Guard(guard, self.counters, self.detector_name)
+        if self.guard is not None:
+            self.imm.gates[:] = self.guard.gates[: self.m + 1]
         self.reset()
 
     def _detection(
@@ -193,6 +186,7 @@ class IMMEstimator:
             theta_bar=t["theta_p"],
             Omega_bar=t["Omega_r"],
             V_w_bar=t["V_w"],
+            guard=GuardSettings.from_config(cfg),
         )
 
     # ------------------------------------------------------------------ properties
@@ -243,6 +237,24 @@ class IMMEstimator:
         self._u_last = 0.0
         self._values = self._initial_values()
         self._alarm = AlarmState(detector=self.detector_name)
+        if self.guard is not None:
+            self.guard.reset()
+
+    def _reinitialise(self, t: float) -> None:
+        """A health re-initialisation: the bank from its prior, the detectors afresh (the CUSUM
+        with the short warm-up of ``guard.reset_warmup``, so a standing fault is re-raised within
+        seconds)."""
+        self.counters["resets"] += 1
+        self.imm.reset(self._mu0, None, self._P0)
+        self.detector.reset()
+        if self._cusum is not None:
+            h, _ = self._cusum_args
+            warmup = self.guard.settings.reset_warmup if self.guard is not None else 0.0
+            self._detector_rule(self.detector_kind, h, warmup)
+        self._started = False
+        self._last_stamp = None
+        if self.guard is not None:
+            self.guard.reinitialised(t)
 
     # ------------------------------------------------------------------ per sample
     def _initial_values(self) -> tuple[float, ...]:
@@ -262,17 +274,42 @@ class IMMEstimator:
         c = self.counters
         c["samples"] += 1
         stamp = int(stamp)
+        guard = self.guard
+        bad = 0
+        if guard is not None:
+            admitted = guard.admit_stamp(stamp)
+            if admitted == 0:
+                c["skipped_updates"] += 1
+                self._alarm = guard.rejected_alarm(self._alarm)
+                return self._values, self._alarm, False
+            if admitted == 2:
+                self._reinitialise(stamp * 1e-9)
+            rotor_speed, acc_nodding, pitch_command, bad = guard.clean(
+                rotor_speed, acc_nodding, pitch_command
+            )
         gap = self._gap(stamp)
         if gap == 0:
             c["stale_samples"] += 1
             c["skipped_updates"] += 1
             return self._values, self._alarm, False
         u = self._measurement(rotor_speed, acc_nodding, pitch_command)
+        gated_before = self.imm.counters["gated"]
         updated = self._filter(gap, u)
+        gated = self.imm.counters["gated"] != gated_before
         c["updates" if updated else "skipped_updates"] += 1
+        non_finite = c["non_finite_outputs"]
         values = self._outputs()
-        self._alarm = self._detect(stamp * 1e-9, values[:-3], values[-3], updated)
-        return values, self._alarm, updated
+        t = stamp * 1e-9
+        alarm = self._detect(t, values[:-3], values[-3], updated)
+        if guard is not None:
+            c["gated"] += gated
+            diverged = c["non_finite_outputs"] != non_finite or guard.out_of_bounds(values[-2])
+            alarm, reset = guard.verdict(t, alarm, bad > 0, gated, diverged)
+            if reset:
+                self._reinitialise(t)
+                self._values = self._initial_values()
+        self._alarm = alarm
+        return values, alarm, updated
 
     def _gap(self, stamp: int) -> int:
         """Samples since the last one (0: stale or repeated stamp); a long gap resets the bank."""

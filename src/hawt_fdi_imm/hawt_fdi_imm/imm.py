@@ -149,8 +149,9 @@ def measurement_update(
     (I - K C) P (I - K C)' + K R K', symmetrized; evaluated as T + (K R - T C') K' with
     T = P - K C P, which needs no n x n x n product. Log-likelihood
     log L = -1/2 (nu' S^-1 nu + log det S + m log 2 pi), with nu' S^-1 nu = |L^-1 nu|^2 and
-    log det S = 2 sum log L_ii. Returns (x, P, log L, accepted): a mode whose S is not positive
-    definite or whose result is not finite returns its prediction and log L = -inf.
+    log det S = 2 sum log L_ii. Returns (x, P, log L, accepted, nu' S^-1 nu): a mode whose S is
+    not positive definite or whose result is not finite returns its prediction and log L = -inf
+    (and nu' S^-1 nu = inf).
     """
     m = C.shape[0]
     nu = y - C @ x - D @ u
@@ -158,18 +159,19 @@ def measurement_update(
     S = C @ PCt + R
     L, positive = cholesky(S)
     if not positive:
-        return x, P, -np.inf, False
+        return x, P, -np.inf, False, np.inf
     K = backward_substitution(L, forward_substitution(L, PCt.T)).T
     whitened = forward_substitution(L, nu.reshape((m, 1)))
     log_det_S = 2.0 * np.sum(np.log(np.diag(L)))
-    log_likelihood = -0.5 * (np.sum(whitened**2) + log_det_S + m * LOG_2PI)
+    nis = np.sum(whitened**2)
+    log_likelihood = -0.5 * (nis + log_det_S + m * LOG_2PI)
     x_new = x + K @ nu
     T = P - K @ PCt.T
     P_new = T + (K @ R - T @ C.T) @ K.T
     P_new = 0.5 * (P_new + P_new.T)
     if not math.isfinite(log_likelihood + np.sum(x_new) + np.sum(P_new)):  # NaN/inf anywhere
-        return x, P, -np.inf, False
-    return x_new, P_new, log_likelihood, True
+        return x, P, -np.inf, False, np.inf
+    return x_new, P_new, log_likelihood, True, nis
 
 
 @jit
@@ -212,12 +214,20 @@ def imm_predict(model: tuple, state: tuple, u: np.ndarray) -> None:
 
 @jit
 def imm_update(
-    model: tuple, state: tuple, y: np.ndarray, u: np.ndarray, valid: np.ndarray, prob_floor: float
+    model: tuple,
+    state: tuple,
+    y: np.ndarray,
+    u: np.ndarray,
+    valid: np.ndarray,
+    prob_floor: float,
+    gates: np.ndarray,
 ) -> tuple[int, int]:
     """The update of step 2 on the rows of y that are finite and ``valid``, steps 3 and 4, in place.
 
     Returns (the number of rows used, the number of rejected modes). Without a usable row nothing
-    is updated; when every mode is rejected, mu stays mu(k+1|k).
+    is updated; when every mode is rejected, mu stays mu(k+1|k). The chi-square gate: when every
+    mode's nu' S^-1 nu exceeds ``gates[rows used]``, the sample is an outlier for the whole bank
+    and nothing is updated either (returns (rows used, -1)).
     """
     _Pi, _A, _B, C, D, _Q, R = model
     mu, X, P, x, log_likelihood = state
@@ -226,15 +236,22 @@ def imm_update(
     if rows.size == 0:
         return 0, 0
     rejected = 0
+    Xn, Pn, lln = X.copy(), P.copy(), log_likelihood.copy()
+    nis_min = np.inf
     for j in range(N):
         if rows.size == m:
             Cj, Dj, Rj = C[j], D[j], R[j]
         else:
             Cj, Dj, Rj = C[j][rows], D[j][rows], R[j][rows][:, rows]
-        X[j], P[j], log_likelihood[j], accepted = measurement_update(
+        Xn[j], Pn[j], lln[j], accepted, nis = measurement_update(
             Cj, Dj, Rj, X[j], P[j], y[rows], u
         )
+        nis_min = min(nis_min, nis)
         rejected += 0 if accepted else 1
+    if rejected < N and nis_min > gates[rows.size]:
+        x[:] = combination(mu, X)
+        return rows.size, -1
+    X[:], P[:], log_likelihood[:] = Xn, Pn, lln
     if rejected < N:
         mu[:] = mode_probabilities(mu, log_likelihood, prob_floor)
     x[:] = combination(mu, X)
@@ -250,13 +267,14 @@ def imm_cycle(
     u: np.ndarray,
     valid: np.ndarray,
     prob_floor: float,
+    gates: np.ndarray,
 ) -> tuple[int, int]:
     """One cycle of table 7.1: predict with u(k), update with y(k+1) and u(k+1) (D-term).
 
     Returns (rows used, rejected modes) as :func:`imm_update`; no row: a prediction-only cycle.
     """
     imm_predict(model, state, u_prev)
-    return imm_update(model, state, y, u, valid, prob_floor)
+    return imm_update(model, state, y, u, valid, prob_floor, gates)
 
 
 # ---------------------------------------------------------------------- construction
@@ -400,6 +418,8 @@ class IMM:
         self.state = (self.mu, self.X, self.P, self.x, self.log_likelihood)
         self._u_prev, self._u = np.zeros(self.p), np.zeros(self.p)
         self._all_rows = np.ones(self.m, dtype=bool)
+        # chi-square gate thresholds by the number of rows used (inf: no gate)
+        self.gates = np.full(self.m + 1, np.inf)
         self.counters = dict.fromkeys(
             (
                 "predictions",
@@ -408,6 +428,7 @@ class IMM:
                 "rows_skipped",
                 "mode_update_rejected",
                 "probability_update_skipped",
+                "gated",
             ),
             0,
         )
@@ -450,6 +471,9 @@ class IMM:
         if n_rows == 0:
             c["prediction_only"] += 1
             return
+        if rejected < 0:  # gated: the sample is an outlier for every mode
+            c["gated"] += 1
+            return
         c["rows_skipped"] += self.m - n_rows
         c["mode_update_rejected"] += rejected
         if rejected == self.N:
@@ -474,7 +498,11 @@ class IMM:
         """
         y = np.asarray(y, dtype=float).reshape(-1)
         u = self._input(self._u, u)
-        self._count(*imm_update(self.model, self.state, y, u, self._mask(valid), self.prob_floor))
+        self._count(
+            *imm_update(
+                self.model, self.state, y, u, self._mask(valid), self.prob_floor, self.gates
+            )
+        )
         return self.mu
 
     def step(self, u_prev: Any, y: Any, u: Any, valid: Any = None) -> np.ndarray:
@@ -483,7 +511,7 @@ class IMM:
         y = np.asarray(y, dtype=float).reshape(-1)
         u_prev, u = self._input(self._u_prev, u_prev), self._input(self._u, u)
         rows, rejected = imm_cycle(
-            self.model, self.state, u_prev, y, u, self._mask(valid), self.prob_floor
+            self.model, self.state, u_prev, y, u, self._mask(valid), self.prob_floor, self.gates
         )
         self.counters["predictions"] += 1
         self._count(rows, rejected)

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 from hawt_fdi_common.alarm import AlarmState
 from hawt_fdi_common.detectors import make_detector
-from hawt_fdi_common.estimator import Output, Sample
+from hawt_fdi_common.estimator import COUNTERS, Output, Sample
+from hawt_fdi_common.guard import Guard, GuardSettings
 
 from hawt_fdi_kf.augmented import AugmentedModel, augment, pieces_for, r_smn
 from hawt_fdi_kf.kalman import AugmentedKalman
@@ -32,26 +33,10 @@ OUTPUT_KEYS = (
     "innovation_acc_nodding",
 )
 
-# the input and health counters, one set of names for every estimator (see the IMM's)
-COUNTER_NAMES = (
-    "samples",
-    "updates",  # samples with a measurement update
-    "skipped_updates",  # samples without one (no valid row, or S not positive definite)
-    "rows_skipped",  # missing or non-finite measurement rows
-    "command_held",  # non-finite command: the last valid one is used
-    "stale_samples",  # stamp not after the previous one (the KF still steps them)
-    "gap_predictions",  # (IMM only: the KF does not bridge gaps)
-    "resets",  # filter re-initialised
-    "non_finite_outputs",  # ... because its outputs were not finite
-)
+# the input and health counters: the one set of names of every estimator
+COUNTER_NAMES = COUNTERS
 
 _isfinite = math.isfinite
-_NAN = math.nan
-
-
-def _value(v: object) -> float:
-    """A measurement as a float, NaN if it is not a finite number (None, inf, a string...)."""
-    return float(v) if isinstance(v, (int, float)) and _isfinite(v) else _NAN
 
 
 @dataclass
@@ -65,9 +50,11 @@ class KFEstimator:
     theta_bar: float
     V_bar: float
     measurements: str
-    new_detector: Callable[[], Any]  # builds the alarm detector (again on :meth:`reset`)
+    new_detector: Callable[..., Any]  # builds the alarm detector (again on :meth:`reset`);
+    # new_detector(warmup) after a health re-initialisation (a shorter warm-up)
     x0: np.ndarray
     P0: np.ndarray
+    guard_settings: GuardSettings
     counters: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTER_NAMES, 0))
 
     kind = "kf"
@@ -84,8 +71,9 @@ class KFEstimator:
         self.detector = self.new_detector()
         self.last_u = 0.0
         self.last_z = 0.0
-        self._last_stamp: int | None = None
         self._last_good: tuple[float, ...] | None = None
+        self._alarm = AlarmState(detector="kf")
+        self.guard = Guard(self.guard_settings, self.counters, "kf")
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> KFEstimator:
@@ -106,15 +94,20 @@ class KFEstimator:
         if with_sigma:
             x0[model.sigma_index] = 1.0
         t, Ts = cfg["turbine"], cfg["sample_time"]
+
+        def new_detector(warmup: float | None = None) -> Any:
+            return make_detector(kf if warmup is None else {**kf, "cusum_warmup": warmup}, Ts)
+
         return cls(
             model,
             t["Omega_r"],
             t["theta_p"],
             t["V_w"],
             kf["measurements"],
-            lambda: make_detector(kf, Ts),
+            new_detector,
             x0,
             np.diag(p0),
+            GuardSettings.from_config(cfg),
         )
 
     def reset(self) -> None:
@@ -123,8 +116,18 @@ class KFEstimator:
         self.detector = self.new_detector()
         self.last_u = 0.0
         self.last_z = 0.0
-        self._last_stamp = None
         self._last_good = None
+        self._alarm = AlarmState(detector="kf")
+        self.guard.reset()
+
+    def _reinitialise(self, t: float) -> None:
+        """A health re-initialisation: the filter from x0, P0, the detector with the short
+        warm-up of ``guard.reset_warmup`` (a standing fault is re-raised within seconds)."""
+        self.counters["resets"] += 1
+        self.kf.reset()
+        self.detector = self.new_detector(self.guard_settings.reset_warmup)
+        self.last_z = 0.0
+        self.guard.reinitialised(t)
 
     def step(self, sample: Sample) -> Output:
         """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` computes)."""
@@ -138,37 +141,55 @@ class KFEstimator:
         whether the measurement update ran). Bag replay calls it directly, the node through
         :meth:`step`: the same arithmetic, so the same numbers to the last bit.
 
-        The measurement rows that are missing or not finite are skipped (a prediction only if
-        none is left); a non-finite command is replaced by the last valid one.
+        Every sample passes the shared :class:`~hawt_fdi_common.guard.Guard`: a refused stamp
+        leaves the filter untouched (the last values, alarm ``input_invalid``); implausible or
+        non-finite rows are skipped (a prediction only if none is left); a non-finite or
+        implausible command is replaced by the last valid one; the chi-square gate rejects an
+        outlying innovation; a diverged filter re-initialises itself.
         """
         c = self.counters
         c["samples"] += 1
-        if self._last_stamp is not None and stamp <= self._last_stamp:
-            c["stale_samples"] += 1
-        self._last_stamp = stamp
-        pc = pitch_command
-        # finite? (x - x == 0 only for a finite float: the fast test for the usual Python floats)
-        if (pc - pc == 0.0) if type(pc) is float else _isfinite(_value(pc)):
-            u = self.last_u = float(pc) - self.theta_bar
+        guard = self.guard
+        admitted = guard.admit_stamp(stamp)
+        if admitted != 1:
+            if admitted == 0:
+                c["skipped_updates"] += 1
+                self._alarm = guard.rejected_alarm(self._alarm)
+                return self._last_good or self._initial_values(), self._alarm, False
+            self._reinitialise(stamp * 1e-9)
+        rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pitch_command)
+        if pc == pc:
+            u = self.last_u = pc - self.theta_bar
         else:
             u = self.last_u
             c["command_held"] += 1
         y = self._y
-        y[0] = (rotor_speed if type(rotor_speed) is float else _value(rotor_speed)) - self.Omega_bar
+        y[0] = rotor_speed - self.Omega_bar
+        rows = rotor_speed == rotor_speed
         if self.mimo:
-            y[1] = acc_nodding if type(acc_nodding) is float else _value(acc_nodding)
-        status = self._kf_step(u)  # rows used; 0: none valid; < 0: update rejected
+            y[1] = acc_nodding
+            rows += acc_nodding == acc_nodding
+        gate = guard.gates[rows]
+        status = self._kf_step(u, gate)  # rows used; 0: none valid; < 0: update rejected
+        gated = status < 0 and self._out[-1] > gate
         if status > 0:
             c["updates"] += 1
         else:
             c["skipped_updates"] += 1
+            c["gated"] += gated
         if status != self.m and status != -self.m:
             c["rows_skipped"] += self.m - abs(status)
-        return self._outputs(stamp, status > 0)
+        return self._outputs(stamp, status > 0, bad > 0, gated)
 
-    def _outputs(self, stamp: int, updated: bool) -> tuple[tuple[float, ...], AlarmState, bool]:
-        """Values and alarm from the filter outputs; a reset if they are not finite."""
-        out, m = self._out.tolist(), self.m  # [nu(k), then (x_i, P_ii, dx_i, var dx_i) per state]
+    def _initial_values(self) -> tuple[float, ...]:
+        return (self.V_bar, 0.0, 1.0, 0.0, 0.0, 0.0)
+
+    def _outputs(
+        self, stamp: int, updated: bool, rejected: bool, gated: bool
+    ) -> tuple[tuple[float, ...], AlarmState, bool]:
+        """Values and alarm from the filter outputs; a re-initialisation if they are not finite
+        or out of bounds (the last good values are returned for that sample)."""
+        out, m = self._out.tolist(), self.m  # [nu(k), (x_i, P_ii, dx_i, var dx_i) per state, nis]
         i0, i1 = out[0], (out[1] if self.mimo else 0.0)
         vw, pvw = out[m], out[m + 1]
         if self.isg is None:
@@ -184,14 +205,23 @@ class KFEstimator:
             i0,
             i1,
         )
-        if _isfinite(sum(values)) and _isfinite(z + pvw + psg):  # (sqrt hides a NaN variance)
-            self._last_good = values
-        else:
-            self.counters["resets"] += 1
+        diverged = False
+        if not (_isfinite(sum(values)) and _isfinite(z + pvw + psg)):  # (sqrt hides a NaN)
             self.counters["non_finite_outputs"] += 1
-            self.kf.reset()
-            values = self._last_good or (self.V_bar, 0.0, 1.0, 0.0, 0.0, 0.0)
+            diverged = True
+        elif self.guard.out_of_bounds(values[0], sg, values[1]):
+            diverged = True
+        if diverged:
+            values = self._last_good or self._initial_values()
             z = 0.0
             updated = False
+        else:
+            self._last_good = values
         self.last_z = z
-        return values, self.detector.update(stamp * 1e-9, values[2], z), updated
+        t = stamp * 1e-9
+        alarm = self.detector.update(t, values[2], z)
+        alarm, reset = self.guard.verdict(t, alarm, rejected, gated, diverged)
+        if reset:
+            self._reinitialise(t)
+        self._alarm = alarm
+        return values, alarm, updated

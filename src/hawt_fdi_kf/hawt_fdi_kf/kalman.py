@@ -201,6 +201,7 @@ def kf_step(
     out: np.ndarray,
     y: np.ndarray,
     u: float,
+    gate: float = np.inf,
 ) -> int:
     """One sample k: :func:`set_input`, :func:`gain` and :func:`measurement_update` with the
     finite rows of y(k) (NaN: a missing row), :func:`time_update`.
@@ -209,25 +210,41 @@ def kf_step(
     m + 4 len(watch)) receives the innovation nu(k) (zero in the rows not used), then for each
     state i in ``watch``: x_i(k|k), P_ii(k|k), x_i(k|k) - x_i(k|k-1) and its variance
     K_i S K_i^T. Returns the number of rows used (> 0), 0 if no row of y(k) is finite
-    (prediction only), or minus the number of finite rows if S is not positive definite (the
-    update is rejected: prediction only).
+    (prediction only), or minus the number of finite rows if S is not positive definite or the
+    normalized innovation squared nu' S^-1 nu exceeds ``gate`` (the chi-square gate: the update
+    is rejected, prediction only). If ``out`` has one more element, it receives nu' S^-1 nu
+    (-1 when S is not positive definite or no row is finite).
     """
     ub = set_input(A, C, b, d, s, u)
     m = y.shape[0]
     rows = np.flatnonzero(np.isfinite(y))
     status = rows.shape[0]
     out[:] = 0.0
+    has_nis = out.shape[0] > m + 4 * watch.shape[0]
+    if has_nis:
+        out[-1] = -1.0
     for j in range(watch.shape[0]):
         out[m + 4 * j], out[m + 4 * j + 1] = x[watch[j]], P[watch[j], watch[j]]
     if status > 0:
         Cr, Rr = (C, R) if status == m else (C[rows], R[rows][:, rows].copy())
         K, S, ok = gain(P, Cr, Rr)
+        nu = np.empty(status)  # y - D u - C x(k|k-1)
+        nis = 0.0
         if ok:
-            nu = np.empty(status)  # y - D u - C x(k|k-1)
             for r in range(status):
                 nu[r] = y[rows[r]] - d[rows[r]] * ub
                 for j in range(x.shape[0]):
                     nu[r] -= Cr[r, j] * x[j]
+            if has_nis or gate < np.inf:  # nu' S^-1 nu = |L^-1 nu|^2
+                L, _ = cholesky(S)
+                w = cho_solve(L, nu.reshape((status, 1)).copy())
+                for r in range(status):
+                    nis += nu[r] * w[r, 0]
+                if has_nis:
+                    out[-1] = nis
+        if ok and nis > gate:
+            ok = False
+        if ok:
             measurement_update(x, P, K, S, Cr, nu)
             for j in range(watch.shape[0]):
                 i, o = watch[j], m + 4 * j
@@ -272,9 +289,10 @@ class AugmentedKalman:
         self.b = np.array((model.Bu if model.has_sigma else model.B)[:, 0], dtype=float)
         self.d = np.array((model.Du if model.has_sigma else model.D)[:, 0], dtype=float)
         self.watch = np.array(watch, dtype=np.int64)
-        self.out = np.zeros(m + 4 * len(self.watch))
+        # ..., then nu' S^-1 nu of the last step (-1: none)
+        self.out = np.zeros(m + 4 * len(self.watch) + 1)
         self.innovation = self.out[:m]
-        self.post = self.out[m:].reshape(-1, 4)
+        self.post = self.out[m:-1].reshape(-1, 4)
         self.y = np.zeros(m)
         self.step_u = functools.partial(kf_step, *self.arrays())
 

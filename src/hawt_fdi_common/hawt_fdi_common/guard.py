@@ -1,0 +1,249 @@
+"""Input guard and health state machine shared by every estimator (KF and both IMMs).
+
+Every estimator calls one :class:`Guard` from its ``advance()``, so the live node, bag replay and
+offline runs reject the same samples and raise the same alarms. Plain Python, no rclpy.
+
+Per sample, in this order:
+
+1. **Stamp sanity** (:meth:`Guard.admit_stamp`) against the estimator's notion of "now", the last
+   accepted stamp: a stamp not after it (old or duplicated) or more than ``guard.future_samples``
+   sample times ahead of it is rejected and does NOT move "now" (three samples stamped 1e6 s do not
+   make every later sample old). Only a run of ``guard.resync_samples`` consecutive rejected stamps
+   that are themselves one sample time apart (a genuine clock jump) re-synchronises "now"
+   (counted in ``resyncs``; the estimator re-initialises).
+2. **Physical plausibility** (:meth:`Guard.clean`): rotor speed in [``rotor_speed_min``,
+   ``rotor_speed_max_factor`` x Omega_r], |nodding acceleration| <= ``acc_max``, pitch command in
+   [``pitch_min``, ``pitch_max``]; anything else (NaN, +-inf, 1e308) is replaced by NaN, i.e. a
+   skipped measurement row or a held command (counted in ``rejected_inputs``).
+3. **Innovation gating**: the estimator's filter skips the measurement update when the normalized
+   innovation squared nu' S^-1 nu exceeds the chi-square quantile of m degrees of freedom at the
+   tail probability ``gate_probability`` (:meth:`Guard.gate`; counted in ``gated``). A single
+   outlier inside the physical bounds therefore never enters the state.
+4. **Health** (:meth:`Guard.verdict`): the filter has diverged when its outputs are not finite,
+   when a state leaves its bounds (wind speed outside [``wind_speed_min``, ``wind_speed_max``],
+   the KF's gain outside [``gain_min``, ``gain_max``] or its wind standard deviation above
+   ``wind_std_max``) or after ``max_gated`` consecutive gated samples (the filter no longer
+   follows the plant). The estimator then re-initialises itself (``resets``, ``diverged``) and
+   re-converges for ``reconverge_time`` s.
+
+The alarm never says "OK, no fault" while the estimator cannot see: while a sample is rejected
+(stamp, bounds or gate) the alarm is WARN with ``fault_type: input_invalid``, ERROR once inputs
+have been rejected continuously for ``error_after`` s; while re-converging it is WARN
+``estimator_reset`` (ERROR after ``error_after`` s). The detector's own alarm wins when it is more
+severe (a standing fault re-raised during the re-convergence shows at once); after it, the alarm is
+the detector's verdict again. The node publishes the same alarm on /diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from hawt_fdi_common.alarm import ERROR, WARN, AlarmState
+
+INPUT_INVALID = "input_invalid"
+ESTIMATOR_RESET = "estimator_reset"
+# the guard's counters, merged into the estimator's one set (hawt_fdi_common.estimator.COUNTERS)
+GUARD_COUNTERS = ("rejected_inputs", "rejected_stamps", "gated", "diverged", "resyncs")
+
+_HEALTH = (INPUT_INVALID, ESTIMATOR_RESET)
+
+
+def chi2_quantile(dof: int, tail: float) -> float:
+    """The chi-square quantile of ``dof`` degrees of freedom with upper tail probability ``tail``."""
+    from scipy.stats import chi2
+
+    return float(chi2.isf(tail, dof))
+
+
+@dataclass(frozen=True)
+class GuardSettings:
+    """The bounds and health settings of ``cfg["guard"]`` resolved against the operating point."""
+
+    Ts: float
+    rotor_speed_min: float
+    rotor_speed_max: float
+    acc_max: float
+    pitch_min: float
+    pitch_max: float
+    gate_probability: float
+    future_samples: int
+    resync_samples: int
+    error_after: float
+    max_gated: int
+    reconverge_time: float
+    reset_warmup: float
+    wind_speed_min: float
+    wind_speed_max: float
+    gain_min: float
+    gain_max: float
+    wind_std_max: float
+
+    @classmethod
+    def from_config(cls, cfg: dict[str, Any]) -> GuardSettings:
+        """The settings of a validated scenario (defaults in :mod:`hawt_common.config`)."""
+        g = cfg["guard"]
+        names = set(cls.__dataclass_fields__) - {"Ts", "rotor_speed_max"}
+        return cls(
+            Ts=float(cfg["sample_time"]),
+            rotor_speed_max=g["rotor_speed_max_factor"] * cfg["turbine"]["Omega_r"],
+            **{k: g[k] for k in names},
+        )
+
+
+class Guard:
+    """Stamp sanity, plausibility bounds, the chi-square gate thresholds and the health state
+    machine of one estimator (module text). ``counters`` is the estimator's counter dict."""
+
+    def __init__(self, settings: GuardSettings, counters: dict[str, int], detector: str) -> None:
+        s = self.settings = settings
+        self.counters = counters
+        for key in GUARD_COUNTERS:
+            counters.setdefault(key, 0)
+        self.detector = detector
+        self._dt_ns = int(round(s.Ts * 1e9))
+        self._future_ns = s.future_samples * self._dt_ns
+        # gate thresholds by the number of measurement rows used (index 0: unused)
+        self.gates = [math.inf] + [chi2_quantile(m, s.gate_probability) for m in (1, 2, 3)]
+        self._lo = (s.rotor_speed_min, -s.acc_max, s.pitch_min)
+        self._hi = (s.rotor_speed_max, s.acc_max, s.pitch_max)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget "now", the rejection run and the re-convergence (a full estimator reset)."""
+        self.now: int | None = None  # the last accepted stamp [ns]
+        self._chain: tuple[int, int] | None = None  # (last rejected stamp, run length)
+        self._bad_since: float | None = None  # start [s] of the current rejection run
+        self._reset_at: float | None = None  # time [s] of the last health re-initialisation
+        self._gated_run = 0
+        self._last_t = 0.0
+
+    # ------------------------------------------------------------------ inputs
+    def admit_stamp(self, stamp: int) -> int:
+        """1 if ``stamp`` is accepted (it becomes "now"), 0 if rejected, 2 if it re-synchronises
+        "now" after a clock jump (the caller re-initialises its filter)."""
+        now = self.now
+        if now is None or now < stamp <= now + self._future_ns:
+            self.now = stamp
+            self._chain = None
+            return 1
+        c = self.counters
+        c["rejected_stamps"] += 1
+        if stamp <= now:
+            c["stale_samples"] += 1
+        chain = self._chain
+        run = chain[1] + 1 if chain is not None and 0 < stamp - chain[0] <= 2 * self._dt_ns else 1
+        if run >= self.settings.resync_samples:
+            self.counters["resyncs"] += 1
+            self.now, self._chain = stamp, None
+            return 2
+        self._chain = (stamp, run)
+        return 0
+
+    def clean(
+        self, rotor_speed: float, acc_nodding: float, pitch_command: float
+    ) -> tuple[float, float, float, int]:
+        """The three inputs with every implausible one (or not a finite number) replaced by NaN,
+        and how many were replaced (counted in ``rejected_inputs``; a NaN input is 'missing', not
+        rejected)."""
+        lo, hi = self._lo, self._hi
+        if (
+            type(rotor_speed) is float
+            and type(acc_nodding) is float
+            and type(pitch_command) is float
+            and lo[0] <= rotor_speed <= hi[0]
+            and lo[1] <= acc_nodding <= hi[1]
+            and lo[2] <= pitch_command <= hi[2]
+        ):
+            return rotor_speed, acc_nodding, pitch_command, 0  # the usual case
+        out = []
+        bad = 0
+        for i, v in enumerate((rotor_speed, acc_nodding, pitch_command)):
+            try:
+                f = float(v)
+            except (TypeError, ValueError):
+                f = math.nan
+            if f != f:
+                out.append(math.nan)  # missing
+            elif lo[i] <= f <= hi[i]:
+                out.append(f)
+            else:
+                out.append(math.nan)
+                bad += 1
+        if bad:
+            self.counters["rejected_inputs"] += bad
+        return out[0], out[1], out[2], bad
+
+    def gate(self, rows: int) -> float:
+        """The chi-square gate on nu' S^-1 nu for ``rows`` measurement rows."""
+        return self.gates[rows] if rows < len(self.gates) else chi2_quantile(rows, 1e-6)
+
+    def out_of_bounds(self, wind: float, gain: float = 1.0, wind_std: float = 0.0) -> bool:
+        """Whether the filter's states have left their bounds (or are not finite)."""
+        s = self.settings
+        return not (
+            s.wind_speed_min <= wind <= s.wind_speed_max
+            and s.gain_min <= gain <= s.gain_max
+            and 0.0 <= wind_std <= s.wind_std_max
+        )
+
+    # ------------------------------------------------------------------ health
+    def reinitialised(self, t: float) -> None:
+        """The estimator re-initialised itself at ``t`` [s] (a clock re-synchronisation): the
+        alarm shows ``estimator_reset`` while it re-converges."""
+        self._reset_at, self._gated_run, self._last_t = t, 0, t
+
+    def verdict(
+        self, t: float, alarm: AlarmState, rejected: bool, gated: bool, diverged: bool
+    ) -> tuple[AlarmState, bool]:
+        """The alarm of this sample and whether the estimator must re-initialise now.
+
+        ``rejected``: an input of the sample was refused (stamp or bounds); ``gated``: the
+        update was gated out; ``diverged``: the filter's outputs are not finite or out of bounds.
+        """
+        self._last_t = t
+        if gated:
+            self._gated_run += 1
+            if self._gated_run >= self.settings.max_gated:
+                diverged = True
+        elif not rejected:
+            self._gated_run = 0
+        reset = False
+        if diverged:
+            self.counters["diverged"] += 1
+            self._reset_at, self._gated_run, reset = t, 0, True
+        if rejected or gated:
+            if self._bad_since is None:
+                self._bad_since = t
+            return self._worse(alarm, INPUT_INVALID, t - self._bad_since, t), reset
+        self._bad_since = None
+        if self._reset_at is not None:
+            if t - self._reset_at < self.settings.reconverge_time:
+                return self._worse(alarm, ESTIMATOR_RESET, t - self._reset_at, t), reset
+            self._reset_at = None
+        return alarm, reset
+
+    def rejected_alarm(self, last: AlarmState) -> AlarmState:
+        """The alarm of a sample whose stamp was refused (time: the estimator's "now")."""
+        t = self._last_t
+        if self._bad_since is None:
+            self._bad_since = t
+        return self._worse(last, INPUT_INVALID, t - self._bad_since, t)
+
+    def _worse(self, alarm: AlarmState, fault_type: str, age: float, t: float) -> AlarmState:
+        """The health alarm (WARN, ERROR after ``error_after`` s) unless ``alarm`` is worse."""
+        level = ERROR if age >= self.settings.error_after else WARN
+        if alarm.level > level or (alarm.level == level and alarm.fault_type not in _HEALTH):
+            return alarm
+        if fault_type == INPUT_INVALID:
+            what = "input rejected: the estimator cannot see the plant"
+        else:
+            what = "estimator re-initialised: re-converging"
+        onset = t - age
+        return AlarmState(level, fault_type, math.nan, onset, what, self.detector)
+
+    @property
+    def healthy(self) -> bool:
+        """No rejection run and no re-convergence in progress."""
+        return self._bad_since is None and self._reset_at is None

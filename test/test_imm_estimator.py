@@ -9,6 +9,7 @@ import pytest
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.alarm import ERROR, OK
+from hawt_fdi_common.estimator import COUNTERS
 from hawt_fdi_imm.estimator import IMMEstimator, Sample
 from hawt_fdi_imm.imm import IMMError
 
@@ -134,17 +135,7 @@ def _kw(cfg, **override):
 def test_protocol_kind_and_counters(gain_free):
     _, _, est, _ = gain_free
     assert est.kind == "imm_gain"
-    assert set(est.counters) == {
-        "samples",
-        "updates",
-        "skipped_updates",
-        "rows_skipped",
-        "command_held",
-        "stale_samples",
-        "gap_predictions",
-        "resets",
-        "non_finite_outputs",
-    }
+    assert set(est.counters) == set(COUNTERS)  # the one shared set of names
     assert est.counters["samples"] == est.counters["updates"] > 0
 
 

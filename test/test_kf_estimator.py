@@ -5,8 +5,8 @@ from hawt_analysis.run import make_estimator, run_estimator
 from hawt_analysis.stats import vaf
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
-from hawt_fdi_common.alarm import ERROR
-from hawt_fdi_common.estimator import Sample
+from hawt_fdi_common.alarm import ERROR, WARN
+from hawt_fdi_common.estimator import COUNTERS, Sample
 from hawt_fdi_kf.estimator import KFEstimator
 
 
@@ -66,17 +66,7 @@ def test_wind_only_config_gain_is_one():
     assert np.isfinite(o.column("wind_speed")).all()
 
 
-COUNTER_NAMES = {
-    "samples",
-    "updates",
-    "skipped_updates",
-    "rows_skipped",
-    "command_held",
-    "stale_samples",
-    "gap_predictions",
-    "resets",
-    "non_finite_outputs",
-}
+COUNTER_NAMES = set(COUNTERS)  # the one shared set of names
 
 
 def test_protocol_counters_stale_and_reset():
@@ -93,8 +83,9 @@ def test_protocol_counters_stale_and_reset():
     assert list(o.values) == list(est.output_keys) and o.stamp_ns == rows[20][0]
     est.reset()
     assert [est.advance(*r)[0] for r in rows[:20]] == first
-    values, _, updated = est.advance(*rows[19])  # the same stamp again: stale, still stepped
-    assert est.counters["stale_samples"] == 1 and updated and values != first[-1]
+    values, alarm, updated = est.advance(*rows[19])  # the same stamp again: stale, refused
+    assert est.counters["stale_samples"] == 1 and not updated and values == first[-1]
+    assert alarm.level == WARN and alarm.fault_type == "input_invalid"
     est.reset()
     assert [est.advance(*r)[0] for r in rows[:20]] == first  # the same numbers after reset
     assert est.counters["stale_samples"] == 1  # counters are not reset

@@ -152,7 +152,8 @@ _GUARD = {
     "pitch_max": _num(1.6),
     "gate_probability": _num(1e-6, lambda v: 0 < v < 0.5, "a probability in (0, 0.5)"),
     "future_samples": Field(int, 100, lambda v: v >= 1, "an integer >= 1"),  # stamps ahead
-    "resync_samples": Field(int, 20, lambda v: v >= 2, "an integer >= 2"),  # clock-jump run
+    # a bad first stamp: re-synchronise on this many consistent ones (0: never)
+    "resync_samples": Field(int, 20, lambda v: v == 0 or v >= 2, "0 or an integer >= 2"),
     "error_after": _nonneg(2.0),  # s of rejection / re-convergence before WARN -> ERROR
     "max_gated": Field(int, 20, lambda v: v >= 1, "an integer >= 1"),  # gated run = divergence
     "reconverge_time": _nonneg(5.0),  # s shown as estimator_reset after a re-initialisation

@@ -8,9 +8,11 @@ Per sample, in this order:
 1. **Stamp sanity** (:meth:`Guard.admit_stamp`) against the estimator's notion of "now", the last
    accepted stamp: a stamp not after it (old or duplicated) or more than ``guard.future_samples``
    sample times ahead of it is rejected and does NOT move "now" (three samples stamped 1e6 s do not
-   make every later sample old). Only a run of ``guard.resync_samples`` consecutive rejected stamps
-   that are themselves one sample time apart (a genuine clock jump) re-synchronises "now"
-   (counted in ``resyncs``; the estimator re-initialises).
+   make every later sample old). Within one run the plant clock never jumps (losing the plant
+   ends the run), so "now" is re-synchronised only at the start, when the very first stamp was
+   the absurd one: while fewer than ``guard.resync_samples`` stamps have been accepted, a run of
+   that many consecutive refused stamps one sample time apart moves "now" (``resyncs``; the
+   estimator re-initialises).
 2. **Physical plausibility** (:meth:`Guard.clean`): rotor speed in [``rotor_speed_min``,
    ``rotor_speed_max_factor`` x Omega_r], |nodding acceleration| <= ``acc_max``, pitch command in
    [``pitch_min``, ``pitch_max``]; anything else (NaN, +-inf, 1e308) is replaced by NaN, i.e. a
@@ -18,7 +20,9 @@ Per sample, in this order:
 3. **Innovation gating**: the estimator's filter skips the measurement update when the normalized
    innovation squared nu' S^-1 nu exceeds the chi-square quantile of m degrees of freedom at the
    tail probability ``gate_probability`` (:meth:`Guard.gate`; counted in ``gated``). A single
-   outlier inside the physical bounds therefore never enters the state.
+   outlier inside the physical bounds therefore never enters the state. The gate applies from
+   ``reconverge_time`` s after the first sample or a re-initialisation on (while the filter
+   converges from its prior, large innovations are expected and must enter the state).
 4. **Health** (:meth:`Guard.verdict`): the filter has diverged when its outputs are not finite,
    when a state leaves its bounds (wind speed outside [``wind_speed_min``, ``wind_speed_max``],
    the KF's gain outside [``gain_min``, ``gain_max``] or its wind standard deviation above
@@ -55,6 +59,69 @@ def chi2_quantile(dof: int, tail: float) -> float:
     from scipy.stats import chi2
 
     return float(chi2.isf(tail, dof))
+
+
+class StampWindow:
+    """Stamp sanity against "now", the last accepted stamp [ns] (module text, item 1).
+
+    A stamp is accepted when it is after "now" and at most ``ahead_ns`` ahead of it. A refused
+    stamp never moves "now"; it is counted under ``old_key`` (not after "now") or ``future_key``
+    and always under ``future_key``'s sibling ``rejected_key`` if given. Only while fewer than
+    ``resync_samples`` stamps have been accepted (the start: the very first stamp may be the
+    absurd one) does a run of ``resync_samples`` consecutive refused stamps one sample time apart
+    re-synchronise "now" (``resyncs``); ``resync_samples`` 0 never re-synchronises.
+    """
+
+    def __init__(
+        self,
+        dt_ns: int,
+        ahead_ns: int,
+        resync_samples: int,
+        counters: dict[str, int],
+        old_key: str,
+        rejected_key: str,
+    ) -> None:
+        self.dt_ns, self.ahead_ns, self.resync_samples = dt_ns, ahead_ns, resync_samples
+        self.counters, self.old_key, self.rejected_key = counters, old_key, rejected_key
+        for key in (old_key, rejected_key, "resyncs"):
+            counters.setdefault(key, 0)
+        self.reset()
+
+    @classmethod
+    def from_settings(
+        cls, s: GuardSettings, counters: dict[str, int], old_key: str, rejected_key: str
+    ) -> StampWindow:
+        """The window of ``guard.future_samples`` sample times of a scenario's settings."""
+        dt_ns = int(round(s.Ts * 1e9))
+        return cls(dt_ns, s.future_samples * dt_ns, s.resync_samples, counters, old_key,
+                   rejected_key)  # fmt: skip
+
+    def reset(self) -> None:
+        """Forget "now"."""
+        self.now: int | None = None
+        self.chain: tuple[int, int] | None = None  # (last refused stamp, run length)
+        self.accepted = 0
+
+    def admit(self, stamp: int) -> int:
+        """1: accepted (now = stamp); 0: refused; 2: a re-synchronisation (now = stamp)."""
+        now = self.now
+        if now is None or now < stamp <= now + self.ahead_ns:
+            self.now, self.chain = stamp, None
+            self.accepted += 1
+            return 1
+        c = self.counters
+        c[self.rejected_key] += 1
+        if stamp <= now:
+            c[self.old_key] += 1
+        chain = self.chain
+        run = chain[1] + 1 if chain is not None and 0 < stamp - chain[0] <= 2 * self.dt_ns else 1
+        if self.accepted < self.resync_samples <= run:
+            c["resyncs"] += 1
+            self.now, self.chain = stamp, None
+            self.accepted = 1
+            return 2
+        self.chain = (stamp, run)
+        return 0
 
 
 @dataclass(frozen=True)
@@ -102,8 +169,8 @@ class Guard:
         for key in GUARD_COUNTERS:
             counters.setdefault(key, 0)
         self.detector = detector
-        self._dt_ns = int(round(s.Ts * 1e9))
-        self._future_ns = s.future_samples * self._dt_ns
+        self.window = StampWindow.from_settings(s, counters, "stale_samples", "rejected_stamps")
+        self._reconverge_ns = int(round(s.reconverge_time * 1e9))
         # gate thresholds by the number of measurement rows used (index 0: unused)
         self.gates = [math.inf] + [chi2_quantile(m, s.gate_probability) for m in (1, 2, 3)]
         self._lo = (s.rotor_speed_min, -s.acc_max, s.pitch_min)
@@ -112,34 +179,34 @@ class Guard:
 
     def reset(self) -> None:
         """Forget "now", the rejection run and the re-convergence (a full estimator reset)."""
-        self.now: int | None = None  # the last accepted stamp [ns]
-        self._chain: tuple[int, int] | None = None  # (last rejected stamp, run length)
+        self.window.reset()
         self._bad_since: float | None = None  # start [s] of the current rejection run
+        self._bad_samples = 0  # its length in samples
         self._reset_at: float | None = None  # time [s] of the last health re-initialisation
         self._gated_run = 0
         self._last_t = 0.0
+        self._gate_from = 0  # stamp [ns] from which the gate applies
+        self.gating = False  # whether the chi-square gate applies (not while converging)
 
     # ------------------------------------------------------------------ inputs
     def admit_stamp(self, stamp: int) -> int:
         """1 if ``stamp`` is accepted (it becomes "now"), 0 if rejected, 2 if it re-synchronises
-        "now" after a clock jump (the caller re-initialises its filter)."""
-        now = self.now
-        if now is None or now < stamp <= now + self._future_ns:
-            self.now = stamp
-            self._chain = None
+        "now" at the start (the caller re-initialises its filter); see :class:`StampWindow`."""
+        w = self.window
+        now = w.now
+        if now is not None and now < stamp <= now + w.ahead_ns and w.chain is None:
+            w.now = stamp  # the usual case
+            w.accepted += 1
+            if not self.gating:
+                self.gating = stamp >= self._gate_from
             return 1
-        c = self.counters
-        c["rejected_stamps"] += 1
-        if stamp <= now:
-            c["stale_samples"] += 1
-        chain = self._chain
-        run = chain[1] + 1 if chain is not None and 0 < stamp - chain[0] <= 2 * self._dt_ns else 1
-        if run >= self.settings.resync_samples:
-            self.counters["resyncs"] += 1
-            self.now, self._chain = stamp, None
-            return 2
-        self._chain = (stamp, run)
-        return 0
+        first = now is None
+        admitted = w.admit(stamp)
+        if admitted != 1 or first:
+            self._gate_from, self.gating = stamp + self._reconverge_ns, False
+        else:
+            self.gating = stamp >= self._gate_from
+        return admitted
 
     def clean(
         self, rotor_speed: float, acc_nodding: float, pitch_command: float
@@ -193,6 +260,8 @@ class Guard:
         """The estimator re-initialised itself at ``t`` [s] (a clock re-synchronisation): the
         alarm shows ``estimator_reset`` while it re-converges."""
         self._reset_at, self._gated_run, self._last_t = t, 0, t
+        self._gate_from = int(round(t * 1e9)) + self._reconverge_ns
+        self.gating = False
 
     def verdict(
         self, t: float, alarm: AlarmState, rejected: bool, gated: bool, diverged: bool
@@ -212,11 +281,14 @@ class Guard:
         reset = False
         if diverged:
             self.counters["diverged"] += 1
-            self._reset_at, self._gated_run, reset = t, 0, True
+            self.reinitialised(t)
+            reset = True
         if rejected or gated:
             if self._bad_since is None:
-                self._bad_since = t
-            return self._worse(alarm, INPUT_INVALID, t - self._bad_since, t), reset
+                self._bad_since, self._bad_samples = t, 0
+            self._bad_samples += 1
+            age = max(t - self._bad_since, self._bad_samples * self.settings.Ts)
+            return self._worse(alarm, INPUT_INVALID, age, t), reset
         self._bad_since = None
         if self._reset_at is not None:
             if t - self._reset_at < self.settings.reconverge_time:
@@ -228,8 +300,11 @@ class Guard:
         """The alarm of a sample whose stamp was refused (time: the estimator's "now")."""
         t = self._last_t
         if self._bad_since is None:
-            self._bad_since = t
-        return self._worse(last, INPUT_INVALID, t - self._bad_since, t)
+            self._bad_since, self._bad_samples = t, 0
+        # the plant time does not advance on refused stamps: their count measures the duration
+        self._bad_samples += 1
+        age = max(t - self._bad_since, self._bad_samples * self.settings.Ts)
+        return self._worse(last, INPUT_INVALID, age, t)
 
     def _worse(self, alarm: AlarmState, fault_type: str, age: float, t: float) -> AlarmState:
         """The health alarm (WARN, ERROR after ``error_after`` s) unless ``alarm`` is worse."""

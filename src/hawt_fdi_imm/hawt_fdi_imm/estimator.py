@@ -123,8 +123,7 @@ class IMMEstimator:
         self._u_prev, self._u = np.zeros(1), np.zeros(1)
         self._messages: dict[tuple[int, int], str] = {}
         self.guard = None if guard is None else Guard(guard, self.counters, self.detector_name)
-        if self.guard is not None:
-            self.imm.gates[:] = self.guard.gates[: self.m + 1]
+        self._gating = False  # whether imm.gates holds the guard's thresholds (else inf)
         self.reset()
 
     def _detection(
@@ -284,6 +283,9 @@ class IMMEstimator:
                 return self._values, self._alarm, False
             if admitted == 2:
                 self._reinitialise(stamp * 1e-9)
+            if guard.gating != self._gating:
+                self._gating = guard.gating
+                self.imm.gates[:] = guard.gates[: self.m + 1] if self._gating else math.inf
             rotor_speed, acc_nodding, pitch_command, bad = guard.clean(
                 rotor_speed, acc_nodding, pitch_command
             )

@@ -169,7 +169,7 @@ class KFEstimator:
         if self.mimo:
             y[1] = acc_nodding
             rows += acc_nodding == acc_nodding
-        gate = guard.gates[rows]
+        gate = guard.gates[rows] if guard.gating else math.inf
         status = self._kf_step(u, gate)  # rows used; 0: none valid; < 0: update rejected
         gated = status < 0 and self._out[-1] > gate
         if status > 0:

@@ -197,10 +197,13 @@ class _Inputs:
         self.names = [T.resolve(ns, n) for n in INPUTS]
         self.count = 0
         rotor, tower, command = FieldReader(True), FieldReader(False), FieldReader(True)
+        # the contract's joint names and frame: any other gives inf, refused by the estimator's
+        # guard as the live node refuses it (EstimatorNode)
+        inf = float("inf")
         self.columns = (
-            (lambda data: joint_state_field(data, T.ROTOR_JOINT, 1, rotor), rotor),
-            (lambda data: imu_nodding(data, tower), tower),
-            (lambda data: joint_state_field(data, T.PITCH_JOINT, 0, command), command),
+            (lambda data: joint_state_field(data, T.ROTOR_JOINT, 1, rotor, inf), rotor),
+            (lambda data: imu_nodding(data, tower, T.TOWER_FRAME), tower),
+            (lambda data: joint_state_field(data, T.PITCH_JOINT, 0, command, inf), command),
         )
 
     def blocks(self, pairer: Pairer) -> Iterator[tuple[np.ndarray, np.ndarray, bool]]:
@@ -263,7 +266,7 @@ def replay(
         raise ReplayError(f"--out {str(out)!r} already exists; expected a new directory")
     t0 = time.perf_counter()
     estimator = make_estimator(kind, cfg)
-    pairer = Pairer()
+    pairer = Pairer.from_config(cfg)
     n_samples = 0
     try:
         with BagReader(bag) as reader:

@@ -83,9 +83,11 @@ class FieldReader:
 
 
 def joint_state_field(
-    data: bytes, joint: str, field: int, reader: FieldReader
+    data: bytes, joint: str, field: int, reader: FieldReader, missing: float = float("nan")
 ) -> tuple[int, float]:
-    """(stamp, position (field 0), velocity (1) or effort (2) of ``joint``; NaN if absent)."""
+    """(stamp, position (field 0), velocity (1) or effort (2) of ``joint``; ``missing`` if the
+    message has no such joint (a wrong name: replay passes inf, which the estimator's guard
+    rejects as implausible, as the live node does)."""
     got = reader.read(data)
     if got is not None:
         return got
@@ -95,22 +97,28 @@ def joint_state_field(
         off = start + 8 * names.index(joint)
         reader.learn(data, off)
         return stamp, _f64.unpack_from(data, off)[0]
-    return stamp, float("nan")
+    return stamp, missing
 
 
-def imu_field(data: bytes, index: int, reader: FieldReader) -> tuple[int, float]:
-    """(stamp, double ``index`` of the 37 of an Imu, e.g. ``IMU_LINEAR_ACCELERATION``)."""
+def imu_field(
+    data: bytes, index: int, reader: FieldReader, frame: str | None = None
+) -> tuple[int, float]:
+    """(stamp, double ``index`` of the 37 of an Imu, e.g. ``IMU_LINEAR_ACCELERATION``); with
+    ``frame``, a message in another frame gives inf (and its layout is not learned: the fast path
+    compares the frame bytes, so it only reads messages in the learned frame)."""
     got = reader.read(data)
     if got is not None:
         return got
-    stamp, _frame, pos = imu_doubles_offset(data)
+    stamp, found, pos = imu_doubles_offset(data)
+    if frame is not None and found != frame:
+        return stamp, float("inf")
     reader.learn(data, pos + 8 * index)
     return stamp, _f64.unpack_from(data, pos + 8 * index)[0]
 
 
-def imu_nodding(data: bytes, reader: FieldReader) -> tuple[int, float]:
-    """(stamp, linear_acceleration.x) of an Imu."""
-    return imu_field(data, IMU_LINEAR_ACCELERATION, reader)
+def imu_nodding(data: bytes, reader: FieldReader, frame: str | None = None) -> tuple[int, float]:
+    """(stamp, linear_acceleration.x) of an Imu (inf if not in ``frame``, when given)."""
+    return imu_field(data, IMU_LINEAR_ACCELERATION, reader, frame)
 
 
 def decode_column(

@@ -5,10 +5,16 @@ Subscribes to the measurements and the controller's command, pairs them by exact
 and hands the :class:`~hawt_fdi_kf.estimator.Output` to the subclass to publish. The alarm is
 published latched (RELIABLE + TRANSIENT_LOCAL, depth 1) on every change and once per second of
 sample time otherwise, and the same status goes to /diagnostics with the input counters.
+
+Boundary checks: an Imu not in the contract's frame ``tower_top`` or a JointState without the
+contract's joint (``rotor`` / ``blade_pitch``) gives an implausible value (inf) that the
+estimator's guard refuses (:mod:`hawt_fdi_common.guard`); stamps too far ahead of the last
+released sample are dropped by the pairer (``dropped_future``) and never move its "now".
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -34,6 +40,18 @@ def alarm_message(
     return diagnostic_array(stamp, name, alarm.level, alarm.message, alarm.key_values(counters))
 
 
+def contract_joint(msg: JointState, joint: str, field: str) -> float:
+    """``field`` of ``joint`` (the contract's name); inf if the message has no such joint.
+
+    A message in the wrong frame or with the wrong joint names becomes inf, which the
+    estimator's guard refuses as implausible (alarm ``input_invalid``, ``rejected_inputs``): bag
+    replay does the same (:mod:`hawt_analysis.replay`), so both give the same numbers. A joint
+    that is present with a missing value stays NaN (missing)."""
+    if joint not in msg.name:
+        return math.inf
+    return joint_value(msg, joint, field)
+
+
 def labelled_array(values: list[float], labels: list[str]) -> Float64MultiArray:
     """A ``Float64MultiArray`` of ``values`` whose single dimension is labelled 'a,b,...'."""
     msg = Float64MultiArray()
@@ -51,7 +69,7 @@ class EstimatorNode(ScenarioNode):
 
     def __init__(self, name: str, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
         super().__init__(name, cfg, **kwargs)
-        self.pairer = Pairer()
+        self.pairer = Pairer.from_config(self.cfg)
         self.estimator: Any = None
         self._alarm_pub = self.publisher(self.alarm_topic, DiagnosticArray)
         self._throttle = AlarmThrottle(ALARM_PERIOD_NS)
@@ -71,25 +89,22 @@ class EstimatorNode(ScenarioNode):
         ACTIVITY.tick()
         self.process(
             self.pairer.add_rotor_speed(
-                stamp_ns(msg.header.stamp), joint_value(msg, T.ROTOR_JOINT, "velocity")
+                stamp_ns(msg.header.stamp), contract_joint(msg, T.ROTOR_JOINT, "velocity")
             )
         )
 
     def on_tower(self, msg: Imu) -> None:
         """Measured nodding acceleration [m/s^2] into the pairer; step the released samples."""
         ACTIVITY.tick()
-        self.process(
-            self.pairer.add_tower_acceleration(
-                stamp_ns(msg.header.stamp), msg.linear_acceleration.x
-            )
-        )
+        x = msg.linear_acceleration.x if msg.header.frame_id == T.TOWER_FRAME else math.inf
+        self.process(self.pairer.add_tower_acceleration(stamp_ns(msg.header.stamp), x))
 
     def on_command(self, msg: JointState) -> None:
         """Pitch command [rad] into the pairer; step the samples it releases."""
         ACTIVITY.tick()
         self.process(
             self.pairer.add_pitch_command(
-                stamp_ns(msg.header.stamp), joint_value(msg, T.PITCH_JOINT, "position")
+                stamp_ns(msg.header.stamp), contract_joint(msg, T.PITCH_JOINT, "position")
             )
         )
 

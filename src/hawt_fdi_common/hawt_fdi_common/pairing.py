@@ -5,6 +5,10 @@ arrived; a stamp whose partner never comes is released with NaN for the missing 
 stamp is complete (or on :meth:`Pairer.flush`). Released samples are in stamp order. Duplicated
 values for a stamp and stamps not newer than the last released one are dropped and counted.
 At most ``max_pending`` stamps are kept (the oldest are released incomplete beyond that).
+Stamp sanity: a stamp more than ``max_ahead_ns`` after the last released one is dropped
+(``dropped_future``) and never moves the pairer's "now", so a few messages stamped far in the
+future cannot make every later message "old" (:meth:`Pairer.from_config`: ``guard.future_samples``
+sample times, the estimator guard's window).
 
 :meth:`Pairer.add_triples` is the bulk entry of bag replay: it takes the leading run of complete
 triples (the three values of one stamp next to each other, stamps increasing) of a block of
@@ -15,6 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 
@@ -26,8 +31,9 @@ _FIELDS = ("rotor_speed", "acc_nodding", "pitch_command")
 class Pairer:
     """Pairs the three inputs by exact stamp into samples released in stamp order (module text)."""
 
-    def __init__(self, max_pending: int = 100) -> None:
+    def __init__(self, max_pending: int = 100, max_ahead_ns: int | None = None) -> None:
         self.max_pending = max_pending
+        self.max_ahead_ns = max_ahead_ns  # None: no bound
         self._pending: dict[int, list[float | None]] = {}
         self.last_released: int | None = None
         self.counters = {
@@ -36,7 +42,15 @@ class Pairer:
             "dropped_duplicate": 0,
             "dropped_old": 0,
             "overflow": 0,
+            "dropped_future": 0,
         }
+
+    @classmethod
+    def from_config(cls, cfg: dict[str, Any]) -> Pairer:
+        """The pairer of a validated scenario: stamps at most ``guard.future_samples`` sample
+        times ahead of the last released one."""
+        dt_ns = int(round(cfg["sample_time"] * 1e9))
+        return cls(max_ahead_ns=cfg["guard"]["future_samples"] * dt_ns)
 
     def add_rotor_speed(self, stamp_ns: int, value: float) -> list[Sample]:
         """Add a measured rotor speed [rad/s]; return the samples this releases."""
@@ -78,6 +92,10 @@ class Pairer:
         prev[0] = np.iinfo(np.int64).min if self.last_released is None else self.last_released
         prev[1:] = first[:-1]
         ok &= first > prev
+        if self.max_ahead_ns is not None:
+            ok[1:] &= first[1:] - prev[1:] <= self.max_ahead_ns
+            if self.last_released is not None:
+                ok[0] &= first[0] - prev[0] <= self.max_ahead_ns
         bad = np.flatnonzero(~ok)
         n_ok = int(bad[0]) if len(bad) else n
         if n_ok == 0:
@@ -124,9 +142,14 @@ class Pairer:
     def _add(self, stamp_ns: int, i: int, value: float) -> list[Sample]:
         stamp_ns = int(stamp_ns)
         last = self.last_released
-        if last is not None and stamp_ns <= last:
-            self.counters["dropped_old"] += 1
-            return []
+        if last is not None:
+            if stamp_ns <= last:
+                self.counters["dropped_old"] += 1
+                return []
+            ahead = self.max_ahead_ns
+            if ahead is not None and stamp_ns - last > ahead:
+                self.counters["dropped_future"] += 1
+                return []
         pending = self._pending
         row = pending.get(stamp_ns)
         if row is None:

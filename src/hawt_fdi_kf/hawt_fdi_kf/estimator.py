@@ -171,7 +171,7 @@ class KFEstimator:
             rows += acc_nodding == acc_nodding
         gate = guard.gates[rows] if guard.gating else math.inf
         status = self._kf_step(u, gate)  # rows used; 0: none valid; < 0: update rejected
-        gated = status < 0 and self._out[-1] > gate
+        gated = status < 0 and float(self._out[-1]) > gate
         if status > 0:
             c["updates"] += 1
         else:

@@ -112,9 +112,7 @@ def test_any_input_no_crash_finite_honest_alarm_and_recovery(kind, events):
         k += 1
     # the bad input stops: clean samples after the estimator's "now"
     start = max(k * dt, est.guard.window.now + dt)
-    alarms = [
-        _check(est, start + j * dt, clean[min(k + j, len(clean) - 1)]) for j in range(AFTER)
-    ]
+    alarms = [_check(est, start + j * dt, clean[min(k + j, len(clean) - 1)]) for j in range(AFTER)]
     assert all(a.fault_type not in HEALTH for a in alarms[RECOVERY:]), [
         (j, a.fault_type) for j, a in enumerate(alarms) if a.fault_type in HEALTH
     ][-3:]

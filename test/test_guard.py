@@ -170,9 +170,7 @@ def test_divergence_reinitialises_and_reraises_the_standing_fault(runs, kind):
     assert est.counters["diverged"] >= 1 and est.counters["resets"] >= 1
     assert outs[k_bad + 1][1].fault_type == "estimator_reset"
     assert all(a.level != OK for _, a, _ in outs[k_bad : k_bad + 20])
-    again = next(
-        k for k in range(k_bad + 1, len(outs)) if outs[k][1].fault_type == fault_type
-    )
+    again = next(k for k in range(k_bad + 1, len(outs)) if outs[k][1].fault_type == fault_type)
     assert outs[again][1].level >= WARN
     assert (again - k_bad) * cfg["sample_time"] <= 10.0
     assert all(math.isfinite(v) for values, _, _ in outs for v in values)

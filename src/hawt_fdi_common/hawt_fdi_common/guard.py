@@ -55,7 +55,7 @@ _HEALTH = (INPUT_INVALID, ESTIMATOR_RESET)
 
 
 def chi2_quantile(dof: int, tail: float) -> float:
-    """The chi-square quantile of ``dof`` degrees of freedom with upper tail probability ``tail``."""
+    """The chi-square quantile of ``dof`` degrees of freedom, upper tail probability ``tail``."""
     from scipy.stats import chi2
 
     return float(chi2.isf(tail, dof))

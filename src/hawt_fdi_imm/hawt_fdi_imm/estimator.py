@@ -45,6 +45,8 @@ __all__ = ["IMMEstimator", "Output", "Sample", "initial_covariance"]
 
 _isfinite = math.isfinite
 MAX_GAP_SAMPLES = 50  # longer stamp gaps re-initialize the filters [samples]
+
+
 def initial_covariance(model: Any) -> np.ndarray:
     """Steady-state prior covariance of the nominal model (DARE), or a diagonal fallback."""
     n = model.A.shape[0]

@@ -243,9 +243,7 @@ def imm_update(
             Cj, Dj, Rj = C[j], D[j], R[j]
         else:
             Cj, Dj, Rj = C[j][rows], D[j][rows], R[j][rows][:, rows]
-        Xn[j], Pn[j], lln[j], accepted, nis = measurement_update(
-            Cj, Dj, Rj, X[j], P[j], y[rows], u
-        )
+        Xn[j], Pn[j], lln[j], accepted, nis = measurement_update(Cj, Dj, Rj, X[j], P[j], y[rows], u)
         nis_min = min(nis_min, nis)
         rejected += 0 if accepted else 1
     if rejected < N and nis_min > gates[rows.size]:

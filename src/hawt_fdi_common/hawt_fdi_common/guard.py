@@ -175,6 +175,10 @@ class Guard:
         self.gates = [math.inf] + [chi2_quantile(m, s.gate_probability) for m in (1, 2, 3)]
         self._lo = (s.rotor_speed_min, -s.acc_max, s.pitch_min)
         self._hi = (s.rotor_speed_max, s.acc_max, s.pitch_max)
+        self.state_bounds = (s.wind_speed_min, s.wind_speed_max, s.gain_min, s.gain_max,
+                             s.wind_std_max)  # fmt: skip
+        # the estimators' inlined fast path: (rotor lo, hi, acc bound, pitch lo, hi)
+        self.bounds = (s.rotor_speed_min, s.rotor_speed_max, s.acc_max, s.pitch_min, s.pitch_max)
         self.reset()
 
     def reset(self) -> None:
@@ -184,7 +188,7 @@ class Guard:
         self._bad_samples = 0  # its length in samples
         self._reset_at: float | None = None  # time [s] of the last health re-initialisation
         self._gated_run = 0
-        self._last_t = 0.0
+        self.quiet = True  # no rejection run, no re-convergence, no gated run: verdict is a no-op
         self._gate_from = 0  # stamp [ns] from which the gate applies
         self.gating = False  # whether the chi-square gate applies (not while converging)
 
@@ -248,18 +252,14 @@ class Guard:
 
     def out_of_bounds(self, wind: float, gain: float = 1.0, wind_std: float = 0.0) -> bool:
         """Whether the filter's states have left their bounds (or are not finite)."""
-        s = self.settings
-        return not (
-            s.wind_speed_min <= wind <= s.wind_speed_max
-            and s.gain_min <= gain <= s.gain_max
-            and 0.0 <= wind_std <= s.wind_std_max
-        )
+        w0, w1, g0, g1, smax = self.state_bounds
+        return not (w0 <= wind <= w1 and g0 <= gain <= g1 and 0.0 <= wind_std <= smax)
 
     # ------------------------------------------------------------------ health
     def reinitialised(self, t: float) -> None:
         """The estimator re-initialised itself at ``t`` [s] (a clock re-synchronisation): the
         alarm shows ``estimator_reset`` while it re-converges."""
-        self._reset_at, self._gated_run, self._last_t = t, 0, t
+        self._reset_at, self._gated_run, self.quiet = t, 0, False
         self._gate_from = int(round(t * 1e9)) + self._reconverge_ns
         self.gating = False
 
@@ -271,7 +271,7 @@ class Guard:
         ``rejected``: an input of the sample was refused (stamp or bounds); ``gated``: the
         update was gated out; ``diverged``: the filter's outputs are not finite or out of bounds.
         """
-        self._last_t = t
+        self.quiet = False  # (recomputed below)
         if gated:
             self._gated_run += 1
             if self._gated_run >= self.settings.max_gated:
@@ -294,11 +294,13 @@ class Guard:
             if t - self._reset_at < self.settings.reconverge_time:
                 return self._worse(alarm, ESTIMATOR_RESET, t - self._reset_at, t), reset
             self._reset_at = None
+        self.quiet = self._gated_run == 0
         return alarm, reset
 
     def rejected_alarm(self, last: AlarmState) -> AlarmState:
         """The alarm of a sample whose stamp was refused (time: the estimator's "now")."""
-        t = self._last_t
+        t = self.window.now * 1e-9  # the estimator's "now" (set: a stamp was refused against it)
+        self.quiet = False
         if self._bad_since is None:
             self._bad_since, self._bad_samples = t, 0
         # the plant time does not advance on refused stamps: their count measures the duration

@@ -149,15 +149,27 @@ class KFEstimator:
         """
         c = self.counters
         c["samples"] += 1
-        guard = self.guard
-        admitted = guard.admit_stamp(stamp)
-        if admitted != 1:
-            if admitted == 0:
-                c["skipped_updates"] += 1
-                self._alarm = guard.rejected_alarm(self._alarm)
-                return self._last_good or self._initial_values(), self._alarm, False
-            self._reinitialise(stamp * 1e-9)
-        rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pitch_command)
+        guard, w = self.guard, self.guard.window
+        now = w.now
+        if guard.gating and w.chain is None and now is not None and now < stamp <= now + w.ahead_ns:
+            w.now = stamp  # the usual case of Guard.admit_stamp, inlined
+            w.accepted += 1
+        elif not self._admit(stamp):
+            c["skipped_updates"] += 1
+            return self._last_good or self._initial_values(), self._alarm, False
+        r0, r1, amax, p0, p1 = guard.bounds
+        pc = pitch_command
+        if (
+            type(rotor_speed) is float  # the usual case of Guard.clean, inlined
+            and type(acc_nodding) is float
+            and type(pc) is float
+            and r0 <= rotor_speed <= r1
+            and -amax <= acc_nodding <= amax
+            and p0 <= pc <= p1
+        ):
+            bad = 0
+        else:
+            rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pc)
         if pc == pc:
             u = self.last_u = pc - self.theta_bar
         else:
@@ -180,6 +192,16 @@ class KFEstimator:
         if status != self.m and status != -self.m:
             c["rows_skipped"] += self.m - abs(status)
         return self._outputs(stamp, status > 0, bad > 0, gated)
+
+    def _admit(self, stamp: int) -> bool:
+        """:meth:`Guard.admit_stamp` off the usual path: False if refused (the alarm says so);
+        a re-synchronisation re-initialises the filter."""
+        admitted = self.guard.admit_stamp(stamp)
+        if admitted == 0:
+            self._alarm = self.guard.rejected_alarm(self._alarm)
+        elif admitted == 2:
+            self._reinitialise(stamp * 1e-9)
+        return admitted != 0
 
     def _initial_values(self) -> tuple[float, ...]:
         return (self.V_bar, 0.0, 1.0, 0.0, 0.0, 0.0)
@@ -209,8 +231,9 @@ class KFEstimator:
         if not (_isfinite(sum(values)) and _isfinite(z + pvw + psg)):  # (sqrt hides a NaN)
             self.counters["non_finite_outputs"] += 1
             diverged = True
-        elif self.guard.out_of_bounds(values[0], sg, values[1]):
-            diverged = True
+        else:
+            w0, w1, g0, g1, smax = self.guard.state_bounds
+            diverged = not (w0 <= values[0] <= w1 and g0 <= sg <= g1 and values[1] <= smax)
         if diverged:
             values = self._last_good or self._initial_values()
             z = 0.0
@@ -220,8 +243,10 @@ class KFEstimator:
         self.last_z = z
         t = stamp * 1e-9
         alarm = self.detector.update(t, values[2], z)
-        alarm, reset = self.guard.verdict(t, alarm, rejected, gated, diverged)
-        if reset:
-            self._reinitialise(t)
+        guard = self.guard
+        if rejected or gated or diverged or not guard.quiet:
+            alarm, reset = guard.verdict(t, alarm, rejected, gated, diverged)
+            if reset:
+                self._reinitialise(t)
         self._alarm = alarm
         return values, alarm, updated

@@ -187,6 +187,17 @@ def time_update(
 
 
 @numba.njit(cache=True)
+def normalized_innovation_squared(S: np.ndarray, nu: np.ndarray) -> float:
+    """nu' S^-1 nu for a positive definite S (the chi-square statistic of the gate)."""
+    L, _ = cholesky(S)
+    w = cho_solve(L, nu.reshape((nu.shape[0], 1)).copy())
+    nis = 0.0
+    for r in range(nu.shape[0]):
+        nis += nu[r] * w[r, 0]
+    return nis
+
+
+@numba.njit(cache=True)
 def kf_step(
     x: np.ndarray,
     P: np.ndarray,
@@ -207,13 +218,11 @@ def kf_step(
     finite rows of y(k) (NaN: a missing row), :func:`time_update`.
 
     ``x``, ``P`` hold x(k|k-1), P(k|k-1) on entry and x(k+1|k), P(k+1|k) on return. ``out`` (length
-    m + 4 len(watch)) receives the innovation nu(k) (zero in the rows not used), then for each
+    m + 4 len(watch) [+ 1]) receives the innovation nu(k) (zero in the rows not used), then for each
     state i in ``watch``: x_i(k|k), P_ii(k|k), x_i(k|k) - x_i(k|k-1) and its variance
-    K_i S K_i^T. Returns the number of rows used (> 0), 0 if no row of y(k) is finite
-    (prediction only), or minus the number of finite rows if S is not positive definite or the
-    normalized innovation squared nu' S^-1 nu exceeds ``gate`` (the chi-square gate: the update
-    is rejected, prediction only). If ``out`` has one more element, it receives nu' S^-1 nu
-    (-1 when S is not positive definite or no row is finite).
+    K_i S K_i^T, then (if it has room) nu' S^-1 nu (0: not computed). Returns the rows used
+    (> 0), 0 if no row of y(k) is finite, or minus the finite rows if S is not positive definite
+    or nu' S^-1 nu > ``gate`` (the chi-square gate); the last two are a prediction only.
     """
     ub = set_input(A, C, b, d, s, u)
     m = y.shape[0]
@@ -221,8 +230,6 @@ def kf_step(
     status = rows.shape[0]
     out[:] = 0.0
     has_nis = out.shape[0] > m + 4 * watch.shape[0]
-    if has_nis:
-        out[-1] = -1.0
     for j in range(watch.shape[0]):
         out[m + 4 * j], out[m + 4 * j + 1] = x[watch[j]], P[watch[j], watch[j]]
     if status > 0:
@@ -235,16 +242,9 @@ def kf_step(
                 nu[r] = y[rows[r]] - d[rows[r]] * ub
                 for j in range(x.shape[0]):
                     nu[r] -= Cr[r, j] * x[j]
-            if has_nis or gate < np.inf:  # nu' S^-1 nu = |L^-1 nu|^2
-                L, _ = cholesky(S)
-                w = cho_solve(L, nu.reshape((status, 1)).copy())
-                for r in range(status):
-                    nis += nu[r] * w[r, 0]
-                if has_nis:
-                    out[-1] = nis
-        if ok and nis > gate:
-            ok = False
-        if ok:
+            nis = normalized_innovation_squared(S, nu)
+            out[-1] = nis if has_nis else out[-1]
+        if ok and not nis > gate:
             measurement_update(x, P, K, S, Cr, nu)
             for j in range(watch.shape[0]):
                 i, o = watch[j], m + 4 * j
@@ -289,7 +289,7 @@ class AugmentedKalman:
         self.b = np.array((model.Bu if model.has_sigma else model.B)[:, 0], dtype=float)
         self.d = np.array((model.Du if model.has_sigma else model.D)[:, 0], dtype=float)
         self.watch = np.array(watch, dtype=np.int64)
-        # ..., then nu' S^-1 nu of the last step (-1: none)
+        # ..., then nu' S^-1 nu of the last step (0: none)
         self.out = np.zeros(m + 4 * len(self.watch) + 1)
         self.innovation = self.out[:m]
         self.post = self.out[m:-1].reshape(-1, 4)

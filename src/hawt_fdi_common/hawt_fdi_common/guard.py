@@ -206,9 +206,9 @@ class Guard:
             return 1
         first = now is None
         admitted = w.admit(stamp)
-        if admitted != 1 or first:
+        if admitted == 2 or first:
             self._gate_from, self.gating = stamp + self._reconverge_ns, False
-        else:
+        elif admitted == 1:  # (a refused stamp leaves the gate as it was)
             self.gating = stamp >= self._gate_from
         return admitted
 

@@ -25,8 +25,8 @@ from hypothesis import strategies as st
 pytestmark = pytest.mark.fuzz
 
 HEALTH = (INPUT_INVALID, ESTIMATOR_RESET)
-WARM = 100  # clean samples before the bad segment (10 s: the gate applies)
-AFTER = 200  # clean samples after it
+WARM = 60  # clean samples before the bad segment (6 s: the gate applies after 5 s)
+AFTER = 120  # clean samples after it
 RECOVERY = 80  # samples within which the health alarm must be gone (reconverge_time 5 s + 3 s)
 REFUSED = ("rejected_inputs", "rejected_stamps", "gated")
 

@@ -17,7 +17,8 @@ class AlarmState(NamedTuple):
     a frozen dataclass costs 2 us per construction, this 0.3 us)."""
 
     level: int = OK
-    fault_type: str = "none"  # 'none' | 'pitch_gain' | 'pitch_delay'
+    fault_type: str = "none"  # 'none' | 'pitch_gain' | 'pitch_delay' | 'input_invalid' | ...
+    # 'estimator_reset' (the estimator cannot see: hawt_fdi_common.guard)
     estimate: float = float("nan")  # identified fault parameter (sigma or delay [s])
     onset_time: float | None = None  # sample time [s] when the level first left OK
     message: str = "no fault"

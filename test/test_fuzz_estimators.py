@@ -26,8 +26,11 @@ pytestmark = pytest.mark.fuzz
 
 HEALTH = (INPUT_INVALID, ESTIMATOR_RESET)
 WARM = 60  # clean samples before the bad segment (6 s: the gate applies after 5 s)
-AFTER = 120  # clean samples after it
-RECOVERY = 80  # samples within which the health alarm must be gone (reconverge_time 5 s + 3 s)
+AFTER = 150  # clean samples after it
+# samples within which the health alarm must be gone: a plausible but wrong command is not
+# gated (it is an input), so the filter may need max_gated (20) samples to be declared diverged,
+# then reconverge_time (50 samples): the bound is 100 (10 s)
+RECOVERY = 100
 REFUSED = ("rejected_inputs", "rejected_stamps", "gated")
 
 _CACHE: dict[str, object] = {}

@@ -212,6 +212,33 @@ _WINDOW = {
     "hold": _nonneg(0.5),
 }
 
+# guard: input validation and estimator health, one guard shared by the KF and both IMMs
+# (hawt_fdi_common.guard). The rotor-speed and pitch-command bounds are the controller's
+# (controller.rotor_speed_min/max, controller.pitch_min/max): one range for both.
+_GUARD = {
+    "acc_max": _pos(5.0),  # |tower-top nodding acceleration| bound [m/s^2]
+    "gate_probability": _num(1e-6, lambda v: 0 < v < 0.5, "a probability in (0, 0.5)"),
+    "future_samples": Field(int, 100, lambda v: v >= 1, "an integer >= 1"),  # stamps ahead
+    # a bad first stamp: re-synchronise on this many consistent ones (0: never)
+    "resync_samples": Field(int, 20, lambda v: v == 0 or v >= 2, "0 or an integer >= 2"),
+    "error_after": _nonneg(2.0),  # s of rejection / re-convergence before WARN -> ERROR
+    "max_gated": Field(int, 20, lambda v: v >= 1, "an integer >= 1"),  # gated run = divergence
+    "reconverge_time": _nonneg(5.0),  # s shown as estimator_reset after a re-initialisation
+    "reset_warmup": _nonneg(2.0),  # detector warm-up after a re-initialisation [s]
+    "wind_speed_min": _num(0.0),  # wind-estimate bounds [m/s]; outside = divergence
+    "wind_speed_max": _pos(50.0),
+    "gain_min": _num(-1.0),  # KF pitch-gain estimate bounds [-]
+    "gain_max": _pos(3.0),
+    "wind_std_max": _pos(10.0),  # KF wind-estimate standard deviation bound [m/s]
+}
+
+
+def _guard_checks(g: dict[str, Any]) -> None:
+    for lo, hi in (("wind_speed_min", "wind_speed_max"), ("gain_min", "gain_max")):
+        if not g[lo] < g[hi]:
+            raise ConfigError(f"guard.{lo}: expected below {hi} ({g[hi]!r}), found {g[lo]!r}")
+
+
 SCHEMA: dict[str, Any] = {
     "name": Field(str, "default"),
     "duration": _pos(300.0),
@@ -304,6 +331,7 @@ SCHEMA: dict[str, Any] = {
         # ROS_AUTOMATIC_DISCOVERY_RANGE unless set in the environment
         "discovery_range": _choice("localhost", ("localhost", "subnet", "off", "system_default")),
     },
+    "guard": _GUARD,
 }
 
 
@@ -439,6 +467,7 @@ def _cross_checks(cfg: dict[str, Any]) -> None:
                 f"estimators.{name}.threshold_clear: expected below threshold_raise "
                 f"({imm['threshold_raise']}), found {imm['threshold_clear']!r}"
             )
+    _guard_checks(cfg["guard"])
     kf = cfg["estimators"]["kf"]
     if kf["threshold_clear"] <= kf["threshold_raise"]:
         raise ConfigError(

@@ -1,0 +1,328 @@
+"""Input guard and health state machine shared by every estimator (KF and both IMMs).
+
+Every estimator calls one :class:`Guard` from its ``advance()``, so the live node, bag replay and
+offline runs reject the same samples and raise the same alarms. Plain Python, no rclpy.
+
+Per sample, in this order:
+
+1. **Stamp sanity** (:meth:`Guard.admit_stamp`) against the estimator's notion of "now", the last
+   accepted stamp: a stamp not after it (old or duplicated) or more than ``guard.future_samples``
+   sample times ahead of it is rejected and does NOT move "now" (three samples stamped 1e6 s do not
+   make every later sample old). Within one run the plant clock never jumps (losing the plant
+   ends the run), so "now" is re-synchronised only at the start, when the very first stamp was
+   the absurd one: while fewer than ``guard.resync_samples`` stamps have been accepted, a run of
+   that many consecutive refused stamps one sample time apart moves "now" (``resyncs``; the
+   estimator re-initialises).
+2. **Physical plausibility** (:meth:`Guard.clean`): rotor speed in [``controller.rotor_speed_min``,
+   ``controller.rotor_speed_max``], |nodding acceleration| <= ``guard.acc_max``, pitch command in
+   [``controller.pitch_min``, ``controller.pitch_max``] (the range the controller can command);
+   anything else (NaN, +-inf, 1e308) is replaced by NaN, i.e. a
+   skipped measurement row or a held command (counted in ``rejected_inputs``).
+3. **Innovation gating**: the estimator's filter skips the measurement update when the normalized
+   innovation squared nu' S^-1 nu exceeds the chi-square quantile of m degrees of freedom at the
+   tail probability ``gate_probability`` (:meth:`Guard.gate`; counted in ``gated``). A single
+   outlier inside the physical bounds therefore never enters the state. The gate applies from
+   ``reconverge_time`` s after the first sample or a re-initialisation on (while the filter
+   converges from its prior, large innovations are expected and must enter the state).
+4. **Health** (:meth:`Guard.verdict`): the filter has diverged when its outputs are not finite,
+   when a state leaves its bounds (wind speed outside [``wind_speed_min``, ``wind_speed_max``],
+   the KF's gain outside [``gain_min``, ``gain_max``] or its wind standard deviation above
+   ``wind_std_max``) or after ``max_gated`` consecutive gated samples (the filter no longer
+   follows the plant). The estimator then re-initialises itself (``resets``, ``diverged``) and
+   re-converges for ``reconverge_time`` s.
+
+The alarm never says "OK, no fault" while the estimator cannot see: while a sample is rejected
+(stamp, bounds or gate) the alarm is WARN with ``fault_type: input_invalid``, ERROR once inputs
+have been rejected continuously for ``error_after`` s; while re-converging it is WARN
+``estimator_reset`` (ERROR after ``error_after`` s). The detector's own alarm wins when it is more
+severe (a standing fault re-raised during the re-convergence shows at once); after it, the alarm is
+the detector's verdict again. The node publishes the same alarm on /diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from hawt_fdi_common.alarm import ERROR, WARN, AlarmState
+
+INPUT_INVALID = "input_invalid"
+ESTIMATOR_RESET = "estimator_reset"
+# the guard's counters, merged into the estimator's one set (hawt_fdi_common.estimator.COUNTERS)
+GUARD_COUNTERS = ("rejected_inputs", "rejected_stamps", "gated", "diverged", "resyncs")
+
+_HEALTH = (INPUT_INVALID, ESTIMATOR_RESET)
+
+
+def chi2_quantile(dof: int, tail: float) -> float:
+    """The chi-square quantile of ``dof`` degrees of freedom, upper tail probability ``tail``."""
+    from scipy.stats import chi2
+
+    return float(chi2.isf(tail, dof))
+
+
+class StampWindow:
+    """Stamp sanity against "now", the last accepted stamp [ns] (module text, item 1).
+
+    A stamp is accepted when it is after "now" and at most ``ahead_ns`` ahead of it. A refused
+    stamp never moves "now"; it is counted under ``old_key`` (not after "now") or ``future_key``
+    and always under ``future_key``'s sibling ``rejected_key`` if given. Only while fewer than
+    ``resync_samples`` stamps have been accepted (the start: the very first stamp may be the
+    absurd one) does a run of ``resync_samples`` consecutive refused stamps one sample time apart
+    re-synchronise "now" (``resyncs``); ``resync_samples`` 0 never re-synchronises.
+    """
+
+    def __init__(
+        self,
+        dt_ns: int,
+        ahead_ns: int,
+        resync_samples: int,
+        counters: dict[str, int],
+        old_key: str,
+        rejected_key: str,
+    ) -> None:
+        self.dt_ns, self.ahead_ns, self.resync_samples = dt_ns, ahead_ns, resync_samples
+        self.counters, self.old_key, self.rejected_key = counters, old_key, rejected_key
+        for key in (old_key, rejected_key, "resyncs"):
+            counters.setdefault(key, 0)
+        self.reset()
+
+    @classmethod
+    def from_settings(
+        cls, s: GuardSettings, counters: dict[str, int], old_key: str, rejected_key: str
+    ) -> StampWindow:
+        """The window of ``guard.future_samples`` sample times of a scenario's settings."""
+        dt_ns = int(round(s.Ts * 1e9))
+        return cls(dt_ns, s.future_samples * dt_ns, s.resync_samples, counters, old_key,
+                   rejected_key)  # fmt: skip
+
+    def reset(self) -> None:
+        """Forget "now"."""
+        self.now: int | None = None
+        self.chain: tuple[int, int] | None = None  # (last refused stamp, run length)
+        self.accepted = 0
+
+    def admit(self, stamp: int) -> int:
+        """1: accepted (now = stamp); 0: refused; 2: a re-synchronisation (now = stamp)."""
+        now = self.now
+        if now is None or now < stamp <= now + self.ahead_ns:
+            self.now, self.chain = stamp, None
+            self.accepted += 1
+            return 1
+        c = self.counters
+        c[self.rejected_key] += 1
+        if stamp <= now:
+            c[self.old_key] += 1
+        chain = self.chain
+        run = chain[1] + 1 if chain is not None and 0 < stamp - chain[0] <= 2 * self.dt_ns else 1
+        if self.accepted < self.resync_samples <= run:
+            c["resyncs"] += 1
+            self.now, self.chain = stamp, None
+            self.accepted = 1
+            return 2
+        self.chain = (stamp, run)
+        return 0
+
+
+@dataclass(frozen=True)
+class GuardSettings:
+    """The bounds and health settings of ``cfg["guard"]`` resolved against the operating point."""
+
+    Ts: float
+    rotor_speed_min: float
+    rotor_speed_max: float
+    acc_max: float
+    pitch_min: float
+    pitch_max: float
+    gate_probability: float
+    future_samples: int
+    resync_samples: int
+    error_after: float
+    max_gated: int
+    reconverge_time: float
+    reset_warmup: float
+    wind_speed_min: float
+    wind_speed_max: float
+    gain_min: float
+    gain_max: float
+    wind_std_max: float
+
+    @classmethod
+    def from_config(cls, cfg: dict[str, Any]) -> GuardSettings:
+        """The settings of a validated scenario (defaults in :mod:`hawt_common.config`)."""
+        g, c = cfg["guard"], cfg["controller"]
+        bounds = ("rotor_speed_min", "rotor_speed_max", "pitch_min", "pitch_max")
+        names = set(cls.__dataclass_fields__) - {"Ts", *bounds}
+        return cls(
+            Ts=float(cfg["sample_time"]),
+            **{k: c[k] for k in bounds},  # the controller's ranges: one source for both
+            **{k: g[k] for k in names},
+        )
+
+
+class Guard:
+    """Stamp sanity, plausibility bounds, the chi-square gate thresholds and the health state
+    machine of one estimator (module text). ``counters`` is the estimator's counter dict."""
+
+    def __init__(self, settings: GuardSettings, counters: dict[str, int], detector: str) -> None:
+        s = self.settings = settings
+        self.counters = counters
+        for key in GUARD_COUNTERS:
+            counters.setdefault(key, 0)
+        self.detector = detector
+        self.window = StampWindow.from_settings(s, counters, "stale_samples", "rejected_stamps")
+        self._reconverge_ns = int(round(s.reconverge_time * 1e9))
+        # gate thresholds by the number of measurement rows used (index 0: unused)
+        self.gates = [math.inf] + [chi2_quantile(m, s.gate_probability) for m in (1, 2, 3)]
+        self._lo = (s.rotor_speed_min, -s.acc_max, s.pitch_min)
+        self._hi = (s.rotor_speed_max, s.acc_max, s.pitch_max)
+        self.state_bounds = (s.wind_speed_min, s.wind_speed_max, s.gain_min, s.gain_max,
+                             s.wind_std_max)  # fmt: skip
+        # the estimators' inlined fast path: (rotor lo, hi, acc bound, pitch lo, hi)
+        self.bounds = (s.rotor_speed_min, s.rotor_speed_max, s.acc_max, s.pitch_min, s.pitch_max)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget "now", the rejection run and the re-convergence (a full estimator reset)."""
+        self.window.reset()
+        self._bad_since: float | None = None  # start [s] of the current rejection run
+        self._bad_samples = 0  # its length in samples
+        self._reset_at: float | None = None  # time [s] of the last health re-initialisation
+        self._gated_run = 0
+        self.quiet = True  # no rejection run, no re-convergence, no gated run: verdict is a no-op
+        self._gate_from = 0  # stamp [ns] from which the gate applies
+        self.gating = False  # whether the chi-square gate applies (not while converging)
+
+    # ------------------------------------------------------------------ inputs
+    def admit_stamp(self, stamp: int) -> int:
+        """1 if ``stamp`` is accepted (it becomes "now"), 0 if rejected, 2 if it re-synchronises
+        "now" at the start (the caller re-initialises its filter); see :class:`StampWindow`."""
+        w = self.window
+        now = w.now
+        if now is not None and now < stamp <= now + w.ahead_ns and w.chain is None:
+            w.now = stamp  # the usual case
+            w.accepted += 1
+            if not self.gating:
+                self.gating = stamp >= self._gate_from
+            return 1
+        first = now is None
+        admitted = w.admit(stamp)
+        if admitted == 2 or first:
+            self._gate_from, self.gating = stamp + self._reconverge_ns, False
+        elif admitted == 1:  # (a refused stamp leaves the gate as it was)
+            self.gating = stamp >= self._gate_from
+        return admitted
+
+    def clean(
+        self, rotor_speed: float, acc_nodding: float, pitch_command: float
+    ) -> tuple[float, float, float, int]:
+        """The three inputs with every implausible one (or not a finite number) replaced by NaN,
+        and how many were replaced (counted in ``rejected_inputs``; a NaN input is 'missing', not
+        rejected)."""
+        lo, hi = self._lo, self._hi
+        if (
+            type(rotor_speed) is float
+            and type(acc_nodding) is float
+            and type(pitch_command) is float
+            and lo[0] <= rotor_speed <= hi[0]
+            and lo[1] <= acc_nodding <= hi[1]
+            and lo[2] <= pitch_command <= hi[2]
+        ):
+            return rotor_speed, acc_nodding, pitch_command, 0  # the usual case
+        out = []
+        bad = 0
+        for i, v in enumerate((rotor_speed, acc_nodding, pitch_command)):
+            try:
+                f = float(v)
+            except (TypeError, ValueError):
+                f = math.nan
+            if f != f:
+                out.append(math.nan)  # missing
+            elif lo[i] <= f <= hi[i]:
+                out.append(f)
+            else:
+                out.append(math.nan)
+                bad += 1
+        if bad:
+            self.counters["rejected_inputs"] += bad
+        return out[0], out[1], out[2], bad
+
+    def gate(self, rows: int) -> float:
+        """The chi-square gate on nu' S^-1 nu for ``rows`` measurement rows."""
+        return self.gates[rows] if rows < len(self.gates) else chi2_quantile(rows, 1e-6)
+
+    def out_of_bounds(self, wind: float, gain: float = 1.0, wind_std: float = 0.0) -> bool:
+        """Whether the filter's states have left their bounds (or are not finite)."""
+        w0, w1, g0, g1, smax = self.state_bounds
+        return not (w0 <= wind <= w1 and g0 <= gain <= g1 and 0.0 <= wind_std <= smax)
+
+    # ------------------------------------------------------------------ health
+    def reinitialised(self, t: float) -> None:
+        """The estimator re-initialised itself at ``t`` [s] (a clock re-synchronisation): the
+        alarm shows ``estimator_reset`` while it re-converges."""
+        self._reset_at, self._gated_run, self.quiet = t, 0, False
+        self._gate_from = int(round(t * 1e9)) + self._reconverge_ns
+        self.gating = False
+
+    def verdict(
+        self, t: float, alarm: AlarmState, rejected: bool, gated: bool, diverged: bool
+    ) -> tuple[AlarmState, bool]:
+        """The alarm of this sample and whether the estimator must re-initialise now.
+
+        ``rejected``: an input of the sample was refused (stamp or bounds); ``gated``: the
+        update was gated out; ``diverged``: the filter's outputs are not finite or out of bounds.
+        """
+        self.quiet = False  # (recomputed below)
+        if gated:
+            self._gated_run += 1
+            if self._gated_run >= self.settings.max_gated:
+                diverged = True
+        elif not rejected:
+            self._gated_run = 0
+        reset = False
+        if diverged:
+            self.counters["diverged"] += 1
+            self.reinitialised(t)
+            reset = True
+        if rejected or gated:
+            if self._bad_since is None:
+                self._bad_since, self._bad_samples = t, 0
+            self._bad_samples += 1
+            age = max(t - self._bad_since, self._bad_samples * self.settings.Ts)
+            return self._worse(alarm, INPUT_INVALID, age, t), reset
+        self._bad_since = None
+        if self._reset_at is not None:
+            if t - self._reset_at < self.settings.reconverge_time:
+                return self._worse(alarm, ESTIMATOR_RESET, t - self._reset_at, t), reset
+            self._reset_at = None
+        self.quiet = self._gated_run == 0
+        return alarm, reset
+
+    def rejected_alarm(self, last: AlarmState) -> AlarmState:
+        """The alarm of a sample whose stamp was refused (time: the estimator's "now")."""
+        t = self.window.now * 1e-9  # the estimator's "now" (set: a stamp was refused against it)
+        self.quiet = False
+        if self._bad_since is None:
+            self._bad_since, self._bad_samples = t, 0
+        # the plant time does not advance on refused stamps: their count measures the duration
+        self._bad_samples += 1
+        age = max(t - self._bad_since, self._bad_samples * self.settings.Ts)
+        return self._worse(last, INPUT_INVALID, age, t)
+
+    def _worse(self, alarm: AlarmState, fault_type: str, age: float, t: float) -> AlarmState:
+        """The health alarm (WARN, ERROR after ``error_after`` s) unless ``alarm`` is worse."""
+        level = ERROR if age >= self.settings.error_after else WARN
+        if alarm.level > level or (alarm.level == level and alarm.fault_type not in _HEALTH):
+            return alarm
+        if fault_type == INPUT_INVALID:
+            what = "input rejected: the estimator cannot see the plant"
+        else:
+            what = "estimator re-initialised: re-converging"
+        onset = t - age
+        return AlarmState(level, fault_type, math.nan, onset, what, self.detector)
+
+    @property
+    def healthy(self) -> bool:
+        """No rejection run and no re-convergence in progress."""
+        return self._bad_since is None and self._reset_at is None

@@ -42,7 +42,11 @@ def runs():
         "kf": (gain, g, "pitch_gain"),
         "imm_gain": (gain, g, "pitch_gain"),
         "imm_delay": (delay, d, "pitch_delay"),
+        "window": (gain, g, "pitch_gain"),
     }
+
+
+GATED = ("kf", "imm_gain", "imm_delay")  # the window solution has no one-step innovation gate
 
 
 def probe(rows, name):
@@ -118,8 +122,8 @@ def test_probe_is_refused_shown_and_the_fault_still_detected(runs, baseline, kin
     assert c["rejected_inputs"] + c["rejected_stamps"] >= 1 and c["resets"] == 0
     assert not false  # no (false) alarm of the fault type before the fault
     assert delay is not None
-    if kind == "imm_delay":  # no 5 s target for the delay bank: as fast as on the clean run
-        assert delay <= baseline[kind] + 0.5
+    if kind in ("imm_delay", "window"):  # no 5 s target (delay bank; the thesis's (6.43)
+        assert delay <= baseline[kind] + 0.5  # low-pass alarm): as fast as on the clean run
     else:
         assert delay <= 5.0  # the issue's target, sigma 1 -> 0.6
     assert outs[-1][1].fault_type == fault_type
@@ -134,7 +138,7 @@ def test_three_samples_at_1e6_s_do_not_make_later_samples_old(runs):
     assert outs[K0 + 3 + 20][1].fault_type == "none"  # back to the detector's verdict
 
 
-@pytest.mark.parametrize("kind", ESTIMATOR_KINDS)
+@pytest.mark.parametrize("kind", GATED)
 def test_plausible_outlier_is_gated_without_updating(runs, kind):
     """+0.3 rad/s on one rotor speed (50 sigma, inside the physical bounds) is gated: the
     estimates stay those of the clean run; without the gate the outlier moves them."""
@@ -164,6 +168,8 @@ def test_divergence_reinitialises_and_reraises_the_standing_fault(runs, kind):
         if k == k_bad:  # the filter state blown up
             if kind == "kf":
                 est.kf.x[:] = 1e6
+            elif kind == "window":
+                est.filter.st[:] = 1e6
             else:
                 est.imm.X[:] = 1e6
         outs.append(est.advance(*r))

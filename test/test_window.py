@@ -193,14 +193,15 @@ def test_bad_input_is_counted_not_fatal(run30):
     assert est.counters["skipped_updates"] == skipped + 1
     v, _, _ = est.advance(42 * 100_000_000, float(run["rotor_speed"][42]), 0.0, float("nan"))
     assert est.counters["command_held"] == 1
-    v, _, _ = est.advance(42 * 100_000_000, float(run["rotor_speed"][43]), 0.0, pc)
-    assert est.counters["stale_samples"] == 1
-    assert np.all(np.isfinite(v))
-    good = v
-    v, _, ok = est.advance(44 * 100_000_000, 1e308, 1e308, pc)  # overflows inside
-    assert not ok and v == good
-    assert est.counters["resets"] == 1 and est.counters["non_finite_outputs"] == 1
-    assert est.counters["samples"] == 45
+    good, _, _ = est.advance(43 * 100_000_000, float(run["rotor_speed"][43]), 0.0, pc)
+    v, alarm, ok = est.advance(42 * 100_000_000, float(run["rotor_speed"][43]), 0.0, pc)
+    assert est.counters["stale_samples"] == 1 and not ok and v == good  # refused, not stepped
+    assert alarm.fault_type == "input_invalid"
+    v, alarm, ok = est.advance(44 * 100_000_000, 1e308, 1e308, pc)  # implausible: both rows
+    assert not ok and np.all(np.isfinite(v)) and est.counters["rejected_inputs"] == 3  # +inf before
+    assert alarm.fault_type == "input_invalid"
+    assert est.counters["resets"] == 0 and est.counters["non_finite_outputs"] == 0
+    assert est.counters["samples"] == 46
 
 
 def test_no_excitation_holds_sigma():

@@ -179,8 +179,6 @@ class Guard:
         self._hi = (s.rotor_speed_max, s.acc_max, s.pitch_max)
         self.state_bounds = (s.wind_speed_min, s.wind_speed_max, s.gain_min, s.gain_max,
                              s.wind_std_max)  # fmt: skip
-        # the estimators' inlined fast path: (rotor lo, hi, acc bound, pitch lo, hi)
-        self.bounds = (s.rotor_speed_min, s.rotor_speed_max, s.acc_max, s.pitch_min, s.pitch_max)
         self.reset()
 
     def reset(self) -> None:

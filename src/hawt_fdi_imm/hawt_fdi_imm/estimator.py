@@ -278,27 +278,16 @@ class IMMEstimator:
         guard = self.guard
         bad = 0
         if guard is not None:
-            w = guard.window
-            now = w.now
-            if (
-                self._gating
-                and w.chain is None
-                and now is not None
-                and now < stamp <= now + w.ahead_ns
-            ):
-                w.now = stamp  # the usual case of Guard.admit_stamp, inlined
-                w.accepted += 1
-            else:
-                admitted = guard.admit_stamp(stamp)
-                if admitted == 0:
-                    c["skipped_updates"] += 1
-                    self._alarm = guard.rejected_alarm(self._alarm)
-                    return self._values, self._alarm, False
-                if admitted == 2:
-                    self._reinitialise(stamp * 1e-9)
-                if guard.gating != self._gating:
-                    self._gating = guard.gating
-                    self.imm.gates[:] = guard.gates[: self.m + 1] if self._gating else math.inf
+            admitted = guard.admit_stamp(stamp)
+            if admitted == 0:
+                c["skipped_updates"] += 1
+                self._alarm = guard.rejected_alarm(self._alarm)
+                return self._values, self._alarm, False
+            if admitted == 2:
+                self._reinitialise(stamp * 1e-9)
+            if guard.gating != self._gating:
+                self._gating = guard.gating
+                self.imm.gates[:] = guard.gates[: self.m + 1] if self._gating else math.inf
             rotor_speed, acc_nodding, pitch_command, bad = guard.clean(
                 rotor_speed, acc_nodding, pitch_command
             )

@@ -149,27 +149,11 @@ class KFEstimator:
         """
         c = self.counters
         c["samples"] += 1
-        guard, w = self.guard, self.guard.window
-        now = w.now
-        if guard.gating and w.chain is None and now is not None and now < stamp <= now + w.ahead_ns:
-            w.now = stamp  # the usual case of Guard.admit_stamp, inlined
-            w.accepted += 1
-        elif not self._admit(stamp):
+        guard = self.guard
+        if not self._admit(stamp):
             c["skipped_updates"] += 1
             return self._last_good or self._initial_values(), self._alarm, False
-        r0, r1, amax, p0, p1 = guard.bounds
-        pc = pitch_command
-        if (
-            type(rotor_speed) is float  # the usual case of Guard.clean, inlined
-            and type(acc_nodding) is float
-            and type(pc) is float
-            and r0 <= rotor_speed <= r1
-            and -amax <= acc_nodding <= amax
-            and p0 <= pc <= p1
-        ):
-            bad = 0
-        else:
-            rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pc)
+        rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pitch_command)
         if pc == pc:
             u = self.last_u = pc - self.theta_bar
         else:

@@ -51,6 +51,7 @@ from hawt_common.config import ConfigError
 from hawt_fdi_common.alarm import AlarmState
 from hawt_fdi_common.detectors import ThresholdDetector
 from hawt_fdi_common.estimator import Output, Sample
+from hawt_fdi_common.guard import Guard, GuardSettings
 
 from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
 from hawt_fdi_kf.estimator import COUNTER_NAMES
@@ -260,11 +261,6 @@ class WindowFilter:
         self.out[0] = 1.0  # sigma-hat before any information
 
 
-def _value(v: object) -> float:
-    """A measurement as a float, NaN if it is not a finite number (None, inf, a string...)."""
-    return float(v) if isinstance(v, (int, float)) and _isfinite(v) else _NAN
-
-
 def model_from_config(cfg: dict[str, Any]) -> WindowModel:
     """The window model of ``cfg["estimators"]["window"]`` (MIMO measurements, as in 6.3)."""
     wc = cfg["estimators"]["window"]
@@ -293,12 +289,14 @@ class WindowEstimator:
     V_bar: float
     filter_gain: float  # (6.43): sigma_filt(k+1) = (1 - g) sigma_filt(k) + g sigma-hat(k)
     detector_args: dict[str, float]
+    guard_settings: GuardSettings
     counters: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTER_NAMES, 0))
 
     kind = "window"
     output_keys = OUTPUT_KEYS
 
     def __post_init__(self) -> None:
+        self.guard = Guard(self.guard_settings, self.counters, self.kind)
         self.filter = WindowFilter(self.model)
         self._y, self._out, self._step = self.filter.y, self.filter.out, self.filter.step_u
         self.m = self.model.C.shape[0]
@@ -316,7 +314,13 @@ class WindowEstimator:
         t = cfg["turbine"]
         det = {k: wc[k] for k in ("threshold_raise", "threshold_clear", "hold")}
         return cls(
-            model_from_config(cfg), t["Omega_r"], t["theta_p"], t["V_w"], wc["filter_gain"], det
+            model_from_config(cfg),
+            t["Omega_r"],
+            t["theta_p"],
+            t["V_w"],
+            wc["filter_gain"],
+            det,
+            GuardSettings.from_config(cfg),
         )
 
     def reset(self) -> None:
@@ -325,8 +329,10 @@ class WindowEstimator:
         self.detector = ThresholdDetector(**self.detector_args)
         self.sigma_filt = 1.0
         self.last_u = 0.0
-        self._last_stamp: int | None = None
         self._last_good: tuple[float, ...] | None = None
+        self._initial = (self.V_bar, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0)
+        self.guard.reset()
+        self._alarm = AlarmState(detector=ThresholdDetector.name)
 
     def step(self, sample: Sample) -> Output:
         """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` computes)."""
@@ -338,23 +344,31 @@ class WindowEstimator:
     ) -> tuple[tuple[float, ...], AlarmState, bool]:
         """:meth:`step` without the wrappers (replay calls it directly: the same numbers).
 
-        Missing or non-finite measurement rows are replaced by their prediction; a non-finite
-        command by the last valid one; a stale stamp is stepped and counted.
+        Every sample passes the shared :class:`~hawt_fdi_common.guard.Guard` as in the KF: a
+        refused stamp leaves the window untouched (alarm ``input_invalid``); implausible or
+        missing measurement rows are replaced by their prediction; an implausible command by the
+        last valid one; outputs out of bounds re-initialise the window. (No chi-square gate: the
+        window solution has no one-step innovation covariance.)
         """
         c = self.counters
         c["samples"] += 1
-        if self._last_stamp is not None and stamp <= self._last_stamp:
-            c["stale_samples"] += 1
-        self._last_stamp = stamp
-        pc = pitch_command
-        if (pc - pc == 0.0) if type(pc) is float else _isfinite(_value(pc)):
-            u = self.last_u = float(pc) - self.theta_bar
+        guard = self.guard
+        admitted = guard.admit_stamp(stamp)
+        if admitted == 0:
+            c["skipped_updates"] += 1
+            self._alarm = guard.rejected_alarm(self._alarm)
+            return self._last_good or self._initial, self._alarm, False
+        if admitted == 2:
+            self._reinitialise(stamp * 1e-9)
+        rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pitch_command)
+        if pc == pc:
+            u = self.last_u = pc - self.theta_bar
         else:
             u = self.last_u
             c["command_held"] += 1
         y = self._y
-        y[0] = (rotor_speed if type(rotor_speed) is float else _value(rotor_speed)) - self.Omega_bar
-        y[1] = acc_nodding if type(acc_nodding) is float else _value(acc_nodding)
+        y[0] = rotor_speed - self.Omega_bar
+        y[1] = acc_nodding
         status = self._step(u)  # finite rows r; -1 - r: no information about sigma
         rows = status if status >= 0 else -1 - status
         if status > 0:
@@ -363,9 +377,19 @@ class WindowEstimator:
             c["skipped_updates"] += 1
         if rows != self.m:
             c["rows_skipped"] += self.m - rows
-        return self._outputs(stamp, status > 0)
+        return self._outputs(stamp, status > 0, bad > 0)
 
-    def _outputs(self, stamp: int, updated: bool) -> tuple[tuple[float, ...], AlarmState, bool]:
+    def _reinitialise(self, t: float) -> None:
+        """The window restarts at ``t`` [s] and re-converges (the alarm says so)."""
+        self.counters["resets"] += 1
+        self.filter.reset()
+        self.sigma_filt = 1.0
+        self.detector = ThresholdDetector(**self.detector_args)
+        self.guard.reinitialised(t)
+
+    def _outputs(
+        self, stamp: int, updated: bool, rejected: bool
+    ) -> tuple[tuple[float, ...], AlarmState, bool]:
         """Values and alarm from the window outputs; a reset if they are not finite."""
         sg, vsg, xw, vw, e0, e1 = self._out.tolist()
         sf = self.sigma_filt + self.filter_gain * (sg - self.sigma_filt)
@@ -378,14 +402,22 @@ class WindowEstimator:
             e0,
             e1,
         )
-        if _isfinite(sum(values)) and _isfinite(vw + vsg):
+        diverged = not (_isfinite(sum(values)) and _isfinite(vw + vsg))
+        if diverged:
+            self.counters["non_finite_outputs"] += 1
+        else:
+            diverged = self.guard.out_of_bounds(values[0])
+        if diverged:
+            values = self._last_good or self._initial
+            updated = False
+        else:
             self._last_good = values
             self.sigma_filt = sf
-        else:
-            self.counters["resets"] += 1
-            self.counters["non_finite_outputs"] += 1
-            self.filter.reset()
-            self.sigma_filt = 1.0
-            values = self._last_good or (self.V_bar, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0)
-            updated = False
-        return values, self.detector.update(stamp * 1e-9, values[4]), updated
+        t = stamp * 1e-9
+        alarm, reset = self.guard.verdict(
+            t, self.detector.update(t, values[4]), rejected, False, diverged
+        )
+        if reset:
+            self._reinitialise(t)
+        self._alarm = alarm
+        return values, alarm, updated

@@ -50,54 +50,13 @@ from hawt_bag.mcap import (
     parse_map,
     parse_str,
 )
-from hawt_bag.metadata import METADATA_FILE, load_metadata, parse_qos
+from hawt_bag.metadata import METADATA_FILE, load_metadata, metadata_problem, qos_of
 
 __all__ = ["BagReader"]
 
 
 def _log_time(item: Message) -> int:
     return item[0]
-
-
-def metadata_problem(info: dict[str, Any]) -> str | None:
-    """What is wrong with the metadata.yaml fields the reader uses (file names, topic names and
-    counts), or None."""
-    files = info.get("relative_file_paths")
-    if files is not None and not (
-        isinstance(files, list)
-        and all(isinstance(f, str) and "\0" not in f and f and Path(f).name == f for f in files)
-    ):
-        return f"expected relative_file_paths as a list of file names, found {files!r:.80}"
-    topics = info.get("topics_with_message_count")
-    if topics is not None and not isinstance(topics, list):
-        return f"expected topics_with_message_count as a list, found {topics!r:.80}"
-    for t in topics or []:
-        meta = t.get("topic_metadata") if isinstance(t, dict) else None
-        count = t.get("message_count") if isinstance(t, dict) else None
-        if not (
-            isinstance(meta, dict)
-            and isinstance(meta.get("name"), str)
-            and isinstance(count, int)
-            and not isinstance(count, bool)
-        ):
-            return (
-                "expected topics_with_message_count entries with topic_metadata.name and "
-                f"message_count, found {t!r:.80}"
-            )
-    return None
-
-
-def _qos(value: Any, where: str) -> list[dict[str, Any]]:
-    """:func:`parse_qos` with every failure a :class:`BagError` naming ``where``."""
-    try:
-        return parse_qos(value)
-    except BagError as exc:
-        raise BagError(f"{where}: {exc}") from None
-    except (ValueError, TypeError, RecursionError) as exc:  # e.g. a bad date in the YAML
-        raise BagError(
-            f"{where}: offered_qos_profiles: expected YAML QoS profiles, found text that does "
-            f"not load ({exc.__class__.__name__}: {exc})"
-        ) from None
 
 
 class BagReader:
@@ -435,11 +394,11 @@ class BagReader:
             for t in self.metadata.get("topics_with_message_count") or []:
                 if t["topic_metadata"]["name"] == name:
                     qos = t["topic_metadata"].get("offered_qos_profiles")
-                    return _qos(qos, f"bag {self.path}: metadata.yaml: topic {name}")
+                    return qos_of(qos, f"bag {self.path}: metadata.yaml: topic {name}")
         for cid, (topic, _) in self._channels.items():
             if topic == name:
                 qos = self._channel_meta[cid].get("offered_qos_profiles")
-                return _qos(qos, f"bag file {self.file}: channel {name}")
+                return qos_of(qos, f"bag file {self.file}: channel {name}")
         raise BagError(
             f"bag {self.path}: expected topic {name} in the bag, found only "
             f"{', '.join(sorted(self.topics())) or 'no topics'}"

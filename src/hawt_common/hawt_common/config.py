@@ -18,51 +18,10 @@ from typing import Any
 
 import yaml
 
+from hawt_common.scenario_yaml import ConfigError, read_scenario_file, yaml_load
 from hawt_common.turbine import NONNEGATIVE_FIELDS, POSITIVE_FIELDS, TurbineParameters
 
-
-class ConfigError(ValueError):
-    """A scenario file or override does not match the schema."""
-
-
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads YAML 1.2 floats such as ``2e-4`` (PyYAML 1.1 reads a string)."""
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(
-        r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$"
-        r"|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"
-    ),
-    list("-+0123456789."),
-)
-
-
-def _construct_mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> Any:
-    """A mapping that refuses duplicate keys (PyYAML silently keeps the last one)."""
-    seen: dict[Any, Any] = {}
-    for key_node, _ in node.value:
-        if key_node.tag == "tag:yaml.org,2002:merge":
-            continue
-        key = loader.construct_object(key_node, deep=True)
-        try:
-            first = seen.setdefault(key, key_node)
-        except TypeError:
-            continue  # unhashable: PyYAML's own error follows
-        if first is not key_node:
-            raise yaml.constructor.ConstructorError(
-                "while constructing a mapping",
-                node.start_mark,
-                f"found duplicate key {key!r} (first at line {first.start_mark.line + 1})",
-                key_node.start_mark,
-            )
-    return yaml.SafeLoader.construct_mapping(loader, node, deep)
-
-
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-MAX_FILE_BYTES = 1 << 20  # a scenario file is a few kB; refuse anything above 1 MiB
+__all__ = ["ConfigError", "read_scenario_file"]  # (defined in hawt_common.scenario_yaml)
 
 # Memory budget of one run: BYTES_PER_SAMPLE covers the simulator's signals, the wind series
 # and the estimators' outputs (about 16 float64 arrays); duration / sample_time must fit.
@@ -72,10 +31,6 @@ BYTES_PER_SAMPLE = 128
 # ROS 2 namespace rules (rcl): absolute, tokens of letters, digits and underscores that do not
 # start with a digit, separated by single slashes, no trailing slash.
 _NAMESPACE = re.compile(r"/(?:[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*)?")
-
-
-def _yaml_load(text: str) -> Any:
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
 def valid_namespace(value: str) -> bool:
@@ -489,7 +444,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         raise ConfigError(f"--set: expected key=value, found {text!r}")
     key, raw = text.split("=", 1)
     try:
-        value = _yaml_load(raw)
+        value = yaml_load(raw)
     except yaml.YAMLError as exc:
         raise ConfigError(f"--set {key}: value {raw!r} is not a YAML scalar: {exc}") from None
     return key.strip().split("."), value
@@ -516,44 +471,6 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
                     raise ConfigError(
                         f"--set {'.'.join(keys)}: {'.'.join(keys[: i + 1])} is not a mapping"
                     )
-    return data
-
-
-def _read_text(p: Path) -> str:
-    """The UTF-8 text of the file ``p`` (at most MAX_FILE_BYTES), or ConfigError."""
-    try:
-        with p.open("rb") as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ConfigError(f"scenario {str(p)!r}: cannot read: {exc.strerror or exc}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ConfigError(
-            f"scenario {str(p)!r}: expected a YAML file of at most {MAX_FILE_BYTES} bytes, "
-            "found a larger file"
-        )
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(
-            f"scenario {str(p)!r}: expected UTF-8 text, found byte {raw[exc.start]:#04x} at "
-            f"offset {exc.start} (binary data or another encoding)"
-        ) from None
-
-
-def read_scenario_file(path: str | Path) -> dict[str, Any]:
-    """The raw (not yet validated) mapping of a scenario file, or ConfigError."""
-    p = Path(path)
-    text = _read_text(p)
-    try:
-        data = _yaml_load(text) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"scenario {str(p)!r}: not valid YAML: {exc}") from None
-    except RecursionError:
-        raise ConfigError(f"scenario {str(p)!r}: not valid YAML: nested too deeply") from None
-    if not isinstance(data, dict):
-        raise ConfigError(
-            f"scenario {str(p)!r}: expected a mapping at top level, found {_describe(data)}"
-        )
     return data
 
 

@@ -31,7 +31,7 @@ def _run(overrides, kind, seed=1):
     cfg = load_scenario(None, overrides=overrides, seed=seed)
     run = simulate(cfg)
     est = IMMEstimator.from_config(cfg, kind)
-    outs = est.run(_samples(run))
+    outs = [est.step(s) for s in _samples(run)]
     return cfg, run, est, outs
 
 

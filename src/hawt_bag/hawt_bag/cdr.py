@@ -232,20 +232,11 @@ def _doubles_span(data: bytes, pos: int, what: str) -> tuple[int, int]:
 
 
 def _read_doubles(data: bytes, pos: int, what: str) -> tuple[tuple[float, ...], int]:
-    """(the float64 sequence at ``pos``, the offset after it): :func:`_doubles_span` and the
-    values in one step (the decoders' hot path)."""
-    pos += -pos % 4
-    if pos + 4 > len(data):
-        raise _trunc(what, pos + 4, len(data))
-    (n,) = _u32.unpack_from(data, pos)
-    pos += 4
-    if not n:
-        return (), pos
-    pos += -(pos - 4) % 8
-    end = pos + 8 * n
-    if end > len(data):
-        raise _trunc(what, end, len(data))
-    return (_f64.unpack_from(data, pos) if n == 1 else struct.unpack_from(f"<{n}d", data, pos)), end
+    """(the float64 sequence at ``pos``, the offset after it) (see :func:`_doubles_span`)."""
+    start, n = _doubles_span(data, pos, what)
+    if n == 1:
+        return _f64.unpack_from(data, start), start + 8
+    return struct.unpack_from(f"<{n}d", data, start), start + 8 * n
 
 
 def _read_string(data: bytes, pos: int, what: str) -> tuple[str, int]:

@@ -23,10 +23,10 @@ from hawt_bag.mcap import (
     MSG_INDEX_HEAD,
     OP_MESSAGE,
     OP_MESSAGE_INDEX,
-    REC,
     U64,
     decompress,
     parse_str,
+    records,
 )
 
 __all__ = ["Chunk", "Columns", "Message", "Wanted"]
@@ -154,28 +154,22 @@ def scan_messages(buf: bytes, wanted: Wanted) -> tuple[list[Message], int]:
     out: list[Message] = []
     append = out.append
     unpack = HIQQ.unpack_from
-    rec_unpack = REC.unpack_from
-    pos, n = 0, len(buf)
-    while pos < n:
-        if pos + 9 > n:
-            raise BagError(
-                f"chunk records: expected a 9-byte record header at offset {pos}, found "
-                f"{n - pos} bytes"
-            )
-        op, ln = rec_unpack(buf, pos)
+    n, end = len(buf), 0
+    for op, body, ln in records(buf):
+        end = body + ln
         if op == OP_MESSAGE:
-            if ln < 22 or pos + 31 > n:
+            pos = body - 9
+            if ln < 22 or body + 22 > n:
                 raise BagError(
                     f"message record at offset {pos} of its chunk: expected at least 22 bytes "
-                    f"of channel, sequence and times, found {min(ln, n - pos - 9)}"
+                    f"of channel, sequence and times, found {min(ln, n - body)}"
                 )
-            cid, _seq, t, _pub = unpack(buf, pos + 9)
+            cid, _seq, t, _pub = unpack(buf, body)
             w = wanted.get(cid)
             if w is not None:
-                append((t, pos, w[0], w[1], buf[pos + 31 : pos + 9 + ln]))
-        pos += 9 + ln
+                append((t, pos, w[0], w[1], buf[body + 22 : end]))
     out.sort()  # (log time, offset) are unique: the sort never compares further
-    return out, pos - n
+    return out, max(0, end - n)
 
 
 def indexed_messages(ck: Chunk, rec: bytes, buf: bytes, wanted: Wanted) -> list[Message] | None:

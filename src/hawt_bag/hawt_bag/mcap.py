@@ -49,6 +49,20 @@ def record(op: int, body: bytes) -> bytes:
     return REC.pack(op, len(body)) + body
 
 
+def records(buf: bytes, where: str = "chunk records") -> Iterator[tuple[int, int, int]]:
+    """(opcode, offset of the body, body length) of each record of ``buf``; BagError if a
+    record header is cut short."""
+    pos, n = 0, len(buf)
+    while pos < n:
+        if pos + 9 > n:
+            raise BagError(
+                f"{where}: expected a 9-byte record header at offset {pos}, found {n - pos} bytes"
+            )
+        op, ln = REC.unpack_from(buf, pos)
+        yield op, pos + 9, ln
+        pos += 9 + ln
+
+
 def parse_str(buf: bytes, pos: int) -> tuple[str, int]:
     """(the string field at ``pos``, the position after it)."""
     (n,) = U32.unpack_from(buf, pos)

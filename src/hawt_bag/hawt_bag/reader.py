@@ -49,6 +49,7 @@ from hawt_bag.mcap import (
     U64,
     parse_map,
     parse_str,
+    records,
 )
 from hawt_bag.metadata import METADATA_FILE, load_metadata, metadata_problem, qos_of
 
@@ -359,20 +360,13 @@ class BagReader:
                 fh.seek(ln, 1)
             pos += 9 + ln
 
-    def _scan_chunk_defs(self, records: bytes) -> None:
-        pos, n = 0, len(records)
-        while pos < n:
-            if pos + 9 > n:
-                raise BagError(
-                    f"bag file {self.file}: chunk records: expected a 9-byte record header at "
-                    f"offset {pos}, found {n - pos} bytes"
-                )
-            op, ln = REC.unpack_from(records, pos)
+    def _scan_chunk_defs(self, buf: bytes) -> None:
+        """The schemas and channels defined inside a chunk (a bag without summary)."""
+        for op, body, _ in records(buf, f"bag file {self.file}: chunk records"):
             if op == OP_SCHEMA:
-                self._schema(records, pos + 9)
+                self._schema(buf, body)
             elif op == OP_CHANNEL:
-                self._channel(records, pos + 9)
-            pos += 9 + ln
+                self._channel(buf, body)
 
     # public API
     def topics(self) -> dict[str, str]:

@@ -78,3 +78,10 @@ class Estimator(Protocol):
     def reset(self) -> None:
         """Re-initialise the filter and the detector."""
         ...
+
+
+def output_of(estimator: Estimator, sample: Sample) -> Output:
+    """:meth:`Estimator.advance` on ``sample``, wrapped into an :class:`Output` (every
+    estimator's :meth:`~Estimator.step`)."""
+    values, alarm, updated = estimator.advance(*sample)
+    return Output(int(sample.stamp_ns), dict(zip(estimator.output_keys, values)), alarm, updated)

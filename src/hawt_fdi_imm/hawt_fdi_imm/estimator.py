@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 from hawt_fdi_common.alarm import ERROR, OK, AlarmState
-from hawt_fdi_common.estimator import COUNTERS, Output, Sample
+from hawt_fdi_common.estimator import COUNTERS, Output, Sample, output_of
 from hawt_fdi_common.guard import Guard, GuardSettings
 from hawt_fdi_common.hysteresis import HoldHysteresis
 
@@ -264,8 +264,7 @@ class IMMEstimator:
 
     def step(self, sample: Sample) -> Output:
         """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` works)."""
-        values, alarm, updated = self.advance(*sample)
-        return Output(int(sample.stamp_ns), dict(zip(self.output_keys, values)), alarm, updated)
+        return output_of(self, sample)
 
     def advance(
         self, stamp: int, rotor_speed: float, acc_nodding: float, pitch_command: float
@@ -419,7 +418,3 @@ class IMMEstimator:
             msg = f"{self.fault_type} fault {state}: mode {self.mode_names[j]} {how}"
             self._messages[(level, j)] = msg
         return msg
-
-    def run(self, samples: Any) -> list[Output]:
-        """:meth:`step` over ``samples``."""
-        return [self.step(s) for s in samples]

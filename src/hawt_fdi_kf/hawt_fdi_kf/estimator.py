@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from hawt_fdi_common.alarm import AlarmState
 from hawt_fdi_common.detectors import make_detector
-from hawt_fdi_common.estimator import COUNTERS, Output, Sample
+from hawt_fdi_common.estimator import COUNTERS, Output, Sample, output_of
 from hawt_fdi_common.guard import Guard, GuardSettings
 
 from hawt_fdi_kf.augmented import AugmentedModel, augment, pieces_for, r_smn
@@ -131,8 +131,7 @@ class KFEstimator:
 
     def step(self, sample: Sample) -> Output:
         """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` computes)."""
-        values, alarm, updated = self.advance(*sample)
-        return Output(sample.stamp_ns, dict(zip(OUTPUT_KEYS, values)), alarm, updated)
+        return output_of(self, sample)
 
     def advance(
         self, stamp: int, rotor_speed: float, acc_nodding: float, pitch_command: float

@@ -50,7 +50,7 @@ import scipy.linalg
 from hawt_common.config import ConfigError
 from hawt_fdi_common.alarm import AlarmState
 from hawt_fdi_common.detectors import ThresholdDetector
-from hawt_fdi_common.estimator import Output, Sample
+from hawt_fdi_common.estimator import Output, Sample, output_of
 from hawt_fdi_common.guard import Guard, GuardSettings
 
 from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
@@ -336,8 +336,7 @@ class WindowEstimator:
 
     def step(self, sample: Sample) -> Output:
         """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` computes)."""
-        values, alarm, updated = self.advance(*sample)
-        return Output(sample.stamp_ns, dict(zip(OUTPUT_KEYS, values)), alarm, updated)
+        return output_of(self, sample)
 
     def advance(
         self, stamp: int, rotor_speed: float, acc_nodding: float, pitch_command: float

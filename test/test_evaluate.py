@@ -35,6 +35,7 @@ def test_plan_of_the_default_campaign():
     assert {j["scenario"] for j in jobs if j["variant"] == "no_noise"} == set(by_sc)
 
 
+@pytest.mark.slow
 def test_small_campaign_end_to_end(tmp_path, capsys):
     args = _parser().parse_args(["evaluate", str(SMALL), "--out", str(tmp_path), "--jobs", "2"])
     assert args.func(args) == 0
@@ -101,6 +102,7 @@ def test_bad_campaign(tmp_path):
     assert args.func(args) == 2
 
 
+@pytest.mark.slow
 def test_report_of_a_bag(tmp_path):
     from hawt_common.config import load_scenario
 

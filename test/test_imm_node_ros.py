@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hawt_common.config import load_scenario
 from hawt_fdi_common.pairing import Pairer
 from hawt_fdi_imm.estimator import IMMEstimator
@@ -39,6 +40,7 @@ def _offline(cfg, bag, kind: str) -> list[float]:
     return out
 
 
+@pytest.mark.slow
 def test_gain_and_delay_imm_nodes_side_by_side(tmp_path):
     cfg = load_scenario(
         None,

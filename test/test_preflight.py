@@ -158,6 +158,7 @@ def test_failed_check_creates_no_bag_directory(tmp_path, overrides):
     assert not (tmp_path / "bags").exists()
 
 
+@pytest.mark.slow
 def test_cli_launch_refuses_without_traceback_or_directory(tmp_path):
     p = tmp_path / "bad.yaml"
     p.write_text("controller: {K_PD: 1.0e10}\n")

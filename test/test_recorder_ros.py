@@ -201,6 +201,7 @@ def test_player_into_recorder(ros_context, tmp_path):
     assert times == [T0 + k * DT for k in range(n)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
 def test_recorder_process_signals(ros_context, tmp_path, sig):
     """SIGTERM: complete, indexed bag; SIGKILL: the flushed chunks are readable (with a warning)."""

@@ -43,6 +43,7 @@ def live_bag(tmp_path_factory):
     return cfg, bag
 
 
+@pytest.mark.slow
 def test_replay_equals_live_to_the_last_bit(live_bag, tmp_path):
     cfg, bag = live_bag
     st = replay(bag, "kf", cfg, tmp_path / "out")
@@ -72,6 +73,7 @@ def test_replay_equals_live_to_the_last_bit(live_bag, tmp_path):
             assert len(a) == 400 and a == b, topic
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["gain", "delay"])
 def test_imm_replay_equals_live_to_the_last_bit(live_bag, tmp_path, kind):
     """hawt replay --estimator imm_gain|imm_delay: every estimate and probability payload equals

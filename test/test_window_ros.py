@@ -24,6 +24,7 @@ def live_bag(tmp_path_factory):
     return cfg, bag
 
 
+@pytest.mark.slow
 def test_window_node_and_topics_are_registered_only_when_enabled():
     off = load_scenario(None, [])
     on = load_scenario(None, ["estimators.window.enabled=true"])
@@ -39,6 +40,7 @@ def test_window_node_and_topics_are_registered_only_when_enabled():
     assert "fdi/window/innovation" in {t.name for t in sync_topics(on)}
 
 
+@pytest.mark.slow
 def test_window_replay_equals_live_to_the_last_bit(live_bag, tmp_path):
     cfg, bag = live_bag
     st = replay(bag, "window", cfg, tmp_path / "out")

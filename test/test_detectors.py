@@ -120,8 +120,8 @@ def test_long_run_variance_ar1():
 
 
 def _model_trace(n, rng, beta, z_var, sv, sigma_true, s0=1.0):
-    """(sigma_hat, z) following the detector's model: z(k) ~ N((sigma_true(k) - s(k-1)) beta sv(k), z_var),
-    s(k) = s(k-1) + sv(k) z(k)."""
+    """(sigma_hat, z) following the detector's model:
+    z(k) ~ N((sigma_true(k) - s(k-1)) beta sv(k), z_var), s(k) = s(k-1) + sv(k) z(k)."""
     s = np.empty(n)
     z = np.empty(n)
     prev = s0
@@ -137,8 +137,9 @@ def _gauss_llr(z, m1, m0, var):
 
 
 def test_gain_cusum_llr_delay_and_onset_on_constructed_trace():
-    # deterministic trace: sigma_hat constant 1 until k = 100, then falls by 0.01 per sample with z = -1
-    # (so sqrt(v) = 0.01); the expected alarm is the first k where the cumulated Gaussian LLR exceeds h
+    # deterministic trace: sigma_hat constant 1 until k = 100, then falls by 0.01 per sample with
+    # z = -1 (so sqrt(v) = 0.01); the expected alarm is the first k where the cumulated Gaussian
+    # LLR exceeds h
     beta, z_var, shift = 100.0, 0.25, 1.0 / 3.0
     det = gain_cusum(
         mtbfa_hours=10.0, shift=shift, beta=beta, z_var=z_var, mean_vsg=1e-4, Ts=TS, warmup_s=0.0

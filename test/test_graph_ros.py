@@ -1,4 +1,5 @@
-"""The ROS graph reproduces the offline closed loop, records a complete bag, survives a lost pitch."""
+"""The ROS graph reproduces the offline closed loop, records a complete bag, survives a lost
+pitch."""
 
 from __future__ import annotations
 

@@ -6,12 +6,13 @@ Page's CUSUM (Basseville & Nikiforov, section 2.2) of a log-likelihood ratio l(k
 
 with the change-time estimate "first sample after the last zero of g". :class:`CusumAlarm` turns
 one or several such CUSUMs (one per fault hypothesis) into alarm levels: ERROR when the largest g
-exceeds h, WARN above ``warn``; an ERROR stands until a clear condition has held for
-``clear_hold`` seconds, then every g restarts from 0. The first ``warmup_s`` seconds after the
-start (or a :meth:`CusumAlarm.reset`) carry no evidence: the filter's start-up transient.
+exceeds h, WARN ("suspected") above :data:`WARN_FRACTION` h; an ERROR stands until a clear
+condition has held for ``clear_hold`` seconds, then every g restarts from 0. The first
+``warmup_s`` seconds after the start (or a :meth:`CusumAlarm.reset`) carry no evidence: the
+filter's start-up transient.
 
 Example:
-    >>> alarm = CusumAlarm(n=1, h=2.0, warn=1.0, clear_hold_s=0.5, warmup_s=0.0)
+    >>> alarm = CusumAlarm(n=1, h=2.0, clear_hold_s=0.5, warmup_s=0.0)
     >>> [alarm.update(0.1 * k, [0.8], False) for k in range(4)]
     [0, 1, 2, 2]
     >>> alarm.onset_time
@@ -24,6 +25,8 @@ from collections.abc import Sequence
 
 from hawt_fdi_common.alarm import ERROR, OK, WARN
 from hawt_fdi_common.hysteresis import EPS_T, HoldHysteresis
+
+WARN_FRACTION = 0.5  # WARN when the largest CUSUM passes this fraction of h
 
 
 class Cusum:
@@ -53,12 +56,12 @@ class Cusum:
 class CusumAlarm:
     """Alarm levels from ``n`` CUSUMs, one per fault hypothesis (see the module docstring)."""
 
-    def __init__(self, n: int, h: float, warn: float, clear_hold_s: float, warmup_s: float) -> None:
+    def __init__(self, n: int, h: float, clear_hold_s: float, warmup_s: float) -> None:
         if not h > 0.0:
             raise ValueError(f"cusum_h: expected a positive CUSUM threshold, found {h!r}")
         self.cusums = [Cusum() for _ in range(n)]
         self.h = float(h)
-        self.warn = float(warn)
+        self.warn = WARN_FRACTION * self.h
         self.warmup = max(0.0, float(warmup_s))
         self.hold = HoldHysteresis(0.0, clear_hold_s)  # an ERROR and its clearing
         self.reset()

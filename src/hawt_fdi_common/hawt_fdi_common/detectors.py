@@ -41,6 +41,7 @@ __all__ = [
 ]
 
 FAULT = "pitch_gain"
+NOMINAL_GAIN = 1.0  # sigma of a healthy actuator (H0 of the gain CUSUM)
 _isfinite = math.isfinite
 
 
@@ -157,9 +158,9 @@ class IncrementCusumDetector:
     ``shift`` is the mean of w after the fault (in units of its long-run std), ``lrv`` the
     long-run variance of z without fault (1.0 for a consistent filter), ``mtbfa_hours`` the target
     mean time between false alarms, from which h = :func:`cusum_threshold` (ARL0 = mtbfa / Ts).
-    ERROR when g > h (onset = last time g was 0, the CUSUM change-time estimate), WARN when
-    g > ``warn_fraction`` h. The alarm clears when sigma_hat is above ``threshold_clear`` for
-    ``hold`` s; then g restarts from 0.
+    ERROR when g > h (onset = the first sample after g's last zero, the CUSUM change-time
+    estimate), WARN when g > :data:`~hawt_fdi_common.cusum.WARN_FRACTION` h. The alarm clears
+    when sigma_hat is above ``threshold_clear`` for ``hold`` s; then g restarts from 0.
     """
 
     name = "cusum_z"
@@ -173,14 +174,13 @@ class IncrementCusumDetector:
         Ts: float,
         threshold_clear: float,
         hold: float,
-        warn_fraction: float = 0.5,
     ) -> None:
         self.shift = shift
         self.scale = 1.0 / math.sqrt(lrv)
         self.arl0 = mtbfa_hours * 3600.0 / Ts
         h = cusum_threshold(self.arl0, shift)
         self.clear = threshold_clear
-        self.cusum = CusumAlarm(1, h, warn_fraction * h, hold, warmup_s=0.0)
+        self.cusum = CusumAlarm(1, h, hold, warmup_s=0.0)
 
     @property
     def h(self) -> float:
@@ -236,9 +236,9 @@ class GainCusumDetector:
     sigma 1 -> 2/3: 1.2 / 1.3 / 1.5 / 1.75 / 2.3 s (50 seeds, none missed).
 
     Onset = time of the first sample after the last zero of g (the CUSUM change-time estimate).
-    WARN when g > ``warn_fraction`` h. An ERROR clears when sigma_hat > ``threshold_clear`` for
-    ``hold`` s; then g restarts from 0. The first ``warmup_s`` s after the first sample carry no
-    evidence (the filter's start-up transient from P0: sigma_hat dips to ~0.9 in the first 2 s,
+    WARN when g > :data:`~hawt_fdi_common.cusum.WARN_FRACTION` h. An ERROR clears when
+    sigma_hat > ``threshold_clear`` for ``hold`` s; then g restarts from 0. The first
+    ``warmup_s`` s after the first sample carry no evidence (the filter's start-up transient from P0: sigma_hat dips to ~0.9 in the first 2 s,
     outside the calibrated model; without it 1 start-up false alarm in 50 runs). Samples with
     z == 0 or non-finite inputs (filter reset,
     skipped update) carry no evidence.
@@ -259,20 +259,18 @@ class GainCusumDetector:
         hold: float,
         h: float | None,
         warmup_s: float,
-        warn_fraction: float = 0.5,
-        nominal: float = 1.0,
     ) -> None:
         if shift <= 0 or beta <= 0 or z_var <= 0 or mean_vsg <= 0:
             raise ValueError("shift, beta, z_var and mean_vsg must be positive")
         self.shift = float(shift)
         self.beta = float(beta)
         self.z_var = float(z_var)
-        self.nominal = float(nominal)
+        self.nominal = NOMINAL_GAIN
         self.arl0 = mtbfa_hours * 3600.0 / Ts
         self.b_eff = self.shift * self.beta * math.sqrt(mean_vsg / self.z_var)
         h = float(h) if h is not None else cusum_threshold(self.arl0, self.b_eff)
         self.clear = threshold_clear
-        self.cusum = CusumAlarm(1, h, warn_fraction * h, hold, warmup_s)
+        self.cusum = CusumAlarm(1, h, hold, warmup_s)
         self.llr = 0.0
         self._prev: float | None = None
 

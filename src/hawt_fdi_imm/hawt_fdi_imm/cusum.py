@@ -39,7 +39,7 @@ class ModeCusum:
         self.nominal = nominal
         self.faulty = [j for j in range(n_modes) if j != nominal]
         self.clear = float(threshold_clear)
-        self.alarm = CusumAlarm(len(self.faulty), h, 0.5 * h, clear_hold_s, warmup_s)
+        self.alarm = CusumAlarm(len(self.faulty), h, clear_hold_s, warmup_s)
 
     @property
     def h(self) -> float:

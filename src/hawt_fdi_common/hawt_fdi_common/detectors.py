@@ -238,9 +238,9 @@ class GainCusumDetector:
     Onset = time of the first sample after the last zero of g (the CUSUM change-time estimate).
     WARN when g > :data:`~hawt_fdi_common.cusum.WARN_FRACTION` h. An ERROR clears when
     sigma_hat > ``threshold_clear`` for ``hold`` s; then g restarts from 0. The first
-    ``warmup_s`` s after the first sample carry no evidence (the filter's start-up transient from P0: sigma_hat dips to ~0.9 in the first 2 s,
-    outside the calibrated model; without it 1 start-up false alarm in 50 runs). Samples with
-    z == 0 or non-finite inputs (filter reset,
+    ``warmup_s`` s after the first sample carry no evidence (the filter's start-up transient
+    from P0: sigma_hat dips to ~0.9 in the first 2 s, outside the calibrated model; without it
+    1 start-up false alarm in 50 runs). Samples with z == 0 or non-finite inputs (filter reset,
     skipped update) carry no evidence.
     """
 

@@ -7,6 +7,7 @@ they run the same arithmetic and give the same numbers to the last bit.
 
 from __future__ import annotations
 
+import copy
 from typing import Any, NamedTuple, Protocol
 
 from hawt_fdi_common.alarm import AlarmState
@@ -85,3 +86,13 @@ def output_of(estimator: Estimator, sample: Sample) -> Output:
     estimator's :meth:`~Estimator.step`)."""
     values, alarm, updated = estimator.advance(*sample)
     return Output(int(sample.stamp_ns), dict(zip(estimator.output_keys, values)), alarm, updated)
+
+
+def warm_up(estimator: Estimator) -> None:
+    """Load the estimator's compiled (numba) code now, by stepping a copy of it twice, so that its
+    first real sample costs what every sample costs (the nodes call it before subscribing; a
+    cached load takes about 0.2 s, a cold compile much longer)."""
+    probe = copy.deepcopy(estimator)
+    omega, theta = getattr(estimator, "Omega_bar", 1.0), getattr(estimator, "theta_bar", 0.0)
+    for k in (1, 2):
+        probe.advance(k * 100_000_000, omega, 0.0, theta)

@@ -27,7 +27,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from hawt_common import topics as T
 from hawt_fdi_common.alarm import AlarmState, AlarmThrottle
-from hawt_fdi_common.estimator import Output, Sample
+from hawt_fdi_common.estimator import Output, Sample, warm_up
 from hawt_fdi_common.pairing import Pairer
 
 ALARM_PERIOD_NS = 1_000_000_000
@@ -76,6 +76,7 @@ class EstimatorNode(ScenarioNode):
         self.when_ready(self._subscribe_inputs)
 
     def _subscribe_inputs(self) -> None:
+        warm_up(self.estimator)  # compiled code loaded before the first sample arrives
         self.subscribe(T.ROTOR_SPEED, JointState, self.on_rotor_speed)
         self.subscribe(T.TOWER_ACCELERATION, Imu, self.on_tower)
         self.subscribe(T.PITCH_COMMAND, JointState, self.on_command)

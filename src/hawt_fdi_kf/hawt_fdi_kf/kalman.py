@@ -115,8 +115,11 @@ def cho_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def gain(P: np.ndarray, C: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Kalman gain (6.1): K = P C^T S^-1 with S = C P C^T + R; returns (K, S, ok).
+def gain(
+    P: np.ndarray, C: np.ndarray, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """Kalman gain (6.1): K = P C^T S^-1 with S = C P C^T + R; returns (K, S, L, ok), L the
+    Cholesky factor of S.
 
     S is factorized by Cholesky and K^T = S^-1 C P solved from the factor (no inverse); ``ok``
     is False if S is not positive definite (K is then not a gain: the caller skips the update).
@@ -129,8 +132,8 @@ def gain(P: np.ndarray, C: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.nd
             S[i, j] = S[j, i] = 0.5 * (S[i, j] + S[j, i]) + R[i, j]
     L, ok = cholesky(S)
     if not ok:
-        return CP.T.copy(), S, False
-    return cho_solve(L, CP).T.copy(), S, True
+        return CP.T.copy(), S, L, False
+    return cho_solve(L, CP).T.copy(), S, L, True
 
 
 @numba.njit(cache=True)
@@ -187,13 +190,17 @@ def time_update(
 
 
 @numba.njit(cache=True)
-def normalized_innovation_squared(S: np.ndarray, nu: np.ndarray) -> float:
-    """nu' S^-1 nu for a positive definite S (the chi-square statistic of the gate)."""
-    L, _ = cholesky(S)
-    w = cho_solve(L, nu.reshape((nu.shape[0], 1)).copy())
+def normalized_innovation_squared(L: np.ndarray, nu: np.ndarray) -> float:
+    """nu' S^-1 nu = |L^-1 nu|^2 for S = L L^T (the chi-square statistic of the gate)."""
+    m = nu.shape[0]
+    z = np.empty(m)
     nis = 0.0
-    for r in range(nu.shape[0]):
-        nis += nu[r] * w[r, 0]
+    for i in range(m):
+        zi = nu[i]
+        for k in range(i):
+            zi -= L[i, k] * z[k]
+        z[i] = zi / L[i, i]
+        nis += z[i] * z[i]
     return nis
 
 
@@ -234,7 +241,7 @@ def kf_step(
         out[m + 4 * j], out[m + 4 * j + 1] = x[watch[j]], P[watch[j], watch[j]]
     if status > 0:
         Cr, Rr = (C, R) if status == m else (C[rows], R[rows][:, rows].copy())
-        K, S, ok = gain(P, Cr, Rr)
+        K, S, L, ok = gain(P, Cr, Rr)
         nu = np.empty(status)  # y - D u - C x(k|k-1)
         nis = 0.0
         if ok:
@@ -242,7 +249,7 @@ def kf_step(
                 nu[r] = y[rows[r]] - d[rows[r]] * ub
                 for j in range(x.shape[0]):
                     nu[r] -= Cr[r, j] * x[j]
-            nis = normalized_innovation_squared(S, nu)
+            nis = normalized_innovation_squared(L, nu)
             out[-1] = nis if has_nis else out[-1]
         if ok and not nis > gate:
             measurement_update(x, P, K, S, Cr, nu)

@@ -125,6 +125,17 @@ class StampWindow:
         return 0
 
 
+def command_deviation(
+    pitch_command: float, theta_bar: float, last: float, counters: dict[str, int]
+) -> float:
+    """u(k) = theta(k) - theta_bar of a cleaned command; a missing one (NaN: absent or refused by
+    :meth:`Guard.clean`) holds ``last``, the previous u (counted in ``command_held``)."""
+    if pitch_command == pitch_command:
+        return pitch_command - theta_bar
+    counters["command_held"] += 1
+    return last
+
+
 @dataclass(frozen=True)
 class GuardSettings:
     """The bounds and health settings of ``cfg["guard"]`` resolved against the operating point."""

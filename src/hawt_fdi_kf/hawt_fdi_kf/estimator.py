@@ -19,7 +19,7 @@ import numpy as np
 from hawt_fdi_common.alarm import AlarmState
 from hawt_fdi_common.detectors import make_detector
 from hawt_fdi_common.estimator import COUNTERS, Output, Sample, output_of
-from hawt_fdi_common.guard import Guard, GuardSettings
+from hawt_fdi_common.guard import Guard, GuardSettings, command_deviation
 
 from hawt_fdi_kf.augmented import AugmentedModel, augment, pieces_for, r_smn
 from hawt_fdi_kf.kalman import AugmentedKalman
@@ -153,11 +153,7 @@ class KFEstimator:
             c["skipped_updates"] += 1
             return self._last_good or self._initial_values(), self._alarm, False
         rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pitch_command)
-        if pc == pc:
-            u = self.last_u = pc - self.theta_bar
-        else:
-            u = self.last_u
-            c["command_held"] += 1
+        u = self.last_u = command_deviation(pc, self.theta_bar, self.last_u, c)
         y = self._y
         y[0] = rotor_speed - self.Omega_bar
         rows = rotor_speed == rotor_speed

@@ -51,7 +51,7 @@ from hawt_common.config import ConfigError
 from hawt_fdi_common.alarm import AlarmState
 from hawt_fdi_common.detectors import ThresholdDetector
 from hawt_fdi_common.estimator import Output, Sample, output_of
-from hawt_fdi_common.guard import Guard, GuardSettings
+from hawt_fdi_common.guard import Guard, GuardSettings, command_deviation
 
 from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
 from hawt_fdi_kf.estimator import COUNTER_NAMES
@@ -360,11 +360,7 @@ class WindowEstimator:
         if admitted == 2:
             self._reinitialise(stamp * 1e-9)
         rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pitch_command)
-        if pc == pc:
-            u = self.last_u = pc - self.theta_bar
-        else:
-            u = self.last_u
-            c["command_held"] += 1
+        u = self.last_u = command_deviation(pc, self.theta_bar, self.last_u, c)
         y = self._y
         y[0] = rotor_speed - self.Omega_bar
         y[1] = acc_nodding

@@ -12,7 +12,7 @@ from typing import Any, NamedTuple, Protocol
 
 from hawt_fdi_common.alarm import AlarmState
 
-# The input and health counters: ONE set of names for every estimator (KF and both IMMs); the
+# The input and health counters: ONE set of names for every estimator (KF, IMMs, window); the
 # node publishes them on /diagnostics next to the pairer's counters.
 COUNTERS = (
     "samples",  # samples given to advance()
@@ -57,13 +57,15 @@ class Output(NamedTuple):
 class Estimator(Protocol):
     """A streaming estimator: one paired :class:`Sample` in, values and an alarm out."""
 
-    kind: str  # the estimator kind, one spelling everywhere: 'kf', 'imm_gain', 'imm_delay'
+    kind: str  # one spelling everywhere: 'kf', 'imm_gain', 'imm_delay', 'window'
     output_keys: tuple[str, ...]  # the order of the values :meth:`advance` returns
     counters: dict[str, int]  # input and health counters (names in :data:`COUNTERS`)
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> Estimator:
-        """Build the estimator from a validated scenario."""
+        """Build the estimator from a validated scenario (the IMM also takes its bank kind,
+        ``from_config(cfg, "gain" | "delay")``; :func:`hawt_analysis.run.make_estimator` builds
+        any kind by name)."""
         ...
 
     def advance(

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -194,11 +193,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     """``hawt analyze``: print the stability ranges and the poles (text or JSON)."""
     from hawt_common.config import load_scenario
 
-    try:
-        res = analyze(load_scenario(args.scenario, args.overrides), args.out)
-    except AnalysisError as exc:
-        print(f"hawt analyze: {exc}", file=sys.stderr)
-        return 2
+    res = analyze(load_scenario(args.scenario, args.overrides), args.out)  # AnalysisError: exit 2
     if args.json:
         print(json.dumps(res, indent=1))
         return 0

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -211,17 +210,14 @@ def identify_bag(
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    """``hawt identify BAG``: print the comparison (text or JSON); a user error exits 2."""
+    """``hawt identify BAG``: print the comparison (text or JSON); an :class:`IdentifyError`
+    is a user error (``hawt`` prints it in one line and exits 2)."""
     from hawt_common.config import load_scenario
 
-    try:
-        if args.order < 1:
-            raise IdentifyError(f"--order: expected a positive integer, found {args.order}")
-        cfg = load_scenario(args.scenario, args.overrides)
-        res = identify_bag(args.bag, cfg, args.order, args.out, args.namespace)
-    except IdentifyError as exc:
-        print(f"hawt identify: {exc}", file=sys.stderr)
-        return 2
+    if args.order < 1:
+        raise IdentifyError(f"--order: expected a positive integer, found {args.order}")
+    cfg = load_scenario(args.scenario, args.overrides)
+    res = identify_bag(args.bag, cfg, args.order, args.out, args.namespace)
     if args.json:
         print(json.dumps(res, indent=1))
         return 0

@@ -207,16 +207,8 @@ class Guard:
     def admit_stamp(self, stamp: int) -> int:
         """1 if ``stamp`` is accepted (it becomes "now"), 0 if rejected, 2 if it re-synchronises
         "now" at the start (the caller re-initialises its filter); see :class:`StampWindow`."""
-        w = self.window
-        now = w.now
-        if now is not None and now < stamp <= now + w.ahead_ns and w.chain is None:
-            w.now = stamp  # the usual case
-            w.accepted += 1
-            if not self.gating:
-                self.gating = stamp >= self._gate_from
-            return 1
-        first = now is None
-        admitted = w.admit(stamp)
+        first = self.window.now is None
+        admitted = self.window.admit(stamp)
         if admitted == 2 or first:
             self._gate_from, self.gating = stamp + self._reconverge_ns, False
         elif admitted == 1:  # (a refused stamp leaves the gate as it was)

@@ -6,6 +6,7 @@ from hawt_analysis.calibration_kf import calibrate
 from hawt_common.config import defaults
 from hawt_fdi_common.alarm import ERROR, OK, WARN
 from hawt_fdi_common.detectors import (
+    AdaptiveGainDetector,
     DerivativeDetector,
     GainCusumDetector,
     HoldHysteresis,
@@ -238,8 +239,9 @@ def test_calibration_recovers_model_constants():
     assert cal["cusum_mean_vsg"] == pytest.approx(np.mean(sv[100:] ** 2), rel=0.02)
 
 
-def test_make_detector_default_is_gain_cusum():
-    kf = dict(KF, cusum_mtbfa_hours=10.0)
+def test_make_detector_default_is_adaptive_and_cusum_selectable():
+    assert isinstance(make_detector(KF, TS), AdaptiveGainDetector)
+    kf = dict(KF, cusum_mtbfa_hours=10.0, detector="cusum")
     d = make_detector(kf, TS)
     assert isinstance(d, GainCusumDetector) and d.beta == KF["cusum_beta"]
     assert d.h == pytest.approx(cusum_threshold(10.0 * 36000.0, d.b_eff))

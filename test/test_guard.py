@@ -33,9 +33,12 @@ def _rows(run):
 def runs():
     """(cfg, rows, fault type) per estimator kind: sigma 1 -> 0.6 at 150 s for the gain
     estimators, a 0.4 s delay at 150 s for imm_delay."""
-    gain = load_scenario(None, ["duration=200", "faults.gain.value=0.6"])
+    # the IMMs' fixed-threshold rules: these tests time the guard's re-raise in seconds, which
+    # the adaptive IMM detectors (tens of seconds) cannot; the KF keeps its adaptive default
+    fixed = ["estimators.imm_gain.detector=cusum", "estimators.imm_delay.detector=probability"]
+    gain = load_scenario(None, ["duration=200", "faults.gain.value=0.6", *fixed])
     delay = load_scenario(
-        None, ["duration=200", "faults.gain.kind=none", "faults.delay.kind=abrupt"]
+        None, ["duration=200", "faults.gain.kind=none", "faults.delay.kind=abrupt", *fixed]
     )
     g, d = _rows(simulate(gain)), _rows(simulate(delay))
     return {

@@ -71,8 +71,14 @@ def test_no_false_alarm_delay():
     assert np.median([o.values["pitch_delay"] for o in outs]) < 0.22
 
 
+# the fixed-threshold rules of the earlier defaults, for the tests of detection speed and
+# isolation (the adaptive default is tested in test_adaptive_detector_gain_and_delay)
+GAIN_CUSUM = ["estimators.imm_gain.detector=cusum"]
+DELAY_PROBABILITY = ["estimators.imm_delay.detector=probability"]
+
+
 def test_gain_fault_detected_and_isolated():
-    cfg, run, est, outs = _run(["faults.gain.kind=abrupt"], "gain")
+    cfg, run, est, outs = _run(["faults.gain.kind=abrupt"] + GAIN_CUSUM, "gain")
     t, alarm = _first_error(outs)
     assert t is not None and 150.0 <= t < 165.0, t
     # onset: the CUSUM's change-time estimate (its last zero), a few samples around the change
@@ -88,7 +94,7 @@ def test_gain_fault_detected_and_isolated():
 
 
 def test_delay_fault_detected_and_isolated():
-    cfg, run, est, outs = _run(DELAY_FAULT + DELAY_TUNING, "delay")
+    cfg, run, est, outs = _run(DELAY_FAULT + DELAY_TUNING + DELAY_PROBABILITY, "delay")
     t, alarm = _first_error(outs)
     assert t is not None and 150.0 <= t < 190.0, t
     assert alarm.fault_type == "pitch_delay" and "delay=0.4s" in alarm.message
@@ -199,8 +205,25 @@ def test_cusum_detector_gain_fault_and_no_false_alarm():
     assert t is not None and 150.0 <= t < 155.0, t
     assert alarm.estimate == pytest.approx(2 / 3) and "sigma=0.667" in alarm.message
     assert 149.9 <= alarm.onset_time <= 152.0
-    with pytest.raises(IMMError, match="detector: expected 'probability' or 'cusum'"):
+    with pytest.raises(IMMError, match="detector: expected one of"):
         IMMEstimator(est.bank, **_kw(load_scenario(None), detector="glr"))
+
+
+@pytest.mark.slow
+def test_adaptive_detector_gain_and_delay():
+    """The adaptive default: no alarm in 10 min fault-free; sigma 1 -> 2/3 and delay 0.2 -> 0.4 s
+    at 150 s detected within 120 s (measured medians 28 s and 53 s, docs/evaluation/robustness.md),
+    naming the right mode; the alarm stands while the fault does (one rise)."""
+    for kind, fault in (("gain", ["faults.gain.kind=abrupt"]), ("delay", DELAY_FAULT)):
+        _, _, est, outs = _run(["faults.gain.kind=none", "duration=600"], kind, seed=4)
+        assert est.detector_name == f"imm_{kind}_adaptive"
+        assert max(o.alarm.level for o in outs) < ERROR
+        _, _, est, outs = _run(fault + ["duration=400"], kind, seed=4)
+        t, alarm = _first_error(outs)
+        assert t is not None and 150.0 <= t < 270.0, t
+        assert alarm.estimate == pytest.approx(est.values[1])
+        after = [o.alarm.level for o in outs if o.stamp_ns * 1e-9 >= t]
+        assert min(after) == ERROR
 
 
 def test_calibration_statistic_has_the_sign_of_the_evidence():

@@ -19,6 +19,6 @@ faults:
   gain: {kind: abrupt, start: 150.0, value: 0.6666666666666666}
   delay: {kind: none}
 estimators:
-  kf: {enabled: true, config: wind_sigma, measurements: mimo, Q_vw: 0.08, Psi: 2.0e-4, detector: cusum, cusum_mtbfa_hours: 30.0}
+  kf: {enabled: true, config: wind_sigma, measurements: mimo, Q_vw: 0.08, Psi: 2.0e-4, detector: adaptive}
   imm_gain: {enabled: true, pi11: 0.999, Q_vw: 0.1}
   imm_delay: {enabled: true, pi11: 0.9995, Q_vw: 0.1}

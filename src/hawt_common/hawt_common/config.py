@@ -94,6 +94,18 @@ _FAULT = {
     ),  # intermittent repeat
 }
 
+# the adaptive CUSUM's online fault-free model (hawt_fdi_common.adaptive_cusum), shared by the
+# KF and both IMM banks: the threshold follows from mtbfa_hours and what it learns
+ADAPTIVE = {
+    "mtbfa_hours": _pos(1000.0),  # design mean time between false alarms [h]
+    "memory": _num(1800.0, lambda v: v >= 60, "a memory >= 60 s"),  # forgetting horizon [s]
+    "block": _pos(10.0),  # batch-means block [s]: longer than the statistic's correlation
+    "prior_time": _pos(600.0),  # weight of the prior model, in s of data
+    "prior_lrv": _pos(2.0),  # prior long-run variance, in units of the designed one
+    "clip": _pos(4.0),  # bounded influence, in standard deviations
+    "max_pending": _pos(120.0),  # longest excursion kept out of the model [s]
+}
+
 _KF = {
     "enabled": Field(bool, False),
     "config": _choice("wind_sigma", ("wind", "wind_sigma")),
@@ -106,7 +118,8 @@ _KF = {
     "P0_sigma": _nonneg(1.0e-2),
     # default: likelihood-ratio CUSUM on (sigma_hat, z), threshold from a target MTBFA
     # (detectors.py)
-    "detector": _choice("cusum", ("threshold", "derivative", "cusum", "cusum_z")),
+    "detector": _choice("adaptive", ("adaptive", "threshold", "derivative", "cusum", "cusum_z")),
+    "adaptive": ADAPTIVE,
     "threshold_raise": _unit(0.8),
     "threshold_clear": _unit(0.9),
     "hold": _nonneg(0.5),
@@ -139,7 +152,8 @@ _IMM = {
     "threshold_clear": _unit(0.3),
     "hold": _nonneg(0.5),
     "clear_hold": _num(None, lambda v: v >= 0, "a number >= 0 or null (= hold)", nullable=True),
-    "detector": _choice("probability", ("probability", "cusum")),  # hawt_fdi_imm.estimator
+    "detector": _choice("adaptive", ("probability", "cusum", "adaptive")),  # hawt_fdi_imm.estimator
+    "adaptive": ADAPTIVE,
     "cusum_h": _pos(2.5),  # likelihood-ratio CUSUM threshold [nats]
     "cusum_warmup": _nonneg(30.0),  # s without evidence after the start (filter start-up)
 }
@@ -254,9 +268,9 @@ SCHEMA: dict[str, Any] = {
     },
     "estimators": {
         "kf": _KF,
-        # the likelihood-ratio CUSUM detects sigma 1 -> 2/3 in a median 2.6 s against 5.8 s for the
-        # probability rule (docs/evaluation/report.md); the delay bank keeps the probability rule
-        "imm_gain": dict(_IMM, detector=_choice("cusum", ("probability", "cusum"))),
+        # both banks default to the adaptive likelihood-ratio CUSUM (docs/evaluation/robustness.md);
+        # "cusum" (fixed h) and "probability" stay selectable
+        "imm_gain": _IMM,
         # Q_vw 0.1 instead of the thesis's 0.5: measured delays 22-36 s with 0.5, ~10 s with 0.1
         "imm_delay": dict(
             _IMM,

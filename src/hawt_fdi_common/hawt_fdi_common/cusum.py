@@ -6,7 +6,8 @@ Page's CUSUM (Basseville & Nikiforov, section 2.2) of a log-likelihood ratio l(k
 
 with the change-time estimate "first sample after the last zero of g". :class:`CusumAlarm` turns
 one or several such CUSUMs (one per fault hypothesis) into alarm levels: ERROR when the largest g
-exceeds h, WARN ("suspected") above :data:`WARN_FRACTION` h; an ERROR stands until a clear
+exceeds h, WARN ("suspected") once it passes :data:`WARN_FRACTION` h, until that CUSUM is
+back at 0 (no WARN/OK chattering within one excursion); an ERROR stands until a clear
 condition has held for ``clear_hold`` seconds, then every g restarts from 0. The first
 ``warmup_s`` seconds after the start (or a :meth:`CusumAlarm.reset`) carry no evidence: the
 filter's start-up transient.
@@ -21,12 +22,25 @@ Example:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 from hawt_fdi_common.alarm import ERROR, OK, WARN
 from hawt_fdi_common.hysteresis import EPS_T, HoldHysteresis
 
 WARN_FRACTION = 0.5  # WARN when the largest CUSUM passes this fraction of h
+
+
+def siegmund_arl(h: float, mu: float, sd: float) -> float:
+    """Siegmund's approximation of the CUSUM ARL for i.i.d. increments s ~ N(mu, sd^2) and
+    threshold h (Basseville & Nikiforov, eq. 5.2.44)."""
+    if sd <= 0:
+        raise ValueError("sd must be positive")
+    b = h / sd + 1.166
+    m = mu / sd
+    if abs(m) < 1e-12:
+        return b * b
+    return (math.exp(-2.0 * m * b) - 1.0 + 2.0 * m * b) / (2.0 * m * m)
 
 
 class Cusum:
@@ -80,6 +94,10 @@ class CusumAlarm:
         self.winner = 0  # the hypothesis of the largest g
         self.onset_time: float | None = None
 
+    def warming_up(self, t: float) -> bool:
+        """Whether the sample at ``t`` falls in the warm-up (it would carry no evidence)."""
+        return self._t0 is None or t - self._t0 < self.warmup - EPS_T
+
     @property
     def g(self) -> float:
         """The largest CUSUM value."""
@@ -104,8 +122,8 @@ class CusumAlarm:
         if g > self.h:
             self.hold.update(t, True, False)
             self.level = ERROR
-        elif g > self.warn:
-            self.level = WARN
+        elif g > self.warn or (self.level == WARN and g > 0.0):
+            self.level = WARN  # a WARN stands until its excursion ends (g back at 0)
         else:
             self.level = OK
         self.onset_time = cusums[j].start if self.level != OK else None

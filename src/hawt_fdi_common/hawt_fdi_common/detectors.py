@@ -15,6 +15,11 @@
   z is white N(0, 1) when the filter's model holds, but after a gain drop it is negative only
   while sigma_hat moves (~6 s), so with a long-ARL threshold it misses about half of the faults.
 
+* :class:`AdaptiveGainDetector` (default, ``detector: adaptive``): the mean-shift likelihood
+  ratio of sigma_hat through an online AR(2) model (:mod:`hawt_fdi_common.ar_whitener`) in a
+  CUSUM whose fault-free drift and long-run variance are learnt online
+  (:mod:`hawt_fdi_common.adaptive_cusum`): no constant fitted on one wind.
+
 Detector inputs per sample: ``update(t, sigma_hat, z)`` with t the sample time [s].
 """
 
@@ -24,11 +29,14 @@ import math
 
 import numpy as np
 
+from hawt_fdi_common.adaptive_cusum import AdaptiveCusum
 from hawt_fdi_common.alarm import ERROR, OK, AlarmState
-from hawt_fdi_common.cusum import CusumAlarm
+from hawt_fdi_common.ar_whitener import ARWhitener
+from hawt_fdi_common.cusum import CusumAlarm, siegmund_arl
 from hawt_fdi_common.hysteresis import HoldHysteresis
 
 __all__ = [
+    "AdaptiveGainDetector",
     "DerivativeDetector",
     "GainCusumDetector",
     "HoldHysteresis",
@@ -104,18 +112,6 @@ class DerivativeDetector:
             self.name,
             f"d sigma_hat/dt {d:.3f} < {self.thr} 1/s",
         )
-
-
-def siegmund_arl(h: float, mu: float, sd: float) -> float:
-    """Siegmund's approximation of the CUSUM ARL for i.i.d. increments s ~ N(mu, sd^2) and
-    threshold h (Basseville & Nikiforov, eq. 5.2.44)."""
-    if sd <= 0:
-        raise ValueError("sd must be positive")
-    b = h / sd + 1.166
-    m = mu / sd
-    if abs(m) < 1e-12:
-        return b * b
-    return (math.exp(-2.0 * m * b) - 1.0 + 2.0 * m * b) / (2.0 * m * m)
 
 
 def cusum_threshold(arl0_samples: float, shift: float) -> float:
@@ -301,14 +297,102 @@ class GainCusumDetector:
         return _cusum_state(self.cusum, t, self.llr, sigma_hat, self.clear, self.name)
 
 
-Detector = ThresholdDetector | DerivativeDetector | IncrementCusumDetector | GainCusumDetector
+class AdaptiveGainDetector:
+    """sigma 1 -> 1 - ``shift``: an online-whitened mean-shift CUSUM (module docstring).
+
+    The threshold follows from the target mean time between false alarms ``mtbfa_hours`` and
+    the fault-free model learnt online; ERROR when the CUSUM crosses it, WARN from half of it.
+    An ERROR clears when the reverse CUSUM has gathered as much evidence for sigma = 1 and
+    sigma_hat has been above ``threshold_clear`` for ``hold`` s.
+    """
+
+    name = "adaptive"
+
+    def __init__(
+        self, *, shift: float, Ts: float, threshold_clear: float, hold: float, warmup_s: float,
+        adaptive: dict,
+    ) -> None:
+        a = adaptive
+        memory = max(2, int(round(a["memory"] / Ts)))
+        self.whitener = ARWhitener(
+            shift=shift, nominal=NOMINAL_GAIN, memory=memory, clip=a["clip"]
+        )
+        block = max(1, int(round(a["block"] / Ts)))
+        self.cusum = AdaptiveCusum(
+            1,
+            mtbfa_samples=a["mtbfa_hours"] * 3600.0 / Ts,
+            drift=0.0,
+            lrv=a["prior_lrv"],  # of the whitened residual w: 1 if the AR model holds
+            memory=memory,
+            block=block,
+            prior_blocks=a["prior_time"] / (block * Ts),
+            clip=a["clip"],
+            max_pending=max(1, int(round(a["max_pending"] / Ts))),
+            clear_hold_s=hold,
+            warmup_s=warmup_s,
+            learner=self.whitener.learn,
+            affine=self._affine(),
+        )
+        self.clear = threshold_clear
+        self.llr = 0.0
+
+    @property
+    def h(self) -> float:
+        """The current CUSUM threshold."""
+        return self.cusum.h[0]
+
+    def _affine(self) -> tuple[float, float]:
+        """(a, c) of the LLR l = a w + c of the whitened residual w: a = -b, c = -b^2/2."""
+        b = self.whitener.b
+        return -b, -0.5 * b * b
+
+    def update(self, t: float, sigma_hat: float, z: float = 0.0) -> AlarmState:
+        """One sample: sigma_hat(k|k) (z == 0 or a non-finite input: no evidence)."""
+        cusum = self.cusum
+        if z == 0.0 or not _isfinite(sigma_hat):
+            level = cusum.update(t, None, sigma_hat > self.clear)
+        else:
+            w, item = self.whitener.statistic(sigma_hat)
+            affine = self._affine()
+            self.llr = affine[0] * w + affine[1]
+            level = cusum.update(t, (w,), sigma_hat > self.clear, item, affine)
+        if level == OK:
+            return AlarmState(OK, "none", sigma_hat, None, "no fault", self.name)
+        bound = f"h {cusum.h[0]:.2f}" if level == ERROR else f"{0.5 * cusum.h[0]:.2f}"
+        return AlarmState(
+            level,
+            FAULT,
+            sigma_hat,
+            cusum.onset_time,
+            f"CUSUM {cusum.g * cusum.h[0]:.2f} > {bound}",
+            self.name,
+        )
+
+
+Detector = (
+    ThresholdDetector
+    | DerivativeDetector
+    | IncrementCusumDetector
+    | GainCusumDetector
+    | AdaptiveGainDetector
+)
 
 
 def make_detector(kf: dict, Ts: float) -> Detector:
-    """The detector selected by ``estimators.kf.detector`` of a validated scenario: "threshold",
-    "derivative", "cusum" (:class:`GainCusumDetector`) or "cusum_z"
+    """The detector selected by ``estimators.kf.detector`` of a validated scenario: "adaptive"
+    (:class:`AdaptiveGainDetector`), "threshold", "derivative", "cusum"
+    (:class:`GainCusumDetector`) or "cusum_z"
     (:class:`IncrementCusumDetector`). Every parameter comes from the scenario's schema."""
     kind = kf["detector"]
+    if kind == "adaptive":
+        return AdaptiveGainDetector(
+            shift=kf["cusum_shift"],
+            Ts=Ts,
+            threshold_clear=kf["threshold_clear"],
+            hold=kf["hold"],
+            warmup_s=kf["cusum_warmup"],
+            adaptive=kf["adaptive"],
+        )
     if kind == "threshold":
         return ThresholdDetector(
             threshold_raise=kf["threshold_raise"],

@@ -21,7 +21,13 @@ set from fault-free runs rather than from Siegmund's formula: see
 
 from __future__ import annotations
 
+from hawt_fdi_common.adaptive_cusum import AdaptiveCusum
 from hawt_fdi_common.cusum import CusumAlarm
+
+# prior fault-free model of l_j for the adaptive detector (default point, gain bank: drift -0.24,
+# long-run variance 2.4 nats^2 per sample; forgotten within the memory)
+PRIOR_DRIFT = -0.25
+PRIOR_LRV = 1.25
 
 
 class ModeCusum:
@@ -79,3 +85,51 @@ class ModeCusum:
             ref = log_likelihoods[self.nominal]
             llrs = [log_likelihoods[j] - ref for j in self.faulty]
         return self.alarm.update(t, llrs, p_fault < self.clear)
+
+
+class AdaptiveModeCusum(ModeCusum):
+    """:class:`ModeCusum` whose threshold follows from an online fault-free model (the
+    ``adaptive`` detector, :class:`~hawt_fdi_common.adaptive_cusum.AdaptiveCusum`).
+
+    The l_j are not exact log-likelihood ratios (the interacting filters share mixed states, and
+    wind the model cannot follow biases them), so their fault-free drift and long-run variance are
+    learnt online per faulty mode instead of assumed, and h_j follows from the design mean time
+    between false alarms. An ERROR clears when the reverse CUSUM has gathered as much evidence for
+    the nominal mode and the faulty modes' probability has stayed below ``threshold_clear`` for
+    ``clear_hold`` s.
+    """
+
+    def __init__(
+        self,
+        n_modes: int,
+        nominal: int,
+        *,
+        Ts: float,
+        warmup_s: float,
+        threshold_clear: float,
+        clear_hold_s: float,
+        adaptive: dict,
+    ) -> None:
+        self.nominal = nominal
+        self.faulty = [j for j in range(n_modes) if j != nominal]
+        self.clear = float(threshold_clear)
+        a = adaptive
+        block = max(1, int(round(a["block"] / Ts)))
+        self.alarm = AdaptiveCusum(
+            len(self.faulty),
+            mtbfa_samples=a["mtbfa_hours"] * 3600.0 / Ts,
+            drift=PRIOR_DRIFT,
+            lrv=a["prior_lrv"] * PRIOR_LRV,
+            memory=max(2, int(round(a["memory"] / Ts))),
+            block=block,
+            prior_blocks=a["prior_time"] / (block * Ts),
+            clip=a["clip"],
+            max_pending=max(1, int(round(a["max_pending"] / Ts))),
+            clear_hold_s=clear_hold_s,
+            warmup_s=warmup_s,
+        )
+
+    @property
+    def h(self) -> float:
+        """The largest of the current thresholds [nats]."""
+        return max(self.alarm.h)

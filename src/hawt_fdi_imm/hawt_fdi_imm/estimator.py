@@ -32,16 +32,19 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+from hawt_common.config import ADAPTIVE, defaults
 from hawt_fdi_common.alarm import ERROR, OK, AlarmState
 from hawt_fdi_common.estimator import COUNTERS, Output, Sample, output_of
 from hawt_fdi_common.guard import Guard, GuardSettings
 from hawt_fdi_common.hysteresis import HoldHysteresis
 
 from hawt_fdi_imm.banks import ModelBank, build_bank
-from hawt_fdi_imm.cusum import ModeCusum
+from hawt_fdi_imm.cusum import AdaptiveModeCusum, ModeCusum
 from hawt_fdi_imm.imm import IMM, IMMError, check_probability
 
 __all__ = ["IMMEstimator", "Output", "Sample", "initial_covariance"]
+
+DETECTORS = ("probability", "cusum", "adaptive")
 
 _isfinite = math.isfinite
 MAX_GAP_SAMPLES = 50  # longer stamp gaps re-initialize the filters [samples]
@@ -88,6 +91,7 @@ class IMMEstimator:
         cusum_h: float,
         cusum_warmup: float,
         guard: GuardSettings | None = None,
+        adaptive: dict | None = None,
     ) -> None:
         self.bank = bank
         self._detection(threshold_raise, threshold_clear, hold, clear_hold, Ts)
@@ -112,6 +116,7 @@ class IMMEstimator:
         # rows of y whose D-term involves the command (masked when the command is missing)
         self._d_rows = np.any(np.abs(np.stack([m.D[:, 0] for m in bank.models])) > 0.0, axis=0)
         self._cusum_args = (cusum_h, cusum_warmup)
+        self._adaptive = adaptive if adaptive is not None else defaults(ADAPTIVE)
         self._detector_rule(detector, cusum_h, cusum_warmup)
         self.output_keys = (
             *(f"p_{j}" for j in range(bank.n_modes)),
@@ -152,12 +157,23 @@ class IMMEstimator:
         self.Ts = float(Ts)
 
     def _detector_rule(self, detector: str, cusum_h: float, cusum_warmup: float) -> None:
-        """The probability rule and, for ``detector == 'cusum'``, the likelihood-ratio CUSUM."""
-        if detector not in ("probability", "cusum"):
-            raise IMMError(f"detector: expected 'probability' or 'cusum', found {detector!r}")
+        """The probability rule and, for ``detector == 'cusum'`` or ``'adaptive'``, the
+        likelihood-ratio CUSUM (fixed or online threshold)."""
+        if detector not in DETECTORS:
+            raise IMMError(f"detector: expected one of {list(DETECTORS)}, found {detector!r}")
         self.detector_kind = detector
         self.detector = HoldHysteresis(self.hold, self.clear_hold)
         self._cusum = None
+        if detector == "adaptive":
+            self._cusum = AdaptiveModeCusum(
+                self.bank.n_modes,
+                self.nominal,
+                Ts=self.Ts,
+                warmup_s=cusum_warmup,
+                threshold_clear=self.threshold_clear,
+                clear_hold_s=self.clear_hold,
+                adaptive=self._adaptive,
+            )
         if detector == "cusum":
             self._cusum = ModeCusum(
                 self.bank.n_modes,
@@ -179,7 +195,7 @@ class IMMEstimator:
         e = cfg["estimators"][f"imm_{kind}"]
         t = cfg["turbine"]
         keys = ("pi11", "transition", "prob_floor", "threshold_raise", "threshold_clear", "hold")
-        keys += ("clear_hold", "detector", "cusum_h", "cusum_warmup")
+        keys += ("clear_hold", "detector", "cusum_h", "cusum_warmup", "adaptive")
         return cls(
             build_bank(cfg, kind),
             **{k: e[k] for k in keys},
@@ -209,7 +225,7 @@ class IMMEstimator:
     @property
     def detector_name(self) -> str:
         """The detector named in the alarms, e.g. 'imm_gain' or 'imm_gain_cusum'."""
-        return self.kind + ("_cusum" if self.detector_kind == "cusum" else "")
+        return self.kind + ("" if self.detector_kind == "probability" else f"_{self.detector_kind}")
 
     @property
     def mode_names(self) -> tuple[str, ...]:

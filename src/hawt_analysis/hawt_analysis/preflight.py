@@ -106,7 +106,7 @@ def check_wind(cfg: dict[str, Any]) -> None:
     from hawt_plant_sim.wind import WindError, check_csv
 
     try:
-        check_csv(cfg["wind"]["csv"], n_steps(cfg), cfg["sample_time"])
+        check_csv(cfg["wind"]["csv"], n_steps(cfg), cfg["sample_time"], cfg["wind"]["csv_max_gap"])
     except WindError as exc:
         raise PreflightError(f"wind.csv: {exc}") from None
 

@@ -194,6 +194,133 @@ def _guard_checks(g: dict[str, Any]) -> None:
             raise ConfigError(f"guard.{lo}: expected below {hi} ({g[hi]!r}), found {g[lo]!r}")
 
 
+# -- wind and plant envelope (hawt_plant_sim.wind, .gusts, .plant_error; README "Wind, noise and
+# plant envelope"). Ranges are the envelope the simulator is meant for; a value outside is refused.
+def _within(lo: float, hi: float, what: str, default: float) -> Field:
+    return _num(default, lambda v: lo <= v <= hi, f"{what} in [{lo:g}, {hi:g}]")
+
+
+EVENT_KINDS = ("eog", "step", "ramp")
+EVENT_FIELDS = ("kind", "start", "amplitude", "duration")
+
+_WIND = {
+    "source": _choice("synthetic", ("synthetic", "csv")),
+    "csv": Field(str, None, nullable=True),
+    # largest time step between consecutive CSV rows [s]; a larger one is a gap and is refused
+    "csv_max_gap": _num(1.0, lambda v: 0.0 < v <= 3600.0, "a time step in (0, 3600] s"),
+    "mean": _num(14.53, lambda v: 0.0 < v <= 100.0, "a mean wind speed in (0, 100] m/s"),
+    "spectrum": _choice("kaimal", ("kaimal", "von_karman")),
+    "turbulence_intensity": _within(0.0, 0.5, "a turbulence intensity", 0.1),
+    "length_scale": _num(340.2, lambda v: 0 < v <= 5000, "a length in (0, 5000] m"),  # Kaimal L_k
+    # von Karman integral length [m]; null: 3.5 / 8.1 * length_scale (IEC 61400-1 ed. 2, B)
+    "von_karman_length_scale": _num(
+        None, lambda v: 0 < v <= 5000, "a length in (0, 5000] m or null", nullable=True
+    ),
+    "rotor_averaging": _within(0.0, 2.0, "a rotor-averaging strength", 1.0),
+    "p3_fraction": _within(0.0, 0.5, "a variance share", 0.02),  # turbulence variance to 3p
+    "p6_fraction": _within(0.0, 0.5, "a variance share", 0.005),  # and to 6p
+    "peak_width": _num(0.02, lambda v: 0 < v <= 0.5, "a relative width in (0, 0.5]"),
+    # deterministic events on top of the turbulence (hawt_plant_sim.gusts):
+    # [{kind: eog|step|ramp, start: s, amplitude: m/s or null, duration: s or null}]
+    "events": Field(list, [], expect="a list of events {kind, start, amplitude, duration}"),
+    # an IEC extreme operating gust every eog_period s, the first at eog_period s (null: none)
+    "eog_period": _num(None, lambda v: v > 0, "a positive period [s] or null", nullable=True),
+    # IEC 61400-1 ed. 3 turbine class of the EOG magnitude: V_ref [m/s], I_ref [-]
+    "eog_V_ref": _within(10.0, 100.0, "a reference wind speed [m/s]", 50.0),  # class I
+    "eog_I_ref": _within(0.0, 0.5, "a reference turbulence intensity", 0.14),  # category B
+}
+
+_PLANT_ERROR = {
+    name: _within(-0.5, 0.5, "a relative error", 0.0)
+    for name in ("dCq_dtheta", "c_t", "J_r", "c_d")
+}
+
+
+def _event_checks(w: dict[str, Any], duration: float) -> None:
+    """Each wind event: known kind and fields, start inside the run, amplitude and duration."""
+    events = []
+    for i, ev in enumerate(w["events"]):
+        where = f"wind.events[{i}]"
+        if not isinstance(ev, dict):
+            raise ConfigError(f"{where}: expected a mapping {{kind, start, ...}}, found {ev!r}")
+        unknown = sorted(str(k) for k in ev if k not in EVENT_FIELDS)
+        if unknown:
+            raise ConfigError(
+                f"{where}.{unknown[0]}: unknown field; expected one of {list(EVENT_FIELDS)}"
+            )
+        e = {k: ev.get(k) for k in EVENT_FIELDS}
+        if e["kind"] not in EVENT_KINDS:
+            raise ConfigError(
+                f"{where}.kind: expected one of {list(EVENT_KINDS)}, found {e['kind']!r}"
+            )
+        for k in ("start", "amplitude", "duration"):
+            v = e[k]
+            if v is not None and (
+                isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+            ):
+                raise ConfigError(f"{where}.{k}: expected a finite number or null, found {v!r}")
+            e[k] = None if v is None else float(v)
+        if e["start"] is None or not 0.0 <= e["start"] < duration:
+            raise ConfigError(
+                f"{where}.start: expected a time in [0, {duration:g}) s (inside "
+                f"the run), found {e['start']!r}"
+            )
+        if e["kind"] == "step" and e["duration"] not in (None, 0.0):
+            raise ConfigError(
+                f"{where}.duration: expected null for a step, found {e['duration']!r}"
+            )
+        if e["kind"] == "ramp" and (e["duration"] is None or e["duration"] <= 0):
+            raise ConfigError(
+                f"{where}.duration: expected a positive ramp time [s], found {e['duration']!r}"
+            )
+        if e["kind"] == "eog" and e["duration"] is not None and e["duration"] <= 0:
+            raise ConfigError(
+                f"{where}.duration: expected a positive gust period [s] or null "
+                f"(IEC: 10.5 s), found {e['duration']!r}"
+            )
+        end = e["start"] + (e["duration"] or 0.0)
+        if end > duration:
+            raise ConfigError(
+                f"{where}.duration: expected the event to end inside the run "
+                f"({duration:g} s), found it ending at {end:g} s"
+            )
+        if e["kind"] == "eog":
+            if e["amplitude"] is not None and not 0.0 < e["amplitude"] <= 30.0:
+                raise ConfigError(
+                    f"{where}.amplitude: expected a gust magnitude V_gust in "
+                    f"(0, 30] m/s or null (IEC), found {e['amplitude']!r}"
+                )
+        elif e["amplitude"] is None:
+            raise ConfigError(
+                f"{where}.amplitude: expected a wind change [m/s] for a {e['kind']}, found null"
+            )
+        events.append(e)
+    drop = sum(e["amplitude"] for e in events if e["kind"] != "eog" and e["amplitude"] < 0)
+    if w["mean"] + drop <= 0.0:
+        raise ConfigError(
+            f"wind.events: expected the mean wind ({w['mean']:g} m/s) plus the "
+            f"steps and ramps to stay positive, found {w['mean'] + drop:g} m/s"
+        )
+    w["events"] = events
+
+
+def _wind_envelope_checks(cfg: dict[str, Any]) -> None:
+    """3p/6p shares, wind events and the EOG period of the wind and plant envelope."""
+    w = cfg["wind"]
+    if w["p3_fraction"] + w["p6_fraction"] > 0.5:
+        raise ConfigError(
+            f"wind.p6_fraction: expected p3_fraction + p6_fraction <= 0.5, found "
+            f"{w['p3_fraction']!r} + {w['p6_fraction']!r}"
+        )
+    _event_checks(w, cfg["duration"])
+    period = w["eog_period"]
+    if period is not None and not 10.5 <= period <= cfg["duration"] - 10.5:
+        raise ConfigError(
+            f"wind.eog_period: expected a period in [10.5, duration - 10.5] s "
+            f"(at least one whole IEC gust in the run), found {period!r}"
+        )
+
+
 SCHEMA: dict[str, Any] = {
     "name": Field(str, "default"),
     "duration": _pos(300.0),
@@ -236,18 +363,14 @@ SCHEMA: dict[str, Any] = {
         "enabled": Field(bool, True),
         "std_rotor_speed": _nonneg(0.006),  # [rad/s], section 3.6.3
         "std_acceleration": _nonneg(0.011),  # [m/s^2]
+        # plant only: the simulated sensors' noise std is scale * std_*; the estimators' R
+        # (R_smn, 6.12) keeps the nominal std_* (hawt_plant_sim.plant)
+        "scale": _num(1.0, lambda v: 0.0 <= v <= 10.0, "a factor in [0, 10]"),
     },
-    "wind": {
-        "source": _choice("synthetic", ("synthetic", "csv")),
-        "csv": Field(str, None, nullable=True),
-        "mean": _num(14.53, lambda v: 0.0 < v <= 100.0, "a mean wind speed in (0, 100] m/s"),
-        "turbulence_intensity": _nonneg(0.1),
-        "length_scale": _pos(340.2),  # Kaimal integral length [m]
-        "rotor_averaging": _nonneg(1.0),  # spatial averaging strength over the rotor disc
-        "p3_fraction": _nonneg(0.02),  # share of turbulence variance moved to 3p
-        "p6_fraction": _nonneg(0.005),  # and to 6p
-        "peak_width": _pos(0.02),  # relative width of the 3p/6p peaks
-    },
+    "wind": _WIND,
+    # plant only: relative errors of the simulator's turbine parameters (hawt_plant_sim
+    # .plant_error); the estimators keep the nominal turbine
+    "plant_error": _PLANT_ERROR,
     "faults": {
         "gain": dict(_FAULT, value=_pos(2.0 / 3.0), kind=_choice("abrupt", FAULT_KINDS)),
         "delay": dict(_FAULT, value=_pos(0.4)),
@@ -393,6 +516,7 @@ def _controller_checks(cfg: dict[str, Any]) -> None:
 def _cross_checks(cfg: dict[str, Any]) -> None:
     _size_checks(cfg)
     _controller_checks(cfg)
+    _wind_envelope_checks(cfg)
     if cfg["wind"]["source"] == "csv" and not cfg["wind"]["csv"]:
         raise ConfigError(
             "wind.csv: expected a CSV file path when wind.source is 'csv', found null"

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from hawt_common.config import turbine_parameters
 from hawt_plant_sim.model import build_pieces
+from hawt_plant_sim.plant_error import plant_parameters
 
 from hawt_controller.closed_loop import closed_loop_matrix
 
@@ -71,7 +71,8 @@ def spectral_radius(A: np.ndarray) -> float:
 def closed_loop_cases(cfg: dict[str, Any]) -> list[LoopCase]:
     """The spectral radius of the discrete closed loop for every case of the scenario."""
     c = cfg["controller"]
-    pieces = build_pieces(turbine_parameters(cfg), cfg["sample_time"], cfg["actuator"]["delay"])
+    # the loop that runs: the simulated plant (plant_error applied) with the controller
+    pieces = build_pieces(plant_parameters(cfg), cfg["sample_time"], cfg["actuator"]["delay"])
     out = []
     for label, sigma, delay in stability_cases(cfg):
         A = closed_loop_matrix(pieces, c["K_PD"], c["tau_PD"], sigma, delay)

@@ -12,10 +12,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from hawt_common.config import n_steps, turbine_parameters
+from hawt_common.config import n_steps
 
 from hawt_plant_sim.faults import delay_schedule, gain_schedule
 from hawt_plant_sim.model import ModelPieces, build_pieces
+from hawt_plant_sim.plant_error import plant_parameters
 from hawt_plant_sim.wind import wind_series
 
 
@@ -29,11 +30,16 @@ class Truth:
 
 
 class PlantCore:
-    """Discrete G0* (ZOH, Ts) driven by the wind series and the applied pitch, plus white noise."""
+    """Discrete G0* (ZOH, Ts) driven by the wind series and the applied pitch, plus white noise.
+
+    The model is built from the plant's parameters (the turbine with ``plant_error`` applied,
+    :mod:`hawt_plant_sim.plant_error`) and the noise std is ``noise.scale`` times the nominal
+    ``noise.std_*``: both are the simulated turbine's, never the estimators'.
+    """
 
     def __init__(self, cfg: dict[str, Any], pieces: ModelPieces | None = None) -> None:
         self.cfg = cfg
-        self.params = turbine_parameters(cfg)
+        self.params = plant_parameters(cfg)
         self.pieces = pieces or build_pieces(
             self.params, cfg["sample_time"], cfg["actuator"]["delay"]
         )
@@ -46,7 +52,7 @@ class PlantCore:
         self.gain = gain_schedule(cfg)
         self.delay = delay_schedule(cfg)
         noise = cfg["noise"]
-        self.noise_std = np.array(
+        self.noise_std = noise["scale"] * np.array(
             [noise["std_rotor_speed"], noise["std_acceleration"], noise["std_acceleration"]]
         )
         if not noise["enabled"]:

@@ -1,10 +1,12 @@
 """Rotor-effective wind speed (section 3.1.1): synthetic by inverse FFT, or a user CSV.
 
 The synthetic signal is the mean wind plus turbulence whose one-sided spectrum is the Kaimal
-spectrum (IEC 61400-1), low-passed by a first-order rotor-averaging admittance, with a share of
-the variance moved into narrow peaks at 3p and 6p (the blade-passage harmonics of the rotor
-speed). The realization uses a uniformly distributed random phase in [0, 2 pi) for every
-frequency point and an inverse FFT, seeded for reproducibility.
+spectrum (IEC 61400-1) or the longitudinal von Karman spectrum (``wind.spectrum``), low-passed
+by a first-order rotor-averaging admittance, with a share of the variance moved into narrow
+peaks at 3p and 6p (the blade-passage harmonics of the rotor speed). The realization uses a
+uniformly distributed random phase in [0, 2 pi) for every frequency point and an inverse FFT,
+seeded for reproducibility. The deterministic events of :mod:`hawt_plant_sim.gusts` (IEC
+extreme operating gusts, steps, ramps) are added to the series, synthetic or CSV.
 """
 
 from __future__ import annotations
@@ -14,6 +16,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from hawt_plant_sim.gusts import event_series
+
+# IEC 61400-1 ed. 2 (1999), annex B: Kaimal integral parameter L_k = 8.1 Lambda_1, von Karman
+# integral scale L = 3.5 Lambda_1 for the same turbulence scale parameter Lambda_1 (their
+# inertial subranges then agree: 6^(-5/3) L_k^(-2/3) = 70.8^(-5/6) L^(-2/3) within 1 %)
+VON_KARMAN_PER_KAIMAL_LENGTH = 3.5 / 8.1
 
 
 class WindError(ValueError):
@@ -25,13 +34,30 @@ def kaimal_psd(f: np.ndarray, mean: float, sigma: float, length: float) -> np.nd
     return sigma**2 * 4.0 * length / mean / (1.0 + 6.0 * f * length / mean) ** (5.0 / 3.0)
 
 
+def von_karman_psd(f: np.ndarray, mean: float, sigma: float, length: float) -> np.ndarray:
+    """One-sided longitudinal von Karman spectrum S(f) [(m/s)^2/Hz] (IEC 61400-1 ed. 2, annex B;
+    ESDU 85020): sigma^2 4L/V / (1 + 70.8 (f L/V)^2)^(5/6)."""
+    return sigma**2 * 4.0 * length / mean / (1.0 + 70.8 * (f * length / mean) ** 2) ** (5.0 / 6.0)
+
+
+def turbulence_psd(f: np.ndarray, wind: dict[str, Any]) -> np.ndarray:
+    """The point spectrum of ``wind.spectrum`` at ``wind.mean`` and ``turbulence_intensity``."""
+    mean = wind["mean"]
+    sigma = wind["turbulence_intensity"] * mean
+    if wind["spectrum"] == "von_karman":
+        length = wind["von_karman_length_scale"]
+        if length is None:
+            length = VON_KARMAN_PER_KAIMAL_LENGTH * wind["length_scale"]
+        return von_karman_psd(f, mean, sigma, length)
+    return kaimal_psd(f, mean, sigma, wind["length_scale"])
+
+
 def rotor_effective_psd(
     f: np.ndarray, wind: dict[str, Any], rotor_radius: float, rotor_speed: float
 ) -> np.ndarray:
-    """Kaimal spectrum, rotor-averaged, with variance shares moved to 3p and 6p peaks."""
+    """Turbulence spectrum, rotor-averaged, with variance shares moved to 3p and 6p peaks."""
     mean = wind["mean"]
-    sigma = wind["turbulence_intensity"] * mean
-    S = kaimal_psd(f, mean, sigma, wind["length_scale"])
+    S = turbulence_psd(f, wind)
     tau = wind["rotor_averaging"] * rotor_radius / mean
     S = S / (1.0 + (2.0 * math.pi * f * tau) ** 2)
     df = f[1] - f[0] if len(f) > 1 else 1.0
@@ -67,8 +93,12 @@ def synthetic_wind(
     return wind["mean"] + np.fft.irfft(X, n=n)
 
 
-def csv_wind(path: str | Path, n: int, Ts: float) -> np.ndarray:
-    """Read ``time,wind_speed`` rows (seconds, m/s; header optional) and sample at k Ts."""
+def csv_wind(path: str | Path, n: int, Ts: float, max_gap: float = 1.0) -> np.ndarray:
+    """Read ``time,wind_speed`` rows (seconds, m/s; header optional) and sample at k Ts.
+
+    A time step larger than ``max_gap`` [s] between consecutive rows is a gap and is refused
+    (``wind.csv_max_gap``): interpolating across it would invent the missing wind.
+    """
     p = Path(path)
     try:
         raw = np.genfromtxt(p, delimiter=",", comments="#", dtype=float)
@@ -99,6 +129,13 @@ def csv_wind(path: str | Path, n: int, Ts: float) -> np.ndarray:
         raise WindError(
             f"wind CSV {str(p)!r}: expected at least 2 rows with strictly increasing time"
         )
+    steps = np.diff(t)
+    worst = int(np.argmax(steps))
+    if steps[worst] > max_gap:
+        raise WindError(
+            f"wind CSV {str(p)!r}: expected a time step <= wind.csv_max_gap ({max_gap:g} s) "
+            f"between rows, found a gap of {steps[worst]:g} s after t = {t[worst]:g} s"
+        )
     t_end = (n - 1) * Ts
     if t[0] > 0.0 or t[-1] < t_end - 1e-9:
         raise WindError(
@@ -110,13 +147,13 @@ def csv_wind(path: str | Path, n: int, Ts: float) -> np.ndarray:
     return np.interp(np.arange(n) * Ts, t, v)
 
 
-def check_csv(path: str | Path, n: int, Ts: float) -> None:
+def check_csv(path: str | Path, n: int, Ts: float, max_gap: float = 1.0) -> None:
     """Raise :class:`WindError` unless the CSV at ``path`` gives ``n`` samples at ``Ts``.
 
     The launcher's preflight calls this before anything starts, so that a missing or malformed
     file is refused before a bag directory or a node exists.
     """
-    csv_wind(path, n, Ts)
+    csv_wind(path, n, Ts, max_gap)
 
 
 def wind_series(cfg: dict[str, Any]) -> np.ndarray:
@@ -125,6 +162,10 @@ def wind_series(cfg: dict[str, Any]) -> np.ndarray:
     Ts = cfg["sample_time"]
     w = cfg["wind"]
     if w["source"] == "csv":
-        return csv_wind(w["csv"], n, Ts)
-    t = cfg["turbine"]
-    return synthetic_wind(n, Ts, w, cfg["seed"], t["R_b"], t["Omega_r"])
+        v = csv_wind(w["csv"], n, Ts, w["csv_max_gap"])
+    else:
+        t = cfg["turbine"]
+        v = synthetic_wind(n, Ts, w, cfg["seed"], t["R_b"], t["Omega_r"])
+    if w["events"] or w["eog_period"] is not None:
+        v = v + event_series(np.arange(n) * Ts, cfg)
+    return v

@@ -278,7 +278,8 @@ def _event_checks(w: dict[str, Any], duration: float) -> None:
                 f"{where}.duration: expected a positive gust period [s] or null "
                 f"(IEC: 10.5 s), found {e['duration']!r}"
             )
-        end = e["start"] + (e["duration"] or 0.0)
+        span = e["duration"] or (10.5 if e["kind"] == "eog" else 0.0)  # IEC EOG: T = 10.5 s
+        end = e["start"] + span
         if end > duration:
             raise ConfigError(
                 f"{where}.duration: expected the event to end inside the run "

@@ -129,13 +129,6 @@ def csv_wind(path: str | Path, n: int, Ts: float, max_gap: float = 1.0) -> np.nd
         raise WindError(
             f"wind CSV {str(p)!r}: expected at least 2 rows with strictly increasing time"
         )
-    steps = np.diff(t)
-    worst = int(np.argmax(steps))
-    if steps[worst] > max_gap:
-        raise WindError(
-            f"wind CSV {str(p)!r}: expected a time step <= wind.csv_max_gap ({max_gap:g} s) "
-            f"between rows, found a gap of {steps[worst]:g} s after t = {t[worst]:g} s"
-        )
     t_end = (n - 1) * Ts
     if t[0] > 0.0 or t[-1] < t_end - 1e-9:
         raise WindError(
@@ -144,6 +137,13 @@ def csv_wind(path: str | Path, n: int, Ts: float, max_gap: float = 1.0) -> np.nd
         )
     if np.any(v <= 0) or not np.all(np.isfinite(v)):
         raise WindError(f"wind CSV {str(p)!r}: expected positive finite wind speeds")
+    steps = np.diff(t)
+    worst = int(np.argmax(steps))
+    if steps[worst] > max_gap:
+        raise WindError(
+            f"wind CSV {str(p)!r}: expected a time step <= wind.csv_max_gap ({max_gap:g} s) "
+            f"between rows, found a gap of {steps[worst]:g} s after t = {t[worst]:g} s"
+        )
     return np.interp(np.arange(n) * Ts, t, v)
 
 

@@ -130,6 +130,11 @@ def test_eog_events_and_the_eog_period_in_the_wind_series():
     peaks = t[(v > 14.53 + 0.7 * v_gust)]
     starts = sorted({round(float(p) / 300) * 300 for p in peaks})
     assert starts == [300, 600, 900, 1200, 1500]  # 1800 + 10.5 s would leave the run
+    # a run too short for a whole gust has none (one campaign variant fits every run length)
+    short = load_scenario(
+        None, ["duration=305", "wind.turbulence_intensity=0", "wind.eog_period=300"]
+    )
+    assert np.all(wind_series(short) == 14.53)
 
 
 def test_step_and_ramp():
@@ -273,7 +278,6 @@ def test_stability_check_uses_the_plant_parameters():
         ("plant_error.c_t=-0.51", "plant_error.c_t"),
         ("plant_error.k_t=0.1", "plant_error.k_t"),
         ("wind.eog_period=5", "wind.eog_period"),
-        ("wind.eog_period=295", "wind.eog_period"),
         ("wind.events={kind: eog}", "wind.events"),
         ("wind.events=[{kind: gust, start: 1}]", r"wind.events\[0\].kind"),
         ("wind.events=[{kind: eog}]", r"wind.events\[0\].start"),

@@ -223,8 +223,11 @@ _WIND = {
     # deterministic events on top of the turbulence (hawt_plant_sim.gusts):
     # [{kind: eog|step|ramp, start: s, amplitude: m/s or null, duration: s or null}]
     "events": Field(list, [], expect="a list of events {kind, start, amplitude, duration}"),
-    # an IEC extreme operating gust every eog_period s, the first at eog_period s (null: none)
-    "eog_period": _num(None, lambda v: v > 0, "a positive period [s] or null", nullable=True),
+    # an IEC extreme operating gust every eog_period s, the first at eog_period s (null: none);
+    # only gusts that end inside the run (so one variant fits campaign runs of any duration)
+    "eog_period": _num(
+        None, lambda v: v >= 10.5, "a period >= 10.5 s (one IEC gust) or null", nullable=True
+    ),
     # IEC 61400-1 ed. 3 turbine class of the EOG magnitude: V_ref [m/s], I_ref [-]
     "eog_V_ref": _within(10.0, 100.0, "a reference wind speed [m/s]", 50.0),  # class I
     "eog_I_ref": _within(0.0, 0.5, "a reference turbulence intensity", 0.14),  # category B
@@ -306,7 +309,7 @@ def _event_checks(w: dict[str, Any], duration: float) -> None:
 
 
 def _wind_envelope_checks(cfg: dict[str, Any]) -> None:
-    """3p/6p shares, wind events and the EOG period of the wind and plant envelope."""
+    """3p/6p shares and wind events of the wind and plant envelope."""
     w = cfg["wind"]
     if w["p3_fraction"] + w["p6_fraction"] > 0.5:
         raise ConfigError(
@@ -314,12 +317,6 @@ def _wind_envelope_checks(cfg: dict[str, Any]) -> None:
             f"{w['p3_fraction']!r} + {w['p6_fraction']!r}"
         )
     _event_checks(w, cfg["duration"])
-    period = w["eog_period"]
-    if period is not None and not 10.5 <= period <= cfg["duration"] - 10.5:
-        raise ConfigError(
-            f"wind.eog_period: expected a period in [10.5, duration - 10.5] s "
-            f"(at least one whole IEC gust in the run), found {period!r}"
-        )
 
 
 SCHEMA: dict[str, Any] = {

@@ -89,10 +89,10 @@ def find_namespace(topics: dict[str, str]) -> str:
 
 def encode_alarm(stamp: int, name: str, alarm: AlarmState, counters: dict[str, int]) -> bytes:
     """Without rclpy, the DiagnosticArray of ``hawt_fdi_common.estimator_node.alarm_message`` (one
-    DiagnosticStatus, the alarm's key values then the counters, empty frame_id and hardware_id) in
-    CDR, byte for byte what rclpy serializes (checked by test/test_replay.py)."""
+    DiagnosticStatus, the alarm's key values then the counters, empty frame_id, hardware_id the
+    turbine) in CDR, byte for byte what rclpy serializes (checked by test/test_replay.py)."""
     return encode_diagnostic_array(
-        stamp, alarm.level, name, alarm.message, alarm.key_values(counters)
+        stamp, alarm.level, name, alarm.message, alarm.key_values(counters), name.rpartition("/")[0]
     )
 
 

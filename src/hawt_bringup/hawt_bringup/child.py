@@ -4,7 +4,9 @@
 asks the Linux kernel for a signal when its parent dies (``prctl(PR_SET_PDEATHSIG)``, the
 signal named by ``HAWT_PDEATHSIG``, default SIGTERM, so the node drains and a recorder closes its
 bag), exits at once if the parent is already gone (``HAWT_PARENT_PID``), and then runs
-``MODULE`` as ``__main__`` in this same process (``runpy``: the node's pid is this pid). Done
+``MODULE`` as ``__main__`` in this same process (``runpy``: the node's pid is this pid). A node
+that refuses to start (another node publishes on its topics) exits with ``REFUSED_EXIT`` after
+one line naming the namespace and the other node; the supervisor does not restart it. Done
 here rather than in a ``preexec_fn``, which is unsafe in a parent with threads (the launcher
 drains node output in threads).
 """
@@ -40,7 +42,13 @@ def main(argv: list[str] | None = None) -> None:
     if parent is not None and os.getppid() != int(parent):
         os._exit(1)  # the launcher died before prctl took effect
     sys.argv = [argv[0], *argv[1:]]
-    runpy.run_module(argv[0], run_name="__main__", alter_sys=True)
+    from hawt_common.node_base import REFUSED_EXIT, DuplicateNamespaceError
+
+    try:
+        runpy.run_module(argv[0], run_name="__main__", alter_sys=True)
+    except DuplicateNamespaceError as exc:  # one line, and an exit code the launcher knows
+        print(f"{argv[0]}: refused to start: {exc}", file=sys.stderr, flush=True)
+        raise SystemExit(REFUSED_EXIT) from None
 
 
 if __name__ == "__main__":

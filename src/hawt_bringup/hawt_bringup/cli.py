@@ -136,6 +136,10 @@ def _launch_cfg(args: argparse.Namespace) -> dict[str, Any]:
         extra.append(f"namespace={args.namespace}")
     if args.domain is not None:
         extra.append(f"ros.domain_id={args.domain}")
+    if args.turbines is not None:  # a farm (hawt_bringup.farm)
+        extra.append(f"farm.turbines={args.turbines}")
+    if args.bag_per_turbine:
+        extra.append("farm.bag_per_turbine=true")
     return scenario_from_args(args, extra)
 
 
@@ -183,6 +187,18 @@ def _launch_args(p: argparse.ArgumentParser) -> None:
         "--in-process", action="store_true", help="all nodes in one process on one executor"
     )
     p.add_argument("--verbose", action="store_true", help="show the nodes' log output")
+    p.add_argument(
+        "--turbines",
+        type=int,
+        default=None,
+        metavar="N",
+        help="a farm of N turbines /wt01 ... /wtNN on one clock (scenario field farm.turbines)",
+    )
+    p.add_argument(
+        "--bag-per-turbine",
+        action="store_true",
+        help="a farm records one bag per turbine, DIR/wtNN (farm.bag_per_turbine)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -199,9 +199,18 @@ def launch(
     timeout_s: float | None = None,
     quiet: bool = True,
 ) -> LaunchResult:
-    """Run the graph for the scenario ``cfg`` (validated) and return when it is done."""
+    """Run the graph for the scenario ``cfg`` (validated) and return when it is done (a farm,
+    ``farm.turbines`` > 1: :func:`hawt_bringup.farm.launch_farm`)."""
     from hawt_analysis.preflight import preflight
+    from hawt_common.config import resolve_clock_start
 
+    if cfg["farm"]["turbines"] > 1:
+        if in_process:
+            raise LaunchError("--in-process: a farm (farm.turbines > 1) runs a process per node")
+        from hawt_bringup.farm import launch_farm
+
+        return launch_farm(cfg, record=record, timeout_s=timeout_s, quiet=quiet)
+    cfg = resolve_clock_start(cfg)  # clock.start: now -> one date for every node
     preflight(cfg)  # before anything is created
     specs = graph_specs(cfg)
     bag = Path(record) if record is not None else None

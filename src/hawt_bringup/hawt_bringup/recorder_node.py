@@ -38,6 +38,7 @@ from hawt_bag import BagError, BagWriter, message_definition
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+DIAGNOSTICS_TOPIC = "/diagnostics"
 MAX_PENDING = (
     20000  # headerless messages waiting for a later /clock (bounds memory if /clock stops)
 )
@@ -77,6 +78,7 @@ class Recorder(Node):
         flush_period_s: float = 1.0,
         node_name: str = "recorder",
         resume: bool = False,
+        diagnostics_of: str = "",
         **node_kwargs: Any,
     ) -> None:
         super().__init__(node_name, **node_kwargs)
@@ -91,6 +93,9 @@ class Recorder(Node):
         self._has_clock = any(name == CLOCK_TOPIC for name, _, _ in topics)
         self._closed = False
         self._stamped: dict[str, bool] = {}
+        # a turbine's bag in a farm: only the /diagnostics of that turbine (hardware_id) and the
+        # farm clock's
+        self.diagnostics_of = {diagnostics_of, "farm"} if diagnostics_of else None
         for name, msgtype, qos in topics:
             self._stamped[name] = is_stamped(msgtype)
             import_message(msgtype)  # fail early on a bad type
@@ -148,12 +153,25 @@ class Recorder(Node):
 
     def _on_stamped(self, name: str, data: bytes) -> None:
         self._tick()
+        if name == DIAGNOSTICS_TOPIC and self.diagnostics_of is not None and not self._ours(data):
+            return
         try:
             t = stamp_ns_of(data)
         except CdrError as exc:
             self._error(name, str(exc))
             return
         self._write(name, t, data)
+
+    def _ours(self, data: bytes) -> bool:
+        """Whether a /diagnostics message has a status of this bag's turbine."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.serialization import deserialize_message
+
+        try:
+            msg = deserialize_message(data, DiagnosticArray)
+        except Exception:  # noqa: BLE001 - undecodable: keep it (the stamp check reports it)
+            return True
+        return any(st.hardware_id in self.diagnostics_of for st in msg.status)
 
     def _on_clock(self, data: bytes, info: dict[str, int]) -> None:
         self._tick()
@@ -284,6 +302,12 @@ def _arguments() -> argparse.ArgumentParser:
         help="continue an existing bag into its next file (a restarted recorder)",
     )
     parser.add_argument(
+        "--diagnostics-of",
+        default="",
+        metavar="TURBINE",
+        help="record only the /diagnostics statuses of this hardware_id (and the farm clock's)",
+    )
+    parser.add_argument(
         "--compression",
         default="zstd",
         choices=["zstd", "lz4", "none"],
@@ -315,6 +339,7 @@ def main(args: list[str] | None = None) -> int:
                 ns.bag,
                 compression=None if ns.compression == "none" else ns.compression,
                 resume=ns.resume,
+                diagnostics_of=ns.diagnostics_of,
                 context=ctx,
             )
         )

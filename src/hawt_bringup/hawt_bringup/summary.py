@@ -9,10 +9,9 @@ from hawt_bringup.launch import LaunchResult
 
 def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
     """Print the scenario, the loop's steps and speed and, when recorded, the bag's contents."""
-    print(
-        f"scenario {cfg['name']!r}, namespace {cfg['namespace']}, pacing {cfg['pacing']}, "
-        f"seed {cfg['seed']}"
-    )
+    n = cfg["farm"]["turbines"]
+    where = f"a farm of {n} turbines /wt01 ..." if n > 1 else f"namespace {cfg['namespace']}"
+    print(f"scenario {cfg['name']!r}, {where}, pacing {cfg['pacing']}, seed {cfg['seed']}")
     print(
         f"steps: {res.steps} ({res.missed} missed) in {res.wall_s:.1f} s wall; "
         f"loop {res.loop_steps_per_s:.0f} steps/s"
@@ -25,6 +24,9 @@ def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
         )
         print(f"restarted {name} {len(rows)}x ({text}); its filter restarted from scratch")
     if res.bag is None:
+        return
+    if n > 1:
+        _farm_bags(cfg, res)
         return
     from hawt_analysis.bag_summary import bag_summary
 
@@ -41,3 +43,18 @@ def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
         )
     for line in s.get("alarms", []):
         print(line)
+
+
+def _farm_bags(cfg: dict[str, Any], res: LaunchResult) -> None:
+    """A farm's bag(s): messages per topic."""
+    from hawt_bag import BagReader
+
+    bags = [res.bag]
+    if cfg["farm"]["bag_per_turbine"]:
+        bags = sorted(p for p in res.bag.iterdir() if p.is_dir())
+    for bag in bags:
+        with BagReader(bag) as r:
+            counts = r.counts()
+        print(f"bag: {bag} ({sum(counts.values())} messages, {len(counts)} topics)")
+        for name, count in sorted(counts.items()):
+            print(f"  {count:7d}  {name}")

@@ -10,7 +10,9 @@
 * Restart policy per child (:class:`RestartPolicy`, from the scenario's ``supervision`` block):
   ``on-failure`` restarts a child that exits before it is asked to stop, after a backoff that
   doubles from ``backoff`` up to ``backoff_max`` [s], at most ``max_restarts`` times per run;
-  then :class:`SupervisionError`. A child with ``restart: no`` (the plant) is not restarted.
+  then :class:`SupervisionError`. A child with ``restart: no`` (the plant) is not restarted, nor
+  one that exits with ``REFUSED_EXIT`` (3: it refused to start beside a duplicate publisher):
+  :class:`SupervisionError` at once, with its message.
 
 Spawns and restarts happen in the thread that calls :meth:`Supervisor.poll` (the parent-death
 signal follows the thread that forked the child: call it from the main thread).
@@ -28,6 +30,8 @@ from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import IO
+
+REFUSED_EXIT = 3  # hawt_common.node_base.REFUSED_EXIT: the node refused to start (not restarted)
 
 __all__ = ["Child", "RestartPolicy", "SupervisionError", "Supervisor"]
 
@@ -167,6 +171,9 @@ class Supervisor:
                 continue
             child.exit_seen = True
             child.exits.append((now, code))
+            if code == REFUSED_EXIT:  # a duplicate namespace: a restart would refuse again
+                lines = [ln for ln in child.tail if "refused to start" in ln] or [child.output()]
+                raise SupervisionError(f"node {child.name!r} {lines[-1].strip()}")
             if child.policy.restart != "on-failure":
                 lost.append(child.name)
             elif child.restarts >= child.policy.max_restarts:

@@ -9,6 +9,7 @@ default, so an empty file is the default scenario. ``--set key=value`` overrides
 from __future__ import annotations
 
 import copy
+import datetime as _dt
 import math
 import re
 from collections.abc import Callable
@@ -188,6 +189,149 @@ _GUARD = {
 }
 
 
+# -- farm and clock (hawt launch --turbines N, hawt_bringup.farm; README "Farm") ----------------
+# farm: N turbines in namespaces /wt01 ... /wtNN on one domain and one clock; per-turbine seeds
+# (null: seed + i) and per-turbine --set overrides ({wt02: ["faults.gain.kind=none"]}).
+# clock.start: the simulation time of sample 0: 0 (1970, the default), "now" (resolved once by
+# the launcher, whole seconds) or an ISO 8601 date ("2026-01-01T00:00:00Z"; no zone: UTC).
+_FARM = {
+    "turbines": Field(int, 1, lambda v: 1 <= v <= 999, "an integer in [1, 999]"),
+    "seeds": Field(list, None, nullable=True),
+    "overrides": Field(dict, None, nullable=True),
+    "bag_per_turbine": Field(bool, False),  # one bag per turbine instead of one for the farm
+    # wall time [s] a node waits for discovery before it checks that no other node publishes
+    # on its topics (a duplicate namespace, or a second graph on the domain): then it refuses
+    "discovery_wait": _num(1.0, lambda v: 0 <= v <= 60, "a wait in [0, 60] s"),
+}
+# fields one clock and one launcher impose on every turbine of a farm (overrides may not change)
+FARM_SHARED = ("duration", "sample_time", "pacing", "pitch_timeout", "clock", "ros", "supervision")
+
+
+def _clock_start_ok(value: Any) -> bool:
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, int):
+        return value == 0
+    return isinstance(value, (str, _dt.date)) and _clock_start_ns(value, now_ok=True) is not None
+
+
+def _clock_start_ns(value: Any, now_ok: bool = False) -> int | None:
+    """Nanoseconds since 1970 of a ``clock.start`` value (None: not a date)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return 0 if value == 0 else None
+    if value == "now":
+        return now_start_ns() if now_ok else None
+    if isinstance(value, str):
+        try:
+            value = _dt.datetime.fromisoformat(value.replace("Z", "+00:00"))
+        except ValueError:
+            return None
+    if isinstance(value, _dt.date) and not isinstance(value, _dt.datetime):
+        value = _dt.datetime(value.year, value.month, value.day)
+    if not isinstance(value, _dt.datetime):
+        return None
+    if value.tzinfo is None:
+        value = value.replace(tzinfo=_dt.UTC)
+    delta = value - _dt.datetime(1970, 1, 1, tzinfo=_dt.UTC)
+    ns = (delta.days * 86400 + delta.seconds) * 1_000_000_000 + delta.microseconds * 1000
+    return ns if 0 <= ns < 2**62 else None
+
+
+def now_start_ns() -> int:
+    """The current time in whole seconds [ns since 1970] (``clock.start: now``)."""
+    import time
+
+    return int(time.time()) * 1_000_000_000
+
+
+def clock_start_ns(cfg: dict[str, Any]) -> int:
+    """The simulation time of sample 0 [ns since 1970]; ``now`` should be resolved first
+    (:func:`resolve_clock_start`), else it is the current time of each caller."""
+    ns = _clock_start_ns(cfg["clock"]["start"], now_ok=True)
+    return 0 if ns is None else ns
+
+
+def resolve_clock_start(cfg: dict[str, Any]) -> dict[str, Any]:
+    """A copy of ``cfg`` whose ``clock.start`` is a date (``now`` resolved), so that every node
+    of a launch gets the same start."""
+    out = copy.deepcopy(cfg)
+    if out["clock"]["start"] == "now":
+        t = _dt.datetime.fromtimestamp(now_start_ns() // 1_000_000_000, _dt.UTC)
+        out["clock"]["start"] = t.strftime("%Y-%m-%dT%H:%M:%SZ")
+    return out
+
+
+def _clock_start_text(value: Any) -> Any:
+    """A date of ``clock.start`` as ISO text (so the scenario stays plain YAML/JSON data)."""
+    if isinstance(value, _dt.date) and not isinstance(value, _dt.datetime):
+        return value.isoformat()
+    if isinstance(value, _dt.datetime):
+        if value.tzinfo is None:
+            value = value.replace(tzinfo=_dt.UTC)
+        return value.isoformat().replace("+00:00", "Z")
+    return value
+
+
+def farm_namespaces(cfg: dict[str, Any]) -> list[str]:
+    """The namespaces of a farm's turbines: /wt01 ... /wtNN (one turbine: the scenario's)."""
+    n = cfg["farm"]["turbines"]
+    if n == 1:
+        return [cfg["namespace"]]
+    width = max(2, len(str(n)))
+    return [f"/wt{i:0{width}d}" for i in range(1, n + 1)]
+
+
+def _farm_checks(cfg: dict[str, Any]) -> None:
+    farm = cfg["farm"]
+    n = farm["turbines"]
+    seeds = farm["seeds"]
+    if seeds is not None and (
+        len(seeds) != n
+        or not all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2**63 for s in seeds)
+    ):
+        raise ConfigError(
+            f"farm.seeds: expected null or a list of {n} integers in [0, 2^63) (one per "
+            f"turbine), found {seeds!r}"
+        )
+    names = [ns.strip("/") for ns in farm_namespaces(cfg)]
+    for key, sets in (farm["overrides"] or {}).items():
+        if key not in names:
+            raise ConfigError(
+                f"farm.overrides.{key}: unknown turbine; expected one of {names[:3]}"
+                f"{' ... ' + names[-1] if n > 3 else ''}"
+            )
+        if not isinstance(sets, list) or not all(isinstance(s, str) and "=" in s for s in sets):
+            raise ConfigError(
+                f"farm.overrides.{key}: expected a list of 'key=value' strings, found {sets!r}"
+            )
+        for text in sets:
+            if text.split("=", 1)[0].strip().split(".")[0] in (*FARM_SHARED, "farm", "namespace"):
+                raise ConfigError(
+                    f"farm.overrides.{key}: {text!r} changes a field the farm shares "
+                    f"(one of {[*FARM_SHARED, 'farm', 'namespace']})"
+                )
+    if n > 1:
+        turbine_scenarios(cfg)  # each turbine's scenario is valid
+
+
+def turbine_scenarios(cfg: dict[str, Any]) -> list[dict[str, Any]]:
+    """The validated scenario of each turbine of the farm ``cfg``: its namespace, its seed
+    (``farm.seeds[i]``, else seed + i) and its ``farm.overrides``; ConfigError naming it."""
+    farm = cfg["farm"]
+    out = []
+    for i, ns in enumerate(farm_namespaces(cfg)):
+        data = copy.deepcopy(cfg)
+        data["farm"] = dict(farm, turbines=1, seeds=None, overrides=None)
+        data["namespace"] = ns
+        data["seed"] = farm["seeds"][i] if farm["seeds"] is not None else cfg["seed"] + i
+        sets = (farm["overrides"] or {}).get(ns.strip("/"), [])
+        try:
+            out.append(validate(apply_overrides(data, sets)))
+        except ConfigError as exc:
+            raise ConfigError(f"farm.overrides.{ns.strip('/')}: {exc}") from None
+    return out
+
+
 def _guard_checks(g: dict[str, Any]) -> None:
     for lo, hi in (("wind_speed_min", "wind_speed_max"), ("gain_min", "gain_max")):
         if not g[lo] < g[hi]:
@@ -287,6 +431,15 @@ SCHEMA: dict[str, Any] = {
         "discovery_range": _choice("localhost", ("localhost", "subnet", "off", "system_default")),
     },
     "guard": _GUARD,
+    "farm": _FARM,
+    "clock": {
+        "start": Field(
+            (int, str, _dt.date),
+            0,
+            _clock_start_ok,
+            "0, 'now' or an ISO 8601 date like '2026-01-01T00:00:00Z'",
+        ),
+    },
 }
 
 
@@ -423,6 +576,8 @@ def _cross_checks(cfg: dict[str, Any]) -> None:
                 f"({imm['threshold_raise']}), found {imm['threshold_clear']!r}"
             )
     _guard_checks(cfg["guard"])
+    _farm_checks(cfg)
+    cfg["clock"]["start"] = _clock_start_text(cfg["clock"]["start"])
     kf = cfg["estimators"]["kf"]
     if kf["threshold_clear"] <= kf["threshold_raise"]:
         raise ConfigError(

@@ -1,4 +1,10 @@
-"""Base class of the project's nodes: scenario parameters, topic helpers, bad-input reports."""
+"""Base class of the project's nodes: scenario parameters, topic helpers, bad-input reports.
+
+Duplicate protection: a node becomes ready (and subscribes to its inputs) only after
+``farm.discovery_wait`` seconds, and then refuses to start (:class:`DuplicateNamespaceError`)
+if another node publishes on one of its topics: a second graph with the same namespace, or a
+second graph on the domain that would share a global topic such as /clock.
+"""
 
 from __future__ import annotations
 
@@ -16,6 +22,14 @@ from hawt_common.messages import diagnostic_array
 from hawt_common.qos import profile
 from hawt_common.runtime import PublishStats, RetryingPublisher
 from hawt_common.scenario_node import declare_scenario
+
+REFUSED_EXIT = 3  # exit code of a node process that refused to start (a duplicate publisher)
+# topics that every node publishes by design (several publishers are expected)
+SHARED_TOPICS = ("/diagnostics", "/rosout", "/parameter_events")
+
+
+class DuplicateNamespaceError(RuntimeError):
+    """Another node publishes on this node's topics: the node refuses to start."""
 
 
 class ScenarioNode(Node):
@@ -42,6 +56,10 @@ class ScenarioNode(Node):
         )
         self.ready = False
         self._on_ready: list = []
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._created_ns = self._steady.now().nanoseconds
+        farm = self.cfg.get("farm") or {}
+        self.discovery_wait_ns = int(float(farm.get("discovery_wait", 0.0)) * 1e9)
         self._ready_timer = self.create_timer(
             0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
@@ -64,9 +82,48 @@ class ScenarioNode(Node):
                 return False
         return True
 
+    def foreign_publishers(self) -> list[tuple[str, str]]:
+        """(topic, node) of every other node that publishes on one of this node's topics
+        (a node of the same name in the same namespace counts: a second process)."""
+        me = self.get_fully_qualified_name()
+        own: dict[str, int] = {}
+        for pub in self.publishers:
+            own[pub.topic_name] = own.get(pub.topic_name, 0) + 1
+        out = []
+        for topic, count in own.items():
+            if topic in SHARED_TOPICS:
+                continue
+            mine = 0
+            for info in self.get_publishers_info_by_topic(topic):
+                ns = info.node_namespace.rstrip("/")
+                fqn = f"{ns}/{info.node_name}"
+                if fqn == me and mine < count:
+                    mine += 1
+                    continue
+                out.append((topic, fqn))
+        return out
+
+    def check_unique(self) -> None:
+        """DuplicateNamespaceError naming the namespace and the other node if another node
+        publishes on one of this node's topics."""
+        found = self.foreign_publishers()
+        if not found:
+            return
+        topic, other = found[0]
+        domain = self.context.get_domain_id()
+        raise DuplicateNamespaceError(
+            f"namespace {self.get_namespace()}: node {other} already publishes {topic} "
+            f"({len(found)} topic(s) shared) on ROS_DOMAIN_ID {domain}; {self.get_name()} "
+            "refuses to start (a second graph with this namespace, or on this domain: use "
+            "another namespace, hawt launch --turbines N for a farm, or another --domain)"
+        )
+
     def _check_ready(self) -> None:
         if self.ready or not self.publishers_matched():
             return
+        if self._steady.now().nanoseconds - self._created_ns < self.discovery_wait_ns:
+            return  # let discovery of other graphs' publishers settle first
+        self.check_unique()
         self.ready = True
         self._ready_timer.cancel()
         for cb in self._on_ready:
@@ -90,7 +147,9 @@ class ScenarioNode(Node):
             st = self.publish_stats
             now = self.sample_stamp_ns
             values = {"publish_retried": str(st.retried), "publish_dropped": str(st.dropped)}
-            self._diag.publish(diagnostic_array(now, self.status_name, 1, text, values))
+            self._diag.publish(
+                diagnostic_array(now, self.status_name, 1, text, values, self.hardware_id)
+            )
         finally:
             self._reporting = False
 
@@ -101,6 +160,11 @@ class ScenarioNode(Node):
         return self.create_subscription(msg_type, topic.name, callback, profile(topic.qos))
 
     @property
+    def hardware_id(self) -> str:
+        """The turbine of this node's diagnostics: its namespace without the leading '/'."""
+        return self.get_namespace().strip("/")
+
+    @property
     def status_name(self) -> str:
         """The name of this node's diagnostic status: 'namespace/node'."""
         return f"{self.get_namespace().strip('/')}/{self.get_name()}"
@@ -109,5 +173,12 @@ class ScenarioNode(Node):
         """Log (throttled) and publish a WARN diagnostic for a rejected input; ``count`` so far."""
         self.get_logger().warning(f"{message} (count {count})", throttle_duration_sec=5.0)
         self._diag.publish(
-            diagnostic_array(stamp, self.status_name, 1, message, {"rejected_inputs": str(count)})
+            diagnostic_array(
+                stamp,
+                self.status_name,
+                1,
+                message,
+                {"rejected_inputs": str(count)},
+                self.hardware_id,
+            )
         )

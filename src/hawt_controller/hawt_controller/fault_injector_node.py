@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from hawt_common.config import sample_time_ns
+from hawt_common.config import clock_start_ns, sample_time_ns
 from hawt_common.messages import joint_state, joint_value, stamp_ns
 from hawt_common.node_base import ScenarioNode
 from hawt_common.runtime import ACTIVITY, run_nodes
@@ -21,6 +21,7 @@ class FaultInjectorNode(ScenarioNode):
         super().__init__("fault_injector", cfg, **kwargs)
         self.core = FaultInjector.from_config(self.cfg)
         self.dt_ns = sample_time_ns(self.cfg)
+        self.t0_ns = clock_start_ns(self.cfg)  # stamps are clock.start + k Ts
         self.pub = self.publisher(T.PITCH_APPLIED, JointState)
         self.when_ready(lambda: self.subscribe(T.PITCH_COMMAND, JointState, self.on_command))
 
@@ -29,7 +30,8 @@ class FaultInjectorNode(ScenarioNode):
         ACTIVITY.tick()
         stamp = stamp_ns(msg.header.stamp)
         before = self.core.rejected
-        applied = self.core.step(stamp // self.dt_ns, joint_value(msg, T.PITCH_JOINT, "position"))
+        k = (stamp - self.t0_ns) // self.dt_ns
+        applied = self.core.step(k, joint_value(msg, T.PITCH_JOINT, "position"))
         if self.core.rejected != before:
             self.report_bad_input(
                 stamp,

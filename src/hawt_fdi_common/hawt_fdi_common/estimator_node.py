@@ -36,8 +36,16 @@ ALARM_PERIOD_NS = 1_000_000_000
 def alarm_message(
     stamp: int, name: str, alarm: AlarmState, counters: dict[str, int] | None = None
 ) -> DiagnosticArray:
-    """The alarm as a ``DiagnosticArray`` (its key values followed by the input counters)."""
-    return diagnostic_array(stamp, name, alarm.level, alarm.message, alarm.key_values(counters))
+    """The alarm as a ``DiagnosticArray`` (its key values followed by the input counters);
+    ``hardware_id``: the turbine, the namespace part of the name ('wt01' of 'wt01/kf_estimator')."""
+    return diagnostic_array(
+        stamp,
+        name,
+        alarm.level,
+        alarm.message,
+        alarm.key_values(counters),
+        name.rpartition("/")[0],
+    )
 
 
 def contract_joint(msg: JointState, joint: str, field: str) -> float:

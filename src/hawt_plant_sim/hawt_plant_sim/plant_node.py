@@ -4,6 +4,11 @@ Step k: publish /clock(t_k), the truth and the measured rotor speed; wait for th
 stamped t_k; publish the tower accelerations of sample k; advance. If the pitch does not arrive
 within ``pitch_timeout`` (fast pacing) or before the next 10 Hz tick (real time), the last
 applied pitch is held, the step is counted as missed and reported on /diagnostics.
+
+Stamps are ``clock.start`` + k·Ts. In a farm (``follow_clock``: true, ``hawt launch --turbines``)
+the plant is not the clock master: it publishes no /clock and steps k when the farm's /clock
+(``hawt_bringup.farm_clock``) says t_k; the clock master advances once every turbine completed
+the step, so the plants run in lockstep.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ import json
 import time
 from typing import Any
 
-from hawt_common.config import sample_time_ns
+from hawt_common.config import clock_start_ns, sample_time_ns
 from hawt_common.messages import (
     diagnostic_array,
     joint_state,
@@ -41,13 +46,15 @@ class PlantNode(ScenarioNode):
         super().__init__("plant", cfg, **kwargs)
         self.core = PlantCore(self.cfg)
         self.dt_ns = sample_time_ns(self.cfg)
+        self.t0_ns = clock_start_ns(self.cfg)  # sim time of sample 0 (clock.start)
+        self.follow = bool(self.declare_parameter("follow_clock", False).value)
         self.realtime = self.cfg["pacing"] == "realtime"
         self.timeout = self.cfg["pitch_timeout"]
         self.acc_var = (
             self.cfg["noise"]["std_acceleration"] ** 2 if self.cfg["noise"]["enabled"] else 0.0
         )
         pub = self.publisher  # relative names: the node namespace applies
-        self.pub_clock = pub(T.CLOCK, ClockMsg)
+        self.pub_clock = None if self.follow else pub(T.CLOCK, ClockMsg)
         self.pub_rotor = pub(T.ROTOR_SPEED, JointState)
         self.pub_tower = pub(T.TOWER_ACCELERATION, Imu)
         self.pub_wind = pub(T.TRUTH_WIND, Float64)
@@ -79,9 +86,8 @@ class PlantNode(ScenarioNode):
         self.t_done = 0.0
         self.stats_file = self.declare_parameter("stats_file", "").value
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.tick_timer = self.create_timer(
-            self.cfg["sample_time"] if self.realtime else 0.01, self.on_tick, clock=steady
-        )
+        period = self.cfg["sample_time"] if self.realtime and not self.follow else 0.01
+        self.tick_timer = self.create_timer(period, self.on_tick, clock=steady)
 
     # -- start-up: wait until the graph is connected -------------------------------------------
     def graph_ready(self) -> bool:
@@ -95,6 +101,9 @@ class PlantNode(ScenarioNode):
         now = time.monotonic()
         if self.done:
             self.tick_timer.cancel()
+            return
+        if self.follow:
+            self.follow_tick(now)
             return
         if not self.started:
             if not self.graph_ready():
@@ -130,13 +139,50 @@ class PlantNode(ScenarioNode):
             else:
                 self.advance_when_synced()  # after a missed pitch
 
+    # -- a farm's plant: steps on the clock master's /clock ---------------------------------
+    def follow_tick(self, now: float) -> None:
+        """Timer of a farm's plant: once ready, follow /clock; hold a pitch late in fast pacing."""
+        if not self.started:
+            if self.graph_ready():
+                self.started = True
+                self.t_first_step = now
+                self.create_subscription(ClockMsg, T.CLOCK.name, self.on_clock, profile("clock"))
+            return
+        if self.awaiting is not None and now - self.waiting_since > self.timeout:
+            self.hold_missing()  # (real time: the next /clock holds it sooner)
+
+    def hold_missing(self) -> None:
+        """The awaited pitch did not come: hold the last one, count the missed step."""
+        self.missed += 1
+        self.get_logger().warning(
+            f"applied pitch of step {self.awaiting} missing: holding {self.last_pitch:.5f} rad"
+        )
+        self.complete(self.last_pitch)
+        self.publish_diagnostics()
+
+    def on_clock(self, msg: ClockMsg) -> None:
+        """The farm's clock at t_k: publish step k (a step still awaiting its pitch is held)."""
+        ACTIVITY.tick()
+        k = (stamp_ns(msg.clock) - self.t0_ns) // self.dt_ns
+        if self.awaiting is not None and not self.done:
+            self.hold_missing()
+        if k < self.k:
+            self.late += 1
+            return
+        while self.k < k and not self.done:  # a clock was skipped: hold the pitch through it
+            self.publish_step()
+            self.hold_missing()
+        if not self.done:
+            self.publish_step()
+
     # -- the loop --------------------------------------------------------------------------
     def publish_step(self) -> None:
         """Publish /clock, the truth and the measured rotor speed of step k; await its pitch."""
         k = self.k
-        stamp = k * self.dt_ns
+        stamp = self.t0_ns + k * self.dt_ns
         t = to_time(stamp)
-        self.pub_clock.publish(ClockMsg(clock=t))
+        if self.pub_clock is not None:
+            self.pub_clock.publish(ClockMsg(clock=t))
         truth = self.core.truth(k)
         self.pub_wind.publish(Float64(data=truth.wind_speed))
         self.pub_gain.publish(Float64(data=truth.pitch_gain))
@@ -148,7 +194,8 @@ class PlantNode(ScenarioNode):
     def on_pitch(self, msg: JointState) -> None:
         """Applied pitch [rad]: complete the awaited step (non-finite: hold the last pitch)."""
         ACTIVITY.tick()
-        if self.awaiting is None or stamp_ns(msg.header.stamp) != self.awaiting * self.dt_ns:
+        stamp = stamp_ns(msg.header.stamp)
+        if self.awaiting is None or stamp != self.t0_ns + self.awaiting * self.dt_ns:
             self.late += 1
             return
         value = joint_value(msg, T.PITCH_JOINT, "position")
@@ -156,7 +203,7 @@ class PlantNode(ScenarioNode):
             value = self.last_pitch
             self.missed += 1
         self.complete(value)
-        if not self.realtime and not self.done:
+        if not self.realtime and not self.done and not self.follow:
             self.advance_when_synced()
 
     def synced(self) -> bool:
@@ -184,7 +231,7 @@ class PlantNode(ScenarioNode):
         k = self.awaiting
         self.last_pitch = pitch
         nd, ny = self.core.complete(pitch)
-        self.pub_tower.publish(tower_imu(k * self.dt_ns, nd, ny, self.acc_var))
+        self.pub_tower.publish(tower_imu(self.t0_ns + k * self.dt_ns, nd, ny, self.acc_var))
         self.awaiting = None
         self.k += 1
         if self.k % 10 == 0:
@@ -217,8 +264,10 @@ class PlantNode(ScenarioNode):
             "late_estimator_steps": str(self.late_estimators),
             "done": str(self.done).lower(),
         }
-        stamp = max(self.k - 1, 0) * self.dt_ns
-        self._diag.publish(diagnostic_array(stamp, self.status_name, level, msg, values))
+        stamp = self.t0_ns + max(self.k - 1, 0) * self.dt_ns
+        self._diag.publish(
+            diagnostic_array(stamp, self.status_name, level, msg, values, self.hardware_id)
+        )
 
 
 def main(args: list[str] | None = None) -> int:

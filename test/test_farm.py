@@ -1,0 +1,273 @@
+"""A farm of turbines (hawt launch --turbines N): the farm and clock schema, the refusal of a
+duplicate namespace or a second graph on the domain, and the issue's check: one /clock, every
+stream of every turbine complete and stamped with its own turbine's sample time."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from hawt_bag.cdr import decode_clock, decode_float64, decode_joint_state
+from hawt_common.config import (
+    ConfigError,
+    clock_start_ns,
+    farm_namespaces,
+    load_scenario,
+    resolve_clock_start,
+    sample_time_ns,
+    turbine_scenarios,
+)
+from hawt_controller.closed_loop import simulate
+
+from hawt_bag import BagReader
+
+HAWT = [sys.executable, "-m", "hawt_bringup.cli"]
+JUNE = "2026-06-01T12:00:00Z"
+JUNE_NS = 1_780_315_200 * 10**9
+
+
+# -- schema ------------------------------------------------------------------------------------
+def test_farm_turbines_get_their_namespace_seed_and_overrides():
+    cfg = load_scenario(
+        None,
+        [
+            "farm.turbines=3",
+            "seed=7",
+            "farm.overrides={wt02: [faults.gain.kind=none, wind.mean=12.0]}",
+        ],
+    )
+    tur = turbine_scenarios(cfg)
+    assert [t["namespace"] for t in tur] == ["/wt01", "/wt02", "/wt03"]
+    assert [t["seed"] for t in tur] == [7, 8, 9]
+    assert [t["faults"]["gain"]["kind"] for t in tur] == ["abrupt", "none", "abrupt"]
+    assert [t["wind"]["mean"] for t in tur] == [14.53, 12.0, 14.53]
+    assert all(t["farm"]["turbines"] == 1 for t in tur)
+    cfg = load_scenario(None, ["farm.turbines=2", "farm.seeds=[40, 3]"])
+    assert [t["seed"] for t in turbine_scenarios(cfg)] == [40, 3]
+    assert farm_namespaces(load_scenario(None, ["farm.turbines=100"]))[-1] == "/wt100"
+
+
+@pytest.mark.parametrize(
+    ("sets", "message"),
+    [
+        (["farm.turbines=0"], "farm.turbines: expected an integer in [1, 999]"),
+        (["farm.turbines=2", "farm.seeds=[1]"], "farm.seeds: expected null or a list of 2"),
+        (["farm.turbines=2", "farm.overrides={wt03: []}"], "farm.overrides.wt03: unknown turbine"),
+        (["farm.turbines=2", "farm.overrides={wt02: 5}"], "farm.overrides.wt02: expected a list"),
+        (
+            ["farm.turbines=2", "farm.overrides={wt02: [faults.gain.kind=abrub]}"],
+            "farm.overrides.wt02: faults.gain.kind: expected one of",
+        ),
+        (
+            ["farm.turbines=2", "farm.overrides={wt02: [sample_time=0.05]}"],
+            "farm.overrides.wt02: 'sample_time=0.05' changes a field the farm shares",
+        ),
+        (["clock.start=yesterday"], "clock.start: expected 0, 'now' or an ISO 8601 date"),
+        (["clock.start=5"], "clock.start: expected 0, 'now' or an ISO 8601 date"),
+    ],
+)
+def test_bad_farm_and_clock_fields_are_refused_naming_the_field(sets, message):
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(None, sets)
+    assert message in str(exc.value)
+
+
+def test_clock_start_zero_a_date_or_now():
+    assert clock_start_ns(load_scenario(None, [])) == 0
+    cfg = load_scenario(None, [f"clock.start={JUNE}"])  # YAML reads it as a datetime
+    assert cfg["clock"]["start"] == JUNE and clock_start_ns(cfg) == JUNE_NS
+    assert clock_start_ns(load_scenario(None, ["clock.start=2026-06-01"])) == JUNE_NS - 12 * 3600e9
+    import time
+
+    now = resolve_clock_start(load_scenario(None, ["clock.start=now"]))
+    assert isinstance(now["clock"]["start"], str)  # one date for every node
+    assert abs(clock_start_ns(now) / 1e9 - time.time()) < 5.0
+
+
+# -- duplicate namespace -------------------------------------------------------------------
+def _quick(cfg_sets: list[str]) -> dict:
+    return load_scenario(None, ["duration=5", "farm.discovery_wait=0.5", *cfg_sets])
+
+
+def test_an_estimator_refuses_a_duplicate_namespace(ros_graph):
+    from hawt_common.node_base import DuplicateNamespaceError
+    from hawt_fdi_kf.kf_node import KFNode
+
+    cfg = _quick(["estimators.kf.enabled=true"])
+    first = ros_graph.add(KFNode(cfg, context=ros_graph.context, namespace="/wt07"))
+    ros_graph.spin_until(lambda: first.ready, timeout=20)
+    assert first.ready and first.foreign_publishers() == []
+    ros_graph.add(KFNode(cfg, context=ros_graph.context, namespace="/wt07"))
+    with pytest.raises(DuplicateNamespaceError) as exc:
+        ros_graph.spin_until(lambda: False, timeout=20)
+    text = str(exc.value)
+    assert (
+        "namespace /wt07" in text and "/wt07/kf_estimator already publishes /wt07/fdi/kf/" in text
+    )
+
+
+def test_a_plant_refuses_a_second_clock_on_the_domain(ros_graph):
+    from hawt_common.node_base import DuplicateNamespaceError
+    from hawt_plant_sim.plant_node import PlantNode
+
+    cfg = _quick([])
+    ros_graph.add(PlantNode(cfg, context=ros_graph.context, namespace="/wt08"))
+    ros_graph.add(PlantNode(cfg, context=ros_graph.context, namespace="/wt09"))
+    with pytest.raises(DuplicateNamespaceError) as exc:
+        ros_graph.spin_until(lambda: False, timeout=20)
+    text = str(exc.value)  # different namespaces, but one global /clock: two graphs would mix
+    assert "already publishes /clock" in text and "/plant" in text
+
+
+def test_hawt_launch_refuses_to_start_beside_a_foreign_publisher(ros_graph, tmp_path):
+    import rclpy
+    from hawt_common.qos import profile
+    from sensor_msgs.msg import JointState
+
+    rogue = ros_graph.add(rclpy.create_node("rogue", context=ros_graph.context, namespace="/wt01"))
+    rogue.create_publisher(JointState, "measurements/rotor_speed", profile("stream"))
+    off = [f"--set=estimators.{k}.enabled=false" for k in ("kf", "imm_gain", "imm_delay")]
+    p = subprocess.Popen(
+        [*HAWT, "launch", "--duration", "2", "--record", str(tmp_path / "bag"), *off],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    while p.poll() is None:  # the test's node must answer discovery meanwhile
+        ros_graph.executor.spin_once(timeout_sec=0.05)
+    err = p.stderr.read()
+    assert p.returncode == 2, err[-2000:]
+    assert "Traceback" not in err
+    assert "plant" in err and "refused to start: namespace /wt01" in err
+    assert "/wt01/rogue already publishes /wt01/measurements/rotor_speed" in err
+
+
+# -- the issue's check ---------------------------------------------------------------------
+STREAMS = (
+    "measurements/rotor_speed",
+    "measurements/tower_acceleration",
+    "control/pitch_command",
+    "actuator/pitch",
+    "truth/wind_speed",
+    "truth/pitch_gain",
+    "truth/pitch_delay",
+    "fdi/kf/wind_speed",
+    "fdi/kf/wind_speed_std",
+    "fdi/kf/pitch_gain",
+    "fdi/kf/pitch_gain_std",
+    "fdi/kf/innovation",
+    "fdi/imm/pitch_gain",
+    "fdi/imm/gain/mode_probabilities",
+    "fdi/imm/gain/wind_speed",
+    "fdi/imm/pitch_delay",
+    "fdi/imm/delay/mode_probabilities",
+    "fdi/imm/delay/wind_speed",
+)
+
+
+def _times_and_values(bag, topic):
+    times, values = [], []
+    with BagReader(bag) as r:
+        for _t, msgtype, t, data in r.messages([topic]):
+            times.append(t)
+            if msgtype == "sensor_msgs/msg/JointState":
+                _, _, pos, vel, _ = decode_joint_state(data)
+                values.append((vel or pos)[0])
+            elif msgtype == "std_msgs/msg/Float64":
+                values.append(decode_float64(data))
+    return np.array(times, dtype=np.int64), np.array(values)
+
+
+@pytest.mark.slow
+def test_three_turbines_one_clock_every_stream_complete_and_stamped(tmp_path):
+    scenario = tmp_path / "farm.yaml"
+    scenario.write_text(
+        yaml.safe_dump(
+            {
+                "faults": {"gain": {"kind": "abrupt", "start": 30.0}},  # a fault within the run
+                "clock": {"start": JUNE},
+                "farm": {"overrides": {"wt02": ["faults.gain.kind=none"]}},
+            }
+        )
+    )
+    bag = tmp_path / "farm"
+    r = subprocess.run(
+        [
+            *HAWT,
+            "launch",
+            str(scenario),
+            "--turbines",
+            "3",
+            "--duration",
+            "60",
+            "--record",
+            str(bag),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    cfg = load_scenario(scenario, ["duration=60", "farm.turbines=3"])
+    expected = JUNE_NS + np.arange(600, dtype=np.int64) * sample_time_ns(cfg)
+    with BagReader(bag) as reader:
+        counts = reader.counts()
+        clocks = [decode_clock(d) for _t, _m, _lt, d in reader.messages(["/clock"])]
+    assert counts["/clock"] == 600  # one clock master, not one /clock per plant
+    np.testing.assert_array_equal(np.array(clocks, dtype=np.int64), expected)
+    for tcfg in turbine_scenarios(cfg):
+        ns = tcfg["namespace"]
+        run = simulate(tcfg)
+        for stream in STREAMS:
+            t, _v = _times_and_values(bag, f"{ns}/{stream}")
+            # 600 samples, each logged at its own sample time (headerless ones through /clock)
+            np.testing.assert_array_equal(t, expected, err_msg=f"{ns}/{stream}")
+        for stream, signal in (
+            ("measurements/rotor_speed", "rotor_speed"),
+            ("actuator/pitch", "pitch_applied"),
+            ("truth/pitch_gain", "pitch_gain"),
+        ):  # each turbine its own seed and faults, the same numbers as offline
+            _t, v = _times_and_values(bag, f"{ns}/{stream}")
+            np.testing.assert_allclose(v, run[signal], rtol=0, atol=1e-9, err_msg=f"{ns}/{stream}")
+    gains = {
+        ns: _times_and_values(bag, f"{ns}/truth/pitch_gain")[1][-1] for ns in ("/wt01", "/wt02")
+    }
+    assert gains["/wt01"] == pytest.approx(2 / 3) and gains["/wt02"] == 1.0
+    _check_diagnostics(bag, {"wt01", "wt02", "wt03", "farm"})
+
+
+def _check_diagnostics(bag, hardware_ids: set[str]) -> None:
+    from hawt_bag.definitions import typestore
+
+    seen = set()
+    with BagReader(bag) as reader:
+        for _t, _m, _lt, data in reader.messages(["/diagnostics"]):
+            for st in (
+                typestore().deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray").status
+            ):
+                assert st.name.startswith(st.hardware_id + "/"), (st.name, st.hardware_id)
+                seen.add(st.hardware_id)
+    assert seen == hardware_ids
+
+
+@pytest.mark.slow
+def test_a_bag_per_turbine_holds_that_turbine_only(tmp_path):
+    bag = tmp_path / "bags"
+    off = [f"--set=estimators.{k}.enabled=false" for k in ("imm_gain", "imm_delay")]
+    r = subprocess.run(
+        [*HAWT, "launch", "--turbines", "2", "--duration", "5", "--record", str(bag),
+         "--bag-per-turbine", *off],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    for ns, other in (("wt01", "wt02"), ("wt02", "wt01")):
+        with BagReader(bag / ns) as reader:
+            counts = reader.counts()
+        assert counts["/clock"] == 50 and counts[f"/{ns}/fdi/kf/wind_speed"] == 50
+        assert not [t for t in counts if t.startswith(f"/{other}/")]
+        _check_diagnostics(bag / ns, {ns, "farm"})

@@ -190,6 +190,7 @@ def test_three_turbines_one_clock_every_stream_complete_and_stamped(tmp_path):
                 "faults": {"gain": {"kind": "abrupt", "start": 30.0}},  # a fault within the run
                 "clock": {"start": JUNE},
                 "farm": {"overrides": {"wt02": ["faults.gain.kind=none"]}},
+                "estimators": {k: {"enabled": True} for k in ("kf", "imm_gain", "imm_delay")},
             }
         )
     )

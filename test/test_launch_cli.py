@@ -78,6 +78,8 @@ def test_realtime_pacing_runs_at_the_sample_rate(tmp_path):
 @pytest.mark.slow
 def test_two_turbines_side_by_side(tmp_path):
     procs = {}
+    # two graphs on one domain would share /clock and refuse to start (test_farm.py): one each
+    domains = {"/wt01": 201 + os.getpid() % 15, "/wt002": 216 + os.getpid() % 15}
     for ns in ("/wt01", "/wt002"):
         procs[ns] = subprocess.Popen(
             [
@@ -85,6 +87,8 @@ def test_two_turbines_side_by_side(tmp_path):
                 "launch",
                 "--duration",
                 "10",
+                "--domain",
+                str(domains[ns]),
                 "--namespace",
                 ns,
                 "--seed",

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -80,8 +81,6 @@ def test_clock_start_zero_a_date_or_now():
     cfg = load_scenario(None, [f"clock.start={JUNE}"])  # YAML reads it as a datetime
     assert cfg["clock"]["start"] == JUNE and clock_start_ns(cfg) == JUNE_NS
     assert clock_start_ns(load_scenario(None, ["clock.start=2026-06-01"])) == JUNE_NS - 12 * 3600e9
-    import time
-
     now = resolve_clock_start(load_scenario(None, ["clock.start=now"]))
     assert isinstance(now["clock"]["start"], str)  # one date for every node
     assert abs(clock_start_ns(now) / 1e9 - time.time()) < 5.0
@@ -272,3 +271,25 @@ def test_a_bag_per_turbine_holds_that_turbine_only(tmp_path):
         assert counts["/clock"] == 50 and counts[f"/{ns}/fdi/kf/wind_speed"] == 50
         assert not [t for t in counts if t.startswith(f"/{other}/")]
         _check_diagnostics(bag / ns, {ns, "farm"})
+
+
+def test_the_supervisor_does_not_restart_a_node_that_refused(tmp_path):
+    import os
+
+    from hawt_bringup.supervisor import RestartPolicy, SupervisionError, Supervisor
+
+    (tmp_path / "refuser.py").write_text(
+        "import sys\nprint('x: refused to start: namespace /wt01: node /wt01/plant ...')\n"
+        "sys.exit(78)\n"
+    )
+    env = dict(os.environ, PYTHONPATH=f"{tmp_path}:{os.environ.get('PYTHONPATH', '')}")
+    sup = Supervisor(env)
+    child = sup.start("plant", "refuser", [], RestartPolicy("on-failure", max_restarts=5))
+    try:
+        child.proc.wait(timeout=30)
+        time.sleep(0.2)  # the drain thread has read the line
+        with pytest.raises(SupervisionError, match="refused to start: namespace /wt01"):
+            sup.poll()
+    finally:
+        sup.stop_all(5)
+    assert child.restarts == 0

@@ -11,7 +11,7 @@
   ``on-failure`` restarts a child that exits before it is asked to stop, after a backoff that
   doubles from ``backoff`` up to ``backoff_max`` [s], at most ``max_restarts`` times per run;
   then :class:`SupervisionError`. A child with ``restart: no`` (the plant) is not restarted, nor
-  one that exits with ``REFUSED_EXIT`` (3: it refused to start beside a duplicate publisher):
+  one that exits with ``REFUSED_EXIT`` (78: it refused to start beside a duplicate publisher):
   :class:`SupervisionError` at once, with its message.
 
 Spawns and restarts happen in the thread that calls :meth:`Supervisor.poll` (the parent-death
@@ -31,7 +31,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import IO
 
-REFUSED_EXIT = 3  # hawt_common.node_base.REFUSED_EXIT: the node refused to start (not restarted)
+REFUSED_EXIT = 78  # hawt_common.node_base.REFUSED_EXIT: the node refused to start (no restart)
 
 __all__ = ["Child", "RestartPolicy", "SupervisionError", "Supervisor"]
 

@@ -23,7 +23,7 @@ from hawt_common.qos import profile
 from hawt_common.runtime import PublishStats, RetryingPublisher
 from hawt_common.scenario_node import declare_scenario
 
-REFUSED_EXIT = 3  # exit code of a node process that refused to start (a duplicate publisher)
+REFUSED_EXIT = 78  # exit of a node process that refused to start (sysexits EX_CONFIG)
 # topics that every node publishes by design (several publishers are expected)
 SHARED_TOPICS = ("/diagnostics", "/rosout", "/parameter_events")
 

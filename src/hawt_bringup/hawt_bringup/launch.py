@@ -306,7 +306,12 @@ def _launch_in_process(
         plant = _add_graph_nodes(cfg, specs, expected, ctx, nodes)
         for n in nodes:
             executor.add_node(n)
-        _spin_until_done(executor, plant, flag, t0, timeout_s)
+        from hawt_common.node_base import DuplicateNamespaceError
+
+        try:
+            _spin_until_done(executor, plant, flag, t0, timeout_s)
+        except DuplicateNamespaceError as exc:  # another graph on the domain: one line
+            raise LaunchError(f"refused to start: {exc}") from None
         drain(executor)
         wait_acked(nodes)
         drain(executor)

@@ -293,3 +293,23 @@ def test_the_supervisor_does_not_restart_a_node_that_refused(tmp_path):
     finally:
         sup.stop_all(5)
     assert child.restarts == 0
+
+
+def test_one_turbine_with_a_dated_clock_keeps_its_faults_and_numbers(tmp_path):
+    from hawt_bringup.launch import launch
+
+    sets = ["duration=4", f"clock.start={JUNE}", "faults.gain.start=2.0"]
+    cfg = load_scenario(None, sets)  # (no estimators: they are off without a scenario file)
+    res = launch(cfg, record=tmp_path / "bag", in_process=True)
+    assert res.steps == 40 and res.missed == 0
+    run = simulate(cfg)
+    expected = JUNE_NS + run.stamps_ns
+    with BagReader(tmp_path / "bag") as reader:
+        clocks = [decode_clock(d) for _t, _m, _lt, d in reader.messages(["/clock"])]
+    np.testing.assert_array_equal(np.array(clocks, dtype=np.int64), expected)
+    for stream, signal in (("actuator/pitch", "pitch_applied"), ("truth/wind_speed", "wind_speed")):
+        t, v = _times_and_values(tmp_path / "bag", f"/wt01/{stream}")
+        np.testing.assert_array_equal(t, expected)  # the dated sample times
+        # the fault starts 2 s after sample 0 as offline (the injector counts from clock.start)
+        np.testing.assert_allclose(v, run[signal], rtol=0, atol=1e-9)
+    assert run["pitch_gain"][19] == 1.0 and run["pitch_gain"][20] == pytest.approx(2 / 3)

@@ -135,6 +135,8 @@ _IMM = {
     "R_scale": _pos(1.0),
     "measurements": _choice("mimo", ("siso", "mimo")),
     "prob_floor": _num(1e-6, lambda v: 0 < v < 0.1, "a number in (0, 0.1)"),
+    # |2 pi S| in the likelihood (table 7.1): the thesis's matrix 2-norm, or the determinant
+    "likelihood": _choice("norm", ("norm", "determinant")),
     "threshold_raise": _unit(0.8),
     "threshold_clear": _unit(0.3),
     "hold": _nonneg(0.5),

@@ -22,7 +22,9 @@ Detection, ``detector``:
 
 Timing: sample k carries y(k) and the command u(k); one cycle predicts with u(k-1) and updates
 with y(k) and the D-term D u(k). Missing samples (a stamp gap) become prediction-only cycles with
-the last command held; a long gap re-initializes the filter bank. Outputs are never NaN.
+the last command held; a gap of more than ``MAX_GAP_SAMPLES`` re-initializes the filter bank and
+the detectors through the guard (:meth:`IMMEstimator._reinitialise`: counted in ``resets``, the
+alarm says ``estimator_reset`` while the bank re-converges). Outputs are never NaN.
 """
 
 from __future__ import annotations
@@ -88,6 +90,7 @@ class IMMEstimator:
         cusum_h: float,
         cusum_warmup: float,
         guard: GuardSettings | None = None,
+        likelihood: str = "norm",
     ) -> None:
         self.bank = bank
         self._detection(threshold_raise, threshold_clear, hold, clear_hold, Ts)
@@ -106,6 +109,7 @@ class IMMEstimator:
             mu0=self._mu0,
             P0=self._P0,
             prob_floor=prob_floor,
+            likelihood=likelihood,
         )
         self.wind_index = nom.wind_index
         self.m = nom.C.shape[0]
@@ -179,7 +183,7 @@ class IMMEstimator:
         e = cfg["estimators"][f"imm_{kind}"]
         t = cfg["turbine"]
         keys = ("pi11", "transition", "prob_floor", "threshold_raise", "threshold_clear", "hold")
-        keys += ("clear_hold", "detector", "cusum_h", "cusum_warmup")
+        keys += ("clear_hold", "detector", "cusum_h", "cusum_warmup", "likelihood")
         return cls(
             build_bank(cfg, kind),
             **{k: e[k] for k in keys},
@@ -324,12 +328,9 @@ class IMMEstimator:
         if last is None or stamp - last == self._dt_ns:
             return 1
         gap = max(1, int(round((stamp - last) * 1e-9 / self.Ts)))
-        if gap > MAX_GAP_SAMPLES:
-            self.counters["resets"] += 1
-            self.imm.reset(self._mu0, None, self._P0)
-            if self._cusum is not None:
-                self._cusum.reset()  # with a new warm-up
-            self._started = False
+        if gap > MAX_GAP_SAMPLES:  # the guard's re-initialisation: estimator_reset on the alarm
+            self._reinitialise(stamp * 1e-9)
+            self._last_stamp = stamp
             return 1
         return gap
 

@@ -10,9 +10,20 @@ x(k+1) = A_j x(k) + B_j u(k) + w_j, y(k) = C_j x(k) + D_j u(k) + v_j:
 3. mode probabilities from the likelihoods (:func:`mode_probabilities`);
 4. combination (:func:`combination`).
 
+The likelihood's normalisation |2 pi S| (table 7.1): section 7.3 says that for the 2 x 2
+residual covariance "the matrix norm must be used", so ``likelihood="norm"`` (the estimators'
+default, the thesis) takes log ||2 pi S||_2 = log(2 pi lambda_max(S)), and
+``likelihood="determinant"`` (Bar-Shalom's Gaussian density; the default of :class:`IMM`, as
+filterpy) log det(2 pi S). With one measurement row they are the same. They differ when every mode
+fits the data far inside R (noise-free 7.4: nu' S^-1 nu << m): the improbable mode, re-mixed from
+the probable one each step, carries the spread of the two estimates in its mixed covariance, which
+raises the small eigenvalue of its S; with the determinant that costs it more than its smaller
+residual gains and it never wins (docs/results.md, finding 2). The largest eigenvalue (the wind
+direction) is the same for every mode, so with the norm the residuals decide.
+
 Numerical safeguards, because the wind-turbine model is badly scaled and runs for days:
 
-* likelihoods are kept as logarithms, log L_j = -1/2 (nu' S^-1 nu + log det S + m log 2 pi), and
+* likelihoods are kept as logarithms, log L_j = -1/2 (nu' S^-1 nu + log |2 pi S|), and
   normalized with log-sum-exp, so they can never all underflow to zero (the textbook 0/0 that
   turns the probabilities into NaN);
 * every probability is floored (``prob_floor``) and renormalized, so a mode can always come back;
@@ -40,6 +51,7 @@ import numpy as np
 
 LOG_2PI = math.log(2.0 * math.pi)
 MIN_PROBABILITY = 1e-300  # lower bound of a predicted mode probability (it divides)
+LIKELIHOODS = ("norm", "determinant")  # log |2 pi S|: the thesis's matrix 2-norm, or det (module)
 
 jit = numba.njit(cache=True)
 
@@ -141,15 +153,17 @@ def measurement_update(
     P: np.ndarray,
     y: np.ndarray,
     u: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    norm_likelihood: bool,
+) -> tuple[np.ndarray, np.ndarray, float, bool, float]:
     """Table 7.1, step 2 (update) and step 3 (likelihood) of one mode on the rows in C, D, R, y.
 
     Residual nu = y(k+1) - C x - D u(k+1), residual covariance S = C P C' + R = L L' (Cholesky),
     gain K = P C' S^-1, updated state x + K nu and covariance in the Joseph form
     (I - K C) P (I - K C)' + K R K', symmetrized; evaluated as T + (K R - T C') K' with
     T = P - K C P, which needs no n x n x n product. Log-likelihood
-    log L = -1/2 (nu' S^-1 nu + log det S + m log 2 pi), with nu' S^-1 nu = |L^-1 nu|^2 and
-    log det S = 2 sum log L_ii. Returns (x, P, log L, accepted, nu' S^-1 nu): a mode whose S is
+    log L = -1/2 (nu' S^-1 nu + log |2 pi S|), with nu' S^-1 nu = |L^-1 nu|^2 and log |2 pi S| =
+    log(2 pi lambda_max(S)) (``norm_likelihood``, the thesis's matrix norm) or
+    log det S + m log 2 pi = 2 sum log L_ii + m log 2 pi (the determinant). Returns (x, P, log L, accepted, nu' S^-1 nu): a mode whose S is
     not positive definite or whose result is not finite returns its prediction and log L = -inf
     (and nu' S^-1 nu = inf).
     """
@@ -162,9 +176,12 @@ def measurement_update(
         return x, P, -np.inf, False, np.inf
     K = backward_substitution(L, forward_substitution(L, PCt.T)).T
     whitened = forward_substitution(L, nu.reshape((m, 1)))
-    log_det_S = 2.0 * np.sum(np.log(np.diag(L)))
+    if norm_likelihood:
+        log_norm = LOG_2PI + math.log(np.max(np.linalg.eigvalsh(S)))
+    else:
+        log_norm = 2.0 * np.sum(np.log(np.diag(L))) + m * LOG_2PI
     nis = np.sum(whitened**2)
-    log_likelihood = -0.5 * (nis + log_det_S + m * LOG_2PI)
+    log_likelihood = -0.5 * (nis + log_norm)
     x_new = x + K @ nu
     T = P - K @ PCt.T
     P_new = T + (K @ R - T @ C.T) @ K.T
@@ -221,6 +238,7 @@ def imm_update(
     valid: np.ndarray,
     prob_floor: float,
     gates: np.ndarray,
+    norm_likelihood: bool,
 ) -> tuple[int, int]:
     """The update of step 2 on the rows of y that are finite and ``valid``, steps 3 and 4, in place.
 
@@ -243,7 +261,9 @@ def imm_update(
             Cj, Dj, Rj = C[j], D[j], R[j]
         else:
             Cj, Dj, Rj = C[j][rows], D[j][rows], R[j][rows][:, rows]
-        Xn[j], Pn[j], lln[j], accepted, nis = measurement_update(Cj, Dj, Rj, X[j], P[j], y[rows], u)
+        Xn[j], Pn[j], lln[j], accepted, nis = measurement_update(
+            Cj, Dj, Rj, X[j], P[j], y[rows], u, norm_likelihood
+        )
         nis_min = min(nis_min, nis)
         rejected += 0 if accepted else 1
     if rejected < N and nis_min > gates[rows.size]:
@@ -266,13 +286,14 @@ def imm_cycle(
     valid: np.ndarray,
     prob_floor: float,
     gates: np.ndarray,
+    norm_likelihood: bool,
 ) -> tuple[int, int]:
     """One cycle of table 7.1: predict with u(k), update with y(k+1) and u(k+1) (D-term).
 
     Returns (rows used, rejected modes) as :func:`imm_update`; no row: a prediction-only cycle.
     """
     imm_predict(model, state, u_prev)
-    return imm_update(model, state, y, u, valid, prob_floor, gates)
+    return imm_update(model, state, y, u, valid, prob_floor, gates, norm_likelihood)
 
 
 # ---------------------------------------------------------------------- construction
@@ -396,8 +417,15 @@ class IMM:
         mu0: Sequence[float] | None = None,
         x0: Any = None,
         P0: Any = None,
+        likelihood: str = "determinant",
     ) -> None:
         st = stacked_models(models)
+        if likelihood not in LIKELIHOODS:
+            raise IMMError(
+                f"likelihood: expected one of {list(LIKELIHOODS)}, found {likelihood!r}"
+            )
+        self.likelihood = likelihood
+        self.norm_likelihood = likelihood == "norm"  # |2 pi S| as the matrix 2-norm (7.3)
         self.N, self.m, self.n = st["C"].shape
         self.p = st["B"].shape[2]
         self.Pi = transition_matrix(self.N, pi11, transition)
@@ -498,7 +526,14 @@ class IMM:
         u = self._input(self._u, u)
         self._count(
             *imm_update(
-                self.model, self.state, y, u, self._mask(valid), self.prob_floor, self.gates
+                self.model,
+                self.state,
+                y,
+                u,
+                self._mask(valid),
+                self.prob_floor,
+                self.gates,
+                self.norm_likelihood,
             )
         )
         return self.mu
@@ -509,7 +544,15 @@ class IMM:
         y = np.asarray(y, dtype=float).reshape(-1)
         u_prev, u = self._input(self._u_prev, u_prev), self._input(self._u, u)
         rows, rejected = imm_cycle(
-            self.model, self.state, u_prev, y, u, self._mask(valid), self.prob_floor, self.gates
+            self.model,
+            self.state,
+            u_prev,
+            y,
+            u,
+            self._mask(valid),
+            self.prob_floor,
+            self.gates,
+            self.norm_likelihood,
         )
         self.counters["predictions"] += 1
         self._count(rows, rejected)

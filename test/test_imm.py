@@ -163,9 +163,10 @@ def _random_models(rng, N, n=4, m=2, p=1):
     return models
 
 
+@pytest.mark.parametrize("likelihood", ["norm", "determinant"])
 @pytest.mark.parametrize("source", ["random", "gain", "delay"])
 @pytest.mark.parametrize("N", [2, 3])
-def test_compiled_equals_pure_python(cfg, monkeypatch, source, N):
+def test_compiled_equals_pure_python(cfg, monkeypatch, source, N, likelihood):
     """The numba-compiled cycle gives the numbers of the same functions run as plain Python
     (.py_func) to 1e-12, with masked rows, NaN rows, prediction-only cycles and a rejected mode."""
     rng = np.random.default_rng(N)
@@ -183,7 +184,7 @@ def test_compiled_equals_pure_python(cfg, monkeypatch, source, N):
     valid[20:30, 0] = False
     valid[40:45] = False
     y[60, 1] = np.nan
-    kw = dict(pi11=0.98, prob_floor=1e-6, P0=np.eye(models[0].A.shape[0]))
+    kw = dict(pi11=0.98, prob_floor=1e-6, P0=np.eye(models[0].A.shape[0]), likelihood=likelihood)
     compiled = _make_imm(models, kw)
     mu_c, s_c = _drive(compiled, u, y, valid)
     _pure_python(monkeypatch)

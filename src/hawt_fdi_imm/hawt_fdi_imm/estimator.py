@@ -258,6 +258,8 @@ class IMMEstimator:
             self._detector_rule(self.detector_kind, h, warmup)
         self._started = False
         self._last_stamp = None
+        self._gating = False  # no gate while re-converging (guard.reinitialised), from now on
+        self.imm.gates[:] = math.inf
         if self.guard is not None:
             self.guard.reinitialised(t)
 

@@ -163,9 +163,9 @@ def measurement_update(
     T = P - K C P, which needs no n x n x n product. Log-likelihood
     log L = -1/2 (nu' S^-1 nu + log |2 pi S|), with nu' S^-1 nu = |L^-1 nu|^2 and log |2 pi S| =
     log(2 pi lambda_max(S)) (``norm_likelihood``, the thesis's matrix norm) or
-    log det S + m log 2 pi = 2 sum log L_ii + m log 2 pi (the determinant). Returns (x, P, log L, accepted, nu' S^-1 nu): a mode whose S is
-    not positive definite or whose result is not finite returns its prediction and log L = -inf
-    (and nu' S^-1 nu = inf).
+    log det S + m log 2 pi = 2 sum log L_ii + m log 2 pi (the determinant). Returns
+    (x, P, log L, accepted, nu' S^-1 nu): a mode whose S is not positive definite or whose result
+    is not finite returns its prediction and log L = -inf (and nu' S^-1 nu = inf).
     """
     m = C.shape[0]
     nu = y - C @ x - D @ u
@@ -421,9 +421,7 @@ class IMM:
     ) -> None:
         st = stacked_models(models)
         if likelihood not in LIKELIHOODS:
-            raise IMMError(
-                f"likelihood: expected one of {list(LIKELIHOODS)}, found {likelihood!r}"
-            )
+            raise IMMError(f"likelihood: expected one of {list(LIKELIHOODS)}, found {likelihood!r}")
         self.likelihood = likelihood
         self.norm_likelihood = likelihood == "norm"  # |2 pi S| as the matrix 2-norm (7.3)
         self.N, self.m, self.n = st["C"].shape

@@ -72,10 +72,15 @@ def _kf_sigma(noise: bool, Q_vw: float, Psi: float) -> tuple[str, ...]:
     )  # the thesis's sigma_hat < 0.8 (6.1.3), not the project's default CUSUM
 
 
-def _imm_gain(noise: bool, pi11: float, Q_vw: float) -> tuple[str, ...]:
+def _imm_gain(
+    noise: bool, pi11: float, Q_vw: float, likelihood: str | None = None
+) -> tuple[str, ...]:
+    """7.4; ``likelihood`` overrides the IMM's |2 pi S| (default: the schema's, the thesis's
+    matrix norm; 'determinant' is the Gaussian density, finding 2 of docs/results.md)."""
     r = "1" if noise else "0.01"
     return (
         *(() if noise else NO_NOISE),
+        *(() if likelihood is None else (f"estimators.imm_gain.likelihood={likelihood}",)),
         "estimators.imm_gain.values=[1.0,0.6666666666666666]",
         f"estimators.imm_gain.pi11={_num(pi11)}",
         f"estimators.imm_gain.Q_vw={_num(Q_vw)}",
@@ -264,6 +269,16 @@ _LIST = [
         "7.4 (variant)",
         "as imm-gain-nonoise but Q_vw = 0.1 (the noisy experiment's random walk)",
         _imm_gain(False, 0.999, 0.1),
+        {"wind_vaf": 99.5, "sigma_vaf": 95.6, "dsigma_argmin_k": 510},
+        variant=True,
+    ),
+    Experiment(
+        "imm-gain-nonoise-det",
+        "imm_gain",
+        "7.4 (variant)",
+        "as imm-gain-nonoise but the likelihood normalised by det(2 pi S) (Gaussian density) "
+        "instead of the thesis's matrix norm ||2 pi S||",
+        _imm_gain(False, 0.999, 5.0, likelihood="determinant"),
         {"wind_vaf": 99.5, "sigma_vaf": 95.6, "dsigma_argmin_k": 510},
         variant=True,
     ),

@@ -145,6 +145,18 @@ def backward_substitution(L: np.ndarray, z: np.ndarray) -> np.ndarray:
 
 
 @jit
+def largest_eigenvalue(S: np.ndarray) -> float:
+    """lambda_max of a symmetric S, = ||S||_2 for S positive definite (closed form up to 2 x 2)."""
+    m = S.shape[0]
+    if m == 1:
+        return S[0, 0]
+    if m == 2:
+        half_trace, half_diff = 0.5 * (S[0, 0] + S[1, 1]), 0.5 * (S[0, 0] - S[1, 1])
+        return half_trace + math.sqrt(half_diff * half_diff + S[0, 1] * S[1, 0])
+    return np.max(np.linalg.eigvalsh(S))
+
+
+@jit
 def measurement_update(
     C: np.ndarray,
     D: np.ndarray,
@@ -177,7 +189,7 @@ def measurement_update(
     K = backward_substitution(L, forward_substitution(L, PCt.T)).T
     whitened = forward_substitution(L, nu.reshape((m, 1)))
     if norm_likelihood:
-        log_norm = LOG_2PI + math.log(np.max(np.linalg.eigvalsh(S)))
+        log_norm = LOG_2PI + math.log(largest_eigenvalue(S))
     else:
         log_norm = 2.0 * np.sum(np.log(np.diag(L))) + m * LOG_2PI
     nis = np.sum(whitened**2)

@@ -11,7 +11,11 @@ relation between u and y is the controller, u = -C_d y, so the method finds -1/C
 (``sigma_estimate`` null). Data with an exciting input find G0, and sigma is then the
 least-squares gain of sigma G0 to the identified response.
 
-The optional PRBS excitation of issue 11 needs a controller change and is not built here.
+With the controller's excitation r (``controller.excitation``, recorded on
+``control/excitation``) the bag is identified with r as the external signal
+(:mod:`hawt_analysis.identify_excited`): sigma by the indirect method (the closed loop
+r -> rotor speed with plant sigma G0, sigma fitted), the verdict and distances from the joint
+input-output frequency response Phi_yr / Phi_ur. ``method`` says which was used.
 """
 
 from __future__ import annotations
@@ -72,9 +76,11 @@ def relative_distance(g_hat: np.ndarray, g_ref: np.ndarray) -> float:
     return float(np.linalg.norm(g_hat - g_ref) / np.linalg.norm(g_ref))
 
 
-def longest_finite_run(u: np.ndarray, y: np.ndarray) -> slice:
-    """The longest stretch of consecutive samples where both u and y are finite."""
+def longest_finite_run(u: np.ndarray, y: np.ndarray, r: np.ndarray | None = None) -> slice:
+    """The longest stretch of consecutive samples where u and y (and r, if given) are finite."""
     ok = np.isfinite(u) & np.isfinite(y)
+    if r is not None:
+        ok &= np.isfinite(r)
     if not ok.any():
         return slice(0, 0)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
@@ -84,9 +90,14 @@ def longest_finite_run(u: np.ndarray, y: np.ndarray) -> slice:
 
 
 def identify_arrays(
-    u: np.ndarray, y: np.ndarray, cfg: dict[str, Any], order: int = DEFAULT_ORDER
+    u: np.ndarray,
+    y: np.ndarray,
+    cfg: dict[str, Any],
+    order: int = DEFAULT_ORDER,
+    r: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """Identify u -> y (absolute pitch [rad] and rotor speed [rad/s]) and compare.
+    """Identify u -> y (absolute pitch [rad] and rotor speed [rad/s]) and compare; with the
+    excitation ``r`` [rad] (not all zero) by :func:`identify_excited_arrays`.
 
     JSON-able except for the keys ``_w`` (the compared frequencies) and ``_models`` (the
     identified model and the :class:`References`), which :func:`identify_bag` drops.
@@ -96,6 +107,13 @@ def identify_arrays(
     :data:`hawt_analysis.subspace.SEGMENT` samples, each from its least-squares initial state).
     """
     u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
+    if r is not None:
+        r = np.asarray(r, dtype=float)
+        if r.shape != u.shape:
+            raise IdentifyError(f"excitation: expected {u.shape} samples, found {r.shape}")
+        span = longest_finite_run(u, y, r)
+        if len(r[span]) >= MIN_SAMPLES and np.ptp(r[span]) > 0.0:
+            return identify_excited_arrays(u[span], y[span], r[span], cfg, order)
     span = longest_finite_run(u, y)
     u, y = u[span], y[span]
     if len(u) < MIN_SAMPLES:
@@ -121,6 +139,7 @@ def identify_arrays(
     sigma_fit = float(np.real(np.vdot(g0, g_hat)) / np.real(np.vdot(g0, g0)))
     return {
         "method": "PO-MOESP (Verhaegen 1994), direct identification pitch command -> rotor speed",
+        "excitation": False,
         "distance_plant": d_plant,
         "distance_inverse_controller": d_inv,
         "verdict": verdict,
@@ -145,15 +164,78 @@ def identify_arrays(
     }
 
 
-def read_bag(bag: str | Path, namespace: str | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(pitch command [rad], rotor speed [rad/s]) of a bag, paired by header stamp."""
+def identify_excited_arrays(
+    u: np.ndarray, y: np.ndarray, r: np.ndarray, cfg: dict[str, Any], order: int = DEFAULT_ORDER
+) -> dict[str, Any]:
+    """Identify with the excitation r (finite, same length): sigma-hat on the first two thirds,
+    validated on the last third (:mod:`hawt_analysis.identify_excited`). The identified model
+    is sigma-hat G0, so ``order`` (requested) is that of G0 whatever was asked."""
+    from hawt_controller.pi import pi_matrices
+
+    from hawt_analysis import identify_excited as X
+
+    n_val = int(len(u) * VALIDATION_FRACTION)
+    n_id = len(u) - n_val
+    refs = references(cfg)
+    pi = pi_matrices(cfg["controller"]["K_PD"], cfg["controller"]["tau_PD"], cfg["sample_time"])
+    try:
+        sigma, _ = X.fit_sigma(r[:n_id], y[:n_id], refs.plant, pi)
+    except ValueError as exc:
+        raise IdentifyError(str(exc)) from None
+    w_s, g_hat = X.joint_io_response(r[:n_id], u[:n_id], y[:n_id], cfg["sample_time"], BAND)
+    g0 = refs.plant.frequency_response(w_s)
+    d_plant = relative_distance(g_hat, g0)
+    d_inv = relative_distance(g_hat, refs.inverse_controller.frequency_response(w_s))
+    verdict = "plant" if d_plant < d_inv else "inverse_controller"
+    m = X.scaled(refs.plant, sigma)
+    w = np.logspace(np.log10(BAND[0]), np.log10(BAND[1]), N_FREQ)
+    return {
+        "method": "indirect closed-loop identification with the excitation r:"
+        " sigma-hat of sigma G0 / (1 + sigma C G0) fitted r -> rotor speed (band-passed);"
+        " distances from the joint input-output response Phi_yr / Phi_ur",
+        "excitation": True,
+        "distance_plant": d_plant,
+        "distance_inverse_controller": d_inv,
+        "distance_plant_scaled": relative_distance(g_hat, sigma * g0),
+        "verdict": verdict,
+        "order": m.n,
+        "order_requested": order,
+        "vaf_validation": X.validation_vaf(r[n_id:], y[n_id:], refs.plant, pi, sigma),
+        "sigma_estimate": sigma if verdict == "plant" else None,
+        "sigma_fit": float(np.real(np.vdot(g0, g_hat)) / np.real(np.vdot(g0, g0))),
+        "excitation_std_rad": float(np.std(r)),
+        "band_rad_s": list(BAND),
+        "band_pass_rad_s": list(X.BAND_PASS),
+        "samples_identification": n_id,
+        "samples_validation": n_val,
+        "model": {
+            "A": m.A.tolist(),
+            "B": m.B.tolist(),
+            "C": m.C.tolist(),
+            "D": m.D,
+            "dt": m.dt,
+        },
+        "_w": w,
+        "_models": (m, refs),
+    }
+
+
+def read_bag(
+    bag: str | Path, namespace: str | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(pitch command [rad], rotor speed [rad/s], excitation [rad] or None) of a bag, paired by
+    header stamp; the excitation (``control/excitation``, optional) is NaN where missing."""
     from hawt_bag.cdr_batch import FieldReader, decode_column, joint_state_field
 
     from hawt_bag import BagError, BagReader
     from hawt_common import topics as T
 
     cols: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    wanted = {T.PITCH_COMMAND.name: (T.PITCH_JOINT, 0), T.ROTOR_SPEED.name: (T.ROTOR_JOINT, 1)}
+    wanted = {
+        T.PITCH_COMMAND.name: (T.PITCH_JOINT, 0),
+        T.ROTOR_SPEED.name: (T.ROTOR_JOINT, 1),
+        T.EXCITATION.name: (T.PITCH_JOINT, 0),
+    }
     try:
         with BagReader(bag) as r:
             names = {
@@ -161,9 +243,11 @@ def read_bag(bag: str | Path, namespace: str | None = None) -> tuple[np.ndarray,
                 for rel in wanted
             }
             for rel, found in names.items():
-                if not found:
+                if not found and rel != T.EXCITATION.name:
                     raise IdentifyError(f"{bag}: expected a topic '{rel}', found none")
             for rel, (joint, field) in wanted.items():
+                if not names[rel]:
+                    continue
                 reader = FieldReader(check_suffix=True)
                 datas = [d for _t, _m, _lt, d in r.messages(names[rel][:1])]
                 st, val, k, exc = decode_column(
@@ -180,7 +264,14 @@ def read_bag(bag: str | Path, namespace: str | None = None) -> tuple[np.ndarray,
     common, iu, iy = np.intersect1d(su, sy, assume_unique=False, return_indices=True)
     if len(common) == 0:
         raise IdentifyError(f"{bag}: no pitch command shares a stamp with a rotor speed")
-    return u[iu], y[iy]
+    exc_col = cols.get(T.EXCITATION.name)
+    if exc_col is None:
+        return u[iu], y[iy], None
+    se, e = exc_col
+    r = np.full(len(common), np.nan)
+    _, ic, ie = np.intersect1d(common, se, assume_unique=False, return_indices=True)
+    r[ic] = e[ie]
+    return u[iu], y[iy], r
 
 
 def _in_ns(topic: str, rel: str, namespace: str | None) -> bool:
@@ -196,8 +287,8 @@ def identify_bag(
 ) -> dict[str, Any]:
     """:func:`identify_arrays` on a bag; figures in ``out`` if given. JSON-able result."""
     t0 = time.perf_counter()
-    u, y = read_bag(bag, namespace)
-    res = identify_arrays(u, y, cfg, order)
+    u, y, r = read_bag(bag, namespace)
+    res = identify_arrays(u, y, cfg, order, r)
     res["samples_dropped"] = len(u) - res["samples_identification"] - res["samples_validation"]
     res["bag"] = str(bag)
     if out is not None:

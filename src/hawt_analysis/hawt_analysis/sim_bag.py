@@ -29,7 +29,8 @@ _TOPICS = (
 def write_run_bag(run: Run, path: str | Path, cfg: dict[str, Any] | None = None) -> Path:
     """Write ``run`` as a bag at ``path`` (a new directory); returns ``path``."""
     cfg = cfg or run.cfg
-    names = {t: T.resolve(cfg["namespace"], t) for t in _TOPICS}
+    excited = cfg["controller"]["excitation"]["kind"] != "none"  # + control/excitation, last
+    names = {t: T.resolve(cfg["namespace"], t) for t in (*_TOPICS, *([T.EXCITATION] * excited))}
     path = Path(path)
     with BagWriter(path) as w:
         w.add_topic("/clock", T.CLOCK.type, T.CLOCK.qos)
@@ -39,6 +40,10 @@ def write_run_bag(run: Run, path: str | Path, cfg: dict[str, Any] | None = None)
             w.write("/clock", stamp, encode_clock(stamp))
             for t, data in _sample_messages(run, k, stamp, cfg):
                 w.write(names[t], stamp, data)
+            if excited:
+                r = float(run["excitation"][k])
+                w.write(names[T.EXCITATION], stamp, encode_joint_state(
+                    stamp, "", [T.PITCH_JOINT], position=[r]))  # fmt: skip
     return path
 
 

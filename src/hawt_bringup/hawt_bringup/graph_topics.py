@@ -1,4 +1,5 @@
-"""Output topics of the estimator nodes the scenario enables (for recording and docs)."""
+"""Output topics of the estimator nodes the scenario enables, and the controller's excitation
+when it is on (for recording and docs)."""
 
 from __future__ import annotations
 
@@ -10,9 +11,13 @@ from hawt_fdi_kf.topics import KF_TOPICS, WINDOW_TOPICS
 
 
 def output_topics(cfg: dict[str, Any]) -> list[Topic]:
-    """Every output topic of the estimators the scenario enables."""
+    """Every output topic of the estimators the scenario enables (and control/excitation)."""
     est = cfg["estimators"]
     out: list[Topic] = []
+    if cfg["controller"]["excitation"]["kind"] != "none":
+        from hawt_common.topics import EXCITATION
+
+        out.append(EXCITATION)
     if est["kf"]["enabled"]:
         out += list(KF_TOPICS)
     if est["window"]["enabled"]:

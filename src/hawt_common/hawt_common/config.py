@@ -167,6 +167,19 @@ _WINDOW = {
     "hold": _nonneg(0.5),
 }
 
+# controller.excitation (issue 11, beyond the thesis; hawt_controller.excitation): a seeded
+# random binary signal of +-amplitude, each level held for min_hold (rounded up to whole
+# samples), added to the PI output before the pitch limits; off by default. hawt identify uses
+# it (published on control/excitation) for closed-loop identification of G0 and sigma.
+_EXCITATION = {
+    "kind": _choice("none", ("none", "prbs")),
+    "amplitude": _num(
+        0.0087, lambda v: 0 < v <= 0.1745, "an amplitude in (0, 0.1745] rad (10 deg)"
+    ),  # [rad]
+    "min_hold": _num(0.5, lambda v: 0 < v <= 600, "a hold time in (0, 600] s"),  # [s]
+    "seed": Field(int, 0, lambda v: 0 <= v < 2**63, "an integer in [0, 2^63)"),
+}
+
 # guard: input validation and estimator health, one guard shared by the KF and both IMMs
 # (hawt_fdi_common.guard). The rotor-speed and pitch-command bounds are the controller's
 # (controller.rotor_speed_min/max, controller.pitch_min/max): one range for both.
@@ -230,6 +243,7 @@ SCHEMA: dict[str, Any] = {
         # the closed loop (nominal and configured faults) must be stable (hawt_controller
         # .stability, checked in preflight) unless the instability is intended
         "allow_unstable": Field(bool, False),
+        "excitation": _EXCITATION,
     },
     "actuator": {"delay": _num(0.2, lambda v: 0.0 < v <= 2.0, "a delay in (0, 2] s")},
     "noise": {

@@ -48,6 +48,13 @@ PITCH_COMMAND = Topic(
     "rad",
     'name ["blade_pitch"], position [theta], controller output',
 )
+EXCITATION = Topic(
+    "control/excitation",
+    "sensor_msgs/msg/JointState",
+    "stream",
+    "rad",
+    'name ["blade_pitch"], position [r]: excitation added to the command (controller.excitation)',
+)
 PITCH_APPLIED = Topic(
     "actuator/pitch",
     "sensor_msgs/msg/JointState",

@@ -15,6 +15,7 @@ from hawt_common.config import sample_time_ns
 from hawt_plant_sim.model import ModelPieces, delay_model, discretize
 from hawt_plant_sim.plant import PlantCore
 
+from hawt_controller.excitation import excitation_from_config
 from hawt_controller.injector import FaultInjector
 from hawt_controller.pi import PIController, PitchLimits, pi_matrices
 
@@ -28,6 +29,7 @@ SIGNALS = (
     "acc_naying",
     "pitch_command",
     "pitch_applied",
+    "excitation",  # r [rad] in the command (controller.excitation; 0 when off)
 )
 
 
@@ -74,13 +76,14 @@ def simulate(cfg: dict[str, Any], steps: int | None = None) -> Run:
     plant = PlantCore(cfg)
     ctrl = make_controller(cfg)
     inj = FaultInjector.from_config(cfg)
+    exc = excitation_from_config(cfg)
     n = plant.n_steps if steps is None else min(steps, plant.n_steps)
     out = {name: np.empty(n) for name in SIGNALS}
     dt_ns = sample_time_ns(cfg)
     for k in range(n):
         truth = plant.truth(k)
         omega = plant.rotor_speed()
-        cmd = ctrl.step(omega)
+        cmd = ctrl.step(omega, exc.at(k * dt_ns))
         app = inj.step(k, cmd)
         nd, ny = plant.complete(app)
         row = (
@@ -93,6 +96,7 @@ def simulate(cfg: dict[str, Any], steps: int | None = None) -> Run:
             ny,
             cmd,
             app,
+            ctrl.excitation,
         )
         for name, v in zip(SIGNALS, row):
             out[name][k] = v

@@ -1,4 +1,8 @@
-"""Controller node: measured rotor speed in, PI pitch command out, same stamp (lockstep)."""
+"""Controller node: measured rotor speed in, PI pitch command out, same stamp (lockstep).
+
+With ``controller.excitation`` on, the command contains the excitation r(stamp)
+(:mod:`hawt_controller.excitation`), which is also published on ``control/excitation``.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +15,7 @@ from sensor_msgs.msg import JointState
 
 from hawt_common import topics as T
 from hawt_controller.closed_loop import make_controller
+from hawt_controller.excitation import excitation_from_config
 
 
 class ControllerNode(ScenarioNode):
@@ -19,21 +24,30 @@ class ControllerNode(ScenarioNode):
     def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
         super().__init__("controller", cfg, **kwargs)
         self.core = make_controller(self.cfg)
+        self.excitation = excitation_from_config(self.cfg)
+        self.exc_pub = (
+            self.publisher(T.EXCITATION, JointState) if self.excitation.enabled else None
+        )
         self.pub = self.publisher(T.PITCH_COMMAND, JointState)
         self.when_ready(lambda: self.subscribe(T.ROTOR_SPEED, JointState, self.on_rotor_speed))
 
     def on_rotor_speed(self, msg: JointState) -> None:
-        """Measured rotor speed [rad/s]: publish the pitch command [rad] with the same stamp."""
+        """Measured rotor speed [rad/s]: publish the pitch command [rad] with the same stamp
+        (and, when on, the excitation it contains [rad] first)."""
         ACTIVITY.tick()
         stamp = stamp_ns(msg.header.stamp)
         before = self.core.rejected
-        theta = self.core.step(joint_value(msg, T.ROTOR_JOINT, "velocity"))
+        theta = self.core.step(
+            joint_value(msg, T.ROTOR_JOINT, "velocity"), self.excitation.at(stamp)
+        )
         if self.core.rejected != before:
             self.report_bad_input(
                 stamp,
                 "non-finite, missing or implausible rotor speed: holding the last pitch command",
                 self.core.rejected,
             )
+        if self.exc_pub is not None:
+            self.exc_pub.publish(joint_state(stamp, T.PITCH_JOINT, position=self.core.excitation))
         self.pub.publish(joint_state(stamp, T.PITCH_JOINT, position=theta))
 
 

@@ -9,6 +9,10 @@ corrected by back-calculation (tracking time T_t): x_c += -(Ts / T_t) (u_sat - u
 does not wind up. A measurement that is non-finite or outside [omega_min, omega_max] holds the
 last command and freezes the integrator (counted in ``rejected``): the command stays finite and
 within the limits whatever arrives.
+
+An external excitation r (:mod:`hawt_controller.excitation`, beyond the thesis) is added to the
+PI output before the limits: theta = theta_bar + u + r. With r = 0 the command is the PI's, bit
+for bit.
 """
 
 from __future__ import annotations
@@ -74,6 +78,7 @@ class PIController:
         self.rejected = 0  # measurements refused (non-finite or implausible)
         self.saturated = 0  # samples with the angle limit active
         self.rate_limited = 0  # samples with the rate limit active
+        self.excitation = 0.0  # the excitation r [rad] contained in the last command
 
     def plausible(self, omega_measured: float) -> bool:
         """True if the measurement is finite and inside [omega_min, omega_max]."""
@@ -93,11 +98,13 @@ class PIController:
                 self.rate_limited += 1
         return out
 
-    def step(self, omega_measured: float) -> float:
-        """Pitch command theta(k) [rad] from the measured rotor speed Omega_r(k) [rad/s].
+    def step(self, omega_measured: float, excitation: float = 0.0) -> float:
+        """Pitch command theta(k) [rad] from the measured rotor speed Omega_r(k) [rad/s], plus
+        the external excitation r(k) [rad] (0: none) before the limits.
 
-        A non-finite or implausible measurement holds the last command and freezes the
-        integrator (counted); otherwise the limited command, with back-calculation anti-windup.
+        A non-finite or implausible measurement holds the last command (and its excitation) and
+        freezes the integrator (counted); otherwise the limited command, with back-calculation
+        anti-windup.
         """
         if not self.plausible(omega_measured):
             self.rejected += 1
@@ -105,6 +112,8 @@ class PIController:
         e = omega_measured - self.omega_ref
         u = -(self.m.C * self.x + self.m.D * e)
         theta = self.theta_bar + u
+        if excitation != 0.0:
+            theta += excitation
         if not math.isfinite(theta):  # cannot happen for a plausible e; never publish inf
             self.rejected += 1
             return self.last
@@ -114,4 +123,5 @@ class PIController:
             x -= (self.Ts / self.limits.tracking_time) * (limited - theta) / self.m.C
         self.x = x
         self.last = limited
+        self.excitation = excitation
         return limited

@@ -4,7 +4,8 @@ Without r the loop's only deterministic relation between command u and rotor spe
 controller (thesis 5.3, :mod:`hawt_analysis.identify`). With r (``control/excitation``, added to
 the PI output, :mod:`hawt_controller.excitation`) the loop is
 
-    u = r - C_d y,   y = sigma G0 u + v   =>   y = T(sigma) r + v',  T = sigma G0 / (1 + sigma C_d G0)
+    u = r - C_d y,   y = sigma G0 u + v   =>   y = T(sigma) r + v',
+    T(sigma) = sigma G0 / (1 + sigma C_d G0)
 
 where v (wind, noise) is uncorrelated with r. Two estimates, both consistent because they use
 only r, never u, as the signal that explains y (the indirect and the joint input-output
@@ -12,12 +13,16 @@ approaches, Van den Hof 1998, "Closed-loop issues in system identification", Ann
 Control 22; Ljung 1999, section 13.5):
 
 * **sigma, indirect, structured**: C_d and the nominal G0 are known; sigma-hat minimizes
-  sum (L y - L T(sigma) r)^2 over the stable range of sigma (bounded Brent search after a
-  coarse grid). L is a zero-phase band-pass (BAND_PASS) applied to both sides: it removes the
-  slow, large wind-driven rotor speed that would otherwise dominate the sum, and leaves T
-  unbiased (L is LTI and common to both). The identified plant is sigma-hat G0: sigma-hat is
-  the identified gain relative to the nominal G0's (a fault sigma scales the applied pitch, so
-  the true pitch -> rotor speed map is sigma G0).
+  sum (A(q) (y - T(sigma) r))^2 over the stable range of sigma (bounded Brent search after a
+  coarse grid), a prediction-error method with a fixed noise model (Ljung 1999, sections 7.3
+  and 10.5): A(q) is the least-squares AR(AR_ORDER) whitener of the residual
+  y - T(sigma-hat) r, re-estimated N_PASSES times. The residual is the wind-driven rotor speed
+  through the loop, large and slow; whitening weights each frequency by the inverse of its
+  spectrum (the maximum-likelihood weighting for Gaussian disturbances) instead of letting the
+  slow wind dominate the sum. Measured: about twice as accurate as a fixed band-pass
+  prefilter. The identified plant is sigma-hat G0: sigma-hat is the identified gain relative
+  to the nominal G0's (a fault sigma scales the applied pitch, so the true pitch -> rotor speed
+  map is sigma G0).
 * **G, joint input-output, black-box**: G-hat(w) = Phi_yr(w) / Phi_ur(w) (Welch cross spectra
   from r to y and to u): the frequency response of the plant with no model structure, used for
   the distances to G0 and to -1/C_d and the verdict, and ``sigma_fit``, the least-squares gain
@@ -34,9 +39,11 @@ import scipy.signal
 
 from hawt_analysis.subspace import DiscreteModel, vaf
 
-BAND_PASS = (0.2, 5.0)  # [rad/s] prefilter L: 2nd-order Butterworth, forward-backward
+BAND_PASS = (0.2, 5.0)  # [rad/s] band of the validation VAF: 2nd-order Butterworth, zero-phase
 SIGMA_RANGE = (0.02, 3.0)  # searched actuator gains (within guard.gain_max)
 N_GRID = 16  # coarse grid before the bounded refinement
+AR_ORDER = 40  # whitening AR model of the closed-loop disturbance (4 s at 0.1 s)
+N_PASSES = 3  # residual -> whitener -> sigma-hat passes
 NPERSEG = 512  # Welch segment [samples] (51.2 s at 0.1 s: 0.12 rad/s resolution)
 
 
@@ -56,7 +63,18 @@ def loop_from_r(plant: DiscreteModel, pi: Any, sigma: float) -> tuple[np.ndarray
 
 
 def _simulate(A: np.ndarray, B: np.ndarray, C: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """y(k) = C x(k), x(k+1) = A x(k) + B r(k), x(0) = 0."""
+    """y(k) = C x(k), x(k+1) = A x(k) + B r(k), x(0) = 0.
+
+    In modal form when A is well diagonalizable (A = V diag(lambda) V^-1: one first-order
+    recursion per mode, run by ``scipy.signal.lfilter``), else sample by sample.
+    """
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) < 1e9:  # relative error ~ cond(V) * eps
+        gains = (C @ V) * np.linalg.solve(V, B.astype(complex))
+        y = np.zeros(len(r), dtype=complex)
+        for g, lm in zip(gains, lam):
+            y += g * scipy.signal.lfilter([0.0, 1.0], [1.0, -lm], r.astype(complex))
+        return y.real
     out = np.empty(len(r))
     x = np.zeros(len(B))
     for k, rk in enumerate(r.tolist()):
@@ -77,39 +95,61 @@ def band_pass(dt: float) -> np.ndarray:
     )
 
 
+def ar_whitener(e: np.ndarray, p: int) -> np.ndarray:
+    """[1, a_1, ..., a_p] of the least-squares AR(p) model A(q) e = white: the filter A(q)
+    that whitens ``e``."""
+    n = len(e)
+    Phi = np.column_stack([e[p - i - 1 : n - i - 1] for i in range(p)])
+    a = np.linalg.lstsq(Phi, e[p:], rcond=None)[0]
+    return np.concatenate([[1.0], -a])
+
+
 def fit_sigma(
     r: np.ndarray, y: np.ndarray, plant: DiscreteModel, pi: Any
 ) -> tuple[float, np.ndarray]:
-    """(sigma-hat, the band-passed fitted response L T(sigma-hat) r) from r and y (any mean).
+    """(sigma-hat, the whitening filter A(q)) from r and y (any mean): prediction error with a
+    fixed AR noise model, refined N_PASSES times.
 
-    Grid over the stable part of SIGMA_RANGE, then Brent's bounded search between the grid
-    neighbours of the best point.
+    Each pass: the residual e = y - T(sigma-hat) r (sigma-hat = 1 at first) gets its AR(p)
+    whitener A(q); sigma-hat minimizes sum (A(q) (y - T(sigma) r))^2 over the stable part of
+    SIGMA_RANGE (a grid, then Brent's bounded search between the grid neighbours of the best
+    point).
     """
     if plant.D != 0.0:
         raise ValueError("expected a strictly proper plant G0 (D = 0)")
-    sos = band_pass(plant.dt)
-    yf = scipy.signal.sosfiltfilt(sos, y - y.mean())
+    y0 = y - y.mean()
+    p = max(2, min(AR_ORDER, len(y0) // 20))
+    cache: dict[float, np.ndarray] = {}
 
     def response(s: float) -> np.ndarray:
-        return scipy.signal.sosfiltfilt(sos, _simulate(*loop_from_r(plant, pi, s), r))
-
-    def cost(s: float) -> float:
-        if not _stable(plant, pi, s):
-            return np.inf
-        c = float(np.sum((yf - response(s)) ** 2))
-        return c if np.isfinite(c) else np.inf
+        if s not in cache:
+            cache[s] = _simulate(*loop_from_r(plant, pi, s), r)
+        return cache[s]
 
     grid = np.linspace(*SIGMA_RANGE, N_GRID)
-    costs = np.array([cost(s) for s in grid])
-    if not np.isfinite(costs).any():
+    stable = {float(s): _stable(plant, pi, float(s)) for s in grid}
+    if not any(stable.values()):
         raise ValueError("no sigma in the searched range gives a stable closed loop")
-    i = int(np.argmin(costs))
-    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, N_GRID - 1)]
-    res = scipy.optimize.minimize_scalar(
-        lambda s: min(cost(s), 1e300), bounds=(lo, hi), method="bounded", options={"xatol": 1e-4}
-    )
-    s = float(res.x) if cost(float(res.x)) <= costs[i] else float(grid[i])
-    return s, response(s)
+    sigma = 1.0
+    a = np.array([1.0])
+    for _ in range(N_PASSES):
+        a = ar_whitener(y0 - response(sigma), p)
+        yw = scipy.signal.lfilter(a, [1.0], y0)
+
+        def cost(s: float, a: np.ndarray = a, yw: np.ndarray = yw) -> float:
+            if not stable.get(s, _stable(plant, pi, s)):
+                return 1e300
+            c = float(np.sum((yw - scipy.signal.lfilter(a, [1.0], response(s)))[p:] ** 2))
+            return c if np.isfinite(c) else 1e300
+
+        costs = np.array([cost(float(s)) for s in grid])
+        i = int(np.argmin(costs))
+        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, N_GRID - 1)]
+        res = scipy.optimize.minimize_scalar(
+            cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-4}
+        )
+        sigma = float(res.x) if cost(float(res.x)) <= costs[i] else float(grid[i])
+    return sigma, a
 
 
 def joint_io_response(

@@ -25,9 +25,7 @@ class ControllerNode(ScenarioNode):
         super().__init__("controller", cfg, **kwargs)
         self.core = make_controller(self.cfg)
         self.excitation = excitation_from_config(self.cfg)
-        self.exc_pub = (
-            self.publisher(T.EXCITATION, JointState) if self.excitation.enabled else None
-        )
+        self.exc_pub = self.publisher(T.EXCITATION, JointState) if self.excitation.enabled else None
         self.pub = self.publisher(T.PITCH_COMMAND, JointState)
         self.when_ready(lambda: self.subscribe(T.ROTOR_SPEED, JointState, self.on_rotor_speed))
 

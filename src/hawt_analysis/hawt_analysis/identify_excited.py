@@ -2,12 +2,14 @@
 
 Without r the loop's only deterministic relation between command u and rotor speed y is the
 controller (thesis 5.3, :mod:`hawt_analysis.identify`). With r (``control/excitation``, added to
-the PI output, :mod:`hawt_controller.excitation`) the loop is
+the PI output, :mod:`hawt_controller.excitation`) the loop is the thesis's (5.1), (5.4) with
+r_1 = r and plant sigma G0:
 
-    u = r - C_d y,   y = sigma G0 u + v   =>   y = T(sigma) r + v',
-    T(sigma) = sigma G0 / (1 + sigma C_d G0)
+    u = r - C_d y,   y = sigma G0 u + v   =>   y = T(sigma) r + W v,   u = S r - C_d W v,
+    T(sigma) = sigma G0 S,   S = 1 / (1 + sigma C_d G0)          (5.9), (5.10), (5.7)
 
-where v (wind, noise) is uncorrelated with r. Two estimates, both consistent because they use
+where v (wind, noise) is uncorrelated with r, so the r-driven parts of u and y obey
+T = sigma G0 S exactly: (5.15) with the disturbance term removed by correlating with r. Two estimates, both consistent because they use
 only r, never u, as the signal that explains y (the indirect and the joint input-output
 approaches, Van den Hof 1998, "Closed-loop issues in system identification", Annual Reviews in
 Control 22; Ljung 1999, section 13.5):
@@ -24,7 +26,7 @@ Control 22; Ljung 1999, section 13.5):
   to the nominal G0's (a fault sigma scales the applied pitch, so the true pitch -> rotor speed
   map is sigma G0).
 * **G, joint input-output, black-box**: G-hat(w) = Phi_yr(w) / Phi_ur(w) (Welch cross spectra
-  from r to y and to u): the frequency response of the plant with no model structure, used for
+  from r to y and to u; = sigma G0 S / S by (5.9)-(5.10), against (5.15)'s Phi_yu / Phi_u): the frequency response of the plant with no model structure, used for
   the distances to G0 and to -1/C_d and the verdict, and ``sigma_fit``, the least-squares gain
   of G0 to it (noisier than sigma-hat: it fits every frequency bin independently).
 """

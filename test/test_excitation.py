@@ -3,6 +3,7 @@ control/excitation topic, and hawt identify with it (plant found, sigma estimate
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -105,10 +106,17 @@ def test_identify_with_excitation_finds_the_plant_and_sigma(tmp_path, sigma):
     cfg = _excited(*sets, seed=5)
     bag = write_run_bag(simulate(cfg), tmp_path / "bag")
     res = identify_bag(bag, cfg)
+    json.dumps(res)
+    assert set(res) >= {"method", "sigma_estimate", "distance_plant",
+                        "distance_inverse_controller", "verdict"}  # fmt: skip
     assert res["excitation"] is True
     assert res["verdict"] == "plant"
     assert res["distance_plant_scaled"] < res["distance_inverse_controller"] / 2
     assert res["sigma_estimate"] == pytest.approx(sigma, abs=0.05)
+    if sigma == 1.0:
+        from hawt_bringup.cli import main
+
+        assert main(["identify", str(bag), "--json", "--set", "faults.gain.kind=none"]) == 0
     # the same data without the excitation topic: the thesis's result, the inverse controller
     no_exc = load_scenario(None, sets, 5)
     res0 = identify_bag(write_run_bag(simulate(no_exc), tmp_path / "bag0"), no_exc)

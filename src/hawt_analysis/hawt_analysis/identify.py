@@ -186,17 +186,20 @@ def identify_excited_arrays(
     g0 = refs.plant.frequency_response(w_s)
     d_plant = relative_distance(g_hat, g0)
     d_inv = relative_distance(g_hat, refs.inverse_controller.frequency_response(w_s))
-    verdict = "plant" if d_plant < d_inv else "inverse_controller"
+    d_scaled = relative_distance(g_hat, sigma * g0)
+    # the plant family sigma G0 (a gain fault scales G0) against -1/C_d
+    verdict = "plant" if d_scaled < d_inv else "inverse_controller"
     m = X.scaled(refs.plant, sigma)
     w = np.logspace(np.log10(BAND[0]), np.log10(BAND[1]), N_FREQ)
     return {
         "method": "indirect closed-loop identification with the excitation r:"
-        " sigma-hat of sigma G0 / (1 + sigma C G0) fitted r -> rotor speed (band-passed);"
+        " sigma-hat of sigma G0 / (1 + sigma C G0) fitted r -> rotor speed (prediction error,"
+        " AR-whitened);"
         " distances from the joint input-output response Phi_yr / Phi_ur",
         "excitation": True,
         "distance_plant": d_plant,
         "distance_inverse_controller": d_inv,
-        "distance_plant_scaled": relative_distance(g_hat, sigma * g0),
+        "distance_plant_scaled": d_scaled,
         "verdict": verdict,
         "order": m.n,
         "order_requested": order,
@@ -318,6 +321,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
         f"  relative distance over {BAND[0]}-{BAND[1]} rad/s: plant G0 {res['distance_plant']:.3f},"
         f" inverse controller -1/C {res['distance_inverse_controller']:.3f}"
     )
+    if res["excitation"]:
+        print(f"  relative distance to sigma-hat G0: {res['distance_plant_scaled']:.3f}")
     sig = res["sigma_estimate"]
     print(f"  verdict: {res['verdict']}; sigma estimate: {'-' if sig is None else f'{sig:.3f}'}")
     for p in res.get("figures", []):

@@ -47,7 +47,10 @@ SIGMA_RANGE = (0.02, 3.0)  # searched actuator gains (within guard.gain_max)
 N_GRID = 16  # coarse grid before the bounded refinement
 AR_ORDER = 40  # whitening AR model of the closed-loop disturbance (4 s at 0.1 s)
 N_PASSES = 3  # residual -> whitener -> sigma-hat passes
-NPERSEG = 512  # Welch segment [samples] (51.2 s at 0.1 s: 0.12 rad/s resolution)
+# Welch segment [samples]: len / SEGMENTS_MIN within [NPERSEG_MIN, NPERSEG_MAX] (12.8-51.2 s,
+# bins of 0.49-0.12 rad/s). Measured at 0.5 deg, 5 seeds: 128 gives distances to G0 of 0.2-0.4
+# from 180 s of data where 512 gives 0.5-1.6; 512 is better from about 20 minutes on.
+NPERSEG_MIN, NPERSEG_MAX, SEGMENTS_MIN = 128, 512, 40
 
 
 def loop_from_r(plant: DiscreteModel, pi: Any, sigma: float) -> tuple[np.ndarray, ...]:
@@ -159,7 +162,7 @@ def joint_io_response(
     r: np.ndarray, u: np.ndarray, y: np.ndarray, dt: float, band: tuple[float, float]
 ) -> tuple[np.ndarray, np.ndarray]:
     """(w [rad/s], G-hat(w)) = Phi_yr / Phi_ur at the Welch frequencies inside ``band``."""
-    nper = min(NPERSEG, len(r) // 2)
+    nper = min(max(NPERSEG_MIN, len(r) // SEGMENTS_MIN), NPERSEG_MAX, len(r) // 2)
     f, p_yr = scipy.signal.csd(r, y, fs=1.0 / dt, nperseg=nper, detrend="linear")
     _, p_ur = scipy.signal.csd(r, u, fs=1.0 / dt, nperseg=nper, detrend="linear")
     w = 2.0 * np.pi * f

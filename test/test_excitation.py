@@ -184,3 +184,16 @@ def test_graph_records_the_excitation_and_reproduces_the_offline_loop(tmp_path):
     np.testing.assert_array_equal(r, ref["excitation"])
     _, cmd = topic_series(tmp_path / "bag", T.PITCH_COMMAND.name)
     assert np.max(np.abs(cmd - ref["pitch_command"])) <= 1e-9
+
+
+def test_non_finite_excitation_samples_use_the_longest_finite_stretch():
+    from hawt_analysis.identify import identify_arrays
+
+    cfg = _excited("duration=900", "faults.gain.kind=none", seed=5)
+    run = simulate(cfg)
+    r = run["excitation"].copy()
+    r[200] = np.nan  # e.g. a lost control/excitation message
+    res = identify_arrays(run["pitch_command"], run["rotor_speed"], cfg, 5, r)
+    assert res["excitation"] is True
+    assert res["samples_identification"] + res["samples_validation"] == 9000 - 201
+    assert np.isfinite(res["sigma_estimate"]) and abs(res["sigma_estimate"] - 1.0) < 0.1

@@ -309,14 +309,18 @@ class AdaptiveGainDetector:
     name = "adaptive"
 
     def __init__(
-        self, *, shift: float, Ts: float, threshold_clear: float, hold: float, warmup_s: float,
+        self,
+        *,
+        shift: float,
+        Ts: float,
+        threshold_clear: float,
+        hold: float,
+        warmup_s: float,
         adaptive: dict,
     ) -> None:
         a = adaptive
         memory = max(2, int(round(a["memory"] / Ts)))
-        self.whitener = ARWhitener(
-            shift=shift, nominal=NOMINAL_GAIN, memory=memory, clip=a["clip"]
-        )
+        self.whitener = ARWhitener(shift=shift, nominal=NOMINAL_GAIN, memory=memory, clip=a["clip"])
         block = max(1, int(round(a["block"] / Ts)))
         self.cusum = AdaptiveCusum(
             1,

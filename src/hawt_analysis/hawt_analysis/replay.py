@@ -114,6 +114,14 @@ def _output_topics(kind: str, ns: str, estimator: Estimator) -> tuple[list, list
         arrays = [(T.resolve(ns, inn[0].name), inn[1], inn[2])]
         alarm = T.resolve(ns, KT.WINDOW_ALARM.name)
         return scalars, arrays, alarm, f"{ns.strip('/')}/{KT.WINDOW_NODE}"
+    if kind == "sls":
+        from hawt_fdi_kf import topics as KT
+
+        scalars = [(T.resolve(ns, t.name), key) for key, t in KT.SLS_SCALAR_OUTPUTS.items()]
+        inn = (KT.SLS_INNOVATION, list(KT.SLS_INNOVATION_KEYS), list(KT.KF_INNOVATION_LABELS))
+        arrays = [(T.resolve(ns, inn[0].name), inn[1], inn[2])]
+        alarm = T.resolve(ns, KT.SLS_ALARM.name)
+        return scalars, arrays, alarm, f"{ns.strip('/')}/{KT.SLS_NODE}"
     from hawt_fdi_imm.topics import imm_topics
 
     k = kind.removeprefix("imm_")

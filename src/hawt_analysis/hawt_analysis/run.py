@@ -2,8 +2,8 @@
 calibration and the thesis experiments.
 
 :func:`make_estimator` builds an estimator by its kind (one spelling: ``kf``, ``imm_gain``,
-``imm_delay``); :func:`run_estimator` steps it with :meth:`Estimator.advance` over every sample
-of a :class:`~hawt_controller.closed_loop.Run` or of blocks of paired samples (as bag replay
+``imm_delay``, ``window``, ``sls``); :func:`run_estimator` steps it with
+:meth:`Estimator.advance` over every sample of a :class:`~hawt_controller.closed_loop.Run` or of blocks of paired samples (as bag replay
 reads them) and collects the outputs as arrays. The live node steps the same estimator through
 :meth:`Estimator.step`, which only wraps :meth:`Estimator.advance`, so the numbers agree to the
 last bit.
@@ -30,7 +30,7 @@ from hawt_controller.closed_loop import Run
 from hawt_fdi_common.alarm import AlarmState
 from hawt_fdi_common.estimator import Estimator
 
-ESTIMATOR_KINDS = ("kf", "imm_gain", "imm_delay", "window")
+ESTIMATOR_KINDS = ("kf", "imm_gain", "imm_delay", "window", "sls")
 
 # on_sample(index, stamp_ns, values, alarm, updated): a per-sample hook (alarm throttling in
 # replay, likelihood ratios in the calibration)
@@ -55,6 +55,10 @@ def make_estimator(kind: str, cfg: dict[str, Any]) -> Estimator:
         from hawt_fdi_kf.window import WindowEstimator
 
         return WindowEstimator.from_config(cfg)
+    if kind == "sls":
+        from hawt_fdi_kf.sls import SLSEstimator
+
+        return SLSEstimator.from_config(cfg)
     raise EstimatorKindError(f"estimator: expected one of {list(ESTIMATOR_KINDS)}, found {kind!r}")
 
 

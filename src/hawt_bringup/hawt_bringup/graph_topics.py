@@ -6,7 +6,7 @@ from typing import Any
 
 from hawt_common.topics import Topic
 from hawt_fdi_imm.topics import imm_topics
-from hawt_fdi_kf.topics import KF_TOPICS, WINDOW_TOPICS
+from hawt_fdi_kf.topics import KF_TOPICS, SLS_TOPICS, WINDOW_TOPICS
 
 
 def output_topics(cfg: dict[str, Any]) -> list[Topic]:
@@ -17,6 +17,8 @@ def output_topics(cfg: dict[str, Any]) -> list[Topic]:
         out += list(KF_TOPICS)
     if est["window"]["enabled"]:
         out += list(WINDOW_TOPICS)
+    if est["sls"]["enabled"]:
+        out += list(SLS_TOPICS)
     for kind in ("gain", "delay"):
         if est[f"imm_{kind}"]["enabled"]:
             out += list(imm_topics(kind).values())
@@ -34,6 +36,10 @@ def sync_topics(cfg: dict[str, Any]) -> list[Topic]:
         from hawt_fdi_kf.topics import WINDOW_SYNC
 
         out.append(WINDOW_SYNC)
+    if est["sls"]["enabled"]:
+        from hawt_fdi_kf.topics import SLS_SYNC
+
+        out.append(SLS_SYNC)
     for kind in ("gain", "delay"):
         if est[f"imm_{kind}"]["enabled"]:
             out.append(imm_topics(kind)["probabilities"])

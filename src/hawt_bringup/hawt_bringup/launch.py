@@ -103,6 +103,16 @@ def estimator_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
                 stage=2,
             )
         )
+    if est["sls"]["enabled"]:
+        specs.append(
+            NodeSpec(
+                "sls_estimator",
+                "hawt_fdi_kf.sls_node",
+                "hawt_fdi_kf.sls_node:SLSNode",
+                meas,
+                stage=2,
+            )
+        )
     for kind in ("gain", "delay"):
         if est[f"imm_{kind}"]["enabled"]:
             specs.append(

@@ -25,6 +25,7 @@ EXECUTABLES = {
     "hawt_controller.controller_node": ("hawt_controller", "controller"),
     "hawt_controller.fault_injector_node": ("hawt_controller", "fault_injector"),
     "hawt_fdi_kf.kf_node": ("hawt_fdi_kf", "kf_estimator"),
+    "hawt_fdi_kf.sls_node": ("hawt_fdi_kf", "sls_estimator"),
     "hawt_fdi_imm.imm_node": ("hawt_fdi_imm", "imm_estimator"),
 }
 

@@ -167,6 +167,26 @@ _WINDOW = {
     "hold": _nonneg(0.5),
 }
 
+# estimators.sls: the nonlinear window problem solved by separable least squares (section 6.4,
+# hawt_fdi_kf.sls); defaults: the experiment of 6.4.2 (w = 30, q = 1, Q_vw = 1.4, Q_c = 1e-3)
+_SLS = {
+    "enabled": Field(bool, False),
+    "w": Field(int, 30, lambda v: 2 <= v <= 1000, "an integer window size in [2, 1000] samples"),
+    "q": _pos(1.0),  # Q = q * diag(Q_diag) on the plant states (6.42)
+    "Q_diag": _WINDOW["Q_diag"],  # the same (6.42)
+    "Q_vw": _pos(1.4),  # wind random walk
+    "Q_c": _pos(1.0e-3),  # controller state noise (6.47)
+    "R_scale": _pos(1.0),  # R = R_scale * R_smn (MIMO)
+    "sigma_min": _num(0.0),  # bounds of the search (6.56); the thesis's 0 < sigma < 1.2
+    "sigma_max": _pos(1.2),
+    "search_width": _pos(0.2),  # half-width of the bracket around the last sigma-hat
+    "xatol": _pos(1.0e-4),  # tolerance on sigma-hat of minimize_scalar(method="bounded")
+    "filter_gain": _unit(0.02),  # low-pass (6.43) of sigma-hat that the alarm watches
+    "threshold_raise": _unit(0.8),  # alarm: filtered sigma-hat below this for hold s
+    "threshold_clear": _unit(0.9),  # clear: above this for hold s
+    "hold": _nonneg(0.5),
+}
+
 # guard: input validation and estimator health, one guard shared by the KF and both IMMs
 # (hawt_fdi_common.guard). The rotor-speed and pitch-command bounds are the controller's
 # (controller.rotor_speed_min/max, controller.pitch_min/max): one range for both.
@@ -267,6 +287,7 @@ SCHEMA: dict[str, Any] = {
             hold=_nonneg(1.0),
         ),
         "window": _WINDOW,
+        "sls": _SLS,
     },
     # -- supervision and discovery (hawt_bringup.supervisor, hawt launch; README "Discovery and
     # security"): restart policy of the controller, injector, estimators and recorder (the

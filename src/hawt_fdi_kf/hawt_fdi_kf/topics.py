@@ -90,3 +90,38 @@ WINDOW_SCALAR_OUTPUTS = {"wind_speed": WINDOW_WIND, "pitch_gain": WINDOW_GAIN}
 WINDOW_INNOVATION_KEYS = KF_INNOVATION_KEYS
 WINDOW_SYNC = WINDOW_INNOVATION  # the last headerless output the node publishes per sample
 WINDOW_NODE = "window_estimator"
+
+# The SLS estimator (section 6.4, hawt_fdi_kf.sls_node): the window KF's types and QoS.
+SLS_WIND = Topic(
+    "fdi/sls/wind_speed",
+    "std_msgs/msg/Float64",
+    "stream",
+    "m/s",
+    "SLS: rotor-effective wind speed x(k|k) of the closed-loop window at sigma-hat (absolute)",
+)
+SLS_GAIN = Topic(
+    "fdi/sls/pitch_gain",
+    "std_msgs/msg/Float64",
+    "stream",
+    "-",
+    "SLS: pitch actuator gain sigma-hat minimising (6.56) over the last w samples",
+)
+SLS_ALARM = Topic(
+    "fdi/sls/alarm",
+    "diagnostic_msgs/msg/DiagnosticArray",
+    "state",
+    "-",
+    "SLS alarm state (low-pass of sigma under a threshold), latched",
+)
+SLS_INNOVATION = Topic(
+    "fdi/sls/innovation",
+    "std_msgs/msg/Float64MultiArray",
+    "stream",
+    "rad/s, m/s^2",
+    "SLS: innovation e(k) [rotor_speed, acc_nodding] at sigma-hat, labelled",
+)
+SLS_TOPICS = (SLS_WIND, SLS_GAIN, SLS_INNOVATION, SLS_ALARM)
+SLS_SCALAR_OUTPUTS = {"wind_speed": SLS_WIND, "pitch_gain": SLS_GAIN}
+SLS_INNOVATION_KEYS = KF_INNOVATION_KEYS
+SLS_SYNC = SLS_INNOVATION  # the last headerless output the node publishes per sample
+SLS_NODE = "sls_estimator"

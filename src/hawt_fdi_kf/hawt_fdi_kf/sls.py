@@ -1,0 +1,532 @@
+"""The nonlinear Kalman problem over a moving window, solved by separable least squares (thesis
+section 6.4, ``nonlinkalwin.m`` / ``jnsig.m``), estimator ``sls``.
+
+The model is the closed loop of plant, Pade delay (G0, 4.19) and PI controller (4.7) driven by
+the wind alone, the command u being internal (6.47)-(6.48): state [x; x_bar; v_w] (plant and
+delay, controller, wind random walk (6.9)),
+
+    A(sigma) = [A - B sigma D_bar C2,  -B sigma C_bar,  B_h]      C(sigma) = [C2,  0,  0]
+               [B_bar C2,               A_bar,          0  ]                 [C1 - D sigma D_bar C2,
+               [0,                      0,              1  ]                  -D sigma C_bar,  D_h]
+
+(rows of y here: [dOmega_r; xdd_nd], the thesis's y2 and y1), process noise Q = diag(q Q_diag
+(6.42), Q_c, Q_vw), measurement noise R = R_scale R_smn (6.12). Over the window of the last w
+samples, s = k - w + 1, with sigma constant, the problem (6.52)-(6.54) is
+min over xi, sigma of ||L^-1 (F(sigma) xi - m)||^2: linear in xi = [x(s); ...; x(k+1)], nonlinear
+in sigma. By Golub & Pereyra's theorem sigma-hat minimises the variable-projection functional
+(6.56),
+
+    J(sigma) = ||Y - Phi(sigma) (Phi(sigma)^T Phi(sigma))^-1 Phi(sigma)^T Y||^2,
+
+Phi = L^-1 F(sigma), Y = L^-1 m: the residual norm of the linear problem for that sigma. That
+residual is computed here without forming Phi: for fixed sigma the window problem is the
+least-squares form of the Kalman filter (6.27)-(6.34) run from the window's prior
+xhat(s|s-1), P(s|s-1), and its minimal residual equals the sum of the filter's squared
+normalised innovations over the window (the prediction-error decomposition; the dense
+solution in the tests is the reference). One evaluation is w Kalman steps, O(w n^3) with
+n = 13, with no QR of the (w (m + n) + n) x ((w + 1) n) matrix.
+
+sigma-hat(k): :func:`scipy.optimize.minimize_scalar` (``method="bounded"``) on [sigma-hat(k-1)
+- width, sigma-hat(k-1) + width] within the thesis's bounds [sigma_min, sigma_max] (0 < sigma <
+1.2, 6.4.2), warm-started from the last sigma-hat as the thesis's lsqnonlin; a minimum on an
+inner edge of that bracket repeats the search over the whole bounds. Then the states and the wind
+from the linear problem at sigma-hat: x(k|k), the filtered estimate of the window (the wind
+published at k). var(sigma-hat) = 2 / J''(sigma-hat) (finite differences; 1e6 where J is not
+convex, on a bound it still falls towards). The prior of the
+next window is the one-step predictor xhat(s+1|s), P(s+1|s) with sigma-hat(k) (as the window
+KF, 6.41); P(0|-1) is the stationary covariance at sigma = 1.
+
+While the window fills (k < w - 1) sigma-hat is held at 1; a window without information about
+sigma (flat J, no excitation) holds the last sigma-hat. A missing or non-finite measurement row
+is left out of the window problem (the KF's skipped row, counted in ``rows_skipped``); the
+command is validated by the guard as for every estimator but not used (6.51): u is internal; a
+stale stamp is refused; a non-finite output resets the filter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numba
+import numpy as np
+import scipy.linalg
+from hawt_common.config import ConfigError
+from hawt_controller.pi import pi_matrices
+from hawt_fdi_common.alarm import AlarmState
+from hawt_fdi_common.detectors import ThresholdDetector
+from hawt_fdi_common.estimator import Output, Sample, output_of
+from hawt_fdi_common.guard import Guard, GuardSettings, command_deviation
+from scipy.optimize import minimize_scalar
+
+from hawt_fdi_kf.augmented import pieces_for, r_smn
+from hawt_fdi_kf.estimator import COUNTER_NAMES
+from hawt_fdi_kf.window import OUTPUT_KEYS
+
+INFO_MIN = 1e-6  # J flatter than this (no information about sigma): sigma-hat is held
+CURVATURE_STEP = 1e-3  # sigma step of the finite-difference J''
+_isfinite = math.isfinite
+_BIG = 1e300  # J of a trial sigma whose filter is not finite (never the minimum)
+
+
+@dataclass(frozen=True)
+class SLSModel:
+    """The closed-loop model (6.47)-(6.48) written as A(sigma) = A0 + sigma b c^T and
+    C(sigma) = C0 + sigma d c^T, its noise and the search settings."""
+
+    A0: np.ndarray  # (n, n): A(0)
+    b: np.ndarray  # (n,): [-B; 0; 0]
+    c: np.ndarray  # (n,): [D_bar C2, C_bar, 0], so u_bar = -c^T x
+    C0: np.ndarray  # (m, n): C(0)
+    d: np.ndarray  # (m,): [0; -D]
+    q: np.ndarray  # (n,): diag Q
+    r: np.ndarray  # (m,): diag R
+    P0: np.ndarray  # P(0|-1): the stationary covariance at sigma = 1
+    w: int
+    wind_index: int
+    sigma_min: float
+    sigma_max: float
+    width: float  # half-width of the warm-started bracket
+    xatol: float
+
+    def A(self, sigma: float) -> np.ndarray:
+        """The state matrix of (6.47) for this sigma."""
+        return self.A0 + sigma * np.outer(self.b, self.c)
+
+    def C(self, sigma: float) -> np.ndarray:
+        """The output matrix of (6.48) for this sigma."""
+        return self.C0 + sigma * np.outer(self.d, self.c)
+
+
+def closed_loop_model(
+    G0: Any,
+    pi: Any,
+    Q_plant: np.ndarray,
+    Q_c: float,
+    Q_vw: float,
+    R: np.ndarray,
+    w: int,
+    bounds: tuple[float, float] = (0.0, 1.2),
+    width: float = 0.2,
+    xatol: float = 1e-4,
+) -> SLSModel:
+    """(6.47)-(6.48) from the discrete G0 (inputs [wind, pitch], outputs [dOmega_r, xdd_nd, ...])
+    and the discrete PI matrices (4.2); Q_plant is diag Q of G0's states."""
+    na = G0.A.shape[0]
+    n, iw, ic = na + 2, na + 1, na
+    C2, C1 = G0.C[0], G0.C[1]
+    A0 = np.zeros((n, n))
+    A0[:na, :na] = G0.A
+    A0[:na, iw] = G0.B[:, 0]  # B_h
+    A0[ic, :na] = pi.B * C2  # B_bar C2
+    A0[ic, ic] = pi.A
+    A0[iw, iw] = 1.0
+    b = np.zeros(n)
+    b[:na] = -G0.B[:, 1]
+    c = np.zeros(n)
+    c[:na] = pi.D * C2
+    c[ic] = pi.C
+    C0 = np.zeros((2, n))
+    C0[0, :na] = C2
+    C0[1, :na] = C1
+    C0[1, iw] = G0.D[1, 0]  # D_h
+    d = np.array([0.0, -G0.D[1, 1]])
+    if G0.D[0, 1] != 0.0 or G0.D[0, 0] != 0.0:
+        raise ValueError("the rotor speed has a feedthrough: (4.6)'s D21 = D22 = 0 do not hold")
+    q = np.concatenate([np.asarray(Q_plant, dtype=float), [Q_c, Q_vw]])
+    r = np.diag(np.asarray(R, dtype=float)).copy()
+    A1 = A0 + np.outer(b, c)
+    C1m = C0 + np.outer(d, c)
+    P0 = scipy.linalg.solve_discrete_are(A1.T, C1m.T, np.diag(q), np.diag(r))
+    P0 = 0.5 * (P0 + P0.T)
+    return SLSModel(A0, b, c, C0, d, q, r, P0, w, iw, bounds[0], bounds[1], width, xatol)
+
+
+@numba.njit(cache=True)
+def _system(wm: tuple, sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A(sigma), its transpose and C(sigma) (6.49)-(6.50)."""
+    A0, b, c, C0, d = wm[0], wm[1], wm[2], wm[3], wm[4]
+    A = A0 + sigma * np.outer(b, c)
+    return A, np.ascontiguousarray(A.T), C0 + sigma * np.outer(d, c)
+
+
+@numba.njit(cache=True)
+def _update(
+    x: np.ndarray, P: np.ndarray, C: np.ndarray, r: np.ndarray, y: np.ndarray, Ph: np.ndarray
+) -> float:
+    """Measurement update of (x, P) by the finite rows of y, one row at a time (R is diagonal);
+    returns their sum of squared normalised innovations. ``Ph`` is work space (n)."""
+    n = x.shape[0]
+    J = 0.0
+    for i in range(y.shape[0]):
+        if not np.isfinite(y[i]):
+            continue
+        h = C[i]
+        for a in range(n):
+            Ph[a] = 0.0
+        for j in range(n):  # P h = sum_j h_j P[j, :] (P symmetric)
+            hj = h[j]
+            if hj != 0.0:
+                for a in range(n):
+                    Ph[a] += hj * P[j, a]
+        s = r[i]
+        e = y[i]
+        for j in range(n):
+            s += h[j] * Ph[j]
+            e -= h[j] * x[j]
+        J += e * e / s
+        for a in range(n):
+            ka = Ph[a] / s
+            x[a] += ka * e
+            for bb in range(n):
+                P[a, bb] -= ka * Ph[bb]
+    return J
+
+
+@numba.njit(cache=True)
+def _predict(
+    x: np.ndarray, P: np.ndarray, A: np.ndarray, At: np.ndarray, q: np.ndarray, M: np.ndarray
+) -> None:
+    """Time update x <- A x, P <- A P A^T + Q (symmetrised); ``M`` is work space (n, n)."""
+    n = x.shape[0]
+    x[:] = A @ x
+    for a in range(n):  # M = A P, row by row
+        for bb in range(n):
+            M[a, bb] = 0.0
+        for j in range(n):
+            aj = A[a, j]
+            if aj != 0.0:
+                for bb in range(n):
+                    M[a, bb] += aj * P[j, bb]
+    for a in range(n):  # P = M A^T = M At, row by row
+        for bb in range(n):
+            P[a, bb] = 0.0
+        for j in range(n):
+            mj = M[a, j]
+            for bb in range(n):
+                P[a, bb] += mj * At[j, bb]
+    for a in range(n):
+        P[a, a] += q[a]
+        for bb in range(a + 1, n):
+            v = 0.5 * (P[a, bb] + P[bb, a])
+            P[a, bb] = v
+            P[bb, a] = v
+
+
+@numba.njit(cache=True)
+def window_cost(
+    wm: tuple,
+    prior: np.ndarray,
+    Pprior: np.ndarray,
+    ybuf: np.ndarray,
+    start: int,
+    nw: int,
+    sigma: float,
+    out: np.ndarray,
+) -> float:
+    """J(sigma) of (6.56) for the window ybuf[start : start + nw] from the prior (x, P).
+
+    The Kalman filter of A(sigma), C(sigma) over the window; J is its sum of squared normalised
+    innovations, the residual of (6.54) for this sigma. ``out`` receives x(k|k) (n), the
+    variance of its wind element and the innovation y(k) - C x(k|k-1) (m) of the last sample
+    (0 for a missing row).
+    """
+    A, At, C = _system(wm, sigma)
+    q, r, iw = wm[5], wm[6], wm[7]
+    n, m = A.shape[0], C.shape[0]
+    x = prior.copy()
+    P = Pprior.copy()
+    M = np.empty((n, n))
+    Ph = np.empty(n)
+    J = 0.0
+    for j in range(nw):
+        y = ybuf[start + j]
+        if j == nw - 1:
+            for i in range(m):
+                out[n + 1 + i] = y[i] - C[i] @ x if np.isfinite(y[i]) else 0.0
+        J += _update(x, P, C, r, y, Ph)
+        if j < nw - 1:
+            _predict(x, P, A, At, q, M)
+    out[:n] = x
+    out[n] = P[iw, iw]
+    return J if np.isfinite(J) else _BIG
+
+
+@numba.njit(cache=True)
+def slide(wm: tuple, prior: np.ndarray, Pprior: np.ndarray, y: np.ndarray, sigma: float) -> None:
+    """The prior of the next window: xhat(s+1|s), P(s+1|s) from sample s with sigma-hat(k)."""
+    A, At, C = _system(wm, sigma)
+    n = prior.shape[0]
+    _update(prior, Pprior, C, wm[6], y, np.empty(n))
+    _predict(prior, Pprior, A, At, wm[5], np.empty((n, n)))
+
+
+class SLSFilter:
+    """The window of one SLS estimator: ring buffer, prior, search and outputs."""
+
+    def __init__(self, model: SLSModel) -> None:
+        self.model = model
+        n, m, w = model.A0.shape[0], model.C0.shape[0], model.w
+        self.wm = (model.A0, model.b, model.c, model.C0, model.d, model.q, model.r,
+                   model.wind_index)  # fmt: skip
+        self.n, self.m = n, m
+        self.ybuf = np.zeros((2 * w, m))  # y(j) at j mod w and j mod w + w: one contiguous slice
+        self.prior = np.zeros(n)
+        self.Pprior = np.zeros((n, n))
+        self.out = np.zeros(n + 1 + m)  # x(k|k) (n), var of its wind, innovation (m)
+        self._scratch = np.zeros(n + 1 + m)
+        self.evaluations = 0
+        self._forget()
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to x(0|-1) = 0, P(0|-1) = P0, sigma-hat 1."""
+        self.k = 0
+        self.ybuf[:] = 0.0
+        self.prior[:] = 0.0
+        self.Pprior[:] = self.model.P0
+        self.sigma = 1.0
+        self.var_sigma = 1.0 / INFO_MIN
+
+    def cost(self, sigma: float, start: int, nw: int) -> float:
+        """J(sigma) of the current window; the filter outputs of the smallest J so far (since
+        :meth:`_forget`) are kept in :attr:`out` with that sigma in :attr:`best_sigma`."""
+        self.evaluations += 1
+        scratch = self._scratch
+        J = window_cost(self.wm, self.prior, self.Pprior, self.ybuf, start, nw, sigma, scratch)
+        if J < self._best:
+            self._best, self.best_sigma = J, sigma
+            self.out[:] = scratch
+        return J
+
+    def _forget(self) -> None:
+        self._best, self.best_sigma = math.inf, math.nan
+
+    def _search(self, start: int) -> float:
+        """sigma-hat of (6.56): bounded 1-D search around the last sigma-hat (its best point is
+        also :attr:`best_sigma`)."""
+        md, w = self.model, self.model.w
+        lo, hi = md.sigma_min, md.sigma_max
+        a, b = max(lo, self.sigma - md.width), min(hi, self.sigma + md.width)
+        opts = {"xatol": md.xatol}
+        res = minimize_scalar(self.cost, bounds=(a, b), args=(start, w), method="bounded",
+                              options=opts)  # fmt: skip
+        s = float(res.x)
+        edge = 10.0 * md.xatol
+        if (s - a < edge and a > lo) or (b - s < edge and b < hi):  # left the bracket
+            res = minimize_scalar(self.cost, bounds=(lo, hi), args=(start, w), method="bounded",
+                                  options=opts)  # fmt: skip
+            s = float(res.x)
+        return s
+
+    def step(self, y: np.ndarray) -> int:
+        """Sample k: y(k) (deviations, NaN missing) in; sigma-hat, x(k|k) in :attr:`out`.
+
+        Returns the number r of finite rows of y, or -1 - r if sigma-hat is held (window not
+        full, or no information about sigma).
+        """
+        w, k = self.model.w, self.k
+        pos = k % w
+        self.ybuf[pos] = y
+        self.ybuf[pos + w] = y
+        nw = min(k + 1, w)
+        start = (k + 1 - nw) % w
+        rows = int(np.isfinite(y).sum())
+        held = True
+        self._forget()
+        if nw == w:
+            self._search(start)
+            s, j0 = self.best_sigma, self._best  # the best point of the search(es)
+            h = CURVATURE_STEP
+            out = self.out.copy()
+            jp, jm = self.cost(s + h, start, w) - j0, self.cost(s - h, start, w) - j0
+            self.out[:] = out  # the outputs at sigma-hat, not at sigma-hat +- h
+            info = 0.5 * (jp + jm) / (h * h)  # J''/2; not positive on a bound J still falls to
+            if max(abs(jp), abs(jm)) > INFO_MIN * h * h and _isfinite(info):  # J not flat
+                held = False
+                self.sigma = s
+                self.var_sigma = 1.0 / info if info > INFO_MIN else 1.0 / INFO_MIN
+        if held:
+            self.var_sigma = 1.0 / INFO_MIN
+            self._forget()
+            self.cost(self.sigma, start, nw)
+        if nw == w:
+            slide(self.wm, self.prior, self.Pprior, self.ybuf[start], self.sigma)
+        self.k = k + 1
+        return -1 - rows if held else rows
+
+
+def model_from_config(cfg: dict[str, Any]) -> SLSModel:
+    """The SLS model of ``cfg["estimators"]["sls"]`` (MIMO measurements, as in 6.4)."""
+    sc = cfg["estimators"]["sls"]
+    if not sc["sigma_min"] < sc["sigma_max"]:
+        raise ConfigError(
+            f"estimators.sls.sigma_min: expected below sigma_max ({sc['sigma_max']!r}), "
+            f"found {sc['sigma_min']!r}"
+        )
+    G0 = pieces_for(cfg).series_d
+    n = G0.A.shape[0]
+    if len(sc["Q_diag"]) != n:
+        raise ConfigError(
+            f"estimators.sls.Q_diag: expected {n} positive numbers (one per plant state), "
+            f"found {len(sc['Q_diag'])}"
+        )
+    c = cfg["controller"]
+    pi = pi_matrices(c["K_PD"], c["tau_PD"], cfg["sample_time"])
+    return closed_loop_model(
+        G0,
+        pi,
+        sc["q"] * np.asarray(sc["Q_diag"], dtype=float),
+        sc["Q_c"],
+        sc["Q_vw"],
+        sc["R_scale"] * r_smn(cfg, "mimo"),
+        sc["w"],
+        (sc["sigma_min"], sc["sigma_max"]),
+        sc["search_width"],
+        sc["xatol"],
+    )
+
+
+@dataclass
+class SLSEstimator:
+    """The SLS estimator of section 6.4: sigma-hat(k) over the last w samples, the wind x(k|k),
+    and the alarm: the low-pass (6.43) of sigma-hat under a threshold with hysteresis, as the
+    window KF's."""
+
+    model: SLSModel
+    Omega_bar: float
+    theta_bar: float
+    V_bar: float
+    filter_gain: float  # (6.43): sigma_filt(k+1) = (1 - g) sigma_filt(k) + g sigma-hat(k)
+    detector_args: dict[str, float]
+    guard_settings: GuardSettings
+    counters: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTER_NAMES, 0))
+
+    kind = "sls"
+    output_keys = OUTPUT_KEYS
+
+    def __post_init__(self) -> None:
+        self.guard = Guard(self.guard_settings, self.counters, self.kind)
+        self.filter = SLSFilter(self.model)
+        self.m = self.model.C0.shape[0]
+        self._y = np.zeros(self.m)
+        self.reset()
+
+    @classmethod
+    def from_config(cls, cfg: dict[str, Any]) -> SLSEstimator:
+        """The estimator of ``cfg["estimators"]["sls"]`` of a validated scenario."""
+        sc = cfg["estimators"]["sls"]
+        if sc["threshold_clear"] <= sc["threshold_raise"]:
+            raise ConfigError(
+                f"estimators.sls.threshold_clear: expected above threshold_raise "
+                f"({sc['threshold_raise']}), found {sc['threshold_clear']!r}"
+            )
+        t = cfg["turbine"]
+        det = {k: sc[k] for k in ("threshold_raise", "threshold_clear", "hold")}
+        return cls(
+            model_from_config(cfg),
+            t["Omega_r"],
+            t["theta_p"],
+            t["V_w"],
+            sc["filter_gain"],
+            det,
+            GuardSettings.from_config(cfg),
+        )
+
+    def reset(self) -> None:
+        """Re-initialise the window, the low-pass and the detector."""
+        self.filter.reset()
+        self.detector = ThresholdDetector(**self.detector_args)
+        self.sigma_filt = 1.0
+        self.last_u = 0.0
+        self._last_good: tuple[float, ...] | None = None
+        self._initial = (self.V_bar, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0)
+        self.guard.reset()
+        self._alarm = AlarmState(detector=ThresholdDetector.name)
+
+    def step(self, sample: Sample) -> Output:
+        """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` computes)."""
+        return output_of(self, sample)
+
+    def advance(
+        self, stamp: int, rotor_speed: float, acc_nodding: float, pitch_command: float
+    ) -> tuple[tuple[float, ...], AlarmState, bool]:
+        """:meth:`step` without the wrappers (replay calls it directly: the same numbers).
+
+        The shared :class:`~hawt_fdi_common.guard.Guard` as in the window KF: a refused stamp
+        leaves the window untouched (alarm ``input_invalid``); implausible or missing measurement
+        rows are left out of the window problem; the command is checked (and a bad one counted)
+        though (6.51) does not use it; outputs out of bounds re-initialise the window.
+        """
+        c = self.counters
+        c["samples"] += 1
+        guard = self.guard
+        admitted = guard.admit_stamp(stamp)
+        if admitted == 0:
+            c["skipped_updates"] += 1
+            self._alarm = guard.rejected_alarm(self._alarm)
+            return self._last_good or self._initial, self._alarm, False
+        if admitted == 2:
+            self._reinitialise(stamp * 1e-9)
+        rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pitch_command)
+        self.last_u = command_deviation(pc, self.theta_bar, self.last_u, c)
+        y = self._y
+        y[0] = rotor_speed - self.Omega_bar
+        y[1] = acc_nodding
+        status = self.filter.step(y)  # finite rows r; -1 - r: sigma-hat held
+        rows = status if status >= 0 else -1 - status
+        if status > 0:
+            c["updates"] += 1
+        else:
+            c["skipped_updates"] += 1
+        if rows != self.m:
+            c["rows_skipped"] += self.m - rows
+        return self._outputs(stamp, status > 0, bad > 0)
+
+    def _reinitialise(self, t: float) -> None:
+        """The window restarts at ``t`` [s] and re-converges (the alarm says so)."""
+        self.counters["resets"] += 1
+        self.filter.reset()
+        self.sigma_filt = 1.0
+        self.detector = ThresholdDetector(**self.detector_args)
+        self.guard.reinitialised(t)
+
+    def _outputs(
+        self, stamp: int, updated: bool, rejected: bool
+    ) -> tuple[tuple[float, ...], AlarmState, bool]:
+        """Values and alarm from the filter outputs; a reset if they are not finite."""
+        f = self.filter
+        n = f.n
+        sg, vsg = f.sigma, f.var_sigma
+        xw, vw = float(f.out[self.model.wind_index]), float(f.out[n])
+        e0, e1 = float(f.out[n + 1]), float(f.out[n + 2])
+        sf = self.sigma_filt + self.filter_gain * (sg - self.sigma_filt)
+        values = (
+            self.V_bar + xw,
+            math.sqrt(vw) if vw > 0.0 else 0.0,
+            sg,
+            math.sqrt(vsg) if vsg > 0.0 else 0.0,
+            sf,
+            e0,
+            e1,
+        )
+        diverged = not (_isfinite(sum(values)) and _isfinite(vw + vsg))
+        if diverged:
+            self.counters["non_finite_outputs"] += 1
+        else:
+            diverged = self.guard.out_of_bounds(values[0])
+        if diverged:
+            values = self._last_good or self._initial
+            updated = False
+        else:
+            self._last_good = values
+            self.sigma_filt = sf
+        t = stamp * 1e-9
+        alarm, reset = self.guard.verdict(
+            t, self.detector.update(t, values[4]), rejected, False, diverged
+        )
+        if reset:
+            self._reinitialise(t)
+        self._alarm = alarm
+        return values, alarm, updated

@@ -1,0 +1,47 @@
+"""SLS estimator node (section 6.4): sigma by separable least squares over a moving window and
+the wind speed."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hawt_common.runtime import run_nodes
+from hawt_fdi_common.estimator import Output
+from hawt_fdi_common.estimator_node import EstimatorNode, labelled_array
+from std_msgs.msg import Float64, Float64MultiArray
+
+from hawt_fdi_kf import topics as KT
+from hawt_fdi_kf.sls import SLSEstimator
+
+
+class SLSNode(EstimatorNode):
+    """The ROS node of :class:`SLSEstimator`: wind speed and pitch gain on Float64 topics, the
+    labelled innovation, the alarm latched and on /diagnostics (the sample loop is
+    :class:`EstimatorNode`'s)."""
+
+    alarm_topic = KT.SLS_ALARM
+
+    def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
+        super().__init__(KT.SLS_NODE, cfg, **kwargs)
+        self.estimator = SLSEstimator.from_config(self.cfg)
+        self.pubs = self.float_publishers(KT.SLS_SCALAR_OUTPUTS)
+        self.pub_innovation = self.publisher(KT.SLS_INNOVATION, Float64MultiArray)
+
+    def publish_output(self, out: Output) -> None:
+        """Publish one estimator output (the innovation last: the plant waits for it)."""
+        for key, pub in self.pubs.items():
+            pub.publish(Float64(data=out.values[key]))
+        self.pub_innovation.publish(
+            labelled_array(
+                [out.values[k] for k in KT.SLS_INNOVATION_KEYS], list(KT.KF_INNOVATION_LABELS)
+            )
+        )
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the SLS estimator node."""
+    return run_nodes(lambda ctx: [SLSNode(context=ctx)], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

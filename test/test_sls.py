@@ -1,0 +1,330 @@
+"""The SLS estimator (6.4): its residual J(sigma) equals the dense variable-projection functional
+(6.56) of the window problem (6.52)-(6.54); J is smallest at the true sigma; sigma-hat finds a
+gain fault on a noise-free closed loop; bad input is counted, never a crash or a non-finite
+output."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hawt_analysis.run import make_estimator, run_estimator
+from hawt_analysis.stats import vaf
+from hawt_common.config import ConfigError, load_scenario
+from hawt_controller.closed_loop import simulate
+from hawt_controller.pi import pi_matrices
+from hawt_fdi_common.alarm import ERROR, OK
+from hawt_fdi_kf.augmented import pieces_for
+from hawt_fdi_kf.sls import SLSEstimator, SLSFilter, closed_loop_model, slide, window_cost
+
+TWO_THIRDS = 0.6666666666666666
+
+
+def _cfg(*extra: str, duration: float = 60.0) -> dict:
+    return load_scenario(
+        None,
+        [
+            f"duration={duration}",
+            "faults.gain.kind=abrupt",
+            "faults.gain.start=30",
+            f"faults.gain.value={TWO_THIRDS}",
+            "faults.delay.kind=none",
+            *extra,
+        ],
+    )
+
+
+NOISE_FREE = ("noise.enabled=false", "estimators.sls.R_scale=0.01")
+
+
+def dense_J(md, prior, Pprior, ys, sigma):
+    """(6.56) written out: Phi = L^-1 F(sigma), Y = L^-1 m of (6.52)-(6.53), and the residual
+    ||Y - Phi (Phi^T Phi)^-1 Phi^T Y||^2 (missing rows of y left out)."""
+    A, C = md.A(sigma), md.C(sigma)
+    n, m, w = A.shape[0], C.shape[0], len(ys)
+    ncol = (w + 1) * n
+    blocks, rhs = [], []
+    Li = np.linalg.inv(np.linalg.cholesky(Pprior))
+    F = np.zeros((n, ncol))
+    F[:, :n] = np.eye(n)
+    blocks.append(Li @ F), rhs.append(Li @ prior)
+    for j, y in enumerate(ys):
+        ok = np.isfinite(y)
+        F = np.zeros((m, ncol))
+        F[:, j * n : (j + 1) * n] = C
+        Rh = 1.0 / np.sqrt(md.r)
+        blocks.append((Rh[:, None] * F)[ok]), rhs.append((Rh * np.where(ok, y, 0.0))[ok])
+        F = np.zeros((n, ncol))
+        F[:, j * n : (j + 1) * n] = A
+        F[:, (j + 1) * n : (j + 2) * n] = -np.eye(n)
+        blocks.append(F / np.sqrt(md.q)[:, None]), rhs.append(np.zeros(n))
+    Phi, Y = np.vstack(blocks), np.concatenate(rhs)
+    X = np.linalg.lstsq(Phi, Y, rcond=None)[0]  # (Phi^T Phi)^-1 Phi^T Y
+    return float(np.sum((Y - Phi @ X) ** 2)), X
+
+
+def _model(cfg):
+    est = SLSEstimator.from_config(cfg)
+    return est, est.model
+
+
+def _closed_loop_data(md, sigma, k, rng, noise=1e-3):
+    """Data of the model (6.47)-(6.48) itself with gain sigma: wind random walk, small noise."""
+    A, C = md.A(sigma), md.C(sigma)
+    n = A.shape[0]
+    x = np.zeros(n)
+    ys = []
+    for _ in range(k):
+        ys.append(C @ x + noise * np.sqrt(md.r) * rng.standard_normal(2))
+        x = A @ x
+        x[md.wind_index] += 0.3 * rng.standard_normal()
+    return np.array(ys)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return _model(_cfg())
+
+
+@pytest.mark.parametrize("sigma", [0.3, TWO_THIRDS, 1.0, 1.15])
+def test_residual_equals_dense_variable_projection(model, sigma):
+    est, md = model
+    rng = np.random.default_rng(1)
+    w = 12
+    ys = 0.01 * rng.standard_normal((w, 2))
+    ys[4, 1] = np.nan  # a missing row is left out of both
+    prior = 0.01 * rng.standard_normal(md.A0.shape[0])
+    P = md.P0 + 1e-6 * np.eye(len(prior))
+    out = np.zeros(len(prior) + 3)
+    J = window_cost(est.filter.wm, prior, P, ys, 0, w, sigma, out)
+    Jd, X = dense_J(md, prior, P, ys, sigma)
+    assert J == pytest.approx(Jd, rel=1e-7)
+    if sigma == 1.0:  # cond(Phi) ~ 6e12 here: LAPACK's drivers disagree on x(k) in the last
+        return  # digits that matter (gelsd and gelsy by 1 m/s), J agrees; the states are
+    n = len(prior)  # compared where the dense solution is well determined
+    xk = X[(w - 1) * n : w * n]  # x(k) of xi: the filtered x(k|k)
+    assert out[md.wind_index] == pytest.approx(xk[md.wind_index], rel=1e-6, abs=1e-9)
+
+
+def test_residual_minimum_is_at_the_true_sigma(model):
+    """On data of the closed-loop model with sigma = 2/3, J(sigma) over [0, 1.2] is smallest
+    at 2/3 (within the grid step)."""
+    est, md = model
+    rng = np.random.default_rng(2)
+    ys = _closed_loop_data(md, TWO_THIRDS, 200, rng)
+    grid = np.linspace(0.0, 1.2, 121)
+    f = SLSFilter(md)
+    w = md.w
+    wm = f.wm
+    x, P = np.zeros(md.A0.shape[0]), md.P0.copy()
+    for j in range(200 - w):  # the prior of the last window, as the estimator slides it
+        slide(wm, x, P, ys[j].copy(), TWO_THIRDS)
+    out = np.zeros(len(x) + 3)
+    J = [window_cost(wm, x, P, ys[200 - w :], 0, w, s, out) for s in grid]
+    assert abs(grid[int(np.argmin(J))] - TWO_THIRDS) <= 0.011
+    assert min(J[0], J[-1]) > min(J) + 3  # a clear minimum, not a flat J
+
+
+def test_noise_free_closed_loop_finds_the_gain_fault():
+    """The project's own closed loop without noise: sigma-hat ~1 before the fault, ~2/3 after,
+    the wind is tracked, the low-pass alarm is raised after the fault only."""
+    cfg = _cfg(*NOISE_FREE, duration=70.0)
+    run = simulate(cfg)
+    out = run_estimator(make_estimator("sls", cfg), run)
+    sig, k = out.column("pitch_gain"), np.arange(len(out.level))
+    assert abs(np.median(sig[50:300]) - 1.0) < 0.05
+    assert abs(np.median(sig[400:]) - TWO_THIRDS) < 0.03
+    assert np.mean(np.abs(sig[400:] - TWO_THIRDS) < 0.05) > 0.9
+    assert vaf(run["wind_speed"], out.column("wind_speed")) > 90.0
+    assert np.all(out.level[k < 300] == OK)
+    assert np.any(out.level[k > 300] == ERROR)
+    assert np.all(np.isfinite(out.values))
+    w = cfg["estimators"]["sls"]["w"]  # held at 1 while the window fills
+    assert np.all(sig[: w - 1] == 1.0) and not out.updated[: w - 1].any()
+    assert np.all(out.column("pitch_gain_std")[: w - 1] >= 1e2)
+
+
+def test_search_stays_in_the_bounds_and_warm_starts():
+    cfg = _cfg("estimators.sls.sigma_max=0.9", duration=20.0)
+    est = SLSEstimator.from_config(cfg)
+    out = run_estimator(est, simulate(cfg))
+    sig = out.column("pitch_gain")[cfg["estimators"]["sls"]["w"] :]
+    assert np.all((sig >= 0.0) & (sig <= 0.9))
+    # a warm-started bracket: fewer evaluations per sample than a search over all of [0, 0.9]
+    assert est.filter.evaluations / len(out.level) < 25
+
+
+def test_bad_input_is_counted_not_fatal():
+    cfg = _cfg(duration=10.0)
+    run = simulate(cfg)
+    est = SLSEstimator.from_config(cfg)
+    for k in range(40):
+        est.advance(k * 100_000_000, float(run["rotor_speed"][k]), float(run["acc_nodding"][k]),
+                    float(run["pitch_command"][k]))  # fmt: skip
+    pc = float(run["pitch_command"][40])
+    v, _, ok = est.advance(40 * 100_000_000, float("nan"), 0.01, pc)
+    assert ok and est.counters["rows_skipped"] == 1 and np.all(np.isfinite(v))
+    assert est.counters["skipped_updates"] == est.model.w - 1  # the warm-up's
+    v, _, ok = est.advance(41 * 100_000_000, None, float("inf"), pc)  # type: ignore[arg-type]
+    assert est.counters["rows_skipped"] == 3 and np.all(np.isfinite(v))
+    v, _, _ = est.advance(42 * 100_000_000, float(run["rotor_speed"][42]), 0.0, float("nan"))
+    assert est.counters["command_held"] == 1
+    good, _, _ = est.advance(43 * 100_000_000, float(run["rotor_speed"][43]), 0.0, pc)
+    v, alarm, ok = est.advance(42 * 100_000_000, float(run["rotor_speed"][43]), 0.0, pc)
+    assert est.counters["stale_samples"] == 1 and not ok and v == good  # refused, not stepped
+    assert alarm.fault_type == "input_invalid"
+    v, alarm, ok = est.advance(44 * 100_000_000, 1e308, 1e308, pc)  # implausible: both rows
+    assert not ok and np.all(np.isfinite(v)) and est.counters["rejected_inputs"] == 3
+    assert alarm.fault_type == "input_invalid"
+    assert est.counters["resets"] == 0 and est.counters["non_finite_outputs"] == 0
+    assert est.counters["samples"] == 46
+
+
+def test_no_excitation_holds_sigma():
+    """The operating point without noise: J is flat (zero), sigma-hat held at 1."""
+    cfg = load_scenario(None, ["estimators.sls.w=5", "noise.enabled=false"])
+    est = SLSEstimator.from_config(cfg)
+    for k in range(20):
+        v, _, ok = est.advance(k, est.Omega_bar, 0.0, est.theta_bar)
+    assert v[2] == 1.0 and not ok and est.counters["updates"] == 0
+    assert v[0] == est.V_bar
+
+
+def test_model_is_the_closed_loop_of_the_simulator():
+    """A(sigma) without the wind row and column has the eigenvalues of the simulator's closed
+    loop (4.21) (plant, Pade delay, PI) for the same sigma."""
+    from hawt_controller.closed_loop import closed_loop_matrix
+
+    cfg = load_scenario(None, [])
+    est = SLSEstimator.from_config(cfg)
+    pieces = pieces_for(cfg)
+    c = cfg["controller"]
+    for sigma in (1.0, TWO_THIRDS, 0.4):
+        A = est.model.A(sigma)
+        keep = [i for i in range(A.shape[0]) if i != est.model.wind_index]
+        ours = np.sort_complex(np.linalg.eigvals(A[np.ix_(keep, keep)]))
+        ref = np.sort_complex(np.linalg.eigvals(closed_loop_matrix(
+            pieces, c["K_PD"], c["tau_PD"], sigma, cfg["actuator"]["delay"])))  # fmt: skip
+        np.testing.assert_allclose(ours, ref, rtol=1e-7, atol=1e-9)
+
+
+def test_rotor_speed_feedthrough_is_refused():
+    cfg = load_scenario(None, [])
+    G0 = pieces_for(cfg).series_d
+    D = G0.D.copy()
+    D[0, 1] = 1.0
+    bad = dataclasses.replace(G0, D=D)
+    pi = pi_matrices(cfg["controller"]["K_PD"], cfg["controller"]["tau_PD"], 0.1)
+    with pytest.raises(ValueError, match="feedthrough"):
+        closed_loop_model(bad, pi, np.ones(G0.A.shape[0]), 1e-3, 1.4, np.eye(2), 30)
+
+
+@pytest.mark.parametrize(
+    ("override", "field"),
+    [
+        ("estimators.sls.w=1", "estimators.sls.w"),
+        ("estimators.sls.Q_c=0", "estimators.sls.Q_c"),
+        ("estimators.sls.Q_diag=[1,-1]", "estimators.sls.Q_diag"),
+        ("estimators.sls.xatol=-1", "estimators.sls.xatol"),
+    ],
+)
+def test_bad_parameters_are_refused_by_name(override, field):
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        load_scenario(None, [override])
+
+
+def test_bad_combinations_are_refused_by_name():
+    for override, field in (
+        ("estimators.sls.Q_diag=[1,2,3]", r"estimators\.sls\.Q_diag.*10"),
+        ("estimators.sls.threshold_clear=0.7", r"estimators\.sls\.threshold_clear"),
+        ("estimators.sls.sigma_min=1.5", r"estimators\.sls\.sigma_min"),
+    ):
+        with pytest.raises(ConfigError, match=field):
+            SLSEstimator.from_config(load_scenario(None, [override]))
+
+
+def test_defaults_are_the_experiment_of_6_4_2():
+    sc = load_scenario(None, [])["estimators"]["sls"]
+    assert (sc["w"], sc["q"], sc["Q_vw"], sc["Q_c"]) == (30, 1.0, 1.4, 1e-3)
+    assert (sc["sigma_min"], sc["sigma_max"], sc["enabled"]) == (0.0, 1.2, False)
+
+
+@pytest.mark.slow
+def test_1e5_steps_stay_finite():
+    """10^5 samples of noisy closed loop with NaN, inf and stale samples: finite outputs."""
+    cfg = load_scenario(None, ["duration=2000", "faults.gain.start=1000"])
+    run = simulate(cfg)
+    est = SLSEstimator.from_config(load_scenario(None, []))
+    rng = np.random.default_rng(3)
+    rows = np.column_stack([run["rotor_speed"], run["acc_nodding"], run["pitch_command"]])
+    n = 100_000
+    for k in range(n):
+        r = rows[k % len(rows)].copy()
+        x = rng.random()
+        if x < 0.01:
+            r[rng.integers(3)] = (np.nan, np.inf, -np.inf)[rng.integers(3)]
+        stamp = k * 100_000_000 - (100_000_000 if x > 0.995 else 0)
+        v, _, _ = est.advance(stamp, *r.tolist())
+        assert np.isfinite(v).all(), k
+    assert est.counters["samples"] == n and est.counters["rows_skipped"] > 0
+    assert est.counters["stale_samples"] > 0
+
+
+# -- the node: live outputs equal bag replay's byte for byte (as test/test_window_ros.py) --------
+@pytest.fixture(scope="module")
+def live_bag(tmp_path_factory):
+    from hawt_bringup.launch import launch
+
+    cfg = load_scenario(
+        None, ["duration=40", "faults.gain.start=20", "estimators.sls.enabled=true", "seed=4"]
+    )
+    bag = tmp_path_factory.mktemp("live") / "bag"
+    launch(cfg, record=bag, in_process=False)
+    return cfg, bag
+
+
+@pytest.mark.slow
+def test_sls_node_and_topics_are_registered_only_when_enabled():
+    from hawt_bringup.graph_topics import output_topics, sync_topics
+
+    from hawt_bringup.launch import estimator_specs
+
+    off = load_scenario(None, [])
+    on = load_scenario(None, ["estimators.sls.enabled=true"])
+    assert "sls_estimator" not in [s.name for s in estimator_specs(off)]
+    assert "sls_estimator" in [s.name for s in estimator_specs(on)]
+    names = {t.name for t in output_topics(on)} - {t.name for t in output_topics(off)}
+    assert names == {
+        "fdi/sls/pitch_gain",
+        "fdi/sls/wind_speed",
+        "fdi/sls/innovation",
+        "fdi/sls/alarm",
+    }
+    assert "fdi/sls/innovation" in {t.name for t in sync_topics(on)}
+
+
+@pytest.mark.slow
+def test_sls_replay_equals_live_to_the_last_bit(live_bag, tmp_path):
+    from hawt_analysis.bag_summary import topic_series
+    from hawt_analysis.replay import replay
+
+    from hawt_bag import BagReader
+
+    cfg, bag = live_bag
+    st = replay(bag, "sls", cfg, tmp_path / "out")
+    assert st.samples == 400
+    _, sig = topic_series(bag, "fdi/sls/pitch_gain")
+    assert len(sig) == 400 and np.all(np.isfinite(sig))
+    assert np.all((sig >= 0.0) & (sig <= 1.2))
+    with BagReader(bag) as live, BagReader(tmp_path / "out") as rep:
+        for topic in (
+            "/wt01/fdi/sls/pitch_gain",
+            "/wt01/fdi/sls/wind_speed",
+            "/wt01/fdi/sls/innovation",
+        ):
+            a = [(t, d) for _, _, t, d in live.messages([topic])]
+            b = [(t, d) for _, _, t, d in rep.messages([topic])]
+            assert len(a) == 400 and a == b, topic
+        alarms = [d for _, _, _, d in live.messages(["/wt01/fdi/sls/alarm"])]
+        assert alarms  # latched, published on change and once per second

@@ -3,10 +3,10 @@ calibration and the thesis experiments.
 
 :func:`make_estimator` builds an estimator by its kind (one spelling: ``kf``, ``imm_gain``,
 ``imm_delay``, ``window``, ``sls``); :func:`run_estimator` steps it with
-:meth:`Estimator.advance` over every sample of a :class:`~hawt_controller.closed_loop.Run` or of blocks of paired samples (as bag replay
-reads them) and collects the outputs as arrays. The live node steps the same estimator through
-:meth:`Estimator.step`, which only wraps :meth:`Estimator.advance`, so the numbers agree to the
-last bit.
+:meth:`Estimator.advance` over every sample of a :class:`~hawt_controller.closed_loop.Run` or
+of blocks of paired samples (as bag replay reads them) and collects the outputs as arrays. The
+live node steps the same estimator through :meth:`Estimator.step`, which only wraps
+:meth:`Estimator.advance`, so the numbers agree to the last bit.
 
 Example:
     >>> from hawt_common.config import load_scenario

@@ -134,6 +134,13 @@ ROWS = [
         "samples/s",
         ">= 10000",
     ),
+    # the SLS estimator (6.4), python -m hawt_analysis.bench_sls
+    ("sls", "samples_per_s", "SLS estimator, w = 30, standard noise", "samples/s", ">= 500"),
+    ("sls", "samples_per_s_noise_free", "SLS estimator, w = 30, no noise", "samples/s", ">= 500"),
+    ("sls", "evaluations_per_sample", "SLS J(sigma) evaluations per sample, noise", "-", None),
+    ("sls", "us_per_evaluation", "SLS one J(sigma), w Kalman steps", "µs", None),
+    ("sls", "dense_ms_per_evaluation", "SLS one J(sigma) by dense QR (jnsig.m)", "ms", None),
+    ("sls", "replay_samples_per_s", "SLS replay bag -> bag (10 min bag)", "samples/s", ">= 500"),
 ]
 
 

@@ -1,10 +1,10 @@
-"""The thesis experiments (sections 6.1.2, 6.1.3, 6.3.2, 7.4, 7.5) as scenarios:
+"""The thesis experiments (sections 6.1.2, 6.1.3, 6.3.2, 6.4.2, 7.4, 7.5) as scenarios:
 :data:`EXPERIMENTS`.
 
 Each experiment is the built-in default scenario with an abrupt gain fault sigma 1 -> 2/3 at
 k = 500 (t = 50 s), plus the experiment's dotted overrides, and the estimator it runs (``kf``,
-``window``, ``imm_gain`` or ``imm_delay``, as :func:`hawt_analysis.run.make_estimator` spells
-them). The thesis's numbers are stored beside each for the results page.
+``window``, ``sls``, ``imm_gain`` or ``imm_delay``, as :func:`hawt_analysis.run.make_estimator`
+spells them). The thesis's numbers are stored beside each for the results page.
 """
 
 from __future__ import annotations
@@ -119,6 +119,17 @@ def _window(w: int, q: float, Q_vw: float) -> tuple[str, ...]:
         f"estimators.window.Q_vw={_num(Q_vw)}",
         "estimators.window.R_scale=1",
     )  # standard noise, R = R_smn, MIMO (6.3)
+
+
+def _sls(w: int, q: float, Q_vw: float, Q_c: float, noise: bool = True) -> tuple[str, ...]:
+    return (
+        *(() if noise else NO_NOISE),
+        f"estimators.sls.w={w}",
+        f"estimators.sls.q={_num(q)}",
+        f"estimators.sls.Q_vw={_num(Q_vw)}",
+        f"estimators.sls.Q_c={_num(Q_c)}",
+        f"estimators.sls.R_scale={'1' if noise else '0.01'}",
+    )  # MIMO, R = R_smn, bounds 0 < sigma < 1.2 (6.4.2)
 
 
 _LIST = [
@@ -248,6 +259,19 @@ _LIST = [
         _window(30, 1.0, 1.4),
         {"sigma_bias_early": 0.1, "sigma_bias_late": 0.1},
     ),
+    Experiment(
+        "sls-sigma-noise-biased",
+        "sls",
+        "6.4.2",
+        "SLS (6.56), w = 30, Q = 1 diag(6.42), Q_vw = 1.4, Q_c = 1e-3, standard noise, R = R_smn",
+        _sls(30, 1.0, 1.4, 1e-3),
+        {
+            "wind_vaf": 94.1,
+            "sigma_vaf": 78.9,
+            "sigma_bias_late": "biased",
+            "sigma_upper_bound_share": "sometimes",
+        },
+    ),
     # sensitivity variants (ours, not the thesis's)
     Experiment(
         "kf-sigma-nonoise-psi0.01",
@@ -268,6 +292,17 @@ _LIST = [
         variant=True,
     ),
 ]
+_LIST.append(
+    Experiment(
+        "sls-sigma-nonoise",
+        "sls",
+        "6.4.2 (variant)",
+        "as sls-sigma-noise-biased but no noise, R = 0.01 R_smn (the closed-loop model is exact)",
+        _sls(30, 1.0, 1.4, 1e-3, noise=False),
+        {},
+        variant=True,
+    )
+)
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in _LIST}
 
 

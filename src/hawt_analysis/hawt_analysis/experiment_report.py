@@ -25,6 +25,7 @@ METRIC_LABELS = {
     "sigma_bias_early": "mean sigma_hat - sigma, w <= k < 500",
     "sigma_bias_late": "mean sigma_hat - sigma, k > 600",
     "sigma_std_late": "std of sigma_hat - sigma, k > 600",
+    "sigma_upper_bound_share": "share of sigma_hat on the upper bound (1.2)",
 }
 
 

@@ -15,7 +15,10 @@ quotes:
   probability for k < 400,
 * ``estimate_late``: mean sigma_hat or delay_hat for k > 600,
 * ``sigma_bias_early`` / ``sigma_bias_late`` / ``sigma_std_late``: mean of sigma_hat - sigma for
-  w <= k < 500 and k > 600, and its std for k > 600 (window KF, 6.3.2: "biased" or "noisy"),
+  w <= k < 500 and k > 600, and its std for k > 600 (window KF 6.3.2 and SLS 6.4.2: "biased"
+  or "noisy"),
+* ``sigma_upper_bound_share``: share of the samples (window full) with sigma_hat on the upper
+  bound of the search (SLS, 6.4.2: "sometimes lies on the upper boundary"),
 * ``alarm_s``: time of the first ERROR of the estimator's own detector [s] (None: never).
 
 Sample k is the k-th row of the run (k = 0 at t = 0, k = 500 at t = 50 s, the first faulty
@@ -39,7 +42,7 @@ from hawt_analysis.run import make_estimator, run_estimator
 from hawt_analysis.stats import vaf
 
 K_EARLY, K_LATE = 400, 600
-SIGMA_ESTIMATORS = ("kf", "window")  # estimate sigma directly (no mode probabilities)
+SIGMA_ESTIMATORS = ("kf", "window", "sls")  # estimate sigma directly (no mode probabilities)
 IDENTIFY_TOL = 0.05
 
 
@@ -108,6 +111,13 @@ def _mode_metrics(cfg: dict[str, Any], run: Any, e: dict[str, Any]) -> dict[str,
     return m
 
 
+def _sls_metrics(cfg: dict[str, Any], sig_hat: np.ndarray) -> dict[str, Any]:
+    """SLS (6.4.2): how often sigma-hat lies on the upper bound of (6.56) ("sometimes")."""
+    sc = cfg["estimators"]["sls"]
+    full = sig_hat[sc["w"] - 1 :]  # after the window has filled
+    return {"sigma_upper_bound_share": float(np.mean(full >= sc["sigma_max"] - 1e-3))}
+
+
 def metrics(exp: Experiment, cfg: dict[str, Any], run: Any, e: dict[str, Any]) -> dict[str, Any]:
     """The thesis's metrics of one run (module docstring)."""
     m: dict[str, Any] = {"wind_vaf": vaf(run["wind_speed"], e["wind"]), "alarm_s": e["alarm_s"]}
@@ -116,12 +126,14 @@ def metrics(exp: Experiment, cfg: dict[str, Any], run: Any, e: dict[str, Any]) -
         m.update(_gain_metrics(run, e["estimate"], cfg["sample_time"]))
     if exp.estimator in SIGMA_ESTIMATORS and exp.gain_fault and has_late:
         m["estimate_late"] = float(np.mean(e["estimate"][K_LATE + 1 :]))
-    if exp.estimator == "window" and exp.gain_fault and has_late:
-        w = cfg["estimators"]["window"]["w"]  # sigma-hat is held at 1 while the window fills
+    if exp.estimator in ("window", "sls") and exp.gain_fault and has_late:
+        w = cfg["estimators"][exp.estimator]["w"]  # sigma-hat is held at 1 while the window fills
         err = e["estimate"] - run["pitch_gain"]
         m["sigma_bias_early"] = float(np.mean(err[w:K_FAULT]))
         m["sigma_bias_late"] = float(np.mean(err[K_LATE + 1 :]))
         m["sigma_std_late"] = float(np.std(err[K_LATE + 1 :]))
+    if exp.estimator == "sls":
+        m.update(_sls_metrics(cfg, e["estimate"]))
     if e["mu"] is not None and has_late:
         m.update(_mode_metrics(cfg, run, e))
     return m

@@ -66,6 +66,7 @@ from hawt_fdi_kf.window import OUTPUT_KEYS
 
 INFO_MIN = 1e-6  # J flatter than this (no information about sigma): sigma-hat is held
 CURVATURE_STEP = 1e-3  # sigma step of the finite-difference J''
+RICCATI_STEPS = 5000  # the fallback of the DARE for P(0|-1)
 _isfinite = math.isfinite
 _BIG = 1e300  # J of a trial sigma whose filter is not finite (never the minimum)
 
@@ -136,11 +137,29 @@ def closed_loop_model(
         raise ValueError("the rotor speed has a feedthrough: (4.6)'s D21 = D22 = 0 do not hold")
     q = np.concatenate([np.asarray(Q_plant, dtype=float), [Q_c, Q_vw]])
     r = np.diag(np.asarray(R, dtype=float)).copy()
-    A1 = A0 + np.outer(b, c)
-    C1m = C0 + np.outer(d, c)
-    P0 = scipy.linalg.solve_discrete_are(A1.T, C1m.T, np.diag(q), np.diag(r))
-    P0 = 0.5 * (P0 + P0.T)
+    P0 = stationary_covariance(A0 + np.outer(b, c), C0 + np.outer(d, c), q, r)
     return SLSModel(A0, b, c, C0, d, q, r, P0, w, iw, bounds[0], bounds[1], width, xatol)
+
+
+def stationary_covariance(
+    A: np.ndarray, C: np.ndarray, q: np.ndarray, r: np.ndarray, steps: int = RICCATI_STEPS
+) -> np.ndarray:
+    """P(k|k-1) of the Riccati recursion at its fixed point: the DARE, or, where its solver
+    fails (small Q: a nearly unobservable closed-loop mode), ``steps`` steps of the recursion
+    from P = I."""
+    try:
+        P = scipy.linalg.solve_discrete_are(A.T, C.T, np.diag(q), np.diag(r))
+        ok = bool(np.all(np.isfinite(P)) and np.all(np.linalg.eigvalsh(0.5 * (P + P.T)) > 0))
+    except (np.linalg.LinAlgError, ValueError):
+        ok = False
+    if not ok:
+        P = np.eye(A.shape[0])
+        for _ in range(steps):
+            S = C @ P @ C.T + np.diag(r)
+            K = np.linalg.solve(S, C @ P).T
+            P = A @ (P - K @ C @ P) @ A.T + np.diag(q)
+            P = 0.5 * (P + P.T)
+    return 0.5 * (P + P.T)
 
 
 @numba.njit(cache=True)

@@ -29,20 +29,29 @@ def _rows(run):
     return [list(r) for r in zip(run.stamps_ns.tolist(), *(c.tolist() for c in cols))]
 
 
+GAIN_RUN = ["duration=200", "faults.gain.value=0.6"]
+
+
 @pytest.fixture(scope="module")
 def runs():
     """(cfg, rows, fault type) per estimator kind: sigma 1 -> 0.6 at 150 s for the gain
     estimators, a 0.4 s delay at 150 s for imm_delay."""
-    gain = load_scenario(None, ["duration=200", "faults.gain.value=0.6"])
+    gain = load_scenario(None, GAIN_RUN)
     delay = load_scenario(
         None, ["duration=200", "faults.gain.kind=none", "faults.delay.kind=abrupt"]
     )
     g, d = _rows(simulate(gain)), _rows(simulate(delay))
+    # the SLS (6.4) with the thesis's tuning is too noisy to detect under standard noise (its
+    # 6.4.2 conclusion, docs/results.md): its guard is tested on the noise-free closed loop, with
+    # the command row (without it a restart mid-run cannot find the wind level again)
+    sls = load_scenario(None, [*GAIN_RUN, "noise.enabled=false", "estimators.sls.R_scale=0.01",
+                               "estimators.sls.command_row=true"])  # fmt: skip
     return {
         "kf": (gain, g, "pitch_gain"),
         "imm_gain": (gain, g, "pitch_gain"),
         "imm_delay": (delay, d, "pitch_delay"),
         "window": (gain, g, "pitch_gain"),
+        "sls": (sls, _rows(simulate(sls)), "pitch_gain"),
     }
 
 
@@ -122,7 +131,7 @@ def test_probe_is_refused_shown_and_the_fault_still_detected(runs, baseline, kin
     assert c["rejected_inputs"] + c["rejected_stamps"] >= 1 and c["resets"] == 0
     assert not false  # no (false) alarm of the fault type before the fault
     assert delay is not None
-    if kind in ("imm_delay", "window"):  # no 5 s target (delay bank; the thesis's (6.43)
+    if kind in ("imm_delay", "window", "sls"):  # no 5 s target (delay bank; the thesis's (6.43)
         assert delay <= baseline[kind] + 0.5  # low-pass alarm): as fast as on the clean run
     else:
         assert delay <= 5.0  # the issue's target, sigma 1 -> 0.6
@@ -170,6 +179,8 @@ def test_divergence_reinitialises_and_reraises_the_standing_fault(runs, kind):
                 est.kf.x[:] = 1e6
             elif kind == "window":
                 est.filter.st[:] = 1e6
+            elif kind == "sls":
+                est.filter.prior[:] = 1e6
             else:
                 est.imm.X[:] = 1e6
         outs.append(est.advance(*r))
@@ -190,7 +201,9 @@ def test_gate_rate_on_fault_free_noise(kind):
     # design tail 1e-6 per sample: on 3000 samples more than 2 gated is a p < 1e-9 event
     assert est.counters["gated"] <= 2, est.counters
     assert est.counters["resets"] == 0 and est.counters["rejected_inputs"] == 0
-    assert not any(a.level == ERROR or a.fault_type in HEALTH for a in alarms)
+    assert not any(a.fault_type in HEALTH for a in alarms)
+    if kind != "sls":  # the SLS's sigma-hat under standard noise: false alarms (6.4.2)
+        assert not any(a.level == ERROR for a in alarms)
 
 
 def test_rejection_turns_to_error_after_error_after_seconds(runs):

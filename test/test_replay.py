@@ -192,6 +192,6 @@ def test_estimator_kinds_one_spelling():
     assert estimator_kind("imm_gain") == "imm_gain"
     for other in ("imm-delay", "imm", "gain"):
         with pytest.raises(
-            ReplayError, match=r"expected one of \['kf', 'imm_gain', 'imm_delay', 'window'\]"
+            ReplayError, match=r"expected one of \['kf', 'imm_gain', 'imm_delay', 'window', 'sls'\]"
         ):
             estimator_kind(other)

@@ -145,6 +145,24 @@ def test_noise_free_closed_loop_finds_the_gain_fault():
     assert np.all(out.column("pitch_gain_std")[: w - 1] >= 1e2)
 
 
+@pytest.mark.parametrize("command_row", [False, True])
+def test_a_start_mid_run_needs_the_command_row_for_the_wind_level(command_row):
+    """Started at t = 60 s of a noise-free run (the PI integrator away from 0): without u (the
+    thesis's 6.51) the wind level and the integrator state trade off and the wind stays off;
+    the command row (-C_bar x_bar = u + D_bar e) pins the integrator and the wind is found."""
+    cfg = _cfg(*NOISE_FREE, f"estimators.sls.command_row={str(command_row).lower()}",
+               "faults.gain.kind=none", duration=120.0)  # fmt: skip
+    run = simulate(cfg)
+    rows = np.column_stack([run["rotor_speed"], run["acc_nodding"], run["pitch_command"]])
+    est = SLSEstimator.from_config(cfg)
+    wind = [est.advance(int(s), *r)[0][0] for s, r in zip(run.stamps_ns[600:], rows[600:].tolist())]
+    err = np.abs(np.array(wind[300:]) - run["wind_speed"][900:])
+    if command_row:
+        assert np.median(err) < 0.3
+    else:
+        assert np.median(err) > 1.0
+
+
 def test_search_stays_in_the_bounds_and_warm_starts():
     cfg = _cfg("estimators.sls.sigma_max=0.9", duration=20.0)
     est = SLSEstimator.from_config(cfg)

@@ -181,6 +181,10 @@ _SLS = {
     "sigma_max": _pos(1.2),
     "search_width": _pos(0.2),  # half-width of the bracket around the last sigma-hat
     "xatol": _pos(1.0e-4),  # tolerance on sigma-hat of minimize_scalar(method="bounded")
+    # beyond the thesis: read the controller state from the command, -C_bar x_bar = u + D_bar e
+    # (4.2), as a third measurement row of variance command_R [rad^2] ((6.51) leaves u out)
+    "command_row": Field(bool, False),
+    "command_R": _pos(1.0e-8),
     "filter_gain": _unit(0.02),  # low-pass (6.43) of sigma-hat that the alarm watches
     "threshold_raise": _unit(0.8),  # alarm: filtered sigma-hat below this for hold s
     "threshold_clear": _unit(0.9),  # clear: above this for hold s

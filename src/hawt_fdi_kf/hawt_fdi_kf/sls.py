@@ -90,6 +90,7 @@ class SLSModel:
     sigma_max: float
     width: float  # half-width of the warm-started bracket
     xatol: float
+    D_bar: float = 0.0  # the PI's feedthrough (4.2), for the optional command row
 
     def A(self, sigma: float) -> np.ndarray:
         """The state matrix of (6.47) for this sigma."""
@@ -111,9 +112,14 @@ def closed_loop_model(
     bounds: tuple[float, float] = (0.0, 1.2),
     width: float = 0.2,
     xatol: float = 1e-4,
+    command_R: float | None = None,
 ) -> SLSModel:
     """(6.47)-(6.48) from the discrete G0 (inputs [wind, pitch], outputs [dOmega_r, xdd_nd, ...])
-    and the discrete PI matrices (4.2); Q_plant is diag Q of G0's states."""
+    and the discrete PI matrices (4.2); Q_plant is diag Q of G0's states.
+
+    ``command_R`` (beyond the thesis): a third measurement row, the controller state read from
+    the command, -C_bar x_bar(k) = u_bar(k) + D_bar y2(k) (4.2) with the measured y2, with
+    variance ``command_R``; None: the thesis's (6.51), u internal and unused."""
     na = G0.A.shape[0]
     n, iw, ic = na + 2, na + 1, na
     C2, C1 = G0.C[0], G0.C[1]
@@ -128,17 +134,23 @@ def closed_loop_model(
     c = np.zeros(n)
     c[:na] = pi.D * C2
     c[ic] = pi.C
-    C0 = np.zeros((2, n))
+    m = 2 if command_R is None else 3
+    C0 = np.zeros((m, n))
     C0[0, :na] = C2
     C0[1, :na] = C1
     C0[1, iw] = G0.D[1, 0]  # D_h
-    d = np.array([0.0, -G0.D[1, 1]])
+    d = np.zeros(m)
+    d[1] = -G0.D[1, 1]
+    if command_R is not None:
+        C0[2, ic] = -pi.C
     if G0.D[0, 1] != 0.0 or G0.D[0, 0] != 0.0:
         raise ValueError("the rotor speed has a feedthrough: (4.6)'s D21 = D22 = 0 do not hold")
     q = np.concatenate([np.asarray(Q_plant, dtype=float), [Q_c, Q_vw]])
     r = np.diag(np.asarray(R, dtype=float)).copy()
+    if command_R is not None:
+        r = np.append(r, command_R)
     P0 = stationary_covariance(A0 + np.outer(b, c), C0 + np.outer(d, c), q, r)
-    return SLSModel(A0, b, c, C0, d, q, r, P0, w, iw, bounds[0], bounds[1], width, xatol)
+    return SLSModel(A0, b, c, C0, d, q, r, P0, w, iw, bounds[0], bounds[1], width, xatol, pi.D)
 
 
 def stationary_covariance(
@@ -351,7 +363,7 @@ class SLSFilter:
         self.ybuf[pos + w] = y
         nw = min(k + 1, w)
         start = (k + 1 - nw) % w
-        rows = int(np.isfinite(y).sum())
+        rows = int(np.isfinite(y[:2]).sum())  # the measurements (not the command row)
         held = True
         self._forget()
         if nw == w:
@@ -404,6 +416,7 @@ def model_from_config(cfg: dict[str, Any]) -> SLSModel:
         (sc["sigma_min"], sc["sigma_max"]),
         sc["search_width"],
         sc["xatol"],
+        sc["command_R"] if sc["command_row"] else None,
     )
 
 
@@ -428,8 +441,9 @@ class SLSEstimator:
     def __post_init__(self) -> None:
         self.guard = Guard(self.guard_settings, self.counters, self.kind)
         self.filter = SLSFilter(self.model)
-        self.m = self.model.C0.shape[0]
-        self._y = np.zeros(self.m)
+        self.m = 2  # measurement rows (a third, the command row, when configured)
+        self._y = np.zeros(self.model.C0.shape[0])
+
         self.reset()
 
     @classmethod
@@ -493,6 +507,8 @@ class SLSEstimator:
         y = self._y
         y[0] = rotor_speed - self.Omega_bar
         y[1] = acc_nodding
+        if len(y) == 3:  # the command row: -C_bar x_bar = u_bar + D_bar e (NaN if either is)
+            y[2] = (pc - self.theta_bar) + self.model.D_bar * y[0]
         status = self.filter.step(y)  # finite rows r; -1 - r: sigma-hat held
         rows = status if status >= 0 else -1 - status
         if status > 0:

@@ -127,6 +127,9 @@ def main() -> int:
     """Measure, check the target, write bench/results/sls.json."""
     from hawt_analysis.bench_results import write_results
 
+    import os
+
+    load_before = os.getloadavg()[0]
     noisy = throughput([])
     clean = throughput(["noise.enabled=false", "estimators.sls.R_scale=0.01"])
     data = {
@@ -136,6 +139,7 @@ def main() -> int:
         "evaluations_per_sample_noise_free": clean["evaluations_per_sample"],
         **evaluation_cost(),
         **bench_replay_sls(),
+        "load_average_1min": [load_before, os.getloadavg()[0]],  # before, after (2 cores)
         "targets": {"samples_per_s_min": TARGET, "met": noisy["samples_per_s"] >= TARGET},
     }
     write_results("sls", data)

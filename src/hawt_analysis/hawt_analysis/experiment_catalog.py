@@ -303,6 +303,18 @@ _LIST.append(
         variant=True,
     )
 )
+_LIST.append(
+    Experiment(
+        "sls-sigma-nonoise-command",
+        "sls",
+        "6.4.2 (variant)",
+        "as sls-sigma-nonoise with the command row (the controller state read from u, which "
+        "(6.51) leaves out)",
+        (*_sls(30, 1.0, 1.4, 1e-3, noise=False), "estimators.sls.command_row=true"),
+        {},
+        variant=True,
+    )
+)
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in _LIST}
 
 

@@ -125,9 +125,9 @@ def bench_replay_sls(duration: float = 600.0) -> dict[str, Any]:
 
 def main() -> int:
     """Measure, check the target, write bench/results/sls.json."""
-    from hawt_analysis.bench_results import write_results
-
     import os
+
+    from hawt_analysis.bench_results import write_results
 
     load_before = os.getloadavg()[0]
     noisy = throughput([])

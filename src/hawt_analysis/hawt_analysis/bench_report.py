@@ -141,6 +141,7 @@ ROWS = [
     ("sls", "us_per_evaluation", "SLS one J(sigma), w Kalman steps", "µs", None),
     ("sls", "dense_ms_per_evaluation", "SLS one J(sigma) by dense QR (jnsig.m)", "ms", None),
     ("sls", "replay_samples_per_s", "SLS replay bag -> bag (10 min bag)", "samples/s", ">= 500"),
+    ("sls", "load_average_1min", "SLS bench: 1-min load average before, after", "-", None),
 ]
 
 

@@ -107,6 +107,20 @@ def test_residual_equals_dense_variable_projection(model, sigma):
     assert out[md.wind_index] == pytest.approx(xk[md.wind_index], rel=1e-6, abs=1e-9)
 
 
+def test_compiled_kernel_equals_python_original(model):
+    est, md = model
+    rng = np.random.default_rng(5)
+    ys = 0.01 * rng.standard_normal((2 * md.w, 2))
+    ys[7, 0] = np.nan
+    prior = 0.01 * rng.standard_normal(md.A0.shape[0])
+    a, b = np.zeros(len(prior) + 3), np.zeros(len(prior) + 3)
+    for sigma in (0.2, 0.9):
+        ja = window_cost(est.filter.wm, prior, md.P0, ys, 3, md.w, sigma, a)
+        jb = window_cost.py_func(est.filter.wm, prior, md.P0, ys, 3, md.w, sigma, b)
+        assert ja == pytest.approx(jb, rel=1e-12)
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+
+
 def test_residual_minimum_is_at_the_true_sigma(model):
     """On data of the closed-loop model with sigma = 2/3, J(sigma) over [0, 1.2] is smallest
     at 2/3 (within the grid step)."""

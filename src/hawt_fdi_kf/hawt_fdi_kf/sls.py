@@ -24,7 +24,8 @@ least-squares form of the Kalman filter (6.27)-(6.34) run from the window's prio
 xhat(s|s-1), P(s|s-1), and its minimal residual equals the sum of the filter's squared
 normalised innovations over the window (the prediction-error decomposition; the dense
 solution in the tests is the reference). One evaluation is w Kalman steps, O(w n^3) with
-n = 13, with no QR of the (w (m + n) + n) x ((w + 1) n) matrix.
+n = 12 (10 plant and delay states, the controller, the wind), with no QR of the
+(w (m + n) + n) x ((w + 1) n) matrix.
 
 sigma-hat(k): :func:`scipy.optimize.minimize_scalar` (``method="bounded"``) on [sigma-hat(k-1)
 - width, sigma-hat(k-1) + width] within the thesis's bounds [sigma_min, sigma_max] (0 < sigma <
@@ -32,15 +33,21 @@ sigma-hat(k): :func:`scipy.optimize.minimize_scalar` (``method="bounded"``) on [
 inner edge of that bracket repeats the search over the whole bounds. Then the states and the wind
 from the linear problem at sigma-hat: x(k|k), the filtered estimate of the window (the wind
 published at k). var(sigma-hat) = 2 / J''(sigma-hat) (finite differences; 1e6 where J is not
-convex, on a bound it still falls towards). The prior of the
-next window is the one-step predictor xhat(s+1|s), P(s+1|s) with sigma-hat(k) (as the window
-KF, 6.41); P(0|-1) is the stationary covariance at sigma = 1.
+convex, on a bound it still falls towards). The prior of the next window is the one-step
+predictor xhat(s+1|s), P(s+1|s) with sigma-hat(k) (as the window KF, 6.41); P(0|-1) is the
+stationary covariance at sigma = 1.
 
 While the window fills (k < w - 1) sigma-hat is held at 1; a window without information about
 sigma (flat J, no excitation) holds the last sigma-hat. A missing or non-finite measurement row
 is left out of the window problem (the KF's skipped row, counted in ``rows_skipped``); the
 command is validated by the guard as for every estimator but not used (6.51): u is internal; a
 stale stamp is refused; a non-finite output resets the filter.
+
+Beyond the thesis, ``command_row`` adds the controller state read from the command as a third
+measurement row, -C_bar x_bar(k) = u_bar(k) + D_bar e(k) (4.2): without it the wind level and
+the PI integrator state are not separable (a constant wind change is cancelled by the
+integrator at zero steady output), so a start away from the operating point leaves the wind
+off (``test/test_sls.py``, ``docs/results.md``).
 """
 
 from __future__ import annotations

@@ -282,6 +282,22 @@ def test_defaults_are_the_experiment_of_6_4_2():
     assert (sc["sigma_min"], sc["sigma_max"], sc["enabled"]) == (0.0, 1.2, False)
 
 
+def test_6_4_2_experiment_and_its_metrics():
+    """The 6.4.2 experiment is registered with the thesis's numbers; a short noise-free run of
+    its variant reports the window metrics and sigma-hat near 2/3 after the fault."""
+    from hawt_analysis.experiment_catalog import EXPERIMENTS
+    from hawt_analysis.experiment_run import run_once
+
+    exp = EXPERIMENTS["sls-sigma-noise-biased"]
+    assert exp.estimator == "sls" and exp.thesis["wind_vaf"] == 94.1
+    assert exp.thesis["sigma_vaf"] == 78.9
+    m, tr = run_once(EXPERIMENTS["sls-sigma-nonoise"], 1, duration=90.0)
+    assert abs(m["estimate_late"] - TWO_THIRDS) < 0.05
+    assert 0.0 <= m["sigma_upper_bound_share"] < 0.1
+    assert abs(m["sigma_bias_early"]) < 0.05 and m["sigma_std_late"] < 0.25
+    assert tr["key"] == "pitch_gain" and len(tr["estimate"]) == 900
+
+
 @pytest.mark.slow
 def test_1e5_steps_stay_finite():
     """10^5 samples of noisy closed loop with NaN, inf and stale samples: finite outputs."""

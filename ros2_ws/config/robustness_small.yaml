@@ -46,7 +46,7 @@ scenarios:
     overrides: ["faults.gain.kind=none", "faults.delay.kind=abrupt", "faults.delay.value=0.4", "faults.delay.start=600.0"]
     estimators: [imm_delay]
 defaults:
-  duration: 700.0           # s, for the fault scenarios
+  duration: 800.0           # s, for the fault scenarios (200 s after the onset)
 targets:
   - {estimator: kf, scenario: gain_abrupt_0.67, metric: median_delay, op: "<=", value: 3.0}
   - {estimator: imm_gain, scenario: gain_abrupt_0.67, metric: median_delay, op: "<=", value: 2.0}

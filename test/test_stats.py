@@ -120,3 +120,12 @@ def test_sweep_matches_the_live_detector():
     live = np.array([det.update(tk, s).level for tk, s in zip(t, sigma)])
     assert np.array_equal(stats.kf_threshold_levels(t, sigma, 0.8, 0.5, clear_gap=0.1), live)
     assert stats.false_alarms(t, live) > 0
+
+
+def test_rises_count_alarm_episodes_in_a_window():
+    t = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
+    standing = [0, 0, 1, 2, 2, 2, 2, 2]
+    chattering = [0, 1, 0, 1, 2, 0, 1, 2]
+    assert stats.rises(t, standing, 1.0, None) == 1
+    assert stats.rises(t, chattering, 1.0, None) == 3
+    assert stats.rises(t, chattering, 1.0, 4.0) == 2

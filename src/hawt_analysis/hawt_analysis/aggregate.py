@@ -45,6 +45,10 @@ def _fault_row(ms: list[dict[str, Any]]) -> dict[str, Any]:
     if not row["relevant"]:
         return row
     row["id_error"] = stats.summarize([m.get("id_error", math.nan) for m in ms])
+    rises = [m["rises"] for m in ms if "rises" in m]
+    if rises:  # alarm rises per fault episode: 1 = no chattering
+        row["rises_max"] = int(max(rises))
+        row["chattering_runs"] = int(sum(1 for r in rises if r > 1))
     if ms[0]["fault"].get("end") is not None:
         cleared = [m["clear_time"] for m in ms if "clear_time" in m]
         row["clear_time"] = stats.summarize(cleared)

@@ -115,6 +115,7 @@ def _fault_metrics(
     truth = run["pitch_gain"] if fault["param"] == "gain" else run["pitch_delay"]
     alarm = onset + d if math.isfinite(d) else math.nan
     m["id_error"] = stats.identification_error(t, tr["estimate"], truth, alarm, end)
+    m["rises"] = stats.rises(t, tr["level"], onset, end)
     if end is not None and math.isfinite(d) and onset + d < end:  # detected while the fault was on
         m["clear_time"] = stats.clear_time(t, tr["level"], end)
     if "probs" in tr:

@@ -1,6 +1,7 @@
 """``robustness.md``: the robustness campaign per envelope point, against issue 10's targets.
 
-``python -m hawt_analysis.robustness_report RESULTS_DIR [OUT.md]`` reads the ``results.json`` that
+``python -m hawt_analysis.robustness_report RESULTS_DIR [OUT.md [TRADEOFF.json]]`` reads the
+``results.json`` that
 ``hawt evaluate ros2_ws/config/robustness.yaml --out RESULTS_DIR`` wrote. Per point (a campaign
 variant): false alarms per hour of fault-free time, and per fault the median and p90 detection
 delay, the missed detections and the identification error; then the targets, each met or missed
@@ -66,10 +67,20 @@ def _point_table(rows: dict, variant: str) -> list[str]:
                     fmt(d["p90"]),
                     r["missed"],
                     fmt(r["id_error"]["median"]),
+                    r.get("chattering_runs", "–"),
                 ]
             )
     out += table(
-        ["fault", "estimator", "runs", "median delay s", "p90 delay s", "missed", "id error"],
+        [
+            "fault",
+            "estimator",
+            "runs",
+            "median delay s",
+            "p90 delay s",
+            "missed",
+            "id error",
+            "runs with > 1 rise",
+        ],
         fault_rows,
     )
     return out
@@ -99,8 +110,32 @@ def _targets(rows: dict, variants: list[str]) -> list[list[Any]]:
     return res
 
 
-def report(results: dict[str, Any]) -> str:
-    """The markdown of ``results`` (a robustness campaign's ``results.json``)."""
+def tradeoff_tables(study: dict[str, Any]) -> list[str]:
+    """The trade-off of :mod:`hawt_analysis.tradeoff_study`: per point and estimator, FA/h and
+    median delay at each design MTBFA."""
+    lines = [
+        "## Trade-off: false alarms against delay, per point",
+        "",
+        f"`python -m hawt_analysis.tradeoff_study` ({study['seeds']} seeds per point: 1800 s "
+        "fault-free and a fault at 600 s, replayed through the detector at each design MTBFA). "
+        "Each cell: FA/h / median delay [s] (missed).",
+        "",
+    ]
+    header = ["point", "estimator", *(f"{m:g} h" for m in study["mtbfa_hours"])]
+    rows = []
+    for point, ests in study["points"].items():
+        for est, r in ests.items():
+            cells = [
+                f"{fmt(fa)} / {fmt(d)}" + (f" ({n})" if n else "")
+                for fa, d, n in zip(r["fa_per_hour"], r["median_delay"], r["missed"])
+            ]
+            rows.append([point, est, *cells])
+    return lines + table(header, rows)
+
+
+def report(results: dict[str, Any], study: dict[str, Any] | None = None) -> str:
+    """The markdown of ``results`` (a robustness campaign's ``results.json``) and of the
+    trade-off ``study``."""
     meta = results["meta"]
     rows = _rows_by(results["summary"])
     variants = list(meta["variants"])
@@ -120,14 +155,17 @@ def report(results: dict[str, Any]) -> str:
         over = meta["variants"][v].get("overrides", []) if meta["variants"][v] else []
         lines += ["", f"## {v}: `{' '.join(over) or 'the default scenario'}`", ""]
         lines += _point_table(rows, v)
+    if study is not None:
+        lines += ["", *tradeoff_tables(study)]
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m hawt_analysis.robustness_report RESULTS_DIR [OUT.md]``."""
+    """``python -m hawt_analysis.robustness_report RESULTS_DIR [OUT.md [TRADEOFF.json]]``."""
     args = sys.argv[1:] if argv is None else argv
     results = json.loads((Path(args[0]) / "results.json").read_text())
-    text = report(results)
+    study = json.loads(Path(args[2]).read_text()) if len(args) > 2 else None
+    text = report(results, study)
     if len(args) > 1:
         Path(args[1]).write_text(text)
     else:

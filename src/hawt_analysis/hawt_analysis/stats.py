@@ -62,6 +62,18 @@ def missed(delay: float) -> bool:
     return not math.isfinite(delay)
 
 
+def rises(t: Sequence[float], level: Sequence[int], start: float, end: float | None) -> int:
+    """Alarm rises (OK -> WARN or ERROR) in [``start``, ``end``): 1 for an alarm that stands
+    through a fault episode, more when it chatters."""
+    t, lv = _arrays(t, level)
+    up = (lv[1:] > 0) & (lv[:-1] == 0)
+    tt = t[1:]
+    sel = tt >= start - 1e-9
+    if end is not None:
+        sel &= tt < end - 1e-9
+    return int(np.count_nonzero(up & sel))
+
+
 def false_alarms(
     t: Sequence[float], level: Sequence[int], onset: float | None = None, warmup: float = 0.0
 ) -> int:

@@ -1,6 +1,7 @@
 """False alarms per hour against detection delay of the adaptive detectors, per envelope point.
 
-``python -m hawt_analysis.tradeoff_study CAMPAIGN.yaml OUT.json [--seeds N]``: for each point
+``python -m hawt_analysis.tradeoff_study CAMPAIGN.yaml OUT.json [--seeds N] [--mtbfa H,...]
+[--estimators K,...]``: for each point
 (variant) of the campaign, each estimator runs once per seed on a fault-free run and on a fault
 run (sigma 1 -> 2/3, or delay 0.2 -> 0.4 s, at 600 s); its detection statistic (the KF's
 sigma_hat, the IMM's mode log-likelihoods) is recorded and replayed through the adaptive detector
@@ -100,18 +101,23 @@ def _alarms(t: np.ndarray, levels: list, until: float) -> int:
     return int(np.count_nonzero(rise & (t >= 60.0) & (t < until)))
 
 
-def study(campaign_path: str, seeds: int) -> dict[str, Any]:
+def study(
+    campaign_path: str,
+    seeds: int,
+    mtbfa_hours: tuple[float, ...] = MTBFA_HOURS,
+    estimators: tuple[str, ...] = ("kf", "imm_gain", "imm_delay"),
+) -> dict[str, Any]:
     """FA/h and median delay per point, estimator and design MTBFA."""
     camp = load_campaign(campaign_path)
     base = camp["base_path"]
-    res: dict[str, Any] = {"mtbfa_hours": list(MTBFA_HOURS), "seeds": seeds, "points": {}}
+    res: dict[str, Any] = {"mtbfa_hours": list(mtbfa_hours), "seeds": seeds, "points": {}}
     for vname, var in camp["variants"].items():
         over = list((var or {}).get("overrides", []))
         point: dict[str, Any] = {}
-        for kind in ("kf", "imm_gain", "imm_delay"):
-            fa = np.zeros(len(MTBFA_HOURS))
+        for kind in estimators:
+            fa = np.zeros(len(mtbfa_hours))
             hours = 0.0
-            delays: list[list[float]] = [[] for _ in MTBFA_HOURS]
+            delays: list[list[float]] = [[] for _ in mtbfa_hours]
             for seed in range(1, seeds + 1):
                 free = load_scenario(base, [*over, *NO_FAULT, "duration=1800"], seed=seed)
                 t, inputs = _trace(kind, free)
@@ -119,7 +125,7 @@ def study(campaign_path: str, seeds: int) -> dict[str, Any]:
                 faulty = load_scenario(base, [*over, *FAULTS[kind], "duration=700"], seed=seed)
                 tf, inputs_f = _trace(kind, faulty)
                 hours += (FAULT_AT - 60.0) / 3600.0
-                for i, m in enumerate(MTBFA_HOURS):
+                for i, m in enumerate(mtbfa_hours):
                     fa[i] += _alarms(t, _levels(kind, free, m, t, inputs), math.inf)
                     lv = np.asarray(_levels(kind, faulty, m, tf, inputs_f))
                     fa[i] += _alarms(tf, lv, FAULT_AT)
@@ -138,10 +144,17 @@ def study(campaign_path: str, seeds: int) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m hawt_analysis.tradeoff_study CAMPAIGN.yaml OUT.json [--seeds N]``."""
+    """``python -m hawt_analysis.tradeoff_study CAMPAIGN.yaml OUT.json [--seeds N]
+    [--mtbfa H,H,...] [--estimators kf,imm_gain,...]``."""
     args = sys.argv[1:] if argv is None else argv
-    seeds = int(args[args.index("--seeds") + 1]) if "--seeds" in args else 4
-    Path(args[1]).write_text(json.dumps(study(args[0], seeds), indent=1))
+
+    def option(name: str, default: str) -> str:
+        return args[args.index(name) + 1] if name in args else default
+
+    seeds = int(option("--seeds", "4"))
+    mtbfa = tuple(float(h) for h in option("--mtbfa", ",".join(map(str, MTBFA_HOURS))).split(","))
+    kinds = tuple(option("--estimators", "kf,imm_gain,imm_delay").split(","))
+    Path(args[1]).write_text(json.dumps(study(args[0], seeds, mtbfa, kinds), indent=1))
     return 0
 
 

@@ -136,6 +136,8 @@ def _launch_cfg(args: argparse.Namespace) -> dict[str, Any]:
         extra.append(f"namespace={args.namespace}")
     if args.domain is not None:
         extra.append(f"ros.domain_id={args.domain}")
+    if getattr(args, "scada", False):
+        extra.append("scada.enabled=true")
     return scenario_from_args(args, extra)
 
 
@@ -183,6 +185,11 @@ def _launch_args(p: argparse.ArgumentParser) -> None:
         "--in-process", action="store_true", help="all nodes in one process on one executor"
     )
     p.add_argument("--verbose", action="store_true", help="show the nodes' log output")
+    p.add_argument(
+        "--scada",
+        action="store_true",
+        help="start the OPC UA SCADA bridge with the graph (settings: the scenario's scada block)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -221,7 +228,12 @@ def _plugins() -> list[Callable[[argparse._SubParsersAction], None]]:
     import importlib
 
     out = []
-    for name in ("hawt_bringup.cli_tools", "hawt_analysis.experiments", "hawt_analysis.evaluate"):
+    for name in (
+        "hawt_bringup.cli_tools",
+        "hawt_analysis.experiments",
+        "hawt_analysis.evaluate",
+        "hawt_scada.cli",  # hawt scada (the OPC UA SCADA bridge)
+    ):
         try:
             out.append(importlib.import_module(name).register)
         except ImportError as exc:

@@ -134,7 +134,29 @@ def graph_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
             (T.PITCH_COMMAND,),
         ),
         *estimator_specs(cfg),
+        *scada_specs(cfg),
     ]
+
+
+# -- hawt launch --scada: the OPC UA SCADA bridge (hawt_scada) beside the graph -----------------
+def scada_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
+    """The SCADA bridge when ``scada.enabled``; it subscribes to no input the plant waits for."""
+    if not cfg.get("scada", {}).get("enabled"):
+        return []
+    return [NodeSpec("scada_bridge", "hawt_scada.node", "hawt_scada.node:ScadaBridgeNode", (),
+                     stage=2)]  # fmt: skip
+
+
+def scada_recorded_topics(cfg: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """The operators' acknowledgements (``fdi/<path>/acknowledge``) beside each alarm topic."""
+    from hawt_bringup.graph_topics import output_topics
+
+    if not cfg.get("scada", {}).get("enabled"):
+        return []
+    ns = cfg["namespace"]
+    acks = [t.name[: -len("alarm")] + "acknowledge" for t in output_topics(cfg)
+            if t.name.endswith("/alarm")]  # fmt: skip
+    return [(T.resolve(ns, a), "diagnostic_msgs/msg/DiagnosticStatus", "state") for a in acks]
 
 
 def recorded_topics(cfg: dict[str, Any]) -> list[tuple[str, str, str]]:
@@ -144,6 +166,7 @@ def recorded_topics(cfg: dict[str, Any]) -> list[tuple[str, str, str]]:
     ns = cfg["namespace"]
     out = [(T.resolve(ns, t), t.type, t.qos) for t in T.SIM_TOPICS]
     out += [(T.resolve(ns, t), t.type, t.qos) for t in output_topics(cfg)]
+    out += scada_recorded_topics(cfg)
     return out
 
 

@@ -188,6 +188,30 @@ _GUARD = {
 }
 
 
+_SCADA_POLICIES = ("Basic256Sha256_Sign", "Basic256Sha256_SignAndEncrypt", "none")
+_SCADA = {
+    "enabled": Field(bool, False),  # hawt launch --scada: start the bridge with the graph
+    # loopback unless configured otherwise
+    "endpoint": Field(
+        str, "opc.tcp://127.0.0.1:4840/hawt", lambda v: v.startswith("opc.tcp://"), "opc.tcp://..."
+    ),
+    "allow_anonymous": Field(bool, False),
+    "users": Field(str, None, nullable=True),  # YAML users file (name, salted hash, role)
+    "security": Field(
+        list,
+        ["Basic256Sha256_Sign", "Basic256Sha256_SignAndEncrypt"],
+        lambda v: bool(v) and all(p in _SCADA_POLICIES for p in v),
+        f"a non-empty list of {list(_SCADA_POLICIES)}",
+    ),
+    "certificate_dir": Field(str, "~/.local/share/hawt/scada/pki"),
+    # ISA-18.2 chattering: more than max_changes level changes within window s (plant time) make
+    # one standing alarm until the level has been steady for window s
+    "chatter_max_changes": Field(int, 5, lambda v: 1 <= v <= 1000, "an integer in [1, 1000]"),
+    "chatter_window": _num(60.0, lambda v: 0 < v <= 3600, "a duration in (0, 3600] s"),
+    "discovery_period": _num(1.0, lambda v: 0 < v <= 60, "a period in (0, 60] s"),
+}
+
+
 def _guard_checks(g: dict[str, Any]) -> None:
     for lo, hi in (("wind_speed_min", "wind_speed_max"), ("gain_min", "gain_max")):
         if not g[lo] < g[hi]:
@@ -287,6 +311,8 @@ SCHEMA: dict[str, Any] = {
         "discovery_range": _choice("localhost", ("localhost", "subnet", "off", "system_default")),
     },
     "guard": _GUARD,
+    # -- the OPC UA SCADA bridge (hawt_scada, hawt scada / hawt launch --scada; README "SCADA")
+    "scada": _SCADA,
 }
 
 

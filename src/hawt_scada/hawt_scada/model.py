@@ -1,0 +1,136 @@
+"""The OPC UA address space of the bridge as plain data: which topic feeds which node.
+
+Tree (namespace URI ``urn:hawt:fdi``), one branch per turbine, named after IEC 61400-25-2's
+logical nodes (WROT rotor, WALM alarms; FDI holds the estimator outputs, which 61400-25-2 has
+no logical node for)::
+
+    Objects/WindPowerPlant/<turbine>/
+        WROT/RotSpd                         measurements/rotor_speed       rad/s
+        FDI/WindSpeed                       fdi/kf/wind_speed              m/s
+        FDI/PitchGain, FDI/PitchGainStd     fdi/kf/pitch_gain(_std)        1
+        FDI/ImmPitchGain                    fdi/imm/pitch_gain             1
+        FDI/PitchDelay                      fdi/imm/pitch_delay            s
+        FDI/ModeProbabilities/<bank>/<mode> fdi/imm/<bank>/mode_probabilities (labelled)
+        WALM/<source>/Level, LevelName, FaultType, Estimate, OnsetTime, Acknowledged,
+                      Suppressed, Alarm (AlarmConditionType)   fdi/<path>/alarm
+
+``<turbine>`` is the ROS namespace without its leading slash (``/wt01`` -> ``wt01``; a nested
+``/farm/wt01`` -> ``farm_wt01``). The alarm source is the path between ``fdi/`` and ``/alarm``
+with ``/`` as ``_`` (``fdi/imm/gain/alarm`` -> ``imm_gain``); the operator's acknowledgement is
+published beside the alarm, on ``fdi/<path>/acknowledge``.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from hawt_common.topics import ROTOR_SPEED
+from hawt_fdi_imm.topics import imm_topics
+from hawt_fdi_kf.topics import KF_GAIN, KF_GAIN_STD, KF_WIND
+
+NAMESPACE_URI = "urn:hawt:fdi"
+PLANT = "WindPowerPlant"
+ALARM_FOLDER = "WALM"
+MODES_FOLDER = "ModeProbabilities"
+IMM_BANKS = ("gain", "delay")
+
+# UNECE Recommendation 20 common codes (OPC UA Part 8, EUInformation)
+UNECE_URI = "http://www.opcfoundation.org/UA/units/un/cefact"
+
+
+@dataclass(frozen=True)
+class Unit:
+    """An engineering unit: UNECE common code, display name and description."""
+
+    code: str
+    symbol: str
+    description: str
+
+    @property
+    def unit_id(self) -> int:
+        """The EUInformation UnitId: the code's ASCII bytes as one integer (Part 8, 5.6.3)."""
+        value = 0
+        for ch in self.code:
+            value = (value << 8) | ord(ch)
+        return value
+
+
+RAD_PER_S = Unit("2A", "rad/s", "radian per second")
+M_PER_S = Unit("MTS", "m/s", "metre per second")
+SECOND = Unit("SEC", "s", "second")
+ONE = Unit("C62", "1", "one (dimensionless)")
+
+
+@dataclass(frozen=True)
+class ValueSpec:
+    """One physical value: its folder and name under the turbine, its topic, unit and what."""
+
+    folder: str
+    name: str
+    topic: str  # relative to the turbine namespace
+    unit: Unit
+    description: str
+
+
+VALUES: tuple[ValueSpec, ...] = (
+    ValueSpec("WROT", "RotSpd", ROTOR_SPEED.name, RAD_PER_S, "measured rotor speed"),
+    ValueSpec("FDI", "WindSpeed", KF_WIND.name, M_PER_S, "estimated rotor-effective wind (KF)"),
+    ValueSpec("FDI", "PitchGain", KF_GAIN.name, ONE, "estimated pitch actuator gain sigma (KF)"),
+    ValueSpec("FDI", "PitchGainStd", KF_GAIN_STD.name, ONE, "standard deviation of sigma (KF)"),
+    ValueSpec(
+        "FDI", "ImmPitchGain", imm_topics("gain")["estimate"].name, ONE, "sigma, gain IMM (7.9)"
+    ),
+    ValueSpec(
+        "FDI", "PitchDelay", imm_topics("delay")["estimate"].name, SECOND, "delay, IMM (7.9)"
+    ),
+)
+VALUE_BY_TOPIC = {v.topic: v for v in VALUES}
+MODE_TOPICS = {imm_topics(b)["probabilities"].name: b for b in IMM_BANKS}
+
+# alarm fields under WALM/<source>: name -> (OPC UA built-in type name, unit or None)
+ALARM_FIELDS: dict[str, tuple[str, Unit | None]] = {
+    "Level": ("Int32", None),  # 0 OK, 1 WARN, 2 ERROR
+    "LevelName": ("String", None),
+    "FaultType": ("String", None),
+    "Estimate": ("Double", None),  # sigma (1) or delay (s): the unit depends on the fault
+    "OnsetTime": ("Double", SECOND),  # plant clock
+    "Acknowledged": ("Boolean", None),
+    "Suppressed": ("UInt32", None),  # chattering changes suppressed (ISA-18.2)
+}
+
+_ALARM = re.compile(r"^(/(?:[A-Za-z_][A-Za-z0-9_]*/)*?)fdi/((?:[A-Za-z_][A-Za-z0-9_]*/)+)alarm$")
+
+
+def turbine_name(namespace: str) -> str:
+    """The turbine's browse name: the namespace without slashes ('/wt01' -> 'wt01')."""
+    name = namespace.strip("/").replace("/", "_")
+    return name or "root"
+
+
+def parse_alarm_topic(topic: str) -> tuple[str, str, str] | None:
+    """(namespace, source, path) of an absolute alarm topic, None if it is not one.
+
+    ``/wt01/fdi/imm/gain/alarm`` -> ``('/wt01', 'imm_gain', 'imm/gain')``."""
+    m = _ALARM.match(topic)
+    if m is None:
+        return None
+    namespace = m.group(1).rstrip("/") or "/"
+    path = m.group(2).rstrip("/")
+    return namespace, path.replace("/", "_"), path
+
+
+def alarm_topic(path: str) -> str:
+    """The alarm topic of a source path, relative to the namespace."""
+    return f"fdi/{path}/alarm"
+
+
+def acknowledge_topic(path: str) -> str:
+    """Where the bridge publishes the operator's acknowledgement (beside the alarm)."""
+    return f"fdi/{path}/acknowledge"
+
+
+def mode_label(label: str) -> str:
+    """A mode name as an OPC UA browse name (no '/', '.', ':' or spaces)."""
+    cleaned = re.sub(r"[^A-Za-z0-9_=+-]", "_", label.strip())[:64]
+    return cleaned or "mode"

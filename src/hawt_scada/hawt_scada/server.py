@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import asyncio
 import contextvars
+import hashlib
+import hmac
 import logging
 import math
 import os
@@ -103,6 +105,10 @@ class _Users(UserManager):
 
     def __init__(self, users: dict[str, UserEntry], allow_anonymous: bool, counters: dict) -> None:
         self.users, self.allow_anonymous, self.counters = users, allow_anonymous, counters
+        # passwords that passed scrypt once, as HMACs under a per-process random key, so that
+        # 50 clients connecting at once do not cost 50 scrypt runs on the server's loop
+        self._key = os.urandom(32)
+        self._verified: dict[str, bytes] = {}
 
     def get_user(
         self,
@@ -112,13 +118,16 @@ class _Users(UserManager):
         certificate: Any = None,
     ) -> User | None:
         if username is None:
-            if self.allow_anonymous and certificate is None:
+            if self.allow_anonymous:  # only username and anonymous tokens are offered
                 return User(role=UserRole.Anonymous)
             self.counters["sessions_refused"] += 1
             LOG.warning("refused an anonymous session (anonymous access is off)")
             return None
         entry = self.users.get(username)
-        if entry is None or not verify_password(password or "", entry.password_hash):
+        tag = hmac.new(self._key, (password or "").encode(), hashlib.sha256).digest()
+        if entry is not None and hmac.compare_digest(self._verified.get(username, b""), tag):
+            pass  # verified before: skip the (deliberately slow) scrypt
+        elif entry is None or not verify_password(password or "", entry.password_hash):
             self.counters["sessions_refused"] += 1
             LOG.warning(
                 "refused user %r: %s",
@@ -126,6 +135,8 @@ class _Users(UserManager):
                 "unknown user" if entry is None else "wrong password",
             )
             return None
+        else:
+            self._verified[username] = tag
         self.counters["sessions"] += 1
         LOG.info("session for user %r (%s)", username, entry.role)
         return User(role=UserRole.User, name=username)

@@ -21,6 +21,8 @@ KEYS = {
     "mcap": "python3-mcap",
     "matplotlib": "python3-matplotlib",
     "filterpy": "python3-filterpy",
+    "asyncua": "python3-asyncua",
+    "cryptography": "python3-cryptography",
 }
 ROS = {"rclpy", "std_msgs", "sensor_msgs", "diagnostic_msgs", "rosgraph_msgs",
        "builtin_interfaces", "launch", "launch_ros"}  # fmt: skip
@@ -71,3 +73,12 @@ def test_packages_form_no_cycle():
 def test_the_core_packages_do_not_import_rclpy():
     for pkg in ("hawt_bag",):
         assert "rclpy" not in imported(pkg)
+    # the SCADA bridge's functional core and OPC UA server: ROS only in its node
+    for path in (SRC / "hawt_scada" / "hawt_scada").glob("*.py"):
+        if path.name != "node.py":
+            tree = ast.parse(path.read_text())
+            mods = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
+                    for a in n.names}  # fmt: skip
+            mods |= {n.module.split(".")[0] for n in ast.walk(tree)
+                     if isinstance(n, ast.ImportFrom) and n.module}  # fmt: skip
+            assert not mods & ROS, f"{path.name} imports {sorted(mods & ROS)}"

@@ -14,6 +14,7 @@
   <exec_depend>hawt_controller</exec_depend>
   <exec_depend>hawt_fdi_kf</exec_depend>
   <exec_depend>hawt_fdi_imm</exec_depend>
+  <exec_depend>hawt_scada</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -37,7 +37,8 @@ def free_port() -> int:
 def settings(tmp_path: Path, **kw: Any) -> Settings:
     kw.setdefault("security", ("none", "Basic256Sha256_Sign", "Basic256Sha256_SignAndEncrypt"))
     return Settings(endpoint=f"opc.tcp://127.0.0.1:{free_port()}/hawt",
-                    certificate_dir=str(tmp_path / "pki"), **kw)  # fmt: skip
+                    certificate_dir=str(tmp_path / "pki"),
+                    state_file=str(tmp_path / "acknowledged.json"), **kw)  # fmt: skip
 
 
 def client(s: Settings, user: str | None = "alice", password: str | None = None) -> Client:

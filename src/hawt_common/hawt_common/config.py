@@ -204,6 +204,8 @@ _SCADA = {
         f"a non-empty list of {list(_SCADA_POLICIES)}",
     ),
     "certificate_dir": Field(str, "~/.local/share/hawt/scada/pki"),
+    # the operators' acknowledgements, kept across bridge restarts (null: not kept)
+    "state_file": Field(str, "~/.local/share/hawt/scada/acknowledged.json", nullable=True),
     # ISA-18.2 chattering: more than max_changes level changes within window s (plant time) make
     # one standing alarm until the level has been steady for window s
     "chatter_max_changes": Field(int, 5, lambda v: 1 <= v <= 1000, "an integer in [1, 1000]"),

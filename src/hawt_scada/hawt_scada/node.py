@@ -122,6 +122,7 @@ class ScadaBridgeNode(ScenarioNode):
         self._thread = threading.Thread(target=self._serve, name="opcua", daemon=True)
         self._started = threading.Event()
         self._error: BaseException | None = None
+        self._destroyed = False
         self._thread.start()
         self._started.wait(60.0)
         if self._error is not None or not self._started.is_set():
@@ -161,7 +162,10 @@ class ScadaBridgeNode(ScenarioNode):
             self._loop.close()
 
     def destroy_node(self) -> None:
-        """Stop the OPC UA server (clients are disconnected), then the node."""
+        """Stop the OPC UA server (clients are disconnected), then the node (once)."""
+        if self._destroyed:
+            return
+        self._destroyed = True
         self._stop_loop()
         super().destroy_node()
 

@@ -23,6 +23,7 @@ import asyncio
 import contextvars
 import hashlib
 import hmac
+import json
 import logging
 import math
 import os
@@ -67,6 +68,18 @@ _REFUSED = {
 }
 _ALLOWED = {ua.NodeId(i) for i in USER_TYPES} - _REFUSED
 _ACK_METHOD = ua.NodeId(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge)
+_REFRESH_METHOD = ua.NodeId(ua.ObjectIds.ConditionType_ConditionRefresh)
+# the condition node's state, kept equal to its last event (a late client reads the EventId
+# to acknowledge, or calls ConditionRefresh)
+_CONDITION_FIELDS = (
+    "EventId",
+    "Severity",
+    "Message",
+    "Time",
+    "Retain",
+    "ActiveState/Id",
+    "AckedState/Id",
+)
 
 
 @dataclass
@@ -79,6 +92,7 @@ class Settings:
     certificate_dir: str = "~/.local/share/hawt/scada/pki"
     chatter_max_changes: int = 5
     chatter_window: float = 60.0
+    state_file: str | None = None  # acknowledgements kept across restarts
 
     @classmethod
     def from_config(cls, scada: dict[str, Any]) -> Settings:
@@ -90,6 +104,7 @@ class Settings:
             certificate_dir=scada["certificate_dir"],
             chatter_max_changes=scada["chatter_max_changes"],
             chatter_window=scada["chatter_window"],
+            state_file=scada["state_file"],
         )
 
 
@@ -162,6 +177,7 @@ class SourceNodes:
     condition: Node
     events: Any  # asyncua EventGenerator
     event_ids: deque[bytes] = field(default_factory=lambda: deque(maxlen=32))
+    condition_fields: dict[str, Node] = field(default_factory=dict)
 
 
 @dataclass
@@ -204,6 +220,7 @@ class ScadaServer:
         self._worker: asyncio.Task[None] | None = None
         self.last_update = 0.0  # monotonic time the last input was applied (benchmarks)
         self.plant: Node | None = None
+        self._saved = load_acks(settings.state_file)  # (namespace, path) -> Acknowledgement
         self._notifiers: set[ua.NodeId] = set()
 
     # -- lifecycle -------------------------------------------------------------------------
@@ -233,6 +250,7 @@ class ScadaServer:
             ua.NodeId(model.PLANT, self.idx), ua.QualifiedName(model.PLANT, self.idx)
         )
         server.link_method(server.get_node(_ACK_METHOD), self._acknowledge)
+        server.link_method(server.get_node(_REFRESH_METHOD), self._refresh)
         self.server = server
         await server.start()
         self._worker = asyncio.create_task(self._drain())
@@ -428,7 +446,17 @@ class ScadaServer:
         ev.SourceName = f"{t.name}/{name}"
         ev.ConditionName = f"{t.name}/{name}"
         ev.NodeId = condition.nodeid  # the ConditionId
+        saved = self._saved.get((t.namespace, path))
+        if saved is not None:
+            alarm.restore_ack(saved)  # a restarted bridge: applies to the same standing alarm
         s = SourceNodes(t.name, path, alarm, folder, values, condition, gen)
+        for field_path in _CONDITION_FIELDS:
+            try:
+                s.condition_fields[field_path] = await condition.get_child(
+                    [f"0:{p}" for p in field_path.split("/")]
+                )
+            except ua.UaError:
+                pass
         t.sources[name] = s
         self._by_condition[condition.nodeid] = s
         return s
@@ -485,12 +513,52 @@ class ScadaServer:
         finally:
             ev.emitting_node = emitting
         self.counters["events"] += 1
+        await self._write_condition(s)
+
+    async def _write_condition(self, s: SourceNodes) -> None:
+        """The condition node's fields from its event (what a late client reads)."""
+        ev, V = s.events.event, ua.VariantType
+        values = {
+            "EventId": (
+                ev.EventId.Value if isinstance(ev.EventId, ua.Variant) else ev.EventId,
+                V.ByteString,
+            ),
+            "Severity": (ev.Severity, V.UInt16),
+            "Message": (ev.Message, V.LocalizedText),
+            "Time": (ev.Time, V.DateTime),
+            "Retain": (bool(ev.Retain), V.Boolean),
+            "ActiveState/Id": (s.alarm.level > 0, V.Boolean),
+            "AckedState/Id": (s.alarm.acked, V.Boolean),
+        }
+        for name, node in s.condition_fields.items():
+            value, vtype = values[name]
+            if value is not None:
+                await self.server.write_attribute_value(  # type: ignore[union-attr]
+                    node.nodeid, ua.DataValue(ua.Variant(value, vtype))
+                )
+
+    async def _refresh(self, parent: ua.NodeId, subscription_id: Any = None) -> ua.StatusCode:
+        """Part 9 ConditionRefresh(SubscriptionId): the retained conditions' last events again."""
+        sid = subscription_id.Value if isinstance(subscription_id, ua.Variant) else subscription_id
+        assert self.server is not None
+        service = self.server.iserver.isession.subscription_service
+        for t in self.turbines.values():
+            for s in t.sources.values():
+                ev = s.events.event
+                if ev.EventId is not None and ev.Retain:
+                    await service.trigger_event(ev, subscription_id=sid)
+        return ua.StatusCode(ua.StatusCodes.Good)
 
     async def restore_ack(self, namespace: str, path: str, ack: Acknowledgement) -> None:
         """An acknowledgement read back from ROS (latched): a restarted bridge keeps it."""
         s = await self.source(namespace, path)
         if s.alarm.restore_ack(ack):
             await self._show(s, s.alarm.stamp)
+            ev = s.events.event
+            setattr(ev, "AckedState/Id", True)
+            ev.AckedState = ua.LocalizedText("Acknowledged")
+            ev.Retain = s.alarm.level > 0
+            await self._write_condition(s)
 
     async def _acknowledge(
         self, parent: ua.NodeId, event_id: Any = None, comment: Any = None
@@ -516,6 +584,8 @@ class ScadaServer:
         if ack is None:
             return ua.StatusCode(ua.StatusCodes.BadConditionBranchAlreadyAcked)
         self.counters["acknowledged"] += 1
+        self._saved[(self.turbines[s.turbine].namespace, s.path)] = ack
+        save_acks(self.settings.state_file, self._saved)
         LOG.info("%s/%s acknowledged by %s", s.turbine, s.alarm.source, ack.user)
         await self._show(s, s.alarm.stamp)
         await self._emit(s, f"{s.turbine}/{s.alarm.source}: acknowledged by {ack.user}", None)
@@ -538,3 +608,47 @@ async def ensure_certificate(directory: Path) -> tuple[Path, Path]:
     )
     os.chmod(key, 0o600)
     return key, cert
+
+
+def load_acks(path: str | None) -> dict[tuple[str, str], Acknowledgement]:
+    """The acknowledgements kept by a previous run (none if the file is missing or bad)."""
+    if not path:
+        return {}
+    try:
+        data = json.loads(Path(path).expanduser().read_text(encoding="utf-8"))
+        out = {}
+        for item in data:
+            onset = item["onset_time"]
+            ack = Acknowledgement(
+                str(item["user"]),
+                float(item["time"]),
+                str(item["comment"]),
+                math.nan if onset is None else float(onset),
+                int(item["level"]),
+            )
+            out[(str(item["namespace"]), str(item["path"]))] = ack
+        return out
+    except FileNotFoundError:
+        return {}
+    except (OSError, ValueError, TypeError, KeyError) as exc:
+        LOG.warning("ignoring the acknowledgements file %s: %s", path, exc)
+        return {}
+
+
+def save_acks(path: str | None, acks: dict[tuple[str, str], Acknowledgement]) -> None:
+    """Write the acknowledgements atomically (a temporary file renamed over the old one)."""
+    if not path:
+        return
+    target = Path(path).expanduser()
+    items = [
+        {"namespace": ns, "path": p, "user": a.user, "time": a.time, "comment": a.comment,
+         "onset_time": None if math.isnan(a.onset_time) else a.onset_time, "level": a.level}
+        for (ns, p), a in acks.items()
+    ]  # fmt: skip
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_suffix(target.suffix + ".tmp")
+        tmp.write_text(json.dumps(items, indent=1), encoding="utf-8")
+        os.replace(tmp, target)
+    except OSError as exc:
+        LOG.warning("could not keep the acknowledgements in %s: %s", path, exc)

@@ -1,0 +1,265 @@
+"""The SCADA bridge node on ROS with a real asyncua client: discovery, latched state, the
+acknowledge round trip, restarts, a real graph (isolated domain, localhost; nodes shut down)."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import threading
+import time
+from collections.abc import Awaitable, Callable
+from concurrent.futures import Future
+from typing import Any
+
+import pytest
+from asyncua import Client, ua
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from hawt_common.config import defaults, validate
+from hawt_common.messages import diagnostic_array
+from hawt_common.qos import profile
+from hawt_scada.node import ScadaBridgeNode
+from hawt_scada.users import UserEntry, hash_password
+from rclpy.node import Node
+
+USERS = {
+    "alice": UserEntry("alice", hash_password("alice-pw"), "operator"),
+    "victor": UserEntry("victor", hash_password("victor-pw"), "viewer"),
+}
+ACK = ua.NodeId(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def scada_cfg(tmp_path: Any, port: int | None = None) -> dict[str, Any]:
+    data = defaults()
+    data["scada"].update(
+        endpoint=f"opc.tcp://127.0.0.1:{port or free_port()}/hawt",
+        security=["none"],
+        certificate_dir=str(tmp_path / "pki"),
+        state_file=str(tmp_path / "acknowledged.json"),
+        discovery_period=0.2,
+    )
+    return validate(data)
+
+
+def in_thread(body: Callable[[], Awaitable[Any]]) -> Future:
+    """Run an asyncio client body on its own thread (the test thread spins ROS)."""
+    fut: Future = Future()
+
+    def target() -> None:
+        try:
+            fut.set_result(asyncio.run(asyncio.wait_for(body(), 90)))
+        except BaseException as exc:  # noqa: BLE001 - handed to the test
+            fut.set_exception(exc)
+
+    threading.Thread(target=target, daemon=True).start()
+    return fut
+
+
+def wait(graph: Any, fut: Future, timeout: float = 90.0) -> Any:
+    graph.spin_until(fut.done, timeout)
+    return fut.result(timeout=1)
+
+
+def client(cfg: dict[str, Any], user: str = "alice") -> Client:
+    c = Client(cfg["scada"]["endpoint"], timeout=10)
+    c.set_user(user)
+    c.set_password(f"{user}-pw")
+    return c
+
+
+async def find(c: Client, *path: str) -> Any:
+    idx = await c.get_namespace_index("urn:hawt:fdi")
+    names = [f"{idx}:{p}" for p in ("WindPowerPlant", *path)]
+    if path and path[-1] in ("EventId",):  # a standard property of the condition
+        names[-1] = f"0:{path[-1]}"
+    return await c.nodes.objects.get_child(names)
+
+
+async def read(c: Client, *path: str) -> Any:
+    n = await find(c, *path)
+    return n, await n.read_value()
+
+
+class FakeFdi(Node):
+    """An estimator's latched alarm topic and a listener on the acknowledge topic."""
+
+    def __init__(self, context: Any, namespace: str) -> None:
+        super().__init__("fake_fdi", namespace=namespace, context=context)
+        self.alarm = self.create_publisher(DiagnosticArray, "fdi/kf/alarm", profile("state"))
+        self.acks: list[DiagnosticStatus] = []
+        self.create_subscription(
+            DiagnosticStatus, "fdi/kf/acknowledge", self.acks.append, profile("state")
+        )
+
+    def publish(self, t: float, level: int, onset: float | None = None) -> None:
+        values = {
+            "fault_type": "pitch_gain" if level else "none",
+            "estimate": "0.66" if level else "1",
+            "onset_time": "" if onset is None else f"{onset:.3f}",
+            "level": ["OK", "WARN", "ERROR"][level],
+        }
+        msg = diagnostic_array(int(t * 1e9), "wt/kf", level, "fault" if level else "ok", values)
+        self.alarm.publish(msg)
+
+
+def test_a_late_bridge_shows_the_standing_alarm_and_acknowledges_on_ros(ros_graph, tmp_path):
+    cfg = scada_cfg(tmp_path)
+    fdi = ros_graph.add(FakeFdi(ros_graph.context, "/wt01"))
+    fdi.publish(40.0, 2, onset=37.5)  # latched before any bridge exists
+    bridge = ros_graph.add(ScadaBridgeNode(cfg, users=USERS, context=ros_graph.context))
+
+    def level_of(name: str) -> int | None:
+        t = bridge.server.turbines.get(name)
+        return t.sources["kf"].alarm.level if t and "kf" in t.sources else None
+
+    assert ros_graph.spin_until(lambda: level_of("wt01") == 2, 30), "discovered and latched"
+
+    async def ack() -> tuple[int, bool]:
+        async with client(cfg) as c:
+            _, level = await read(c, "wt01", "WALM", "kf", "Level")
+            cond = await find(c, "wt01", "WALM", "kf", "Alarm")
+            _, event_id = await read(c, "wt01", "WALM", "kf", "Alarm", "EventId")
+            eid = ua.Variant(event_id, ua.VariantType.ByteString)
+            await cond.call_method(ACK, eid, ua.LocalizedText("crew on the way"))
+            _, acked = await read(c, "wt01", "WALM", "kf", "Acknowledged")
+            return level, acked
+
+    assert wait(ros_graph, in_thread(ack)) == (2, True)
+    assert ros_graph.spin_until(lambda: bool(fdi.acks), 10), "the acknowledgement on ROS"
+    values = {kv.key: kv.value for kv in fdi.acks[-1].values}
+    assert (values["user"], values["comment"], values["onset_time"]) == (
+        "alice",
+        "crew on the way",
+        "37.500",
+    )
+    assert abs(float(values["time"]) - time.time()) < 60
+    assert fdi.acks[-1].level == bytes([2])
+
+    # a turbine that appears later is bridged too, and kept apart
+    fdi2 = ros_graph.add(FakeFdi(ros_graph.context, "/wt02"))
+    fdi2.publish(41.0, 0)
+    assert ros_graph.spin_until(lambda: level_of("wt02") == 0, 30)
+    assert level_of("wt01") == 2
+
+    # a restarted bridge loses nothing that is still standing: level and acknowledgement
+    ros_graph.executor.remove_node(bridge)
+    bridge.destroy_node()  # (the fixture's second destroy_node is a no-op)
+    bridge2 = ros_graph.add(ScadaBridgeNode(cfg, users=USERS, context=ros_graph.context))
+
+    def restored() -> bool:
+        t = bridge2.server.turbines.get("wt01")
+        return bool(t and "kf" in t.sources and t.sources["kf"].alarm.level == 2
+                    and t.sources["kf"].alarm.acked)  # fmt: skip
+
+    assert ros_graph.spin_until(restored, 30)
+
+    async def after_restart() -> tuple[int, bool]:
+        async with client(cfg, "victor") as c:
+            _, level = await read(c, "wt01", "WALM", "kf", "Level")
+            _, acked = await read(c, "wt01", "WALM", "kf", "Acknowledged")
+            return level, acked
+
+    assert wait(ros_graph, in_thread(after_restart)) == (2, True)
+
+
+def test_explicit_namespaces_bridge_only_those(ros_graph, tmp_path):
+    cfg = scada_cfg(tmp_path)
+    fdi1 = ros_graph.add(FakeFdi(ros_graph.context, "/wt01"))
+    fdi2 = ros_graph.add(FakeFdi(ros_graph.context, "/wt02"))
+    bridge = ros_graph.add(
+        ScadaBridgeNode(cfg, namespaces=["wt02"], users=USERS, context=ros_graph.context)
+    )
+    fdi1.publish(5.0, 2, onset=4.0)
+    fdi2.publish(5.0, 1, onset=4.5)
+    turbines = bridge.server.turbines
+    assert ros_graph.spin_until(lambda: "wt02" in turbines and turbines["wt02"].sources, 30)
+    ros_graph.spin_until(lambda: False, 1.0)
+    assert set(turbines) == {"wt02"}
+    assert turbines["wt02"].sources["kf"].alarm.level == 1
+
+
+def test_an_endpoint_in_use_is_refused_with_a_message(ros_graph, tmp_path):
+    from hawt_scada.node import ScadaError
+
+    port = free_port()
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", port))
+        s.listen()
+        with pytest.raises(ScadaError, match="scada.endpoint"):
+            ScadaBridgeNode(scada_cfg(tmp_path, port), users=USERS, context=ros_graph.context)
+
+
+@pytest.mark.slow
+def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path):
+    """The real graph (plant, controller, injector, KF) with a gain fault, a bridge in the test
+    process and a subscribed client; the level stays 2 after the run has ended."""
+    from hawt_common.config import load_scenario
+    from hawt_common.runtime import init_context, shutdown
+    from rclpy.executors import SingleThreadedExecutor
+
+    from hawt_bringup.launch import launch
+
+    cfg = load_scenario(
+        None,
+        [
+            "duration=60",
+            "faults.gain.kind=abrupt",
+            "faults.gain.value=0.5",
+            "faults.gain.start=20",
+            "estimators.imm_gain.enabled=false",
+            "estimators.imm_delay.enabled=false",
+        ],
+        seed=3,
+    )
+    scfg = scada_cfg(tmp_path)
+    ctx = init_context()
+    ex = SingleThreadedExecutor(context=ctx)
+    bridge = ScadaBridgeNode(scfg, users=USERS, context=ctx)
+    ex.add_node(bridge)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            ex.spin_once(timeout_sec=0.05)
+
+    spinner = threading.Thread(target=spin)
+    spinner.start()
+    levels: list[int] = []
+    try:
+
+        async def watch() -> list[int]:
+            async with client(scfg, "victor") as c:
+                while "wt01" not in bridge.server.turbines:
+                    await asyncio.sleep(0.1)
+                while "kf" not in bridge.server.turbines["wt01"].sources:
+                    await asyncio.sleep(0.1)
+                node, _ = await read(c, "wt01", "WALM", "kf", "Level")
+
+                class H:
+                    def datachange_notification(self, n: Any, val: int, data: Any) -> None:
+                        levels.append(val)
+
+                sub = await c.create_subscription(20, H())
+                await sub.subscribe_data_change(node)
+                while not done.is_set():
+                    await asyncio.sleep(0.1)
+                await asyncio.sleep(1.0)
+                _, final = await read(c, "wt01", "WALM", "kf", "Level")
+                return [final]
+
+        done = threading.Event()
+        fut = in_thread(watch)
+        launch(cfg)
+        done.set()
+        final = fut.result(timeout=60)
+    finally:
+        stop.set()
+        spinner.join(10)
+        shutdown(ex, [bridge], ctx)
+    assert 2 in levels, levels
+    assert final == [2]

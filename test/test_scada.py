@@ -173,3 +173,20 @@ def test_the_scada_block_of_the_schema_refuses_bad_values_naming_the_field():
         data["scada"][field] = value
         with pytest.raises(ConfigError, match=f"scada.{field}"):
             validate(data)
+
+
+def test_hawt_scada_hashes_a_password_and_refuses_a_bad_users_file(tmp_path, monkeypatch, capsys):
+    import io
+
+    from hawt_bringup.cli import main
+
+    monkeypatch.setattr("sys.stdin", io.StringIO("s3cret\n"))
+    assert main(["scada", "--hash-password"]) == 0
+    hashed = capsys.readouterr().out.strip()
+    assert verify_password("s3cret", hashed) and not verify_password("s3cret\n", hashed)
+    bad = tmp_path / "users.yaml"
+    bad.write_text("users:\n  - {name: alice, password: alice, role: operator}\n")
+    assert main(["scada", "--users", str(bad)]) == 2
+    assert "users[0].password" in capsys.readouterr().err
+    assert main(["scada", "--endpoint", "http://0.0.0.0:80"]) == 2
+    assert "scada.endpoint" in capsys.readouterr().err

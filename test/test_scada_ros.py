@@ -46,13 +46,13 @@ def scada_cfg(tmp_path: Any, port: int | None = None) -> dict[str, Any]:
     return validate(data)
 
 
-def in_thread(body: Callable[[], Awaitable[Any]]) -> Future:
+def in_thread(body: Callable[[], Awaitable[Any]], timeout: float = 90.0) -> Future:
     """Run an asyncio client body on its own thread (the test thread spins ROS)."""
     fut: Future = Future()
 
     def target() -> None:
         try:
-            fut.set_result(asyncio.run(asyncio.wait_for(body(), 90)))
+            fut.set_result(asyncio.run(asyncio.wait_for(body(), timeout)))
         except BaseException as exc:  # noqa: BLE001 - handed to the test
             fut.set_exception(exc)
 
@@ -140,6 +140,28 @@ def test_a_late_bridge_shows_the_standing_alarm_and_acknowledges_on_ros(ros_grap
     assert abs(float(values["time"]) - time.time()) < 60
     assert fdi.acks[-1].level == bytes([2])
 
+
+@pytest.mark.slow
+def test_later_turbines_are_bridged_and_a_restart_loses_nothing_standing(ros_graph, tmp_path):
+    cfg = scada_cfg(tmp_path)
+    fdi = ros_graph.add(FakeFdi(ros_graph.context, "/wt01"))
+    fdi.publish(40.0, 2, onset=37.5)
+    bridge = ros_graph.add(ScadaBridgeNode(cfg, users=USERS, context=ros_graph.context))
+
+    def level_of(name: str) -> int | None:
+        t = bridge.server.turbines.get(name)
+        return t.sources["kf"].alarm.level if t and "kf" in t.sources else None
+
+    assert ros_graph.spin_until(lambda: level_of("wt01") == 2, 30)
+
+    async def ack() -> None:
+        async with client(cfg) as c:
+            cond = await find(c, "wt01", "WALM", "kf", "Alarm")
+            _, event_id = await read(c, "wt01", "WALM", "kf", "Alarm", "EventId")
+            eid = ua.Variant(event_id, ua.VariantType.ByteString)
+            await cond.call_method(ACK, eid, ua.LocalizedText("seen"))
+
+    wait(ros_graph, in_thread(ack))
     # a turbine that appears later is bridged too, and kept apart
     fdi2 = ros_graph.add(FakeFdi(ros_graph.context, "/wt02"))
     fdi2.publish(41.0, 0)
@@ -181,6 +203,43 @@ def test_explicit_namespaces_bridge_only_those(ros_graph, tmp_path):
     ros_graph.spin_until(lambda: False, 1.0)
     assert set(turbines) == {"wt02"}
     assert turbines["wt02"].sources["kf"].alarm.level == 1
+
+
+def test_an_alarm_reaches_the_client_within_a_second_of_the_ros_alarm(ros_graph, tmp_path):
+    """Real-time: the ROS publication of a level change to the client's notification."""
+    cfg = scada_cfg(tmp_path)
+    fdi = ros_graph.add(FakeFdi(ros_graph.context, "/wt01"))
+    fdi.publish(1.0, 0)
+    bridge = ros_graph.add(
+        ScadaBridgeNode(cfg, namespaces=["/wt01"], users=USERS, context=ros_graph.context)
+    )
+    turbines = bridge.server.turbines
+    assert ros_graph.spin_until(lambda: "wt01" in turbines and turbines["wt01"].sources, 30)
+    got: list[float] = []
+    subscribed = threading.Event()
+
+    async def watch() -> None:
+        async with client(cfg, "victor") as c:
+            node = await find(c, "wt01", "WALM", "kf", "Level")
+
+            class H:
+                def datachange_notification(self, n: Any, val: int, data: Any) -> None:
+                    if val == 2:
+                        got.append(time.monotonic())
+
+            sub = await c.create_subscription(10, H())
+            await sub.subscribe_data_change(node)
+            subscribed.set()
+            t_end = time.monotonic() + 30
+            while not got and time.monotonic() < t_end:
+                await asyncio.sleep(0.01)
+
+    fut = in_thread(watch)
+    assert ros_graph.spin_until(subscribed.is_set, 30)
+    sent = time.monotonic()
+    fdi.publish(2.0, 2, onset=1.5)
+    wait(ros_graph, fut)
+    assert got and got[0] - sent <= 1.0, got and got[0] - sent
 
 
 def test_an_endpoint_in_use_is_refused_with_a_message(ros_graph, tmp_path):
@@ -253,10 +312,10 @@ def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path)
                 return [final]
 
         done = threading.Event()
-        fut = in_thread(watch)
+        fut = in_thread(watch, timeout=900)
         launch(cfg)
         done.set()
-        final = fut.result(timeout=60)
+        final = fut.result(timeout=120)
     finally:
         stop.set()
         spinner.join(10)

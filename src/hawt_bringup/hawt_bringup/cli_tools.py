@@ -85,6 +85,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
                     "graph_fast": bench_graph(300.0),
                 },
             )
+        if w == "scada":  # the OPC UA SCADA bridge (hawt_scada.bench)
+            from hawt_scada.bench import bench_scada
+
+            write_results("scada", bench_scada())
         if w == "sim":
             write_results("sim", bench_sim())
         elif w == "kf":
@@ -143,5 +147,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("bag", help="bag directory")
     p.set_defaults(func=cmd_recover)
     p = sub.add_parser("bench", help="run benchmarks, write bench/results/*.json")
-    p.add_argument("what", choices=["sim", "kf", "imm", "bag", "live", "all"])
+    p.add_argument("what", choices=["sim", "kf", "imm", "bag", "live", "scada", "all"])
     p.set_defaults(func=cmd_bench)

@@ -48,6 +48,7 @@ STREAM = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 DEFAULT_PATHS = ("kf", "window", "imm/gain", "imm/delay")
+_VALUE_TOPICS = (*model.VALUE_BY_TOPIC, *model.MODE_TOPICS)
 
 
 class ScadaError(ConfigError):
@@ -117,7 +118,7 @@ class ScadaBridgeNode(ScenarioNode):
         self._subs: dict[str, Any] = {}
         self._ack_pubs: dict[tuple[str, str], Any] = {}
         self._stamp: dict[str, float] = {}  # namespace -> latest rotor-speed stamp [s]
-        self._watched: set[str] = set()
+        self._bridged: set[str] = set()  # namespaces whose value topics are bridged
         self._loop = asyncio.new_event_loop()
         self._thread = threading.Thread(target=self._serve, name="opcua", daemon=True)
         self._started = threading.Event()
@@ -129,7 +130,7 @@ class ScadaBridgeNode(ScenarioNode):
             self._stop_loop()
             raise ScadaError(f"scada.endpoint {sc['endpoint']}: cannot serve ({self._error})")
         for ns in sorted(self.namespaces):
-            self._watch_namespace(ns)
+            self._bridged.add(ns)
             for path in DEFAULT_PATHS:
                 self._watch_alarm(ns, path)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -174,44 +175,48 @@ class ScadaBridgeNode(ScenarioNode):
         return not self.namespaces or namespace in self.namespaces
 
     def _discover(self) -> None:
-        """Bridge every alarm topic ``*/fdi/*/alarm`` of an accepted namespace."""
-        for name, types in self.get_topic_names_and_types():
+        """Bridge every alarm topic ``*/fdi/*/alarm`` of an accepted namespace, and the value
+        topics of the bridged namespaces that exist (no subscription to absent estimators)."""
+        names = self.get_topic_names_and_types()
+        for name, types in names:
             parsed = model.parse_alarm_topic(name)
             if parsed is None or "diagnostic_msgs/msg/DiagnosticArray" not in types:
                 continue
             ns, _source, path = parsed
             if self._accept(ns):
-                self._watch_namespace(ns)
+                self._bridged.add(ns)
                 self._watch_alarm(ns, path)
+        for name, _types in names:
+            if name in self._subs:
+                continue
+            for rel in _VALUE_TOPICS:
+                if name.endswith("/" + rel):
+                    ns = name[: -len(rel) - 1] or "/"
+                    if ns in self._bridged:
+                        self._watch_value(ns, rel)
 
     def _sub(self, topic: str, msg_type: type, callback: Any, qos: QoSProfile) -> None:
         if topic not in self._subs:
             self._subs[topic] = self.create_subscription(msg_type, topic, callback, qos)
 
-    def _watch_namespace(self, ns: str) -> None:
-        if ns in self._watched:
+    def _watch_value(self, ns: str, rel: str) -> None:
+        """Subscribe to one value topic of :data:`model.VALUES` or :data:`model.MODE_TOPICS`."""
+        topic = T.resolve(ns, rel)
+        if topic in self._subs:
             return
-        self._watched.add(ns)
         submit = self.server.submit
-        for spec in model.VALUES:
-            topic = T.resolve(ns, spec.topic)
-            if spec.topic == T.ROTOR_SPEED.name:
+        if rel == T.ROTOR_SPEED.name:
 
-                def on_rotor(msg: JointState, ns: str = ns, rel: str = spec.topic) -> None:
-                    stamp = stamp_ns(msg.header.stamp) / 1e9
-                    self._stamp[ns] = stamp
-                    submit("value", ns, rel, joint_value(msg, T.ROTOR_JOINT, "velocity"), stamp)
+            def on_rotor(msg: JointState) -> None:
+                stamp = stamp_ns(msg.header.stamp) / 1e9
+                self._stamp[ns] = stamp
+                submit("value", ns, rel, joint_value(msg, T.ROTOR_JOINT, "velocity"), stamp)
 
-                self._sub(topic, JointState, on_rotor, STREAM)
-            else:
+            self._sub(topic, JointState, on_rotor, STREAM)
+        elif rel in model.MODE_TOPICS:
+            bank = model.MODE_TOPICS[rel]
 
-                def on_value(msg: Float64, ns: str = ns, rel: str = spec.topic) -> None:
-                    submit("value", ns, rel, float(msg.data), self._stamp.get(ns, math.nan))
-
-                self._sub(topic, Float64, on_value, STREAM)
-        for rel, bank in model.MODE_TOPICS.items():
-
-            def on_modes(msg: Float64MultiArray, ns: str = ns, bank: str = bank) -> None:
+            def on_modes(msg: Float64MultiArray) -> None:
                 data = [float(v) for v in msg.data]
                 dims = msg.layout.dim
                 labels = dims[0].label.split(",") if dims and dims[0].label else []
@@ -219,7 +224,13 @@ class ScadaBridgeNode(ScenarioNode):
                     labels = [f"mode{j}" for j in range(len(data))]
                 submit("modes", ns, bank, labels, data, self._stamp.get(ns, math.nan))
 
-            self._sub(T.resolve(ns, rel), Float64MultiArray, on_modes, STREAM)
+            self._sub(topic, Float64MultiArray, on_modes, STREAM)
+        else:
+
+            def on_value(msg: Float64) -> None:
+                submit("value", ns, rel, float(msg.data), self._stamp.get(ns, math.nan))
+
+            self._sub(topic, Float64, on_value, STREAM)
 
     def _watch_alarm(self, ns: str, path: str) -> None:
         topic = T.resolve(ns, model.alarm_topic(path))
@@ -341,8 +352,9 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
     if args.hash_password:
         return hash_from_stdin()
     cfg = config_from_args(args)
+    users = load_users(cfg["scada"]["users"]) if cfg["scada"]["users"] else {}  # before ROS
     return run_nodes(
-        lambda ctx: [ScadaBridgeNode(cfg, args.namespaces, context=ctx)],
+        lambda ctx: [ScadaBridgeNode(cfg, args.namespaces, users, context=ctx)],
         args=ros_args,
         allow_events=False,
     )

@@ -28,6 +28,7 @@ import logging
 import math
 import os
 import socket
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -210,6 +211,7 @@ class ScadaServer:
             "acknowledged": 0,
             "acknowledge_refused": 0,
             "inputs_dropped": 0,
+            "values_coalesced": 0,
         }
         self.turbines: dict[str, TurbineNodes] = {}
         self._by_condition: dict[ua.NodeId, SourceNodes] = {}
@@ -220,6 +222,8 @@ class ScadaServer:
         self._worker: asyncio.Task[None] | None = None
         self.last_update = 0.0  # monotonic time the last input was applied (benchmarks)
         self.plant: Node | None = None
+        self._lock = threading.Lock()
+        self._latest: dict[tuple[str, str, str], tuple[Any, ...]] = {}
         self._saved = load_acks(settings.state_file)  # (namespace, path) -> Acknowledgement
         self._notifiers: set[ua.NodeId] = set()
 
@@ -271,13 +275,29 @@ class ScadaServer:
 
     # -- input from ROS (any thread) -------------------------------------------------------
     def submit(self, kind: str, *args: Any) -> None:
-        """Queue one ROS message for the loop: 'value', 'modes', 'alarm' or 'ack' (thread-safe)."""
+        """Queue one ROS message for the loop: 'value', 'modes', 'alarm' or 'ack' (thread-safe).
+
+        Alarms and acknowledgements are applied in order, every one. Values are coalesced: if
+        the loop is behind, only the latest value of each topic is applied (counted in
+        ``values_coalesced``), so a burst cannot grow the queue without bound."""
         loop, queue = self.loop, self.queue
         if loop is None or queue is None or loop.is_closed():
             self.counters["inputs_dropped"] += 1
             return
+        item: tuple[str, Any]
+        if kind in ("value", "modes"):
+            key = (kind, args[0], args[1])
+            with self._lock:
+                pending = key in self._latest
+                self._latest[key] = args
+            if pending:
+                self.counters["values_coalesced"] += 1
+                return
+            item = ("latest", key)
+        else:
+            item = (kind, args)
         try:
-            loop.call_soon_threadsafe(queue.put_nowait, (kind, args))
+            loop.call_soon_threadsafe(queue.put_nowait, item)
         except RuntimeError:  # loop closed while shutting down
             self.counters["inputs_dropped"] += 1
 
@@ -291,6 +311,9 @@ class ScadaServer:
         }
         while True:
             kind, args = await self.queue.get()
+            if kind == "latest":
+                with self._lock:
+                    kind, args = args[0], self._latest.pop(args)
             try:
                 await handlers[kind](*args)
             except Exception:  # a bad message must never stop the bridge

@@ -134,6 +134,18 @@ ROWS = [
         "samples/s",
         ">= 10000",
     ),
+    # -- the OPC UA SCADA bridge (hawt_scada.bench): 100 turbines' FDI topics at 10 Hz
+    (
+        "scada",
+        "messages_per_s",
+        "SCADA bridge input, 100 turbines x 5 topics x 10 Hz",
+        "msg/s",
+        None,
+    ),
+    ("scada", "latency_p50_ms", "ROS alarm -> OPC UA notification, p50", "ms", None),
+    ("scada", "latency_p99_ms", "ROS alarm -> OPC UA notification, p99", "ms", "<= 100"),
+    ("scada", "bridge_cpu_percent_of_one_core", "SCADA bridge CPU", "% of a core", None),
+    ("scada", "bridge_rss_mib", "SCADA bridge memory (RSS)", "MiB", None),
 ]
 
 

@@ -26,6 +26,7 @@ EXECUTABLES = {
     "hawt_controller.fault_injector_node": ("hawt_controller", "fault_injector"),
     "hawt_fdi_kf.kf_node": ("hawt_fdi_kf", "kf_estimator"),
     "hawt_fdi_imm.imm_node": ("hawt_fdi_imm", "imm_estimator"),
+    "hawt_scada.node": ("hawt_scada", "scada_bridge"),  # scada.enabled (hawt launch --scada)
 }
 
 

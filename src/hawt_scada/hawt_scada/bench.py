@@ -149,7 +149,7 @@ def bench_scada(
                 latencies.append(now - match[-1])
 
     async def client_side() -> dict[str, float]:
-        c = Client(f"opc.tcp://127.0.0.1:{port}/hawt", timeout=30)
+        c = Client(f"opc.tcp://127.0.0.1:{port}/hawt", timeout=60)
         c.set_user("bench")
         c.set_password("bench")
         t_end = time.monotonic() + 180
@@ -180,7 +180,8 @@ def bench_scada(
                     pending.discard(n)
                 await asyncio.sleep(0.5)
             discovered_s = time.monotonic() - t_start
-            await sub.subscribe_data_change(nodes)
+            for j in range(0, len(nodes), 20):
+                await sub.subscribe_data_change(nodes[j : j + 20])
             await asyncio.sleep(2.0)
             cpu0, w0 = _proc_cpu_s(bridge.pid), time.monotonic()
             measuring.set()

@@ -216,13 +216,15 @@ class ScadaServer:
         self.turbines: dict[str, TurbineNodes] = {}
         self._by_condition: dict[ua.NodeId, SourceNodes] = {}
         self.loop: asyncio.AbstractEventLoop | None = None
-        self.queue: asyncio.Queue[tuple[str, tuple[Any, ...]]] | None = None
         self.server: Server | None = None
         self.idx = 0
         self._worker: asyncio.Task[None] | None = None
         self.last_update = 0.0  # monotonic time the last input was applied (benchmarks)
         self.plant: Node | None = None
         self._lock = threading.Lock()
+        self._inbox: deque[tuple[str, Any]] = deque()
+        self._wake = asyncio.Event()
+        self._wake_pending = False
         self._latest: dict[tuple[str, str, str], tuple[Any, ...]] = {}
         self._saved = load_acks(settings.state_file)  # (namespace, path) -> Acknowledgement
         self._notifiers: set[ua.NodeId] = set()
@@ -231,7 +233,6 @@ class ScadaServer:
     async def start(self) -> None:
         """Certificates, endpoints, users, the plant folder, the Acknowledge method; listen."""
         self.loop = asyncio.get_running_loop()
-        self.queue = asyncio.Queue()
         server = Server(
             user_manager=_Users(self.users, self.settings.allow_anonymous, self.counters)
         )
@@ -279,30 +280,31 @@ class ScadaServer:
 
         Alarms and acknowledgements are applied in order, every one. Values are coalesced: if
         the loop is behind, only the latest value of each topic is applied (counted in
-        ``values_coalesced``), so a burst cannot grow the queue without bound."""
-        loop, queue = self.loop, self.queue
-        if loop is None or queue is None or loop.is_closed():
+        ``values_coalesced``), so a burst cannot grow the queue without bound. Messages are
+        handed over in batches: the loop is woken once per batch, not once per message."""
+        loop = self.loop
+        if loop is None or loop.is_closed():
             self.counters["inputs_dropped"] += 1
             return
-        item: tuple[str, Any]
-        if kind in ("value", "modes"):
-            key = (kind, args[0], args[1])
-            with self._lock:
+        with self._lock:
+            if kind in ("value", "modes"):
+                key = (kind, args[0], args[1])
                 pending = key in self._latest
                 self._latest[key] = args
-            if pending:
-                self.counters["values_coalesced"] += 1
-                return
-            item = ("latest", key)
-        else:
-            item = (kind, args)
-        try:
-            loop.call_soon_threadsafe(queue.put_nowait, item)
-        except RuntimeError:  # loop closed while shutting down
-            self.counters["inputs_dropped"] += 1
+                if pending:
+                    self.counters["values_coalesced"] += 1
+                    return
+                self._inbox.append(("latest", key))
+            else:
+                self._inbox.append((kind, args))
+            wake, self._wake_pending = not self._wake_pending, True
+        if wake:
+            try:
+                loop.call_soon_threadsafe(self._wake.set)
+            except RuntimeError:  # loop closed while shutting down
+                self.counters["inputs_dropped"] += 1
 
     async def _drain(self) -> None:
-        assert self.queue is not None
         handlers = {
             "value": self.set_value,
             "modes": self.set_modes,
@@ -310,14 +312,22 @@ class ScadaServer:
             "ack": self.restore_ack,
         }
         while True:
-            kind, args = await self.queue.get()
-            if kind == "latest":
-                with self._lock:
-                    kind, args = args[0], self._latest.pop(args)
-            try:
-                await handlers[kind](*args)
-            except Exception:  # a bad message must never stop the bridge
-                LOG.exception("could not apply a %s message", kind)
+            await self._wake.wait()
+            self._wake.clear()
+            with self._lock:
+                self._wake_pending = False
+                batch = list(self._inbox)
+                self._inbox.clear()
+            for i, (kind, args) in enumerate(batch):
+                if kind == "latest":
+                    with self._lock:
+                        kind, args = args[0], self._latest.pop(args)
+                try:
+                    await handlers[kind](*args)
+                except Exception:  # a bad message must never stop the bridge
+                    LOG.exception("could not apply a %s message", kind)
+                if i % 100 == 99:
+                    await asyncio.sleep(0)  # let the clients' requests in
             self.last_update = time.monotonic()
 
     # -- the address space -----------------------------------------------------------------

@@ -68,7 +68,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """``hawt bench``: run the chosen benchmarks, write their results and the report."""
     from hawt_analysis.bench_results import write_results
 
-    which = ["sim", "kf", "imm", "bag", "live"] if args.what == "all" else [args.what]
+    which = ["sim", "kf", "imm", "bag", "live", "scada"] if args.what == "all" else [args.what]
     for w in which:
         if w == "bag":
             from hawt_analysis.bench_bag import bench_bag

@@ -76,9 +76,10 @@ def bench_scada(
     env.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    log = (work / "bridge.log").open("wb")  # a file: an unread pipe would block the bridge
     bridge = subprocess.Popen(
         [sys.executable, "-m", "hawt_scada.node", "--scenario", str(scenario)],
-        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        env=env, stdout=log, stderr=subprocess.STDOUT,
     )  # fmt: skip
     names = [f"wt{i:03d}" for i in range(1, turbines + 1)]
     ctx = init_context()
@@ -209,6 +210,7 @@ def bench_scada(
         except subprocess.TimeoutExpired:
             bridge.kill()
         shutdown(ex, [node], ctx)
+        log.close()
     lat = np.array(latencies) * 1e3
     expected = turbines * duration / change_period
     return {

@@ -356,7 +356,7 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
     return run_nodes(
         lambda ctx: [ScadaBridgeNode(cfg, args.namespaces, users, context=ctx)],
         args=ros_args,
-        allow_events=False,
+        allow_events=True,
     )
 
 

@@ -318,7 +318,7 @@ class ScadaServer:
                 self._wake_pending = False
                 batch = list(self._inbox)
                 self._inbox.clear()
-            for i, (kind, args) in enumerate(batch):
+            for kind, args in batch:
                 if kind == "latest":
                     with self._lock:
                         kind, args = args[0], self._latest.pop(args)
@@ -326,8 +326,7 @@ class ScadaServer:
                     await handlers[kind](*args)
                 except Exception:  # a bad message must never stop the bridge
                     LOG.exception("could not apply a %s message", kind)
-                if i % 100 == 99:
-                    await asyncio.sleep(0)  # let the clients' requests in
+                await asyncio.sleep(0)  # the clients' requests between any two messages
             self.last_update = time.monotonic()
 
     # -- the address space -----------------------------------------------------------------

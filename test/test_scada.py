@@ -190,3 +190,24 @@ def test_hawt_scada_hashes_a_password_and_refuses_a_bad_users_file(tmp_path, mon
     assert "users[0].password" in capsys.readouterr().err
     assert main(["scada", "--endpoint", "http://0.0.0.0:80"]) == 2
     assert "scada.endpoint" in capsys.readouterr().err
+
+
+def test_hawt_launch_scada_adds_the_bridge_and_records_the_acknowledgements():
+    from hawt_bringup.cli import _launch_cfg, build_parser
+
+    from hawt_bringup.launch import graph_specs, recorded_topics
+
+    args = build_parser().parse_args(
+        ["launch", "--scada", "--set", "estimators.imm_gain.enabled=true"]
+    )
+    cfg = _launch_cfg(args)
+    assert cfg["scada"]["enabled"] is True
+    bridge = [s for s in graph_specs(cfg) if s.name == "scada_bridge"]
+    assert len(bridge) == 1 and bridge[0].module == "hawt_scada.node" and bridge[0].subscribes == ()
+    recorded = {name: (kind, qos) for name, kind, qos in recorded_topics(cfg)}
+    ack = ("diagnostic_msgs/msg/DiagnosticStatus", "state")
+    assert recorded["/wt01/fdi/kf/acknowledge"] == ack
+    assert recorded["/wt01/fdi/imm/gain/acknowledge"] == ack
+    plain = _launch_cfg(build_parser().parse_args(["launch"]))
+    assert not [s for s in graph_specs(plain) if s.name == "scada_bridge"]
+    assert not [n for n, _, _ in recorded_topics(plain) if n.endswith("/acknowledge")]

@@ -134,18 +134,43 @@ ROWS = [
         "samples/s",
         ">= 10000",
     ),
-    # -- the OPC UA SCADA bridge (hawt_scada.bench): 100 turbines' FDI topics at 10 Hz
+    # -- the OPC UA SCADA bridge (hawt_scada.bench): turbines' FDI topics at 10 Hz, one bridge
     (
         "scada",
-        "messages_per_s",
-        "SCADA bridge input, 100 turbines x 5 topics x 10 Hz",
-        "msg/s",
+        "turbines_100/latency_p99_ms",
+        "SCADA, 100 turbines: ROS alarm -> OPC UA, p99",
+        "ms",
+        "<= 100",
+    ),
+    (
+        "scada",
+        "turbines_100/bridge_cpu_percent_of_one_core",
+        "SCADA, 100 turbines: bridge CPU",
+        "% of a core",
         None,
     ),
-    ("scada", "latency_p50_ms", "ROS alarm -> OPC UA notification, p50", "ms", None),
-    ("scada", "latency_p99_ms", "ROS alarm -> OPC UA notification, p99", "ms", "<= 100"),
-    ("scada", "bridge_cpu_percent_of_one_core", "SCADA bridge CPU", "% of a core", None),
-    ("scada", "bridge_rss_mib", "SCADA bridge memory (RSS)", "MiB", None),
+    (
+        "scada",
+        "turbines_30/latency_p50_ms",
+        "SCADA, 30 turbines: ROS alarm -> OPC UA, p50",
+        "ms",
+        None,
+    ),
+    (
+        "scada",
+        "turbines_30/latency_p99_ms",
+        "SCADA, 30 turbines: ROS alarm -> OPC UA, p99",
+        "ms",
+        "<= 100",
+    ),
+    (
+        "scada",
+        "turbines_30/bridge_cpu_percent_of_one_core",
+        "SCADA, 30 turbines: bridge CPU",
+        "% of a core",
+        None,
+    ),
+    ("scada", "turbines_30/bridge_rss_mib", "SCADA, 30 turbines: bridge memory (RSS)", "MiB", None),
 ]
 
 

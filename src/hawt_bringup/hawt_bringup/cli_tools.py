@@ -88,7 +88,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if w == "scada":  # the OPC UA SCADA bridge (hawt_scada.bench)
             from hawt_scada.bench import bench_scada
 
-            write_results("scada", bench_scada())
+            # the 100 turbines, and 30 (what this shared machine sustains)
+            write_results(
+                "scada", {"turbines_100": bench_scada(100), "turbines_30": bench_scada(30)}
+            )
         if w == "sim":
             write_results("sim", bench_sim())
         elif w == "kf":

@@ -13,6 +13,7 @@ deliberate).
 from __future__ import annotations
 
 import asyncio
+import math
 import os
 import socket
 import subprocess
@@ -150,7 +151,7 @@ def bench_scada(
                 latencies.append(now - match[-1])
 
     async def client_side() -> dict[str, float]:
-        c = Client(f"opc.tcp://127.0.0.1:{port}/hawt", timeout=60)
+        c = Client(f"opc.tcp://127.0.0.1:{port}/hawt", timeout=30)
         c.set_user("bench")
         c.set_password("bench")
         t_end = time.monotonic() + 180
@@ -199,8 +200,13 @@ def bench_scada(
         finally:
             await c.disconnect()
 
+    error = None
     try:
         res = asyncio.run(client_side())
+    except (TimeoutError, OSError, ConnectionError) as exc:  # the bridge did not keep up
+        error = f"{type(exc).__name__}: {exc}" or type(exc).__name__
+        res = {"bridged": 0.0, "discovered_s": math.nan, "cpu_percent": math.nan,
+               "rss_mib": math.nan}  # fmt: skip
     finally:
         stop.set()
         spinner.join(5)
@@ -213,6 +219,10 @@ def bench_scada(
         log.close()
     lat = np.array(latencies) * 1e3
     expected = turbines * duration / change_period
+    if error is not None:
+        return {"turbines": turbines, "rate_hz": rate, "messages_per_s": turbines * 5 * rate,
+                "error": f"the client's session did not survive ({error}): the bridge's ROS "
+                "side did not keep up"}  # fmt: skip
     return {
         "turbines": turbines,
         "rate_hz": rate,

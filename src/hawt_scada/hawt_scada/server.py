@@ -318,7 +318,7 @@ class ScadaServer:
                 self._wake_pending = False
                 batch = list(self._inbox)
                 self._inbox.clear()
-            for kind, args in batch:
+            for i, (kind, args) in enumerate(batch):
                 if kind == "latest":
                     with self._lock:
                         kind, args = args[0], self._latest.pop(args)
@@ -326,7 +326,10 @@ class ScadaServer:
                     await handlers[kind](*args)
                 except Exception:  # a bad message must never stop the bridge
                     LOG.exception("could not apply a %s message", kind)
-                await asyncio.sleep(0)  # the clients' requests between any two messages
+                if i % 200 == 199:
+                    # the clients' requests now and then (not after every message: each yield
+                    # may hand the GIL to the ROS thread for a whole switch interval)
+                    await asyncio.sleep(0)
             self.last_update = time.monotonic()
 
     # -- the address space -----------------------------------------------------------------

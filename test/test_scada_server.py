@@ -64,8 +64,15 @@ class Background:
         return asyncio.run_coroutine_threadsafe(coro, self.loop).result(60)
 
     def close(self) -> None:
+        async def cancel_rest() -> None:  # sessions of clients that dropped, etc.
+            rest = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+            for t in rest:
+                t.cancel()
+            await asyncio.gather(*rest, return_exceptions=True)
+
         try:
             self.do(self.srv.stop())
+            self.do(cancel_rest())
         finally:
             self.loop.call_soon_threadsafe(self.loop.stop)
             self.thread.join(10)

@@ -255,11 +255,14 @@ def test_an_endpoint_in_use_is_refused_with_a_message(ros_graph, tmp_path):
 
 @pytest.mark.slow
 def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path):
-    """The real graph (plant, controller, injector, KF) with a gain fault, a bridge in the test
-    process and a subscribed client; the level stays 2 after the run has ended."""
+    """The real graph (plant, controller, injector, KF) with a gain fault and ``scada_bridge`` in
+    its own process, as a site runs it; the level stays 2 after the run has ended."""
+    import os
+    import subprocess
+    import sys
+
+    import yaml
     from hawt_common.config import load_scenario
-    from hawt_common.runtime import init_context, shutdown
-    from rclpy.executors import SingleThreadedExecutor
 
     from hawt_bringup.launch import launch
 
@@ -270,55 +273,67 @@ def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path)
             "faults.gain.kind=abrupt",
             "faults.gain.value=0.5",
             "faults.gain.start=20",
+            "estimators.kf.enabled=true",  # (the schema's default enables none)
             "estimators.imm_gain.enabled=false",
             "estimators.imm_delay.enabled=false",
         ],
         seed=3,
     )
     scfg = scada_cfg(tmp_path)
-    ctx = init_context()
-    ex = SingleThreadedExecutor(context=ctx)
-    bridge = ScadaBridgeNode(scfg, users=USERS, context=ctx)
-    ex.add_node(bridge)
-    stop = threading.Event()
-
-    def spin() -> None:
-        while not stop.is_set():
-            ex.spin_once(timeout_sec=0.05)
-
-    spinner = threading.Thread(target=spin)
-    spinner.start()
+    users = tmp_path / "users.yaml"
+    entry = {"name": "victor", "password": USERS["victor"].password_hash, "role": "viewer"}
+    users.write_text(yaml.safe_dump({"users": [entry]}))
+    scenario = tmp_path / "scada.yaml"
+    scenario.write_text(yaml.safe_dump({"scada": {**scfg["scada"], "users": str(users)}}))
+    log = (tmp_path / "bridge.log").open("wb")
+    command = [sys.executable, "-m", "hawt_scada.node", "--scenario", str(scenario)]
+    bridge = subprocess.Popen(command, env=dict(os.environ), stdout=log, stderr=subprocess.STDOUT)
     levels: list[int] = []
+    done = threading.Event()
+
+    async def watch() -> int:
+        c = client(scfg, "victor")
+        t_end = time.monotonic() + 120
+        while True:
+            try:
+                await c.connect()
+                break
+            except (OSError, TimeoutError, ConnectionError):
+                assert time.monotonic() < t_end and bridge.poll() is None
+                await asyncio.sleep(0.5)
+        try:
+            node = None
+            while node is None:
+                try:
+                    node = await find(c, "wt01", "WALM", "kf", "Level")
+                except ua.UaError:
+                    assert not done.is_set() or time.monotonic() < t_end
+                    await asyncio.sleep(0.2)
+
+            class H:
+                def datachange_notification(self, n: Any, val: int, data: Any) -> None:
+                    levels.append(val)
+
+            sub = await c.create_subscription(20, H())
+            await sub.subscribe_data_change(node)
+            while not done.is_set():
+                await asyncio.sleep(0.1)
+            await asyncio.sleep(1.0)
+            return await node.read_value()
+        finally:
+            await c.disconnect()
+
     try:
-
-        async def watch() -> list[int]:
-            async with client(scfg, "victor") as c:
-                while "wt01" not in bridge.server.turbines:
-                    await asyncio.sleep(0.1)
-                while "kf" not in bridge.server.turbines["wt01"].sources:
-                    await asyncio.sleep(0.1)
-                node, _ = await read(c, "wt01", "WALM", "kf", "Level")
-
-                class H:
-                    def datachange_notification(self, n: Any, val: int, data: Any) -> None:
-                        levels.append(val)
-
-                sub = await c.create_subscription(20, H())
-                await sub.subscribe_data_change(node)
-                while not done.is_set():
-                    await asyncio.sleep(0.1)
-                await asyncio.sleep(1.0)
-                _, final = await read(c, "wt01", "WALM", "kf", "Level")
-                return [final]
-
-        done = threading.Event()
         fut = in_thread(watch, timeout=900)
         launch(cfg)
         done.set()
-        final = fut.result(timeout=120)
+        final = fut.result(timeout=180)
     finally:
-        stop.set()
-        spinner.join(10)
-        shutdown(ex, [bridge], ctx)
-    assert 2 in levels, levels
-    assert final == [2]
+        bridge.terminate()
+        try:
+            bridge.wait(30)
+        except subprocess.TimeoutExpired:
+            bridge.kill()
+        log.close()
+    assert 2 in levels, (levels, (tmp_path / "bridge.log").read_text()[-2000:])
+    assert final == 2

@@ -142,6 +142,43 @@ ROWS = [
     ("sls", "dense_ms_per_evaluation", "SLS one J(sigma) by dense QR (jnsig.m)", "ms", None),
     ("sls", "replay_samples_per_s", "SLS replay bag -> bag (10 min bag)", "samples/s", ">= 500"),
     ("sls", "load_average_1min", "SLS bench: 1-min load average before, after", "-", None),
+    # -- the OPC UA SCADA bridge (hawt_scada.bench): turbines' FDI topics at 10 Hz, one bridge
+    (
+        "scada",
+        "turbines_100/latency_p99_ms",
+        "SCADA, 100 turbines: ROS alarm -> OPC UA, p99",
+        "ms",
+        "<= 100",
+    ),
+    (
+        "scada",
+        "turbines_100/bridge_cpu_percent_of_one_core",
+        "SCADA, 100 turbines: bridge CPU",
+        "% of a core",
+        None,
+    ),
+    (
+        "scada",
+        "turbines_30/latency_p50_ms",
+        "SCADA, 30 turbines: ROS alarm -> OPC UA, p50",
+        "ms",
+        None,
+    ),
+    (
+        "scada",
+        "turbines_30/latency_p99_ms",
+        "SCADA, 30 turbines: ROS alarm -> OPC UA, p99",
+        "ms",
+        "<= 100",
+    ),
+    (
+        "scada",
+        "turbines_30/bridge_cpu_percent_of_one_core",
+        "SCADA, 30 turbines: bridge CPU",
+        "% of a core",
+        None,
+    ),
+    ("scada", "turbines_30/bridge_rss_mib", "SCADA, 30 turbines: bridge memory (RSS)", "MiB", None),
 ]
 
 

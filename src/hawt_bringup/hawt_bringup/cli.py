@@ -140,6 +140,8 @@ def _launch_cfg(args: argparse.Namespace) -> dict[str, Any]:
         extra.append(f"farm.turbines={args.turbines}")
     if args.bag_per_turbine:
         extra.append("farm.bag_per_turbine=true")
+    if getattr(args, "scada", False):
+        extra.append("scada.enabled=true")
     return scenario_from_args(args, extra)
 
 
@@ -199,6 +201,11 @@ def _launch_args(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="a farm records one bag per turbine, DIR/wtNN (farm.bag_per_turbine)",
     )
+    p.add_argument(
+        "--scada",
+        action="store_true",
+        help="start the OPC UA SCADA bridge with the graph (settings: the scenario's scada block)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -237,7 +244,12 @@ def _plugins() -> list[Callable[[argparse._SubParsersAction], None]]:
     import importlib
 
     out = []
-    for name in ("hawt_bringup.cli_tools", "hawt_analysis.experiments", "hawt_analysis.evaluate"):
+    for name in (
+        "hawt_bringup.cli_tools",
+        "hawt_analysis.experiments",
+        "hawt_analysis.evaluate",
+        "hawt_scada.cli",  # hawt scada (the OPC UA SCADA bridge)
+    ):
         try:
             out.append(importlib.import_module(name).register)
         except ImportError as exc:

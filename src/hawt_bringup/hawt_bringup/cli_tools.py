@@ -68,7 +68,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """``hawt bench``: run the chosen benchmarks, write their results and the report."""
     from hawt_analysis.bench_results import write_results
 
-    which = ["sim", "kf", "imm", "bag", "live"] if args.what == "all" else [args.what]
+    which = ["sim", "kf", "imm", "bag", "live", "scada"] if args.what == "all" else [args.what]
     for w in which:
         if w == "bag":
             from hawt_analysis.bench_bag import bench_bag
@@ -84,6 +84,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
                     "latency_realtime_events": bench_latency(60.0, executor="events"),
                     "graph_fast": bench_graph(300.0),
                 },
+            )
+        if w == "scada":  # the OPC UA SCADA bridge (hawt_scada.bench)
+            from hawt_scada.bench import bench_scada
+
+            # the issue's 100 turbines, and 30 (what this shared machine sustains)
+            write_results(
+                "scada", {"turbines_100": bench_scada(100), "turbines_30": bench_scada(30)}
             )
         if w == "sim":
             write_results("sim", bench_sim())
@@ -143,5 +150,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("bag", help="bag directory")
     p.set_defaults(func=cmd_recover)
     p = sub.add_parser("bench", help="run benchmarks, write bench/results/*.json")
-    p.add_argument("what", choices=["sim", "kf", "imm", "bag", "live", "all"])
+    p.add_argument("what", choices=["sim", "kf", "imm", "bag", "live", "scada", "all"])
     p.set_defaults(func=cmd_bench)

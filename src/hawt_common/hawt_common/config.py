@@ -120,7 +120,9 @@ _KF = {
     # default: likelihood-ratio CUSUM on (sigma_hat, z), threshold from a target MTBFA
     # (detectors.py)
     "detector": _choice("adaptive", ("adaptive", "threshold", "derivative", "cusum", "cusum_z")),
-    "adaptive": ADAPTIVE,
+    # design MTBFA 10^4 h: against 10^3 h it costs 0.1-0.3 s of delay and removes the gust and
+    # doubled-noise false alarms (docs/evaluation/robustness.md, trade-off)
+    "adaptive": dict(ADAPTIVE, mtbfa_hours=_pos(1.0e4)),
     "threshold_raise": _unit(0.8),
     "threshold_clear": _unit(0.9),
     "hold": _nonneg(0.5),
@@ -156,7 +158,11 @@ _IMM = {
     "hold": _nonneg(0.5),
     "clear_hold": _num(None, lambda v: v >= 0, "a number >= 0 or null (= hold)", nullable=True),
     "detector": _choice("adaptive", ("probability", "cusum", "adaptive")),  # hawt_fdi_imm.estimator
-    "adaptive": ADAPTIVE,
+    # the mode likelihood ratios are far from i.i.d. and Siegmund's ARL is very conservative for
+    # them: at a design MTBFA of 0.01 h no false alarm in 12.7 h over 5 envelope points, and the
+    # delays of 1000 h fall 3-4x (docs/evaluation/robustness.md, trade-off): a knob chosen on the
+    # envelope, not a rate
+    "adaptive": dict(ADAPTIVE, mtbfa_hours=_pos(0.01)),
     "cusum_h": _pos(2.5),  # likelihood-ratio CUSUM threshold [nats]
     "cusum_warmup": _nonneg(30.0),  # s without evidence after the start (filter start-up)
 }

@@ -12,6 +12,8 @@ from hawt_fdi_common.alarm import ERROR, OK
 from hawt_fdi_common.ar_whitener import ARWhitener
 from hawt_fdi_common.cusum import siegmund_arl
 from hawt_fdi_common.detectors import AdaptiveGainDetector
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 TS = 0.1
 
@@ -165,3 +167,33 @@ def test_kf_whitened_residual_is_unit_on_the_closed_loop(ti):
     w = np.array(w[12_000:])
     assert w.std() == pytest.approx(1.0, abs=0.15)
     assert out.level.max() < ERROR
+
+
+@pytest.mark.fuzz
+@settings(deadline=None)
+@given(
+    st.lists(
+        st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.none()),
+        min_size=1,
+        max_size=400,
+    )
+)
+def test_any_statistic_sequence_keeps_the_cusum_finite(xs):
+    """NaN, inf, huge or missing statistics: never a crash, a non-finite CUSUM or threshold."""
+    c = AdaptiveCusum(
+        2,
+        mtbfa_samples=1e5,
+        drift=-0.3,
+        lrv=1.0,
+        memory=1000,
+        block=5,
+        prior_blocks=10,
+        clip=4.0,
+        max_pending=50,
+        clear_hold_s=0.5,
+        warmup_s=0.0,
+    )
+    for k, x in enumerate(xs):
+        level = c.update(0.1 * k, None if x is None else [x, -x], k % 3 == 0)
+        assert level in (0, 1, 2)
+        assert math.isfinite(c.g) and all(math.isfinite(h) and h > 0 for h in c.h)

@@ -1,6 +1,6 @@
 """``robustness.md``: the robustness campaign per envelope point, against issue 10's targets.
 
-``python -m hawt_analysis.robustness_report RESULTS_DIR [OUT.md [TRADEOFF.json]]`` reads the
+``python -m hawt_analysis.robustness_report RESULTS_DIR [OUT.md [TRADEOFF.json ...]]`` reads the
 ``results.json`` that
 ``hawt evaluate ros2_ws/config/robustness.yaml --out RESULTS_DIR`` wrote. Per point (a campaign
 variant): false alarms per hour of fault-free time, and per fault the median and p90 detection
@@ -114,7 +114,7 @@ def tradeoff_tables(study: dict[str, Any]) -> list[str]:
     """The trade-off of :mod:`hawt_analysis.tradeoff_study`: per point and estimator, FA/h and
     median delay at each design MTBFA."""
     lines = [
-        "## Trade-off: false alarms against delay, per point",
+        f"## Trade-off: false alarms against delay, per point ({', '.join(study['points'])})",
         "",
         f"`python -m hawt_analysis.tradeoff_study` ({study['seeds']} seeds per point: 1800 s "
         "fault-free and a fault at 600 s, replayed through the detector at each design MTBFA). "
@@ -133,9 +133,9 @@ def tradeoff_tables(study: dict[str, Any]) -> list[str]:
     return lines + table(header, rows)
 
 
-def report(results: dict[str, Any], study: dict[str, Any] | None = None) -> str:
+def report(results: dict[str, Any], studies: list[dict[str, Any]] | None = None) -> str:
     """The markdown of ``results`` (a robustness campaign's ``results.json``) and of the
-    trade-off ``study``."""
+    trade-off ``studies``."""
     meta = results["meta"]
     rows = _rows_by(results["summary"])
     variants = list(meta["variants"])
@@ -155,17 +155,17 @@ def report(results: dict[str, Any], study: dict[str, Any] | None = None) -> str:
         over = meta["variants"][v].get("overrides", []) if meta["variants"][v] else []
         lines += ["", f"## {v}: `{' '.join(over) or 'the default scenario'}`", ""]
         lines += _point_table(rows, v)
-    if study is not None:
+    for study in studies or []:
         lines += ["", *tradeoff_tables(study)]
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m hawt_analysis.robustness_report RESULTS_DIR [OUT.md [TRADEOFF.json]]``."""
+    """``python -m hawt_analysis.robustness_report RESULTS_DIR [OUT.md [TRADEOFF.json ...]]``."""
     args = sys.argv[1:] if argv is None else argv
     results = json.loads((Path(args[0]) / "results.json").read_text())
-    study = json.loads(Path(args[2]).read_text()) if len(args) > 2 else None
-    text = report(results, study)
+    studies = [json.loads(Path(a).read_text()) for a in args[2:]]
+    text = report(results, studies)
     if len(args) > 1:
         Path(args[1]).write_text(text)
     else:

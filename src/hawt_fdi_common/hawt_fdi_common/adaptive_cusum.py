@@ -222,7 +222,7 @@ class AdaptiveCusum:
             self._affine = affine
             self._thresholds()
         if alarm.level == ERROR:
-            if xs is not None:
+            if xs is not None and math.isfinite(xs[alarm.winner]):
                 j = alarm.winner
                 lo, hi = self._bounds[j]
                 llr = a * min(max(xs[j], lo), hi) + c
@@ -231,8 +231,8 @@ class AdaptiveCusum:
             if level != ERROR:
                 self.reverse = 0.0
             return level
-        if xs is None or alarm.warming_up(t):
-            return alarm.update(t, None, False)
+        if xs is None or alarm.warming_up(t) or not all(map(math.isfinite, xs)):
+            return alarm.update(t, None, False)  # no evidence (a NaN would poison g for good)
         clipped = [min(max(x, lo), hi) for x, (lo, hi) in zip(xs, self._bounds)]
         level = alarm.update(t, [(a * x + c) / h for x, h in zip(clipped, self.h)], False)
         if level == ERROR:

@@ -53,7 +53,7 @@ off (``test/test_sls.py``, ``docs/results.md``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numba
@@ -61,15 +61,11 @@ import numpy as np
 import scipy.linalg
 from hawt_common.config import ConfigError
 from hawt_controller.pi import pi_matrices
-from hawt_fdi_common.alarm import AlarmState
-from hawt_fdi_common.detectors import ThresholdDetector
-from hawt_fdi_common.estimator import Output, Sample, output_of
-from hawt_fdi_common.guard import Guard, GuardSettings, command_deviation
+from hawt_fdi_common.guard import Guard
 from scipy.optimize import minimize_scalar
 
 from hawt_fdi_kf.augmented import pieces_for, r_smn
-from hawt_fdi_kf.estimator import COUNTER_NAMES
-from hawt_fdi_kf.window import OUTPUT_KEYS
+from hawt_fdi_kf.window import WindowShell
 
 INFO_MIN = 1e-6  # J flatter than this (no information about sigma): sigma-hat is held
 CURVATURE_STEP = 1e-3  # sigma step of the finite-difference J''
@@ -428,147 +424,32 @@ def model_from_config(cfg: dict[str, Any]) -> SLSModel:
 
 
 @dataclass
-class SLSEstimator:
+class SLSEstimator(WindowShell):
     """The SLS estimator of section 6.4: sigma-hat(k) over the last w samples, the wind x(k|k),
-    and the alarm: the low-pass (6.43) of sigma-hat under a threshold with hysteresis, as the
-    window KF's."""
-
-    model: SLSModel
-    Omega_bar: float
-    theta_bar: float
-    V_bar: float
-    filter_gain: float  # (6.43): sigma_filt(k+1) = (1 - g) sigma_filt(k) + g sigma-hat(k)
-    detector_args: dict[str, float]
-    guard_settings: GuardSettings
-    counters: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTER_NAMES, 0))
+    and the window KF's alarm (:class:`~hawt_fdi_kf.window.WindowShell`). Implausible or missing
+    measurement rows are left out of the window problem; the command is checked (and a bad one
+    counted) though (6.51) does not use it, except in the optional command row."""
 
     kind = "sls"
-    output_keys = OUTPUT_KEYS
+    build_model = staticmethod(model_from_config)
 
     def __post_init__(self) -> None:
         self.guard = Guard(self.guard_settings, self.counters, self.kind)
         self.filter = SLSFilter(self.model)
         self.m = 2  # measurement rows (a third, the command row, when configured)
         self._y = np.zeros(self.model.C0.shape[0])
-
         self.reset()
 
-    @classmethod
-    def from_config(cls, cfg: dict[str, Any]) -> SLSEstimator:
-        """The estimator of ``cfg["estimators"]["sls"]`` of a validated scenario."""
-        sc = cfg["estimators"]["sls"]
-        if sc["threshold_clear"] <= sc["threshold_raise"]:
-            raise ConfigError(
-                f"estimators.sls.threshold_clear: expected above threshold_raise "
-                f"({sc['threshold_raise']}), found {sc['threshold_clear']!r}"
-            )
-        t = cfg["turbine"]
-        det = {k: sc[k] for k in ("threshold_raise", "threshold_clear", "hold")}
-        return cls(
-            model_from_config(cfg),
-            t["Omega_r"],
-            t["theta_p"],
-            t["V_w"],
-            sc["filter_gain"],
-            det,
-            GuardSettings.from_config(cfg),
-        )
-
-    def reset(self) -> None:
-        """Re-initialise the window, the low-pass and the detector."""
-        self.filter.reset()
-        self.detector = ThresholdDetector(**self.detector_args)
-        self.sigma_filt = 1.0
-        self.last_u = 0.0
-        self._last_good: tuple[float, ...] | None = None
-        self._initial = (self.V_bar, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0)
-        self.guard.reset()
-        self._alarm = AlarmState(detector=ThresholdDetector.name)
-
-    def step(self, sample: Sample) -> Output:
-        """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` computes)."""
-        return output_of(self, sample)
-
-    def advance(
-        self, stamp: int, rotor_speed: float, acc_nodding: float, pitch_command: float
-    ) -> tuple[tuple[float, ...], AlarmState, bool]:
-        """:meth:`step` without the wrappers (replay calls it directly: the same numbers).
-
-        The shared :class:`~hawt_fdi_common.guard.Guard` as in the window KF: a refused stamp
-        leaves the window untouched (alarm ``input_invalid``); implausible or missing measurement
-        rows are left out of the window problem; the command is checked (and a bad one counted)
-        though (6.51) does not use it; outputs out of bounds re-initialise the window.
-        """
-        c = self.counters
-        c["samples"] += 1
-        guard = self.guard
-        admitted = guard.admit_stamp(stamp)
-        if admitted == 0:
-            c["skipped_updates"] += 1
-            self._alarm = guard.rejected_alarm(self._alarm)
-            return self._last_good or self._initial, self._alarm, False
-        if admitted == 2:
-            self._reinitialise(stamp * 1e-9)
-        rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pitch_command)
-        self.last_u = command_deviation(pc, self.theta_bar, self.last_u, c)
+    def _solve(self, pitch_command: float, u: float) -> int:
+        """One SLS step on the window (6.56)."""
         y = self._y
-        y[0] = rotor_speed - self.Omega_bar
-        y[1] = acc_nodding
         if len(y) == 3:  # the command row: -C_bar x_bar = u_bar + D_bar e (NaN if either is)
-            y[2] = (pc - self.theta_bar) + self.model.D_bar * y[0]
-        status = self.filter.step(y)  # finite rows r; -1 - r: sigma-hat held
-        rows = status if status >= 0 else -1 - status
-        if status > 0:
-            c["updates"] += 1
-        else:
-            c["skipped_updates"] += 1
-        if rows != self.m:
-            c["rows_skipped"] += self.m - rows
-        return self._outputs(stamp, status > 0, bad > 0)
+            y[2] = (pitch_command - self.theta_bar) + self.model.D_bar * y[0]
+        return self.filter.step(y)  # finite rows r; -1 - r: sigma-hat held
 
-    def _reinitialise(self, t: float) -> None:
-        """The window restarts at ``t`` [s] and re-converges (the alarm says so)."""
-        self.counters["resets"] += 1
-        self.filter.reset()
-        self.sigma_filt = 1.0
-        self.detector = ThresholdDetector(**self.detector_args)
-        self.guard.reinitialised(t)
-
-    def _outputs(
-        self, stamp: int, updated: bool, rejected: bool
-    ) -> tuple[tuple[float, ...], AlarmState, bool]:
-        """Values and alarm from the filter outputs; a reset if they are not finite."""
+    def _window_outputs(self) -> tuple[float, float, float, float, float, float]:
+        """sigma-hat and its variance, the wind state and its variance, the innovations."""
         f = self.filter
         n = f.n
-        sg, vsg = f.sigma, f.var_sigma
         xw, vw = float(f.out[self.model.wind_index]), float(f.out[n])
-        e0, e1 = float(f.out[n + 1]), float(f.out[n + 2])
-        sf = self.sigma_filt + self.filter_gain * (sg - self.sigma_filt)
-        values = (
-            self.V_bar + xw,
-            math.sqrt(vw) if vw > 0.0 else 0.0,
-            sg,
-            math.sqrt(vsg) if vsg > 0.0 else 0.0,
-            sf,
-            e0,
-            e1,
-        )
-        diverged = not (_isfinite(sum(values)) and _isfinite(vw + vsg))
-        if diverged:
-            self.counters["non_finite_outputs"] += 1
-        else:
-            diverged = self.guard.out_of_bounds(values[0])
-        if diverged:
-            values = self._last_good or self._initial
-            updated = False
-        else:
-            self._last_good = values
-            self.sigma_filt = sf
-        t = stamp * 1e-9
-        alarm, reset = self.guard.verdict(
-            t, self.detector.update(t, values[4]), rejected, False, diverged
-        )
-        if reset:
-            self._reinitialise(t)
-        self._alarm = alarm
-        return values, alarm, updated
+        return f.sigma, f.var_sigma, xw, vw, float(f.out[n + 1]), float(f.out[n + 2])

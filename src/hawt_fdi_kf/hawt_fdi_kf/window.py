@@ -278,12 +278,16 @@ def model_from_config(cfg: dict[str, Any]) -> WindowModel:
 
 
 @dataclass
-class WindowEstimator:
-    """The window KF of section 6.3 as an estimator: sigma-hat(k) over the last w samples, the
-    wind x(k|k), and the alarm: the thesis's low-pass (6.43) of sigma-hat under a threshold with
-    hysteresis (:class:`~hawt_fdi_common.detectors.ThresholdDetector`)."""
+class WindowShell:
+    """What the moving-window estimators (the window KF of 6.3, the SLS of 6.4) share around
+    their solver: the schema block ``estimators.<kind>``, the shared
+    :class:`~hawt_fdi_common.guard.Guard`, the counters, and the thesis's alarm: the low-pass
+    (6.43) of sigma-hat under a threshold with hysteresis
+    (:class:`~hawt_fdi_common.detectors.ThresholdDetector`). A subclass gives ``kind``,
+    :meth:`build_model`, ``__post_init__`` (its filter, ``_y``, ``m``), :meth:`_solve` and
+    :meth:`_window_outputs`."""
 
-    model: WindowModel
+    model: Any
     Omega_bar: float
     theta_bar: float
     V_bar: float
@@ -295,26 +299,24 @@ class WindowEstimator:
     kind = "window"
     output_keys = OUTPUT_KEYS
 
-    def __post_init__(self) -> None:
-        self.guard = Guard(self.guard_settings, self.counters, self.kind)
-        self.filter = WindowFilter(self.model)
-        self._y, self._out, self._step = self.filter.y, self.filter.out, self.filter.step_u
-        self.m = self.model.C.shape[0]
-        self.reset()
+    @staticmethod
+    def build_model(cfg: dict[str, Any]) -> Any:
+        """The solver's model from a validated scenario."""
+        raise NotImplementedError
 
     @classmethod
-    def from_config(cls, cfg: dict[str, Any]) -> WindowEstimator:
-        """The estimator of ``cfg["estimators"]["window"]`` of a validated scenario."""
-        wc = cfg["estimators"]["window"]
+    def from_config(cls, cfg: dict[str, Any]) -> WindowShell:
+        """The estimator of ``cfg["estimators"][cls.kind]`` of a validated scenario."""
+        wc = cfg["estimators"][cls.kind]
         if wc["threshold_clear"] <= wc["threshold_raise"]:
             raise ConfigError(
-                f"estimators.window.threshold_clear: expected above threshold_raise "
+                f"estimators.{cls.kind}.threshold_clear: expected above threshold_raise "
                 f"({wc['threshold_raise']}), found {wc['threshold_clear']!r}"
             )
         t = cfg["turbine"]
         det = {k: wc[k] for k in ("threshold_raise", "threshold_clear", "hold")}
         return cls(
-            model_from_config(cfg),
+            cls.build_model(cfg),
             t["Omega_r"],
             t["theta_p"],
             t["V_w"],
@@ -338,6 +340,14 @@ class WindowEstimator:
         """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` computes)."""
         return output_of(self, sample)
 
+    def _solve(self, pitch_command: float, u: float) -> int:
+        """The solver's step on ``self._y``: finite rows r, or -1 - r when sigma-hat is held."""
+        raise NotImplementedError
+
+    def _window_outputs(self) -> tuple[float, float, float, float, float, float]:
+        """(sigma-hat, its variance, wind state, its variance, innovations of both rows)."""
+        raise NotImplementedError
+
     def advance(
         self, stamp: int, rotor_speed: float, acc_nodding: float, pitch_command: float
     ) -> tuple[tuple[float, ...], AlarmState, bool]:
@@ -345,9 +355,9 @@ class WindowEstimator:
 
         Every sample passes the shared :class:`~hawt_fdi_common.guard.Guard` as in the KF: a
         refused stamp leaves the window untouched (alarm ``input_invalid``); implausible or
-        missing measurement rows are replaced by their prediction; an implausible command by the
-        last valid one; outputs out of bounds re-initialise the window. (No chi-square gate: the
-        window solution has no one-step innovation covariance.)
+        missing measurement rows are left to the solver (:meth:`_solve`); an implausible command
+        is replaced by the last valid one; outputs out of bounds re-initialise the window. (No
+        chi-square gate: the window solution has no one-step innovation covariance.)
         """
         c = self.counters
         c["samples"] += 1
@@ -364,7 +374,7 @@ class WindowEstimator:
         y = self._y
         y[0] = rotor_speed - self.Omega_bar
         y[1] = acc_nodding
-        status = self._step(u)  # finite rows r; -1 - r: no information about sigma
+        status = self._solve(pc, u)
         rows = status if status >= 0 else -1 - status
         if status > 0:
             c["updates"] += 1
@@ -386,7 +396,7 @@ class WindowEstimator:
         self, stamp: int, updated: bool, rejected: bool
     ) -> tuple[tuple[float, ...], AlarmState, bool]:
         """Values and alarm from the window outputs; a reset if they are not finite."""
-        sg, vsg, xw, vw, e0, e1 = self._out.tolist()
+        sg, vsg, xw, vw, e0, e1 = self._window_outputs()
         sf = self.sigma_filt + self.filter_gain * (sg - self.sigma_filt)
         values = (
             self.V_bar + xw,
@@ -416,3 +426,28 @@ class WindowEstimator:
             self._reinitialise(t)
         self._alarm = alarm
         return values, alarm, updated
+
+
+@dataclass
+class WindowEstimator(WindowShell):
+    """The window KF of section 6.3 as an estimator: sigma-hat(k) over the last w samples, the
+    wind x(k|k), and the alarm of :class:`WindowShell`."""
+
+    kind = "window"
+    build_model = staticmethod(model_from_config)
+
+    def __post_init__(self) -> None:
+        self.guard = Guard(self.guard_settings, self.counters, self.kind)
+        self.filter = WindowFilter(self.model)
+        self._y, self._out, self._step = self.filter.y, self.filter.out, self.filter.step_u
+        self.m = self.model.C.shape[0]
+        self.reset()
+
+    def _solve(self, pitch_command: float, u: float) -> int:
+        """One window step with the command deviation ``u``."""
+        return self._step(u)  # finite rows r; -1 - r: no information about sigma
+
+    def _window_outputs(self) -> tuple[float, float, float, float, float, float]:
+        """The filter's output vector."""
+        sg, vsg, xw, vw, e0, e1 = self._out.tolist()
+        return sg, vsg, xw, vw, e0, e1

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from hawt_fdi_common.adaptive_cusum import AdaptiveCusum
+from hawt_fdi_common.adaptive_cusum import AdaptiveCusum, siegmund_threshold
 from hawt_fdi_common.alarm import ERROR, OK, AlarmState
 from hawt_fdi_common.ar_whitener import ARWhitener
 from hawt_fdi_common.cusum import CusumAlarm, siegmund_arl
@@ -116,18 +116,9 @@ class DerivativeDetector:
 
 def cusum_threshold(arl0_samples: float, shift: float) -> float:
     """h of the CUSUM g = max(0, g + shift*w - shift^2/2) on w ~ N(0, 1) under H0 (a mean shift
-    ``shift`` of w under H1) with ARL0 = ``arl0_samples``, by bisection on Siegmund's formula."""
-    mu, sd = -0.5 * shift * shift, shift
-    lo, hi = 0.0, 1.0
-    while siegmund_arl(hi, mu, sd) < arl0_samples:
-        hi *= 2.0
-    for _ in range(100):
-        mid = 0.5 * (lo + hi)
-        if siegmund_arl(mid, mu, sd) < arl0_samples:
-            lo = mid
-        else:
-            hi = mid
-    return hi
+    ``shift`` of w under H1) with ARL0 = ``arl0_samples``: the increments have drift
+    -shift^2/2 and standard deviation shift (:func:`siegmund_threshold`)."""
+    return siegmund_threshold(arl0_samples, -0.5 * shift * shift, shift)
 
 
 def long_run_variance(x: np.ndarray, max_lag: int | None = None) -> float:

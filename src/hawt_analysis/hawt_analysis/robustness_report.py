@@ -1,7 +1,7 @@
 """``robustness.md``: the robustness campaign per envelope point, against issue 10's targets.
 
-``python -m hawt_analysis.robustness_report RESULTS_DIR [OUT.md [TRADEOFF.json ...]]`` reads the
-``results.json`` that
+``python -m hawt_analysis.robustness_report RESULTS [OUT.md [TRADEOFF.json ...]]`` reads the
+``results.json`` (RESULTS: the file or its directory) that
 ``hawt evaluate ros2_ws/config/robustness.yaml --out RESULTS_DIR`` wrote. Per point (a campaign
 variant): false alarms per hour of fault-free time, and per fault the median and p90 detection
 delay, the missed detections and the identification error; then the targets, each met or missed
@@ -163,7 +163,8 @@ def report(results: dict[str, Any], studies: list[dict[str, Any]] | None = None)
 def main(argv: list[str] | None = None) -> int:
     """``python -m hawt_analysis.robustness_report RESULTS_DIR [OUT.md [TRADEOFF.json ...]]``."""
     args = sys.argv[1:] if argv is None else argv
-    results = json.loads((Path(args[0]) / "results.json").read_text())
+    src = Path(args[0])
+    results = json.loads((src / "results.json" if src.is_dir() else src).read_text())
     studies = [json.loads(Path(a).read_text()) for a in args[2:]]
     text = report(results, studies)
     if len(args) > 1:

@@ -212,7 +212,8 @@ def test_cusum_detector_gain_fault_and_no_false_alarm():
 @pytest.mark.slow
 def test_adaptive_detector_gain_and_delay():
     """The adaptive default: no alarm in 10 min fault-free; sigma 1 -> 2/3 and delay 0.2 -> 0.4 s
-    at 150 s detected within 120 s (campaign medians 11.6 s and 16.1 s, docs/evaluation/robustness.md),
+    at 150 s detected within 120 s (campaign medians 11.6 s and 16.1 s,
+    docs/evaluation/robustness.md),
     naming the right mode; the alarm stands while the fault does (one rise)."""
     for kind, fault in (("gain", ["faults.gain.kind=abrupt"]), ("delay", DELAY_FAULT)):
         _, _, est, outs = _run(["faults.gain.kind=none", "duration=600"], kind, seed=4)

@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 import pytest
+import yaml
 
 from hawt_analysis import evaluate
 
@@ -37,7 +38,18 @@ def test_plan_of_the_default_campaign():
 
 @pytest.mark.slow
 def test_small_campaign_end_to_end(tmp_path, capsys):
-    args = _parser().parse_args(["evaluate", str(SMALL), "--out", str(tmp_path), "--jobs", "2"])
+    # the small campaign on a base whose delay bank keeps the probability rule (the adaptive
+    # default is not a swept rule): the offline sweep is checked against that estimator's alarms
+    base = yaml.safe_load((SMALL.parent / "default.yaml").read_text())
+    base["estimators"]["imm_delay"]["detector"] = "probability"
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    camp = yaml.safe_load(SMALL.read_text())
+    camp["base"] = "base.yaml"
+    (tmp_path / "small.yaml").write_text(yaml.safe_dump(camp))
+    out = tmp_path / "out"
+    args = _parser().parse_args(["evaluate", str(tmp_path / "small.yaml"), "--out", str(out),
+                                 "--jobs", "2"])  # fmt: skip
+    tmp_path = out
     assert args.func(args) == 0
     doc = json.loads((tmp_path / "results.json").read_text())
     for f in (

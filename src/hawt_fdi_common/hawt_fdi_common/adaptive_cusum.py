@@ -241,7 +241,7 @@ class AdaptiveCusum:
             return level
         pending = self._pending
         pending.append((clipped, item))
-        if all(c.g == 0.0 for c in alarm.cusums):
+        if all(cu.g == 0.0 for cu in alarm.cusums):
             self._commit(pending)
             pending.clear()
         elif len(pending) > self.max_pending:

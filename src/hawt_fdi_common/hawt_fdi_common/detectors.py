@@ -345,7 +345,7 @@ class AdaptiveGainDetector:
         """One sample: sigma_hat(k|k) (z == 0 or a non-finite input: no evidence)."""
         cusum = self.cusum
         if z == 0.0 or not _isfinite(sigma_hat):
-            level = cusum.update(t, None, sigma_hat > self.clear)
+            level = cusum.update(t, None, sigma_hat > self.clear, None, self._affine())
         else:
             w, item = self.whitener.statistic(sigma_hat)
             affine = self._affine()

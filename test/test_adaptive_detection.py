@@ -129,21 +129,18 @@ def test_an_absurd_sample_alone_cannot_raise_an_alarm():
     assert max(levels) < ERROR
 
 
+def _cusum(n, **kw):
+    """An adaptive CUSUM of n hypotheses with the unit drift -0.5, unit variance prior."""
+    args = dict(
+        mtbfa_samples=1e6, drift=-0.5, lrv=1.0, memory=10_000, block=10, prior_blocks=50,
+        clip=6.0, max_pending=1000, clear_hold_s=1.0, warmup_s=0.0,
+    )  # fmt: skip
+    return AdaptiveCusum(n, **{**args, **kw})
+
+
 def test_delayed_commit_keeps_a_fault_out_of_the_model():
     """The samples that raise an alarm never enter the fault-free model."""
-    c = AdaptiveCusum(
-        1,
-        mtbfa_samples=1e6,
-        drift=-0.5,
-        lrv=1.0,
-        memory=10_000,
-        block=10,
-        prior_blocks=50,
-        clip=6.0,
-        max_pending=1000,
-        clear_hold_s=1.0,
-        warmup_s=0.0,
-    )
+    c = _cusum(1)
     rng = np.random.default_rng(2)
     for k in range(3000):
         c.update(k * TS, [rng.normal(-0.5, 1.0)], True)
@@ -180,19 +177,8 @@ def test_kf_whitened_residual_is_unit_on_the_closed_loop(ti):
 )
 def test_any_statistic_sequence_keeps_the_cusum_finite(xs):
     """NaN, inf, huge or missing statistics: never a crash, a non-finite CUSUM or threshold."""
-    c = AdaptiveCusum(
-        2,
-        mtbfa_samples=1e5,
-        drift=-0.3,
-        lrv=1.0,
-        memory=1000,
-        block=5,
-        prior_blocks=10,
-        clip=4.0,
-        max_pending=50,
-        clear_hold_s=0.5,
-        warmup_s=0.0,
-    )
+    c = _cusum(2, mtbfa_samples=1e5, drift=-0.3, memory=1000, block=5, prior_blocks=10,
+                clip=4.0, max_pending=50, clear_hold_s=0.5)  # fmt: skip
     for k, x in enumerate(xs):
         level = c.update(0.1 * k, None if x is None else [x, -x], k % 3 == 0)
         assert level in (0, 1, 2)

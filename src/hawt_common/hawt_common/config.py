@@ -389,6 +389,8 @@ def turbine_scenarios(cfg: dict[str, Any]) -> list[dict[str, Any]]:
         except ConfigError as exc:
             raise ConfigError(f"farm.overrides.{ns.strip('/')}: {exc}") from None
     return out
+
+
 _SCADA_POLICIES = ("Basic256Sha256_Sign", "Basic256Sha256_SignAndEncrypt", "none")
 _SCADA = {
     "enabled": Field(bool, False),  # hawt launch --scada: start the bridge with the graph

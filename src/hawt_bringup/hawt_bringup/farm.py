@@ -19,7 +19,6 @@ import signal
 import tempfile
 import time
 from pathlib import Path
-from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 from hawt_common.config import n_steps, resolve_clock_start, turbine_scenarios
@@ -39,6 +38,8 @@ from hawt_bringup.launch import (
 from hawt_common import topics as T
 
 if TYPE_CHECKING:
+    from hawt_common.stop_signals import StopFlag
+
     from hawt_bringup.supervisor import Supervisor
 
 CLOCK_MASTER = "farm_clock"
@@ -168,7 +169,7 @@ class _FarmPause:
 
 
 def _wait_farm(
-    sup: Supervisor, mains: list[str], flag: dict[str, bool], t0: float, timeout_s: float
+    sup: Supervisor, mains: list[str], flag: StopFlag, t0: float, timeout_s: float
 ) -> bool:
     """Supervise until the clock master and every plant finished (True: interrupted);
     LaunchError if one of them fails, a node exceeds its restart policy, or on timeout."""
@@ -177,7 +178,7 @@ def _wait_farm(
     guard = _FarmPause(sup)
     try:
         while any(sup.children[m].alive for m in mains):
-            if flag["stop"]:
+            if flag:
                 guard.resume()
                 sup.stop(mains)
                 return True
@@ -221,6 +222,7 @@ def launch_farm(
     """Run the farm of the scenario ``cfg`` (``farm.turbines`` > 1) and return when it is done;
     ``steps``: the clock's, ``missed``: summed over the plants."""
     from hawt_analysis.preflight import preflight
+    from hawt_common.stop_signals import catch_stop_signals
 
     from hawt_bringup.supervisor import Supervisor
 
@@ -238,14 +240,7 @@ def launch_farm(
         per_step = cfg["sample_time"] * 1.5 if cfg["pacing"] == "realtime" else 0.05 * len(turbines)
         timeout_s = 120.0 + 10.0 * len(turbines) + steps * per_step
     sup = Supervisor(child_environment(cfg), quiet=quiet)
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    flag = {"stop": False}
-
-    def handler(signum: int, _frame: FrameType | None) -> None:
-        flag["stop"] = True
-
-    for s in previous:
-        signal.signal(s, handler)
+    flag, restore_signals = catch_stop_signals()
     t0 = time.monotonic()
     interrupted = False
     mains: list[str] = [CLOCK_MASTER]
@@ -261,8 +256,7 @@ def launch_farm(
                     _close_bag_named(sup, f"{name}/recorder", bag / name)
             else:
                 _close_bag(sup, bag)
-            for s, h in previous.items():
-                signal.signal(s, h)
+            restore_signals()
         stats = _read_json(os.path.join(tmp, "clock_stats.json"))
         missed = 0
         for tcfg in turbines:

@@ -26,7 +26,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 import yaml
@@ -35,7 +34,7 @@ from hawt_common.config import n_steps
 from hawt_common import topics as T
 
 if TYPE_CHECKING:  # rclpy and the nodes are imported only when a graph is launched
-    from hawt_common.runtime import StopFlag
+    from hawt_common.stop_signals import StopFlag
     from hawt_plant_sim.plant_node import PlantNode
     from rclpy.context import Context
     from rclpy.executors import Executor
@@ -443,7 +442,7 @@ class _PauseGuard:
         self.paused_at = None
 
 
-def _wait_plant(sup: Supervisor, flag: dict[str, bool], t0: float, timeout_s: float) -> bool:
+def _wait_plant(sup: Supervisor, flag: StopFlag, t0: float, timeout_s: float) -> bool:
     """Supervise until the plant process finishes; on a stop request (``flag``) interrupt it and
     return True. Other nodes are restarted by their policy (the plant is paused while the
     recorder restarts); LaunchError if one exceeds it, if the plant fails (the run then ends:
@@ -454,7 +453,7 @@ def _wait_plant(sup: Supervisor, flag: dict[str, bool], t0: float, timeout_s: fl
     guard = _PauseGuard(sup)
     try:
         while plant.alive:
-            if flag["stop"]:
+            if flag:
                 guard.resume()
                 sup.stop(["plant"])
                 return True
@@ -507,18 +506,13 @@ def _launch_processes(
 ) -> LaunchResult:
     """Run every node (and the recorder) in its own supervised process; Ctrl-C/SIGTERM stop the
     graph."""
+    from hawt_common.stop_signals import catch_stop_signals
+
     from hawt_bringup.supervisor import Supervisor
 
     sup = Supervisor(child_environment(cfg), quiet=quiet)
     interrupted = False
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    flag = {"stop": False}
-
-    def handler(signum: int, _frame: FrameType | None) -> None:
-        flag["stop"] = True
-
-    for s in previous:
-        signal.signal(s, handler)
+    flag, restore_signals = catch_stop_signals()
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="hawt-launch-") as tmp:
         scenario = write_scenario(cfg, tmp)
@@ -529,8 +523,7 @@ def _launch_processes(
         finally:
             _stop_graph(sup, specs, cfg["supervision"]["stop_timeout"])
             _close_bag(sup, bag)
-            for s, h in previous.items():
-                signal.signal(s, h)
+            restore_signals()
         stats = {"steps": -1, "loop_wall_s": 0.0, "missed": 0}
         if os.path.exists(stats_file):
             with open(stats_file) as fh:

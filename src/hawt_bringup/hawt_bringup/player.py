@@ -279,20 +279,16 @@ def add_play_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
 
 def run_play(args: argparse.Namespace) -> int:
     """``hawt play``: returns the exit code (0 ok, 2 bad bag/arguments, 130 interrupted)."""
-    import signal
     import sys
 
-    stop_flag = {"stop": False}
-
-    def handler(signum: int, _frame: object) -> None:
-        stop_flag["stop"] = True
+    from hawt_common.stop_signals import catch_stop_signals
 
     try:
         rate = 0.0 if args.fast else check_rate(args.rate)
     except BagError as exc:
         print(f"hawt play: --{exc}", file=sys.stderr)
         return 2
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    stop_flag, restore_signals = catch_stop_signals()
     try:
         stats = play(
             args.bag,
@@ -302,14 +298,13 @@ def run_play(args: argparse.Namespace) -> int:
             topics=args.topics,
             start_delay_s=args.delay,
             hold_s=args.hold,
-            stop=lambda: stop_flag["stop"],
+            stop=lambda: bool(stop_flag),
         )
     except BagError as exc:
         print(f"hawt play: {exc}", file=sys.stderr)
         return 2
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore_signals()
     print(
         f"played {stats.messages} messages ({stats.bag_s:.2f} s of bag) in {stats.wall_s:.2f} s"
         + (" (interrupted)" if stats.interrupted else "")

@@ -10,8 +10,6 @@ transient RMW publish errors (count, back off, retry).
 from __future__ import annotations
 
 import os
-import signal
-import threading
 import time
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -21,6 +19,8 @@ from rclpy.context import Context
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+
+from hawt_common.stop_signals import StopFlag, install_signal_handlers
 
 
 class Activity:
@@ -46,32 +46,6 @@ def announce_ready() -> None:
     import sys
 
     print(READY_LINE, file=sys.stderr, flush=True)
-
-
-class StopFlag:
-    """Set by a signal handler (with the signal's name as reason); true once set."""
-
-    def __init__(self) -> None:
-        self.event = threading.Event()
-        self.reason = ""
-
-    def set(self, reason: str) -> None:
-        """Raise the flag, recording why."""
-        self.reason = reason
-        self.event.set()
-
-    def __bool__(self) -> bool:
-        return self.event.is_set()
-
-
-def install_signal_handlers(flag: StopFlag) -> None:
-    """Make SIGINT and SIGTERM set ``flag`` instead of interrupting a callback."""
-
-    def handler(signum: int, _frame: Any) -> None:
-        flag.set(signal.Signals(signum).name)
-
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
 
 
 class PublishStats:

@@ -22,9 +22,8 @@ from hawt_common.config import clock_start_ns, n_steps, sample_time_ns
 from hawt_common.messages import diagnostic_array, stamp_ns, to_time
 from hawt_common.node_base import ScenarioNode
 from hawt_common.qos import profile
-from hawt_common.runtime import ACTIVITY, run_nodes
+from hawt_common.runtime import ACTIVITY, run_until_done
 from rclpy.clock import Clock, ClockType
-from rclpy.context import Context
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray
@@ -194,13 +193,7 @@ class FarmClockNode(ScenarioNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script: run the farm clock until the scenario is simulated."""
-    holder: list[FarmClockNode] = []
-
-    def make(ctx: Context) -> list[FarmClockNode]:
-        holder.append(FarmClockNode(context=ctx))
-        return holder
-
-    return run_nodes(make, args, done=lambda: bool(holder) and holder[0].done)
+    return run_until_done(lambda ctx: FarmClockNode(context=ctx), args)
 
 
 if __name__ == "__main__":

@@ -188,6 +188,18 @@ def run_nodes(
         shutdown(executor, nodes, ctx)
 
 
+def run_until_done(make_node: Callable[[Context], Any], args: list[str] | None = None) -> int:
+    """:func:`run_nodes` for one node that says when its work is over (its ``done`` attribute:
+    the plant and the farm clock once the scenario is simulated)."""
+    holder: list[Any] = []  # the node, once made
+
+    def make(ctx: Context) -> list[Node]:
+        holder.append(make_node(ctx))
+        return holder
+
+    return run_nodes(make, args, done=lambda: bool(holder) and holder[0].done)
+
+
 def shutdown(executor: Executor, nodes: Iterable[Node], ctx: Context) -> None:
     """Remove and destroy the nodes, stop the executor and shut the context down."""
     for n in nodes:

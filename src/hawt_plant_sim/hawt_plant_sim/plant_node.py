@@ -28,9 +28,8 @@ from hawt_common.messages import (
 )
 from hawt_common.node_base import ScenarioNode
 from hawt_common.qos import profile
-from hawt_common.runtime import ACTIVITY, run_nodes
+from hawt_common.runtime import ACTIVITY, run_until_done
 from rclpy.clock import Clock, ClockType
-from rclpy.context import Context
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -272,13 +271,7 @@ class PlantNode(ScenarioNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script: run the plant node until its scenario is simulated."""
-    holder: list[PlantNode] = []
-
-    def make(ctx: Context) -> list[PlantNode]:
-        holder.append(PlantNode(context=ctx))
-        return holder
-
-    return run_nodes(make, args, done=lambda: bool(holder) and holder[0].done)
+    return run_until_done(lambda ctx: PlantNode(context=ctx), args)
 
 
 if __name__ == "__main__":

@@ -311,9 +311,14 @@ def test_killed_estimator_is_back_and_the_run_completes(tmp_path):
     assert "restarted kf_estimator 1x (exit -9" in out, out
     print([line for line in out.splitlines() if "restarted" in line])
     kf_t = _times(bag, "/wt01/fdi/kf/wind_speed")
-    gaps = [(a, b - a) for a, b in zip(kf_t, kf_t[1:]) if b - a > 100_000_000]
+    # In real-time pacing a headerless output published after the next /clock (an estimator
+    # running a sample late, as at start-up under load) is logged at that /clock: short gaps
+    # with a duplicate next to them. The restart is the one gap longer than a second.
+    gaps = [(a, b - a) for a, b in zip(kf_t, kf_t[1:]) if b - a > 1_000_000_000]
     assert len(gaps) == 1, gaps
     down_s = gaps[0][1] / 1e9  # real-time pacing: sim time ~ wall time
+    lost = 400 - len(kf_t)  # outputs not in the bag: those of the samples it was down for
+    assert 0 < lost <= round(down_s / 0.1) + 1, (lost, down_s)
     print(f"kf_estimator back {down_s:.2f} s after kill -9 (sim time of the gap in its outputs)")
     # target 5 s: measured 2.3-3.4 s; 11.6 s once at load average 12 on 2 cores
     assert down_s <= 15.0

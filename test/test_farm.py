@@ -313,3 +313,81 @@ def test_one_turbine_with_a_dated_clock_keeps_its_faults_and_numbers(tmp_path):
         # the fault starts 2 s after sample 0 as offline (the injector counts from clock.start)
         np.testing.assert_allclose(v, run[signal], rtol=0, atol=1e-9)
     assert run["pitch_gain"][19] == 1.0 and run["pitch_gain"][20] == pytest.approx(2 / 3)
+
+
+def _farm_streams(bag) -> dict[str, list[tuple[int, bytes]]]:
+    with BagReader(bag) as reader:
+        out: dict[str, list[tuple[int, bytes]]] = {}
+        for topic, _m, t, data in reader.messages():
+            if "/fdi/" in topic or "/measurements/" in topic or "/actuator/" in topic:
+                out.setdefault(topic, []).append((t, bytes(data)))
+    return out
+
+
+@pytest.mark.slow
+def test_shared_processes_give_each_turbine_the_numbers_of_its_own_processes(tmp_path):
+    """farm.layout shared_fdi and shared: one process per estimator (per node kind) serving
+    every turbine, and every turbine's measurements, estimates and alarms identical to the bits,
+    with the same log times, to a farm of a process per node (fast pacing is lockstep)."""
+    from hawt_bringup.farm import launch_farm
+
+    sets = ["duration=20", "farm.turbines=2", "faults.gain.kind=abrupt", "faults.gain.start=10"]
+    sets.append("farm.overrides={wt02: [faults.gain.kind=none]}")
+    sets += [f"estimators.{k}.enabled=true" for k in ("kf", "imm_gain", "imm_delay")]
+    streams, names = {}, {}
+    for layout in ("per_node", "shared_fdi", "shared"):
+        cfg = load_scenario(None, [*sets, f"farm.layout={layout}"])
+        res = launch_farm(cfg, record=tmp_path / layout)
+        assert res.steps == 200 and res.missed == 0, res
+        streams[layout] = _farm_streams(tmp_path / layout)
+        names[layout] = set(res.returncodes)
+    assert {"wt01/kf_estimator", "wt02/imm_gain", "wt01/plant"} <= names["per_node"]
+    assert {"farm/kf_estimator", "farm/imm_gain", "farm/imm_delay"} <= names["shared_fdi"]
+    assert (
+        "wt01/controller" in names["shared_fdi"] and "wt01/kf_estimator" not in names["shared_fdi"]
+    )
+    assert {"farm/plant", "farm/controller", "farm/fault_injector"} <= names["shared"]
+    assert not [n for n in names["shared"] if n.startswith("wt0")]
+    ref = streams["per_node"]
+    assert len(ref["/wt01/fdi/kf/pitch_gain"]) == 200 and "/wt02/fdi/imm/gain/alarm" in ref
+    for layout in ("shared_fdi", "shared"):
+        assert streams[layout].keys() == ref.keys()
+        for topic, msgs in ref.items():
+            assert streams[layout][topic] == msgs, (layout, topic)
+
+
+@pytest.mark.parametrize(
+    "args, spaces",
+    [
+        ([], ["/"]),
+        (["-p", "namespaces:=[/wt01,/wt02,/wt03]"], ["/wt01", "/wt02", "/wt03"]),
+    ],
+)
+def test_one_process_serves_the_namespaces_it_is_given(args, spaces):
+    """``kf_estimator --ros-args -p namespaces:=[...]``: one node per namespace, each with its
+    own topics, alarm and diagnostics name."""
+    from hawt_common.runtime import init_context, namespaced_nodes, shutdown
+    from hawt_fdi_kf.kf_node import KFNode
+
+    ctx = init_context(["x", "--ros-args", *args])
+    nodes = []
+    try:
+        nodes = namespaced_nodes(ctx, KFNode)
+        assert [n.get_namespace() for n in nodes] == spaces
+        assert [n.status_name for n in nodes] == [f"{ns.strip('/')}/kf_estimator" for ns in spaces]
+        topics = {n.pubs["pitch_gain"].topic_name for n in nodes}
+        assert topics == {f"{ns.rstrip('/')}/fdi/kf/pitch_gain" for ns in spaces}
+    finally:
+        shutdown(None, nodes, ctx)
+
+
+def test_a_per_namespace_list_of_the_wrong_length_is_refused():
+    from hawt_common.runtime import NamespacesError, init_context, namespaced_nodes, shutdown
+    from hawt_fdi_kf.kf_node import KFNode
+
+    ctx = init_context(["x", "--ros-args", "-p", "namespaces:=[/a,/b]", "-p", "scenarios:=[s]"])
+    try:
+        with pytest.raises(NamespacesError, match=r"scenarios: expected one entry per namespace"):
+            namespaced_nodes(ctx, KFNode)
+    finally:
+        shutdown(None, [], ctx)

@@ -206,9 +206,52 @@ def write_report(
         v = _get_slash(data.get(name, {}), path)
         txt = "not measured" if v is None else (f"{v:,.1f}" if isinstance(v, float) else str(v))
         lines.append(f"| {label} | {txt} | {unit} | {target or ''} | {name}.json |")
+    lines += farm_section(data.get("farm"))
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
     return out
+
+
+def farm_section(farm: dict[str, Any] | None) -> list[str]:
+    """The farm benchmark's trials (``hawt bench farm``) and its profile, as Markdown lines."""
+    if not farm:
+        return []
+    lines = [
+        "",
+        "## Farm in real time (`hawt bench farm`, bench/results/farm.json)",
+        "",
+        f"Largest farm in real time (10 Hz, 0 missed steps, p99 measurement -> alarm "
+        f"<= {farm['target_p99_ms']:.0f} ms; KF, gain and delay IMM, recorder): "
+        f"**{farm['max_realtime_turbines']}** turbines (target {farm['target_turbines']}).",
+        "",
+        "| layout | turbines | real time | missed steps | alarm p50 / p99 [ms] "
+        "| CPU per turbine [% of a core] | memory per turbine [MiB] | load average |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for layout, res in farm["layouts"].items():
+        for t in res["trials"]:
+            p50, p99 = t.get("alarm_latency_p50_ms"), t.get("alarm_latency_p99_ms")
+            lat = "-" if p99 is None else f"{p50:.1f} / {p99:.1f}"
+            lines.append(
+                f"| {layout} | {t['turbines']} | {'yes' if t['realtime'] else 'no'} "
+                f"| {t['missed_steps']} | {lat} | {100 * t['cpu_share_per_turbine']:.1f} "
+                f"| {t['rss_mib_per_turbine']:.0f} | {t['load_average'][0]:.1f} |"
+            )
+    prof = farm.get("profile")
+    if prof and "busy_s" in prof:
+        trial = prof["trial"]
+        lines += [
+            "",
+            f"Where the time goes: the shared layout at {trial['turbines']} turbines, CPU seconds "
+            "per process kind: "
+            + ", ".join(f"{k} {v:.1f}" for k, v in trial["cpu_s_per_kind"].items())
+            + f". The shared KF process (cProfile, {prof['busy_s']:.1f} s busy): estimator core "
+            f"{100 * prof['estimator_core_share']:.0f} %, rclpy publish "
+            f"{100 * prof['rclpy_publish_share']:.0f} %, rclpy take "
+            f"{100 * prof['rclpy_take_share']:.0f} %, executor and the rest "
+            f"{100 * prof['executor_and_other_share']:.0f} %.",
+        ]
+    return lines
 
 
 def _get_slash(d: dict[str, Any], path: str) -> Any:

@@ -140,6 +140,8 @@ def _launch_cfg(args: argparse.Namespace) -> dict[str, Any]:
         extra.append(f"farm.turbines={args.turbines}")
     if args.bag_per_turbine:
         extra.append("farm.bag_per_turbine=true")
+    if args.layout is not None:
+        extra.append(f"farm.layout={args.layout}")
     if getattr(args, "scada", False):
         extra.append("scada.enabled=true")
     return scenario_from_args(args, extra)
@@ -200,6 +202,13 @@ def _launch_args(p: argparse.ArgumentParser) -> None:
         "--bag-per-turbine",
         action="store_true",
         help="a farm records one bag per turbine, DIR/wtNN (farm.bag_per_turbine)",
+    )
+    p.add_argument(
+        "--layout",
+        choices=("per_node", "shared_fdi", "shared"),
+        default=None,
+        help="a farm's processes: per_node (default), shared_fdi (one process per estimator for "
+        "every turbine), shared (one per node kind) (farm.layout)",
     )
     p.add_argument(
         "--scada",

@@ -68,7 +68,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """``hawt bench``: run the chosen benchmarks, write their results and the report."""
     from hawt_analysis.bench_results import write_results
 
-    which = ["sim", "kf", "imm", "bag", "live", "scada"] if args.what == "all" else [args.what]
+    which = (
+        ["sim", "kf", "imm", "bag", "live", "scada", "farm"] if args.what == "all" else [args.what]
+    )
     for w in which:
         if w == "bag":
             from hawt_analysis.bench_bag import bench_bag
@@ -92,6 +94,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
             write_results(
                 "scada", {"turbines_100": bench_scada(100), "turbines_30": bench_scada(30)}
             )
+        if w == "farm":  # the largest real-time farm per layout (hawt_bringup.bench_farm)
+            from hawt_bringup.bench_farm import bench_farm
+
+            write_results("farm", bench_farm())
         if w == "sim":
             write_results("sim", bench_sim())
         elif w == "kf":
@@ -150,5 +156,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("bag", help="bag directory")
     p.set_defaults(func=cmd_recover)
     p = sub.add_parser("bench", help="run benchmarks, write bench/results/*.json")
-    p.add_argument("what", choices=["sim", "kf", "imm", "bag", "live", "scada", "all"])
+    p.add_argument("what", choices=["sim", "kf", "imm", "bag", "live", "scada", "farm", "all"])
     p.set_defaults(func=cmd_bench)

@@ -100,31 +100,47 @@ def _spawn_farm(
                 topics.update({t[0]: t for t in recorded_topics(tcfg)})
             args = _recorder_args(bag, list(topics.values()), "")
             sup.start("recorder", "hawt_bringup.recorder_node", args, policy, READY_LINE)
+    layout = cfg["farm"]["layout"]
     mains, sync = [CLOCK_MASTER], []
+    shared: dict[str, tuple[NodeSpec, list[str], list[str], list[str]]] = {}
     for tcfg in turbines:
         ns, name = tcfg["namespace"], tcfg["namespace"].strip("/")
         os.makedirs(os.path.join(tmp, name))
         scenario = write_scenario(tcfg, os.path.join(tmp, name))
         specs = graph_specs(tcfg)
         expected = turbine_expected(specs, tcfg, recorders, bag is not None)
-        for spec in specs:
-            args = ros_args(scenario, ns, extra={**spec.extra, "expected_subscribers": expected})
-            sup.start(
-                f"{name}/{spec.name}", spec.module, [*args, "-r", f"__node:={spec.name}"], policy
-            )
-        plant_params = {
-            "expected_subscribers": expected,
-            "stats_file": os.path.join(tmp, name, "plant_stats.json"),
-            "follow_clock": "true",
-        }
-        sup.start(
-            f"{name}/plant",
-            "hawt_plant_sim.plant_node",
-            ros_args(scenario, ns, plant_params),
-            no_restart,
-        )
-        mains.append(f"{name}/plant")
+        plant = NodeSpec("plant", "hawt_plant_sim.plant_node", "", ())
+        stats = os.path.join(tmp, name, "plant_stats.json")
+        for spec in [*specs, plant]:
+            if is_shared(layout, spec):  # started below, one process for every turbine
+                _, spaces, scenarios, stats_files = shared.setdefault(spec.name, (spec, [], [], []))
+                spaces.append(ns)
+                scenarios.append(scenario)
+                stats_files.append(stats)
+            elif spec is plant:
+                params = {"expected_subscribers": expected, "stats_file": stats}
+                sup.start(
+                    f"{name}/plant",
+                    plant.module,
+                    ros_args(scenario, ns, {**params, "follow_clock": "true"}),
+                    no_restart,
+                )
+            else:
+                extra = {**spec.extra, "expected_subscribers": expected}
+                args = [*ros_args(scenario, ns, extra), "-r", f"__node:={spec.name}"]
+                sup.start(f"{name}/{spec.name}", spec.module, args, policy)
+        mains += [] if is_shared(layout, plant) else [f"{name}/plant"]
         sync += [T.resolve(ns, s) for s in sync_names(tcfg)]
+    for spec, spaces, scenarios, stats_files in shared.values():
+        extra = {**spec.extra, "expected_subscribers": expected, "namespaces": spaces}
+        extra["scenarios"] = scenarios
+        if spec.name == "plant":
+            extra.update(follow_clock="true", stats_files=stats_files)
+        args = [*ros_args(scenarios[0], None, extra), "-r", f"__node:={spec.name}"]
+        sup.start(
+            f"farm/{spec.name}", spec.module, args, no_restart if spec.name == "plant" else policy
+        )
+        mains += ["farm/plant"] if spec.name == "plant" else []
     master = {
         "turbines": [t["namespace"] for t in turbines],
         "sync_topics": sync or [""],
@@ -134,6 +150,14 @@ def _spawn_farm(
     scenario = write_scenario(turbines[0], tmp)
     sup.start(CLOCK_MASTER, "hawt_bringup.farm_clock", ros_args(scenario, "/", master), no_restart)
     return mains
+
+
+def is_shared(layout: str, spec: NodeSpec) -> bool:
+    """Whether ``spec``'s node runs in one process serving every turbine (``farm.layout``):
+    ``shared_fdi`` shares the estimators, ``shared`` every turbine node but the SCADA bridge."""
+    if layout == "shared":
+        return spec.name != "scada_bridge"
+    return layout == "shared_fdi" and spec.stage == 2 and spec.name != "scada_bridge"
 
 
 class _FarmPause:
@@ -206,7 +230,9 @@ def _stop_farm(sup: Supervisor, mains: list[str], timeout: float) -> None:
     """Stop in data-flow order: clock, plants and loop nodes; estimators; recorders."""
     names = list(sup.children)
     recorders = [n for n in names if n.endswith("recorder")]
-    estimators = [n for n in names if n.rpartition("/")[2].startswith(("kf_", "imm_", "window_"))]
+    estimators = [
+        n for n in names if n.rpartition("/")[2].startswith(("kf_", "imm_", "window_", "sls_"))
+    ]
     loop = [n for n in names if n not in recorders and n not in estimators]
     for stage in (mains + [n for n in loop if n not in mains], estimators, recorders):
         sup.stop(stage, timeout)

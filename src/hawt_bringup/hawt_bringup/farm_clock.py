@@ -193,7 +193,7 @@ class FarmClockNode(ScenarioNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script: run the farm clock until the scenario is simulated."""
-    return run_until_done(lambda ctx: FarmClockNode(context=ctx), args)
+    return run_until_done(lambda ctx: [FarmClockNode(context=ctx)], args)
 
 
 if __name__ == "__main__":

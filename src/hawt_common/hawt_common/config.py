@@ -253,11 +253,16 @@ _GUARD = {
 # (null: seed + i) and per-turbine --set overrides ({wt02: ["faults.gain.kind=none"]}).
 # clock.start: the simulation time of sample 0: 0 (1970, the default), "now" (resolved once by
 # the launcher, whole seconds) or an ISO 8601 date ("2026-01-01T00:00:00Z"; no zone: UTC).
+FARM_LAYOUTS = ("per_node", "shared_fdi", "shared")
 _FARM = {
     "turbines": Field(int, 1, lambda v: 1 <= v <= 999, "an integer in [1, 999]"),
     "seeds": Field(list, None, nullable=True),
     "overrides": Field(dict, None, nullable=True),
     "bag_per_turbine": Field(bool, False),  # one bag per turbine instead of one for the farm
+    # processes: per_node (each node of each turbine its own), shared_fdi (one process per
+    # estimator serving every turbine), shared (one process per node kind: plants, controllers,
+    # injectors and each estimator, each serving every turbine)
+    "layout": _choice("per_node", FARM_LAYOUTS),
     # wall time [s] a node waits for discovery before it checks that no other node publishes
     # on its topics (a duplicate namespace, or a second graph on the domain): then it refuses
     "discovery_wait": _num(1.0, lambda v: 0 <= v <= 60, "a wait in [0, 60] s"),

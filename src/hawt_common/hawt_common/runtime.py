@@ -9,9 +9,10 @@ transient RMW publish errors (count, back off, retry).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 import rclpy
@@ -159,6 +160,27 @@ def wait_acked(nodes: Iterable[Node], timeout_s: float = 2.0) -> None:
                 pass
 
 
+@contextlib.contextmanager
+def _profiled() -> Iterator[None]:
+    """With ``HAWT_PROFILE=DIR`` (hawt bench farm), the cProfile of the spin loop written to
+    ``DIR/<module>-<pid>.prof``; otherwise nothing."""
+    out_dir = os.environ.get("HAWT_PROFILE")
+    if not out_dir:
+        yield
+        return
+    import cProfile
+    import sys
+
+    prof = cProfile.Profile()
+    prof.enable()
+    try:
+        yield
+    finally:
+        prof.disable()
+        module = (sys.argv[0].rpartition("/")[2] or "node").removesuffix(".py")
+        prof.dump_stats(os.path.join(out_dir, f"{module}-{os.getpid()}.prof"))
+
+
 def run_nodes(
     make_nodes: Callable[[Context], list[Node]],
     args: list[str] | None = None,
@@ -171,14 +193,17 @@ def run_nodes(
     flag = StopFlag()
     install_signal_handlers(flag)
     ctx = init_context(args)
-    executor = make_executor(ctx, allow_events)
+    executor: Executor | None = None
     nodes: list[Node] = []
     try:
         nodes = make_nodes(ctx)
+        # rclpy 7.1.6's EventsExecutor fails with several nodes (make_executor)
+        executor = make_executor(ctx, allow_events and len(nodes) == 1)
         for n in nodes:
             executor.add_node(n)
-        while not flag and not (done is not None and done()):
-            executor.spin_once(timeout_sec=0.1)
+        with _profiled():
+            while not flag and not (done is not None and done()):
+                executor.spin_once(timeout_sec=0.1)
         drain(executor)
         wait_acked(nodes)
         if on_stop is not None:
@@ -188,23 +213,74 @@ def run_nodes(
         shutdown(executor, nodes, ctx)
 
 
-def run_until_done(make_node: Callable[[Context], Any], args: list[str] | None = None) -> int:
-    """:func:`run_nodes` for one node that says when its work is over (its ``done`` attribute:
-    the plant and the farm clock once the scenario is simulated)."""
-    holder: list[Any] = []  # the node, once made
+# parameters that a process serving several namespaces takes as one list entry per namespace
+# (``scenarios:=[a.yaml,b.yaml]`` gives the node in the i-th namespace ``scenario`` = the i-th)
+PER_NAMESPACE = ("scenario", "stats_file")
+
+
+class NamespacesError(ValueError):
+    """The ``namespaces`` parameter of a shared process and its per-namespace lists disagree."""
+
+
+def namespaced_nodes(
+    ctx: Context, node_class: Callable[..., Node], overrides: Iterable[Any] = ()
+) -> list[Node]:
+    """The nodes of one process: one ``node_class`` per entry of the ROS parameter ``namespaces``
+    (a farm's shared process, e.g. ``kf_estimator --ros-args -p namespaces:=[/wt01,/wt02]``),
+    or a single node where the command line puts it when ``namespaces`` is not given.
+
+    ``overrides`` (rclpy ``Parameter``) go to every node; for each name of
+    :data:`PER_NAMESPACE` a list parameter of that name plus ``s`` gives node i its own value.
+
+    >>> namespaced_nodes(ctx, KFNode)  # doctest: +SKIP
+    """
+    from rclpy.parameter import Parameter
+
+    boot = rclpy.create_node(
+        "hawt_namespaces", context=ctx, start_parameter_services=False, enable_rosout=False
+    )
+    try:
+        spaces = [n for n in boot.declare_parameter("namespaces", [""]).value if n]
+        lists = {k: [v for v in boot.declare_parameter(k + "s", [""]).value if v]
+                 for k in PER_NAMESPACE}  # fmt: skip
+    finally:
+        boot.destroy_node()
+    if not spaces:
+        return [node_class(context=ctx, parameter_overrides=list(overrides))]
+    for key, values in lists.items():
+        if values and len(values) != len(spaces):
+            raise NamespacesError(
+                f"parameter {key}s: expected one entry per namespace ({len(spaces)}), "
+                f"found {len(values)}"
+            )
+    nodes: list[Node] = []
+    for i, ns in enumerate(spaces):
+        own = [Parameter(k, value=v[i]) for k, v in lists.items() if v]
+        nodes.append(node_class(context=ctx, namespace=ns, parameter_overrides=[*overrides, *own]))
+    return nodes
+
+
+def run_until_done(
+    make_nodes: Callable[[Context], list[Any]], args: list[str] | None = None
+) -> int:
+    """:func:`run_nodes` for nodes that say when their work is over (their ``done`` attribute:
+    the plants and the farm clock once the scenario is simulated): it ends when all are."""
+    holder: list[Any] = []  # the nodes, once made
 
     def make(ctx: Context) -> list[Node]:
-        holder.append(make_node(ctx))
+        holder.extend(make_nodes(ctx))
         return holder
 
-    return run_nodes(make, args, done=lambda: bool(holder) and holder[0].done)
+    return run_nodes(make, args, done=lambda: bool(holder) and all(n.done for n in holder))
 
 
-def shutdown(executor: Executor, nodes: Iterable[Node], ctx: Context) -> None:
+def shutdown(executor: Executor | None, nodes: Iterable[Node], ctx: Context) -> None:
     """Remove and destroy the nodes, stop the executor and shut the context down."""
     for n in nodes:
-        executor.remove_node(n)
+        if executor is not None:
+            executor.remove_node(n)
         n.destroy_node()
-    executor.shutdown(timeout_sec=1.0)
+    if executor is not None:
+        executor.shutdown(timeout_sec=1.0)
     if ctx.ok():
         rclpy.shutdown(context=ctx)

@@ -17,12 +17,17 @@ def declare_scenario(node: Node) -> dict[str, Any]:
     return load_scenario(path, overrides, seed if seed >= 0 else None)
 
 
-def ros_args(scenario: str, namespace: str, extra: dict[str, Any] | None = None) -> list[str]:
+def ros_args(
+    scenario: str, namespace: str | None, extra: dict[str, Any] | None = None
+) -> list[str]:
     """Command-line ROS arguments of a node process started by the launcher.
 
-    ``scenario`` is the path of the resolved scenario file, ``extra`` further parameters.
+    ``scenario`` is the path of the resolved scenario file, ``extra`` further parameters;
+    ``namespace`` None: no ``__ns`` remap (a process serving several namespaces, whose nodes
+    take theirs from the ``namespaces`` parameter: :func:`hawt_common.runtime.namespaced_nodes`).
     """
-    out = ["--ros-args", "-r", f"__ns:={namespace}", "-p", f"scenario:={scenario}"]
+    out = ["--ros-args"] + (["-r", f"__ns:={namespace}"] if namespace is not None else [])
+    out += ["-p", f"scenario:={scenario}"]
     for key, value in (extra or {}).items():
         if isinstance(value, list):
             value = "[" + ",".join(f'"{v}"' for v in value) + "]"

@@ -10,7 +10,7 @@ from typing import Any
 
 from hawt_common.messages import joint_state, joint_value, stamp_ns
 from hawt_common.node_base import ScenarioNode
-from hawt_common.runtime import ACTIVITY, run_nodes
+from hawt_common.runtime import ACTIVITY, namespaced_nodes, run_nodes
 from sensor_msgs.msg import JointState
 
 from hawt_common import topics as T
@@ -51,7 +51,7 @@ class ControllerNode(ScenarioNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script: run the controller node until interrupted."""
-    return run_nodes(lambda ctx: [ControllerNode(context=ctx)], args)
+    return run_nodes(lambda ctx: namespaced_nodes(ctx, ControllerNode), args)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ from typing import Any
 from hawt_common.config import clock_start_ns, sample_time_ns
 from hawt_common.messages import joint_state, joint_value, stamp_ns
 from hawt_common.node_base import ScenarioNode
-from hawt_common.runtime import ACTIVITY, run_nodes
+from hawt_common.runtime import ACTIVITY, namespaced_nodes, run_nodes
 from sensor_msgs.msg import JointState
 
 from hawt_common import topics as T
@@ -43,7 +43,7 @@ class FaultInjectorNode(ScenarioNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script: run the fault injector node until interrupted."""
-    return run_nodes(lambda ctx: [FaultInjectorNode(context=ctx)], args)
+    return run_nodes(lambda ctx: namespaced_nodes(ctx, FaultInjectorNode), args)
 
 
 if __name__ == "__main__":

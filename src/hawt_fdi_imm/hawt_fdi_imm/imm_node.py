@@ -15,7 +15,7 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from hawt_common.runtime import run_nodes
+from hawt_common.runtime import namespaced_nodes, run_nodes
 from hawt_fdi_common.estimator import Output
 from hawt_fdi_common.estimator_node import EstimatorNode, labelled_array
 from rclpy.parameter import Parameter
@@ -99,7 +99,7 @@ def main(args: list[str] | None = None) -> int:
     """Run one IMM node; ``-p kind:=gain|delay`` on the command line picks the bank."""
     kind = kind_from_args(args)
     overrides = [Parameter("kind", value=kind)] if kind is not None else []
-    return run_nodes(lambda ctx: [IMMNode(context=ctx, parameter_overrides=overrides)], args)
+    return run_nodes(lambda ctx: namespaced_nodes(ctx, IMMNode, overrides), args)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from hawt_common.runtime import run_nodes
+from hawt_common.runtime import namespaced_nodes, run_nodes
 from hawt_fdi_common.estimator import Output
 from hawt_fdi_common.estimator_node import EstimatorNode, labelled_array
 from std_msgs.msg import Float64, Float64MultiArray
@@ -39,7 +39,7 @@ class KFNode(EstimatorNode):
 
 def main(args: list[str] | None = None) -> int:
     """Run the KF estimator node."""
-    return run_nodes(lambda ctx: [KFNode(context=ctx)], args)
+    return run_nodes(lambda ctx: namespaced_nodes(ctx, KFNode), args)
 
 
 if __name__ == "__main__":

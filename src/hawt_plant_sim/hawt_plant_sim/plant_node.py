@@ -28,7 +28,7 @@ from hawt_common.messages import (
 )
 from hawt_common.node_base import ScenarioNode
 from hawt_common.qos import profile
-from hawt_common.runtime import ACTIVITY, run_until_done
+from hawt_common.runtime import ACTIVITY, namespaced_nodes, run_until_done
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
@@ -271,7 +271,7 @@ class PlantNode(ScenarioNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script: run the plant node until its scenario is simulated."""
-    return run_until_done(lambda ctx: PlantNode(context=ctx), args)
+    return run_until_done(lambda ctx: namespaced_nodes(ctx, PlantNode), args)
 
 
 if __name__ == "__main__":

@@ -40,6 +40,6 @@ def test_burst_of_1e308_rotor_speeds_keeps_the_command_finite(ros_graph):
     assert ros_graph.spin_until(lambda: len(got) == len(speeds), 20.0)
     assert all(math.isfinite(v) for v in got)
     assert got[3:23] == [got[2]] * 20  # held during the burst
-    assert ctrl.core.rejected == 20
+    assert ctrl.loops[0].core.rejected == 20
     c = cfg["controller"]
     assert all(c["pitch_min"] <= v <= c["pitch_max"] for v in got)

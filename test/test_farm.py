@@ -360,34 +360,50 @@ def test_shared_processes_give_each_turbine_the_numbers_of_its_own_processes(tmp
     "args, spaces",
     [
         ([], ["/"]),
-        (["-p", "namespaces:=[/wt01,/wt02,/wt03]"], ["/wt01", "/wt02", "/wt03"]),
+        (["-p", "namespaces:=[/wt01,/wt02,wt03]"], ["/wt01", "/wt02", "/wt03"]),
     ],
 )
-def test_one_process_serves_the_namespaces_it_is_given(args, spaces):
-    """``kf_estimator --ros-args -p namespaces:=[...]``: one node per namespace, each with its
-    own topics, alarm and diagnostics name."""
-    from hawt_common.runtime import init_context, namespaced_nodes, shutdown
+def test_one_node_serves_the_namespaces_it_is_given(args, spaces):
+    """``kf_estimator --ros-args -p namespaces:=[...]``: one node, one estimator per namespace,
+    each with its own topics, alarm and diagnostics name."""
+    from hawt_common.runtime import init_context, shutdown
     from hawt_fdi_kf.kf_node import KFNode
 
     ctx = init_context(["x", "--ros-args", *args])
-    nodes = []
+    node = None
     try:
-        nodes = namespaced_nodes(ctx, KFNode)
-        assert [n.get_namespace() for n in nodes] == spaces
-        assert [n.status_name for n in nodes] == [f"{ns.strip('/')}/kf_estimator" for ns in spaces]
-        topics = {n.pubs["pitch_gain"].topic_name for n in nodes}
-        assert topics == {f"{ns.rstrip('/')}/fdi/kf/pitch_gain" for ns in spaces}
+        node = KFNode(context=ctx)
+        assert [ch.turbine.namespace for ch in node.channels] == spaces
+        assert node.shared == (len(spaces) > 1)
+        assert [ch.status_name for ch in node.channels] == [
+            f"{ns.strip('/')}/kf_estimator" for ns in spaces
+        ]
+        assert {ch.alarm_pub.topic_name for ch in node.channels} == {
+            f"{ns.rstrip('/')}/fdi/kf/alarm" for ns in spaces
+        }
+        assert len({id(ch.estimator) for ch in node.channels}) == len(spaces)
     finally:
-        shutdown(None, nodes, ctx)
+        shutdown(None, [node] if node else [], ctx)
 
 
-def test_a_per_namespace_list_of_the_wrong_length_is_refused():
-    from hawt_common.runtime import NamespacesError, init_context, namespaced_nodes, shutdown
-    from hawt_fdi_kf.kf_node import KFNode
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["-p", "namespaces:=[/a,/b]", "-p", "scenarios:=[s]"], "scenarios: expected one entry"),
+        (["-p", "namespaces:=[/a,/b]"], "namespaces: expected one turbine for a plant that is"),
+        (
+            ["-p", "namespaces:=[/a,/b]", "-p", "follow_clock:=true", "-p", "stats_files:=[x]"],
+            "stats_files: expected one entry per namespace",
+        ),
+    ],
+)
+def test_per_namespace_parameters_that_disagree_are_refused(args, message):
+    from hawt_common.runtime import init_context, shutdown
+    from hawt_plant_sim.plant_node import PlantNode
 
-    ctx = init_context(["x", "--ros-args", "-p", "namespaces:=[/a,/b]", "-p", "scenarios:=[s]"])
+    ctx = init_context(["x", "--ros-args", *args])
     try:
-        with pytest.raises(NamespacesError, match=r"scenarios: expected one entry per namespace"):
-            namespaced_nodes(ctx, KFNode)
+        with pytest.raises(ValueError, match=message):
+            PlantNode(context=ctx)
     finally:
         shutdown(None, [], ctx)

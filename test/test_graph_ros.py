@@ -60,10 +60,17 @@ def test_lost_pitch_is_held_counted_and_reported(ros_graph):
     from sensor_msgs.msg import JointState
 
     class LossyInjector(FaultInjectorNode):
-        def on_command(self, msg: JointState) -> None:
-            if msg.header.stamp.sec == 1 and msg.header.stamp.nanosec == 0:
-                return  # drop the command of step 10
-            super().on_command(msg)
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            actuator = self.actuators[0]  # subscribed once the node is ready
+            inner = actuator.on_command
+
+            def lossy(msg: JointState) -> None:
+                if msg.header.stamp.sec == 1 and msg.header.stamp.nanosec == 0:
+                    return  # drop the command of step 10
+                inner(msg)
+
+            actuator.on_command = lossy
 
     cfg = load_scenario(None, ["duration=3", "pitch_timeout=0.2"])
     ctx = ros_graph.context

@@ -141,7 +141,7 @@ def test_late_subscriber_gets_the_latched_alarm(ros_graph):
     kf = ros_graph.add(KFNode(cfg, context=ros_graph.context, namespace="/wt01"))
     run = simulate(cfg)
     for k in range(50):  # through the node's own processing path
-        kf.process(
+        kf.channels[0].process(
             [
                 Sample(
                     int(run.stamps_ns[k]),

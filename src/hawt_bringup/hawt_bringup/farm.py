@@ -144,7 +144,8 @@ def _spawn_farm(
     master = {
         "turbines": [t["namespace"] for t in turbines],
         "sync_topics": sync or [""],
-        "expected_subscribers": [f"{T.CLOCK.name}={len(turbines) + recorders}"],
+        # every plant node follows /clock: one per turbine, or the shared one
+        "expected_subscribers": [f"{T.CLOCK.name}={len(mains) - 1 + recorders}"],
         "stats_file": os.path.join(tmp, "clock_stats.json"),
     }
     scenario = write_scenario(turbines[0], tmp)

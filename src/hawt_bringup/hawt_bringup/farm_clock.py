@@ -38,7 +38,7 @@ class FarmClockNode(ScenarioNode):
 
     def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
         super().__init__("farm_clock", cfg, **kwargs)
-        self.turbines = [ns for ns in self.declare_parameter("turbines", [""]).value if ns]
+        self.plants = [ns for ns in self.declare_parameter("turbines", [""]).value if ns]
         sync = [n for n in self.declare_parameter("sync_topics", [""]).value if n]
         self.stats_file = self.declare_parameter("stats_file", "").value
         self.dt_ns = sample_time_ns(self.cfg)
@@ -47,7 +47,7 @@ class FarmClockNode(ScenarioNode):
         self.realtime = self.cfg["pacing"] == "realtime"
         self.timeout = self.cfg["pitch_timeout"]
         self.pub_clock = self.publisher(T.CLOCK, ClockMsg)
-        self.completed = {ns: -1 for ns in self.turbines}  # last step each turbine completed
+        self.completed = {ns: -1 for ns in self.plants}  # last step each turbine completed
         self.tower_subs = [
             self.create_subscription(
                 Imu,
@@ -55,7 +55,7 @@ class FarmClockNode(ScenarioNode):
                 lambda m, ns=ns: self.on_tower(ns, m),
                 profile(T.TOWER_ACCELERATION.qos),
             )
-            for ns in self.turbines
+            for ns in self.plants
         ]
         self.sync_counts = {name: 0 for name in sync}
         for name in sync:
@@ -178,13 +178,13 @@ class FarmClockNode(ScenarioNode):
         """The farm clock's progress on /diagnostics."""
         values = {
             "steps": str(self.k + 1),
-            "turbines": str(len(self.turbines)),
+            "turbines": str(len(self.plants)),
             "late_estimator_steps": str(self.late_estimators),
             "behind_ticks": str(self.behind),
             "done": str(self.done).lower(),
         }
         level = 1 if self.late_estimators or self.behind else 0
-        text = f"step {self.k} of {self.n}, {len(self.turbines)} turbines"
+        text = f"step {self.k} of {self.n}, {len(self.plants)} turbines"
         stamp = self.t0_ns + max(self.k, 0) * self.dt_ns
         self._diag.publish(
             diagnostic_array(stamp, "farm/farm_clock", level, text, values, self.hardware_id)

@@ -9,6 +9,7 @@ second graph on the domain that would share a global topic such as /clock.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -18,6 +19,7 @@ from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
 
 from hawt_common import topics as T
+from hawt_common.config import load_scenario
 from hawt_common.messages import diagnostic_array
 from hawt_common.qos import profile
 from hawt_common.runtime import PublishStats, RetryingPublisher
@@ -32,19 +34,45 @@ class DuplicateNamespaceError(RuntimeError):
     """Another node publishes on this node's topics: the node refuses to start."""
 
 
+class NamespacesError(ValueError):
+    """The ``namespaces`` and ``scenarios`` parameters of a shared node disagree."""
+
+
+@dataclass
+class Turbine:
+    """One turbine a node serves: its namespace ('/wt01') and validated scenario."""
+
+    namespace: str
+    cfg: dict[str, Any]
+
+    @property
+    def name(self) -> str:
+        """The namespace without its slashes ('wt01'): the diagnostics' hardware_id."""
+        return self.namespace.strip("/")
+
+
 class ScenarioNode(Node):
-    """A node configured by a scenario (given in-process, or via the declared parameters)."""
+    """A node configured by a scenario (given in-process, or via the declared parameters).
+
+    It serves one turbine, its own namespace, or, in a farm's shared process, every turbine of
+    the parameter ``namespaces`` (``-p namespaces:=[/wt01,/wt02]``, each with its scenario from
+    the list ``scenarios``, else the node's): :attr:`turbines`. Subclasses create a turbine's
+    publishers and subscriptions with ``turbine=``, which resolves the topic in its namespace.
+    """
 
     def __init__(self, name: str, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self.cfg = cfg if cfg is not None else declare_scenario(self)
+        self.turbines = self._declare_turbines()
+        self.shared = len(self.turbines) > 1 or self.turbines[0].namespace != self.get_namespace()
         if not self.has_parameter("expected_subscribers"):
             self.declare_parameter("expected_subscribers", [""])
         self.expected = {}
         for item in self.get_parameter("expected_subscribers").value:
             if item:
                 name, _, count = item.rpartition("=")
-                self.expected[self.resolve_topic_name(name)] = int(count)
+                for turbine in self.turbines:
+                    self.expected[self.topic_name(name, turbine)] = int(count)
         self.publish_stats = PublishStats()
         # stamp [ns] of the latest input sample (nodes set it): the stamp of publish-failure
         # diagnostics, so that they stay on the simulation's time line
@@ -63,6 +91,26 @@ class ScenarioNode(Node):
         self._ready_timer = self.create_timer(
             0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+
+    def _declare_turbines(self) -> list[Turbine]:
+        """The turbines of the ``namespaces`` parameter (default: this node's namespace)."""
+        spaces = [n for n in self.declare_parameter("namespaces", [""]).value if n]
+        files = [f for f in self.declare_parameter("scenarios", [""]).value if f]
+        if not spaces:
+            return [Turbine(self.get_namespace(), self.cfg)]
+        if files and len(files) != len(spaces):
+            raise NamespacesError(
+                f"parameter scenarios: expected one entry per namespace ({len(spaces)}), "
+                f"found {len(files)}"
+            )
+        cfgs = [load_scenario(f) for f in files] if files else [self.cfg] * len(spaces)
+        return [Turbine("/" + ns.strip("/"), c) for ns, c in zip(spaces, cfgs)]
+
+    def topic_name(self, topic: T.Topic | str, turbine: Turbine | None = None) -> str:
+        """The absolute name of ``topic`` in ``turbine``'s namespace (default: the node's)."""
+        if turbine is None:
+            return self.resolve_topic_name(topic.name if isinstance(topic, T.Topic) else topic)
+        return T.resolve(turbine.namespace, topic)
 
     def when_ready(self, callback: Callable[[], None]) -> None:
         """Call ``callback`` once every publisher of this node has matched its expected subscribers.
@@ -111,8 +159,10 @@ class ScenarioNode(Node):
             return
         topic, other = found[0]
         domain = self.context.get_domain_id()
+        ns = next((t.namespace for t in self.turbines if topic.startswith(t.namespace + "/")),
+                  self.get_namespace())  # fmt: skip
         raise DuplicateNamespaceError(
-            f"namespace {self.get_namespace()}: node {other} already publishes {topic} "
+            f"namespace {ns}: node {other} already publishes {topic} "
             f"({len(found)} topic(s) shared) on ROS_DOMAIN_ID {domain}; {self.get_name()} "
             "refuses to start (a second graph with this namespace, or on this domain: use "
             "another namespace, hawt launch --turbines N for a farm, or another --domain)"
@@ -130,12 +180,27 @@ class ScenarioNode(Node):
             cb()
         self._on_ready.clear()
 
-    def publisher(self, topic: T.Topic, msg_type: type) -> Publisher:
-        """A publisher of ``topic`` with the QoS profile of its class that survives transient
-        RMW errors (:class:`~hawt_common.runtime.RetryingPublisher`; failures are counted in
-        :attr:`publish_stats` and reported on /diagnostics)."""
-        pub = self.create_publisher(msg_type, topic.name, profile(topic.qos))
+    def publisher(
+        self, topic: T.Topic, msg_type: type, turbine: Turbine | None = None
+    ) -> Publisher:
+        """A publisher of ``topic`` (in ``turbine``'s namespace) with the QoS profile of its class
+        that survives transient RMW errors (:class:`~hawt_common.runtime.RetryingPublisher`;
+        failures are counted in :attr:`publish_stats` and reported on /diagnostics)."""
+        pub = self.create_publisher(
+            msg_type, self.topic_name(topic, turbine), profile(topic.qos), **self._events()
+        )
         return RetryingPublisher(pub, self.publish_stats, on_failure=self._publish_failed)  # type: ignore[return-value]
+
+    def _events(self) -> dict[str, Any]:
+        """A shared node's entities have no QoS event handlers: rclpy runs them in Python on
+        every wait, which made one wait of a 100-turbine node take about 80 ms instead of 1 ms
+        (docs/benchmarks.md). They only log incompatible QoS, which the graph's start-up check
+        (``expected_subscribers``) shows as a subscriber that never matches."""
+        if not self.shared:
+            return {}
+        from rclpy.event_handler import PublisherEventCallbacks
+
+        return {"event_callbacks": PublisherEventCallbacks(use_default_callbacks=False)}
 
     def _publish_failed(self, text: str) -> None:
         """Log (throttled) and publish a WARN diagnostic with the publish failure counters."""
@@ -154,10 +219,20 @@ class ScenarioNode(Node):
             self._reporting = False
 
     def subscribe(
-        self, topic: T.Topic, msg_type: type, callback: Callable[[Any], None]
+        self,
+        topic: T.Topic,
+        msg_type: type,
+        callback: Callable[[Any], None],
+        turbine: Turbine | None = None,
     ) -> Subscription:
-        """A subscription to ``topic`` with the QoS profile of its class."""
-        return self.create_subscription(msg_type, topic.name, callback, profile(topic.qos))
+        """A subscription to ``topic`` (in ``turbine``'s namespace) with its class's QoS."""
+        kwargs: dict[str, Any] = {}
+        if self.shared:  # no QoS event handlers in a shared node (see _events)
+            from rclpy.event_handler import SubscriptionEventCallbacks
+
+            kwargs["event_callbacks"] = SubscriptionEventCallbacks(use_default_callbacks=False)
+        name = self.topic_name(topic, turbine)
+        return self.create_subscription(msg_type, name, callback, profile(topic.qos), **kwargs)
 
     @property
     def hardware_id(self) -> str:
@@ -169,16 +244,17 @@ class ScenarioNode(Node):
         """The name of this node's diagnostic status: 'namespace/node'."""
         return f"{self.get_namespace().strip('/')}/{self.get_name()}"
 
-    def report_bad_input(self, stamp: int, message: str, count: int) -> None:
-        """Log (throttled) and publish a WARN diagnostic for a rejected input; ``count`` so far."""
-        self.get_logger().warning(f"{message} (count {count})", throttle_duration_sec=5.0)
-        self._diag.publish(
-            diagnostic_array(
-                stamp,
-                self.status_name,
-                1,
-                message,
-                {"rejected_inputs": str(count)},
-                self.hardware_id,
-            )
-        )
+    def status_name_of(self, turbine: Turbine | None) -> str:
+        """The diagnostic status name of this node for ``turbine``: 'wt01/node'."""
+        return self.status_name if turbine is None else f"{turbine.name}/{self.get_name()}"
+
+    def report_bad_input(
+        self, stamp: int, message: str, count: int, turbine: Turbine | None = None
+    ) -> None:
+        """Log (throttled) and publish a WARN diagnostic for a rejected input of ``turbine``;
+        ``count`` so far."""
+        name = self.status_name_of(turbine)
+        self.get_logger().warning(f"{name}: {message} (count {count})", throttle_duration_sec=5.0)
+        hardware = self.hardware_id if turbine is None else turbine.name
+        values = {"rejected_inputs": str(count)}
+        self._diag.publish(diagnostic_array(stamp, name, 1, message, values, hardware))

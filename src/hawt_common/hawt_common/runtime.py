@@ -213,53 +213,6 @@ def run_nodes(
         shutdown(executor, nodes, ctx)
 
 
-# parameters that a process serving several namespaces takes as one list entry per namespace
-# (``scenarios:=[a.yaml,b.yaml]`` gives the node in the i-th namespace ``scenario`` = the i-th)
-PER_NAMESPACE = ("scenario", "stats_file")
-
-
-class NamespacesError(ValueError):
-    """The ``namespaces`` parameter of a shared process and its per-namespace lists disagree."""
-
-
-def namespaced_nodes(
-    ctx: Context, node_class: Callable[..., Node], overrides: Iterable[Any] = ()
-) -> list[Node]:
-    """The nodes of one process: one ``node_class`` per entry of the ROS parameter ``namespaces``
-    (a farm's shared process, e.g. ``kf_estimator --ros-args -p namespaces:=[/wt01,/wt02]``),
-    or a single node where the command line puts it when ``namespaces`` is not given.
-
-    ``overrides`` (rclpy ``Parameter``) go to every node; for each name of
-    :data:`PER_NAMESPACE` a list parameter of that name plus ``s`` gives node i its own value.
-
-    >>> namespaced_nodes(ctx, KFNode)  # doctest: +SKIP
-    """
-    from rclpy.parameter import Parameter
-
-    boot = rclpy.create_node(
-        "hawt_namespaces", context=ctx, start_parameter_services=False, enable_rosout=False
-    )
-    try:
-        spaces = [n for n in boot.declare_parameter("namespaces", [""]).value if n]
-        lists = {k: [v for v in boot.declare_parameter(k + "s", [""]).value if v]
-                 for k in PER_NAMESPACE}  # fmt: skip
-    finally:
-        boot.destroy_node()
-    if not spaces:
-        return [node_class(context=ctx, parameter_overrides=list(overrides))]
-    for key, values in lists.items():
-        if values and len(values) != len(spaces):
-            raise NamespacesError(
-                f"parameter {key}s: expected one entry per namespace ({len(spaces)}), "
-                f"found {len(values)}"
-            )
-    nodes: list[Node] = []
-    for i, ns in enumerate(spaces):
-        own = [Parameter(k, value=v[i]) for k, v in lists.items() if v]
-        nodes.append(node_class(context=ctx, namespace=ns, parameter_overrides=[*overrides, *own]))
-    return nodes
-
-
 def run_until_done(
     make_nodes: Callable[[Context], list[Any]], args: list[str] | None = None
 ) -> int:

@@ -9,8 +9,8 @@ from __future__ import annotations
 from typing import Any
 
 from hawt_common.messages import joint_state, joint_value, stamp_ns
-from hawt_common.node_base import ScenarioNode
-from hawt_common.runtime import ACTIVITY, namespaced_nodes, run_nodes
+from hawt_common.node_base import ScenarioNode, Turbine
+from hawt_common.runtime import ACTIVITY, run_nodes
 from sensor_msgs.msg import JointState
 
 from hawt_common import topics as T
@@ -19,15 +19,29 @@ from hawt_controller.excitation import excitation_from_config
 
 
 class ControllerNode(ScenarioNode):
-    """The PI pitch controller as a node: measured rotor speed in, pitch command out."""
+    """The PI pitch controller as a node: measured rotor speed in, pitch command out (for each
+    turbine it serves: :attr:`~hawt_common.node_base.ScenarioNode.turbines`)."""
 
     def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
         super().__init__("controller", cfg, **kwargs)
-        self.core = make_controller(self.cfg)
-        self.excitation = excitation_from_config(self.cfg)
-        self.exc_pub = self.publisher(T.EXCITATION, JointState) if self.excitation.enabled else None
-        self.pub = self.publisher(T.PITCH_COMMAND, JointState)
-        self.when_ready(lambda: self.subscribe(T.ROTOR_SPEED, JointState, self.on_rotor_speed))
+        self.loops = [TurbineController(self, t) for t in self.turbines]
+        self.when_ready(self._subscribe)
+
+    def _subscribe(self) -> None:
+        for loop in self.loops:
+            self.subscribe(T.ROTOR_SPEED, JointState, loop.on_rotor_speed, loop.turbine)
+
+
+class TurbineController:
+    """One turbine's controller in a :class:`ControllerNode`: its core and publishers."""
+
+    def __init__(self, node: ControllerNode, turbine: Turbine) -> None:
+        self.node, self.turbine = node, turbine
+        self.core = make_controller(turbine.cfg)
+        self.excitation = excitation_from_config(turbine.cfg)
+        on = self.excitation.enabled
+        self.exc_pub = node.publisher(T.EXCITATION, JointState, turbine) if on else None
+        self.pub = node.publisher(T.PITCH_COMMAND, JointState, turbine)
 
     def on_rotor_speed(self, msg: JointState) -> None:
         """Measured rotor speed [rad/s]: publish the pitch command [rad] with the same stamp
@@ -39,10 +53,11 @@ class ControllerNode(ScenarioNode):
             joint_value(msg, T.ROTOR_JOINT, "velocity"), self.excitation.at(stamp)
         )
         if self.core.rejected != before:
-            self.report_bad_input(
+            self.node.report_bad_input(
                 stamp,
                 "non-finite, missing or implausible rotor speed: holding the last pitch command",
                 self.core.rejected,
+                self.turbine,
             )
         if self.exc_pub is not None:
             self.exc_pub.publish(joint_state(stamp, T.PITCH_JOINT, position=self.core.excitation))
@@ -51,7 +66,7 @@ class ControllerNode(ScenarioNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script: run the controller node until interrupted."""
-    return run_nodes(lambda ctx: namespaced_nodes(ctx, ControllerNode), args)
+    return run_nodes(lambda ctx: [ControllerNode(context=ctx)], args)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from hawt_common.messages import diagnostic_array, joint_value, stamp_ns
-from hawt_common.node_base import ScenarioNode
+from hawt_common.node_base import ScenarioNode, Turbine
 from hawt_common.runtime import ACTIVITY
 from rclpy.publisher import Publisher
 from sensor_msgs.msg import Imu, JointState
@@ -71,27 +71,88 @@ def labelled_array(values: list[float], labels: list[str]) -> Float64MultiArray:
 
 
 class EstimatorNode(ScenarioNode):
-    """Subclasses set ``self.estimator`` and implement :meth:`publish_output`."""
+    """One estimator for each turbine the node serves (:class:`EstimatorChannel`).
+
+    Subclasses set :attr:`alarm_topic` and implement :meth:`make_estimator`,
+    :meth:`make_outputs` and :meth:`publish_output`."""
 
     alarm_topic: T.Topic
 
     def __init__(self, name: str, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
         super().__init__(name, cfg, **kwargs)
-        self.pairer = Pairer.from_config(self.cfg)
-        self.estimator: Any = None
-        self._alarm_pub = self.publisher(self.alarm_topic, DiagnosticArray)
-        self._throttle = AlarmThrottle(ALARM_PERIOD_NS)
+        self.channels = [EstimatorChannel(self, t) for t in self.turbines]
         self.when_ready(self._subscribe_inputs)
 
-    def _subscribe_inputs(self) -> None:
-        warm_up(self.estimator)  # compiled code loaded before the first sample arrives
-        self.subscribe(T.ROTOR_SPEED, JointState, self.on_rotor_speed)
-        self.subscribe(T.TOWER_ACCELERATION, Imu, self.on_tower)
-        self.subscribe(T.PITCH_COMMAND, JointState, self.on_command)
+    @property
+    def estimator(self) -> Any:
+        """The estimator of the first (in a one-turbine node: the) turbine."""
+        return self.channels[0].estimator
 
-    def float_publishers(self, topics: dict[str, T.Topic]) -> dict[str, Publisher]:
-        """A ``Float64`` publisher for each topic, under the same keys."""
-        return {key: self.publisher(topic, Float64) for key, topic in topics.items()}
+    def _subscribe_inputs(self) -> None:
+        for ch in self.channels:
+            warm_up(ch.estimator)  # compiled code loaded before the first sample arrives
+            self.subscribe(T.ROTOR_SPEED, JointState, ch.on_rotor_speed, ch.turbine)
+            self.subscribe(T.TOWER_ACCELERATION, Imu, ch.on_tower, ch.turbine)
+            self.subscribe(T.PITCH_COMMAND, JointState, ch.on_command, ch.turbine)
+
+    def float_publishers(
+        self, topics: dict[str, T.Topic], turbine: Turbine
+    ) -> dict[str, Publisher]:
+        """A ``Float64`` publisher for each topic in ``turbine``'s namespace, by key."""
+        return {key: self.publisher(topic, Float64, turbine) for key, topic in topics.items()}
+
+    def make_estimator(self, cfg: dict[str, Any]) -> Any:
+        """The estimator core of one turbine's scenario (implemented by the subclass)."""
+        raise NotImplementedError
+
+    def make_outputs(self, turbine: Turbine) -> Any:
+        """The output publishers of one turbine (implemented by the subclass)."""
+        raise NotImplementedError
+
+    def publish_output(self, outputs: Any, out: Output) -> None:
+        """Publish one sample's output on a turbine's ``outputs`` (implemented by the subclass)."""
+        raise NotImplementedError
+
+
+class ScalarEstimatorNode(EstimatorNode):
+    """An estimator node whose outputs are Float64 topics (:attr:`scalar_topics`, value key ->
+    topic) and a labelled innovation array (:attr:`innovation_topic`, values
+    :attr:`innovation_keys` labelled :attr:`innovation_labels`), published last: the KF, the
+    window KF and SLS."""
+
+    scalar_topics: dict[str, T.Topic]
+    innovation_topic: T.Topic
+    innovation_keys: tuple[str, ...]
+    innovation_labels: tuple[str, ...]
+
+    def make_outputs(self, turbine: Turbine) -> tuple[dict[str, Publisher], Publisher]:
+        """A turbine's Float64 publishers and its innovation publisher."""
+        return (
+            self.float_publishers(self.scalar_topics, turbine),
+            self.publisher(self.innovation_topic, Float64MultiArray, turbine),
+        )
+
+    def publish_output(self, outputs: tuple[dict[str, Publisher], Publisher], out: Output) -> None:
+        """Publish one estimator output (the innovation last: the plant waits for it)."""
+        pubs, innovation = outputs
+        for key, pub in pubs.items():
+            pub.publish(Float64(data=out.values[key]))
+        values = [out.values[k] for k in self.innovation_keys]
+        innovation.publish(labelled_array(values, list(self.innovation_labels)))
+
+
+class EstimatorChannel:
+    """One turbine's estimator in an :class:`EstimatorNode`: its pairer, core, alarm throttle
+    and publishers; the node's subscriptions to that turbine's inputs call it."""
+
+    def __init__(self, node: EstimatorNode, turbine: Turbine) -> None:
+        self.node, self.turbine = node, turbine
+        self.pairer = Pairer.from_config(turbine.cfg)
+        self.estimator = node.make_estimator(turbine.cfg)
+        self.status_name = node.status_name_of(turbine)
+        self.alarm_pub = node.publisher(node.alarm_topic, DiagnosticArray, turbine)
+        self.outputs = node.make_outputs(turbine)
+        self.throttle = AlarmThrottle(ALARM_PERIOD_NS)
 
     def on_rotor_speed(self, msg: JointState) -> None:
         """Measured rotor speed [rad/s] into the pairer; step the samples it releases."""
@@ -121,12 +182,8 @@ class EstimatorNode(ScenarioNode):
         """Step the estimator on each sample in order; publish its output and the alarm."""
         for sample in samples:
             out = self.estimator.step(sample)
-            self.publish_output(out)
+            self.node.publish_output(self.outputs, out)
             self.publish_alarm(out)
-
-    def publish_output(self, out: Output) -> None:
-        """Publish the estimator's output of one sample (implemented by the subclass)."""
-        raise NotImplementedError
 
     def counters(self) -> dict[str, int]:
         """The pairer's and the estimator's input counters."""
@@ -134,7 +191,7 @@ class EstimatorNode(ScenarioNode):
 
     def publish_alarm(self, out: Output) -> None:
         """Publish the alarm (latched topic and /diagnostics) when the throttle says it is due."""
-        if self._throttle.due(out.stamp_ns, out.alarm):
+        if self.throttle.due(out.stamp_ns, out.alarm):
             msg = alarm_message(out.stamp_ns, self.status_name, out.alarm, self.counters())
-            self._alarm_pub.publish(msg)
-            self._diag.publish(msg)
+            self.alarm_pub.publish(msg)
+            self.node._diag.publish(msg)

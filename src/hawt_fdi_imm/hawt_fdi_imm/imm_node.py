@@ -15,10 +15,12 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from hawt_common.runtime import namespaced_nodes, run_nodes
+from hawt_common.node_base import Turbine
+from hawt_common.runtime import run_nodes
 from hawt_fdi_common.estimator import Output
 from hawt_fdi_common.estimator_node import EstimatorNode, labelled_array
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from std_msgs.msg import Float64, Float64MultiArray
 
 from hawt_common import topics as T
@@ -63,13 +65,19 @@ class IMMNode(EstimatorNode):
     def __init__(self, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
         hint = kind_override(kwargs.get("parameter_overrides")) or DEFAULT_KIND
         super().__init__(f"imm_{hint}", cfg, **kwargs)  # reads self.alarm_topic -> self.kind
-        self.topics = imm_topics(self.kind)
-        self.estimator = IMMEstimator.from_config(self.cfg, self.kind)
-        self.mode_names = list(self.estimator.mode_names)
-        self.estimate_key = self.estimator.estimate_key
-        self.pub_estimate = self.publisher(self.topics["estimate"], Float64)
-        self.pub_wind = self.publisher(self.topics["wind"], Float64)
-        self.pub_probabilities = self.publisher(self.topics["probabilities"], Float64MultiArray)
+
+    def make_estimator(self, cfg: dict[str, Any]) -> IMMEstimator:
+        """The IMM bank of this node's kind for a scenario."""
+        return IMMEstimator.from_config(cfg, self.kind)
+
+    def make_outputs(self, turbine: Turbine) -> tuple[Publisher, Publisher, Publisher]:
+        """A turbine's estimate, wind speed and mode probability publishers."""
+        topics = imm_topics(self.kind)
+        return (
+            self.publisher(topics["estimate"], Float64, turbine),
+            self.publisher(topics["wind"], Float64, turbine),
+            self.publisher(topics["probabilities"], Float64MultiArray, turbine),
+        )
 
     @property
     def kind(self) -> str:
@@ -85,21 +93,21 @@ class IMMNode(EstimatorNode):
         """The alarm topic of this kind."""
         return imm_topics(self.kind)["alarm"]
 
-    def publish_output(self, out: Output) -> None:
+    def publish_output(self, outputs: tuple[Publisher, Publisher, Publisher], out: Output) -> None:
         """Publish the estimate, the wind speed and the labelled mode probabilities."""
+        estimate, wind, probabilities = outputs
         v = out.values
-        self.pub_estimate.publish(Float64(data=v[self.estimate_key]))
-        self.pub_wind.publish(Float64(data=v["wind_speed"]))
-        self.pub_probabilities.publish(
-            labelled_array([v[f"p_{j}"] for j in range(len(self.mode_names))], self.mode_names)
-        )
+        names = list(self.estimator.mode_names)
+        estimate.publish(Float64(data=v[self.estimator.estimate_key]))
+        wind.publish(Float64(data=v["wind_speed"]))
+        probabilities.publish(labelled_array([v[f"p_{j}"] for j in range(len(names))], names))
 
 
 def main(args: list[str] | None = None) -> int:
     """Run one IMM node; ``-p kind:=gain|delay`` on the command line picks the bank."""
     kind = kind_from_args(args)
     overrides = [Parameter("kind", value=kind)] if kind is not None else []
-    return run_nodes(lambda ctx: namespaced_nodes(ctx, IMMNode, overrides), args)
+    return run_nodes(lambda ctx: [IMMNode(context=ctx, parameter_overrides=overrides)], args)
 
 
 if __name__ == "__main__":

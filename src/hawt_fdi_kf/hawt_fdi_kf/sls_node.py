@@ -5,42 +5,35 @@ from __future__ import annotations
 
 from typing import Any
 
-from hawt_common.runtime import namespaced_nodes, run_nodes
-from hawt_fdi_common.estimator import Output
-from hawt_fdi_common.estimator_node import EstimatorNode, labelled_array
-from std_msgs.msg import Float64, Float64MultiArray
+from hawt_common.runtime import run_nodes
+from hawt_fdi_common.estimator_node import ScalarEstimatorNode
 
 from hawt_fdi_kf import topics as KT
 from hawt_fdi_kf.sls import SLSEstimator
 
 
-class SLSNode(EstimatorNode):
+class SLSNode(ScalarEstimatorNode):
     """The ROS node of :class:`SLSEstimator`: wind speed and pitch gain on Float64 topics, the
     labelled innovation, the alarm latched and on /diagnostics (the sample loop is
     :class:`EstimatorNode`'s)."""
 
     alarm_topic = KT.SLS_ALARM
+    scalar_topics = KT.SLS_SCALAR_OUTPUTS
+    innovation_topic = KT.SLS_INNOVATION
+    innovation_keys = KT.SLS_INNOVATION_KEYS
+    innovation_labels = KT.KF_INNOVATION_LABELS
 
     def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
         super().__init__(KT.SLS_NODE, cfg, **kwargs)
-        self.estimator = SLSEstimator.from_config(self.cfg)
-        self.pubs = self.float_publishers(KT.SLS_SCALAR_OUTPUTS)
-        self.pub_innovation = self.publisher(KT.SLS_INNOVATION, Float64MultiArray)
 
-    def publish_output(self, out: Output) -> None:
-        """Publish one estimator output (the innovation last: the plant waits for it)."""
-        for key, pub in self.pubs.items():
-            pub.publish(Float64(data=out.values[key]))
-        self.pub_innovation.publish(
-            labelled_array(
-                [out.values[k] for k in KT.SLS_INNOVATION_KEYS], list(KT.KF_INNOVATION_LABELS)
-            )
-        )
+    def make_estimator(self, cfg: dict[str, Any]) -> SLSEstimator:
+        """The SLS estimator of a scenario."""
+        return SLSEstimator.from_config(cfg)
 
 
 def main(args: list[str] | None = None) -> int:
     """Run the SLS estimator node."""
-    return run_nodes(lambda ctx: namespaced_nodes(ctx, SLSNode), args)
+    return run_nodes(lambda ctx: [SLSNode(context=ctx)], args)
 
 
 if __name__ == "__main__":

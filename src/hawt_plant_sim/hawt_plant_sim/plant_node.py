@@ -8,7 +8,9 @@ applied pitch is held, the step is counted as missed and reported on /diagnostic
 Stamps are ``clock.start`` + k·Ts. In a farm (``follow_clock``: true, ``hawt launch --turbines``)
 the plant is not the clock master: it publishes no /clock and steps k when the farm's /clock
 (``hawt_bringup.farm_clock``) says t_k; the clock master advances once every turbine completed
-the step, so the plants run in lockstep.
+the step, so the plants run in lockstep. Such a plant can simulate several turbines in one node
+(``-p namespaces:=[...] -p scenarios:=[...] -p stats_files:=[...]``, a farm's shared layout): one
+:class:`TurbinePlant` each.
 """
 
 from __future__ import annotations
@@ -26,9 +28,9 @@ from hawt_common.messages import (
     to_time,
     tower_imu,
 )
-from hawt_common.node_base import ScenarioNode
+from hawt_common.node_base import ScenarioNode, Turbine
 from hawt_common.qos import profile
-from hawt_common.runtime import ACTIVITY, namespaced_nodes, run_until_done
+from hawt_common.runtime import ACTIVITY, run_until_done
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
@@ -38,28 +40,38 @@ from hawt_common import topics as T
 from hawt_plant_sim.plant import PlantCore
 
 
+class PlantError(ValueError):
+    """A plant node's parameters do not describe what it can simulate."""
+
+
 class PlantNode(ScenarioNode):
-    """The simulated turbine as a node: publishes clock, truth and measurements, reads the pitch."""
+    """The simulated turbine(s) as a node: publishes clock, truth and measurements, reads the
+    pitch; the pacing, the start-up and (clock master) the estimator sync are the node's, each
+    turbine's loop is its :class:`TurbinePlant`."""
 
     def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
         super().__init__("plant", cfg, **kwargs)
-        self.core = PlantCore(self.cfg)
-        self.dt_ns = sample_time_ns(self.cfg)
-        self.t0_ns = clock_start_ns(self.cfg)  # sim time of sample 0 (clock.start)
         self.follow = bool(self.declare_parameter("follow_clock", False).value)
+        if len(self.turbines) > 1 and not self.follow:
+            raise PlantError(
+                f"parameter namespaces: expected one turbine for a plant that is the clock "
+                f"master, found {len(self.turbines)} (several need follow_clock:=true)"
+            )
         self.realtime = self.cfg["pacing"] == "realtime"
         self.timeout = self.cfg["pitch_timeout"]
-        self.acc_var = (
-            self.cfg["noise"]["std_acceleration"] ** 2 if self.cfg["noise"]["enabled"] else 0.0
-        )
-        pub = self.publisher  # relative names: the node namespace applies
-        self.pub_clock = None if self.follow else pub(T.CLOCK, ClockMsg)
-        self.pub_rotor = pub(T.ROTOR_SPEED, JointState)
-        self.pub_tower = pub(T.TOWER_ACCELERATION, Imu)
-        self.pub_wind = pub(T.TRUTH_WIND, Float64)
-        self.pub_gain = pub(T.TRUTH_GAIN, Float64)
-        self.pub_delay = pub(T.TRUTH_DELAY, Float64)
-        self.subscribe(T.PITCH_APPLIED, JointState, self.on_pitch)
+        self.pub_clock = None if self.follow else self.publisher(T.CLOCK, ClockMsg)
+        stats = [f for f in self.declare_parameter("stats_files", [""]).value if f]
+        stats = stats or [self.declare_parameter("stats_file", "").value] * len(self.turbines)
+        if len(stats) != len(self.turbines):
+            raise PlantError(
+                f"parameter stats_files: expected one entry per namespace "
+                f"({len(self.turbines)}), found {len(stats)}"
+            )
+        self.plants = [TurbinePlant(self, t, f) for t, f in zip(self.turbines, stats)]
+        for p in self.plants:
+            self.subscribe(
+                T.PITCH_APPLIED, JointState, lambda m, p=p: self.on_pitch(p, m), p.turbine
+            )
         # Estimator outputs to wait for before advancing (fast pacing), so that every headerless
         # output of sample k is published before /clock moves on and is recorded at t_k.
         self.sync_counts: dict[str, int] = {}
@@ -71,28 +83,37 @@ class PlantNode(ScenarioNode):
                 )
         self.sync_wait_since: float | None = None
         self.late_estimators = 0
-
-        self.k = 0
-        self.awaiting: int | None = None
-        self.waiting_since = 0.0
-        self.last_pitch = self.cfg["turbine"]["theta_p"]
-        self.missed = 0
-        self.late = 0
         self.started = False
-        self.done = False
         self.t_start_wall = 0.0
-        self.t_first_step = 0.0
-        self.t_done = 0.0
-        self.stats_file = self.declare_parameter("stats_file", "").value
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         period = self.cfg["sample_time"] if self.realtime and not self.follow else 0.01
         self.tick_timer = self.create_timer(period, self.on_tick, clock=steady)
 
+    @property
+    def done(self) -> bool:
+        """Whether every turbine's scenario is simulated."""
+        return all(p.done for p in self.plants)
+
+    @property
+    def k(self) -> int:
+        """The step of the (first) turbine."""
+        return self.plants[0].k
+
+    @property
+    def missed(self) -> int:
+        """Missed steps, summed over the turbines."""
+        return sum(p.missed for p in self.plants)
+
+    def loop_stats(self) -> dict:
+        """The (first) turbine's loop statistics (:meth:`TurbinePlant.loop_stats`)."""
+        return self.plants[0].loop_stats()
+
     # -- start-up: wait until the graph is connected -------------------------------------------
     def graph_ready(self) -> bool:
-        """Whether the outputs are matched and some node publishes the applied pitch."""
-        return (
-            self.ready and self.count_publishers(self.resolve_topic_name(T.PITCH_APPLIED.name)) >= 1
+        """Whether the outputs are matched and some node publishes each applied pitch."""
+        return self.ready and all(
+            self.count_publishers(self.topic_name(T.PITCH_APPLIED, p.turbine)) >= 1
+            for p in self.plants
         )
 
     def on_tick(self) -> None:
@@ -104,6 +125,7 @@ class PlantNode(ScenarioNode):
         if self.follow:
             self.follow_tick(now)
             return
+        p = self.plants[0]  # the clock master simulates one turbine
         if not self.started:
             if not self.graph_ready():
                 return
@@ -112,29 +134,24 @@ class PlantNode(ScenarioNode):
             if now < self.t_start_wall:
                 return
             self.started = True
-            self.t_first_step = time.monotonic()
-            self.publish_step()
+            p.t_first_step = time.monotonic()
+            p.publish_step()
             return
         if self.sync_wait_since is not None and now - self.sync_wait_since > self.timeout:
             self.late_estimators += 1
             self.get_logger().warning(
-                f"estimator outputs of step {self.k - 1} missing: advancing without them"
+                f"estimator outputs of step {p.k - 1} missing: advancing without them"
             )
             self.sync_wait_since = None
             for name, count in self.sync_counts.items():  # a restarted estimator skipped them
-                self.sync_counts[name] = max(count, self.k)
-            self.publish_step()
+                self.sync_counts[name] = max(count, p.k)
+            p.publish_step()
             return
-        if self.awaiting is not None and (self.realtime or now - self.waiting_since > self.timeout):
-            self.missed += 1
-            self.get_logger().warning(
-                f"applied pitch of step {self.awaiting} missing: holding {self.last_pitch:.5f} rad"
-            )
-            self.complete(self.last_pitch)
-            self.publish_diagnostics()
-        if self.awaiting is None and self.sync_wait_since is None and not self.done:
+        if p.awaiting is not None and (self.realtime or now - p.waiting_since > self.timeout):
+            p.hold_missing()
+        if p.awaiting is None and self.sync_wait_since is None and not p.done:
             if self.realtime:
-                self.publish_step()  # the 10 Hz tick paces the loop
+                p.publish_step()  # the 10 Hz tick paces the loop
             else:
                 self.advance_when_synced()  # after a missed pitch
 
@@ -144,76 +161,37 @@ class PlantNode(ScenarioNode):
         if not self.started:
             if self.graph_ready():
                 self.started = True
-                self.t_first_step = now
+                for p in self.plants:
+                    p.t_first_step = now
                 self.create_subscription(ClockMsg, T.CLOCK.name, self.on_clock, profile("clock"))
             return
-        if self.awaiting is not None and now - self.waiting_since > self.timeout:
-            self.hold_missing()  # (real time: the next /clock holds it sooner)
-
-    def hold_missing(self) -> None:
-        """The awaited pitch did not come: hold the last one, count the missed step."""
-        self.missed += 1
-        self.get_logger().warning(
-            f"applied pitch of step {self.awaiting} missing: holding {self.last_pitch:.5f} rad"
-        )
-        self.complete(self.last_pitch)
-        self.publish_diagnostics()
+        for p in self.plants:
+            if p.awaiting is not None and now - p.waiting_since > self.timeout:
+                p.hold_missing()  # (real time: the next /clock holds it sooner)
 
     def on_clock(self, msg: ClockMsg) -> None:
-        """The farm's clock at t_k: publish step k (a step still awaiting its pitch is held)."""
+        """The farm's clock at t_k: every turbine publishes its step k."""
         ACTIVITY.tick()
-        k = (stamp_ns(msg.clock) - self.t0_ns) // self.dt_ns
-        if self.awaiting is not None and not self.done:
-            self.hold_missing()
-        if k < self.k:
-            self.late += 1
-            return
-        while self.k < k and not self.done:  # a clock was skipped: hold the pitch through it
-            self.publish_step()
-            self.hold_missing()
-        if not self.done:
-            self.publish_step()
+        for p in self.plants:
+            p.on_clock(stamp_ns(msg.clock))
 
-    # -- the loop --------------------------------------------------------------------------
-    def publish_step(self) -> None:
-        """Publish /clock, the truth and the measured rotor speed of step k; await its pitch."""
-        k = self.k
-        stamp = self.t0_ns + k * self.dt_ns
-        t = to_time(stamp)
-        if self.pub_clock is not None:
-            self.pub_clock.publish(ClockMsg(clock=t))
-        truth = self.core.truth(k)
-        self.pub_wind.publish(Float64(data=truth.wind_speed))
-        self.pub_gain.publish(Float64(data=truth.pitch_gain))
-        self.pub_delay.publish(Float64(data=truth.pitch_delay))
-        self.pub_rotor.publish(joint_state(stamp, T.ROTOR_JOINT, velocity=self.core.rotor_speed()))
-        self.awaiting = k
-        self.waiting_since = time.monotonic()
-
-    def on_pitch(self, msg: JointState) -> None:
-        """Applied pitch [rad]: complete the awaited step (non-finite: hold the last pitch)."""
+    # -- the clock master's loop -----------------------------------------------------------
+    def on_pitch(self, p: TurbinePlant, msg: JointState) -> None:
+        """Applied pitch [rad] of turbine ``p``: complete its step; the clock master in fast
+        pacing then advances once the estimators are synced."""
         ACTIVITY.tick()
-        stamp = stamp_ns(msg.header.stamp)
-        if self.awaiting is None or stamp != self.t0_ns + self.awaiting * self.dt_ns:
-            self.late += 1
-            return
-        value = joint_value(msg, T.PITCH_JOINT, "position")
-        if value != value or abs(value) == float("inf"):
-            value = self.last_pitch
-            self.missed += 1
-        self.complete(value)
-        if not self.realtime and not self.done and not self.follow:
+        if p.on_pitch(msg) and not self.realtime and not p.done and not self.follow:
             self.advance_when_synced()
 
     def synced(self) -> bool:
         """Whether every synced estimator topic has delivered its output of each step so far."""
-        return all(c >= self.k for c in self.sync_counts.values())
+        return all(c >= self.plants[0].k for c in self.sync_counts.values())
 
     def advance_when_synced(self) -> None:
         """Publish the next step now if the estimators are synced, else start waiting for them."""
         if self.synced():
             self.sync_wait_since = None
-            self.publish_step()
+            self.plants[0].publish_step()
         else:
             self.sync_wait_since = time.monotonic()
 
@@ -223,7 +201,88 @@ class PlantNode(ScenarioNode):
         self.sync_counts[name] += 1
         if self.sync_wait_since is not None and not self.done and self.synced():
             self.sync_wait_since = None
+            self.plants[0].publish_step()
+
+
+class TurbinePlant:
+    """One simulated turbine of a :class:`PlantNode`: its core, publishers and step state."""
+
+    def __init__(self, node: PlantNode, turbine: Turbine, stats_file: str) -> None:
+        self.node, self.turbine, self.stats_file = node, turbine, stats_file
+        cfg = turbine.cfg
+        self.core = PlantCore(cfg)
+        self.dt_ns = sample_time_ns(cfg)
+        self.t0_ns = clock_start_ns(cfg)  # sim time of sample 0 (clock.start)
+        self.acc_var = cfg["noise"]["std_acceleration"] ** 2 if cfg["noise"]["enabled"] else 0.0
+        self.pub_rotor = node.publisher(T.ROTOR_SPEED, JointState, turbine)
+        self.pub_tower = node.publisher(T.TOWER_ACCELERATION, Imu, turbine)
+        self.pub_wind = node.publisher(T.TRUTH_WIND, Float64, turbine)
+        self.pub_gain = node.publisher(T.TRUTH_GAIN, Float64, turbine)
+        self.pub_delay = node.publisher(T.TRUTH_DELAY, Float64, turbine)
+        self.status_name = node.status_name_of(turbine)
+        self.k = 0
+        self.awaiting: int | None = None
+        self.waiting_since = 0.0
+        self.last_pitch = cfg["turbine"]["theta_p"]
+        self.missed = 0
+        self.late = 0
+        self.done = False
+        self.t_first_step = 0.0
+        self.t_done = 0.0
+
+    def on_clock(self, t_ns: int) -> None:
+        """The farm's clock at ``t_ns``: publish step k (a step still awaiting its pitch is
+        held; a skipped clock holds the pitch through it)."""
+        k = (t_ns - self.t0_ns) // self.dt_ns
+        if self.awaiting is not None and not self.done:
+            self.hold_missing()
+        if k < self.k:
+            self.late += 1
+            return
+        while self.k < k and not self.done:
             self.publish_step()
+            self.hold_missing()
+        if not self.done:
+            self.publish_step()
+
+    def hold_missing(self) -> None:
+        """The awaited pitch did not come: hold the last one, count the missed step."""
+        self.missed += 1
+        self.node.get_logger().warning(
+            f"{self.status_name}: applied pitch of step {self.awaiting} missing: holding "
+            f"{self.last_pitch:.5f} rad"
+        )
+        self.complete(self.last_pitch)
+        self.publish_diagnostics()
+
+    def publish_step(self) -> None:
+        """Publish /clock (clock master), the truth and the measured rotor speed of step k;
+        await its pitch."""
+        k = self.k
+        stamp = self.t0_ns + k * self.dt_ns
+        if self.node.pub_clock is not None:
+            self.node.pub_clock.publish(ClockMsg(clock=to_time(stamp)))
+        truth = self.core.truth(k)
+        self.pub_wind.publish(Float64(data=truth.wind_speed))
+        self.pub_gain.publish(Float64(data=truth.pitch_gain))
+        self.pub_delay.publish(Float64(data=truth.pitch_delay))
+        self.pub_rotor.publish(joint_state(stamp, T.ROTOR_JOINT, velocity=self.core.rotor_speed()))
+        self.awaiting = k
+        self.waiting_since = time.monotonic()
+
+    def on_pitch(self, msg: JointState) -> bool:
+        """Applied pitch [rad]: complete the awaited step (non-finite: hold the last pitch);
+        True if it completed one."""
+        stamp = stamp_ns(msg.header.stamp)
+        if self.awaiting is None or stamp != self.t0_ns + self.awaiting * self.dt_ns:
+            self.late += 1
+            return False
+        value = joint_value(msg, T.PITCH_JOINT, "position")
+        if value != value or abs(value) == float("inf"):
+            value = self.last_pitch
+            self.missed += 1
+        self.complete(value)
+        return True
 
     def complete(self, pitch: float) -> None:
         """Publish step k's tower accelerations for the applied ``pitch`` [rad] and advance."""
@@ -260,18 +319,18 @@ class PlantNode(ScenarioNode):
             "steps": str(self.k),
             "missed_steps": str(self.missed),
             "late_messages": str(self.late),
-            "late_estimator_steps": str(self.late_estimators),
+            "late_estimator_steps": str(self.node.late_estimators),
             "done": str(self.done).lower(),
         }
         stamp = self.t0_ns + max(self.k - 1, 0) * self.dt_ns
-        self._diag.publish(
-            diagnostic_array(stamp, self.status_name, level, msg, values, self.hardware_id)
+        self.node._diag.publish(
+            diagnostic_array(stamp, self.status_name, level, msg, values, self.turbine.name)
         )
 
 
 def main(args: list[str] | None = None) -> int:
     """Console script: run the plant node until its scenario is simulated."""
-    return run_until_done(lambda ctx: namespaced_nodes(ctx, PlantNode), args)
+    return run_until_done(lambda ctx: [PlantNode(context=ctx)], args)
 
 
 if __name__ == "__main__":

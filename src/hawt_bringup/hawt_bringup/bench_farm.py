@@ -102,7 +102,8 @@ class ProcessSampler(threading.Thread):
             except OSError:
                 continue
             cpu = (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime + stime
-            self.cpu[pid] = (_kind(cmd) if cmd else "?", cpu)
+            kind = self.cpu[pid][0] if pid in self.cpu else (_kind(cmd) if cmd else "?")
+            self.cpu[pid] = (kind, cpu)  # (an exiting process has no command line any more)
             self.rss[pid] = max(self.rss.get(pid, 0), int(fields[21]) * PAGE)
 
     def totals(self) -> dict[str, Any]:
@@ -128,7 +129,7 @@ def _probe(namespaces: list[str], stop: Any, out_file: str) -> None:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from hawt_common.messages import stamp_ns
-    from hawt_common.qos import profile
+    from hawt_common.qos import no_event_handlers, profile
     from hawt_common.runtime import init_context
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
@@ -153,6 +154,7 @@ def _probe(namespaces: list[str], stop: Any, out_file: str) -> None:
             T.resolve(ns, T.ROTOR_SPEED),
             lambda m, i, ns=ns: on_measure(ns, m, i),
             profile("stream"),
+            **no_event_handlers("subscription"),
         )
         for name in ALARMS:
             node.create_subscription(
@@ -160,6 +162,7 @@ def _probe(namespaces: list[str], stop: Any, out_file: str) -> None:
                 f"{ns}/{name}",
                 lambda m, ns=ns, name=name: on_alarm(ns, name, m),
                 profile("state"),
+                **no_event_handlers("subscription"),
             )
     try:
         while not stop.is_set():
@@ -183,7 +186,11 @@ def trial(n: int, layout: str, duration: float = 30.0, profile_dir: str = "") ->
 
     from hawt_bringup.farm import launch_farm
 
+    # a domain of its own, localhost discovery: no other graph on this machine joins the trial
+    domain = 200 + os.getpid() % 30
+    os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     sets = [f"duration={duration}", "pacing=realtime", f"farm.turbines={n}"]
+    sets.append(f"ros.domain_id={domain}")
     sets += [f"farm.layout={layout}", "farm.overrides=null"]
     sets += [f"estimators.{k}.enabled=true" for k in ("kf", "imm_gain", "imm_delay")]
     cfg = load_scenario(None, sets)
@@ -258,7 +265,7 @@ def profile_summary(profile_dir: str, kind: str = "kf_node") -> dict[str, Any]:
     total = st.total_tt  # type: ignore[attr-defined]
     waiting = core = publish = take = 0.0
     for (path, _line, func), (_cc, _nc, tt, ct, _callers) in stats.items():
-        if "WaitSet" in func and "wait" in func:
+        if func.endswith("_rclpy_pybind11.wait>"):
             waiting += tt  # blocked in rcl_wait: idle
         elif func == "step" and path.endswith("estimator.py"):
             core = max(core, ct)  # the estimator core, sample by sample

@@ -63,7 +63,8 @@ def turbine_expected(
 
 
 def _recorder_args(bag: Path, topics: list[tuple[str, str, str]], hardware_id: str) -> list[str]:
-    args = ["--bag", str(bag), "--resume", "--topic", *[f"{n}:{t}:{q}" for n, t, q in topics]]
+    args = ["--bag", str(bag), "--resume", "--no-qos-events"]
+    args += ["--topic", *[f"{n}:{t}:{q}" for n, t, q in topics]]
     return [*args, "--diagnostics-of", hardware_id] if hardware_id else args
 
 

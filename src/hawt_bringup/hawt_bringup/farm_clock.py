@@ -21,7 +21,7 @@ from typing import Any
 from hawt_common.config import clock_start_ns, n_steps, sample_time_ns
 from hawt_common.messages import diagnostic_array, stamp_ns, to_time
 from hawt_common.node_base import ScenarioNode
-from hawt_common.qos import profile
+from hawt_common.qos import no_event_handlers, profile
 from hawt_common.runtime import ACTIVITY, run_until_done
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -54,13 +54,18 @@ class FarmClockNode(ScenarioNode):
                 T.resolve(ns, T.TOWER_ACCELERATION),
                 lambda m, ns=ns: self.on_tower(ns, m),
                 profile(T.TOWER_ACCELERATION.qos),
+                **no_event_handlers("subscription"),  # 4 per turbine: see no_event_handlers
             )
             for ns in self.plants
         ]
         self.sync_counts = {name: 0 for name in sync}
         for name in sync:
             self.create_subscription(
-                Float64MultiArray, name, lambda _m, n=name: self.on_sync(n), profile("stream")
+                Float64MultiArray,
+                name,
+                lambda _m, n=name: self.on_sync(n),
+                profile("stream"),
+                **no_event_handlers("subscription"),
             )
         self.k = -1  # the step /clock shows (-1: not started)
         self.done = False

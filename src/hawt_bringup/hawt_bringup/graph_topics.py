@@ -31,10 +31,12 @@ def output_topics(cfg: dict[str, Any]) -> list[Topic]:
 
 
 def sync_topics(cfg: dict[str, Any]) -> list[Topic]:
-    """The last headerless output each enabled estimator publishes per sample (the plant waits
-    for it)."""
+    """The last headerless output each enabled estimator publishes per sample: the plant (the
+    farm clock) waits for it in fast pacing; none in real time, where the 10 Hz tick paces."""
     from hawt_fdi_kf.topics import KF_INNOVATION
 
+    if cfg["pacing"] == "realtime":
+        return []
     est = cfg["estimators"]
     out = [KF_INNOVATION] if est["kf"]["enabled"] else []
     if est["window"]["enabled"]:

@@ -79,9 +79,11 @@ class Recorder(Node):
         node_name: str = "recorder",
         resume: bool = False,
         diagnostics_of: str = "",
+        qos_events: bool = True,
         **node_kwargs: Any,
     ) -> None:
         super().__init__(node_name, **node_kwargs)
+        self.qos_events = qos_events  # False: no QoS event handlers (a farm's recorder)
         from hawt_common.qos import profile
 
         self.bag_dir = bag_dir
@@ -134,7 +136,10 @@ class Recorder(Node):
             def cb(data: bytes, info: dict[str, int]) -> None:
                 self._on_headerless(name, data, info)
 
-        return self.create_subscription(cls, name, cb, qos, raw=True)
+        from hawt_common.qos import no_event_handlers
+
+        events = {} if self.qos_events else no_event_handlers("subscription")
+        return self.create_subscription(cls, name, cb, qos, raw=True, **events)
 
     # callbacks
     def _tick(self) -> None:
@@ -308,6 +313,12 @@ def _arguments() -> argparse.ArgumentParser:
         help="record only the /diagnostics statuses of this hardware_id (and the farm clock's)",
     )
     parser.add_argument(
+        "--no-qos-events",
+        action="store_true",
+        help="subscribe without rclpy's QoS event handlers (a farm's recorder: hundreds of "
+        "topics, where they dominate each wait; hawt_common.qos.no_event_handlers)",
+    )
+    parser.add_argument(
         "--compression",
         default="zstd",
         choices=["zstd", "lz4", "none"],
@@ -340,6 +351,7 @@ def main(args: list[str] | None = None) -> int:
                 compression=None if ns.compression == "none" else ns.compression,
                 resume=ns.resume,
                 diagnostics_of=ns.diagnostics_of,
+                qos_events=not ns.no_qos_events,
                 context=ctx,
             )
         )

@@ -21,7 +21,7 @@ from rclpy.subscription import Subscription
 from hawt_common import topics as T
 from hawt_common.config import load_scenario
 from hawt_common.messages import diagnostic_array
-from hawt_common.qos import profile
+from hawt_common.qos import no_event_handlers, profile
 from hawt_common.runtime import PublishStats, RetryingPublisher
 from hawt_common.scenario_node import declare_scenario
 
@@ -191,16 +191,9 @@ class ScenarioNode(Node):
         )
         return RetryingPublisher(pub, self.publish_stats, on_failure=self._publish_failed)  # type: ignore[return-value]
 
-    def _events(self) -> dict[str, Any]:
-        """A shared node's entities have no QoS event handlers: rclpy runs them in Python on
-        every wait, which made one wait of a 100-turbine node take about 80 ms instead of 1 ms
-        (docs/benchmarks.md). They only log incompatible QoS, which the graph's start-up check
-        (``expected_subscribers``) shows as a subscriber that never matches."""
-        if not self.shared:
-            return {}
-        from rclpy.event_handler import PublisherEventCallbacks
-
-        return {"event_callbacks": PublisherEventCallbacks(use_default_callbacks=False)}
+    def _events(self, kind: str = "publisher") -> dict[str, Any]:
+        """No QoS event handlers in a shared node (:func:`hawt_common.qos.no_event_handlers`)."""
+        return no_event_handlers(kind) if self.shared else {}
 
     def _publish_failed(self, text: str) -> None:
         """Log (throttled) and publish a WARN diagnostic with the publish failure counters."""
@@ -226,13 +219,10 @@ class ScenarioNode(Node):
         turbine: Turbine | None = None,
     ) -> Subscription:
         """A subscription to ``topic`` (in ``turbine``'s namespace) with its class's QoS."""
-        kwargs: dict[str, Any] = {}
-        if self.shared:  # no QoS event handlers in a shared node (see _events)
-            from rclpy.event_handler import SubscriptionEventCallbacks
-
-            kwargs["event_callbacks"] = SubscriptionEventCallbacks(use_default_callbacks=False)
         name = self.topic_name(topic, turbine)
-        return self.create_subscription(msg_type, name, callback, profile(topic.qos), **kwargs)
+        return self.create_subscription(
+            msg_type, name, callback, profile(topic.qos), **self._events("subscription")
+        )
 
     @property
     def hardware_id(self) -> str:

@@ -12,7 +12,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from hawt_common.config import QOS_CLASSES
 
-__all__ = ["PROFILES", "profile", "qos_profile_from_offered"]
+__all__ = ["PROFILES", "no_event_handlers", "profile", "qos_profile_from_offered"]
 
 # rosbag2 writes the policies by name; older bags (and rmw) by their enum value
 _HISTORY_INT = {1: "keep_last", 2: "keep_all"}
@@ -52,3 +52,19 @@ PROFILES: dict[str, QoSProfile] = {
 def profile(qos_class: str) -> QoSProfile:
     """The rclpy profile of a QoS class of the topic contract."""
     return PROFILES[qos_class]
+
+
+def no_event_handlers(kind: str) -> dict[str, Any]:
+    """``create_publisher`` (``kind`` 'publisher') or ``create_subscription`` ('subscription')
+    keyword arguments without rclpy's default QoS event handlers.
+
+    Those handlers only log an incompatible QoS, but rclpy adds each one to the executor's wait
+    set in Python on every wait: in a node with hundreds of entities (a farm's shared node, its
+    clock master and recorder) they dominate the wait (78 ms per wait at 100 turbines instead
+    of about 1 ms; README "Farm"). An incompatible QoS still shows as a subscriber that never
+    matches, which the graph's start-up check waits for."""
+    from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+
+    if kind == "publisher":
+        return {"event_callbacks": PublisherEventCallbacks(use_default_callbacks=False)}
+    return {"event_callbacks": SubscriptionEventCallbacks(use_default_callbacks=False)}

@@ -233,13 +233,16 @@ _SLS = {
 _GUARD = {
     "acc_max": _pos(5.0),  # |tower-top nodding acceleration| bound [m/s^2]
     "gate_probability": _num(1e-6, lambda v: 0 < v < 0.5, "a probability in (0, 0.5)"),
-    "future_samples": Field(int, 100, lambda v: v >= 1, "an integer >= 1"),  # stamps ahead
+    # stamps ahead: 5 min, so that a cut network link leaves a gap (input_gap), not the end
+    "future_samples": Field(int, 3000, lambda v: v >= 1, "an integer >= 1"),
     # a bad first stamp: re-synchronise on this many consistent ones (0: never)
     "resync_samples": Field(int, 20, lambda v: v == 0 or v >= 2, "0 or an integer >= 2"),
     "error_after": _nonneg(2.0),  # s of rejection / re-convergence before WARN -> ERROR
     "max_gated": Field(int, 20, lambda v: v >= 1, "an integer >= 1"),  # gated run = divergence
     "reconverge_time": _nonneg(5.0),  # s shown as estimator_reset after a re-initialisation
     "reset_warmup": _nonneg(2.0),  # detector warm-up after a re-initialisation [s]
+    # a stamp gap (samples lost, e.g. a cut network link) longer than this [s] is an input_gap WARN
+    "gap_warn": _nonneg(0.5),
     "wind_speed_min": _num(0.0),  # wind-estimate bounds [m/s]; outside = divergence
     "wind_speed_max": _pos(50.0),
     "gain_min": _num(-1.0),  # KF pitch-gain estimate bounds [-]

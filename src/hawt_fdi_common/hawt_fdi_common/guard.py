@@ -12,7 +12,10 @@ Per sample, in this order:
    ends the run), so "now" is re-synchronised only at the start, when the very first stamp was
    the absurd one: while fewer than ``guard.resync_samples`` stamps have been accepted, a run of
    that many consecutive refused stamps one sample time apart moves "now" (``resyncs``; the
-   estimator re-initialises).
+   estimator re-initialises). A gap in the stamps (samples lost, item 5) must therefore be
+   shorter than the window: after a longer one every later sample is refused (here and by the
+   pairer, ``dropped_future``); raise ``guard.future_samples`` for links that may be cut longer
+   (docs/across_hosts.md).
 2. **Physical plausibility** (:meth:`Guard.clean`): rotor speed in [``controller.rotor_speed_min``,
    ``controller.rotor_speed_max``], |nodding acceleration| <= ``guard.acc_max``, pitch command in
    [``controller.pitch_min``, ``controller.pitch_max``] (the range the controller can command);
@@ -30,6 +33,16 @@ Per sample, in this order:
    ``wind_std_max``) or after ``max_gated`` consecutive gated samples (the filter no longer
    follows the plant). The estimator then re-initialises itself (``resets``, ``diverged``) and
    re-converges for ``reconverge_time`` s.
+
+5. **Gaps** (:meth:`Guard.admit_stamp`): an accepted stamp more than one sample time after
+   "now" means samples were lost on the way (a cut link across hosts, a BEST_EFFORT stream);
+   they are counted (``input_gaps``, ``gap_samples``: the samples missing). After a gap
+   longer than ``guard.gap_warn`` s the filter's state is stale (over a 10 s gap the wind moves
+   by about 1 m/s, which a one-step KF prediction would blame on sigma: a false pitch_gain
+   ERROR): the estimator re-initialises before the sample (as on a re-synchronisation) and the
+   alarm is WARN ``input_gap`` (estimate: the gap length [s], onset: the last stamp before it)
+   until ``reconverge_time`` s after it. Samples that arrive late but complete (a RELIABLE/KEEP_ALL stream after the link is
+   back) leave no gap in the stamps: they give the numbers an uncut run gives.
 
 The alarm never says "OK, no fault" while the estimator cannot see: while a sample is rejected
 (stamp, bounds or gate) the alarm is WARN with ``fault_type: input_invalid``, ERROR once inputs
@@ -49,10 +62,12 @@ from hawt_fdi_common.alarm import ERROR, WARN, AlarmState
 
 INPUT_INVALID = "input_invalid"
 ESTIMATOR_RESET = "estimator_reset"
+INPUT_GAP = "input_gap"
 # the guard's counters, merged into the estimator's one set (hawt_fdi_common.estimator.COUNTERS)
-GUARD_COUNTERS = ("rejected_inputs", "rejected_stamps", "gated", "diverged", "resyncs")
+GUARD_COUNTERS = ("rejected_inputs", "rejected_stamps", "gated", "diverged", "resyncs",
+                  "input_gaps", "gap_samples")  # fmt: skip
 
-_HEALTH = (INPUT_INVALID, ESTIMATOR_RESET)
+_HEALTH = (INPUT_INVALID, ESTIMATOR_RESET, INPUT_GAP)
 
 
 def chi2_quantile(dof: int, tail: float) -> float:
@@ -153,6 +168,7 @@ class GuardSettings:
     max_gated: int
     reconverge_time: float
     reset_warmup: float
+    gap_warn: float
     wind_speed_min: float
     wind_speed_max: float
     gain_min: float
@@ -202,18 +218,35 @@ class Guard:
         self.quiet = True  # no rejection run, no re-convergence, no gated run: verdict is a no-op
         self._gate_from = 0  # stamp [ns] from which the gate applies
         self.gating = False  # whether the chi-square gate applies (not while converging)
+        self._gap: tuple[float, float] | None = None  # (start, end) [s] of the gap shown
 
     # ------------------------------------------------------------------ inputs
     def admit_stamp(self, stamp: int) -> int:
         """1 if ``stamp`` is accepted (it becomes "now"), 0 if rejected, 2 if it re-synchronises
-        "now" at the start (the caller re-initialises its filter); see :class:`StampWindow`."""
-        first = self.window.now is None
+        "now" at the start (:class:`StampWindow`) or follows a gap longer than ``gap_warn`` (item
+        5): the caller then re-initialises its filter before using the sample."""
+        before = self.window.now
         admitted = self.window.admit(stamp)
-        if admitted == 2 or first:
+        if admitted and before is not None and stamp - before > self.window.dt_ns * 3 // 2:
+            if self._gap_seen(before, stamp):  # (a jump back at the start is no gap)
+                admitted = 2
+        if admitted == 2 or before is None:
             self._gate_from, self.gating = stamp + self._reconverge_ns, False
         elif admitted == 1:  # (a refused stamp leaves the gate as it was)
             self.gating = stamp >= self._gate_from
         return admitted
+
+    def _gap_seen(self, before: int, stamp: int) -> bool:
+        """Samples between the stamps ``before`` and ``stamp`` [ns] were lost (item 5); whether
+        the gap is longer than ``gap_warn`` (shown, and the filter re-initialised)."""
+        dt = self.window.dt_ns
+        c = self.counters
+        c["input_gaps"] += 1
+        c["gap_samples"] += max(1, round((stamp - before) / dt) - 1)
+        if (stamp - before - dt) * 1e-9 <= self.settings.gap_warn:
+            return False
+        self._gap, self.quiet = (before * 1e-9, stamp * 1e-9), False
+        return True
 
     def clean(
         self, rotor_speed: float, acc_nodding: float, pitch_command: float
@@ -293,6 +326,11 @@ class Guard:
             age = max(t - self._bad_since, self._bad_samples * self.settings.Ts)
             return self._worse(alarm, INPUT_INVALID, age, t), reset
         self._bad_since = None
+        if self._gap is not None:
+            start, end = self._gap
+            if t - end < self.settings.reconverge_time:
+                return self._gap_alarm(alarm, start, end), reset
+            self._gap = None
         if self._reset_at is not None:
             if t - self._reset_at < self.settings.reconverge_time:
                 return self._worse(alarm, ESTIMATOR_RESET, t - self._reset_at, t), reset
@@ -311,6 +349,15 @@ class Guard:
         age = max(t - self._bad_since, self._bad_samples * self.settings.Ts)
         return self._worse(last, INPUT_INVALID, age, t)
 
+    def _gap_alarm(self, alarm: AlarmState, start: float, end: float) -> AlarmState:
+        """WARN ``input_gap`` (estimate: the gap [s], onset: its start) unless ``alarm`` is worse."""
+        if alarm.level > WARN or (alarm.level == WARN and alarm.fault_type not in _HEALTH):
+            return alarm
+        gap = end - start - self.settings.Ts
+        what = (f"input gap: {gap:.1f} s of samples lost before t = {end:.1f} s; "
+                "re-converging")  # fmt: skip
+        return AlarmState(WARN, INPUT_GAP, gap, start, what, self.detector)
+
     def _worse(self, alarm: AlarmState, fault_type: str, age: float, t: float) -> AlarmState:
         """The health alarm (WARN, ERROR after ``error_after`` s) unless ``alarm`` is worse."""
         level = ERROR if age >= self.settings.error_after else WARN
@@ -325,5 +372,5 @@ class Guard:
 
     @property
     def healthy(self) -> bool:
-        """No rejection run and no re-convergence in progress."""
-        return self._bad_since is None and self._reset_at is None
+        """No rejection run, no re-convergence and no gap shown."""
+        return self._bad_since is None and self._reset_at is None and self._gap is None

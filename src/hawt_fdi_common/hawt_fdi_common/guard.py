@@ -41,8 +41,9 @@ Per sample, in this order:
    by about 1 m/s, which a one-step KF prediction would blame on sigma: a false pitch_gain
    ERROR): the estimator re-initialises before the sample (as on a re-synchronisation) and the
    alarm is WARN ``input_gap`` (estimate: the gap length [s], onset: the last stamp before it)
-   until ``reconverge_time`` s after it. Samples that arrive late but complete (a RELIABLE/KEEP_ALL stream after the link is
-   back) leave no gap in the stamps: they give the numbers an uncut run gives.
+   until ``reconverge_time`` s after it. Samples that arrive late but complete (a
+   RELIABLE/KEEP_ALL stream after the link is back) leave no gap in the stamps: they give the
+   numbers an uncut run gives.
 
 The alarm never says "OK, no fault" while the estimator cannot see: while a sample is rejected
 (stamp, bounds or gate) the alarm is WARN with ``fault_type: input_invalid``, ERROR once inputs
@@ -350,7 +351,8 @@ class Guard:
         return self._worse(last, INPUT_INVALID, age, t)
 
     def _gap_alarm(self, alarm: AlarmState, start: float, end: float) -> AlarmState:
-        """WARN ``input_gap`` (estimate: the gap [s], onset: its start) unless ``alarm`` is worse."""
+        """WARN ``input_gap`` (estimate: the gap [s], onset: its start) unless ``alarm`` is
+        worse."""
         if alarm.level > WARN or (alarm.level == WARN and alarm.fault_type not in _HEALTH):
             return alarm
         gap = end - start - self.settings.Ts

@@ -88,6 +88,23 @@ def test_a_10_s_gap_warns_reconverges_and_the_fault_is_still_detected(runs, kind
     assert hits and outs[-1][1].fault_type == fault_type
 
 
+@pytest.mark.parametrize("kind", ("kf", "imm_gain"))
+def test_a_3_s_gap_is_bridged_and_shown(runs, kind):
+    """Up to guard.gap_reset (5 s) the filter is not restarted: the IMM predicts across the gap,
+    the KF steps over it; the gap is shown all the same, then the verdict is OK again."""
+    cfg, rows, _ = runs[kind]
+    cut = rows[:K0] + rows[K0 + 30 :]
+    est, outs = _run(cfg, cut, kind)
+    c = est.counters
+    assert c["resets"] == 0 and c["input_gaps"] == 1 and c["gap_samples"] == 30
+    assert c["gap_predictions"] == (30 if kind == "imm_gain" else 0)
+    first = outs[K0][1]
+    assert first.fault_type == INPUT_GAP and first.estimate == pytest.approx(3.0)
+    t = [r[0] * 1e-9 for r in cut]
+    after = [a for ti, (_, a, _) in zip(t, outs) if t[K0] + 5.0 <= ti < FAULT_T]
+    assert after and all(a.level == OK for a in after)
+
+
 def test_a_short_gap_is_counted_not_shown(runs):
     cfg, rows, _ = runs["kf"]
     est, outs = _run(cfg, rows[:K0] + rows[K0 + 3 :], "kf")  # 0.3 s < guard.gap_warn (0.5 s)
@@ -96,7 +113,8 @@ def test_a_short_gap_is_counted_not_shown(runs):
 
 
 def test_gap_warn_is_in_the_schema():
-    assert load_scenario(None)["guard"]["gap_warn"] == 0.5
+    g = load_scenario(None)["guard"]
+    assert (g["gap_warn"], g["gap_reset"], g["future_samples"]) == (0.5, 5.0, 3000)
     est, outs = _run(
         load_scenario(None, ["duration=30", "guard.gap_warn=20"]),
         [[k * 100_000_000, 1.2, 0.0, 0.1] for k in (*range(100), *range(200, 300))],

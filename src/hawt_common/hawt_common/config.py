@@ -243,6 +243,7 @@ _GUARD = {
     "reset_warmup": _nonneg(2.0),  # detector warm-up after a re-initialisation [s]
     # a stamp gap (samples lost, e.g. a cut network link) longer than this [s] is an input_gap WARN
     "gap_warn": _nonneg(0.5),
+    "gap_reset": _nonneg(5.0),  # ... and a gap longer than this [s] re-initialises the filter
     "wind_speed_min": _num(0.0),  # wind-estimate bounds [m/s]; outside = divergence
     "wind_speed_max": _pos(50.0),
     "gain_min": _num(-1.0),  # KF pitch-gain estimate bounds [-]

@@ -30,6 +30,8 @@ COUNTERS = (
     "gated",  # updates refused by the chi-square gate on the normalized innovation
     "diverged",  # divergence detected (non-finite, states out of bounds, persistent gating)
     "resyncs",  # clock jumps accepted after guard.resync_samples consistent stamps
+    "input_gaps",  # gaps in the stamps: samples lost on the way (a cut link; guard item 5)
+    "gap_samples",  # ... the samples they miss
 )
 
 

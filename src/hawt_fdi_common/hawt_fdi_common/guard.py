@@ -36,12 +36,14 @@ Per sample, in this order:
 
 5. **Gaps** (:meth:`Guard.admit_stamp`): an accepted stamp more than one sample time after
    "now" means samples were lost on the way (a cut link across hosts, a BEST_EFFORT stream);
-   they are counted (``input_gaps``, ``gap_samples``: the samples missing). After a gap
-   longer than ``guard.gap_warn`` s the filter's state is stale (over a 10 s gap the wind moves
-   by about 1 m/s, which a one-step KF prediction would blame on sigma: a false pitch_gain
-   ERROR): the estimator re-initialises before the sample (as on a re-synchronisation) and the
-   alarm is WARN ``input_gap`` (estimate: the gap length [s], onset: the last stamp before it)
-   until ``reconverge_time`` s after it. Samples that arrive late but complete (a
+   they are counted (``input_gaps``, ``gap_samples``: the samples missing). A gap longer than
+   ``guard.gap_warn`` s is shown as WARN ``input_gap`` (estimate: the gap length [s], onset:
+   the last stamp before it) until ``reconverge_time`` s after it, with the chi-square gate off
+   meanwhile, so the stale state re-converges. Up to ``guard.gap_reset`` s the estimator
+   bridges the gap (the IMM by prediction-only cycles, the KF by its one step); after a longer
+   gap its state is too stale (over 10 s the wind moves by about 1 m/s, which a one-step KF
+   prediction blames on sigma: a false pitch_gain ERROR), so it re-initialises before the
+   sample, as on a re-synchronisation. Samples that arrive late but complete (a
    RELIABLE/KEEP_ALL stream after the link is back) leave no gap in the stamps: they give the
    numbers an uncut run gives.
 
@@ -170,6 +172,7 @@ class GuardSettings:
     reconverge_time: float
     reset_warmup: float
     gap_warn: float
+    gap_reset: float
     wind_speed_min: float
     wind_speed_max: float
     gain_min: float
@@ -224,8 +227,8 @@ class Guard:
     # ------------------------------------------------------------------ inputs
     def admit_stamp(self, stamp: int) -> int:
         """1 if ``stamp`` is accepted (it becomes "now"), 0 if rejected, 2 if it re-synchronises
-        "now" at the start (:class:`StampWindow`) or follows a gap longer than ``gap_warn`` (item
-        5): the caller then re-initialises its filter before using the sample."""
+        "now" at the start (:class:`StampWindow`) or follows a gap longer than ``gap_reset``
+        (item 5): the caller then re-initialises its filter before using the sample."""
         before = self.window.now
         admitted = self.window.admit(stamp)
         if admitted and before is not None and stamp - before > self.window.dt_ns * 3 // 2:
@@ -239,15 +242,17 @@ class Guard:
 
     def _gap_seen(self, before: int, stamp: int) -> bool:
         """Samples between the stamps ``before`` and ``stamp`` [ns] were lost (item 5); whether
-        the gap is longer than ``gap_warn`` (shown, and the filter re-initialised)."""
+        the filter must re-initialise (a gap longer than ``gap_reset``)."""
         dt = self.window.dt_ns
         c = self.counters
         c["input_gaps"] += 1
         c["gap_samples"] += max(1, round((stamp - before) / dt) - 1)
-        if (stamp - before - dt) * 1e-9 <= self.settings.gap_warn:
+        lost = (stamp - before - dt) * 1e-9
+        if lost <= self.settings.gap_warn:
             return False
         self._gap, self.quiet = (before * 1e-9, stamp * 1e-9), False
-        return True
+        self._gate_from, self.gating = stamp + self._reconverge_ns, False
+        return lost > self.settings.gap_reset
 
     def clean(
         self, rotor_speed: float, acc_nodding: float, pitch_command: float

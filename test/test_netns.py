@@ -213,6 +213,15 @@ def _diagnostics(data: bytes) -> tuple[int, int, dict[str, str]]:
     return stamp_ns(msg.header.stamp), level, {kv.key: kv.value for kv in st.values}
 
 
+def _changes(seq: list) -> list[tuple[float, int, str]]:
+    """(t [s], level, fault_type) of each change of an alarm sequence."""
+    out = []
+    for t, lv, kv in seq:
+        if not out or (lv, kv["fault_type"]) != out[-1][1:]:
+            out.append((round(t * 1e-9, 1), lv, kv["fault_type"]))
+    return out
+
+
 def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_path):
     from hawt_common.scenario_node import ros_args
 
@@ -285,6 +294,34 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     before2 = k[k < CUT2[0] / TS]
     assert np.array_equal(before2, np.arange(len(before2))), "samples lost in cut 1"
     assert np.count_nonzero(kf_gain < CUT2[0] * 1e9) >= len(before2) - 1
+    # ... none was released incomplete by the estimators' pairers (the burst of one topic can
+    # lag another's by the whole cut)
+    for seq in (alarms, imm):
+        c = [kv for t, _, kv in seq if t * 1e-9 < CUT2[0]][-1]
+        print({k: c[k] for k in ("released", "released_incomplete", "overflow", "dropped_old")})
+        assert c["released_incomplete"] == c["overflow"] == "0", c
+    # ... and the live estimates and alarms are those of an uncut run: replay of the bag's
+    # inputs (the same core on the complete streams) gives the same payloads to the bit. (The
+    # recorder logs a headerless estimate at the latest /clock it has: those computed from the
+    # burst are logged up to the cut's length late, so they are compared as sets.)
+    from hawt_analysis.replay import replay
+
+    replay(bag, "kf", cfg, tmp_path / "replayed")
+    with BagReader(bag) as live, BagReader(tmp_path / "replayed") as rep:
+        topic = f"{NS}/fdi/kf/pitch_gain"
+        a = [(t, d) for _, _, t, d in live.messages([topic])][: len(before2)]
+        b = [(t, d) for _, _, t, d in rep.messages([topic])][: len(before2)]
+        replayed = [_diagnostics(d) for _, _, _, d in rep.messages([f"{NS}/fdi/kf/alarm"])]
+    late = [(x[0] - y[0]) * 1e-9 for x, y in zip(sorted(a), b)]
+    print(f"cut 1: {sum(d > 0.05 for d in late)} estimates logged late, up to {max(late):.1f} s")
+    assert len(a) == len(before2) and sorted(x[1] for x in a) == sorted(y[1] for y in b)
+    pre = [(t, lv, kv["fault_type"]) for t, lv, kv in alarms if t * 1e-9 < CUT2[0]]
+    ref = [(t, lv, kv["fault_type"]) for t, lv, kv in replayed if t * 1e-9 < CUT2[0]]
+    # (the latched alarm topic keeps the last message only: the burst's publishes at 1 Hz of
+    # sample time may overwrite each other before the recorder takes them)
+    print(f"cut 1: {len(ref) - len(pre)} of {len(ref)} alarm messages overwritten")
+    assert set(pre) <= set(ref) and len(pre) >= len(ref) - 5
+    assert not {ft for _, _, ft in pre} & {"input_gap", "input_invalid", "estimator_reset"}
     # ... they came late, in a burst after the link was back (probe b's arrival times)
     arrivals = np.array([[w, s] for w, s, _ in json.loads(b_json.read_text())[
         f"{NS}/measurements/rotor_speed"]])  # fmt: skip
@@ -303,6 +340,7 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     assert CUT2[1] - CUT2[1] / 2 <= lost_s <= CUT2[1] + 15.0
     gap_end = (missing[-1] + 1) * TS
     for name, seq in (("kf", alarms), ("imm_gain", imm)):
+        print(f"{name} alarm changes: {_changes(seq)}")
         last = seq[-1][2]
         assert last["input_gaps"] == "1", (name, last)
         assert abs(int(last["gap_samples"]) - len(missing)) <= 20, (name, last, len(missing))
@@ -315,10 +353,11 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     # KF: OK again after re-converging, before the fault; then the fault's ERROR
     ok_window = [lv for t, lv, _ in alarms if gap_end + 6.0 <= t * 1e-9 < FAULT_T]
     assert ok_window and max(ok_window) == 0, alarms
-    early = [lv for t, lv, _ in alarms if t * 1e-9 < CUT2[0]]
-    assert early and max(early) == 0  # cut 1 changed nothing: OK throughout
+    ok_again = [t * 1e-9 for t, lv, _ in alarms if t * 1e-9 > gap_end and lv == 0]
+    print(f"kf: OK again {ok_again[0] - gap_end:.1f} s after the gap")
     hit = [t * 1e-9 for t, lv, kv in alarms if lv == 2 and kv["fault_type"] == "pitch_gain"]
-    assert hit and FAULT_T <= hit[0] <= FAULT_T + 10.0
+    assert hit and FAULT_T <= hit[0] <= FAULT_T + 10.0, _changes(alarms)
+    print(f"kf: fault ERROR {hit[0] - FAULT_T:.1f} s after the fault")
     # the alarms and estimates crossed the link back to host a
     back = json.loads(a_json.read_text())
     assert len(back[f"{NS}/fdi/kf/pitch_gain"]) >= n - len(missing) - 50

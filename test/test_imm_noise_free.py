@@ -100,8 +100,9 @@ def test_unknown_likelihood_refused():
 
 
 def test_long_gap_reinitialises_through_the_guard():
-    """More than MAX_GAP_SAMPLES missing samples: the bank re-initialises through the guard, so the
-    alarm says estimator_reset (as a divergence does) until the re-convergence time has passed."""
+    """More than MAX_GAP_SAMPLES missing samples: the bank re-initialises through the guard, and
+    the alarm says input_gap (the cause, with the gap's length) until the re-convergence time has
+    passed; a shorter gap is bridged by predictions, and shown all the same."""
     cfg = load_scenario(None, overrides=["faults.gain.kind=none", "duration=60"], seed=2)
     run = simulate(cfg)
     est = IMMEstimator.from_config(cfg, "gain")
@@ -117,14 +118,17 @@ def test_long_gap_reinitialises_through_the_guard():
     c = est.counters
     assert c["resets"] == 1 and c["diverged"] == 0 and c["gap_predictions"] == 0
     after = alarms[gap[1]]
-    assert after.fault_type == "estimator_reset" and after.level < ERROR
+    assert after.fault_type == "input_gap" and after.level < ERROR
+    assert after.estimate == pytest.approx((MAX_GAP_SAMPLES + 10) * cfg["sample_time"])
     reconverge = cfg["guard"]["reconverge_time"] / cfg["sample_time"]
-    assert alarms[gap[1] + int(reconverge) - 2].fault_type == "estimator_reset"
+    assert alarms[gap[1] + int(reconverge) - 2].fault_type == "input_gap"
     assert alarms[gap[1] + int(reconverge) + 2].fault_type == "none"
     # a gap within the limit is bridged by predictions, without a reset
     est2 = IMMEstimator.from_config(cfg, "gain")
+    end = 200 + MAX_GAP_SAMPLES - 1
     for k, (stamp, row) in enumerate(zip(run.stamps_ns.tolist(), rows.tolist())):
-        if not 200 <= k < 200 + MAX_GAP_SAMPLES - 1:
+        if not 200 <= k < end:
             _, alarm, _ = est2.advance(stamp, *row)
-            assert alarm.fault_type == "none"
+            shown = end <= k < end + reconverge
+            assert alarm.fault_type == ("input_gap" if shown else "none"), k
     assert est2.counters["resets"] == 0 and est2.counters["gap_predictions"] == MAX_GAP_SAMPLES - 1

@@ -318,9 +318,10 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     pre = [(t, lv, kv["fault_type"]) for t, lv, kv in alarms if t * 1e-9 < CUT2[0]]
     ref = [(t, lv, kv["fault_type"]) for t, lv, kv in replayed if t * 1e-9 < CUT2[0]]
     # (the latched alarm topic keeps the last message only: the burst's publishes at 1 Hz of
-    # sample time may overwrite each other before the recorder takes them)
+    # sample time may overwrite each other before the recorder takes them; none before the cut)
     print(f"cut 1: {len(ref) - len(pre)} of {len(ref)} alarm messages overwritten")
-    assert set(pre) <= set(ref) and len(pre) >= len(ref) - 5
+    assert set(pre) <= set(ref) and pre[-1] == ref[-1]
+    assert [a for a in ref if a[0] * 1e-9 < CUT1[0]] == [a for a in pre if a[0] * 1e-9 < CUT1[0]]
     assert not {ft for _, _, ft in pre} & {"input_gap", "input_invalid", "estimator_reset"}
     # ... they came late, in a burst after the link was back (probe b's arrival times)
     arrivals = np.array([[w, s] for w, s, _ in json.loads(b_json.read_text())[

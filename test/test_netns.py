@@ -302,8 +302,8 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
         assert c["released_incomplete"] == c["overflow"] == "0", c
     # ... and the live estimates and alarms are those of an uncut run: replay of the bag's
     # inputs (the same core on the complete streams) gives the same payloads to the bit. (The
-    # recorder logs a headerless estimate at the latest /clock it has: those computed from the
-    # burst are logged up to the cut's length late, so they are compared as sets.)
+    # recorder logs a headerless estimate at the last /clock published before it: those computed
+    # from the burst are logged up to the cut's length late, so they are compared as sets.)
     from hawt_analysis.replay import replay
 
     replay(bag, "kf", cfg, tmp_path / "replayed")

@@ -29,7 +29,7 @@ def ros_args(
     out = ["--ros-args"] + (["-r", f"__ns:={namespace}"] if namespace is not None else [])
     out += ["-p", f"scenario:={scenario}"]
     for key, value in (extra or {}).items():
-        if isinstance(value, list):
-            value = "[" + ",".join(f'"{v}"' for v in value) + "]"
+        if isinstance(value, list):  # (an empty list would have no type: [""], no entry)
+            value = "[" + ",".join(f'"{v}"' for v in value or [""]) + "]"
         out += ["-p", f"{key}:={value}"]
     return out

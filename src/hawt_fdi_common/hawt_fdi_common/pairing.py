@@ -48,9 +48,11 @@ class Pairer:
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> Pairer:
         """The pairer of a validated scenario: stamps at most ``guard.future_samples`` sample
-        times ahead of the last released one."""
+        times ahead of the last released one, and as many pending stamps: one topic's burst may
+        lag another's by that much (a link back after a cut) before samples go incomplete."""
         dt_ns = int(round(cfg["sample_time"] * 1e9))
-        return cls(max_ahead_ns=cfg["guard"]["future_samples"] * dt_ns)
+        n = cfg["guard"]["future_samples"]
+        return cls(max_pending=n, max_ahead_ns=n * dt_ns)
 
     def add_rotor_speed(self, stamp_ns: int, value: float) -> list[Sample]:
         """Add a measured rotor speed [rad/s]; return the samples this releases."""

@@ -109,6 +109,37 @@ class Settings:
         )
 
 
+_UNSET = object()
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Whether two field values are equal (NaN equals NaN)."""
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return type(a) is type(b) and a == b
+
+
+def cache_subtypes(view: Any) -> None:
+    """Memoise the subtypes of each reference type in asyncua's ViewService (the server's).
+
+    asyncua 2.1.0 walks the reference-type tree for every reference a browse checks
+    (``ViewService._get_sub_ref``, a recursive generator, no cache), and instantiating an
+    AlarmConditionType browses each of its ~90 children: a turbine's alarm source took
+    ~0.3 s of the loop, growing with the address space, and client browses paid the same walk.
+    The reference-type tree is fixed once the server has started (the bridge adds no reference
+    types), so each type's subtypes are computed once."""
+    walk = view._get_sub_ref
+    cache: dict[ua.NodeId, frozenset[ua.NodeId]] = {}
+
+    def sub_refs(ref: ua.NodeId) -> frozenset[ua.NodeId]:
+        subs = cache.get(ref)
+        if subs is None:
+            subs = cache[ref] = frozenset(walk(ref))
+        return subs
+
+    view._get_sub_ref = sub_refs
+
+
 def source_time(stamp: float) -> datetime | None:
     """A plant-clock stamp [s] as an OPC UA source timestamp (the epoch plus the stamp)."""
     if not math.isfinite(stamp) or not 0 <= stamp < 1e11:
@@ -179,6 +210,7 @@ class SourceNodes:
     events: Any  # asyncua EventGenerator
     event_ids: deque[bytes] = field(default_factory=lambda: deque(maxlen=32))
     condition_fields: dict[str, Node] = field(default_factory=dict)
+    shown: dict[str, Any] = field(default_factory=dict)  # the fields' last written values
 
 
 @dataclass
@@ -237,6 +269,7 @@ class ScadaServer:
             user_manager=_Users(self.users, self.settings.allow_anonymous, self.counters)
         )
         await server.init()
+        cache_subtypes(server.iserver.view_service)
         server.set_endpoint(self.settings.endpoint)
         server.set_server_name("HAWT FDI SCADA bridge")
         await server.set_application_uri(APP_URI)
@@ -494,6 +527,7 @@ class ScadaServer:
                 pass
         t.sources[name] = s
         self._by_condition[condition.nodeid] = s
+        await asyncio.sleep(0)  # ~40 ms of node creation: let the clients' requests in
         return s
 
     async def set_alarm(self, namespace: str, path: str, alarm_in: AlarmInput) -> None:
@@ -516,7 +550,13 @@ class ScadaServer:
             ("Acknowledged", a.acked, V.Boolean),
             ("Suppressed", a.suppressed, V.UInt32),
         ):
-            await self._write(s.values[fname], value, vtype, stamp)
+            # the latched alarm is republished every sample, mostly unchanged: a field is
+            # written when its value changes (its source timestamp: the stamp of the message
+            # that changed it), not 7 writes per message for nothing a subscriber would see
+            last = s.shown.get(fname, _UNSET)
+            if last is _UNSET or not _same(last, value):
+                s.shown[fname] = value
+                await self._write(s.values[fname], value, vtype, stamp)
 
     async def _emit(self, s: SourceNodes, message: str, event: AlarmEvent | None) -> None:
         """Trigger the condition's event on the Server object and on the turbine object."""

@@ -68,6 +68,10 @@ def _stop(proc: subprocess.Popen) -> None:
             proc.wait(5)
 
 
+def _progress(text: str) -> None:
+    print(f"hawt bench scada: {text}", file=sys.stderr, flush=True)
+
+
 class _Latencies:
     """The asyncua subscription handler: latency of every Level change inside the window."""
 
@@ -75,6 +79,9 @@ class _Latencies:
         self.window = (math.inf, math.inf)  # monotonic [s]: changes published inside count
         self.latencies: list[float] = []
         self.late: int = 0  # notifications of changes published before the window
+
+    def status_change_notification(self, status: Any) -> None:
+        _progress(f"subscription status {status}")
 
     def datachange_notification(self, node: Any, val: int, data: Any) -> None:
         now = time.monotonic()
@@ -129,7 +136,9 @@ def bench_scada(
     h = _Latencies()
 
     async def client_side() -> dict[str, float]:
-        c = Client(f"opc.tcp://127.0.0.1:{port}/hawt", timeout=30)
+        # a 10 s liveness probe (asyncua: 1 s), so that a stall shows in the latencies instead of
+        # ending the session
+        c = Client(f"opc.tcp://127.0.0.1:{port}/hawt", timeout=30, watchdog_intervall=10.0)
         c.set_user("bench")
         c.set_password("bench")
         t_end = time.monotonic() + 180
@@ -158,8 +167,10 @@ def bench_scada(
                     pending.discard(n)
                 await asyncio.sleep(0.5)
             discovered_s = time.monotonic() - t_start
+            _progress(f"{len(nodes)} turbines bridged after {discovered_s:.1f} s")
             for j in range(0, len(nodes), 20):
                 await sub.subscribe_data_change(nodes[j : j + 20])
+            _progress("subscribed")
             await asyncio.sleep(3.0)  # steady state
             pids = [bridge.pid] + [p.pid for p in publishers]
             cpu0, w0 = [_proc_cpu_s(p) for p in pids], time.monotonic()
@@ -184,6 +195,9 @@ def bench_scada(
         res = asyncio.run(client_side())
     except (TimeoutError, OSError, ConnectionError) as exc:  # the bridge did not keep up
         error = f"{type(exc).__name__}: {exc}" or type(exc).__name__
+        import traceback
+
+        traceback.print_exc()
     finally:
         for proc in [*publishers, bridge]:
             _stop(proc)

@@ -31,6 +31,7 @@ from hawt_common.messages import joint_value, stamp_ns
 from hawt_common.node_base import ScenarioNode
 from hawt_common.qos import profile
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -47,6 +48,14 @@ STREAM = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+# No QoS event handlers on the bridge's per-turbine subscriptions and publishers: rclpy 7.1's
+# executor rebuilds its wait set on every wait and checks each event handler with a list
+# membership test (`wt in waitables`), O(handlers^2) per wait; rclpy's default handlers (which
+# log an incompatible QoS or type) on the 600 subscriptions and 100 publishers of 100 turbines
+# made each wait take ~0.3 s (the bridge fell behind at 5000 messages/s). The topics' QoS is the
+# project's own profiles on both sides (hawt_common.qos), so there is no mismatch to report.
+NO_SUB_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
+NO_PUB_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 DEFAULT_PATHS = ("kf", "window", "imm/gain", "imm/delay")
 _VALUE_TOPICS = (*model.VALUE_BY_TOPIC, *model.MODE_TOPICS)
 
@@ -197,7 +206,9 @@ class ScadaBridgeNode(ScenarioNode):
 
     def _sub(self, topic: str, msg_type: type, callback: Any, qos: QoSProfile) -> None:
         if topic not in self._subs:
-            self._subs[topic] = self.create_subscription(msg_type, topic, callback, qos)
+            self._subs[topic] = self.create_subscription(
+                msg_type, topic, callback, qos, event_callbacks=NO_SUB_EVENTS
+            )
 
     def _watch_value(self, ns: str, rel: str) -> None:
         """Subscribe to one value topic of :data:`model.VALUES` or :data:`model.MODE_TOPICS`."""
@@ -255,7 +266,7 @@ class ScadaBridgeNode(ScenarioNode):
 
         ack_topic = T.resolve(ns, model.acknowledge_topic(path))
         self._ack_pubs[(ns, path)] = self.create_publisher(
-            DiagnosticStatus, ack_topic, profile("state")
+            DiagnosticStatus, ack_topic, profile("state"), event_callbacks=NO_PUB_EVENTS
         )
         self._sub(ack_topic, DiagnosticStatus, on_ack, profile("state"))
         self._sub(topic, DiagnosticArray, on_alarm, profile("state"))

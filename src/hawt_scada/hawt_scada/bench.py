@@ -231,6 +231,18 @@ def bench_scada(
     }
 
 
+def bench_all(sizes: tuple[int, ...] = (10, 30, 100), duration: float = 30.0) -> dict[str, Any]:
+    """The benchmark at each farm size (``turbines_<n>``), with the host's 1-min load average
+    before and after each run (the machine is shared)."""
+    out: dict[str, Any] = {}
+    for n in sizes:
+        before = os.getloadavg()[0]
+        res = bench_scada(n, duration=duration)
+        res["load_average_1min"] = [before, os.getloadavg()[0]]
+        out[f"turbines_{n}"] = res
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m hawt_scada.bench [TURBINES] [DURATION]``: one run, its figures printed."""
     import json

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import contextvars
+import gc
 import hashlib
 import hmac
 import json
@@ -291,6 +292,7 @@ class ScadaServer:
         server.link_method(server.get_node(_REFRESH_METHOD), self._refresh)
         self.server = server
         await server.start()
+        gc.freeze()  # the standard address space (see source())
         self._worker = asyncio.create_task(self._drain())
         LOG.info(
             "OPC UA server on %s (%s)", self.settings.endpoint, ", ".join(self.settings.security)
@@ -351,6 +353,9 @@ class ScadaServer:
                 self._wake_pending = False
                 batch = list(self._inbox)
                 self._inbox.clear()
+            # alarms and acknowledgements first (in their order), then the latest values: an
+            # alarm does not wait behind a tick's worth of values (a stable sort, O(n))
+            batch.sort(key=lambda item: item[0] == "latest")
             for i, (kind, args) in enumerate(batch):
                 if kind == "latest":
                     with self._lock:
@@ -527,6 +532,10 @@ class ScadaServer:
                 pass
         t.sources[name] = s
         self._by_condition[condition.nodeid] = s
+        # the address space lives as long as the server: out of the cyclic garbage collector's
+        # sight (gc.freeze), which otherwise walks its million objects in every full collection
+        # (pauses of up to a second, the p99 of the 100-turbine benchmark)
+        gc.freeze()
         await asyncio.sleep(0)  # ~40 ms of node creation: let the clients' requests in
         return s
 

@@ -151,7 +151,10 @@ def test_users_file_is_validated_naming_the_entry(tmp_path):
         "users:\n  - {name: a, password: plain, role: viewer}\n": "users[0].password",
         f"users:\n  - {{name: a, password: '{hashed}', role: admin}}\n": "users[0].role",
         "users: 3\n": "list 'users'",
-        "users:\n  - {name: a}\n": "users[0]: expected the keys",
+        "users:\n  - {name: a}\n": "users[0].password: missing",
+        f"users:\n  - {{name: a, password: '{hashed}'}}\n": "users[0].role: missing",
+        f"users:\n  - {{name: a, password: '{hashed}', role: viewer, pw: x}}\n": "unknown key 'pw'",
+        "users: [\n": "not a YAML users file",
     }
     for text, expected in cases.items():
         bad = tmp_path / "bad.yaml"
@@ -211,3 +214,67 @@ def test_hawt_launch_scada_adds_the_bridge_and_records_the_acknowledgements():
     plain = _launch_cfg(build_parser().parse_args(["launch"]))
     assert not [s for s in graph_specs(plain) if s.name == "scada_bridge"]
     assert not [n for n, _, _ in recorded_topics(plain) if n.endswith("/acknowledge")]
+
+
+BAD_USERS = {  # users file -> what the refusal must name
+    "missing": None,
+    "unparsable": ("users: [ {name: a\n", "not a YAML users file"),
+    "role": ("users:\n  - {name: a, password: 'HASH', role: admin}\n", "users[0].role"),
+    "hash": ("users:\n  - {name: a, role: viewer}\n", "users[0].password: missing"),
+}
+
+
+def _bad_users(tmp_path, case: str):
+    path = tmp_path / f"{case}.yaml"
+    if BAD_USERS[case] is None:
+        return path, "cannot read the users file"
+    text, expected = BAD_USERS[case]
+    path.write_text(text.replace("HASH", hash_password("a")))
+    return path, expected
+
+
+def _nothing_starts(monkeypatch) -> None:
+    """Fail the test if a ROS context, a node process or the OPC UA server is started."""
+
+    def started(*_a, **_k):
+        raise AssertionError("something was started before the users file was checked")
+
+    monkeypatch.setattr("hawt_common.runtime.init_context", started)
+    monkeypatch.setattr("hawt_bringup.supervisor.Supervisor.start", started)
+    monkeypatch.setattr("hawt_scada.server.ScadaServer.start", started)
+
+
+@pytest.mark.parametrize("case", sorted(BAD_USERS))
+def test_hawt_scada_refuses_a_bad_users_file_before_anything_starts(
+    case, tmp_path, monkeypatch, capsys
+):
+    from hawt_bringup.cli import main
+
+    _nothing_starts(monkeypatch)
+    path, expected = _bad_users(tmp_path, case)
+    assert main(["scada", "--users", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "scada.users" in err and str(path) in err and expected in err
+
+
+@pytest.mark.parametrize("turbines", [1, 2])
+@pytest.mark.parametrize("case", sorted(BAD_USERS))
+def test_hawt_launch_scada_refuses_a_bad_users_file_before_anything_starts(
+    case, turbines, tmp_path, monkeypatch, capsys
+):
+    from hawt_bringup.cli import main
+
+    _nothing_starts(monkeypatch)
+    path, expected = _bad_users(tmp_path, case)
+    bag = tmp_path / "bag"
+    argv = ["launch", "--scada", "--set", f"scada.users={path}", "--record", str(bag),
+            "--turbines", str(turbines), "--duration", "5"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "scada.users" in err and expected in err
+    assert not bag.exists()
+    # the same file is no obstacle when the bridge is not launched
+    from hawt_analysis.preflight import check_scada
+    from hawt_common.config import load_scenario
+
+    check_scada(load_scenario(None, [f"scada.users={path}"]))

@@ -337,3 +337,84 @@ def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path)
         log.close()
     assert 2 in levels, (levels, (tmp_path / "bridge.log").read_text()[-2000:])
     assert final == 2
+
+
+@pytest.mark.slow
+def test_the_farm_launch_with_scada_keeps_two_turbines_alarms_apart(tmp_path):
+    """``hawt launch --turbines 2 --scada``: one bridge for the farm (one endpoint), a gain fault
+    on wt02 only; a client sees wt02's KF alarm at level 2 and wt01's stay 0."""
+    import yaml
+    from hawt_common.config import load_scenario
+
+    from hawt_bringup.launch import launch
+
+    scfg = scada_cfg(tmp_path)
+    users = tmp_path / "users.yaml"
+    entry = {"name": "victor", "password": USERS["victor"].password_hash, "role": "viewer"}
+    users.write_text(yaml.safe_dump({"users": [entry]}))
+    sc = {**scfg["scada"], "enabled": True, "users": str(users)}
+    fault = ["faults.gain.kind=abrupt", "faults.gain.value=0.5", "faults.gain.start=20"]
+    cfg = load_scenario(
+        None,
+        [
+            "duration=60",
+            "farm.turbines=2",
+            "estimators.kf.enabled=true",
+            "estimators.imm_gain.enabled=false",
+            "estimators.imm_delay.enabled=false",
+            *[f"scada.{k}={json_value(v)}" for k, v in sc.items()],
+            f"farm.overrides={json_value({'wt02': fault})}",
+        ],
+        seed=4,
+    )
+    levels: dict[str, list[int]] = {"wt01": [], "wt02": []}
+    done = threading.Event()
+
+    async def watch() -> dict[str, int]:
+        c = client(scfg, "victor")
+        t_end = time.monotonic() + 180
+        while True:
+            try:
+                await c.connect()
+                break
+            except (OSError, TimeoutError, ConnectionError):
+                assert time.monotonic() < t_end, "the farm's bridge never served"
+                await asyncio.sleep(0.5)
+        try:
+            nodes = {}
+            while len(nodes) < 2:
+                for name in levels:
+                    try:
+                        nodes[name] = await find(c, name, "WALM", "kf", "Level")
+                    except ua.UaError:
+                        assert time.monotonic() < t_end, f"{name} was never bridged"
+                await asyncio.sleep(0.2)
+            by_id = {n.nodeid: name for name, n in nodes.items()}
+
+            class H:
+                def datachange_notification(self, n: Any, val: int, data: Any) -> None:
+                    levels[by_id[n.nodeid]].append(val)
+
+            sub = await c.create_subscription(20, H())
+            await sub.subscribe_data_change(list(nodes.values()))
+            while not done.is_set():
+                await asyncio.sleep(0.1)
+            await asyncio.sleep(1.0)
+            return {name: await n.read_value() for name, n in nodes.items()}
+        finally:
+            await c.disconnect()
+
+    fut = in_thread(watch, timeout=900)
+    result = launch(cfg)
+    done.set()
+    final = fut.result(timeout=180)
+    assert result.steps > 0
+    assert 2 in levels["wt02"] and final["wt02"] == 2, levels
+    assert levels["wt01"] and set(levels["wt01"]) == {0} and final["wt01"] == 0, levels
+
+
+def json_value(v: Any) -> str:
+    """A ``--set`` value (YAML flow syntax accepts JSON)."""
+    import json
+
+    return json.dumps(v)

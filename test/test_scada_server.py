@@ -402,3 +402,59 @@ def test_fifty_concurrent_clients(bridge):
 
     run(body)
     assert srv.counters["sessions"] - sessions == 50
+
+
+def test_only_clients_in_the_trust_list_open_a_secured_session(tmp_path):
+    """``scada.trusted_certificates``: a trusted client's SignAndEncrypt session works, an
+    untrusted client's is refused (BadCertificateUntrusted), counted, and the bridge goes on."""
+    from hawt_common.config import ConfigError
+    from hawt_scada.trust import check_trusted_dir
+
+    trusted_dir = tmp_path / "trusted"
+    trusted_dir.mkdir()
+    certs = {}
+
+    async def make(name: str) -> None:
+        key, cert = tmp_path / f"{name}_key.pem", tmp_path / f"{name}_cert.der"
+        await setup_self_signed_certificate(key, cert, f"urn:hawt:test:{name}", "localhost",
+                                            [ExtendedKeyUsageOID.CLIENT_AUTH],
+                                            {"commonName": f"{name} client"})  # fmt: skip
+        certs[name] = (key, cert)
+
+    asyncio.run(make("trusted"))
+    asyncio.run(make("stranger"))
+    (trusted_dir / "trusted_cert.der").write_bytes(certs["trusted"][1].read_bytes())
+    s = settings(tmp_path, security=("Basic256Sha256_SignAndEncrypt",),
+                 trusted_certificates=str(trusted_dir))  # fmt: skip
+    server_cert = Path(s.certificate_dir) / "server_cert.der"
+    bg = Background(s)
+    try:
+        bg.do(bg.srv.set_alarm("/wt01", "kf", AlarmInput(1.0, WARN, "pitch_gain", 0.8, 0.5)))
+
+        async def session(name: str) -> int:
+            key, cert = certs[name]
+            c = client(s)
+            c.application_uri = f"urn:hawt:test:{name}"
+            await c.set_security(SecurityPolicyBasic256Sha256, str(cert), str(key),
+                                 server_certificate=str(server_cert),
+                                 mode=ua.MessageSecurityMode.SignAndEncrypt)  # fmt: skip
+            async with c:
+                return await (await node(c, "wt01", "WALM", "kf", "Level")).read_value()
+
+        async def body() -> None:
+            refused = bg.srv.counters["sessions_refused"]
+            assert await session("trusted") == WARN
+            with pytest.raises(ua.UaStatusCodeError) as err:
+                await session("stranger")
+            assert err.value.code == ua.StatusCodes.BadCertificateUntrusted
+            assert bg.srv.counters["sessions_refused"] == refused + 1
+            assert await session("trusted") == WARN  # the bridge went on
+
+        run(body)
+    finally:
+        bg.close()
+    # refused up front, naming the field: a missing directory, one without certificates
+    (tmp_path / "empty").mkdir()
+    for bad in (tmp_path / "nowhere", tmp_path / "empty", certs["trusted"][1]):
+        with pytest.raises(ConfigError, match="scada.trusted_certificates"):
+            check_trusted_dir({"trusted_certificates": str(bad)})

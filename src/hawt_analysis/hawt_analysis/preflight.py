@@ -98,6 +98,22 @@ def check_estimators(cfg: dict[str, Any]) -> None:
             ) from None
 
 
+def check_scada(cfg: dict[str, Any]) -> None:
+    """``hawt launch --scada``: the bridge's users file (readable YAML, known roles, salted
+    hashes) and client-certificate trust list before any process starts; the message names the
+    field and the entry (hawt_scada is imported only then: ``--scada`` needs it anyway)."""
+    if not cfg.get("scada", {}).get("enabled"):
+        return
+    from hawt_scada.trust import TrustError, check_trusted_dir
+    from hawt_scada.users import UsersError, check_users
+
+    try:
+        check_users(cfg["scada"])
+        check_trusted_dir(cfg["scada"])
+    except (UsersError, TrustError) as exc:
+        raise PreflightError(str(exc)) from None
+
+
 def check_wind(cfg: dict[str, Any]) -> None:
     """A CSV wind file must exist, be numeric and cover the run."""
     if cfg["wind"]["source"] != "csv":
@@ -119,3 +135,4 @@ def preflight(cfg: dict[str, Any]) -> None:
         check_imm(cfg)
         check_estimators(cfg)
     check_wind(cfg)
+    check_scada(cfg)

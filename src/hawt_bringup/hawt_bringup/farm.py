@@ -105,7 +105,7 @@ def _spawn_farm(
         ns, name = tcfg["namespace"], tcfg["namespace"].strip("/")
         os.makedirs(os.path.join(tmp, name))
         scenario = write_scenario(tcfg, os.path.join(tmp, name))
-        specs = graph_specs(tcfg)
+        specs = [s for s in graph_specs(tcfg) if s.name != "scada_bridge"]  # one, below
         expected = turbine_expected(specs, tcfg, recorders, bag is not None)
         for spec in specs:
             args = ros_args(scenario, ns, extra={**spec.extra, "expected_subscribers": expected})
@@ -132,6 +132,12 @@ def _spawn_farm(
         "stats_file": os.path.join(tmp, "clock_stats.json"),
     }
     scenario = write_scenario(turbines[0], tmp)
+    # --scada: one OPC UA bridge for the farm (one endpoint), discovering every turbine
+    from hawt_bringup.launch import scada_specs
+
+    for spec in scada_specs(cfg):
+        sup.start(spec.name, spec.module, [*ros_args(scenario, "/"), "-r", f"__node:={spec.name}"],
+                  policy)  # fmt: skip
     sup.start(CLOCK_MASTER, "hawt_bringup.farm_clock", ros_args(scenario, "/", master), no_restart)
     return mains
 

@@ -407,6 +407,8 @@ _SCADA = {
         f"a non-empty list of {list(_SCADA_POLICIES)}",
     ),
     "certificate_dir": Field(str, "~/.local/share/hawt/scada/pki"),
+    # directory of trusted client certificates: only those may open a secured session (null: any)
+    "trusted_certificates": Field(str, None, nullable=True),
     # the operators' acknowledgements, kept across bridge restarts (null: not kept)
     "state_file": Field(str, "~/.local/share/hawt/scada/acknowledged.json", nullable=True),
     # ISA-18.2 chattering: more than max_changes level changes within window s (plant time) make

@@ -128,7 +128,8 @@ def bench_scada(
         publishers.append(subprocess.Popen(
             [sys.executable, "-m", "hawt_scada.bench_publisher", "--first", str(first),
              "--count", str(count), "--total", str(turbines), "--rate", str(rate),
-             "--change-period", str(change_period), "--duration", str(budget)],
+             "--change-period", str(change_period), "--duration", str(budget),
+             "--changes", str(work / f"changes{first}.txt")],
             env=env, stdout=logs[-1], stderr=subprocess.STDOUT,
         ))  # fmt: skip
     names = [f"wt{i:03d}" for i in range(1, turbines + 1)]
@@ -206,6 +207,11 @@ def bench_scada(
     if error is not None:
         return {"turbines": turbines, "rate_hz": rate, "messages_per_s": turbines * 5 * rate,
                 "error": f"the client's session did not survive ({error})"}  # fmt: skip
+    published = 0  # the level changes the publishers published inside the window
+    for f in work.glob("changes*.txt"):
+        for line in f.read_text(encoding="utf-8").splitlines():
+            t = int(line.split()[1]) / 1e9
+            published += h.window[0] <= t < h.window[1]
     lat = np.array(h.latencies) * 1e3
     return {
         "turbines": turbines,
@@ -218,7 +224,7 @@ def bench_scada(
         "turbines_bridged": int(res["bridged"]),
         "discovery_s": res["discovered_s"],
         "level_changes_measured": int(lat.size),
-        "level_changes_published": int(turbines * duration / change_period),
+        "level_changes_published": published,
         "latency_p50_ms": float(np.percentile(lat, 50)) if lat.size else None,
         "latency_p99_ms": float(np.percentile(lat, 99)) if lat.size else None,
         "latency_max_ms": float(lat.max()) if lat.size else None,

@@ -55,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rate", type=float, default=10.0)
     p.add_argument("--change-period", type=float, default=2.0)
     p.add_argument("--duration", type=float, default=60.0)
+    p.add_argument("--changes", default=None, help="file: one line 'turbine stamp_ns' a change")
     args = p.parse_args(argv)
     total = args.total or args.count
     period = max(1, round(args.rate * args.change_period))  # ticks per level change
@@ -77,19 +78,28 @@ def main(argv: list[str] | None = None) -> int:
             alarm_pair(n),
         ))  # fmt: skip
     k = 0
+    names = turbine_names(args.first, args.count)
+    shown = [-1] * len(turbines)
+    changes: list[str] = []  # 'turbine stamp_ns' of every level change published
 
     def tick() -> None:
         nonlocal k
         k += 1
-        for offset, rot_pub, rot, float_pubs, floats, alarm_pub, alarms in turbines:
+        for i, (offset, rot_pub, rot, float_pubs, floats, alarm_pub, alarms) in enumerate(turbines):
             stamp = M.to_time(time.monotonic_ns())
             rot.header.stamp = stamp
             rot_pub.publish(rot)
             for pub, msg in zip(float_pubs, floats, strict=True):
                 pub.publish(msg)
-            msg = alarms[((k + offset) // period) % 2]
-            msg.header.stamp = M.to_time(time.monotonic_ns())
+            level = ((k + offset) // period) % 2
+            msg = alarms[level]
+            now = time.monotonic_ns()
+            msg.header.stamp = M.to_time(now)
             alarm_pub.publish(msg)
+            if level != shown[i]:
+                if shown[i] >= 0:
+                    changes.append(f"{names[i]} {now}\n")
+                shown[i] = level
 
     node.create_timer(1.0 / args.rate, tick)
     t_end = time.monotonic() + args.duration
@@ -98,6 +108,9 @@ def main(argv: list[str] | None = None) -> int:
             ex.spin_once(timeout_sec=0.1)
     finally:
         shutdown(ex, [node], ctx)
+        if args.changes:
+            with open(args.changes, "w", encoding="utf-8") as f:
+                f.writelines(changes)
     return 0
 
 

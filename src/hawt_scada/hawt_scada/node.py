@@ -40,7 +40,8 @@ from hawt_common import topics as T
 from hawt_scada import model
 from hawt_scada.alarms import Acknowledgement, parse_alarm
 from hawt_scada.server import ScadaServer, Settings
-from hawt_scada.users import UserEntry, load_users
+from hawt_scada.trust import check_trusted_dir
+from hawt_scada.users import UserEntry, check_users
 
 STREAM = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -116,7 +117,7 @@ class ScadaBridgeNode(ScenarioNode):
         super().__init__("scada_bridge", cfg, **kwargs)
         sc = self.cfg["scada"]
         if users is None:
-            users = load_users(sc["users"]) if sc["users"] else {}
+            users = check_users(sc)
         if not users and not sc["allow_anonymous"]:
             self.get_logger().warning("no users and anonymous access off: no client can connect")
         if namespaces is None:
@@ -321,6 +322,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="where the server's key and certificate are (generated on first start)",
     )
     p.add_argument(
+        "--trusted-certificates",
+        default=None,
+        metavar="DIR",
+        help="only clients whose certificate is in DIR may open a secured session",
+    )
+    p.add_argument(
         "--hash-password",
         action="store_true",
         help="read a password on stdin and print its salted hash for the users file",
@@ -333,7 +340,7 @@ def config_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
     data = load_scenario(args.scenario) if args.scenario else defaults()
     sc = data["scada"]
-    for key in ("endpoint", "users", "security", "certificate_dir"):
+    for key in ("endpoint", "users", "security", "certificate_dir", "trusted_certificates"):
         value = getattr(args, key)
         if value is not None:
             sc[key] = value
@@ -363,7 +370,8 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
     if args.hash_password:
         return hash_from_stdin()
     cfg = config_from_args(args)
-    users = load_users(cfg["scada"]["users"]) if cfg["scada"]["users"] else {}  # before ROS
+    users = check_users(cfg["scada"])  # before ROS: a bad file starts nothing
+    check_trusted_dir(cfg["scada"])
     return run_nodes(
         lambda ctx: [ScadaBridgeNode(cfg, args.namespaces, users, context=ctx)],
         args=ros_args,

@@ -46,6 +46,7 @@ from cryptography.x509.oid import ExtendedKeyUsageOID
 
 from hawt_scada import model
 from hawt_scada.alarms import Acknowledgement, AlarmCondition, AlarmEvent, AlarmInput
+from hawt_scada.trust import check_trusted_dir, client_validator
 from hawt_scada.users import UserEntry, verify_password
 
 LOG = logging.getLogger("hawt_scada")
@@ -95,6 +96,7 @@ class Settings:
     chatter_max_changes: int = 5
     chatter_window: float = 60.0
     state_file: str | None = None  # acknowledgements kept across restarts
+    trusted_certificates: str | None = None  # client-certificate trust list (hawt_scada.trust)
 
     @classmethod
     def from_config(cls, scada: dict[str, Any]) -> Settings:
@@ -107,6 +109,7 @@ class Settings:
             chatter_max_changes=scada["chatter_max_changes"],
             chatter_window=scada["chatter_window"],
             state_file=scada["state_file"],
+            trusted_certificates=scada.get("trusted_certificates"),
         )
 
 
@@ -284,6 +287,9 @@ class ScadaServer:
             await server.load_certificate(str(cert))
             await server.load_private_key(str(key))
         server.set_security_policy([POLICIES[p] for p in self.settings.security], _Roles())
+        trusted = check_trusted_dir({"trusted_certificates": self.settings.trusted_certificates})
+        if trusted is not None:
+            server.set_certificate_validator(await client_validator(trusted, self.counters))
         self.idx = await server.register_namespace(model.NAMESPACE_URI)
         self.plant = await server.nodes.objects.add_object(
             ua.NodeId(model.PLANT, self.idx), ua.QualifiedName(model.PLANT, self.idx)

@@ -18,6 +18,7 @@ import hmac
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import yaml
 from hawt_common.config import ConfigError
@@ -70,6 +71,18 @@ def verify_password(password: str, encoded: str) -> bool:
     return hmac.compare_digest(got, expected)
 
 
+def check_users(scada: dict[str, Any]) -> dict[str, UserEntry]:
+    """The users of a validated ``scada`` block (none without a file), or :class:`UsersError`
+    naming the field: what ``hawt scada`` and ``hawt launch --scada`` check before anything
+    starts (``scada.users: FILE: users[1].role: expected one of ...``)."""
+    if not scada.get("users"):
+        return {}
+    try:
+        return load_users(Path(scada["users"]).expanduser())
+    except UsersError as exc:
+        raise UsersError(f"scada.users: {exc}") from None
+
+
 def load_users(path: str | Path) -> dict[str, UserEntry]:
     """The users of a YAML users file, by name; :class:`UsersError` for a bad file."""
     try:
@@ -83,8 +96,14 @@ def load_users(path: str | Path) -> dict[str, UserEntry]:
     users: dict[str, UserEntry] = {}
     for i, item in enumerate(data["users"]):
         where = f"{path}: users[{i}]"
-        if not isinstance(item, dict) or set(item) != {"name", "password", "role"}:
-            raise UsersError(f"{where}: expected the keys name, password, role")
+        if not isinstance(item, dict):
+            raise UsersError(f"{where}: expected a mapping with name, password, role")
+        for key in ("name", "password", "role"):
+            if key not in item:
+                raise UsersError(f"{where}.{key}: missing (expected name, password, role)")
+        unknown = sorted(str(k) for k in item if k not in ("name", "password", "role"))
+        if unknown:
+            raise UsersError(f"{where}: unknown key {unknown[0]!r} (expected name, password, role)")
         name, hashed, role = item["name"], item["password"], item["role"]
         if not isinstance(name, str) or not name:
             raise UsersError(f"{where}.name: expected a non-empty string")

@@ -342,7 +342,8 @@ def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path)
 @pytest.mark.slow
 def test_the_farm_launch_with_scada_keeps_two_turbines_alarms_apart(tmp_path):
     """``hawt launch --turbines 2 --scada``: one bridge for the farm (one endpoint), a gain fault
-    on wt02 only; a client sees wt02's KF alarm at level 2 and wt01's stay 0."""
+    on wt02 only; during the run a client sees wt02's KF alarm reach level 2 and wt01's stay 0
+    (the bridge ends with the launch)."""
     import yaml
     from hawt_common.config import load_scenario
 
@@ -357,7 +358,7 @@ def test_the_farm_launch_with_scada_keeps_two_turbines_alarms_apart(tmp_path):
     cfg = load_scenario(
         None,
         [
-            "duration=60",
+            "duration=240",
             "farm.turbines=2",
             "estimators.kf.enabled=true",
             "estimators.imm_gain.enabled=false",
@@ -397,9 +398,9 @@ def test_the_farm_launch_with_scada_keeps_two_turbines_alarms_apart(tmp_path):
 
             sub = await c.create_subscription(20, H())
             await sub.subscribe_data_change(list(nodes.values()))
-            while not done.is_set():
+            while 2 not in levels["wt02"]:
+                assert not done.is_set(), f"the run ended before wt02's alarm: {levels}"
                 await asyncio.sleep(0.1)
-            await asyncio.sleep(1.0)
             return {name: await n.read_value() for name, n in nodes.items()}
         finally:
             await c.disconnect()

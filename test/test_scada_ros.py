@@ -203,6 +203,9 @@ def test_explicit_namespaces_bridge_only_those(ros_graph, tmp_path):
     ros_graph.spin_until(lambda: False, 1.0)
     assert set(turbines) == {"wt02"}
     assert turbines["wt02"].sources["kf"].alarm.level == 1
+    # no QoS event handlers (rclpy's executor checks them O(n^2) per wait: 100 turbines stalled)
+    assert bridge.subscriptions and all(not s.event_handlers for s in bridge.subscriptions)
+    assert bridge._ack_pubs and all(not p.event_handlers for p in bridge._ack_pubs.values())
 
 
 def test_an_alarm_reaches_the_client_within_a_second_of_the_ros_alarm(ros_graph, tmp_path):

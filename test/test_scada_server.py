@@ -458,3 +458,29 @@ def test_only_clients_in_the_trust_list_open_a_secured_session(tmp_path):
     for bad in (tmp_path / "nowhere", tmp_path / "empty", certs["trusted"][1]):
         with pytest.raises(ConfigError, match="scada.trusted_certificates"):
             check_trusted_dir({"trusted_certificates": str(bad)})
+
+
+def test_a_repeated_alarm_keeps_the_source_timestamp_of_its_change(bridge):
+    """The latched alarm is republished every sample: a field is written when it changes, so
+    its source timestamp is the stamp of the message that changed it."""
+    srv, s = bridge.srv, bridge.settings
+    for t, level in ((1.0, OK), (2.0, WARN), (3.0, WARN), (4.0, WARN), (5.0, ERROR)):
+        fault = "pitch_gain" if level else "none"
+        bridge.do(srv.set_alarm("/wt12", "kf", AlarmInput(t, level, fault, 0.7, 1.5)))
+        if t == 4.0:
+            stamps_at_4 = bridge.do(_stamps(s))
+    stamps = bridge.do(_stamps(s))
+    epoch = datetime(1970, 1, 1)
+    at = {k: (v - epoch).total_seconds() for k, v in stamps_at_4.items()}
+    assert at == {"Level": 2.0, "LevelName": 2.0, "FaultType": 2.0, "Estimate": 1.0}
+    assert (stamps["Level"] - epoch).total_seconds() == 5.0  # the change to ERROR
+    assert (stamps["FaultType"] - epoch).total_seconds() == 2.0  # unchanged since 2 s
+
+
+async def _stamps(s: Settings) -> dict[str, datetime]:
+    async with client(s, "victor") as c:
+        out = {}
+        for name in ("Level", "LevelName", "FaultType", "Estimate"):
+            dv = await (await node(c, "wt12", "WALM", "kf", name)).read_data_value()
+            out[name] = dv.SourceTimestamp.replace(tzinfo=None)
+        return out

@@ -143,42 +143,61 @@ ROWS = [
     ("sls", "replay_samples_per_s", "SLS replay bag -> bag (10 min bag)", "samples/s", ">= 500"),
     ("sls", "load_average_1min", "SLS bench: 1-min load average before, after", "-", None),
     # -- the OPC UA SCADA bridge (hawt_scada.bench): turbines' FDI topics at 10 Hz, one bridge
-    (
-        "scada",
-        "turbines_100/latency_p99_ms",
-        "SCADA, 100 turbines: ROS alarm -> OPC UA, p99",
-        "ms",
-        "<= 100",
-    ),
-    (
-        "scada",
-        "turbines_100/bridge_cpu_percent_of_one_core",
-        "SCADA, 100 turbines: bridge CPU",
-        "% of a core",
-        None,
-    ),
-    (
-        "scada",
-        "turbines_30/latency_p50_ms",
-        "SCADA, 30 turbines: ROS alarm -> OPC UA, p50",
-        "ms",
-        None,
-    ),
-    (
-        "scada",
-        "turbines_30/latency_p99_ms",
-        "SCADA, 30 turbines: ROS alarm -> OPC UA, p99",
-        "ms",
-        "<= 100",
-    ),
-    (
-        "scada",
-        "turbines_30/bridge_cpu_percent_of_one_core",
-        "SCADA, 30 turbines: bridge CPU",
-        "% of a core",
-        None,
-    ),
-    ("scada", "turbines_30/bridge_rss_mib", "SCADA, 30 turbines: bridge memory (RSS)", "MiB", None),
+    *[
+        row
+        for n in (10, 30, 100)
+        for row in (
+            (
+                "scada",
+                f"turbines_{n}/latency_p50_ms",
+                f"SCADA, {n} turbines: ROS alarm -> OPC UA, p50",
+                "ms",
+                None,
+            ),
+            (
+                "scada",
+                f"turbines_{n}/latency_p99_ms",
+                f"SCADA, {n} turbines: ROS alarm -> OPC UA, p99",
+                "ms",
+                "<= 100",
+            ),
+            (
+                "scada",
+                f"turbines_{n}/level_changes_measured",
+                f"SCADA, {n} turbines: level changes that reached the client",
+                "-",
+                None,
+            ),
+            (
+                "scada",
+                f"turbines_{n}/level_changes_published",
+                f"SCADA, {n} turbines: level changes published",
+                "-",
+                None,
+            ),
+            (
+                "scada",
+                f"turbines_{n}/bridge_cpu_percent_of_one_core",
+                f"SCADA, {n} turbines: bridge CPU",
+                "% of a core",
+                None,
+            ),
+            (
+                "scada",
+                f"turbines_{n}/bridge_rss_mib",
+                f"SCADA, {n} turbines: bridge memory (RSS)",
+                "MiB",
+                None,
+            ),
+            (
+                "scada",
+                f"turbines_{n}/load_average_1min",
+                f"SCADA, {n} turbines: 1-min load average before, after",
+                "-",
+                None,
+            ),
+        )
+    ],
 ]
 
 

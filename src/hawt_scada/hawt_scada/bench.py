@@ -14,6 +14,7 @@ host, one clock). Chattering suppression is off for the run (the changes are del
 from __future__ import annotations
 
 import asyncio
+import bisect
 import math
 import os
 import socket
@@ -73,12 +74,13 @@ def _progress(text: str) -> None:
 
 
 class _Latencies:
-    """The asyncua subscription handler: latency of every Level change inside the window."""
+    """The asyncua subscription handler: (turbine, source timestamp [µs], arrival [s]) of every
+    Level notification; matched to the published changes after the run."""
 
     def __init__(self) -> None:
         self.window = (math.inf, math.inf)  # monotonic [s]: changes published inside count
-        self.latencies: list[float] = []
-        self.late: int = 0  # notifications of changes published before the window
+        self.by_node: dict[Any, str] = {}
+        self.seen: list[tuple[str, float, int, float]] = []  # turbine, stamp, level, arrival
 
     def status_change_notification(self, status: Any) -> None:
         _progress(f"subscription status {status}")
@@ -90,9 +92,34 @@ class _Latencies:
             return
         if src.tzinfo is None:
             src = src.replace(tzinfo=UTC)
-        published = (src - EPOCH).total_seconds()
-        if self.window[0] <= published < self.window[1]:
-            self.latencies.append(now - published)
+        name = self.by_node.get(node.nodeid)
+        if name is not None:
+            self.seen.append((name, (src - EPOCH).total_seconds(), int(val), now))
+
+    def match(self, changes: list[tuple[str, int, int]]) -> tuple[list[float], int]:
+        """Latencies [s] of the published changes (turbine, stamp [ns], level) inside the
+        window, and how many never reached the client. A notification belongs to the turbine's
+        latest change at or before its source timestamp (the bridge may show a change with the
+        stamp of a later repeat): the latency runs from that change's publication to the
+        first notification of it."""
+        by_turbine: dict[str, list[tuple[float, int]]] = {}
+        for name, ns, level in sorted(changes, key=lambda c: c[1]):
+            by_turbine.setdefault(name, []).append((ns / 1e9, level))
+        first: dict[tuple[str, int], float] = {}
+        for name, stamp, level, arrival in self.seen:
+            times = [t for t, _ in by_turbine.get(name, [])]
+            i = bisect.bisect_right(times, stamp + 1e-6) - 1
+            if i >= 0 and by_turbine[name][i][1] == level:
+                first.setdefault((name, i), arrival)
+        out, missed = [], 0
+        for name, items in by_turbine.items():
+            for i, (t, _level) in enumerate(items):
+                if self.window[0] <= t < self.window[1]:
+                    if (name, i) in first:
+                        out.append(first[(name, i)] - t)
+                    else:
+                        missed += 1
+        return out, missed
 
 
 def bench_scada(
@@ -164,6 +191,7 @@ def bench_scada(
                                                     f"{idx}:Level"])  # fmt: skip
                     except Exception:  # noqa: BLE001 - not bridged yet
                         continue
+                    h.by_node[lv.nodeid] = n
                     nodes.append(lv)
                     pending.discard(n)
                 await asyncio.sleep(0.5)
@@ -207,12 +235,13 @@ def bench_scada(
     if error is not None:
         return {"turbines": turbines, "rate_hz": rate, "messages_per_s": turbines * 5 * rate,
                 "error": f"the client's session did not survive ({error})"}  # fmt: skip
-    published = 0  # the level changes the publishers published inside the window
+    changes = []  # every level change published: (turbine, stamp [ns], level)
     for f in work.glob("changes*.txt"):
         for line in f.read_text(encoding="utf-8").splitlines():
-            t = int(line.split()[1]) / 1e9
-            published += h.window[0] <= t < h.window[1]
-    lat = np.array(h.latencies) * 1e3
+            name, ns, level = line.split()
+            changes.append((name, int(ns), int(level)))
+    latencies, missed = h.match(changes)
+    lat = np.array(latencies) * 1e3
     return {
         "turbines": turbines,
         "rate_hz": rate,
@@ -224,7 +253,8 @@ def bench_scada(
         "turbines_bridged": int(res["bridged"]),
         "discovery_s": res["discovered_s"],
         "level_changes_measured": int(lat.size),
-        "level_changes_published": published,
+        "level_changes_published": int(lat.size) + missed,
+        "level_changes_missed": missed,
         "latency_p50_ms": float(np.percentile(lat, 50)) if lat.size else None,
         "latency_p99_ms": float(np.percentile(lat, 99)) if lat.size else None,
         "latency_max_ms": float(lat.max()) if lat.size else None,
@@ -244,7 +274,7 @@ def bench_all(sizes: tuple[int, ...] = (10, 30, 100), duration: float = 30.0) ->
     for n in sizes:
         before = os.getloadavg()[0]
         res = bench_scada(n, duration=duration)
-        res["load_average_1min"] = [before, os.getloadavg()[0]]
+        res["load_average_1min"] = [round(before, 2), round(os.getloadavg()[0], 2)]
         out[f"turbines_{n}"] = res
     return out
 

@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rate", type=float, default=10.0)
     p.add_argument("--change-period", type=float, default=2.0)
     p.add_argument("--duration", type=float, default=60.0)
-    p.add_argument("--changes", default=None, help="file: one line 'turbine stamp_ns' a change")
+    p.add_argument("--changes", default=None, help="file: 'turbine stamp_ns level' a change")
     args = p.parse_args(argv)
     total = args.total or args.count
     period = max(1, round(args.rate * args.change_period))  # ticks per level change
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     k = 0
     names = turbine_names(args.first, args.count)
     shown = [-1] * len(turbines)
-    changes: list[str] = []  # 'turbine stamp_ns' of every level change published
+    changes: list[str] = []  # 'turbine stamp_ns level' of every level change published
 
     def tick() -> None:
         nonlocal k
@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
             alarm_pub.publish(msg)
             if level != shown[i]:
                 if shown[i] >= 0:
-                    changes.append(f"{names[i]} {now}\n")
+                    changes.append(f"{names[i]} {now} {2 * level}\n")  # Level 0 or 2
                 shown[i] = level
 
     node.create_timer(1.0 / args.rate, tick)

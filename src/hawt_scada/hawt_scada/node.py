@@ -57,6 +57,12 @@ STREAM = QoSProfile(
 # project's own profiles on both sides (hawt_common.qos), so there is no mismatch to report.
 NO_SUB_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 NO_PUB_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
+# The alarm reader: the latched ``state`` class itself (TRANSIENT_LOCAL, RELIABLE, depth 1), so a
+# late bridge gets the standing alarm and a bridge that falls behind applies each alarm topic's
+# newest message (the level change shows, stamped by its repeat). A reader depth of 10 (every
+# message applied in order) was measured: 100 turbines p50 125 ms, p99 1.3 s, the bridge a whole
+# sample behind, against p50 41 ms, p99 105 ms with depth 1 (docs/benchmarks.md).
+ALARM_QOS = profile("state")
 DEFAULT_PATHS = ("kf", "window", "imm/gain", "imm/delay")
 _VALUE_TOPICS = (*model.VALUE_BY_TOPIC, *model.MODE_TOPICS)
 
@@ -270,7 +276,7 @@ class ScadaBridgeNode(ScenarioNode):
             DiagnosticStatus, ack_topic, profile("state"), event_callbacks=NO_PUB_EVENTS
         )
         self._sub(ack_topic, DiagnosticStatus, on_ack, profile("state"))
-        self._sub(topic, DiagnosticArray, on_alarm, profile("state"))
+        self._sub(topic, DiagnosticArray, on_alarm, ALARM_QOS)
         self.get_logger().info(f"bridging {topic}")
 
     def _on_acknowledge(self, namespace: str, path: str, ack: Acknowledgement) -> None:

@@ -14,6 +14,7 @@
   <exec_depend>hawt_fdi_common</exec_depend>
   <exec_depend>hawt_fdi_kf</exec_depend>
   <exec_depend>hawt_fdi_imm</exec_depend>
+  <exec_depend>hawt_scada</exec_depend>  <!-- preflight of hawt launch --scada: users file, trust list -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

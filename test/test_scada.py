@@ -278,3 +278,16 @@ def test_hawt_launch_scada_refuses_a_bad_users_file_before_anything_starts(
     from hawt_common.config import load_scenario
 
     check_scada(load_scenario(None, [f"scada.users={path}"]))
+
+
+def test_a_missing_trust_list_is_refused_before_anything_starts(tmp_path, monkeypatch, capsys):
+    from hawt_bringup.cli import main
+
+    _nothing_starts(monkeypatch)
+    nowhere = tmp_path / "nowhere"
+    assert main(["scada", "--trusted-certificates", str(nowhere)]) == 2
+    assert "scada.trusted_certificates" in capsys.readouterr().err
+    argv = ["launch", "--scada", "--set", f"scada.trusted_certificates={nowhere}",
+            "--duration", "5"]  # fmt: skip
+    assert main(argv) == 2
+    assert "scada.trusted_certificates" in capsys.readouterr().err

@@ -22,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import traceback
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -224,8 +225,6 @@ def bench_scada(
         res = asyncio.run(client_side())
     except (TimeoutError, OSError, ConnectionError) as exc:  # the bridge did not keep up
         error = f"{type(exc).__name__}: {exc}" or type(exc).__name__
-        import traceback
-
         traceback.print_exc()
     finally:
         for proc in [*publishers, bridge]:

@@ -5,10 +5,13 @@ Publisher processes (:mod:`hawt_scada.bench_publisher`, 50 turbines each) publis
 the KF alarm at ``rate`` Hz (the alarm on the latched topic, its level flipping once per
 ``change_period`` s, turbines staggered). The bridge runs in its own process
 (``python -m hawt_scada.node``, discovery of the namespaces), so that its CPU share and memory
-are its own. An asyncua client (this process) subscribes to every turbine's ``Level``; the
-latency of a level change is the wall time of its data-change notification minus its source
-timestamp, which is the publisher's ``CLOCK_MONOTONIC`` at the publication of the ROS alarm (one
-host, one clock). Chattering suppression is off for the run (the changes are deliberate).
+are its own. An asyncua client (this process) subscribes to every turbine's ``Level``. Each
+alarm is stamped with the publisher's ``CLOCK_MONOTONIC`` at its publication (one host, one
+clock) and the publishers list every level change they published; each change is matched to its
+first data-change notification (same turbine and level, the latest change at or before the
+notification's source timestamp), the latency being the notification's arrival minus the
+change's publication, and unmatched changes are counted as missed. Chattering suppression is
+off for the run (the changes are deliberate).
 """
 
 from __future__ import annotations

@@ -278,6 +278,7 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     print(f"plant: {plant}")
 
     with BagReader(bag) as r:
+
         def stamps(topic: str) -> np.ndarray:
             return np.array([stamp_ns_of(d) for _, _, _, d in r.messages([NS + topic])])
 

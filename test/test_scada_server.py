@@ -402,3 +402,85 @@ def test_fifty_concurrent_clients(bridge):
 
     run(body)
     assert srv.counters["sessions"] - sessions == 50
+
+
+def test_only_clients_in_the_trust_list_open_a_secured_session(tmp_path):
+    """``scada.trusted_certificates``: a trusted client's SignAndEncrypt session works, an
+    untrusted client's is refused (BadCertificateUntrusted), counted, and the bridge goes on."""
+    from hawt_common.config import ConfigError
+    from hawt_scada.trust import check_trusted_dir
+
+    trusted_dir = tmp_path / "trusted"
+    trusted_dir.mkdir()
+    certs = {}
+
+    async def make(name: str) -> None:
+        key, cert = tmp_path / f"{name}_key.pem", tmp_path / f"{name}_cert.der"
+        await setup_self_signed_certificate(key, cert, f"urn:hawt:test:{name}", "localhost",
+                                            [ExtendedKeyUsageOID.CLIENT_AUTH],
+                                            {"commonName": f"{name} client"})  # fmt: skip
+        certs[name] = (key, cert)
+
+    asyncio.run(make("trusted"))
+    asyncio.run(make("stranger"))
+    (trusted_dir / "trusted_cert.der").write_bytes(certs["trusted"][1].read_bytes())
+    s = settings(tmp_path, security=("Basic256Sha256_SignAndEncrypt",),
+                 trusted_certificates=str(trusted_dir))  # fmt: skip
+    server_cert = Path(s.certificate_dir) / "server_cert.der"
+    bg = Background(s)
+    try:
+        bg.do(bg.srv.set_alarm("/wt01", "kf", AlarmInput(1.0, WARN, "pitch_gain", 0.8, 0.5)))
+
+        async def session(name: str) -> int:
+            key, cert = certs[name]
+            c = client(s)
+            c.application_uri = f"urn:hawt:test:{name}"
+            await c.set_security(SecurityPolicyBasic256Sha256, str(cert), str(key),
+                                 server_certificate=str(server_cert),
+                                 mode=ua.MessageSecurityMode.SignAndEncrypt)  # fmt: skip
+            async with c:
+                return await (await node(c, "wt01", "WALM", "kf", "Level")).read_value()
+
+        async def body() -> None:
+            refused = bg.srv.counters["sessions_refused"]
+            assert await session("trusted") == WARN
+            with pytest.raises(ua.UaStatusCodeError) as err:
+                await session("stranger")
+            assert err.value.code == ua.StatusCodes.BadCertificateUntrusted
+            assert bg.srv.counters["sessions_refused"] == refused + 1
+            assert await session("trusted") == WARN  # the bridge went on
+
+        run(body)
+    finally:
+        bg.close()
+    # refused up front, naming the field: a missing directory, one without certificates
+    (tmp_path / "empty").mkdir()
+    for bad in (tmp_path / "nowhere", tmp_path / "empty", certs["trusted"][1]):
+        with pytest.raises(ConfigError, match="scada.trusted_certificates"):
+            check_trusted_dir({"trusted_certificates": str(bad)})
+
+
+def test_a_repeated_alarm_keeps_the_source_timestamp_of_its_change(bridge):
+    """The latched alarm is republished every sample: a field is written when it changes, so
+    its source timestamp is the stamp of the message that changed it."""
+    srv, s = bridge.srv, bridge.settings
+    for t, level in ((1.0, OK), (2.0, WARN), (3.0, WARN), (4.0, WARN), (5.0, ERROR)):
+        fault = "pitch_gain" if level else "none"
+        bridge.do(srv.set_alarm("/wt12", "kf", AlarmInput(t, level, fault, 0.7, 1.5)))
+        if t == 4.0:
+            stamps_at_4 = bridge.do(_stamps(s))
+    stamps = bridge.do(_stamps(s))
+    epoch = datetime(1970, 1, 1)
+    at = {k: (v - epoch).total_seconds() for k, v in stamps_at_4.items()}
+    assert at == {"Level": 2.0, "LevelName": 2.0, "FaultType": 2.0, "Estimate": 1.0}
+    assert (stamps["Level"] - epoch).total_seconds() == 5.0  # the change to ERROR
+    assert (stamps["FaultType"] - epoch).total_seconds() == 2.0  # unchanged since 2 s
+
+
+async def _stamps(s: Settings) -> dict[str, datetime]:
+    async with client(s, "victor") as c:
+        out = {}
+        for name in ("Level", "LevelName", "FaultType", "Estimate"):
+            dv = await (await node(c, "wt12", "WALM", "kf", name)).read_data_value()
+            out[name] = dv.SourceTimestamp.replace(tzinfo=None)
+        return out

@@ -31,6 +31,7 @@ from hawt_common.messages import joint_value, stamp_ns
 from hawt_common.node_base import ScenarioNode
 from hawt_common.qos import profile
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -39,7 +40,8 @@ from hawt_common import topics as T
 from hawt_scada import model
 from hawt_scada.alarms import Acknowledgement, parse_alarm
 from hawt_scada.server import ScadaServer, Settings
-from hawt_scada.users import UserEntry, load_users
+from hawt_scada.trust import check_trusted_dir
+from hawt_scada.users import UserEntry, check_users
 
 STREAM = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -47,6 +49,20 @@ STREAM = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+# No QoS event handlers on the bridge's per-turbine subscriptions and publishers: rclpy 7.1's
+# executor rebuilds its wait set on every wait and checks each event handler with a list
+# membership test (`wt in waitables`), O(handlers^2) per wait; rclpy's default handlers (which
+# log an incompatible QoS or type) on the 600 subscriptions and 100 publishers of 100 turbines
+# made each wait take ~0.3 s (the bridge fell behind at 5000 messages/s). The topics' QoS is the
+# project's own profiles on both sides (hawt_common.qos), so there is no mismatch to report.
+NO_SUB_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
+NO_PUB_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
+# The alarm reader: the latched ``state`` class itself (TRANSIENT_LOCAL, RELIABLE, depth 1), so a
+# late bridge gets the standing alarm and a bridge that falls behind applies each alarm topic's
+# newest message (the level change shows, stamped by its repeat). A reader depth of 10 (every
+# message applied in order) was measured: 100 turbines p50 125 ms, p99 1.3 s, the bridge a whole
+# sample behind, against p50 41 ms, p99 105 ms with depth 1 (docs/benchmarks.md).
+ALARM_QOS = profile("state")
 DEFAULT_PATHS = ("kf", "window", "imm/gain", "imm/delay")
 _VALUE_TOPICS = (*model.VALUE_BY_TOPIC, *model.MODE_TOPICS)
 
@@ -107,7 +123,7 @@ class ScadaBridgeNode(ScenarioNode):
         super().__init__("scada_bridge", cfg, **kwargs)
         sc = self.cfg["scada"]
         if users is None:
-            users = load_users(sc["users"]) if sc["users"] else {}
+            users = check_users(sc)
         if not users and not sc["allow_anonymous"]:
             self.get_logger().warning("no users and anonymous access off: no client can connect")
         if namespaces is None:
@@ -197,7 +213,9 @@ class ScadaBridgeNode(ScenarioNode):
 
     def _sub(self, topic: str, msg_type: type, callback: Any, qos: QoSProfile) -> None:
         if topic not in self._subs:
-            self._subs[topic] = self.create_subscription(msg_type, topic, callback, qos)
+            self._subs[topic] = self.create_subscription(
+                msg_type, topic, callback, qos, event_callbacks=NO_SUB_EVENTS
+            )
 
     def _watch_value(self, ns: str, rel: str) -> None:
         """Subscribe to one value topic of :data:`model.VALUES` or :data:`model.MODE_TOPICS`."""
@@ -255,10 +273,10 @@ class ScadaBridgeNode(ScenarioNode):
 
         ack_topic = T.resolve(ns, model.acknowledge_topic(path))
         self._ack_pubs[(ns, path)] = self.create_publisher(
-            DiagnosticStatus, ack_topic, profile("state")
+            DiagnosticStatus, ack_topic, profile("state"), event_callbacks=NO_PUB_EVENTS
         )
         self._sub(ack_topic, DiagnosticStatus, on_ack, profile("state"))
-        self._sub(topic, DiagnosticArray, on_alarm, profile("state"))
+        self._sub(topic, DiagnosticArray, on_alarm, ALARM_QOS)
         self.get_logger().info(f"bridging {topic}")
 
     def _on_acknowledge(self, namespace: str, path: str, ack: Acknowledgement) -> None:
@@ -310,6 +328,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="where the server's key and certificate are (generated on first start)",
     )
     p.add_argument(
+        "--trusted-certificates",
+        default=None,
+        metavar="DIR",
+        help="only clients whose certificate is in DIR may open a secured session",
+    )
+    p.add_argument(
         "--hash-password",
         action="store_true",
         help="read a password on stdin and print its salted hash for the users file",
@@ -322,7 +346,7 @@ def config_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
     data = load_scenario(args.scenario) if args.scenario else defaults()
     sc = data["scada"]
-    for key in ("endpoint", "users", "security", "certificate_dir"):
+    for key in ("endpoint", "users", "security", "certificate_dir", "trusted_certificates"):
         value = getattr(args, key)
         if value is not None:
             sc[key] = value
@@ -352,7 +376,8 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
     if args.hash_password:
         return hash_from_stdin()
     cfg = config_from_args(args)
-    users = load_users(cfg["scada"]["users"]) if cfg["scada"]["users"] else {}  # before ROS
+    users = check_users(cfg["scada"])  # before ROS: a bad file starts nothing
+    check_trusted_dir(cfg["scada"])
     return run_nodes(
         lambda ctx: [ScadaBridgeNode(cfg, args.namespaces, users, context=ctx)],
         args=ros_args,

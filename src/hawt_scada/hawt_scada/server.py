@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import contextvars
+import gc
 import hashlib
 import hmac
 import json
@@ -45,6 +46,7 @@ from cryptography.x509.oid import ExtendedKeyUsageOID
 
 from hawt_scada import model
 from hawt_scada.alarms import Acknowledgement, AlarmCondition, AlarmEvent, AlarmInput
+from hawt_scada.trust import check_trusted_dir, client_validator
 from hawt_scada.users import UserEntry, verify_password
 
 LOG = logging.getLogger("hawt_scada")
@@ -94,6 +96,7 @@ class Settings:
     chatter_max_changes: int = 5
     chatter_window: float = 60.0
     state_file: str | None = None  # acknowledgements kept across restarts
+    trusted_certificates: str | None = None  # client-certificate trust list (hawt_scada.trust)
 
     @classmethod
     def from_config(cls, scada: dict[str, Any]) -> Settings:
@@ -106,7 +109,39 @@ class Settings:
             chatter_max_changes=scada["chatter_max_changes"],
             chatter_window=scada["chatter_window"],
             state_file=scada["state_file"],
+            trusted_certificates=scada.get("trusted_certificates"),
         )
+
+
+_UNSET = object()
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Whether two field values are equal (NaN equals NaN)."""
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return type(a) is type(b) and a == b
+
+
+def cache_subtypes(view: Any) -> None:
+    """Memoise the subtypes of each reference type in asyncua's ViewService (the server's).
+
+    asyncua 2.1.0 walks the reference-type tree for every reference a browse checks
+    (``ViewService._get_sub_ref``, a recursive generator, no cache), and instantiating an
+    AlarmConditionType browses each of its ~90 children: a turbine's alarm source took
+    ~0.3 s of the loop, growing with the address space, and client browses paid the same walk.
+    The reference-type tree is fixed once the server has started (the bridge adds no reference
+    types), so each type's subtypes are computed once."""
+    walk = view._get_sub_ref
+    cache: dict[ua.NodeId, frozenset[ua.NodeId]] = {}
+
+    def sub_refs(ref: ua.NodeId) -> frozenset[ua.NodeId]:
+        subs = cache.get(ref)
+        if subs is None:
+            subs = cache[ref] = frozenset(walk(ref))
+        return subs
+
+    view._get_sub_ref = sub_refs
 
 
 def source_time(stamp: float) -> datetime | None:
@@ -179,6 +214,7 @@ class SourceNodes:
     events: Any  # asyncua EventGenerator
     event_ids: deque[bytes] = field(default_factory=lambda: deque(maxlen=32))
     condition_fields: dict[str, Node] = field(default_factory=dict)
+    shown: dict[str, Any] = field(default_factory=dict)  # the fields' last written values
 
 
 @dataclass
@@ -237,6 +273,7 @@ class ScadaServer:
             user_manager=_Users(self.users, self.settings.allow_anonymous, self.counters)
         )
         await server.init()
+        cache_subtypes(server.iserver.view_service)
         server.set_endpoint(self.settings.endpoint)
         server.set_server_name("HAWT FDI SCADA bridge")
         await server.set_application_uri(APP_URI)
@@ -250,6 +287,9 @@ class ScadaServer:
             await server.load_certificate(str(cert))
             await server.load_private_key(str(key))
         server.set_security_policy([POLICIES[p] for p in self.settings.security], _Roles())
+        trusted = check_trusted_dir({"trusted_certificates": self.settings.trusted_certificates})
+        if trusted is not None:
+            server.set_certificate_validator(await client_validator(trusted, self.counters))
         self.idx = await server.register_namespace(model.NAMESPACE_URI)
         self.plant = await server.nodes.objects.add_object(
             ua.NodeId(model.PLANT, self.idx), ua.QualifiedName(model.PLANT, self.idx)
@@ -258,6 +298,7 @@ class ScadaServer:
         server.link_method(server.get_node(_REFRESH_METHOD), self._refresh)
         self.server = server
         await server.start()
+        gc.freeze()  # the standard address space (see source())
         self._worker = asyncio.create_task(self._drain())
         LOG.info(
             "OPC UA server on %s (%s)", self.settings.endpoint, ", ".join(self.settings.security)
@@ -318,6 +359,9 @@ class ScadaServer:
                 self._wake_pending = False
                 batch = list(self._inbox)
                 self._inbox.clear()
+            # alarms and acknowledgements first (in their order), then the latest values: an
+            # alarm does not wait behind a tick's worth of values (a stable sort, O(n))
+            batch.sort(key=lambda item: item[0] == "latest")
             for i, (kind, args) in enumerate(batch):
                 if kind == "latest":
                     with self._lock:
@@ -494,6 +538,11 @@ class ScadaServer:
                 pass
         t.sources[name] = s
         self._by_condition[condition.nodeid] = s
+        # the address space lives as long as the server: out of the cyclic garbage collector's
+        # sight (gc.freeze), which otherwise walks its million objects in every full collection
+        # (pauses of up to a second, the p99 of the 100-turbine benchmark)
+        gc.freeze()
+        await asyncio.sleep(0)  # ~40 ms of node creation: let the clients' requests in
         return s
 
     async def set_alarm(self, namespace: str, path: str, alarm_in: AlarmInput) -> None:
@@ -516,7 +565,13 @@ class ScadaServer:
             ("Acknowledged", a.acked, V.Boolean),
             ("Suppressed", a.suppressed, V.UInt32),
         ):
-            await self._write(s.values[fname], value, vtype, stamp)
+            # the latched alarm is republished every sample, mostly unchanged: a field is
+            # written when its value changes (its source timestamp: the stamp of the message
+            # that changed it), not 7 writes per message for nothing a subscriber would see
+            last = s.shown.get(fname, _UNSET)
+            if last is _UNSET or not _same(last, value):
+                s.shown[fname] = value
+                await self._write(s.values[fname], value, vtype, stamp)
 
     async def _emit(self, s: SourceNodes, message: str, event: AlarmEvent | None) -> None:
         """Trigger the condition's event on the Server object and on the turbine object."""

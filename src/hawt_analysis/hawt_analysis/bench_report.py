@@ -243,17 +243,19 @@ def farm_section(farm: dict[str, Any] | None) -> list[str]:
         f"<= {farm['target_p99_ms']:.0f} ms; KF, gain and delay IMM, recorder): "
         f"**{farm['max_realtime_turbines']}** turbines (target {farm['target_turbines']}).",
         "",
-        "| layout | turbines | real time | missed steps | alarm p50 / p99 [ms] "
-        "| CPU per turbine [% of a core] | memory per turbine [MiB] | load average |",
+        "| layout (+executor) | turbines | real time | missed steps | alarm p50 / p99 [ms] "
+        "| loop CPU per turbine [% of a core] | memory per turbine [MiB] | load average |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for layout, res in farm["layouts"].items():
         for t in res["trials"]:
             p50, p99 = t.get("alarm_latency_p50_ms"), t.get("alarm_latency_p99_ms")
             lat = "-" if p99 is None else f"{p50:.1f} / {p99:.1f}"
+            share = t.get("cpu_share_per_turbine")
+            cpu = "-" if share is None else f"{100 * share:.1f}"
             lines.append(
                 f"| {layout} | {t['turbines']} | {'yes' if t['realtime'] else 'no'} "
-                f"| {t['missed_steps']} | {lat} | {100 * t['cpu_share_per_turbine']:.1f} "
+                f"| {t['missed_steps']} | {lat} | {cpu} "
                 f"| {t['rss_mib_per_turbine']:.0f} | {t['load_average'][0]:.1f} |"
             )
     prof = farm.get("profile")
@@ -261,14 +263,18 @@ def farm_section(farm: dict[str, Any] | None) -> list[str]:
         trial = prof["trial"]
         lines += [
             "",
-            f"Where the time goes: the shared layout at {trial['turbines']} turbines, CPU seconds "
-            "per process kind: "
-            + ", ".join(f"{k} {v:.1f}" for k, v in trial["cpu_s_per_kind"].items())
+            f"Where the time goes: the shared layout at {trial['turbines']} turbines, CPU of the "
+            "loop per process kind [% of a core]: "
+            + ", ".join(f"{k} {v:.0f}" for k, v in trial["loop_cpu_percent_per_kind"].items())
             + f". The shared KF process (cProfile, {prof['busy_s']:.1f} s busy): estimator core "
             f"{100 * prof['estimator_core_share']:.0f} %, rclpy publish "
             f"{100 * prof['rclpy_publish_share']:.0f} %, rclpy take "
             f"{100 * prof['rclpy_take_share']:.0f} %, executor and the rest "
-            f"{100 * prof['executor_and_other_share']:.0f} %.",
+            f"{100 * prof['executor_and_other_share']:.0f} %. The estimator core is a few "
+            "per cent of its process, so stepping the turbines' filters together (vectorised) "
+            "could save no more than that: the time goes to rclpy, its executor's wait-set "
+            "rebuild on every wake-up above all, and to the per-message publish and take, "
+            "in every process of the chain (plant, controller, injector, plant, estimators).",
         ]
     return lines
 

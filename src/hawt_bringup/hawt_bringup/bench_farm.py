@@ -36,10 +36,11 @@ import numpy as np
 
 PROBED = 10  # turbines whose latency is probed (spread over the farm)
 TARGET_P99_MS = 50.0
-LADDERS = {  # N tried per layout, in order, until a trial fails
-    "per_node": (1, 2, 3, 4, 6, 8),
-    "shared_fdi": (2, 4, 6, 8, 12, 16, 24),
-    "shared": (4, 8, 12, 16, 24, 32, 50, 75, 100),
+LADDERS = {  # N tried per variant (layout, executor of the node processes) until a trial fails
+    ("per_node", "single"): (1, 2, 3, 4, 6, 8),
+    ("shared_fdi", "single"): (2, 3, 4, 6, 8, 12, 16, 24),
+    ("shared", "single"): (2, 4, 6, 8, 12, 16, 24, 32, 50, 75, 100),
+    ("shared", "events"): (4, 6, 8, 12, 16, 24, 32, 50, 75, 100),  # HAWT_EXECUTOR=events
 }
 ALARMS = ("fdi/kf/alarm", "fdi/imm/gain/alarm", "fdi/imm/delay/alarm")
 CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -69,6 +70,7 @@ class ProcessSampler(threading.Thread):
         self.stop = threading.Event()
         self.cpu: dict[int, tuple[str, float]] = {}  # pid -> (kind, CPU s)
         self.rss: dict[int, int] = {}  # pid -> peak resident bytes
+        self.timeline: list[tuple[float, dict[str, float]]] = []  # (wall s, CPU s per kind)
 
     def run(self) -> None:
         """Sample until stopped."""
@@ -105,12 +107,26 @@ class ProcessSampler(threading.Thread):
             kind = self.cpu[pid][0] if pid in self.cpu else (_kind(cmd) if cmd else "?")
             self.cpu[pid] = (kind, cpu)  # (an exiting process has no command line any more)
             self.rss[pid] = max(self.rss.get(pid, 0), int(fields[21]) * PAGE)
+        self.timeline.append((time.time(), self.per_kind()))
+
+    def per_kind(self) -> dict[str, float]:
+        """CPU seconds so far per process kind."""
+        out: dict[str, float] = {}
+        for kind, cpu in self.cpu.values():
+            out[kind] = out.get(kind, 0.0) + cpu
+        return out
+
+    def rates(self, t0: float, t1: float) -> dict[str, float]:
+        """CPU share [of one core] per kind between the samples nearest inside [t0, t1]."""
+        inside = [(t, c) for t, c in self.timeline if t0 <= t <= t1]
+        if len(inside) < 2:
+            return {}
+        (ta, a), (tb, b) = inside[0], inside[-1]
+        return {k: (b.get(k, 0.0) - a.get(k, 0.0)) / (tb - ta) for k in b}
 
     def totals(self) -> dict[str, Any]:
         """CPU seconds per kind, total CPU seconds and summed peak memory [MiB]."""
-        per_kind: dict[str, float] = {}
-        for kind, cpu in self.cpu.values():
-            per_kind[kind] = per_kind.get(kind, 0.0) + cpu
+        per_kind = self.per_kind()
         return {
             "cpu_s_per_kind": {k: round(v, 2) for k, v in sorted(per_kind.items())},
             "cpu_s": round(sum(per_kind.values()), 2),
@@ -142,8 +158,13 @@ def _probe(namespaces: list[str], stop: Any, out_file: str) -> None:
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
 
+    seen: list[float] = []  # wall times of the first and the latest rotor speed
+
     def on_measure(ns: str, msg: JointState, info: dict[str, Any]) -> None:
         got["measure"][(ns, stamp_ns(msg.header.stamp))] = int(info["source_timestamp"])
+        seen[1:] = [time.time()] if seen else []
+        if not seen:
+            seen.append(time.time())
 
     def on_alarm(ns: str, name: str, msg: DiagnosticArray) -> None:
         got[name].setdefault((ns, stamp_ns(msg.header.stamp)), time.time_ns())
@@ -176,12 +197,15 @@ def _probe(namespaces: list[str], stop: Any, out_file: str) -> None:
         lat = [(recv - meas[key]) / 1e6 for name in ALARMS for key, recv in got[name].items()
                if key in meas]  # fmt: skip
         with open(out_file, "w") as fh:
-            json.dump(lat, fh)
+            json.dump({"latency_ms": lat, "loop": seen}, fh)
 
 
 # -- one trial and the search -----------------------------------------------------------------
-def trial(n: int, layout: str, duration: float = 30.0, profile_dir: str = "") -> dict[str, Any]:
-    """Run N turbines in ``layout`` in real time for ``duration`` s; the measures and a verdict."""
+def trial(
+    n: int, layout: str, duration: float = 30.0, profile_dir: str = "", executor: str = "single"
+) -> dict[str, Any]:
+    """Run N turbines in ``layout`` in real time for ``duration`` s, the node processes on
+    ``executor`` ('single' or 'events': ``HAWT_EXECUTOR``); the measures and a verdict."""
     from hawt_common.config import farm_namespaces, load_scenario
 
     from hawt_bringup.farm import launch_farm
@@ -206,6 +230,7 @@ def trial(n: int, layout: str, duration: float = 30.0, profile_dir: str = "") ->
     sampler = ProcessSampler(exclude={probe.pid or 0})
     if profile_dir:
         os.environ["HAWT_PROFILE"] = profile_dir
+    os.environ["HAWT_EXECUTOR"] = executor
     sampler.start()
     t0 = time.monotonic()
     error = ""
@@ -216,6 +241,7 @@ def trial(n: int, layout: str, duration: float = 30.0, profile_dir: str = "") ->
         res, error = None, str(exc)[:500]
     finally:
         os.environ.pop("HAWT_PROFILE", None)
+        os.environ.pop("HAWT_EXECUTOR", None)
         wall = time.monotonic() - t0
         sampler.stop.set()
         sampler.join()
@@ -224,12 +250,16 @@ def trial(n: int, layout: str, duration: float = 30.0, profile_dir: str = "") ->
         probe.join(timeout=30)
     try:
         with open(lat_file) as fh:
-            lat = np.array(json.load(fh))
+            probe_out = json.load(fh)
         os.unlink(lat_file)
     except OSError:
-        lat = np.array([])
+        probe_out = {"latency_ms": [], "loop": []}
+    lat = np.array(probe_out["latency_ms"])
+    loop = probe_out["loop"]  # the wall time of the loop, as the probe saw the measurements
+    rates = sampler.rates(loop[0] + 2.0, loop[-1] - 1.0) if len(loop) == 2 else {}
     steps = int(round(duration / cfg["sample_time"]))
-    out: dict[str, Any] = {"turbines": n, "layout": layout, "duration_s": duration}
+    out: dict[str, Any] = {"turbines": n, "layout": layout, "executor": executor}
+    out["duration_s"] = duration
     out["wall_s"] = round(wall, 1)
     if res is not None:
         out.update(steps=res.steps, missed_steps=res.missed, loop_wall_s=round(res.loop_wall_s, 2))
@@ -239,8 +269,10 @@ def trial(n: int, layout: str, duration: float = 30.0, profile_dir: str = "") ->
     out["probed_turbines"] = len(probed)
     for q in (50, 99):
         out[f"alarm_latency_p{q}_ms"] = round(float(np.percentile(lat, q)), 2) if lat.size else None
-    out.update(sampler.totals())
-    out["cpu_share_per_turbine"] = round(out["cpu_s"] / wall / n, 4)  # of one core
+    out.update(sampler.totals())  # (these include start-up and shutdown)
+    # the loop's steady CPU, % of one core, per kind and per turbine
+    out["loop_cpu_percent_per_kind"] = {k: round(100 * v, 1) for k, v in sorted(rates.items())}
+    out["cpu_share_per_turbine"] = round(sum(rates.values()) / n, 4) if rates else None
     out["rss_mib_per_turbine"] = round(out["rss_mib"] / n, 1)
     out["load_average"] = os.getloadavg()
     paced = res is not None and res.loop_wall_s <= 1.02 * (steps - 1) * cfg["sample_time"] + 0.2
@@ -285,27 +317,30 @@ def profile_summary(profile_dir: str, kind: str = "kf_node") -> dict[str, Any]:
     }
 
 
-def bench_farm(duration: float = 30.0, layouts: tuple[str, ...] = tuple(LADDERS)) -> dict[str, Any]:
-    """Per layout, trials up its ladder until one fails; ``max_realtime_turbines`` per layout."""
+def bench_farm(duration: float = 30.0) -> dict[str, Any]:
+    """Per variant of :data:`LADDERS`, trials up its ladder until one fails; the largest N in
+    real time per variant, and the profile of the shared KF process at the largest shared N."""
     out: dict[str, Any] = {"target_turbines": 100, "target_p99_ms": TARGET_P99_MS, "layouts": {}}
-    for layout in layouts:
+    for (layout, executor), ladder in LADDERS.items():
         trials, best = [], 0
-        for n in LADDERS[layout]:
-            t = trial(n, layout, duration)
+        for n in ladder:
+            t = trial(n, layout, duration, executor=executor)
             print(
-                f"farm {layout} N={n}: realtime={t['realtime']} missed={t['missed_steps']} "
-                f"p99={t['alarm_latency_p99_ms']} ms cpu/turbine={t['cpu_share_per_turbine']}",
+                f"farm {layout}/{executor} N={n}: realtime={t['realtime']} "
+                f"missed={t['missed_steps']} p99={t['alarm_latency_p99_ms']} ms "
+                f"cpu/turbine={t['cpu_share_per_turbine']} load={t['load_average'][0]:.1f}",
                 flush=True,
             )
             trials.append(t)
             if not t["realtime"]:
                 break
             best = n
-        out["layouts"][layout] = {"max_realtime_turbines": best, "trials": trials}
+        key = layout if executor == "single" else f"{layout}+{executor}"
+        out["layouts"][key] = {"max_realtime_turbines": best, "trials": trials}
     out["max_realtime_turbines"] = max(v["max_realtime_turbines"] for v in out["layouts"].values())
-    shared = out["layouts"].get("shared")
-    if shared and shared["max_realtime_turbines"]:
+    best_shared = out["layouts"]["shared"]["max_realtime_turbines"]
+    if best_shared:
         with tempfile.TemporaryDirectory(prefix="hawt-prof-") as prof:
-            t = trial(shared["max_realtime_turbines"], "shared", duration, profile_dir=prof)
+            t = trial(best_shared, "shared", duration, profile_dir=prof)
             out["profile"] = {"trial": t, **profile_summary(prof)}
     return out

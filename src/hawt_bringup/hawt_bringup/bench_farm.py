@@ -150,6 +150,7 @@ def _probe(namespaces: list[str], stop: Any, out_file: str) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
+    from hawt_bringup.bench_live import spin_until_set
     from hawt_common import topics as T
 
     got: dict[str, dict[tuple[str, int], int]] = {"measure": {}, **{a: {} for a in ALARMS}}
@@ -186,12 +187,8 @@ def _probe(namespaces: list[str], stop: Any, out_file: str) -> None:
                 **no_event_handlers("subscription"),
             )
     try:
-        while not stop.is_set():
-            ex.spin_once(timeout_sec=0.05)
+        spin_until_set(ex, node, stop)
     finally:
-        ex.remove_node(node)
-        node.destroy_node()
-        ex.shutdown()
         rclpy.shutdown(context=ctx)
         meas = got["measure"]
         lat = [(recv - meas[key]) / 1e6 for name in ALARMS for key, recv in got[name].items()

@@ -50,6 +50,12 @@ def _probe(
         node.create_subscription(
             typ, name, lambda _m, name=name: got[name].append(time.time_ns()), profile("stream")
         )
+    spin_until_set(ex, node, stop)
+
+
+def spin_until_set(ex: Any, node: Any, stop: Any) -> None:
+    """Spin ``node`` on ``ex`` until the event ``stop`` is set; then remove and destroy the node
+    and shut the executor down (a probe's loop)."""
     try:
         while not stop.is_set():
             ex.spin_once(timeout_sec=0.05)

@@ -360,6 +360,7 @@ def test_shared_processes_give_each_turbine_the_numbers_of_its_own_processes(tmp
     "args, spaces",
     [
         ([], ["/"]),
+        (["-p", "namespaces:=[]"], ["/"]),  # an untyped empty list: none given
         (["-p", "namespaces:=[/wt01,/wt02,wt03]"], ["/wt01", "/wt02", "/wt03"]),
     ],
 )

@@ -94,8 +94,8 @@ class ScenarioNode(Node):
 
     def _declare_turbines(self) -> list[Turbine]:
         """The turbines of the ``namespaces`` parameter (default: this node's namespace)."""
-        spaces = [n for n in self.declare_parameter("namespaces", [""]).value if n]
-        files = [f for f in self.declare_parameter("scenarios", [""]).value if f]
+        spaces = [n for n in self.declare_parameter("namespaces", [""]).value or [] if n]
+        files = [f for f in self.declare_parameter("scenarios", [""]).value or [] if f]
         if not spaces:
             return [Turbine(self.get_namespace(), self.cfg)]
         if files and len(files) != len(spaces):

@@ -60,7 +60,7 @@ class PlantNode(ScenarioNode):
         self.realtime = self.cfg["pacing"] == "realtime"
         self.timeout = self.cfg["pitch_timeout"]
         self.pub_clock = None if self.follow else self.publisher(T.CLOCK, ClockMsg)
-        stats = [f for f in self.declare_parameter("stats_files", [""]).value if f]
+        stats = [f for f in self.declare_parameter("stats_files", [""]).value or [] if f]
         stats = stats or [self.declare_parameter("stats_file", "").value] * len(self.turbines)
         if len(stats) != len(self.turbines):
             raise PlantError(
@@ -75,7 +75,7 @@ class PlantNode(ScenarioNode):
         # Estimator outputs to wait for before advancing (fast pacing), so that every headerless
         # output of sample k is published before /clock moves on and is recorded at t_k.
         self.sync_counts: dict[str, int] = {}
-        for name in self.declare_parameter("sync_topics", [""]).value:
+        for name in self.declare_parameter("sync_topics", [""]).value or []:
             if name:
                 self.sync_counts[name] = 0
                 self.create_subscription(

@@ -192,6 +192,7 @@ def test_divergence_reinitialises_and_reraises_the_standing_fault(runs, kind):
     assert all(a.level != OK for _, a, _ in outs[k_bad : k_bad + 20])
     again = next(k for k in range(k_bad + 1, len(outs)) if outs[k][1].fault_type == fault_type)
     assert outs[again][1].level >= WARN
+    print(f"{kind}: the fault raised again {(again - k_bad) * cfg['sample_time']:.1f} s after")
     assert (again - k_bad) * cfg["sample_time"] <= 10.0
     assert all(math.isfinite(v) for values, _, _ in outs for v in values)
 

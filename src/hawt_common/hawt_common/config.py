@@ -240,7 +240,9 @@ _GUARD = {
     "error_after": _nonneg(2.0),  # s of rejection / re-convergence before WARN -> ERROR
     "max_gated": Field(int, 20, lambda v: v >= 1, "an integer >= 1"),  # gated run = divergence
     "reconverge_time": _nonneg(5.0),  # s shown as estimator_reset after a re-initialisation
-    "reset_warmup": _nonneg(2.0),  # detector warm-up after a re-initialisation [s]
+    # detector warm-up after a re-initialisation [s]: no evidence while the filter re-converges
+    # (2 s gave false pitch_gain alarms 3 s after a 25 s gap, KF and gain IMM: README "Health")
+    "reset_warmup": _nonneg(5.0),
     # a stamp gap (samples lost, e.g. a cut network link) longer than this [s] is an input_gap WARN
     "gap_warn": _nonneg(0.5),
     "gap_reset": _nonneg(5.0),  # ... and a gap longer than this [s] re-initialises the filter

@@ -22,7 +22,7 @@ from hawt_fdi_common.estimator import COUNTERS, Output, Sample, output_of
 from hawt_fdi_common.guard import Guard, GuardSettings, command_deviation
 
 from hawt_fdi_kf.augmented import AugmentedModel, augment, pieces_for, r_smn
-from hawt_fdi_kf.kalman import AugmentedKalman
+from hawt_fdi_kf.kalman import NO_SIGMA, AugmentedKalman
 
 OUTPUT_KEYS = (
     "wind_speed",
@@ -120,11 +120,20 @@ class KFEstimator:
         self._alarm = AlarmState(detector="kf")
         self.guard.reset()
 
-    def _reinitialise(self, t: float) -> None:
+    def _reinitialise(self, t: float, keep_sigma: bool = False) -> None:
         """A health re-initialisation: the filter from x0, P0, the detector with the short
-        warm-up of ``guard.reset_warmup`` (a standing fault is re-raised within seconds)."""
+        warm-up of ``guard.reset_warmup`` (a standing fault is re-raised within seconds).
+
+        ``keep_sigma`` (a long gap in the samples, a clock re-synchronisation): sigma-hat and its
+        variance are kept. Losing samples does not change the actuator's gain, only what the
+        plant and wind states did meanwhile; restarting sigma from its prior made its
+        re-convergence a false pitch_gain alarm after a 25 s link cut (test_netns)."""
         self.counters["resets"] += 1
+        s = self.kf.s
+        kept = (self.kf.x[s], self.kf.P[s, s]) if keep_sigma and s != NO_SIGMA else None
         self.kf.reset()
+        if kept is not None and math.isfinite(kept[0] + kept[1]):
+            self.kf.x[s], self.kf.P[s, s] = kept
         self.detector = self.new_detector(self.guard_settings.reset_warmup)
         self.last_z = 0.0
         self.guard.reinitialised(t)
@@ -179,7 +188,7 @@ class KFEstimator:
         if admitted == 0:
             self._alarm = self.guard.rejected_alarm(self._alarm)
         elif admitted == 2:
-            self._reinitialise(stamp * 1e-9)
+            self._reinitialise(stamp * 1e-9, keep_sigma=True)
         return admitted != 0
 
     def _initial_values(self) -> tuple[float, ...]:

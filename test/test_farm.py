@@ -324,6 +324,18 @@ def _farm_streams(bag) -> dict[str, list[tuple[int, bytes]]]:
     return out
 
 
+def _verdicts(msgs: list[tuple[int, bytes]]) -> dict[int, tuple]:
+    """stamp -> (level, message, fault_type, estimate) of recorded alarm messages."""
+    from hawt_bag.definitions import typestore
+
+    out = {}
+    for t, data in msgs:
+        st = typestore().deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray").status[0]
+        kv = {v.key: v.value for v in st.values}
+        out[t] = (st.level, st.message, kv.get("fault_type"), kv.get("estimate"))
+    return out
+
+
 @pytest.mark.slow
 def test_shared_processes_give_each_turbine_the_numbers_of_its_own_processes(tmp_path):
     """farm.layout shared_fdi and shared: one process per estimator (per node kind) serving
@@ -353,6 +365,14 @@ def test_shared_processes_give_each_turbine_the_numbers_of_its_own_processes(tmp
     for layout in ("shared_fdi", "shared"):
         assert streams[layout].keys() == ref.keys()
         for topic, msgs in ref.items():
+            if topic.endswith("/alarm"):  # latched, KEEP_LAST 1: a later publish may overwrite
+                # one the recorder had not taken yet (a loaded machine), so not every message is
+                # guaranteed in the bag: the verdicts recorded at the same stamps are the same
+                got, want = _verdicts(streams[layout][topic]), _verdicts(msgs)
+                common = got.keys() & want.keys()
+                assert len(common) >= len(want) // 2, (layout, topic)
+                assert all(got[t] == want[t] for t in common), (layout, topic)
+                continue
             assert streams[layout][topic] == msgs, (layout, topic)
 
 

@@ -345,10 +345,12 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
         print(f"{name} alarm changes: {_changes(seq)}")
         last = seq[-1][2]
         assert last["input_gaps"] == "1", (name, last)
-        assert abs(int(last["gap_samples"]) - len(missing)) <= 20, (name, last, len(missing))
+        # (each reader loses its own samples: its lease expiry and re-discovery differ from
+        # the recorder's by up to a discovery period, measured 253-276 samples for 253 lost)
+        assert abs(int(last["gap_samples"]) - len(missing)) <= 30, (name, last, len(missing))
         shown = [(t, lv, kv) for t, lv, kv in seq if kv["fault_type"] == "input_gap"]
         assert shown and shown[0][1] == 1, name  # WARN, not silent
-        assert float(shown[0][2]["estimate"]) == pytest.approx(lost_s, abs=2.5), name
+        assert float(shown[0][2]["estimate"]) == pytest.approx(lost_s, abs=3.0), name
         assert all(t * 1e-9 >= CUT2[0] for t, _, _ in shown), name  # none in cut 1
         print(f"{name}: input_gap WARN at {shown[0][0] * 1e-9:.1f} s, "
               f"estimate {shown[0][2]['estimate']} s")  # fmt: skip

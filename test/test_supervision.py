@@ -15,7 +15,7 @@ import pytest
 from hawt_bringup.player import check_rate
 from hawt_bringup.supervisor import RestartPolicy, SupervisionError, Supervisor
 from hawt_common.config import load_scenario
-from hawt_common.runtime import PublishStats, RetryingPublisher
+from hawt_common.runtime import PublishStats, RetryingPublisher, wait_all_acked
 from rclpy._rclpy_pybind11 import RCLError
 
 from hawt_bag import BagError
@@ -166,6 +166,33 @@ def test_publisher_retries_transient_rmw_errors_and_counts_them():
     assert stats.dropped == 1 and "Failed to publish" in stats.last_error
     assert len(reports) == 2 and "after 2 retries" in reports[0]
     assert pub.topic_name == "/wt01/control/pitch_command"
+
+
+class UnackedPublisher:
+    """A publisher whose matched subscribers never ack (their process died, lease not over)."""
+
+    def __init__(self, subscribers: int) -> None:
+        self.subscribers = subscribers
+        self.waited: list[float] = []
+
+    def get_subscription_count(self) -> int:
+        return self.subscribers
+
+    def wait_for_all_acked(self, timeout) -> bool:  # noqa: ANN001 - an rclpy Duration
+        s = timeout.nanoseconds * 1e-9
+        self.waited.append(s)
+        time.sleep(s)
+        return False
+
+
+def test_shutdown_waits_for_acks_at_most_its_timeout_in_all():
+    pubs = [UnackedPublisher(n) for n in (1, 0, 2, 1, 1, 3)]
+    t0 = time.monotonic()
+    wait_all_acked(pubs, 0.3)
+    took = time.monotonic() - t0
+    assert 0.29 <= took < 0.6  # not 0.3 s per publisher (1.5 s): peers that died never ack
+    assert pubs[1].waited == []  # nothing to wait for without a subscriber
+    assert pubs[0].waited[0] == pytest.approx(0.3, abs=0.01)
 
 
 @pytest.mark.parametrize("rate", [float("nan"), float("inf"), 0.0, -1.0, -0.0])

@@ -90,6 +90,7 @@ def play(
     additionally wait up to this long until every publisher has a subscriber; ``hold_s``: keep
     the publishers (latched values) alive after the last message; ``stop``: truthy to stop."""
     import rclpy
+    from hawt_common.runtime import wait_all_acked
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
 
@@ -115,7 +116,8 @@ def play(
             _play_loop(reader, selected, pubs, clock_pub, rate, loop, stop, stats, tl)
             if hold_s > 0 and not stats.interrupted:
                 time.sleep(hold_s)
-            _wait_for_acks(pubs)
+            # (subscribers may still be draining a fast playback: 2 s per topic in all)
+            wait_all_acked(pubs.values(), 2.0 * len(pubs))
         except KeyboardInterrupt:
             stats.interrupted = True
         finally:
@@ -242,16 +244,6 @@ def _play_loop(
             # next loop continues the time line
             span = (tl.last_log - tl.first_log) / 1e9 / rate if rate > 0 else 0.0
             tl.t_start = time.monotonic() - span
-
-
-def _wait_for_acks(pubs: dict[str, Any]) -> None:
-    from rclpy.duration import Duration
-
-    for p in pubs.values():
-        try:
-            p.wait_for_all_acked(Duration(seconds=2.0))
-        except Exception:  # noqa: BLE001 - best effort
-            pass
 
 
 def add_play_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:

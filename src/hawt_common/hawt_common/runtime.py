@@ -149,15 +149,26 @@ def drain(executor: Executor, quiet_s: float = 0.3, limit_s: float = 10.0) -> No
 
 
 def wait_acked(nodes: Iterable[Node], timeout_s: float = 2.0) -> None:
-    """Wait (best effort, ``timeout_s`` per publisher) until subscribers acked every sample."""
+    """Wait (best effort, ``timeout_s`` in all) until subscribers acked every node's samples."""
+    wait_all_acked([pub for node in nodes for pub in node.publishers], timeout_s)
+
+
+def wait_all_acked(publishers: Iterable[Any], timeout_s: float = 2.0) -> None:
+    """Wait (best effort) until the matched subscribers acked every sample of ``publishers``:
+    ``timeout_s`` in all, not per publisher, so a node whose peers died (still matched until
+    their lease ends) stops within it; publishers with no subscriber are skipped."""
     from rclpy.duration import Duration
 
-    for node in nodes:
-        for pub in node.publishers:
-            try:
-                pub.wait_for_all_acked(Duration(seconds=timeout_s))
-            except Exception:  # noqa: BLE001 - best effort at shutdown
-                pass
+    deadline = time.monotonic() + timeout_s
+    for pub in publishers:
+        left = deadline - time.monotonic()
+        if left <= 0.0:
+            return
+        try:
+            if pub.get_subscription_count() > 0:
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+        except Exception:  # noqa: BLE001 - best effort at shutdown
+            pass
 
 
 @contextlib.contextmanager

@@ -161,11 +161,10 @@ def _spawn_farm(
 
 
 def is_shared(layout: str, spec: NodeSpec) -> bool:
-    """Whether ``spec``'s node runs in one process serving every turbine (``farm.layout``):
-    ``shared_fdi`` shares the estimators, ``shared`` every turbine node but the SCADA bridge."""
-    if layout == "shared":
-        return spec.name != "scada_bridge"
-    return layout == "shared_fdi" and spec.stage == 2 and spec.name != "scada_bridge"
+    """Whether ``spec``'s turbine node runs in one process serving every turbine
+    (``farm.layout``): ``shared_fdi`` shares the estimators, ``shared`` every turbine node (the
+    farm's one SCADA bridge is not a turbine node: :func:`_spawn_farm` starts it apart)."""
+    return layout == "shared" or (layout == "shared_fdi" and spec.stage == 2)
 
 
 class _FarmPause:

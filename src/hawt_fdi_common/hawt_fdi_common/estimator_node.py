@@ -105,8 +105,8 @@ class EstimatorNode(ScenarioNode):
         """The estimator core of one turbine's scenario (implemented by the subclass)."""
         raise NotImplementedError
 
-    def make_outputs(self, turbine: Turbine) -> Any:
-        """The output publishers of one turbine (implemented by the subclass)."""
+    def make_outputs(self, turbine: Turbine, estimator: Any) -> Any:
+        """The output publishers of one turbine and its ``estimator`` (by the subclass)."""
         raise NotImplementedError
 
     def publish_output(self, outputs: Any, out: Output) -> None:
@@ -125,7 +125,9 @@ class ScalarEstimatorNode(EstimatorNode):
     innovation_keys: tuple[str, ...]
     innovation_labels: tuple[str, ...]
 
-    def make_outputs(self, turbine: Turbine) -> tuple[dict[str, Publisher], Publisher]:
+    def make_outputs(
+        self, turbine: Turbine, estimator: Any
+    ) -> tuple[dict[str, Publisher], Publisher]:
         """A turbine's Float64 publishers and its innovation publisher."""
         return (
             self.float_publishers(self.scalar_topics, turbine),
@@ -151,7 +153,7 @@ class EstimatorChannel:
         self.estimator = node.make_estimator(turbine.cfg)
         self.status_name = node.status_name_of(turbine)
         self.alarm_pub = node.publisher(node.alarm_topic, DiagnosticArray, turbine)
-        self.outputs = node.make_outputs(turbine)
+        self.outputs = node.make_outputs(turbine, self.estimator)
         self.throttle = AlarmThrottle(ALARM_PERIOD_NS)
 
     def on_rotor_speed(self, msg: JointState) -> None:

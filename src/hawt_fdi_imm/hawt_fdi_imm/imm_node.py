@@ -13,6 +13,7 @@ always the declared parameter, read once the node exists (:attr:`IMMNode.kind`).
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from typing import Any
 
 from hawt_common.node_base import Turbine
@@ -59,6 +60,17 @@ def kind_from_args(args: list[str] | None) -> str | None:
     return kind
 
 
+@dataclass(frozen=True)
+class ImmOutputs:
+    """One turbine's IMM output publishers, with its bank's estimate key and mode names."""
+
+    estimate: Publisher
+    wind: Publisher
+    probabilities: Publisher
+    estimate_key: str
+    mode_names: list[str]
+
+
 class IMMNode(EstimatorNode):
     """One IMM bank ('gain' or 'delay') as a node: estimate, wind speed, probabilities, alarm."""
 
@@ -70,13 +82,16 @@ class IMMNode(EstimatorNode):
         """The IMM bank of this node's kind for a scenario."""
         return IMMEstimator.from_config(cfg, self.kind)
 
-    def make_outputs(self, turbine: Turbine) -> tuple[Publisher, Publisher, Publisher]:
-        """A turbine's estimate, wind speed and mode probability publishers."""
+    def make_outputs(self, turbine: Turbine, estimator: IMMEstimator) -> ImmOutputs:
+        """A turbine's estimate, wind speed and mode probability publishers, and its bank's
+        estimate key and mode names (a farm's turbines may run different banks)."""
         topics = imm_topics(self.kind)
-        return (
+        return ImmOutputs(
             self.publisher(topics["estimate"], Float64, turbine),
             self.publisher(topics["wind"], Float64, turbine),
             self.publisher(topics["probabilities"], Float64MultiArray, turbine),
+            estimator.estimate_key,
+            list(estimator.mode_names),
         )
 
     @property
@@ -93,14 +108,13 @@ class IMMNode(EstimatorNode):
         """The alarm topic of this kind."""
         return imm_topics(self.kind)["alarm"]
 
-    def publish_output(self, outputs: tuple[Publisher, Publisher, Publisher], out: Output) -> None:
+    def publish_output(self, outputs: ImmOutputs, out: Output) -> None:
         """Publish the estimate, the wind speed and the labelled mode probabilities."""
-        estimate, wind, probabilities = outputs
         v = out.values
-        names = list(self.estimator.mode_names)
-        estimate.publish(Float64(data=v[self.estimator.estimate_key]))
-        wind.publish(Float64(data=v["wind_speed"]))
-        probabilities.publish(labelled_array([v[f"p_{j}"] for j in range(len(names))], names))
+        outputs.estimate.publish(Float64(data=v[outputs.estimate_key]))
+        outputs.wind.publish(Float64(data=v["wind_speed"]))
+        p = [v[f"p_{j}"] for j in range(len(outputs.mode_names))]
+        outputs.probabilities.publish(labelled_array(p, outputs.mode_names))
 
 
 def main(args: list[str] | None = None) -> int:

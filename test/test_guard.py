@@ -161,7 +161,7 @@ def test_plausible_outlier_is_gated_without_updating(runs, kind):
     for label in ("clean", "gated", "ungated"):
         est = make_estimator(kind, cfg)
         if label == "ungated":
-            est.guard.gates[:] = [math.inf] * len(est.guard.gates)
+            est.guard.design_gates[:] = est.guard.gates[:] = [math.inf] * 4
         data = rows if label == "clean" else bad
         outs = [est.advance(*r) for r in data[: K0 + 5]]
         wind[label] = outs[K0 + 1][0][est.output_keys.index("wind_speed")]
@@ -208,6 +208,50 @@ def test_gate_rate_on_fault_free_noise(kind):
     assert not any(a.fault_type in HEALTH for a in alarms)
     if kind != "sls":  # the SLS's sigma-hat under standard noise: false alarms (6.4.2)
         assert not any(a.level == ERROR for a in alarms)
+
+
+@pytest.mark.parametrize("kind", GATED)
+def test_gate_follows_a_doubled_sensor_noise(kind):
+    """Sensor noise x 2 (the plant only; the filter keeps the nominal R): the fixed gate rejects
+    about 1 % of ordinary samples, each a one-sample input_invalid WARN; the gate scaled by the
+    innovations' own level rejects almost none (a p = 1e-6 design tail: at most the first
+    minute's, before the level is learnt)."""
+    gated = {}
+    for adapt in (0.0, 60.0):
+        cfg = load_scenario(None, ["duration=600", "faults.gain.kind=none", "seed=5",
+                                   "noise.scale=2", f"guard.gate_adapt_time={adapt}"])  # fmt: skip
+        est = make_estimator(kind, cfg)
+        alarms = [est.advance(*r)[1] for r in _rows(simulate(cfg))]
+        gated[adapt] = est.counters["gated"]
+        assert sum(a.fault_type == INPUT_INVALID for a in alarms) == gated[adapt]
+    assert gated[0.0] >= 20 and gated[60.0] <= 2, gated
+
+
+def test_gate_level_is_the_innovations_mean_and_bounded_against_outliers():
+    """NIS samples lam * chi2(2) (innovations lam times the model's S): the running level
+    converges to lam; the gates are the design quantiles times max(1, lam), never tighter;
+    an outlier moves the level by at most its bounded share; NaN is no evidence."""
+    rng = np.random.default_rng(1)
+    settings = GuardSettings.from_config(load_scenario(None))
+    tau_samples = settings.gate_adapt_time / settings.Ts
+    for lam in (0.5, 2.0, 4.0):
+        g = Guard(settings, {}, "kf")
+        for nis in lam * rng.chisquare(2, size=int(10 * tau_samples)):
+            g.observe_nis(float(nis), 2)
+        assert g.nis_level == pytest.approx(lam, rel=0.2)
+        assert g.gates[2] == pytest.approx(g.design_gates[2] * max(1.0, g.nis_level))
+        assert g.gates[1] >= g.design_gates[1]
+    before = g.nis_level
+    g.observe_nis(1e300, 2)
+    assert g.nis_level - before <= g.design_gates[2] / 2 / tau_samples + 1e-12
+    g.observe_nis(math.nan, 2)
+    g.observe_nis(3.0, 0)  # no row used: no evidence
+    assert math.isfinite(g.nis_level)
+    fixed = Guard(GuardSettings.from_config(load_scenario(None, ["guard.gate_adapt_time=0"])), {},
+                  "kf")  # fmt: skip
+    for nis in 4.0 * rng.chisquare(2, size=1000):
+        fixed.observe_nis(float(nis), 2)
+    assert fixed.gates == fixed.design_gates
 
 
 def test_rejection_turns_to_error_after_error_after_seconds(runs):

@@ -98,7 +98,7 @@ class Hosts:
             ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET",  # multicast discovery over the veth
             FASTDDS_BUILTIN_TRANSPORTS="UDPv4",  # not shared memory: /dev/shm is common
             HAWT_PARENT_PID=str(os.getpid()),  # nsenter execs: the node's parent is this process
-            RCUTILS_LOGGING_SEVERITY="ERROR",
+            RCUTILS_LOGGING_SEVERITY=os.environ.get("HAWT_NETNS_LOG", "ERROR"),
         )
 
     def start(self, host: str, name: str, argv: list[str]) -> None:
@@ -135,11 +135,19 @@ class Hosts:
                 self.procs[n].wait(5)
 
     def close(self) -> None:
-        """Stop every process started here and delete both namespaces (and the veth)."""
+        """Stop every process started here, kill any process still in either namespace (a
+        node left behind would publish into later tests), and delete both namespaces (and the
+        veth)."""
         try:
             self.stop(list(self.procs), timeout=10.0)
         finally:
             for ns in (self.a, self.b):
+                pids = subprocess.run(["ip", "netns", "pids", ns], capture_output=True, text=True)
+                for pid in pids.stdout.split():
+                    try:
+                        os.kill(int(pid), signal.SIGKILL)
+                    except (ProcessLookupError, ValueError):
+                        pass
                 subprocess.run(["ip", "netns", "del", ns], capture_output=True)
 
 
@@ -291,6 +299,8 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
             return np.array([t for _, _, t, _ in r.messages([NS + topic])])
 
         rotor = stamps("/measurements/rotor_speed")
+        inputs = {t: stamps(t) for t in ("/measurements/tower_acceleration",
+                                         "/control/pitch_command")}  # fmt: skip
         kf_gain = log_times("/fdi/kf/pitch_gain")
         alarms = [_diagnostics(d) for _, _, _, d in r.messages([f"{NS}/fdi/kf/alarm"])]
         imm = [_diagnostics(d) for _, _, _, d in r.messages([f"{NS}/fdi/imm/gain/alarm"])]
@@ -305,7 +315,9 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     for seq in (alarms, imm):
         c = [kv for t, _, kv in seq if t * 1e-9 < CUT2[0]][-1]
         print({k: c[k] for k in ("released", "released_incomplete", "overflow", "dropped_old")})
-        assert c["released_incomplete"] == c["overflow"] == "0", c
+        # (on failure: which input stream lacks which stamps in the bag, the recorder's view)
+        holes = {t: sorted(set(rotor.tolist()) ^ set(v.tolist()))[:5] for t, v in inputs.items()}
+        assert c["released_incomplete"] == c["overflow"] == "0", (c, holes)
     # ... and the live estimates and alarms are those of an uncut run: replay of the bag's
     # inputs (the same core on the complete streams) gives the same payloads to the bit. (The
     # recorder logs a headerless estimate at the last /clock published before it: those computed

@@ -233,6 +233,9 @@ _SLS = {
 _GUARD = {
     "acc_max": _pos(5.0),  # |tower-top nodding acceleration| bound [m/s^2]
     "gate_probability": _num(1e-6, lambda v: 0 < v < 0.5, "a probability in (0, 0.5)"),
+    # the gate follows the innovations' level: memory [s] of the running mean of nu' S^-1 nu
+    # per row, which widens the gate when the innovations exceed the model's S (0: fixed gate)
+    "gate_adapt_time": _nonneg(60.0),
     # stamps ahead: 5 min, so that a cut network link leaves a gap (input_gap), not the end
     "future_samples": Field(int, 3000, lambda v: v >= 1, "an integer >= 1"),
     # a bad first stamp: re-synchronise on this many consistent ones (0: never)

@@ -27,6 +27,13 @@ Per sample, in this order:
    outlier inside the physical bounds therefore never enters the state. The gate applies from
    ``reconverge_time`` s after the first sample or a re-initialisation on (while the filter
    converges from its prior, large innovations are expected and must enter the state).
+   The quantile assumes the innovations have the covariance S the filter computes; on a noisier
+   sensor or a wind the model does not follow they are larger, and a fixed gate would reject
+   ordinary samples (measured: 1 % with the noise doubled). So the gate is scaled by the
+   innovations' own level, covariance matching (:meth:`Guard.observe_nis`): the running mean
+   of nu' S^-1 nu per row over the accepted updates (memory ``gate_adapt_time`` s; each sample's
+   share bounded by the gate, so an outlier cannot widen it), never below 1 (never tighter than
+   designed).
 4. **Health** (:meth:`Guard.verdict`): the filter has diverged when its outputs are not finite,
    when a state leaves its bounds (wind speed outside [``wind_speed_min``, ``wind_speed_max``],
    the KF's gain outside [``gain_min``, ``gain_max``] or its wind standard deviation above
@@ -165,6 +172,7 @@ class GuardSettings:
     pitch_min: float
     pitch_max: float
     gate_probability: float
+    gate_adapt_time: float
     future_samples: int
     resync_samples: int
     error_after: float
@@ -204,8 +212,12 @@ class Guard:
         self.detector = detector
         self.window = StampWindow.from_settings(s, counters, "stale_samples", "rejected_stamps")
         self._reconverge_ns = int(round(s.reconverge_time * 1e9))
-        # gate thresholds by the number of measurement rows used (index 0: unused)
-        self.gates = [math.inf] + [chi2_quantile(m, s.gate_probability) for m in (1, 2, 3)]
+        # gate thresholds by the number of measurement rows used (index 0: unused): the design
+        # quantiles, and those scaled by the innovations' level (item 3, observe_nis)
+        self.design_gates = [math.inf] + [chi2_quantile(m, s.gate_probability) for m in (1, 2, 3)]
+        self.gates = list(self.design_gates)
+        self.nis_level = 1.0  # running mean of nu' S^-1 nu per row (1: the model's S is right)
+        self._nis_alpha = min(1.0, s.Ts / s.gate_adapt_time) if s.gate_adapt_time > 0 else 0.0
         self._lo = (s.rotor_speed_min, -s.acc_max, s.pitch_min)
         self._hi = (s.rotor_speed_max, s.acc_max, s.pitch_max)
         self.state_bounds = (s.wind_speed_min, s.wind_speed_max, s.gain_min, s.gain_max,
@@ -288,9 +300,17 @@ class Guard:
             self.counters["rejected_inputs"] += bad
         return out[0], out[1], out[2], bad
 
-    def gate(self, rows: int) -> float:
-        """The chi-square gate on nu' S^-1 nu for ``rows`` measurement rows."""
-        return self.gates[rows] if rows < len(self.gates) else chi2_quantile(rows, 1e-6)
+    def observe_nis(self, nis: float, rows: int) -> None:
+        """An accepted update's nu' S^-1 nu on ``rows`` rows: the running mean per row moves
+        towards it (its share bounded by the design gate), and the gates are the design
+        quantiles times max(1, that mean) (item 3)."""
+        a = self._nis_alpha
+        if a == 0.0 or not 0 < rows < len(self.gates) or not nis >= 0.0:  # (NaN: no evidence)
+            return
+        design = self.design_gates
+        self.nis_level += a * (min(nis, design[rows]) / rows - self.nis_level)
+        scale = self.nis_level if self.nis_level > 1.0 else 1.0
+        self.gates = [math.inf, design[1] * scale, design[2] * scale, design[3] * scale]
 
     def out_of_bounds(self, wind: float, gain: float = 1.0, wind_std: float = 0.0) -> bool:
         """Whether the filter's states have left their bounds (or are not finite)."""

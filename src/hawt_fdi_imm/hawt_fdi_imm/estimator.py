@@ -134,7 +134,7 @@ class IMMEstimator:
         self._u_prev, self._u = np.zeros(1), np.zeros(1)
         self._messages: dict[tuple[int, int], str] = {}
         self.guard = None if guard is None else Guard(guard, self.counters, self.detector_name)
-        self._gating = False  # whether imm.gates holds the guard's thresholds (else inf)
+        self._gates: list[float] | None = None  # the guard's gates imm.gates holds (None: inf)
         self.reset()
 
     def _detection(
@@ -274,7 +274,7 @@ class IMMEstimator:
             self._detector_rule(self.detector_kind, h, warmup)
         self._started = False
         self._last_stamp = None
-        self._gating = False  # no gate while re-converging (guard.reinitialised), from now on
+        self._gates = None  # no gate while re-converging (guard.reinitialised), from now on
         self.imm.gates[:] = math.inf
         if self.guard is not None:
             self.guard.reinitialised(t)
@@ -306,9 +306,10 @@ class IMMEstimator:
                 return self._values, self._alarm, False
             if admitted == 2:
                 self._reinitialise(stamp * 1e-9)
-            if guard.gating != self._gating:
-                self._gating = guard.gating
-                self.imm.gates[:] = guard.gates[: self.m + 1] if self._gating else math.inf
+            gates = guard.gates if guard.gating else None
+            if gates is not self._gates:  # (the guard's list is new whenever it changes)
+                self._gates = gates
+                self.imm.gates[:] = math.inf if gates is None else gates[: self.m + 1]
             rotor_speed, acc_nodding, pitch_command, bad = guard.clean(
                 rotor_speed, acc_nodding, pitch_command
             )
@@ -321,6 +322,8 @@ class IMMEstimator:
         gated_before = self.imm.counters["gated"]
         updated = self._filter(gap, u)
         gated = self.imm.counters["gated"] != gated_before
+        if updated and guard is not None:
+            guard.observe_nis(self.imm.last_nis, self.imm.last_rows)  # the gate's level
         c["updates" if updated else "skipped_updates"] += 1
         non_finite = c["non_finite_outputs"]
         values = self._outputs()

@@ -251,20 +251,21 @@ def imm_update(
     prob_floor: float,
     gates: np.ndarray,
     norm_likelihood: bool,
-) -> tuple[int, int]:
+) -> tuple[int, int, float]:
     """The update of step 2 on the rows of y that are finite and ``valid``, steps 3 and 4, in place.
 
-    Returns (the number of rows used, the number of rejected modes). Without a usable row nothing
-    is updated; when every mode is rejected, mu stays mu(k+1|k). The chi-square gate: when every
-    mode's nu' S^-1 nu exceeds ``gates[rows used]``, the sample is an outlier for the whole bank
-    and nothing is updated either (returns (rows used, -1)).
+    Returns (the number of rows used, the number of rejected modes, the smallest nu' S^-1 nu of
+    the modes). Without a usable row nothing is updated (NaN for the last); when every mode is
+    rejected, mu stays mu(k+1|k). The chi-square gate: when every mode's nu' S^-1 nu exceeds
+    ``gates[rows used]``, the sample is an outlier for the whole bank and nothing is updated
+    either (returns (rows used, -1, ...)).
     """
     _Pi, _A, _B, C, D, _Q, R = model
     mu, X, P, x, log_likelihood = state
     rows = np.flatnonzero(valid & np.isfinite(y))
     N, m = C.shape[0], C.shape[1]
     if rows.size == 0:
-        return 0, 0
+        return 0, 0, np.nan
     rejected = 0
     Xn, Pn, lln = X.copy(), P.copy(), log_likelihood.copy()
     nis_min = np.inf
@@ -280,12 +281,12 @@ def imm_update(
         rejected += 0 if accepted else 1
     if rejected < N and nis_min > gates[rows.size]:
         x[:] = combination(mu, X)
-        return rows.size, -1
+        return rows.size, -1, nis_min
     X[:], P[:], log_likelihood[:] = Xn, Pn, lln
     if rejected < N:
         mu[:] = mode_probabilities(mu, log_likelihood, prob_floor)
     x[:] = combination(mu, X)
-    return rows.size, rejected
+    return rows.size, rejected, nis_min
 
 
 @jit
@@ -299,10 +300,11 @@ def imm_cycle(
     prob_floor: float,
     gates: np.ndarray,
     norm_likelihood: bool,
-) -> tuple[int, int]:
+) -> tuple[int, int, float]:
     """One cycle of table 7.1: predict with u(k), update with y(k+1) and u(k+1) (D-term).
 
-    Returns (rows used, rejected modes) as :func:`imm_update`; no row: a prediction-only cycle.
+    Returns (rows used, rejected modes, smallest NIS) as :func:`imm_update`; no row: a
+    prediction-only cycle.
     """
     imm_predict(model, state, u_prev)
     return imm_update(model, state, y, u, valid, prob_floor, gates, norm_likelihood)
@@ -456,6 +458,7 @@ class IMM:
         self._all_rows = np.ones(self.m, dtype=bool)
         # chi-square gate thresholds by the number of rows used (inf: no gate)
         self.gates = np.full(self.m + 1, np.inf)
+        self.last_rows, self.last_nis = 0, math.nan  # of the last update: rows used, least NIS
         self.counters = dict.fromkeys(
             (
                 "predictions",
@@ -501,8 +504,10 @@ class IMM:
             return self._all_rows
         return np.asarray(valid, dtype=bool).reshape(-1)
 
-    def _count(self, n_rows: int, rejected: int) -> None:
-        """Counters after an update on ``n_rows`` rows that rejected ``rejected`` modes."""
+    def _count(self, result: tuple[int, int, float]) -> None:
+        """Counters after an update (rows used, modes rejected, least NIS: :func:`imm_update`)."""
+        n_rows, rejected, self.last_nis = result
+        self.last_rows = n_rows
         c = self.counters
         if n_rows == 0:
             c["prediction_only"] += 1
@@ -535,7 +540,7 @@ class IMM:
         y = np.asarray(y, dtype=float).reshape(-1)
         u = self._input(self._u, u)
         self._count(
-            *imm_update(
+            imm_update(
                 self.model,
                 self.state,
                 y,
@@ -553,7 +558,7 @@ class IMM:
         u_prev = u(k), update with y(k+1) and u = u(k+1). Returns the mode probabilities."""
         y = np.asarray(y, dtype=float).reshape(-1)
         u_prev, u = self._input(self._u_prev, u_prev), self._input(self._u, u)
-        rows, rejected = imm_cycle(
+        result = imm_cycle(
             self.model,
             self.state,
             u_prev,
@@ -565,7 +570,7 @@ class IMM:
             self.norm_likelihood,
         )
         self.counters["predictions"] += 1
-        self._count(rows, rejected)
+        self._count(result)
         return self.mu
 
     # ------------------------------------------------------------------ results

@@ -174,6 +174,7 @@ class KFEstimator:
         gated = status < 0 and float(self._out[-1]) > gate
         if status > 0:
             c["updates"] += 1
+            guard.observe_nis(float(self._out[-1]), status)  # the gate follows the innovations
         else:
             c["skipped_updates"] += 1
             c["gated"] += gated

@@ -70,7 +70,8 @@ def _compare(py_step, case, u):
     assert st_jit == st_py
     for v, w in zip(case, a):
         if isinstance(v, np.ndarray):
-            np.testing.assert_allclose(v, w, rtol=1e-12, atol=1e-12 * (1.0 + np.abs(w).max()))
+            scale = 1.0 + np.abs(w[np.isfinite(w)]).max(initial=0.0)  # (y may hold NaN, inf)
+            np.testing.assert_allclose(v, w, rtol=1e-12, atol=1e-12 * scale)
     return st_jit
 
 

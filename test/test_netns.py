@@ -230,11 +230,6 @@ def _changes(seq: list) -> list[tuple[float, int, str]]:
     return out
 
 
-@pytest.mark.skipif(
-    os.environ.get("HAWT_NETNS") != "1",
-    reason="opt-in (HAWT_NETNS=1) while flaky: a failed run left a kf_node behind that broke "
-    "three later tests (issue 14 stays open for it; see the session note)",
-)
 def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_path):
     from hawt_common.scenario_node import ros_args
 

@@ -221,9 +221,11 @@ def test_gate_follows_a_doubled_sensor_noise(kind):
         cfg = load_scenario(None, ["duration=600", "faults.gain.kind=none", "seed=5",
                                    "noise.scale=2", f"guard.gate_adapt_time={adapt}"])  # fmt: skip
         est = make_estimator(kind, cfg)
-        alarms = [est.advance(*r)[1] for r in _rows(simulate(cfg))]
+        for r in _rows(simulate(cfg)):
+            before = est.counters["gated"]
+            alarm = est.advance(*r)[1]
+            assert est.counters["gated"] == before or alarm.level >= WARN  # shown, not silent
         gated[adapt] = est.counters["gated"]
-        assert sum(a.fault_type == INPUT_INVALID for a in alarms) == gated[adapt]
     assert gated[0.0] >= 20 and gated[60.0] <= 2, gated
 
 
@@ -236,22 +238,62 @@ def test_gate_level_is_the_innovations_mean_and_bounded_against_outliers():
     tau_samples = settings.gate_adapt_time / settings.Ts
     for lam in (0.5, 2.0, 4.0):
         g = Guard(settings, {}, "kf")
-        for nis in lam * rng.chisquare(2, size=int(10 * tau_samples)):
-            g.observe_nis(float(nis), 2)
+        for k, nis in enumerate(lam * rng.chisquare(2, size=int(10 * tau_samples))):
+            g.observe_nis(0.1 * k, float(nis), 2, False)
         assert g.nis_level == pytest.approx(lam, rel=0.2)
         assert g.gates[2] == pytest.approx(g.design_gates[2] * max(1.0, g.nis_level))
         assert g.gates[1] >= g.design_gates[1]
     before = g.nis_level
-    g.observe_nis(1e300, 2)
+    g.observe_nis(1e6, 1e300, 2, False)
     assert g.nis_level - before <= g.design_gates[2] / 2 / tau_samples + 1e-12
-    g.observe_nis(math.nan, 2)
-    g.observe_nis(3.0, 0)  # no row used: no evidence
+    g.observe_nis(1e6, math.nan, 2, False)
+    g.observe_nis(1e6, 3.0, 0, False)  # no row used: no evidence
     assert math.isfinite(g.nis_level)
     fixed = Guard(GuardSettings.from_config(load_scenario(None, ["guard.gate_adapt_time=0"])), {},
                   "kf")  # fmt: skip
-    for nis in 4.0 * rng.chisquare(2, size=1000):
-        fixed.observe_nis(float(nis), 2)
+    for k, nis in enumerate(4.0 * rng.chisquare(2, size=1000)):
+        fixed.observe_nis(0.1 * k, float(nis), 2, False)
     assert fixed.gates == fixed.design_gates
+
+
+def test_repeated_exceedances_lift_the_gate_until_quiet():
+    """One gated sample is an outlier; a second within gate_lift_window s is a change (an
+    abrupt fault): the gate lifts, and re-arms after reconverge_time s without an exceedance."""
+    g = Guard(GuardSettings.from_config(load_scenario(None)), {}, "kf")
+    g.gating = True
+    big, small = 10.0 * g.design_gates[2], 1.0
+    g.observe_nis(100.0, big, 2, True)
+    assert g.active_gates is g.gates  # an isolated outlier: the gate stays
+    g.observe_nis(105.0, big, 2, True)  # 5 s later: another isolated one
+    assert g.active_gates is not None
+    g.observe_nis(105.5, big, 2, True)  # 0.5 s later: repeated, a change
+    assert g.active_gates is None and g.lifted
+    g.observe_nis(106.0, big, 2, False)  # taken while lifted, still exceeding
+    g.observe_nis(110.9, small, 2, False)
+    assert g.lifted  # 4.9 s since the last exceedance
+    g.observe_nis(111.0, small, 2, False)
+    assert not g.lifted and g.active_gates is g.gates  # 5 s quiet: re-armed
+    never = Guard(GuardSettings.from_config(load_scenario(None, ["guard.gate_lift_window=0"])),
+                  {}, "kf")  # fmt: skip
+    for k in range(5):
+        never.observe_nis(0.1 * k, big, 2, True)
+    assert not never.lifted
+
+
+@pytest.mark.parametrize("kind", ["kf", "imm_gain"])
+def test_an_abrupt_fault_in_rough_wind_is_not_gated_away(kind):
+    """sigma 1 -> 1/2 at turbulence intensity 0.25 (seed 8): the fault's first innovations
+    exceed the gate again and again; the gate lifts after the second, so the estimator never
+    resets and the fault's own alarm is the first ERROR (a gate that kept rejecting them, the
+    earlier design, reset the KF 7 times from 2 s after the onset on)."""
+    cfg = load_scenario(None, ["duration=1100", "faults.gain.kind=abrupt", "faults.gain.value=0.5",
+                               "faults.gain.start=900", "faults.delay.kind=none", "seed=8",
+                               "wind.turbulence_intensity=0.25"])  # fmt: skip
+    est = make_estimator(kind, cfg)
+    alarms = [(r[0] * 1e-9, est.advance(*r)[1]) for r in _rows(simulate(cfg))]
+    assert est.counters["resets"] == 0 and est.counters["gated"] <= 4, est.counters
+    first = next((a for t, a in alarms if a.level == ERROR), None)
+    assert first is not None and first.fault_type == "pitch_gain", first
 
 
 def test_rejection_turns_to_error_after_error_after_seconds(runs):

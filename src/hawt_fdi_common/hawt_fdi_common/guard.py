@@ -33,13 +33,20 @@ Per sample, in this order:
    innovations' own level, covariance matching (:meth:`Guard.observe_nis`): the running mean
    of nu' S^-1 nu per row over the accepted updates (memory ``gate_adapt_time`` s; each sample's
    share bounded by the gate, so an outlier cannot widen it), never below 1 (never tighter than
-   designed).
+   designed). An outlier is isolated; an abrupt fault is not: sigma 1 -> 1/2 in rough wind makes
+   the innovations exceed the gate again and again from its first sample on, and a gate that
+   kept rejecting them would blind the estimator to the fault (measured, turbulence intensity
+   0.25: input_invalid flicker at the onset and, in 1 of 8 seeds, a divergence reset instead of
+   the fault's alarm). So a second gated sample within ``gate_lift_window`` s of the last one
+   lifts the gate (:attr:`Guard.active_gates`): the updates are taken, and the gate re-arms once
+   no innovation has exceeded it for ``reconverge_time`` s.
 4. **Health** (:meth:`Guard.verdict`): the filter has diverged when its outputs are not finite,
    when a state leaves its bounds (wind speed outside [``wind_speed_min``, ``wind_speed_max``],
    the KF's gain outside [``gain_min``, ``gain_max``] or its wind standard deviation above
    ``wind_std_max``) or after ``max_gated`` consecutive gated samples (the filter no longer
-   follows the plant). The estimator then re-initialises itself (``resets``, ``diverged``) and
-   re-converges for ``reconverge_time`` s.
+   follows the plant; reached only with ``gate_lift_window`` 0, the gate never lifted). The
+   estimator then re-initialises itself (``resets``, ``diverged``) and re-converges for
+   ``reconverge_time`` s.
 
 5. **Gaps** (:meth:`Guard.admit_stamp`): an accepted stamp more than one sample time after
    "now" means samples were lost on the way (a cut link across hosts, a BEST_EFFORT stream);
@@ -173,6 +180,7 @@ class GuardSettings:
     pitch_max: float
     gate_probability: float
     gate_adapt_time: float
+    gate_lift_window: float
     future_samples: int
     resync_samples: int
     error_after: float
@@ -231,6 +239,8 @@ class Guard:
         self._bad_samples = 0  # its length in samples
         self._reset_at: float | None = None  # time [s] of the last health re-initialisation
         self._gated_run = 0
+        self.lifted = False  # the gate lifted: repeated exceedances are a change (item 3)
+        self._last_gated = self._last_exceeded = -math.inf  # times [s]
         self.quiet = True  # no rejection run, no re-convergence, no gated run: verdict is a no-op
         self._gate_from = 0  # stamp [ns] from which the gate applies
         self.gating = False  # whether the chi-square gate applies (not while converging)
@@ -300,12 +310,33 @@ class Guard:
             self.counters["rejected_inputs"] += bad
         return out[0], out[1], out[2], bad
 
-    def observe_nis(self, nis: float, rows: int) -> None:
-        """An accepted update's nu' S^-1 nu on ``rows`` rows: the running mean per row moves
-        towards it (its share bounded by the design gate), and the gates are the design
-        quantiles times max(1, that mean) (item 3)."""
+    @property
+    def active_gates(self) -> list[float] | None:
+        """The thresholds by rows used for this sample's update; None: no gate (converging, or
+        lifted by repeated exceedances: item 3)."""
+        return self.gates if self.gating and not self.lifted else None
+
+    def observe_nis(self, t: float, nis: float, rows: int, gated: bool) -> None:
+        """The nu' S^-1 nu of the sample at ``t`` [s] on ``rows`` rows, ``gated`` if the gate
+        rejected it (item 3): a second gated sample within ``gate_lift_window`` s lifts the
+        gate, which re-arms after ``reconverge_time`` s without an exceedance; an accepted
+        update moves the running mean per row towards it (its share bounded by the design
+        gate), and the gates are the design quantiles times max(1, that mean)."""
+        if not 0 < rows < len(self.gates) or not nis >= 0.0:  # (NaN: no evidence)
+            return
+        s = self.settings
+        if gated:
+            if t - self._last_gated <= s.gate_lift_window:
+                self.lifted, self._last_exceeded = True, t
+            self._last_gated = t
+            return
+        if self.lifted:
+            if nis > self.gates[rows]:
+                self._last_exceeded = t
+            elif t - self._last_exceeded >= s.reconverge_time:
+                self.lifted = False
         a = self._nis_alpha
-        if a == 0.0 or not 0 < rows < len(self.gates) or not nis >= 0.0:  # (NaN: no evidence)
+        if a == 0.0:
             return
         design = self.design_gates
         self.nis_level += a * (min(nis, design[rows]) / rows - self.nis_level)
@@ -323,7 +354,7 @@ class Guard:
         alarm shows ``estimator_reset`` while it re-converges."""
         self._reset_at, self._gated_run, self.quiet = t, 0, False
         self._gate_from = int(round(t * 1e9)) + self._reconverge_ns
-        self.gating = False
+        self.gating = self.lifted = False
 
     def verdict(
         self, t: float, alarm: AlarmState, rejected: bool, gated: bool, diverged: bool

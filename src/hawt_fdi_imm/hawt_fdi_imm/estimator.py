@@ -306,7 +306,7 @@ class IMMEstimator:
                 return self._values, self._alarm, False
             if admitted == 2:
                 self._reinitialise(stamp * 1e-9)
-            gates = guard.gates if guard.gating else None
+            gates = guard.active_gates
             if gates is not self._gates:  # (the guard's list is new whenever it changes)
                 self._gates = gates
                 self.imm.gates[:] = math.inf if gates is None else gates[: self.m + 1]
@@ -322,8 +322,8 @@ class IMMEstimator:
         gated_before = self.imm.counters["gated"]
         updated = self._filter(gap, u)
         gated = self.imm.counters["gated"] != gated_before
-        if updated and guard is not None:
-            guard.observe_nis(self.imm.last_nis, self.imm.last_rows)  # the gate's level
+        if guard is not None and (updated or gated):  # the gate's level, and its lifting
+            guard.observe_nis(stamp * 1e-9, self.imm.last_nis, self.imm.last_rows, gated)
         c["updates" if updated else "skipped_updates"] += 1
         non_finite = c["non_finite_outputs"]
         values = self._outputs()

@@ -169,12 +169,15 @@ class KFEstimator:
         if self.mimo:
             y[1] = acc_nodding
             rows += acc_nodding == acc_nodding
-        gate = guard.gates[rows] if guard.gating else math.inf
+        gates = guard.active_gates
+        gate = gates[rows] if gates is not None else math.inf
         status = self._kf_step(u, gate)  # rows used; 0: none valid; < 0: update rejected
-        gated = status < 0 and float(self._out[-1]) > gate
+        nis = float(self._out[-1])
+        gated = status < 0 and nis > gate
+        if status > 0 or gated:  # the gate follows the innovations (and lifts on a change)
+            guard.observe_nis(stamp * 1e-9, nis, abs(status), gated)
         if status > 0:
             c["updates"] += 1
-            guard.observe_nis(float(self._out[-1]), status)  # the gate follows the innovations
         else:
             c["skipped_updates"] += 1
             c["gated"] += gated

@@ -243,12 +243,16 @@ def test_gate_level_is_the_innovations_mean_and_bounded_against_outliers():
         assert g.nis_level == pytest.approx(lam, rel=0.2)
         assert g.gates[2] == pytest.approx(g.design_gates[2] * max(1.0, g.nis_level))
         assert g.gates[1] >= g.design_gates[1]
+    g.reinitialised(1e5)  # a health re-initialisation keeps the level (the conditions stay)
+    assert g.nis_level == pytest.approx(lam, rel=0.2)
     before = g.nis_level
     g.observe_nis(1e6, 1e300, 2, False)
     assert g.nis_level - before <= g.design_gates[2] / 2 / tau_samples + 1e-12
     g.observe_nis(1e6, math.nan, 2, False)
     g.observe_nis(1e6, 3.0, 0, False)  # no row used: no evidence
     assert math.isfinite(g.nis_level)
+    g.reset()  # a full reset forgets it: replay of a bag starts where a live node starts
+    assert g.nis_level == 1.0 and g.gates == g.design_gates
     fixed = Guard(GuardSettings.from_config(load_scenario(None, ["guard.gate_adapt_time=0"])), {},
                   "kf")  # fmt: skip
     for k, nis in enumerate(4.0 * rng.chisquare(2, size=1000)):

@@ -223,8 +223,6 @@ class Guard:
         # gate thresholds by the number of measurement rows used (index 0: unused): the design
         # quantiles, and those scaled by the innovations' level (item 3, observe_nis)
         self.design_gates = [math.inf] + [chi2_quantile(m, s.gate_probability) for m in (1, 2, 3)]
-        self.gates = list(self.design_gates)
-        self.nis_level = 1.0  # running mean of nu' S^-1 nu per row (1: the model's S is right)
         self._nis_alpha = min(1.0, s.Ts / s.gate_adapt_time) if s.gate_adapt_time > 0 else 0.0
         self._lo = (s.rotor_speed_min, -s.acc_max, s.pitch_min)
         self._hi = (s.rotor_speed_max, s.acc_max, s.pitch_max)
@@ -239,6 +237,9 @@ class Guard:
         self._bad_samples = 0  # its length in samples
         self._reset_at: float | None = None  # time [s] of the last health re-initialisation
         self._gated_run = 0
+        # the gate's level (kept through a health re-initialisation: the conditions stay)
+        self.gates = list(self.design_gates)
+        self.nis_level = 1.0  # running mean of nu' S^-1 nu per row (1: the model's S is right)
         self.lifted = False  # the gate lifted: repeated exceedances are a change (item 3)
         self._last_gated = self._last_exceeded = -math.inf  # times [s]
         self.quiet = True  # no rejection run, no re-convergence, no gated run: verdict is a no-op

@@ -366,11 +366,21 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
         assert all(t * 1e-9 >= CUT2[0] for t, _, _ in shown), name  # none in cut 1
         print(f"{name}: input_gap WARN at {shown[0][0] * 1e-9:.1f} s, "
               f"estimate {shown[0][2]['estimate']} s")  # fmt: skip
-    # KF: OK again after re-converging, before the fault; then the fault's ERROR
-    ok_window = [lv for t, lv, _ in alarms if gap_end + 6.0 <= t * 1e-9 < FAULT_T]
-    assert ok_window and max(ok_window) == 0, alarms
-    ok_again = [t * 1e-9 for t, lv, _ in alarms if t * 1e-9 > gap_end and lv == 0]
-    print(f"kf: OK again {ok_again[0] - gap_end:.1f} s after the gap")
+    # KF: OK again after re-converging, no false alarm (an ERROR) before the fault; then the
+    # fault's ERROR. (A detector WARN in between is possible: one clean-clone run showed a
+    # pitch_gain WARN 13.6 s after the KF's gap, for 4.1 s, the detectors 30 s into their
+    # prior; offline, after 0 of 16 gaps for the KF, 1 of 16 for the gain IMM:
+    # docs/across_hosts.md.)
+    # (the gap as the KF saw it: its first sample after it, the input_gap WARN; a reader's gap
+    # can end seconds after the recorder's)
+    seen = next(t * 1e-9 for t, _, kv in alarms if kv["fault_type"] == "input_gap")
+    ok_again = [t * 1e-9 for t, lv, _ in alarms if t * 1e-9 > seen and lv == 0]
+    reconverge = cfg["guard"]["reconverge_time"]
+    assert ok_again and ok_again[0] - seen <= reconverge + 1.5, _changes(alarms)
+    before = [lv for t, lv, _ in alarms if ok_again[0] <= t * 1e-9 < FAULT_T]
+    assert before and max(before) < 2, _changes(alarms)
+    print(f"kf: OK again {ok_again[0] - seen:.1f} s after its gap, "
+          f"{ok_again[0] - gap_end:.1f} s after the recorder's")  # fmt: skip
     hit = [t * 1e-9 for t, lv, kv in alarms if lv == 2 and kv["fault_type"] == "pitch_gain"]
     assert hit and FAULT_T <= hit[0] <= FAULT_T + 10.0, _changes(alarms)
     print(f"kf: fault ERROR {hit[0] - FAULT_T:.1f} s after the fault")

@@ -48,6 +48,7 @@ DURATION = 100.0
 CUT1 = (10.0, 10.0)  # (start [s of plant time], length [s]): shorter than the DDS lease
 CUT2 = (30.0, 25.0)  # longer than the lease (Fast DDS default 20 s)
 FAULT_T = 85.0  # sigma 1 -> 0.5
+START_LOSS = 2.0  # s: samples the start-up may lose across the namespaces (README limitations)
 SUFFIX = str(os.getpid() % 100000)
 
 
@@ -305,14 +306,19 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     before2 = k[k < CUT2[0] / TS]
     assert np.array_equal(before2, np.arange(len(before2))), "samples lost in cut 1"
     assert np.count_nonzero(kf_gain < CUT2[0] * 1e9) >= len(before2) - 1
-    # ... none was released incomplete by the estimators' pairers (the burst of one topic can
-    # lag another's by the whole cut)
+    # ... none was released incomplete by the estimators' pairers after the start (the burst of
+    # one topic can lag another's by the whole cut). At the start the controller can miss the
+    # first rotor speeds, its side of the DDS match lagging the plant's (README limitations:
+    # 9 samples, 0.9 s, in 1 of 8 runs): their commands were never published, so every reader
+    # lacks the same ones, within START_LOSS s.
+    holes = {t: sorted(set(rotor.tolist()) - set(v.tolist())) for t, v in inputs.items()}
+    late = [s * 1e-9 for v in holes.values() for s in v if s >= START_LOSS * 1e9]
+    assert not late, ("input stamps missing in the bag after the start", late[:5])
     for seq in (alarms, imm):
         c = [kv for t, _, kv in seq if t * 1e-9 < CUT2[0]][-1]
         print({k: c[k] for k in ("released", "released_incomplete", "overflow", "dropped_old")})
-        # (on failure: which input stream lacks which stamps in the bag, the recorder's view)
-        holes = {t: sorted(set(rotor.tolist()) ^ set(v.tolist()))[:5] for t, v in inputs.items()}
-        assert c["released_incomplete"] == c["overflow"] == "0", (c, holes)
+        lost = {t: v[:5] for t, v in holes.items() if v}
+        assert c["overflow"] == "0" and int(c["released_incomplete"]) <= START_LOSS / TS, (c, lost)
     # ... and the live estimates and alarms are those of an uncut run: replay of the bag's
     # inputs (the same core on the complete streams) gives the same payloads to the bit. (The
     # recorder logs a headerless estimate at the last /clock published before it: those computed

@@ -341,8 +341,9 @@ class Guard:
             return
         design = self.design_gates
         self.nis_level += a * (min(nis, design[rows]) / rows - self.nis_level)
-        scale = self.nis_level if self.nis_level > 1.0 else 1.0
-        self.gates = [math.inf, design[1] * scale, design[2] * scale, design[3] * scale]
+        if self.nis_level > 1.0 or self.gates[1] != design[1]:  # (at the design: no new list)
+            scale = self.nis_level if self.nis_level > 1.0 else 1.0
+            self.gates = [math.inf, design[1] * scale, design[2] * scale, design[3] * scale]
 
     def out_of_bounds(self, wind: float, gain: float = 1.0, wind_std: float = 0.0) -> bool:
         """Whether the filter's states have left their bounds (or are not finite)."""

@@ -261,9 +261,11 @@ def test_gate_level_is_the_innovations_mean_and_bounded_against_outliers():
 
 
 def test_repeated_exceedances_lift_the_gate_until_quiet():
-    """One gated sample is an outlier; a second within gate_lift_window s is a change (an
-    abrupt fault): the gate lifts, and re-arms after reconverge_time s without an exceedance."""
-    g = Guard(GuardSettings.from_config(load_scenario(None)), {}, "kf")
+    """With gate_lift_window 1 s: one gated sample is an outlier; a second within 1 s is a
+    change (an abrupt fault): the gate lifts, and re-arms after reconverge_time s without an
+    exceedance."""
+    g = Guard(GuardSettings.from_config(load_scenario(None, ["guard.gate_lift_window=1"])), {},
+              "kf")  # fmt: skip
     g.gating = True
     big, small = 10.0 * g.design_gates[2], 1.0
     g.observe_nis(100.0, big, 2, True)
@@ -277,8 +279,7 @@ def test_repeated_exceedances_lift_the_gate_until_quiet():
     assert g.lifted  # 4.9 s since the last exceedance
     g.observe_nis(111.0, small, 2, False)
     assert not g.lifted and g.active_gates is g.gates  # 5 s quiet: re-armed
-    never = Guard(GuardSettings.from_config(load_scenario(None, ["guard.gate_lift_window=0"])),
-                  {}, "kf")  # fmt: skip
+    never = Guard(GuardSettings.from_config(load_scenario(None)), {}, "kf")  # the default
     for k in range(5):
         never.observe_nis(0.1 * k, big, 2, True)
     assert not never.lifted
@@ -286,18 +287,36 @@ def test_repeated_exceedances_lift_the_gate_until_quiet():
 
 @pytest.mark.parametrize("kind", ["kf", "imm_gain"])
 def test_an_abrupt_fault_in_rough_wind_is_not_gated_away(kind):
-    """sigma 1 -> 1/2 at turbulence intensity 0.25 (seed 8): the fault's first innovations
-    exceed the gate again and again; the gate lifts after the second, so the estimator never
-    resets and the fault's own alarm is the first ERROR (a gate that kept rejecting them, the
-    earlier design, reset the KF 7 times from 2 s after the onset on)."""
+    """gate_lift_window 1 s, sigma 1 -> 1/2 at turbulence intensity 0.25 (seed 8): the fault's
+    first innovations exceed the gate again and again; the gate lifts after the second, so the
+    estimator never resets and the fault's own alarm is the first ERROR (the default gate, which
+    keeps rejecting them, resets the KF 7 times from 2 s after the onset on)."""
     cfg = load_scenario(None, ["duration=1100", "faults.gain.kind=abrupt", "faults.gain.value=0.5",
                                "faults.gain.start=900", "faults.delay.kind=none", "seed=8",
-                               "wind.turbulence_intensity=0.25"])  # fmt: skip
+                               "wind.turbulence_intensity=0.25",
+                               "guard.gate_lift_window=1"])  # fmt: skip
     est = make_estimator(kind, cfg)
     alarms = [(r[0] * 1e-9, est.advance(*r)[1]) for r in _rows(simulate(cfg))]
     assert est.counters["resets"] == 0 and est.counters["gated"] <= 4, est.counters
     first = next((a for t, a in alarms if a.level == ERROR), None)
     assert first is not None and first.fault_type == "pitch_gain", first
+
+
+@pytest.mark.parametrize("kind", GATED)
+def test_burst_of_plausible_wrong_samples_is_no_fault(kind):
+    """20 rotor speeds 0.3 rad/s off (50 sigma, inside the bounds: a sensor offset for 2 s),
+    fault-free: the default gate rejects them, the alarm says input_invalid and the filter
+    re-initialises; no fault-type ERROR. (With gate_lift_window 1 s the burst entered the
+    state: a false pitch_gain ERROR from the KF, pitch_delay from the delay IMM.)"""
+    cfg = load_scenario(None, ["duration=200", "faults.gain.kind=none", "seed=3"])
+    rows = _rows(simulate(cfg))
+    for r in rows[K0 : K0 + 20]:
+        r[1] += 0.3
+    est = make_estimator(kind, cfg)
+    alarms = [est.advance(*r)[1] for r in rows]
+    assert all(a.level != OK for a in alarms[K0 : K0 + 20])
+    faults = [a for a in alarms if a.level == ERROR and a.fault_type not in HEALTH]
+    assert not faults, faults[0]
 
 
 def test_rejection_turns_to_error_after_error_after_seconds(runs):

@@ -236,9 +236,11 @@ _GUARD = {
     # the gate follows the innovations' level: memory [s] of the running mean of nu' S^-1 nu
     # per row, which widens the gate when the innovations exceed the model's S (0: fixed gate)
     "gate_adapt_time": _nonneg(60.0),
-    # a second gated sample within this many s lifts the gate (repeated exceedances are a change,
-    # an abrupt fault, not outliers) until none for reconverge_time s (0: never lift)
-    "gate_lift_window": _nonneg(1.0),
+    # a second gated sample within this many s lifts the gate (repeated exceedances taken as a
+    # change, an abrupt fault, not outliers) until none for reconverge_time s. 0 (default): never
+    # lift; with 1 s, a 2-s burst of plausible wrong rotor speeds raised a false pitch_gain ERROR
+    # (README "Health")
+    "gate_lift_window": _nonneg(0.0),
     # stamps ahead: 5 min, so that a cut network link leaves a gap (input_gap), not the end
     "future_samples": Field(int, 3000, lambda v: v >= 1, "an integer >= 1"),
     # a bad first stamp: re-synchronise on this many consistent ones (0: never)

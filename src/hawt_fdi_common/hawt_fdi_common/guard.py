@@ -37,14 +37,17 @@ Per sample, in this order:
    the innovations exceed the gate again and again from its first sample on, and a gate that
    kept rejecting them would blind the estimator to the fault (measured, turbulence intensity
    0.25: input_invalid flicker at the onset and, in 1 of 8 seeds, a divergence reset instead of
-   the fault's alarm). So a second gated sample within ``gate_lift_window`` s of the last one
-   lifts the gate (:attr:`Guard.active_gates`): the updates are taken, and the gate re-arms once
-   no innovation has exceeded it for ``reconverge_time`` s.
+   the fault's alarm). With ``gate_lift_window`` > 0 a second gated sample within that many s
+   of the last one lifts the gate (:attr:`Guard.active_gates`): the updates are taken, and the
+   gate re-arms once no innovation has exceeded it for ``reconverge_time`` s. It is off by
+   default: a burst of plausible but wrong samples (a sensor offset for 2 s) then enters the
+   state and raises a false fault alarm, where the gate held would show ``input_invalid`` and
+   re-initialise: a wrong diagnosis is worse than an honest "cannot see".
 4. **Health** (:meth:`Guard.verdict`): the filter has diverged when its outputs are not finite,
    when a state leaves its bounds (wind speed outside [``wind_speed_min``, ``wind_speed_max``],
    the KF's gain outside [``gain_min``, ``gain_max``] or its wind standard deviation above
    ``wind_std_max``) or after ``max_gated`` consecutive gated samples (the filter no longer
-   follows the plant; reached only with ``gate_lift_window`` 0, the gate never lifted). The
+   follows the plant; with ``gate_lift_window`` > 0 the gate lifts before that). The
    estimator then re-initialises itself (``resets``, ``diverged``) and re-converges for
    ``reconverge_time`` s.
 

@@ -129,6 +129,9 @@ def test_hawt_launch_refuses_to_start_beside_a_foreign_publisher(ros_graph, tmp_
     rogue = ros_graph.add(rclpy.create_node("rogue", context=ros_graph.context, namespace="/wt01"))
     rogue.create_publisher(JointState, "measurements/rotor_speed", profile("stream"))
     off = [f"--set=estimators.{k}.enabled=false" for k in ("kf", "imm_gain", "imm_delay")]
+    # (the default 1 s of discovery missed the rogue once, in a loaded CI run: the check only
+    # sees what discovery found by then; this test is about the refusal, so it waits longer)
+    off.append("--set=farm.discovery_wait=5")
     p = subprocess.Popen(
         [*HAWT, "launch", "--duration", "2", "--record", str(tmp_path / "bag"), *off],
         stdout=subprocess.PIPE,

@@ -49,6 +49,7 @@ CUT1 = (10.0, 10.0)  # (start [s of plant time], length [s]): shorter than the D
 CUT2 = (30.0, 25.0)  # longer than the lease (Fast DDS default 20 s)
 FAULT_T = 85.0  # sigma 1 -> 0.5
 START_LOSS = 2.0  # s: samples the start-up may lose across the namespaces (README limitations)
+REMATCH_LOSS = 6.0  # s after a lease-long cut's gap in which other topics may still lack samples
 SUFFIX = str(os.getpid() % 100000)
 
 
@@ -311,9 +312,23 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     # first rotor speeds, its side of the DDS match lagging the plant's (README limitations:
     # 9 samples, 0.9 s, in 1 of 8 runs): their commands were never published, so every reader
     # lacks the same ones, within START_LOSS s.
+    # After cut 2 the participants re-discover each other, and each topic's writer and reader
+    # re-match on their own (endpoint discovery, its heartbeats): in one clean-clone run the
+    # rotor speeds came back before the other inputs, which lacked stamps from 55.4 s on. So
+    # holes are allowed within REMATCH_LOSS s after the rotor speeds' own gap, not elsewhere.
     holes = {t: sorted(set(rotor.tolist()) - set(v.tolist())) for t, v in inputs.items()}
-    late = [s * 1e-9 for v in holes.values() for s in v if s >= START_LOSS * 1e9]
+    missing = sorted(set(range(n)) - set(k.tolist()))  # the rotor speeds' stamps lost
+    gap_end = (missing[-1] + 1) * TS if missing else CUT2[0]
+    late = [
+        s * 1e-9
+        for v in holes.values()
+        for s in v
+        if s >= START_LOSS * 1e9 and not CUT2[0] <= s * 1e-9 < gap_end + REMATCH_LOSS
+    ]
     assert not late, ("input stamps missing in the bag after the start", late[:5])
+    after_gap = [s * 1e-9 - gap_end for v in holes.values() for s in v if s * 1e-9 >= gap_end]
+    if after_gap:
+        print(f"cut 2: other inputs re-matched {max(after_gap) + TS:.1f} s after the rotor speeds")
     for seq in (alarms, imm):
         c = [kv for t, _, kv in seq if t * 1e-9 < CUT2[0]][-1]
         print({k: c[k] for k in ("released", "released_incomplete", "overflow", "dropped_old")})
@@ -352,13 +367,11 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     print(f"cut 1: {np.count_nonzero(in_cut1)} samples held, max lag {max_lag:.2f} s")
     assert CUT1[1] - 2.0 <= max_lag <= CUT1[1] + 5.0  # the link really was cut, then delivered
     # cut 2, longer than the lease: one gap in the stamps, counted by the estimators
-    missing = sorted(set(range(n)) - set(k.tolist()))
     lost_s = len(missing) * TS
     print(f"cut 2: {len(missing)} samples lost ({lost_s:.1f} s) from {missing[0] * TS:.1f} s"
           if missing else "cut 2: nothing lost")  # fmt: skip
     assert missing and missing[-1] - missing[0] + 1 == len(missing)  # one gap
     assert CUT2[1] - CUT2[1] / 2 <= lost_s <= CUT2[1] + 15.0
-    gap_end = (missing[-1] + 1) * TS
     for name, seq in (("kf", alarms), ("imm_gain", imm)):
         print(f"{name} alarm changes: {_changes(seq)}")
         last = seq[-1][2]

@@ -183,3 +183,29 @@ def test_any_statistic_sequence_keeps_the_cusum_finite(xs):
         level = c.update(0.1 * k, None if x is None else [x, -x], k % 3 == 0)
         assert level in (0, 1, 2)
         assert math.isfinite(c.g) and all(math.isfinite(h) and h > 0 for h in c.h)
+
+
+def _thresholds(est) -> list[float]:
+    """The adaptive CUSUM thresholds [nats] of a KF or IMM estimator (they follow from the
+    fault-free model it learnt)."""
+    return [est.detector.h] if est.kind == "kf" else list(est._cusum.alarm.h)
+
+
+@pytest.mark.parametrize("kind", ["kf", "imm_gain"])
+def test_a_reinitialisation_keeps_the_learnt_model_and_a_reset_forgets_it(kind):
+    cfg = load_scenario(None, ["duration=660", "faults.gain.kind=none", "seed=3"])
+    run = simulate(cfg)
+    rows = list(zip(run.stamps_ns.tolist(), run["rotor_speed"].tolist(),
+                    run["acc_nodding"].tolist(), run["pitch_command"].tolist()))  # fmt: skip
+    est = make_estimator(kind, cfg)
+    prior = _thresholds(est)
+    for r in rows[:6000]:
+        est.advance(*r)
+    learnt = _thresholds(est)
+    assert learnt != pytest.approx(prior, rel=0.01)  # 10 min of wind taught it something
+    for r in rows[6250:6260]:  # after a 25 s gap (> guard.gap_reset): a re-initialisation
+        alarm = est.advance(*r)[1]
+    assert est.counters["resets"] == 1 and alarm.fault_type == "input_gap"
+    assert _thresholds(est) == learnt  # the wind did not change in 25 s: nor does its model
+    est.reset()  # a full reset: the next data may be another turbine's
+    assert _thresholds(est) == pytest.approx(prior, rel=1e-12)

@@ -354,9 +354,14 @@ def test_guard_clean_and_counters():
     g = Guard(GuardSettings.from_config(cfg), counters, "kf")
     assert g.clean(1.2, 0.1, 0.1) == (1.2, 0.1, 0.1, 0)
     rs, acc, pc, bad = g.clean(1e308, -math.inf, math.nan)
-    assert math.isnan(rs) and math.isnan(acc) and math.isnan(pc) and bad == 2
-    assert counters["rejected_inputs"] == 2  # NaN is missing, not rejected
-    assert math.isnan(g.clean("x", 0.0, 0.1)[0])
+    assert math.isnan(rs) and math.isnan(acc) and math.isnan(pc) and bad == 3
+    assert counters["rejected_inputs"] == 2 and counters["missing_inputs"] == 1  # NaN: missing
+    assert math.isnan(g.clean("x", 0.0, 0.1)[0]) and counters["rejected_inputs"] == 3
+    # an input the estimator does not use (the SISO KF's acceleration) is no evidence lost
+    siso = Guard(GuardSettings.from_config(cfg), {}, "kf", used=(True, False, True))
+    assert siso.clean(1.2, math.nan, 0.1)[3] == 0 and siso.clean(1.2, 1e308, 0.1)[3] == 0
+    assert siso.counters["missing_inputs"] == siso.counters["rejected_inputs"] == 0
+    assert siso.clean(math.nan, 0.0, 0.1)[3] == 1 and siso.counters["missing_inputs"] == 1
     assert g.gates[1] == pytest.approx(23.93, abs=0.01)  # chi2(1) upper 1e-6 quantile
     alarm, reset = g.verdict(1.0, AlarmState(ERROR, "pitch_gain"), True, False, False)
     assert alarm.fault_type == "pitch_gain" and not reset  # a worse detector alarm wins

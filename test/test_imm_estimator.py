@@ -120,7 +120,9 @@ def test_missing_and_stale_samples(gain_free):
             outs.append(est.step(s))  # duplicate stamp
     c = est.counters
     assert c["gap_predictions"] == 10 and c["stale_samples"] == 1 and c["command_held"] == 2
-    assert c["skipped_updates"] == 2 and c["rows_skipped"] >= 2
+    assert c["skipped_updates"] == 2 and c["rows_skipped"] >= 2 and c["missing_inputs"] == 4
+    bad = (samples[200].stamp_ns, samples[250].stamp_ns)  # missing inputs are not "OK"
+    assert [o.alarm.fault_type for o in outs if o.stamp_ns in bad] == ["input_invalid"] * 2
     assert all(math.isfinite(v) for o in outs for v in o.values.values())
     assert all(o.alarm.level == OK for o in outs[-50:])
 

@@ -5,7 +5,7 @@ from hawt_analysis.run import make_estimator, run_estimator
 from hawt_analysis.stats import vaf
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
-from hawt_fdi_common.alarm import ERROR, WARN
+from hawt_fdi_common.alarm import ERROR, OK, WARN
 from hawt_fdi_common.estimator import COUNTERS, Sample
 from hawt_fdi_kf.estimator import KFEstimator
 
@@ -51,11 +51,16 @@ def test_nan_measurement_skips_update_and_counts():
         assert all(math.isfinite(v) for v in o.values.values())
         if k == 50:
             assert not o.updated
+        if k in (50, 60, 70):  # a sample missing or refusing an input is not "OK, no fault"
+            assert o.alarm.fault_type == "input_invalid" and o.alarm.level == WARN, (k, o.alarm)
+        if k in (51, 71):
+            assert o.alarm.level == OK, (k, o.alarm)
         if k == 60:
             assert o.updated and o.values["innovation_acc_nodding"] == 0.0
     c = est.counters
     assert c["rows_skipped"] == 3 and c["skipped_updates"] == 1  # k=50: both rows, k=60: one
     assert c["command_held"] == 1 and c["updates"] == len(run.stamps_ns) - 1
+    assert c["missing_inputs"] == 3 and c["rejected_inputs"] == 1
     assert c["samples"] == len(run.stamps_ns) and c["resets"] == c["non_finite_outputs"] == 0
 
 

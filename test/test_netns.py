@@ -356,7 +356,9 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     print(f"cut 1: {len(ref) - len(pre)} of {len(ref)} alarm messages overwritten")
     assert set(pre) <= set(ref) and pre[-1] == ref[-1]
     assert [a for a in ref if a[0] * 1e-9 < CUT1[0]] == [a for a in pre if a[0] * 1e-9 < CUT1[0]]
-    assert not {ft for _, _, ft in pre} & {"input_gap", "input_invalid", "estimator_reset"}
+    # (the start-up holes above lack their commands: input_invalid within START_LOSS s)
+    health = {ft for t, _, ft in pre if t * 1e-9 >= START_LOSS or ft != "input_invalid"}
+    assert not health & {"input_gap", "input_invalid", "estimator_reset"}, pre[:5]
     # ... they came late, in a burst after the link was back (probe b's arrival times)
     arrivals = np.array([[w, s] for w, s, _ in json.loads(b_json.read_text())[
         f"{NS}/measurements/rotor_speed"]])  # fmt: skip

@@ -195,7 +195,8 @@ def test_bad_input_is_counted_not_fatal():
         est.advance(k * 100_000_000, float(run["rotor_speed"][k]), float(run["acc_nodding"][k]),
                     float(run["pitch_command"][k]))  # fmt: skip
     pc = float(run["pitch_command"][40])
-    v, _, ok = est.advance(40 * 100_000_000, float("nan"), 0.01, pc)
+    v, alarm, ok = est.advance(40 * 100_000_000, float("nan"), 0.01, pc)
+    assert alarm.fault_type == "input_invalid" and est.counters["missing_inputs"] == 1  # not OK
     assert ok and est.counters["rows_skipped"] == 1 and np.all(np.isfinite(v))
     assert est.counters["skipped_updates"] == est.model.w - 1  # the warm-up's
     v, _, ok = est.advance(41 * 100_000_000, None, float("inf"), pc)  # type: ignore[arg-type]
@@ -207,7 +208,8 @@ def test_bad_input_is_counted_not_fatal():
     assert est.counters["stale_samples"] == 1 and not ok and v == good  # refused, not stepped
     assert alarm.fault_type == "input_invalid"
     v, alarm, ok = est.advance(44 * 100_000_000, 1e308, 1e308, pc)  # implausible: both rows
-    assert not ok and np.all(np.isfinite(v)) and est.counters["rejected_inputs"] == 3
+    assert not ok and np.all(np.isfinite(v)) and est.counters["rejected_inputs"] == 4  # None, inf
+    assert est.counters["missing_inputs"] == 1  # (the NaN command: (6.51) does not use it)
     assert alarm.fault_type == "input_invalid"
     assert est.counters["resets"] == 0 and est.counters["non_finite_outputs"] == 0
     assert est.counters["samples"] == 46

@@ -184,7 +184,8 @@ def test_bad_input_is_counted_not_fatal(run30):
         est.advance(k * 100_000_000, float(run["rotor_speed"][k]), float(run["acc_nodding"][k]),
                     float(run["pitch_command"][k]))  # fmt: skip
     pc = float(run["pitch_command"][40])
-    v, _, ok = est.advance(40 * 100_000_000, float("nan"), 0.01, pc)
+    v, alarm, ok = est.advance(40 * 100_000_000, float("nan"), 0.01, pc)
+    assert alarm.fault_type == "input_invalid" and est.counters["missing_inputs"] == 1  # not OK
     assert ok and est.counters["rows_skipped"] == 1
     skipped = est.counters["skipped_updates"]  # the warm-up's (no sigma-hat before k = w - 1)
     assert skipped == est.model.w - 1
@@ -198,7 +199,8 @@ def test_bad_input_is_counted_not_fatal(run30):
     assert est.counters["stale_samples"] == 1 and not ok and v == good  # refused, not stepped
     assert alarm.fault_type == "input_invalid"
     v, alarm, ok = est.advance(44 * 100_000_000, 1e308, 1e308, pc)  # implausible: both rows
-    assert not ok and np.all(np.isfinite(v)) and est.counters["rejected_inputs"] == 3  # +inf before
+    assert not ok and np.all(np.isfinite(v)) and est.counters["rejected_inputs"] == 4  # None, inf
+    assert est.counters["missing_inputs"] == 2  # the NaN rotor speed and command
     assert alarm.fault_type == "input_invalid"
     assert est.counters["resets"] == 0 and est.counters["non_finite_outputs"] == 0
     assert est.counters["samples"] == 46

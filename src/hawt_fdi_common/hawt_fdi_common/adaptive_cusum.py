@@ -192,6 +192,12 @@ class AdaptiveCusum:
         self._pending.clear()
         self.reverse = 0.0
 
+    def restart(self, warmup_s: float) -> None:
+        """:meth:`reset` with a warm-up of ``warmup_s`` from the next sample (the estimator
+        re-initialised its filter: the wind and the sensors are what the model learnt)."""
+        self.alarm.warmup = max(0.0, float(warmup_s))
+        self.reset()
+
     def _commit(self, samples: Iterable[tuple[Sequence[float], Any]]) -> None:
         """Teach the fault-free model (and the learner) these samples."""
         changed = False

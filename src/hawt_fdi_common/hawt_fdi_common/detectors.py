@@ -336,6 +336,12 @@ class AdaptiveGainDetector:
         """The current CUSUM threshold."""
         return self.cusum.h[0]
 
+    def restart(self, warmup_s: float) -> None:
+        """The CUSUM from 0 after a warm-up of ``warmup_s``, keeping the learnt fault-free
+        model and whitener (the estimator re-initialised; the wind and sensors did not change)."""
+        self.cusum.restart(warmup_s)
+        self.llr = 0.0
+
     def _affine(self) -> tuple[float, float]:
         """(a, c) of the LLR l = a w + c of the whitened residual w: a = -b, c = -b^2/2."""
         b = self.whitener.b

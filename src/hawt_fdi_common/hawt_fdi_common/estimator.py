@@ -26,6 +26,7 @@ COUNTERS = (
     "resets",  # filter re-initialised (divergence, clock re-synchronisation, long gap)
     "non_finite_outputs",  # ... of which because its outputs were not finite
     "rejected_inputs",  # values outside the physical bounds of guard.* (hawt_fdi_common.guard)
+    "missing_inputs",  # inputs the estimator uses that were NaN (absent): skipped, alarm shown
     "rejected_stamps",  # stamps refused: old, duplicated, or too far in the future
     "gated",  # updates refused by the chi-square gate on the normalized innovation
     "diverged",  # divergence detected (non-finite, states out of bounds, persistent gating)

@@ -19,8 +19,12 @@ Per sample, in this order:
 2. **Physical plausibility** (:meth:`Guard.clean`): rotor speed in [``controller.rotor_speed_min``,
    ``controller.rotor_speed_max``], |nodding acceleration| <= ``guard.acc_max``, pitch command in
    [``controller.pitch_min``, ``controller.pitch_max``] (the range the controller can command);
-   anything else (NaN, +-inf, 1e308) is replaced by NaN, i.e. a
-   skipped measurement row or a held command (counted in ``rejected_inputs``).
+   anything else (+-inf, 1e308) is replaced by NaN, i.e. a skipped measurement row or a held
+   command (counted in ``rejected_inputs``). A missing input (NaN: a sensor that publishes
+   NaN, or a topic the pairer released the sample without) is skipped the same way and
+   counted in ``missing_inputs``, if the estimator uses it (``used``: the SISO KF does not
+   use the acceleration). Either way the estimator does not see that sample whole, and its
+   alarm says so (below), as it does for a refused stamp.
 3. **Innovation gating**: the estimator's filter skips the measurement update when the normalized
    innovation squared nu' S^-1 nu exceeds the chi-square quantile of m degrees of freedom at the
    tail probability ``gate_probability`` (:meth:`Guard.gate`; counted in ``gated``). A single
@@ -65,11 +69,12 @@ Per sample, in this order:
    numbers an uncut run gives.
 
 The alarm never says "OK, no fault" while the estimator cannot see: while a sample is rejected
-(stamp, bounds or gate) the alarm is WARN with ``fault_type: input_invalid``, ERROR once inputs
-have been rejected continuously for ``error_after`` s; while re-converging it is WARN
-``estimator_reset`` (ERROR after ``error_after`` s). The detector's own alarm wins when it is more
-severe (a standing fault re-raised during the re-convergence shows at once); after it, the alarm is
-the detector's verdict again. The node publishes the same alarm on /diagnostics.
+(stamp, bounds or gate) or lacks an input the alarm is WARN with ``fault_type: input_invalid``,
+ERROR once inputs have been rejected or missing continuously for ``error_after`` s; while
+re-converging it is WARN ``estimator_reset`` (ERROR after ``error_after`` s). The detector's own
+alarm wins when it is more severe (a standing fault re-raised during the re-convergence shows at
+once); after it, the alarm is the detector's verdict again. The node publishes the same alarm
+on /diagnostics.
 """
 
 from __future__ import annotations
@@ -84,8 +89,8 @@ INPUT_INVALID = "input_invalid"
 ESTIMATOR_RESET = "estimator_reset"
 INPUT_GAP = "input_gap"
 # the guard's counters, merged into the estimator's one set (hawt_fdi_common.estimator.COUNTERS)
-GUARD_COUNTERS = ("rejected_inputs", "rejected_stamps", "gated", "diverged", "resyncs",
-                  "input_gaps", "gap_samples")  # fmt: skip
+GUARD_COUNTERS = ("rejected_inputs", "missing_inputs", "rejected_stamps", "gated", "diverged",
+                  "resyncs", "input_gaps", "gap_samples")  # fmt: skip
 
 _HEALTH = (INPUT_INVALID, ESTIMATOR_RESET, INPUT_GAP)
 
@@ -213,14 +218,23 @@ class GuardSettings:
 
 class Guard:
     """Stamp sanity, plausibility bounds, the chi-square gate thresholds and the health state
-    machine of one estimator (module text). ``counters`` is the estimator's counter dict."""
+    machine of one estimator (module text). ``counters`` is the estimator's counter dict;
+    ``used`` says which of (rotor speed, acceleration, command) the estimator uses (a missing
+    input it does not use is no evidence lost)."""
 
-    def __init__(self, settings: GuardSettings, counters: dict[str, int], detector: str) -> None:
+    def __init__(
+        self,
+        settings: GuardSettings,
+        counters: dict[str, int],
+        detector: str,
+        used: tuple[bool, bool, bool] = (True, True, True),
+    ) -> None:
         s = self.settings = settings
         self.counters = counters
         for key in GUARD_COUNTERS:
             counters.setdefault(key, 0)
         self.detector = detector
+        self.used = used
         self.window = StampWindow.from_settings(s, counters, "stale_samples", "rejected_stamps")
         self._reconverge_ns = int(round(s.reconverge_time * 1e9))
         # gate thresholds by the number of measurement rows used (index 0: unused): the design
@@ -284,8 +298,8 @@ class Guard:
         self, rotor_speed: float, acc_nodding: float, pitch_command: float
     ) -> tuple[float, float, float, int]:
         """The three inputs with every implausible one (or not a finite number) replaced by NaN,
-        and how many were replaced (counted in ``rejected_inputs``; a NaN input is 'missing', not
-        rejected)."""
+        and how many of those the estimator uses were implausible (``rejected_inputs``) or
+        missing (NaN, ``missing_inputs``): the sample's alarm shows ``input_invalid`` if any."""
         lo, hi = self._lo, self._hi
         if (
             type(rotor_speed) is float
@@ -297,22 +311,25 @@ class Guard:
         ):
             return rotor_speed, acc_nodding, pitch_command, 0  # the usual case
         out = []
-        bad = 0
+        bad = missing = 0
         for i, v in enumerate((rotor_speed, acc_nodding, pitch_command)):
             try:
                 f = float(v)
             except (TypeError, ValueError):
-                f = math.nan
-            if f != f:
-                out.append(math.nan)  # missing
-            elif lo[i] <= f <= hi[i]:
+                f = math.inf  # not a number at all: implausible, not missing
+            if lo[i] <= f <= hi[i]:
                 out.append(f)
-            else:
-                out.append(math.nan)
-                bad += 1
-        if bad:
-            self.counters["rejected_inputs"] += bad
-        return out[0], out[1], out[2], bad
+                continue
+            out.append(math.nan)
+            if self.used[i]:
+                if f != f:
+                    missing += 1
+                else:
+                    bad += 1
+        c = self.counters
+        c["rejected_inputs"] += bad
+        c["missing_inputs"] += missing
+        return out[0], out[1], out[2], bad + missing
 
     @property
     def active_gates(self) -> list[float] | None:
@@ -427,7 +444,7 @@ class Guard:
         if alarm.level > level or (alarm.level == level and alarm.fault_type not in _HEALTH):
             return alarm
         if fault_type == INPUT_INVALID:
-            what = "input rejected: the estimator cannot see the plant"
+            what = "input rejected or missing: the estimator cannot see the plant"
         else:
             what = "estimator re-initialised: re-converging"
         onset = t - age

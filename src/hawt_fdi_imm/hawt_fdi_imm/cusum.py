@@ -76,6 +76,12 @@ class ModeCusum:
         """Every CUSUM to 0 and a new warm-up (the filters were re-initialised)."""
         self.alarm.reset()
 
+    def restart(self, warmup_s: float) -> None:
+        """:meth:`reset` with a warm-up of ``warmup_s`` (a health re-initialisation); an
+        adaptive CUSUM keeps its learnt fault-free model."""
+        self.alarm.warmup = max(0.0, float(warmup_s))
+        self.alarm.reset()
+
     def update(self, t: float, log_likelihoods: list[float] | None, p_fault: float) -> int:
         """One sample: ``log_likelihoods`` of every mode (None: no update this sample), the
         probability of the faulty modes together. Returns the level; ``mode`` and

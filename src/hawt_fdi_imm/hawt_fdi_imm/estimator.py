@@ -133,7 +133,9 @@ class IMMEstimator:
         self._y, self._valid = np.empty(self.m), np.ones(self.m, dtype=bool)
         self._u_prev, self._u = np.zeros(1), np.zeros(1)
         self._messages: dict[tuple[int, int], str] = {}
-        self.guard = None if guard is None else Guard(guard, self.counters, self.detector_name)
+        used = (True, self.m > 1, True)  # (rotor speed, acceleration, command)
+        self.guard = None if guard is None else Guard(guard, self.counters, self.detector_name,
+                                                      used)  # fmt: skip
         self._gates: list[float] | None = None  # the guard's gates imm.gates holds (None: inf)
         self.reset()
 
@@ -247,11 +249,10 @@ class IMMEstimator:
         return self._alarm
 
     def reset(self) -> None:
-        """Re-initialise the filter bank and the detectors."""
+        """Re-initialise the filter bank and the detectors (new ones: an adaptive CUSUM
+        forgets what it learnt, the estimator may be re-used on another turbine's data)."""
         self.imm.reset(self._mu0, None, self._P0)
-        self.detector.reset()
-        if self._cusum is not None:
-            self._cusum.reset()
+        self._detector_rule(self.detector_kind, *self._cusum_args)
         self.alarm_mode: int | None = None  # the mode the current alarm names (None: no alarm)
         self._started = False
         self._last_stamp: int | None = None
@@ -262,16 +263,15 @@ class IMMEstimator:
             self.guard.reset()
 
     def _reinitialise(self, t: float) -> None:
-        """A health re-initialisation: the bank from its prior, the detectors afresh (the CUSUM
-        with the short warm-up of ``guard.reset_warmup``, so a standing fault is re-raised within
-        seconds)."""
+        """A health re-initialisation: the bank from its prior, the detectors from zero (the
+        CUSUM with the short warm-up of ``guard.reset_warmup``, so a standing fault is re-raised
+        within seconds; the adaptive one keeps the fault-free model it learnt: re-learning it
+        from the prior after every gap made the false-alarm rate the prior's)."""
         self.counters["resets"] += 1
         self.imm.reset(self._mu0, None, self._P0)
         self.detector.reset()
         if self._cusum is not None:
-            h, _ = self._cusum_args
-            warmup = self.guard.settings.reset_warmup if self.guard is not None else 0.0
-            self._detector_rule(self.detector_kind, h, warmup)
+            self._cusum.restart(self.guard.settings.reset_warmup if self.guard is not None else 0.0)
         self._started = False
         self._last_stamp = None
         self._gates = None  # no gate while re-converging (guard.reinitialised), from now on

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 from hawt_fdi_common.alarm import AlarmState
-from hawt_fdi_common.detectors import make_detector
+from hawt_fdi_common.detectors import AdaptiveGainDetector, make_detector
 from hawt_fdi_common.estimator import COUNTERS, Output, Sample, output_of
 from hawt_fdi_common.guard import Guard, GuardSettings, command_deviation
 
@@ -73,7 +73,7 @@ class KFEstimator:
         self.last_z = 0.0
         self._last_good: tuple[float, ...] | None = None
         self._alarm = AlarmState(detector="kf")
-        self.guard = Guard(self.guard_settings, self.counters, "kf")
+        self.guard = Guard(self.guard_settings, self.counters, "kf", (True, self.mimo, True))
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> KFEstimator:
@@ -122,7 +122,9 @@ class KFEstimator:
 
     def _reinitialise(self, t: float, keep_sigma: bool = False) -> None:
         """A health re-initialisation: the filter from x0, P0, the detector with the short
-        warm-up of ``guard.reset_warmup`` (a standing fault is re-raised within seconds).
+        warm-up of ``guard.reset_warmup`` (a standing fault is re-raised within seconds); the
+        adaptive detector keeps the fault-free model it learnt (the wind and the sensors are the
+        same: re-learning from the prior made the false-alarm rate after a gap the prior's).
 
         ``keep_sigma`` (a long gap in the samples, a clock re-synchronisation): sigma-hat and its
         variance are kept. Losing samples does not change the actuator's gain, only what the
@@ -134,7 +136,11 @@ class KFEstimator:
         self.kf.reset()
         if kept is not None and math.isfinite(kept[0] + kept[1]):
             self.kf.x[s], self.kf.P[s, s] = kept
-        self.detector = self.new_detector(self.guard_settings.reset_warmup)
+        warmup = self.guard_settings.reset_warmup
+        if isinstance(self.detector, AdaptiveGainDetector):
+            self.detector.restart(warmup)  # it keeps its learnt fault-free model
+        else:
+            self.detector = self.new_detector(warmup)
         self.last_z = 0.0
         self.guard.reinitialised(t)
 

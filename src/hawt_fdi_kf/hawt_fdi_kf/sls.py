@@ -434,8 +434,9 @@ class SLSEstimator(WindowShell):
     build_model = staticmethod(model_from_config)
 
     def __post_init__(self) -> None:
-        self.guard = Guard(self.guard_settings, self.counters, self.kind)
         self.filter = SLSFilter(self.model)
+        used = (True, True, self.model.C0.shape[0] == 3)  # (6.51): the command in its row only
+        self.guard = Guard(self.guard_settings, self.counters, self.kind, used)
         self.m = 2  # measurement rows (a third, the command row, when configured)
         self._y = np.zeros(self.model.C0.shape[0])
         self.reset()

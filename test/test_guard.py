@@ -423,3 +423,20 @@ def test_replay_refuses_wrong_frame_and_joint_names(tmp_path):
         outs = [d for _, _, _, d in r.messages(["/wt01/fdi/kf/wind_speed"])]
     assert sum(b"input_invalid" in d for d in alarms) >= 2
     assert all(math.isfinite(np.frombuffer(d[4:12], "<f8")[0]) for d in outs)
+
+
+def test_an_estimator_that_keeps_resetting_shows_error():
+    cfg = load_scenario(None)
+    g = Guard(GuardSettings.from_config(cfg), {}, "kf")  # error_after 2 s, reconverge_time 5 s
+    ok = AlarmState(OK, "none")
+    g.reinitialised(0.0)
+    assert g.verdict(1.9, ok, False, False, False)[0].level == WARN
+    assert g.verdict(2.0, ok, False, False, False)[0].level == ERROR  # one long re-convergence
+    for t in (3.0, 4.0, 5.0, 6.0):  # a reset each second: one episode, from 0 s
+        g.reinitialised(t)
+        alarm = g.verdict(t + 0.5, ok, False, False, False)[0]
+        assert (alarm.level, alarm.fault_type) == (ERROR, "estimator_reset")
+        assert alarm.onset_time == 0.0
+    assert g.verdict(11.0, ok, False, False, False)[0] == ok  # re-converged: the detector's
+    g.reinitialised(20.0)  # a new episode
+    assert g.verdict(20.5, ok, False, False, False)[0].level == WARN

@@ -253,6 +253,7 @@ class Guard:
         self._bad_since: float | None = None  # start [s] of the current rejection run
         self._bad_samples = 0  # its length in samples
         self._reset_at: float | None = None  # time [s] of the last health re-initialisation
+        self._reset_since = 0.0  # start [s] of the re-convergence episode (resets in a row)
         self._gated_run = 0
         # the gate's level (kept through a health re-initialisation: the conditions stay)
         self.gates = list(self.design_gates)
@@ -373,7 +374,11 @@ class Guard:
     # ------------------------------------------------------------------ health
     def reinitialised(self, t: float) -> None:
         """The estimator re-initialised itself at ``t`` [s] (a clock re-synchronisation): the
-        alarm shows ``estimator_reset`` while it re-converges."""
+        alarm shows ``estimator_reset`` while it re-converges. A re-initialisation before the
+        last one has re-converged continues its episode: an estimator that keeps resetting
+        shows ERROR after ``error_after`` s, as one whose inputs keep being rejected."""
+        if self._reset_at is None or t - self._reset_at >= self.settings.reconverge_time:
+            self._reset_since = t
         self._reset_at, self._gated_run, self.quiet = t, 0, False
         self._gate_from = int(round(t * 1e9)) + self._reconverge_ns
         self.gating = self.lifted = False
@@ -412,7 +417,7 @@ class Guard:
             self._gap = None
         if self._reset_at is not None:
             if t - self._reset_at < self.settings.reconverge_time:
-                return self._worse(alarm, ESTIMATOR_RESET, t - self._reset_at, t), reset
+                return self._worse(alarm, ESTIMATOR_RESET, t - self._reset_since, t), reset
             self._reset_at = None
         self.quiet = self._gated_run == 0
         return alarm, reset

@@ -355,7 +355,14 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     # sample time may overwrite each other before the recorder takes them; none before the cut)
     print(f"cut 1: {len(ref) - len(pre)} of {len(ref)} alarm messages overwritten")
     assert set(pre) <= set(ref) and pre[-1] == ref[-1]
-    assert [a for a in ref if a[0] * 1e-9 < CUT1[0]] == [a for a in pre if a[0] * 1e-9 < CUT1[0]]
+    # (after a start-up hole the estimator releases the incomplete samples in one burst when the
+    # first command arrives: under a CPU hog, commands from 1.3 s on, so input_invalid at 0 s and
+    # OK at 1.3 s were published at once, and the latched topic kept the last. The sequences are
+    # compared from the first alarm recorded live on.)
+    first = pre[0][0]
+    assert first * 1e-9 < START_LOSS, pre[:3]
+    in_cut1 = [a for a in ref if first <= a[0] and a[0] * 1e-9 < CUT1[0]]
+    assert in_cut1 == [a for a in pre if a[0] * 1e-9 < CUT1[0]], (ref[:3], pre[:3])
     # (the start-up holes above lack their commands: input_invalid within START_LOSS s)
     health = {ft for t, _, ft in pre if t * 1e-9 >= START_LOSS or ft != "input_invalid"}
     assert not health & {"input_gap", "input_invalid", "estimator_reset"}, pre[:5]

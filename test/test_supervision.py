@@ -390,3 +390,31 @@ def test_play_at_a_tiny_rate_stops_on_a_signal(tmp_path, sig):
     out, err = p.communicate(timeout=30)  # hung before: the wait was one long sleep
     assert p.returncode == 130, err
     assert "(interrupted)" in out
+
+
+def test_an_orphan_whose_shutdown_hangs_is_ended(modules, tmp_path):
+    # a node that ignores the parent-death SIGTERM (a shutdown that hangs) under a parent that is
+    # killed: the child's watchdog ends it HAWT_ORPHAN_GRACE s after (here 1 s)
+    up = tmp_path / "up"
+    (tmp_path / "deaf.py").write_text(
+        "import pathlib, signal, sys, time\nsignal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+        "pathlib.Path(sys.argv[1]).write_text('up')\ntime.sleep(120)\n"
+    )
+    env = {**modules, "HAWT_ORPHAN_GRACE": "1"}
+    env.pop("HAWT_PARENT_PID", None)
+    code = (
+        "import subprocess, sys, time\n"
+        f"p = subprocess.Popen([sys.executable, '-m', 'hawt_bringup.child', 'deaf', '{up}'])\n"
+        "print(p.pid, flush=True)\ntime.sleep(120)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
+                              text=True)  # fmt: skip
+    try:
+        pid = int(parent.stdout.readline())
+        assert _wait(up.exists, 30) and _alive(pid)
+    finally:
+        parent.kill()
+        parent.wait()
+    t0 = time.monotonic()
+    assert _wait(lambda: not _alive(pid), 15)
+    assert time.monotonic() - t0 >= 0.5  # the grace, not at once: it ignored the SIGTERM

@@ -404,7 +404,8 @@ def test_an_orphan_whose_shutdown_hangs_is_ended(modules, tmp_path):
     env.pop("HAWT_PARENT_PID", None)
     code = (
         "import subprocess, sys, time\n"
-        f"p = subprocess.Popen([sys.executable, '-m', 'hawt_bringup.child', 'deaf', '{up}'])\n"
+        f"p = subprocess.Popen([sys.executable, '-m', 'hawt_bringup.child', 'deaf', '{up}'],\n"
+        "                     stderr=subprocess.PIPE)\n"  # never read: broken once it dies
         "print(p.pid, flush=True)\ntime.sleep(120)\n"
     )
     parent = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,

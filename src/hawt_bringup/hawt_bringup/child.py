@@ -17,6 +17,7 @@ drains node output in threads).
 from __future__ import annotations
 
 import ctypes
+import faulthandler
 import os
 import runpy
 import signal
@@ -45,8 +46,12 @@ def exit_when_orphaned(parent: int, grace: float, poll: float = 0.5) -> threadin
         while os.getppid() == parent:
             time.sleep(poll)
         time.sleep(grace)
-        print(f"{sys.argv[0]}: still running {grace:g} s after the launcher died: exiting",
-              file=sys.stderr, flush=True)  # fmt: skip
+        try:  # (the launcher that read our stderr is gone: the pipe may be broken)
+            print(f"{sys.argv[0]}: still running {grace:g} s after the launcher died: exiting",
+                  file=sys.stderr, flush=True)  # fmt: skip
+            faulthandler.dump_traceback(sys.stderr)  # where its shutdown hung
+        except (OSError, ValueError):
+            pass
         os._exit(1)
 
     thread = threading.Thread(target=watch, name="orphan-watchdog", daemon=True)

@@ -13,25 +13,31 @@ Example:
 from __future__ import annotations
 
 import signal
-import threading
 from collections.abc import Callable
 from typing import Any
 
 
 class StopFlag:
-    """Set by a signal handler (with the signal's name as reason); true once set."""
+    """Set by a signal handler (with the signal's name as reason); true once set.
+
+    Plain attributes, no lock: a Python signal handler runs in the main thread between two
+    bytecodes, possibly inside another handler, and one that took a lock (a
+    ``threading.Event``, as before) could wait for itself. A fault injector hung so for over
+    20 min after the parent-death SIGTERM (gdb: nested handlers, the inner one waiting on the
+    Event's lock that the outer one held)."""
 
     def __init__(self) -> None:
-        self.event = threading.Event()
+        self.raised = False
         self.reason = ""
 
     def set(self, reason: str) -> None:
-        """Raise the flag, recording why."""
-        self.reason = reason
-        self.event.set()
+        """Raise the flag, recording why (the first reason stays)."""
+        if not self.raised:
+            self.reason = reason
+            self.raised = True
 
     def __bool__(self) -> bool:
-        return self.event.is_set()
+        return self.raised
 
 
 def install_signal_handlers(flag: StopFlag) -> None:

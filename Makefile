@@ -3,9 +3,9 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PACKAGES := src/hawt_common src/hawt_bag src/hawt_plant_sim src/hawt_controller src/hawt_fdi_common src/hawt_fdi_kf src/hawt_fdi_imm src/hawt_analysis src/hawt_scada src/hawt_bringup
+PACKAGES := src/hawt_common src/hawt_bag src/hawt_plant_sim src/hawt_controller src/hawt_fdi_common src/hawt_fdi_kf src/hawt_fdi_imm src/hawt_analysis src/hawt_scada src/hawt_bringup src/hawt_thesis
 
-.PHONY: install demo test check fuzz lint bench clean
+.PHONY: install demo test check soak fuzz lint bench clean
 
 $(STAMP): requirements.txt constraints.txt $(wildcard src/*/setup.py src/*/setup.cfg)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -20,18 +20,22 @@ demo: $(STAMP)
 	$(BIN)/hawt demo
 
 test: $(STAMP)
-	$(BIN)/ruff check src test
-	$(BIN)/python -m pytest -q test
+	$(BIN)/ruff check src test bench studies
+	$(BIN)/python -m pytest -q -m "not slow and not soak" -n 2 test
+	$(BIN)/python -m pytest -q -m "slow and not soak" test
 
 check: $(STAMP)
-	$(BIN)/ruff check src test
-	$(BIN)/python -m pytest -q -m "not slow" test
+	$(BIN)/ruff check src test bench studies
+	$(BIN)/python -m pytest -q -m "not slow and not soak" -n 2 test
+
+soak: $(STAMP)
+	$(BIN)/python -m pytest -q -m soak test
 
 fuzz: $(STAMP)
 	HYPOTHESIS_PROFILE=fuzz $(BIN)/python -m pytest -q -m fuzz --hypothesis-show-statistics test
 
 lint: $(STAMP)
-	$(BIN)/ruff check src test
+	$(BIN)/ruff check src test bench studies
 
 bench: $(STAMP)
 	$(BIN)/hawt bench all

@@ -7,6 +7,12 @@ import os
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RCUTILS_LOGGING_SEVERITY", "ERROR")
+# one OpenBLAS thread in the test process and the nodes it starts (before numpy is imported):
+# on 2 cores shared with up to ~10 node processes its spinning worker threads only contend
+# (test_window's dense solves: 8 s single-threaded, 23-77 s with 2 threads under load). The
+# numerical tests pass with either (checked with OPENBLAS_NUM_THREADS=1 and 2 on five kernels);
+# OPENBLAS_NUM_THREADS=2 make test runs them threaded.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 import pytest  # noqa: E402
@@ -19,6 +25,34 @@ settings.register_profile(
     "fuzz", max_examples=2500, deadline=None, suppress_health_check=[HealthCheck.too_slow]
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+@pytest.fixture(scope="session")
+def live_bag(tmp_path_factory):
+    """One recorded live launch (a process per node) with every estimator enabled (kf, both
+    IMMs, window, sls): 40 s, a gain fault at 20 s, seed 4. The replay-equals-live tests of
+    test_replay, test_window_ros and test_sls compare their estimator's topics with it: one
+    launch (~15-25 s) instead of one per file; the estimators do not feed the plant, so each
+    one's inputs are those of a launch with it alone."""
+    from hawt_common.config import load_scenario
+
+    from hawt_bringup.launch import launch
+
+    cfg = load_scenario(
+        None,
+        [
+            "duration=40",
+            "faults.gain.start=20",
+            *(
+                f"estimators.{k}.enabled=true"
+                for k in ("kf", "imm_gain", "imm_delay", "window", "sls")
+            ),
+            "seed=4",
+        ],
+    )
+    bag = tmp_path_factory.mktemp("live") / "bag"
+    launch(cfg, record=bag, in_process=False)
+    return cfg, bag
 
 
 @pytest.fixture

@@ -4,14 +4,15 @@ import math
 
 import numpy as np
 import pytest
-from hawt_analysis.run import make_estimator, run_estimator
-from hawt_common.config import ADAPTIVE, defaults, load_scenario
+from hawt_common.config import defaults, load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.adaptive_cusum import AdaptiveCusum, BlockMoments, siegmund_threshold
 from hawt_fdi_common.alarm import ERROR, OK
 from hawt_fdi_common.ar_whitener import ARWhitener
 from hawt_fdi_common.cusum import siegmund_arl
 from hawt_fdi_common.detectors import AdaptiveGainDetector
+from hawt_fdi_common.run import make_estimator, run_estimator
+from hawt_fdi_common.schema import ADAPTIVE
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

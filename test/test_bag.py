@@ -347,7 +347,8 @@ def test_bad_metadata_yaml(bag, tmp_path):
 
 
 def test_bench_small():
-    from hawt_analysis.bench_bag import bench_bag
+    import lab_paths  # noqa: F401  (bench/ on sys.path)
+    from bench_bag import bench_bag
 
     out = bench_bag(2000)
     assert out["bag_write_msgs_per_s"] > 0 and out["bag_read_msgs_per_s"] > 0

@@ -150,6 +150,26 @@ def test_stamp_of_diagnostic_array():
     assert cdr.stamp_ns_of(raw) == STAMPS[2]
 
 
+
+@pytest.mark.parametrize("frame", ["", "f", "abcde"])
+@pytest.mark.parametrize("values", [{}, {"k": "v"}, {"fault_type": "gain", "estimate": "0.66"}])
+def test_diagnostic_status_decoder_matches_rosbags(frame, values):
+    store = _store()
+    T = store.types
+    kvs = [T["diagnostic_msgs/msg/KeyValue"](key=k, value=v) for k, v in values.items()]
+    for level in (0, 1, 2):
+        status = T["diagnostic_msgs/msg/DiagnosticStatus"](
+            level=level, name="fdi", message="m", hardware_id="wt01", values=kvs
+        )
+        msg = T[DIAG](header=_header(STAMPS[1], frame), status=[status])
+        raw = bytes(store.serialize_cdr(msg, DIAG))
+        assert cdr.decode_diagnostic_status(raw) == (level, values)
+    empty = bytes(store.serialize_cdr(T[DIAG](header=_header(STAMPS[1], frame), status=[]), DIAG))
+    assert cdr.decode_diagnostic_status(empty) == (0, {})
+    for cut in range(len(raw)):
+        with pytest.raises(cdr.CdrError, match="expected"):
+            cdr.decode_diagnostic_status(raw[:cut])
+
 def test_decoders_reject_truncated_and_wrong_data():
     js = cdr.encode_joint_state(STAMPS[1], "base", ["a", "bb"], [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
     imu = cdr.encode_imu(1, "tower_top", (1.0, 2.0, 3.0))

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import lab_paths  # noqa: F401  (bench/ on sys.path)
 import pytest
-from hawt_analysis.bench_report import farm_section
-from hawt_bringup.bench_farm import ProcessSampler, _kind
+from bench_farm import ProcessSampler, _kind
+from bench_report import farm_section
 
 
 def test_the_kind_of_a_supervised_node_process():

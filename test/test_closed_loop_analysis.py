@@ -113,8 +113,8 @@ def test_the_thesis_statements_on_figures_4_3_and_4_7(parts):
 
 @pytest.mark.slow
 def test_figure_experiments_render_beside_the_thesis(tmp_path):
-    from hawt_analysis.experiment_report import write_markdown
-    from hawt_analysis.thesis_figures import run_figure_experiment
+    from hawt_thesis.experiment_report import write_markdown
+    from hawt_thesis.thesis_figures import run_figure_experiment
 
     res = {
         n: run_figure_experiment(n, 1, tmp_path)

@@ -32,6 +32,8 @@ def test_colcon_build_on_a_copy(tmp_path):
             symlinks=True,
         )
     shutil.copytree(REPO / "test", ws / "test", ignore=shutil.ignore_patterns("__pycache__"))
+    for lab in ("bench", "studies"):  # not packages, but tests import them (test/lab_paths.py)
+        shutil.copytree(REPO / lab, ws / lab, ignore=shutil.ignore_patterns("__pycache__"))
     env = dict(os.environ, PATH=f"{colcon.parent}:{os.environ['PATH']}")
     r = subprocess.run(
         [str(colcon), "build"], cwd=ws, env=env, capture_output=True, text=True, timeout=600
@@ -78,7 +80,7 @@ def test_colcon_build_on_a_copy(tmp_path):
     assert "tests, 0 errors, 0 failures" in r.stdout and " 0 tests" not in r.stdout, r.stdout
 
 
-def test_launch_file_starts_every_node_of_the_graph(monkeypatch):
+def test_launch_file_starts_every_node_of_the_graph(monkeypatch, tmp_path):
     """hawt.launch.py maps every node the launcher starts to an installed console script."""
     import importlib.util
     import re
@@ -105,22 +107,29 @@ def test_launch_file_starts_every_node_of_the_graph(monkeypatch):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     from hawt_common.config import load_scenario
+    from hawt_fdi_common.registry import kind_names, kinds
 
     from hawt_bringup.launch import graph_specs
 
-    cfg = load_scenario(
-        None,
-        [
-            "estimators.kf.enabled=true",
-            "estimators.imm_gain.enabled=true",
-            "estimators.imm_delay.enabled=true",
-        ],
-    )
+    cfg = load_scenario(None, [f"estimators.{k}.enabled=true" for k in kind_names()])
     scripts = {}
     for setup in (REPO / "src").glob("*/setup.cfg"):
         for exe, target in re.findall(r"^\s+(\w+) = ([\w.]+):main$", setup.read_text(), re.M):
             scripts[(setup.parent.name, exe)] = target
-    for node_spec in graph_specs(cfg):
-        pkg, exe = mod.EXECUTABLES[node_spec.module]
-        assert scripts[(pkg, exe)] == node_spec.module
+    specs = graph_specs(cfg)
+    assert {s.name for s in specs} >= {"controller", "fault_injector", "kf_estimator", "imm_gain"}
+    for node_spec in specs:
+        assert scripts[(node_spec.package, node_spec.executable)] == node_spec.module
     assert scripts[("hawt_plant_sim", "plant")] == "hawt_plant_sim.plant_node"
+    # the launch file's own node list: every registered kind, with its executable and parameters
+    scenario = tmp_path / "all.yaml"
+    lines = "".join(f"  {k}: {{enabled: true}}\n" for k in kind_names())
+    scenario.write_text("estimators:\n" + lines)
+    args = {"scenario": str(scenario), "record": ""}
+    mod.LaunchConfiguration = lambda name: types.SimpleNamespace(perform=lambda ctx: args[name])
+    nodes = mod._nodes(None)
+    by_name = {n["name"]: n for n in nodes}
+    for k in kinds():
+        node = by_name[k.node_name]
+        assert (node["package"], node["executable"]) == (k.package, k.executable)
+        assert k.parameters.items() <= node["parameters"][0].items()

@@ -1,8 +1,10 @@
+import copy
 import math
 
+import lab_paths  # noqa: F401  (studies/ on sys.path)
 import numpy as np
 import pytest
-from hawt_analysis.calibration_kf import calibrate
+from calibration_kf import calibrate
 from hawt_common.config import defaults
 from hawt_fdi_common.alarm import ERROR, OK, WARN
 from hawt_fdi_common.detectors import (
@@ -22,25 +24,33 @@ TS = 0.1
 KF = defaults()["estimators"]["kf"]  # the schema's defaults, the only source of them
 
 
-# GainCusumDetector's arguments and the scenario keys make_detector reads them from
+# GainCusumDetector's arguments and the scenario paths (in estimators.kf) make_detector reads
 CUSUM_KEYS = {
-    "mtbfa_hours": "cusum_mtbfa_hours",
-    "shift": "cusum_shift",
-    "beta": "cusum_beta",
-    "z_var": "cusum_z_var",
-    "mean_vsg": "cusum_mean_vsg",
-    "warmup_s": "cusum_warmup",
-    "h": "cusum_h",
-    "threshold_clear": "threshold_clear",
-    "hold": "hold",
+    "mtbfa_hours": "cusum.mtbfa_hours",
+    "shift": "cusum.shift",
+    "beta": "cusum.beta",
+    "z_var": "cusum.z_var",
+    "mean_vsg": "cusum.mean_vsg",
+    "warmup_s": "cusum.warmup",
+    "h": "cusum.h",
+    "threshold_clear": "threshold.clear",
+    "hold": "threshold.hold",
 }
+
+
+def _with(kf: dict, paths: dict) -> dict:
+    """A copy of the KF section ``kf`` with the values of ``paths`` ({"cusum.h": 9.0})."""
+    out = copy.deepcopy(kf)
+    for path, value in paths.items():
+        section, key = path.split(".")
+        out[section][key] = value
+    return out
 
 
 def gain_cusum(Ts: float = TS, **kw) -> GainCusumDetector:
     """The default detector (make_detector) with the schema's defaults except ``kw``."""
-    return make_detector(
-        {**KF, "detector": "cusum", **{CUSUM_KEYS[k]: v for k, v in kw.items()}}, Ts
-    )
+    kf = _with({**KF, "detector": "cusum"}, {CUSUM_KEYS[k]: v for k, v in kw.items()})
+    return make_detector(kf, Ts)
 
 
 def test_hold_hysteresis():
@@ -234,35 +244,35 @@ def test_calibration_recovers_model_constants():
     sv = 0.004 + 0.02 * np.abs(np.sin(np.arange(n) * 0.01))  # time-varying information
     traces = [_model_trace(n, rng, beta, z_var, sv, np.ones(n)) for _ in range(2)]
     cal = calibrate(traces, TS, burn_s=10.0)
-    assert cal["cusum_beta"] == pytest.approx(beta, rel=0.08)
-    assert cal["cusum_z_var"] == pytest.approx(z_var, rel=0.03)
-    assert cal["cusum_mean_vsg"] == pytest.approx(np.mean(sv[100:] ** 2), rel=0.02)
+    assert cal["beta"] == pytest.approx(beta, rel=0.08)
+    assert cal["z_var"] == pytest.approx(z_var, rel=0.03)
+    assert cal["mean_vsg"] == pytest.approx(np.mean(sv[100:] ** 2), rel=0.02)
 
 
 def test_make_detector_default_is_adaptive_and_cusum_selectable():
     assert isinstance(make_detector(KF, TS), AdaptiveGainDetector)
-    kf = dict(KF, cusum_mtbfa_hours=10.0, detector="cusum")
+    kf = _with(dict(KF, detector="cusum"), {"cusum.mtbfa_hours": 10.0})
     d = make_detector(kf, TS)
-    assert isinstance(d, GainCusumDetector) and d.beta == KF["cusum_beta"]
+    assert isinstance(d, GainCusumDetector) and d.beta == KF["cusum"]["beta"]
     assert d.h == pytest.approx(cusum_threshold(10.0 * 36000.0, d.b_eff))
     assert isinstance(make_detector(dict(kf, detector="threshold"), TS), ThresholdDetector)
     assert isinstance(make_detector(dict(kf, detector="cusum_z"), TS), IncrementCusumDetector)
-    assert make_detector(dict(kf, cusum_h=9.0), TS).h == 9.0
+    assert make_detector(_with(kf, {"cusum.h": 9.0}), TS).h == 9.0
     # every parameter comes from the scenario: a missing one is an error, not a hidden default
-    with pytest.raises(KeyError, match="cusum_lrv"):
-        make_detector(
-            {k: v for k, v in kf.items() if k != "cusum_lrv"} | {"detector": "cusum_z"}, TS
-        )
+    z = {k: v for k, v in kf["cusum_z"].items() if k != "lrv"}
+    with pytest.raises(KeyError, match="lrv"):
+        make_detector(dict(kf, detector="cusum_z", cusum_z=z), TS)
 
 
 def test_gain_cusum_closed_loop_default_fault():
-    from hawt_analysis.run import make_estimator, run_estimator
     from hawt_common.config import load_scenario
     from hawt_controller.closed_loop import simulate
+    from hawt_fdi_common.run import make_estimator, run_estimator
 
     cfg = load_scenario(None, ["seed=3", "duration=200"])
     kf = cfg["estimators"]["kf"]
-    kf.update(detector="cusum", cusum_mtbfa_hours=10.0, cusum_shift=1.0 / 3.0)
+    kf["detector"] = "cusum"
+    kf["cusum"].update(mtbfa_hours=10.0, shift=1.0 / 3.0)
     o = run_estimator(make_estimator("kf", cfg), simulate(cfg))
     t, lv = o.time, o.level
     assert not np.any(lv[t < 150.0] == ERROR)

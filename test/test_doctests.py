@@ -10,7 +10,7 @@ import pytest
 MODULES = [
     "hawt_fdi_common.cusum",
     "hawt_fdi_common.hysteresis",
-    "hawt_analysis.run",
+    "hawt_fdi_common.run",
 ]
 
 

@@ -17,8 +17,12 @@ SMALL = REPO / "ros2_ws" / "config" / "campaign_small.yaml"
 
 
 def _parser() -> argparse.ArgumentParser:
+    from hawt_analysis import report_bag
+
     p = argparse.ArgumentParser(prog="hawt")
-    evaluate.register(p.add_subparsers(dest="command", required=True))
+    sub = p.add_subparsers(dest="command", required=True)
+    evaluate.register(sub)
+    report_bag.register(sub)
     return p
 
 
@@ -78,11 +82,12 @@ def test_small_campaign_end_to_end(tmp_path, capsys):
         if name != "kf" and est_cfg[name].get("detector") != "probability":
             continue  # the CUSUM is not the swept probability rule
         sw = doc["sweep"][name]
-        thr, hold = est_cfg[name]["threshold_raise"], est_cfg[name]["hold"]
+        rule = est_cfg[name]["threshold" if name == "kf" else "probability"]
+        thr, hold = rule["raise"], rule["hold"]
         if (
             thr not in sw["thresholds"]
             or hold not in sw["holds"]
-            or (name == "kf" and not math.isclose(est_cfg["kf"]["threshold_clear"], thr + 0.1))
+            or (name == "kf" and not math.isclose(rule["clear"], thr + 0.1))
         ):
             continue
         i, j = sw["thresholds"].index(thr), sw["holds"].index(hold)
@@ -105,13 +110,15 @@ def test_small_campaign_end_to_end(tmp_path, capsys):
     assert "ETA" in out.err and "median_delay" in out.out
 
 
-def test_bad_campaign(tmp_path):
+def test_bad_campaign(tmp_path, capsys):
     bad = tmp_path / "c.yaml"
     bad.write_text("scenarios: {a: {estimators: [nope]}}\n")
     with pytest.raises(evaluate.CampaignError, match="estimators"):
         evaluate.load_campaign(bad)
-    args = _parser().parse_args(["evaluate", str(bad), "--out", str(tmp_path)])
-    assert args.func(args) == 2
+    from hawt_bringup.cli import main
+
+    assert main(["evaluate", str(bad), "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.startswith("hawt evaluate: scenarios.a.estimators: expected")
 
 
 @pytest.mark.slow

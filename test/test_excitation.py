@@ -172,7 +172,7 @@ def test_controller_node_publishes_the_excitation_with_the_sample_stamp(ros_grap
 
 def test_graph_records_the_excitation_and_reproduces_the_offline_loop(tmp_path):
     pytest.importorskip("rclpy")
-    from hawt_analysis.bag_summary import topic_series
+    from hawt_bag.summary import topic_series
 
     from hawt_bringup.launch import launch
 

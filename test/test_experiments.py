@@ -7,12 +7,12 @@ import json
 import math
 
 import pytest
-from hawt_analysis.experiments import EXPERIMENTS, register, run_experiment, write_markdown
-from hawt_analysis.run import ESTIMATOR_KINDS
+from hawt_fdi_common.registry import kind_names
+from hawt_thesis.experiments import EXPERIMENTS, register, run_experiment, write_markdown
 
 
 def test_every_experiment_names_an_estimator_kind():
-    assert {e.estimator for e in EXPERIMENTS.values()} == set(ESTIMATOR_KINDS)
+    assert {e.estimator for e in EXPERIMENTS.values()} == set(kind_names())
 
 
 def test_kf_sigma_experiment_end_to_end(tmp_path):

@@ -12,15 +12,9 @@ import numpy as np
 import pytest
 import yaml
 from hawt_bag.cdr import decode_clock, decode_float64, decode_joint_state
-from hawt_common.config import (
-    ConfigError,
-    clock_start_ns,
-    farm_namespaces,
-    load_scenario,
-    resolve_clock_start,
-    sample_time_ns,
-    turbine_scenarios,
-)
+from hawt_bringup.farm_config import farm_namespaces, resolve_clock_start, turbine_scenarios
+from hawt_common.clock import clock_start_ns
+from hawt_common.config import ConfigError, load_scenario, sample_time_ns
 from hawt_controller.closed_loop import simulate
 
 from hawt_bag import BagReader
@@ -201,6 +195,7 @@ def test_three_turbines_one_clock_every_stream_complete_and_stamped(tmp_path):
         [
             *HAWT,
             "launch",
+            "--scenario",
             str(scenario),
             "--turbines",
             "3",

@@ -13,12 +13,13 @@ import math
 
 import numpy as np
 import pytest
-from hawt_analysis.run import ESTIMATOR_KINDS, make_estimator
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.alarm import OK
 from hawt_fdi_common.guard import ESTIMATOR_RESET, INPUT_INVALID, Guard, GuardSettings
 from hawt_fdi_common.pairing import Pairer
+from hawt_fdi_common.registry import kind_names
+from hawt_fdi_common.run import make_estimator
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -101,7 +102,7 @@ def _check(est, stamp, row):
     return alarm
 
 
-@pytest.mark.parametrize("kind", ESTIMATOR_KINDS)
+@pytest.mark.parametrize("kind", kind_names())
 @given(events=st.lists(EVENT, min_size=1, max_size=40))
 def test_any_input_no_crash_finite_honest_alarm_and_recovery(kind, events):
     _cfg, clean, dt = _setup()

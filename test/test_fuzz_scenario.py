@@ -14,8 +14,9 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hawt_analysis.preflight import PreflightError, preflight
+from hawt_bringup.preflight import PreflightError, preflight
 from hawt_common.config import SCHEMA, ConfigError, load_scenario
+from hawt_common.fields import leaves, moved_paths
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -23,15 +24,8 @@ pytestmark = pytest.mark.fuzz
 GUARD_S = 20  # a case that takes this long counts as a hang
 
 
-def _paths(schema: dict, prefix: str = "") -> list[str]:
-    out = []
-    for key, spec in schema.items():
-        path = f"{prefix}{key}"
-        out += _paths(spec, path + ".") if isinstance(spec, dict) else [path]
-    return out
-
-
-FIELDS = _paths(SCHEMA)
+FIELDS = [path for path, _ in leaves(SCHEMA)]
+MOVED = list(moved_paths(SCHEMA))  # old paths of moved fields: mapped to the new ones
 
 
 def _spec(path: str):
@@ -164,7 +158,7 @@ def test_random_text(tmp_path, text):
 
 
 @FUZZ_SETTINGS
-@given(st.lists(st.tuples(st.sampled_from(FIELDS), st.text(max_size=16)), max_size=3))
+@given(st.lists(st.tuples(st.sampled_from(FIELDS + MOVED), st.text(max_size=16)), max_size=3))
 def test_random_overrides(tuples):
     check(None, [f"{k}={v}" for k, v in tuples])
 

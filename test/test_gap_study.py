@@ -1,7 +1,8 @@
-"""The gap study's counting (hawt_analysis.gap_study): a gap re-initialises the estimator and a
+"""The gap study's counting (studies/gap_study.py): a gap re-initialises the estimator and a
 fault-free KF raises no pitch alarm after it at the default point (measured 0 ERROR after 16)."""
 
-from hawt_analysis.gap_study import count_rises
+import lab_paths  # noqa: F401  (studies/ on sys.path)
+from gap_study import count_rises
 
 
 def test_a_gap_re_initialises_and_the_kf_raises_no_alarm_after_it():

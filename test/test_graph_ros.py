@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hawt_analysis.bag_summary import topic_series
+from hawt_bag.summary import topic_series
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
 

@@ -7,11 +7,11 @@ from __future__ import annotations
 import math
 
 import pytest
-from hawt_analysis.run import make_estimator
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.alarm import ERROR, OK, WARN
 from hawt_fdi_common.guard import INPUT_GAP
+from hawt_fdi_common.run import make_estimator
 
 FAULT_T = 150.0
 K0 = 1000  # the first sample lost (t = 100 s)

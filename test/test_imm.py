@@ -5,9 +5,10 @@ from __future__ import annotations
 import os
 from types import SimpleNamespace
 
+import lab_paths  # noqa: F401  (bench/ on sys.path)
 import numpy as np
 import pytest
-from hawt_analysis.bench_imm import _inputs, bench_imm, filterpy_imm
+from bench_imm import _inputs, bench_imm, filterpy_imm
 from hawt_common.config import load_scenario
 from hawt_fdi_imm.banks import DELAY_VALUES_3, build_bank, mode_name
 from hawt_fdi_imm.imm import IMM, IMMError, check_probability, transition_matrix
@@ -97,7 +98,14 @@ def test_bank_names_and_dimensions(cfg):
     "kind, values", [("gain", (1.0, 2 / 3)), ("gain", (1.0, 2 / 3, 1 / 3)), ("delay", (0.2, 0.4))]
 )
 def test_agrees_with_filterpy(cfg, kind, values):
-    """Same cycle as filterpy's IMMEstimator (mixing in predict); filterpy gets y - D_j u."""
+    """Same cycle as filterpy's IMMEstimator (mixing in predict); filterpy gets y - D_j u.
+
+    Two algorithms (filterpy: Joseph form, inv(S)) on badly scaled banks (|A| ~ 2e5, cond(A)
+    ~ 6e11, P singular): rounding error is bounded relative to a mode's whole state (normwise),
+    not to each small element (1.7e-7 of one on OpenBLAS's Sandybridge kernel, where an
+    elementwise rtol of 1e-7 failed). So each mode's state is compared normwise (measured
+    <= 3e-9 of max|x_j| on every kernel), and its predicted outputs C_j x_j, what its
+    likelihood uses, in units of the noise sqrt(R) (<= 7e-9)."""
     bank = build_bank(cfg, kind, values)
     N, n = bank.n_modes, bank.models[0].n
     Pi = transition_matrix(N, 0.99)
@@ -118,7 +126,10 @@ def test_agrees_with_filterpy(cfg, kind, values):
         scale = max(1.0, float(np.max(np.abs(fp.x))))
         worst_x = max(worst_x, float(np.max(np.abs(ours.x - fp.x[:, 0]))) / scale)
         for j, f in enumerate(filters):
-            assert np.allclose(ours.X[j], f.x[:, 0], rtol=1e-7, atol=1e-9 * scale)
+            d = ours.X[j] - f.x[:, 0]
+            assert np.max(np.abs(d)) <= 1e-7 * max(1.0, float(np.max(np.abs(f.x)))), (k, j)
+            m = bank.models[j]
+            assert np.max(np.abs(m.C @ d) / np.sqrt(np.diag(m.R))) <= 1e-7, (k, j)
     assert worst_mu < 1e-8
     assert worst_x < 1e-7
     assert np.allclose(ours.covariance, fp.P, rtol=1e-6, atol=1e-9 * np.abs(fp.P).max())
@@ -168,7 +179,12 @@ def _random_models(rng, N, n=4, m=2, p=1):
 @pytest.mark.parametrize("N", [2, 3])
 def test_compiled_equals_pure_python(cfg, monkeypatch, source, N, likelihood):
     """The numba-compiled cycle gives the numbers of the same functions run as plain Python
-    (.py_func) to 1e-12, with masked rows, NaN rows, prediction-only cycles and a rejected mode."""
+    (.py_func), with masked rows, NaN rows, prediction-only cycles and a rejected mode: the mode
+    probabilities to 1e-12; x, P and log L (relative to max(1, |.|)) within the componentwise
+    rounding bound of one time update, 2 n eps |A||P||A^T| / max(1, |A P A^T + Q|) (Higham's
+    gamma_2n; the contractive filter does not pile it up). The real banks are badly scaled
+    (|A| ~ 2e5, cond(A) ~ 6e11): that ratio is ~1.5e3 there, so the last digits of the two
+    differ with the CPU's BLAS kernel (1.8e-12 measured: 0.25 of the bound)."""
     rng = np.random.default_rng(N)
     if source == "random":
         models = _random_models(rng, N)
@@ -194,13 +210,32 @@ def test_compiled_equals_pure_python(cfg, monkeypatch, source, N, likelihood):
     fin = np.isfinite(s_p)
     assert np.array_equal(fin, np.isfinite(s_c))
     scale = np.maximum(1.0, np.abs(s_p[fin]))
-    assert np.max(np.abs(s_c[fin] - s_p[fin]) / scale) < 1e-12
+    n = models[0].A.shape[0]
+    tol = 2 * n * np.finfo(float).eps * _time_update_cancellation(models, s_c, N * n)
+    assert tol < 1e-11  # not blind: 8e-15 for the random models, 7e-12 for the real banks
+    assert np.max(np.abs(s_c[fin] - s_p[fin]) / scale) < tol
     assert compiled.counters == pure.counters
     assert compiled.counters["prediction_only"] == 5 and compiled.counters["rows_skipped"] == 11
     assert np.ptp(mu_c[:, 0]) > 0.05  # the run moved the probabilities
     if N == 3:
         assert compiled.counters["mode_update_rejected"] == compiled.counters["updates"]
         assert np.all(mu_c[50:, 2] < 2e-6)
+
+
+def _time_update_cancellation(models, states, nx):
+    """max over the cycles and modes of |A||P||A^T| / max(1, |A P A^T + Q|), elementwise, from
+    the P(k|k) of each row of ``states`` (_drive's [X, P, log L], X of nx elements)."""
+    n = models[0].A.shape[0]
+    worst = 1.0
+    for row in states:
+        for j, m in enumerate(models):
+            P = row[nx + j * n * n : nx + (j + 1) * n * n].reshape(n, n)
+            if not np.all(np.isfinite(P)):
+                continue
+            bound = np.abs(m.A) @ np.abs(P) @ np.abs(m.A).T
+            value = np.maximum(1.0, np.abs(m.A @ P @ m.A.T + m.Q))
+            worst = max(worst, float(np.max(bound / value)))
+    return worst
 
 
 def _make_imm(models, kw):
@@ -248,14 +283,17 @@ def test_probability_floor_lets_a_mode_come_back():
 
 
 @pytest.mark.slow
-def test_million_steps_stay_finite(gain_bank):
-    """The real gain bank (badly scaled model), many cycles of a cheap synthetic input.
-
-    The full 10^6 cycles (about 70-130 s on 2 cores); HAWT_IMM_SHORT=1 runs 2.5e5 for a quick check.
-    """
+@pytest.mark.parametrize(
+    "n", [100_000, pytest.param(1_000_000, marks=pytest.mark.soak, id="1e6-soak")]
+)
+def test_many_steps_stay_finite(gain_bank, n):
+    """The real gain bank (badly scaled model), many cycles of a cheap synthetic input, with
+    outliers and a dropout every 50 000 cycles. `make test`: 10^5 cycles (~3 s); `make soak`:
+    10^6 (~30 s); HAWT_IMM_SHORT=1 shortens the soak to 2.5e5."""
     imm = IMM(gain_bank.models, pi11=0.999, prob_floor=1e-6)
     rng = np.random.default_rng(7)
-    n = 250_000 if os.environ.get("HAWT_IMM_SHORT") == "1" else 1_000_000
+    if n > 250_000 and os.environ.get("HAWT_IMM_SHORT") == "1":
+        n = 250_000
     Y = (rng.standard_normal((4096, 2)) * [0.006, 0.011]).tolist()
     U = (0.03 * np.sin(0.05 * np.arange(4096))).tolist()
     u_prev = 0.0

@@ -130,10 +130,11 @@ def test_missing_and_stale_samples(gain_free):
 def _kw(cfg, **override):
     """Every keyword argument of IMMEstimator from the scenario, some overridden."""
     e = cfg["estimators"]["imm_gain"]
-    keys = ("pi11", "transition", "prob_floor", "threshold_raise", "threshold_clear", "hold")
-    keys += ("clear_hold", "detector", "cusum_h", "cusum_warmup")
+    p, c = e["probability"], e["cusum"]
     t = cfg["turbine"]
-    kw = {k: e[k] for k in keys}
+    kw = {k: e[k] for k in ("pi11", "transition", "prob_floor", "detector")}
+    kw.update(threshold_raise=p["raise"], threshold_clear=p["clear"], hold=p["hold"])
+    kw.update(clear_hold=p["clear_hold"], cusum_h=c["h"], cusum_warmup=c["warmup"])
     kw.update(
         Ts=cfg["sample_time"], theta_bar=t["theta_p"], Omega_bar=t["Omega_r"], V_w_bar=t["V_w"]
     )
@@ -232,7 +233,8 @@ def test_adaptive_detector_gain_and_delay():
 def test_calibration_statistic_has_the_sign_of_the_evidence():
     """The calibration's l(k) = log L_fault - log L_nominal is negative on average before a gain
     fault and positive after it; cusum_alarms resets after each alarm (known answer)."""
-    from hawt_analysis.calibration_imm import cusum_alarms, llr_series
+    import lab_paths  # noqa: F401  (studies/ on sys.path)
+    from calibration_imm import cusum_alarms, llr_series
 
     cfg = load_scenario(
         None, ["duration=200", "faults.gain.kind=abrupt", "faults.gain.start=150"], seed=2

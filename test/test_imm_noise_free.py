@@ -8,13 +8,13 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from hawt_analysis.experiment_catalog import EXPERIMENTS, scenario
-from hawt_analysis.run import run_estimator
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.alarm import ERROR
+from hawt_fdi_common.run import run_estimator
 from hawt_fdi_imm.estimator import MAX_GAP_SAMPLES, IMMEstimator
 from hawt_fdi_imm.imm import IMM, IMMError, measurement_update
+from hawt_thesis.experiment_catalog import EXPERIMENTS, scenario
 
 K_FAULT = 500  # the experiment's abrupt sigma 1 -> 2/3 at t = 50 s
 

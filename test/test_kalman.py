@@ -1,9 +1,10 @@
 import dataclasses
 
+import lab_paths  # noqa: F401  (bench/ on sys.path)
 import numpy as np
 import pytest
+from bench_kf import bench_filter
 from filterpy.kalman import KalmanFilter as FP
-from hawt_analysis.bench_kf import bench_filter
 from hawt_common.config import load_scenario
 from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
 from hawt_fdi_kf.kalman import AugmentedKalman, kf_step
@@ -180,12 +181,15 @@ def test_reset_keeps_the_bound_step():
 
 
 @pytest.mark.slow
-def test_covariance_symmetric_psd_over_1e6_steps():
-    """The compiled step over 10^6 samples of a synthetic excited input."""
+@pytest.mark.parametrize(
+    "n", [100_000, pytest.param(1_000_000, marks=pytest.mark.soak, id="1e6-soak")]
+)
+def test_covariance_symmetric_psd_over_many_steps(n):
+    """The compiled step over n samples of a synthetic excited input, P checked every 2e4 (and
+    in the soak every 2e5) samples. `make test`: 10^5 (~0.6 s); `make soak`: 10^6."""
     m = _model()
     f = AugmentedKalman(m, _x0(m), _p0(m), (m.wind_index, m.sigma_index))
     rng = np.random.default_rng(0)
-    n = 1_000_000
     u = (0.02 * np.sin(0.3 * np.arange(n)) + 0.01 * rng.standard_normal(n)).tolist()
     y0 = (0.006 * rng.standard_normal(n)).tolist()
     y1 = (0.011 * rng.standard_normal(n)).tolist()
@@ -193,7 +197,7 @@ def test_covariance_symmetric_psd_over_1e6_steps():
     for k in range(n):
         y[0], y[1] = y0[k], y1[k]
         assert step(u[k]) == 2
-        if k % 200_000 == 0:
+        if k % (n // 5) == 0:
             assert np.array_equal(f.P, f.P.T)
             assert np.linalg.eigvalsh(f.P).min() > -1e-12 * np.abs(f.P).max()
     assert np.all(np.isfinite(f.P)) and np.all(np.isfinite(f.x))

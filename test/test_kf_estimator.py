@@ -1,12 +1,12 @@
 import math
 
 import numpy as np
-from hawt_analysis.run import make_estimator, run_estimator
 from hawt_analysis.stats import vaf
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.alarm import ERROR, OK, WARN
 from hawt_fdi_common.estimator import COUNTERS, Sample
+from hawt_fdi_common.run import make_estimator, run_estimator
 from hawt_fdi_kf.estimator import KFEstimator
 
 

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from hawt_analysis.bag_summary import topic_series
+from hawt_bag.summary import topic_series
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_plant_sim.wind import WindError, csv_wind

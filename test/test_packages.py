@@ -75,7 +75,7 @@ def test_the_core_packages_do_not_import_rclpy():
         assert "rclpy" not in imported(pkg)
     # the SCADA bridge's functional core and OPC UA server: ROS only in its node
     for path in (SRC / "hawt_scada" / "hawt_scada").glob("*.py"):
-        if path.name not in ("node.py", "bench.py", "bench_publisher.py"):  # ROS shell, benchmark
+        if path.name != "node.py":  # its ROS shell (the benchmark is in bench/)
             tree = ast.parse(path.read_text())
             mods = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
                     for a in n.names}  # fmt: skip

@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from hawt_analysis.preflight import PreflightError, preflight
+from hawt_bringup.preflight import PreflightError, preflight
 from hawt_common.config import ConfigError, load_scenario
 from hawt_controller.stability import closed_loop_cases, unstable_cases
 
@@ -61,7 +61,7 @@ def test_default_scenario_passes_and_its_loop_is_stable():
         (["wind.source=csv", "wind.csv=/nonexistent/wind.csv"], PreflightError, "wind.csv"),
         (["wind.mean=1e300"], ConfigError, "wind.mean"),
         (
-            ["estimators.kf.enabled=true", "estimators.kf.cusum_shift=1e9"],
+            ["estimators.kf.enabled=true", "estimators.kf.cusum.shift=1e9"],
             PreflightError,
             "estimators.kf: expected parameters the estimator can be built from",
         ),
@@ -158,13 +158,15 @@ def test_failed_check_creates_no_bag_directory(tmp_path, overrides):
     assert not (tmp_path / "bags").exists()
 
 
+HAWT_LAUNCH = [sys.executable, "-m", "hawt_bringup.cli", "launch"]
+
 @pytest.mark.slow
 def test_cli_launch_refuses_without_traceback_or_directory(tmp_path):
     p = tmp_path / "bad.yaml"
     p.write_text("controller: {K_PD: 1.0e10}\n")
     bag = tmp_path / "bag"
     r = subprocess.run(
-        [sys.executable, "-m", "hawt_bringup.cli", "launch", str(p), "--record", str(bag)],
+        [*HAWT_LAUNCH, "--scenario", str(p), "--record", str(bag)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -174,7 +176,7 @@ def test_cli_launch_refuses_without_traceback_or_directory(tmp_path):
     assert not bag.exists()
     p.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00")
     r = subprocess.run(
-        [sys.executable, "-m", "hawt_bringup.cli", "launch", str(p), "--record", str(bag)],
+        [*HAWT_LAUNCH, "--scenario", str(p), "--record", str(bag)],
         capture_output=True,
         text=True,
         timeout=120,

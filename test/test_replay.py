@@ -7,14 +7,13 @@ import sys
 
 import numpy as np
 import pytest
-from hawt_analysis.bag_summary import topic_series
 from hawt_analysis.replay import ReplayError, encode_alarm, estimator_kind, replay
 from hawt_bag.cdr import encode_float64, encode_imu, encode_joint_state
+from hawt_bag.summary import topic_series
 from hawt_common.config import load_scenario
 from hawt_fdi_common.alarm import ERROR, OK, WARN, AlarmState
 
 from hawt_bag import BagReader, BagWriter
-from hawt_bringup.launch import launch
 
 
 def alarm_cdr(stamp: int, name: str, alarm, counters: dict[str, int]) -> bytes:
@@ -25,22 +24,7 @@ def alarm_cdr(stamp: int, name: str, alarm, counters: dict[str, int]) -> bytes:
     return bytes(serialize_message(alarm_message(stamp, name, alarm, counters)))
 
 
-@pytest.fixture(scope="module")
-def live_bag(tmp_path_factory):
-    cfg = load_scenario(
-        None,
-        [
-            "duration=40",
-            "faults.gain.start=20",
-            "estimators.kf.enabled=true",
-            "estimators.imm_gain.enabled=true",
-            "estimators.imm_delay.enabled=true",
-            "seed=4",
-        ],
-    )
-    bag = tmp_path_factory.mktemp("live") / "bag"
-    launch(cfg, record=bag, in_process=False)
-    return cfg, bag
+# live_bag: test/conftest.py, one launch with every estimator for the replay tests
 
 
 @pytest.mark.slow
@@ -189,9 +173,9 @@ def test_bad_message_is_reported_by_number(tmp_path):
 
 
 def test_estimator_kinds_one_spelling():
-    assert estimator_kind("imm_gain") == "imm_gain"
+    assert estimator_kind("imm_gain").kind == "imm_gain"
     for other in ("imm-delay", "imm", "gain"):
         with pytest.raises(
-            ReplayError, match=r"expected one of \['kf', 'imm_gain', 'imm_delay', 'window', 'sls'\]"
+            ReplayError, match=r"expected one of \['imm_delay', 'imm_gain', 'kf', 'sls', 'window'\]"
         ):
             estimator_kind(other)

@@ -1,6 +1,7 @@
 """The robustness report states every target as met or missed by how much."""
 
-from hawt_analysis.robustness_report import report
+import lab_paths  # noqa: F401  (studies/ on sys.path)
+from robustness_report import report
 
 
 def _row(variant, scenario, est, fa=0, hours=10.0, median=None, missed=0, runs=20):

@@ -196,7 +196,8 @@ def test_hawt_scada_hashes_a_password_and_refuses_a_bad_users_file(tmp_path, mon
 
 
 def test_hawt_launch_scada_adds_the_bridge_and_records_the_acknowledgements():
-    from hawt_bringup.cli import _launch_cfg, build_parser
+    from hawt_bringup.cli import build_parser
+    from hawt_bringup.verbs.launch import launch_cfg as _launch_cfg
 
     from hawt_bringup.launch import graph_specs, recorded_topics
 
@@ -274,7 +275,7 @@ def test_hawt_launch_scada_refuses_a_bad_users_file_before_anything_starts(
     assert "scada.users" in err and expected in err
     assert not bag.exists()
     # the same file is no obstacle when the bridge is not launched
-    from hawt_analysis.preflight import check_scada
+    from hawt_bringup.preflight import check_scada
     from hawt_common.config import load_scenario
 
     check_scada(load_scenario(None, [f"scada.users={path}"]))

@@ -361,7 +361,7 @@ def test_the_farm_launch_with_scada_keeps_two_turbines_alarms_apart(tmp_path):
     cfg = load_scenario(
         None,
         [
-            "duration=240",
+            "duration=120",  # the fault at 20 s; 100 s more for the client to see it
             "farm.turbines=2",
             "estimators.kf.enabled=true",
             "estimators.imm_gain.enabled=false",

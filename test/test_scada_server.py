@@ -17,8 +17,9 @@ from asyncua import Client, ua
 from asyncua.crypto.cert_gen import setup_self_signed_certificate
 from asyncua.crypto.security_policies import SecurityPolicyBasic256Sha256
 from cryptography.x509.oid import ExtendedKeyUsageOID
+from hawt_scada.access import Settings, ensure_certificate
 from hawt_scada.alarms import ERROR, OK, WARN, AlarmInput
-from hawt_scada.server import ScadaServer, Settings, ensure_certificate
+from hawt_scada.server import ScadaServer
 from hawt_scada.users import UserEntry, hash_password
 
 USERS = {

@@ -9,12 +9,12 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hawt_analysis.run import make_estimator, run_estimator
 from hawt_analysis.stats import vaf
 from hawt_common.config import ConfigError, load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_controller.pi import pi_matrices
 from hawt_fdi_common.alarm import ERROR, OK
+from hawt_fdi_common.run import make_estimator, run_estimator
 from hawt_fdi_kf.augmented import pieces_for
 from hawt_fdi_kf.sls import SLSEstimator, SLSFilter, closed_loop_model, slide, window_cost
 
@@ -38,9 +38,12 @@ def _cfg(*extra: str, duration: float = 60.0) -> dict:
 NOISE_FREE = ("noise.enabled=false", "estimators.sls.R_scale=0.01")
 
 
-def dense_J(md, prior, Pprior, ys, sigma):
-    """(6.56) written out: Phi = L^-1 F(sigma), Y = L^-1 m of (6.52)-(6.53), and the residual
-    ||Y - Phi (Phi^T Phi)^-1 Phi^T Y||^2 (missing rows of y left out)."""
+EPS = float(np.finfo(float).eps)
+
+
+def dense_problem(md, prior, Pprior, ys, sigma):
+    """(6.52)-(6.53) written out: Phi = L^-1 F(sigma) and Y = L^-1 m over
+    xi = [x(s); ...; x(k+1)] (missing rows of y left out)."""
     A, C = md.A(sigma), md.C(sigma)
     n, m, w = A.shape[0], C.shape[0], len(ys)
     ncol = (w + 1) * n
@@ -59,9 +62,32 @@ def dense_J(md, prior, Pprior, ys, sigma):
         F[:, j * n : (j + 1) * n] = A
         F[:, (j + 1) * n : (j + 2) * n] = -np.eye(n)
         blocks.append(F / np.sqrt(md.q)[:, None]), rhs.append(np.zeros(n))
-    Phi, Y = np.vstack(blocks), np.concatenate(rhs)
-    X = np.linalg.lstsq(Phi, Y, rcond=None)[0]  # (Phi^T Phi)^-1 Phi^T Y
-    return float(np.sum((Y - Phi @ X) ** 2)), X
+    return np.vstack(blocks), np.concatenate(rhs)
+
+
+def dense_J(Phi, Y, cols):
+    """(6.56) by Householder QR of [Phi_other, Phi_cols, Y] (no rank decision, no solve):
+    R = [[R11, R12, z1], [0, Rc, zc], [0, 0, rho]] gives the residual
+    J = ||Y - Phi (Phi^T Phi)^-1 Phi^T Y||^2 = rho^2 and, for the states xi[cols] of the
+    least-squares solution, ||Rc (x - xi[cols])|| = ||Rc x - zc||: the distance of any x from
+    them in units of their own standard deviation (Rc^T Rc is the inverse of their covariance
+    block of (Phi^T Phi)^-1)."""
+    other = np.setdiff1d(np.arange(Phi.shape[1]), cols)
+    R = np.linalg.qr(np.column_stack([Phi[:, other], Phi[:, cols], Y]), mode="r")
+    c = len(cols)
+    return float(R[-1, -1] ** 2), R[-c - 1 : -1, -c - 1 : -1], R[-c - 1 : -1, -1]
+
+
+def rounding_bounds(Phi, Y, J):
+    """First-order bounds of what rounding can move (Householder QR and the Kalman recursion
+    are backward stable column by column: Phi + E, Y + f with ||E_j|| <~ eps ||Phi_j||):
+    J by 2 ||r|| |f - E xi| (envelope theorem), the states in units of their standard
+    deviation by |f - E xi| + cond(Phi) ||r|| ||E|| / ||Phi|| (the cond term: the solution's
+    cond^2 sensitivity seen in that metric). xi's size from lstsq only scales the bound."""
+    xi = np.linalg.lstsq(Phi, Y, rcond=None)[0]
+    fE = EPS * (np.linalg.norm(Y) + np.sum(np.linalg.norm(Phi, axis=0) * np.abs(xi)))
+    r = np.sqrt(J)
+    return 2.0 * r * fE, fE + EPS * np.linalg.cond(Phi) * r
 
 
 def _model(cfg):
@@ -89,6 +115,14 @@ def model():
 
 @pytest.mark.parametrize("sigma", [0.3, TWO_THIRDS, 1.0, 1.15])
 def test_residual_equals_dense_variable_projection(model, sigma):
+    """J(sigma) of the Kalman recursion is the residual of the dense window problem, and its
+    x(k|k) is the dense solution's x(k). cond(Phi) ~ 6e10 (up to 1e13 at sigma = 1): x(k)'s
+    wind element is ill-determined (its 5th digit moves with the CPU's BLAS kernel, in both
+    computations), so the states are compared in units of their own standard deviation,
+    ||Rc (x(k|k) - x(k))||, and J and the states within bounds from the conditioning. Rounding
+    used < 1e-3 of them on every OpenBLAS kernel (OPENBLAS_CORETYPE); a wrong filter (x(k|k-1)
+    published, the missing row taken as 0, sigma off by 1e-3) misses by > 0.06 standard
+    deviations or by 1e2 tol_J and more."""
     est, md = model
     rng = np.random.default_rng(1)
     w = 12
@@ -96,15 +130,15 @@ def test_residual_equals_dense_variable_projection(model, sigma):
     ys[4, 1] = np.nan  # a missing row is left out of both
     prior = 0.01 * rng.standard_normal(md.A0.shape[0])
     P = md.P0 + 1e-6 * np.eye(len(prior))
-    out = np.zeros(len(prior) + 3)
+    n = len(prior)
+    out = np.zeros(n + 3)
     J = window_cost(est.filter.wm, prior, P, ys, 0, w, sigma, out)
-    Jd, X = dense_J(md, prior, P, ys, sigma)
-    assert J == pytest.approx(Jd, rel=1e-7)
-    if sigma == 1.0:  # cond(Phi) ~ 6e12 here: LAPACK's drivers disagree on x(k) in the last
-        return  # digits that matter (gelsd and gelsy by 1 m/s), J agrees; the states are
-    n = len(prior)  # compared where the dense solution is well determined
-    xk = X[(w - 1) * n : w * n]  # x(k) of xi: the filtered x(k|k)
-    assert out[md.wind_index] == pytest.approx(xk[md.wind_index], rel=1e-6, abs=1e-9)
+    Phi, Y = dense_problem(md, prior, P, ys, sigma)
+    Jd, Rk, zk = dense_J(Phi, Y, np.arange((w - 1) * n, w * n))  # x(k) of xi
+    tol_J, tol_x = (4.0 * b for b in rounding_bounds(Phi, Y, Jd))  # 4: safety
+    assert tol_J < 1e-7 * Jd and tol_x < 0.25  # the bounds are not blind
+    assert abs(J - Jd) <= tol_J
+    assert np.linalg.norm(Rk @ out[:n] - zk) <= tol_x  # x(k|k) = x(k) of the dense solution
 
 
 def test_compiled_kernel_equals_python_original(model):
@@ -271,7 +305,7 @@ def test_bad_parameters_are_refused_by_name(override, field):
 def test_bad_combinations_are_refused_by_name():
     for override, field in (
         ("estimators.sls.Q_diag=[1,2,3]", r"estimators\.sls\.Q_diag.*10"),
-        ("estimators.sls.threshold_clear=0.7", r"estimators\.sls\.threshold_clear"),
+        ("estimators.sls.threshold.clear=0.7", r"estimators\.sls\.threshold\.clear"),
         ("estimators.sls.sigma_min=1.5", r"estimators\.sls\.sigma_min"),
     ):
         with pytest.raises(ConfigError, match=field):
@@ -287,8 +321,8 @@ def test_defaults_are_the_experiment_of_6_4_2():
 def test_6_4_2_experiment_and_its_metrics():
     """The 6.4.2 experiment is registered with the thesis's numbers; a short noise-free run of
     its variant reports the window metrics and sigma-hat near 2/3 after the fault."""
-    from hawt_analysis.experiment_catalog import EXPERIMENTS
-    from hawt_analysis.experiment_run import run_once
+    from hawt_thesis.experiment_catalog import EXPERIMENTS
+    from hawt_thesis.experiment_run import run_once
 
     exp = EXPERIMENTS["sls-sigma-noise-biased"]
     assert exp.estimator == "sls" and exp.thesis["wind_vaf"] == 94.1
@@ -301,14 +335,19 @@ def test_6_4_2_experiment_and_its_metrics():
 
 
 @pytest.mark.slow
-def test_1e5_steps_stay_finite():
-    """10^5 samples of noisy closed loop with NaN, inf and stale samples: finite outputs."""
-    cfg = load_scenario(None, ["duration=2000", "faults.gain.start=1000"])
+@pytest.mark.parametrize(
+    ("n", "duration"),
+    [(4000, 400.0), pytest.param(100_000, 2000.0, marks=pytest.mark.soak, id="1e5-soak")],
+)
+def test_many_steps_stay_finite(n, duration):
+    """n samples of noisy closed loop across a gain fault, with NaN, inf and stale samples:
+    finite outputs. `make test`: 4000 samples (every kind of bad input, the fault, ~5 s);
+    `make soak`: 10^5 (~2 min), the same run longer (2000 s of data, replayed 5 times)."""
+    cfg = load_scenario(None, [f"duration={duration}", f"faults.gain.start={duration / 2}"])
     run = simulate(cfg)
     est = SLSEstimator.from_config(load_scenario(None, []))
     rng = np.random.default_rng(3)
     rows = np.column_stack([run["rotor_speed"], run["acc_nodding"], run["pitch_command"]])
-    n = 100_000
     for k in range(n):
         r = rows[k % len(rows)].copy()
         x = rng.random()
@@ -322,17 +361,7 @@ def test_1e5_steps_stay_finite():
 
 
 # -- the node: live outputs equal bag replay's byte for byte (as test/test_window_ros.py) --------
-@pytest.fixture(scope="module")
-def live_bag(tmp_path_factory):
-    from hawt_bringup.launch import launch
-
-    cfg = load_scenario(
-        None, ["duration=40", "faults.gain.start=20", "estimators.sls.enabled=true", "seed=4"]
-    )
-    bag = tmp_path_factory.mktemp("live") / "bag"
-    launch(cfg, record=bag, in_process=False)
-    return cfg, bag
-
+# (live_bag: test/conftest.py, one launch with every estimator for the replay tests)
 
 @pytest.mark.slow
 def test_sls_node_and_topics_are_registered_only_when_enabled():
@@ -356,8 +385,8 @@ def test_sls_node_and_topics_are_registered_only_when_enabled():
 
 @pytest.mark.slow
 def test_sls_replay_equals_live_to_the_last_bit(live_bag, tmp_path):
-    from hawt_analysis.bag_summary import topic_series
     from hawt_analysis.replay import replay
+    from hawt_bag.summary import topic_series
 
     from hawt_bag import BagReader
 

@@ -11,10 +11,10 @@ import math
 
 import numpy as np
 import pytest
-from hawt_analysis.preflight import PreflightError, preflight
-from hawt_analysis.run import make_estimator
+from hawt_bringup.preflight import PreflightError, preflight
 from hawt_common.config import ConfigError, load_scenario, turbine_parameters
 from hawt_controller.stability import unstable_cases
+from hawt_fdi_common.run import make_estimator
 from hawt_fdi_kf.augmented import pieces_for, r_smn
 from hawt_plant_sim.gusts import EOG_PERIOD, eog_magnitude, eog_shape
 from hawt_plant_sim.model import build_pieces, modes

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hawt_analysis.run import make_estimator, run_estimator
+import scipy.linalg
 from hawt_common.config import ConfigError, load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.alarm import ERROR, OK
+from hawt_fdi_common.run import make_estimator, run_estimator
 from hawt_fdi_kf.window import WindowEstimator, WindowFilter, window_step
 
 
@@ -63,6 +64,7 @@ class DenseWindow:
         self.ys: list[np.ndarray] = []
         self.us: list[float] = []
         self.s = 0
+        self.kappa = self._kappa = 1.0
 
     def _solve(self, ys, us, sigma):
         """Dense (6.38): returns xi = [x(s), ..., x(k+1), (sigma)]; sigma None = unknown."""
@@ -95,6 +97,10 @@ class DenseWindow:
         Linv_F = np.vstack([np.linalg.solve(L, F) for L, F in zip(wts, rows)])
         Linv_m = np.concatenate([np.linalg.solve(L, r) for L, r in zip(wts, rhs)])
         Qf, Rf = np.linalg.qr(Linv_F)  # (6.40)
+        # its condition number with the columns scaled to unit norm (the states' units differ
+        # by 1e5: QR's backward error is columnwise, so this is what bounds the solution's)
+        rcond, _ = scipy.linalg.lapack.dtrcon(Rf / np.linalg.norm(Rf, axis=0), norm="1")
+        self._kappa = 1.0 / rcond  # LAPACK's estimate of the 1-norm condition number
         return np.linalg.solve(Rf, Qf.T @ Linv_m)  # (6.41)
 
     def step(self, y: np.ndarray, u: float) -> tuple[float, float]:
@@ -104,6 +110,7 @@ class DenseWindow:
         ys, us = self.ys[self.s :], self.us[self.s :]
         full = len(ys) == self.w
         xi = self._solve(ys, us, None if full else 1.0)
+        self.kappa = self._kappa  # of this window's problem, not of the predictor's below
         sigma = xi[-1] if full else 1.0
         xk = xi[(len(ys) - 1) * self.n : len(ys) * self.n]
         if full:  # the prior of the next window: the predictor x(s+1) of (6.37) at s
@@ -133,10 +140,16 @@ def test_fast_solution_equals_dense_least_squares(run30, w):
         values, _, _ = est.advance(k * 100_000_000, float(rs), float(acc), float(pc))
         y = np.array([rs - est.Omega_bar, acc])
         sig, xw = ref.step(y, float(pc) - est.theta_bar)
-        # 1e-8 relative, of the published (absolute) values. The problem is ill-conditioned
-        # (cond P ~ 3e14): a 1e-13 relative change of P moves the dense wind by ~2e-8 m/s
-        assert abs(values[2] - sig) <= 1e-8 * max(abs(sig), 1.0), k
-        assert values[0] == pytest.approx(est.V_bar + xw, rel=1e-8), k
+        # Relative to the published (absolute) values, within 4 eps kappa: the problem is
+        # ill-conditioned (cond P ~ 3e14; kappa, the column-scaled 1-norm cond of the dense R,
+        # 2.5e7-6e8): the last digits of both move with the CPU's BLAS kernel, by up to
+        # 0.27 eps kappa (sigma; OpenBLAS kernels Prescott to SkylakeX; the former fixed 1e-8
+        # was exceeded on Nehalem, 2 threads). A wrong recursion (the next prior not predicted)
+        # is off by ~1.
+        tol = 4.0 * np.finfo(float).eps * ref.kappa
+        assert tol < 1e-6  # not blind
+        assert abs(values[2] - sig) <= tol * max(abs(sig), 1.0), k
+        assert values[0] == pytest.approx(est.V_bar + xw, rel=tol), k
 
 
 def test_compiled_kernel_equals_python_original(run30):
@@ -233,8 +246,8 @@ def test_bad_combinations_are_refused_by_name():
     cfg = load_scenario(None, ["estimators.window.Q_diag=[1,2,3]"])
     with pytest.raises(ConfigError, match=r"estimators\.window\.Q_diag.*10"):
         WindowEstimator.from_config(cfg)
-    cfg = load_scenario(None, ["estimators.window.threshold_clear=0.7"])
-    with pytest.raises(ConfigError, match=r"estimators\.window\.threshold_clear"):
+    cfg = load_scenario(None, ["estimators.window.threshold.clear=0.7"])
+    with pytest.raises(ConfigError, match=r"estimators\.window\.threshold\.clear"):
         WindowEstimator.from_config(cfg)
 
 

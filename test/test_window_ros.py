@@ -4,24 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hawt_analysis.bag_summary import topic_series
 from hawt_analysis.replay import replay
+from hawt_bag.summary import topic_series
 from hawt_bringup.graph_topics import output_topics, sync_topics
 from hawt_common.config import load_scenario
 
 from hawt_bag import BagReader
-from hawt_bringup.launch import estimator_specs, launch
+from hawt_bringup.launch import estimator_specs
 
-
-@pytest.fixture(scope="module")
-def live_bag(tmp_path_factory):
-    cfg = load_scenario(
-        None,
-        ["duration=40", "faults.gain.start=20", "estimators.window.enabled=true", "seed=4"],
-    )
-    bag = tmp_path_factory.mktemp("live") / "bag"
-    launch(cfg, record=bag, in_process=False)
-    return cfg, bag
+# live_bag: test/conftest.py, one launch with every estimator for the replay tests
 
 
 @pytest.mark.slow

@@ -1,6 +1,7 @@
 # Default scenario (the demo's): 300 s of simulated time, standard measurement noise, an abrupt
 # pitch-gain fault sigma 1 -> 2/3 at t = 150 s (one of three blade actuators lost, section 4.1).
-# Every field not given takes its default from the schema (hawt_plant_sim/config.py).
+# Every field not given takes its default from the schema: hawt_common.config.schema(), each
+# section declared by the package that reads it (docs/reference/schema.md lists every field).
 name: default
 duration: 300.0
 sample_time: 0.1

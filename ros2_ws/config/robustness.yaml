@@ -5,7 +5,7 @@
 # Per point: 20 seeds x 1800 s fault-free (10 h per estimator), and 20 seeds of each fault with
 # the fault at 900 s, after the adaptive detectors have learnt 15 min of their conditions (a
 # deployed detector has run for hours when a fault comes; its first 10 min lean on the prior).
-# Report: docs/evaluation/robustness.md (python -m hawt_analysis.robustness_report DIR).
+# Report: docs/evaluation/robustness.md (python studies/robustness_report.py DIR).
 name: robustness
 base: default.yaml
 seeds: 20

@@ -3,7 +3,7 @@
 <package format="3">
   <name>hawt_analysis</name>
   <version>0.2.0</version>
-  <description>Offline analysis: bag replay, evaluation campaigns, statistics, reports, thesis experiments, benchmarks.</description>
+  <description>Offline analysis: bag replay, identification, evaluation campaigns, statistics and reports (hawt replay, report, identify, analyze, evaluate).</description>
   <maintainer email="dev@hawt-fdi.invalid">HAWT FDI team</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,14 +14,11 @@
   <exec_depend>hawt_fdi_common</exec_depend>
   <exec_depend>hawt_fdi_kf</exec_depend>
   <exec_depend>hawt_fdi_imm</exec_depend>
-  <exec_depend>hawt_scada</exec_depend>  <!-- preflight of hawt launch --scada: users file, trust list -->
+  <exec_depend>hawt_bringup</exec_depend>  <!-- preflight of a campaign, the hawt CLI helpers -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-filterpy</exec_depend>
-  <exec_depend>python3-mcap</exec_depend>
-  <exec_depend>python3-rosbags</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

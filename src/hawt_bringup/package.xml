@@ -9,7 +9,7 @@
 
   <exec_depend>hawt_common</exec_depend>
   <exec_depend>hawt_bag</exec_depend>
-  <exec_depend>hawt_analysis</exec_depend>
+  <exec_depend>hawt_fdi_common</exec_depend>
   <exec_depend>hawt_plant_sim</exec_depend>
   <exec_depend>hawt_controller</exec_depend>
   <exec_depend>hawt_fdi_kf</exec_depend>

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>hawt_common</exec_depend>
+  <exec_depend>hawt_fdi_common</exec_depend>  <!-- the estimator registry: alarms, values -->
   <exec_depend>hawt_fdi_kf</exec_depend>
   <exec_depend>hawt_fdi_imm</exec_depend>
   <exec_depend>rclpy</exec_depend>

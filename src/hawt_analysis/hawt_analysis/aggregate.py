@@ -7,9 +7,9 @@ import math
 from typing import Any
 
 import numpy as np
+from hawt_fdi_common.registry import kind_names
 
 from hawt_analysis import stats
-from hawt_analysis.run import ESTIMATOR_KINDS
 
 
 def median_with_missed(delays: list[float]) -> float:
@@ -84,7 +84,7 @@ def _row(sc: str, var: str, name: str, ms: list[dict[str, Any]]) -> dict[str, An
 def _false_alarm_totals(table: list[dict[str, Any]]) -> dict[str, Any]:
     """Per estimator: false alarms over all standard-noise fault-free time."""
     totals = {}
-    for name in ESTIMATOR_KINDS:
+    for name in kind_names():
         rows = [r for r in table if r["estimator"] == name and r["variant"] == "standard"]
         if rows:
             fa, h = sum(r["false_alarms"] for r in rows), sum(r["fault_free_hours"] for r in rows)
@@ -137,7 +137,7 @@ def aggregate_sweep(campaign: dict[str, Any], results: list[dict[str, Any]]) -> 
     detection delay on its delay scenario, per (threshold, hold)."""
     sw = campaign.get("sweep") or {}
     out = {}
-    for name in ESTIMATOR_KINDS:
+    for name in kind_names():
         grid = sw.get("kf" if name == "kf" else "imm")
         dsc = (sw.get("delay_scenario") or {}).get(name)
         ms = [

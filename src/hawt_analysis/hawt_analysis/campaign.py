@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import IO, Any
 
 import yaml
+from hawt_common.errors import HawtError
+from hawt_fdi_common.registry import kind_names
 
 from hawt_analysis.campaign_job import run_job
-from hawt_analysis.run import ESTIMATOR_KINDS
 
 COST = {
     "sim": 0.7,
@@ -27,7 +28,7 @@ COST = {
 }  # relative cost per step (for the ETA)
 
 
-class CampaignError(ValueError):
+class CampaignError(HawtError, ValueError):
     """A campaign file does not describe a valid campaign."""
 
 
@@ -70,11 +71,11 @@ def _check_scenarios(data: dict[str, Any]) -> None:
     for name, sc in data["scenarios"].items():
         if not isinstance(sc, dict):
             raise CampaignError(f"scenarios.{name}: expected a mapping")
-        bad = [e for e in sc.get("estimators", []) if e not in ESTIMATOR_KINDS]
+        bad = [e for e in sc.get("estimators", []) if e not in kind_names()]
         if bad or not sc.get("estimators"):
             raise CampaignError(
                 f"scenarios.{name}.estimators: expected a non-empty list of "
-                f"{list(ESTIMATOR_KINDS)}, found {sc.get('estimators')!r}"
+                f"{list(kind_names())}, found {sc.get('estimators')!r}"
             )
         for v in sc.get("variants", list(data["variants"])):
             if v not in data["variants"]:
@@ -207,8 +208,9 @@ def run_campaign(
 
 def check_jobs(jobs: list[dict[str, Any]]) -> None:
     """Preflight one scenario of every (scenario, variant) before any job runs."""
+    from hawt_bringup.preflight import PreflightError, preflight
+
     from hawt_analysis.campaign_job import scenario_of
-    from hawt_analysis.preflight import PreflightError, preflight
 
     seen = set()
     for job in jobs:

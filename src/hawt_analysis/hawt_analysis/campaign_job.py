@@ -1,7 +1,7 @@
 """One job of a campaign: a closed-loop simulation and every listed estimator run over it.
 
 The job is one (scenario, variant, seed): :func:`hawt_controller.closed_loop.simulate` and each
-estimator stepped over the run by :func:`hawt_analysis.run.run_estimator` with the nodes' cores
+estimator stepped over the run by :func:`hawt_fdi_common.run.run_estimator` with the nodes' cores
 (:class:`hawt_fdi_kf.estimator.KFEstimator`, :class:`hawt_fdi_imm.estimator.IMMEstimator`). It
 returns the metrics of :mod:`hawt_analysis.stats`, the threshold x hold sweep of the stored
 detection statistic and, for the first seed, the traces used by the figures.
@@ -14,9 +14,10 @@ import time
 from typing import Any
 
 import numpy as np
+from hawt_fdi_common.run import make_estimator, run_estimator
 
 from hawt_analysis import stats
-from hawt_analysis.run import make_estimator, run_estimator
+from hawt_fdi_common import registry
 
 
 def scenario_of(job: dict[str, Any]) -> dict[str, Any]:
@@ -97,9 +98,7 @@ def _decimate(x: np.ndarray, n_max: int = 4000) -> np.ndarray:
 # -- metrics -----------------------------------------------------------------------------------
 def _relevant(name: str, fault: dict[str, Any] | None) -> bool:
     """The estimator estimates the faulty parameter."""
-    return fault is not None and (
-        name == "kf" and fault["param"] == "gain" or name == f"imm_{fault['param']}"
-    )
+    return fault is not None and registry.get(name).fault == fault["param"]
 
 
 def _fault_metrics(

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import scipy.optimize
+from hawt_common.errors import HawtError
 
 SIGMAS = (1.0, 2.0 / 3.0, 1.0 / 3.0)  # figures 4.3-4.5
 DELAYS = (0.1, 0.2, 0.3, 0.4)  # [s] figures 4.7-4.9 (the thesis: 0.2, 0.3, 0.4)
@@ -29,7 +30,7 @@ SIGMA_SCAN_MAX = 50.0  # gains above are not searched for the upper stability bo
 DELAY_SCAN = (0.01, 3.0)  # [s] searched for the delay margin
 
 
-class AnalysisError(ValueError):
+class AnalysisError(HawtError, ValueError):
     """The closed loop cannot be analysed for the given parameters."""
 
 
@@ -191,9 +192,9 @@ def analyze(cfg: dict[str, Any], out: str | Path | None = None) -> dict[str, Any
 
 def cmd_analyze(args: argparse.Namespace) -> int:
     """``hawt analyze``: print the stability ranges and the poles (text or JSON)."""
-    from hawt_common.config import load_scenario
+    from hawt_bringup.cli import scenario_from_args
 
-    res = analyze(load_scenario(args.scenario, args.overrides), args.out)  # AnalysisError: exit 2
+    res = analyze(scenario_from_args(args), args.out)  # AnalysisError: exit 2
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
@@ -215,12 +216,13 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``hawt analyze [--json] [--out DIR]``."""
+    from hawt_bringup.cli import scenario_args
+
     p = sub.add_parser(
         "analyze",
         help="closed-loop Bode plots, poles and stability ranges of sigma and delay (chapter 4)",
     )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", default=None, metavar="DIR", help="write figures 4.3-4.9 to DIR")
-    p.add_argument("--scenario", default=None, help="scenario (model, controller, delay)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    scenario_args(p, seed=False)
     p.set_defaults(func=cmd_analyze)

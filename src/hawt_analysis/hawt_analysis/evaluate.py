@@ -1,10 +1,9 @@
-"""``hawt evaluate CAMPAIGN.yaml`` and ``hawt report BAG``: offline evaluation of the estimators.
+"""``hawt evaluate CAMPAIGN.yaml``: offline evaluation of the estimators over a campaign.
 
 :func:`evaluate` runs a campaign (:mod:`hawt_analysis.campaign`, one job per (scenario, variant,
 seed): :mod:`hawt_analysis.campaign_job`), pools the results (:mod:`hawt_analysis.aggregate`),
 checks the targets (:mod:`hawt_analysis.targets`) and writes ``results.json``, ``report.md`` and
 the figures (:mod:`hawt_analysis.report_campaign`) to ``--out`` (default ``docs/evaluation/``).
-``hawt report BAG`` is :func:`hawt_analysis.report_bag.bag_report`.
 """
 
 from __future__ import annotations
@@ -13,7 +12,6 @@ import argparse
 import json
 import math
 import os
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -118,11 +116,7 @@ def _fmt(x: Any) -> str:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """``hawt evaluate``: run the campaign, print the targets."""
-    try:
-        doc = evaluate(args.campaign, args.out, args.jobs, progress=not args.quiet)
-    except CampaignError as exc:
-        print(f"hawt evaluate: {exc}", file=sys.stderr)
-        return 2
+    doc = evaluate(args.campaign, args.out, args.jobs, progress=not args.quiet)  # CampaignError: 2
     for tg in doc["targets"]:
         where = tg.get("scenario", "fault-free")
         goal = f"{tg['metric']:13s} {tg['op']} {tg['value']:g}"
@@ -134,25 +128,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_report(args: argparse.Namespace) -> int:
-    """``hawt report BAG``: figures and a summary of a bag."""
-    from hawt_analysis.report_bag import bag_report
-
-    bag = Path(args.bag).resolve()
-    out = Path(args.out) if args.out else bag.parent / (bag.name + "_report")
-    try:
-        summary = bag_report(args.bag, out)
-    except FileNotFoundError as exc:
-        print(f"hawt report: {exc}", file=sys.stderr)
-        return 2
-    for line in summary["lines"]:
-        print(line)
-    print(f"report -> {out / 'report.md'}")
-    return 0
-
-
 def register(sub: Any) -> None:
-    """Add ``hawt evaluate`` and ``hawt report`` to the ``hawt`` sub-command parser."""
+    """Add ``hawt evaluate`` to the ``hawt`` sub-command parser."""
     p = sub.add_parser(
         "evaluate", help="run an evaluation campaign offline and write results.json + report.md"
     )
@@ -168,14 +145,3 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
-    p = sub.add_parser(
-        "report", help="figures and a summary (report.md) from a recorded or replayed bag"
-    )
-    p.add_argument("bag", metavar="BAG")
-    p.add_argument(
-        "--out",
-        default=None,
-        metavar="DIR",
-        help="output directory (default: <bag>_report next to the bag)",
-    )
-    p.set_defaults(func=cmd_report)

@@ -9,8 +9,22 @@ from typing import Any
 
 import numpy as np
 
-COLORS = {"kf": "tab:blue", "imm_gain": "tab:orange", "imm_delay": "tab:green"}
-LABELS = {"kf": "KF (sigma_hat)", "imm_gain": "IMM gain", "imm_delay": "IMM delay"}
+from hawt_fdi_common import registry
+
+
+def color(name: str) -> str:
+    """A fixed colour per registered estimator kind (matplotlib's cycle, in registry order)."""
+    return f"C{registry.kind_names().index(name) % 10}"
+
+
+def label(name: str) -> str:
+    """The display name of a registered estimator kind."""
+    return registry.get(name).label
+
+
+def _estimating(ests: dict[str, Any], fault: str) -> list[str]:
+    """The estimators of a run that estimate the actuator's ``fault`` ('gain' | 'delay')."""
+    return [n for n in ests if registry.get(n).fault == fault]
 
 
 def pyplot() -> Any:
@@ -53,21 +67,21 @@ def alarm_marks(
 def _gain_panel(ax: Any, t: np.ndarray, tr: dict[str, Any]) -> None:
     ests = tr["estimators"]
     ax.plot(t, tr["pitch_gain"], "k", lw=1.5, label="true sigma")
-    for n in ("kf", "imm_gain"):
-        if n in ests:
-            e = ests[n]
-            ax.plot(t, e["estimate"], color=COLORS[n], lw=0.9, label=f"{LABELS[n]} estimate")
-            alarm_marks(ax, t, e["level"], COLORS[n], e["alarm_times"], f"{LABELS[n]} ERROR")
+    for n in _estimating(ests, "gain"):
+        e, c, lab = ests[n], color(n), label(n)
+        ax.plot(t, e["estimate"], color=c, lw=0.9, label=f"{lab} estimate")
+        alarm_marks(ax, t, e["level"], c, e["alarm_times"], f"{lab} ERROR")
     ax.set_ylabel("pitch gain sigma [-]")
     ax.legend(loc="lower left", fontsize=7, ncol=3)
 
 
 def _delay_panel(ax: Any, t: np.ndarray, tr: dict[str, Any]) -> None:
-    e = tr["estimators"]["imm_delay"]
-    c = COLORS["imm_delay"]
+    ests = tr["estimators"]
     ax.plot(t, tr["pitch_delay"], "k", lw=1.5, label="true delay")
-    ax.plot(t, e["estimate"], color=c, lw=0.9, label="IMM delay estimate")
-    alarm_marks(ax, t, e["level"], c, e["alarm_times"], "IMM delay ERROR")
+    for n in _estimating(ests, "delay"):
+        e, c, lab = ests[n], color(n), label(n)
+        ax.plot(t, e["estimate"], color=c, lw=0.9, label=f"{lab} estimate")
+        alarm_marks(ax, t, e["level"], c, e["alarm_times"], f"{lab} ERROR")
     ax.set_ylabel("pitch delay [s]")
     ax.legend(loc="upper left", fontsize=7, ncol=3)
 
@@ -80,9 +94,9 @@ def _probs_panel(ax: Any, t: np.ndarray, tr: dict[str, Any]) -> None:
                     t,
                     np.asarray(e["probs"])[:, j],
                     lw=0.9,
-                    color=COLORS[n],
+                    color=color(n),
                     ls="-" if j else ":",
-                    label=f"{LABELS[n]}: p({name})",
+                    label=f"{label(n)}: p({name})",
                 )
     ax.set_ylabel("mode probability")
     ax.set_ylim(-0.05, 1.05)
@@ -92,7 +106,7 @@ def _probs_panel(ax: Any, t: np.ndarray, tr: dict[str, Any]) -> None:
 def _wind_panel(ax: Any, t: np.ndarray, tr: dict[str, Any]) -> None:
     ax.plot(t, tr["wind_speed"], "k", lw=1.2, label="true wind")
     for n, e in tr["estimators"].items():
-        ax.plot(t, e["wind"], color=COLORS[n], lw=0.7, alpha=0.8, label=f"{LABELS[n]}")
+        ax.plot(t, e["wind"], color=color(n), lw=0.7, alpha=0.8, label=label(n))
     ax.set_ylabel("wind speed [m/s]")
     ax.set_xlabel("time [s]")
     ax.legend(loc="upper left", fontsize=7, ncol=4)
@@ -103,9 +117,9 @@ def run_figure(path: Path, title: str, tr: dict[str, Any], fault: dict[str, Any]
     plt = pyplot()
     ests = tr["estimators"]
     panels = []
-    if any(n in ests for n in ("kf", "imm_gain")):
+    if _estimating(ests, "gain"):
         panels.append(_gain_panel)
-    if "imm_delay" in ests:
+    if _estimating(ests, "delay"):
         panels.append(_delay_panel)
     panels += [_probs_panel, _wind_panel]
     fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.4 * len(panels)), sharex=True)
@@ -135,7 +149,7 @@ def delay_figure(path: Path, rows: list[dict[str, Any]]) -> None:
         labels.append(f"{r['scenario']} / {r['estimator']}  ({r['missed']}/{r['runs']} missed)")
         if not d:
             continue
-        c = COLORS[r["estimator"]]
+        c = color(r["estimator"])
         ax.boxplot(
             [d],
             positions=[k],
@@ -181,16 +195,16 @@ def _sweep_curve(ax: Any, name: str, s: dict[str, Any]) -> None:
     ]
     fin = [(x, y) for x, y in pts if _finite(x, y)]
     if fin:
-        ax.plot([p[0] for p in fin], [p[1] for p in fin], ".", color=COLORS[name], alpha=0.35)
+        ax.plot([p[0] for p in fin], [p[1] for p in fin], ".", color=color(name), alpha=0.35)
     front = _pareto(fin)
     if front:
         ax.plot(
             [p[0] for p in front],
             [p[1] for p in front],
             "-o",
-            color=COLORS[name],
+            color=color(name),
             ms=4,
-            label=f"{LABELS[name]} on {s['delay_scenario']}",
+            label=f"{label(name)} on {s['delay_scenario']}",
         )
 
 
@@ -205,7 +219,7 @@ def tradeoff_figure(
         _sweep_curve(ax, name, s)
         if name in defaults and _finite(*defaults[name]):
             dx, dy = defaults[name]
-            ax.plot([dx], [dy], "*", color=COLORS[name], ms=14, mec="k")
+            ax.plot([dx], [dy], "*", color=color(name), ms=14, mec="k")
     ax.set_xscale("symlog", linthresh=0.01)
     ax.set_xlim(left=0.0)
     ax.set_yscale("log")

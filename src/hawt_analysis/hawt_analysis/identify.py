@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from hawt_common.errors import HawtError
 
 from hawt_analysis.subspace import DiscreteModel, SubspaceError, po_moesp, segment_vaf
 
@@ -38,7 +39,7 @@ VALIDATION_FRACTION = 1.0 / 3.0  # the last third of the data validates
 MIN_SAMPLES = 600  # 60 s at Ts = 0.1 s: two validation segments
 
 
-class IdentifyError(ValueError):
+class IdentifyError(HawtError, ValueError):
     """A bag or its data cannot be identified (topics missing, too short, no excitation)."""
 
 
@@ -115,7 +116,14 @@ def identify_arrays(
         if len(r[span]) >= MIN_SAMPLES and np.ptp(r[span]) > 0.0:
             return identify_excited_arrays(u[span], y[span], r[span], cfg, order)
     span = longest_finite_run(u, y)
-    u, y = u[span], y[span]
+    return _identify_direct(u[span], y[span], cfg, order)
+
+
+def _identify_direct(
+    u: np.ndarray, y: np.ndarray, cfg: dict[str, Any], order: int
+) -> dict[str, Any]:
+    """Direct identification pitch command -> rotor speed on a finite stretch (see
+    :func:`identify_arrays`), compared with the plant and the inverse controller."""
     if len(u) < MIN_SAMPLES:
         raise IdentifyError(
             f"expected at least {MIN_SAMPLES} consecutive finite samples of pitch command and"
@@ -152,13 +160,7 @@ def identify_arrays(
         "samples_identification": n_id,
         "samples_validation": n_val,
         "singular_values": [float(v) for v in res.singular_values[:10]],
-        "model": {
-            "A": m.A.tolist(),
-            "B": m.B.tolist(),
-            "C": m.C.tolist(),
-            "D": m.D,
-            "dt": m.dt,
-        },
+        "model": {"A": m.A.tolist(), "B": m.B.tolist(), "C": m.C.tolist(), "D": m.D, "dt": m.dt},
         "_w": w,
         "_models": (m, refs),
     }
@@ -306,11 +308,11 @@ def identify_bag(
 def cmd_identify(args: argparse.Namespace) -> int:
     """``hawt identify BAG``: print the comparison (text or JSON); an :class:`IdentifyError`
     is a user error (``hawt`` prints it in one line and exits 2)."""
-    from hawt_common.config import load_scenario
+    from hawt_bringup.cli import scenario_from_args
 
     if args.order < 1:
         raise IdentifyError(f"--order: expected a positive integer, found {args.order}")
-    cfg = load_scenario(args.scenario, args.overrides)
+    cfg = scenario_from_args(args)
     res = identify_bag(args.bag, cfg, args.order, args.out, args.namespace)
     if args.json:
         print(json.dumps(res, indent=1))
@@ -332,6 +334,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``hawt identify BAG [--order N] [--json] [--out DIR]``."""
+    from hawt_bringup.cli import scenario_args
+
     p = sub.add_parser(
         "identify",
         help="closed-loop subspace identification pitch -> rotor speed (thesis 5.3)",
@@ -341,6 +345,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", default=None, metavar="DIR", help="write the figures to DIR")
     p.add_argument("--namespace", default=None, help="turbine namespace (default: the first)")
-    p.add_argument("--scenario", default=None, help="scenario of the run (model and controller)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    scenario_args(p, seed=False)
     p.set_defaults(func=cmd_identify)

@@ -2,7 +2,7 @@
 
 Reads the measurement and command topics of one turbine namespace in log-time order, pairs
 them by stamp with the same :class:`~hawt_fdi_common.pairing.Pairer` the live node uses, steps the
-estimator with :func:`hawt_analysis.run.run_estimator` (the same ``advance()`` the live node
+estimator with :func:`hawt_fdi_common.run.run_estimator` (the same ``advance()`` the live node
 calls), and writes the outputs (same topic names and types as the live node, log time = sample
 time) to a new bag. Given the same input messages and scenario, the estimates and alarms are
 bit-for-bit those the live node published. The CDR work is :mod:`hawt_bag.cdr_batch`'s.
@@ -26,19 +26,16 @@ from hawt_bag.cdr_batch import (
     imu_nodding,
     joint_state_field,
 )
+from hawt_common.errors import HawtError
 from hawt_fdi_common.alarm import AlarmState, AlarmThrottle
 from hawt_fdi_common.estimator import Estimator
 from hawt_fdi_common.pairing import Pairer
+from hawt_fdi_common.registry import EstimatorKind
+from hawt_fdi_common.run import EstimatorRun, SampleHook, run_estimator
 
-from hawt_analysis.run import (
-    ESTIMATOR_KINDS,
-    EstimatorRun,
-    SampleHook,
-    make_estimator,
-    run_estimator,
-)
 from hawt_bag import BagError, BagReader, BagWriter
 from hawt_common import topics as T
+from hawt_fdi_common import registry
 
 INPUTS = {
     T.ROTOR_SPEED.name: T.ROTOR_SPEED.type,
@@ -48,7 +45,7 @@ INPUTS = {
 Records = tuple[tuple[str, bytes], ...]
 
 
-class ReplayError(ValueError):
+class ReplayError(HawtError, ValueError):
     """A bag cannot be replayed: missing topics, wrong types or unreadable data."""
 
 
@@ -69,11 +66,12 @@ class ReplayStats:
         return self.samples / self.wall_s if self.wall_s > 0 else 0.0
 
 
-def estimator_kind(kind: str) -> str:
-    """``kind`` if it is one of :data:`ESTIMATOR_KINDS` (``kf``, ``imm_gain``, ``imm_delay``)."""
-    if kind not in ESTIMATOR_KINDS:
-        raise ReplayError(f"estimator: expected one of {list(ESTIMATOR_KINDS)}, found {kind!r}")
-    return kind
+def estimator_kind(kind: str) -> EstimatorKind:
+    """The registered record of ``kind`` (:mod:`hawt_fdi_common.registry`)."""
+    try:
+        return registry.get(kind)
+    except registry.RegistryError as exc:
+        raise ReplayError(str(exc)) from None
 
 
 def find_namespace(topics: dict[str, str]) -> str:
@@ -96,50 +94,24 @@ def encode_alarm(stamp: int, name: str, alarm: AlarmState, counters: dict[str, i
     )
 
 
-def _output_topics(kind: str, ns: str, estimator: Estimator) -> tuple[list, list, str, str]:
+def _output_topics(
+    kind: EstimatorKind, ns: str, estimator: Estimator
+) -> tuple[list, list, str, str]:
     """(scalars [(topic, key)], arrays [(topic, keys, labels)], alarm topic, status name) of the
-    live node of ``kind``."""
-    if kind == "kf":
-        from hawt_fdi_kf import topics as KT
-
-        scalars = [(T.resolve(ns, t.name), key) for key, t in KT.KF_SCALAR_OUTPUTS.items()]
-        inn = (KT.KF_INNOVATION, list(KT.KF_INNOVATION_KEYS), list(KT.KF_INNOVATION_LABELS))
-        arrays = [(T.resolve(ns, inn[0].name), inn[1], inn[2])]
-        return scalars, arrays, T.resolve(ns, KT.KF_ALARM.name), f"{ns.strip('/')}/kf_estimator"
-    if kind == "window":
-        from hawt_fdi_kf import topics as KT
-
-        scalars = [(T.resolve(ns, t.name), key) for key, t in KT.WINDOW_SCALAR_OUTPUTS.items()]
-        inn = (KT.WINDOW_INNOVATION, list(KT.WINDOW_INNOVATION_KEYS), list(KT.KF_INNOVATION_LABELS))
-        arrays = [(T.resolve(ns, inn[0].name), inn[1], inn[2])]
-        alarm = T.resolve(ns, KT.WINDOW_ALARM.name)
-        return scalars, arrays, alarm, f"{ns.strip('/')}/{KT.WINDOW_NODE}"
-    if kind == "sls":
-        from hawt_fdi_kf import topics as KT
-
-        scalars = [(T.resolve(ns, t.name), key) for key, t in KT.SLS_SCALAR_OUTPUTS.items()]
-        inn = (KT.SLS_INNOVATION, list(KT.SLS_INNOVATION_KEYS), list(KT.KF_INNOVATION_LABELS))
-        arrays = [(T.resolve(ns, inn[0].name), inn[1], inn[2])]
-        alarm = T.resolve(ns, KT.SLS_ALARM.name)
-        return scalars, arrays, alarm, f"{ns.strip('/')}/{KT.SLS_NODE}"
-    from hawt_fdi_imm.topics import imm_topics
-
-    k = kind.removeprefix("imm_")
-    tp = imm_topics(k)
-    scalars = [
-        (T.resolve(ns, tp["estimate"].name), estimator.estimate_key),
-        (T.resolve(ns, tp["wind"].name), "wind_speed"),
-    ]
-    n = len(estimator.mode_names)
-    keys, labels = [f"p_{j}" for j in range(n)], list(estimator.mode_names)
-    arrays = [(T.resolve(ns, tp["probabilities"].name), keys, labels)]
-    return scalars, arrays, T.resolve(ns, tp["alarm"].name), f"{ns.strip('/')}/imm_{k}"
+    live node of ``kind``: its registered layout."""
+    lay = kind.layout(estimator)
+    scalars = [(T.resolve(ns, t.name), key) for key, t in lay.scalars.items()]
+    arrays = [(T.resolve(ns, lay.array.name), list(lay.array_keys), list(lay.array_labels))]
+    status = f"{ns.strip('/')}/{kind.node_name}"
+    return scalars, arrays, T.resolve(ns, kind.alarm.name), status
 
 
 class _Outputs:
     """Encodes an estimator's outputs to the live node's topics, a block of samples at a time."""
 
-    def __init__(self, kind: str, ns: str, estimator: Estimator, writer: BagWriter) -> None:
+    def __init__(
+        self, kind: EstimatorKind, ns: str, estimator: Estimator, writer: BagWriter
+    ) -> None:
         self.writer = writer
         col = {key: i for i, key in enumerate(estimator.output_keys)}
         scalars, arrays, self.alarm, self.status_name = _output_topics(kind, ns, estimator)
@@ -275,13 +247,13 @@ def replay(
     namespace: str | None = None,
 ) -> ReplayStats:
     """Run the estimator ``kind`` on ``bag``; write the outputs to ``out`` (default BAG_<kind>)."""
-    kind = estimator_kind(kind)
+    record = estimator_kind(kind)
     bag = Path(bag)
     out = Path(out) if out is not None else bag.with_name(f"{bag.name}_{kind}")
     if out.exists():
         raise ReplayError(f"--out {str(out)!r} already exists; expected a new directory")
     t0 = time.perf_counter()
-    estimator = make_estimator(kind, cfg)
+    estimator = record.make_estimator(cfg)
     pairer = Pairer.from_config(cfg)
     n_samples = 0
     try:
@@ -289,7 +261,7 @@ def replay(
             ns = namespace or find_namespace(reader.topics())
             inputs = _Inputs(reader, ns)
             with BagWriter(out) as writer:
-                outputs = _Outputs(kind, ns, estimator, writer)
+                outputs = _Outputs(record, ns, estimator, writer)
                 for stamps, samples, stepwise in inputs.blocks(pairer):
                     hook, inserts = outputs.alarm_hook(
                         len(stamps), stepwise, pairer.counters, estimator.counters

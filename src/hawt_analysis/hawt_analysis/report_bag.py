@@ -4,7 +4,9 @@ estimates against the truth over time."""
 
 from __future__ import annotations
 
+import argparse
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -55,9 +57,8 @@ ALARM_HEADER = [
 # -- reading -----------------------------------------------------------------------------------
 def _probs_and_alarms(bag: Path, topics: dict[str, str]) -> tuple[dict[str, Any], dict[str, Any]]:
     """Mode probabilities (stamps, vectors, label) and alarm levels (stamps, levels) per topic."""
-    from hawt_bag.cdr import decode_float64_multi_array
+    from hawt_bag.cdr import decode_diagnostic_status, decode_float64_multi_array
 
-    from hawt_analysis.bag_summary import decode_diagnostic_level
     from hawt_bag import BagReader
 
     probs_topics = [n for n in topics if n.endswith("mode_probabilities")]
@@ -74,7 +75,7 @@ def _probs_and_alarms(bag: Path, topics: dict[str, str]) -> tuple[dict[str, Any]
                     if probs[topic][2] is None and dims:
                         probs[topic] = (probs[topic][0], probs[topic][1], dims[0][0])
                 else:
-                    lvl, _kv = decode_diagnostic_level(data)
+                    lvl, _kv = decode_diagnostic_status(data)
                     alarms[topic][0].append(t)
                     alarms[topic][1].append(lvl)
     return (
@@ -88,7 +89,8 @@ def _probs_and_alarms(bag: Path, topics: dict[str, str]) -> tuple[dict[str, Any]
 
 
 def _bag_series(bag: Path) -> dict[str, Any]:
-    from hawt_analysis.bag_summary import topic_series
+    from hawt_bag.summary import topic_series
+
     from hawt_bag import BagReader
 
     with BagReader(bag) as r:
@@ -299,3 +301,33 @@ def bag_report(bag: str | Path, out: str | Path) -> dict[str, Any]:
     )
     (out / "report.md").write_text("\n".join(L) + "\n")
     return {"lines": lines, "onset": b.onset}
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """``hawt report BAG``: figures and a summary of a bag."""
+    bag = Path(args.bag).resolve()
+    out = Path(args.out) if args.out else bag.parent / (bag.name + "_report")
+    try:
+        summary = bag_report(args.bag, out)
+    except FileNotFoundError as exc:
+        print(f"hawt report: {exc}", file=sys.stderr)
+        return 2
+    for line in summary["lines"]:
+        print(line)
+    print(f"report -> {out / 'report.md'}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``hawt report BAG`` to the ``hawt`` sub-command parser."""
+    p = sub.add_parser(
+        "report", help="figures and a summary (report.md) from a recorded or replayed bag"
+    )
+    p.add_argument("bag", metavar="BAG")
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="output directory (default: <bag>_report next to the bag)",
+    )
+    p.set_defaults(func=cmd_report)

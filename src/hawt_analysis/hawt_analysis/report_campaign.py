@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from hawt_analysis.figures import LABELS, delay_figure, run_figure, tradeoff_figure
+from hawt_analysis.figures import delay_figure, label, run_figure, tradeoff_figure
 from hawt_analysis.markdown import fmt as _f
 from hawt_analysis.markdown import table as _table
 
@@ -44,28 +44,33 @@ class Rules:
     """The detector rules the campaign ran with, from the snapshotted estimator configuration."""
 
     def __init__(self, est_cfg: dict[str, Any]) -> None:
-        self.cfg = est_cfg
+        from hawt_common.config import migrate
+
+        # a snapshot of an older campaign has the detector knobs at their old (flat) paths
+        est_cfg = self.cfg = migrate({"estimators": est_cfg})["estimators"]
         self.kf = est_cfg["kf"].get("detector", "threshold")
         self.imm = {n: est_cfg[n].get("detector", "probability") for n in IMMS}
         self.defaults = {
-            n: (est_cfg[n]["threshold_raise"], est_cfg[n]["hold"])
+            n: (est_cfg[n]["probability"]["raise"], est_cfg[n]["probability"]["hold"])
             for n in self.imm
             if self.imm[n] == "probability"
         }
         if self.kf == "threshold":
-            self.defaults["kf"] = (est_cfg["kf"]["threshold_raise"], est_cfg["kf"]["hold"])
+            th = est_cfg["kf"]["threshold"]
+            self.defaults["kf"] = (th["raise"], th["hold"])
 
 
 # -- header ------------------------------------------------------------------------------------
 def _imm_desc(rules: Rules, n: str) -> str:
     c = rules.cfg[n]
+    p = c["probability"]
     rule = (
-        f"1 - mu_nominal > {c['threshold_raise']} held {c['hold']} s"
+        f"1 - mu_nominal > {p['raise']} held {p['hold']} s"
         if rules.imm[n] == "probability"
-        else f"**likelihood-ratio CUSUM of the modes, h = {c.get('cusum_h')}** "
-        f"(clear: 1 - mu_nominal < {c['threshold_clear']} for {c['hold']} s)"
+        else f"**likelihood-ratio CUSUM of the modes, h = {c.get('cusum', {}).get('h')}** "
+        f"(clear: 1 - mu_nominal < {p['clear']} for {p['hold']} s)"
     )
-    return f"{LABELS[n]}: {rule}, pi11 {c['pi11']}"
+    return f"{label(n)}: {rule}, pi11 {c['pi11']}"
 
 
 def _header(meta: dict[str, Any], rules: Rules) -> list[str]:
@@ -83,16 +88,19 @@ def _header(meta: dict[str, Any], rules: Rules) -> list[str]:
     if meta.get("note"):
         L += [f"**{meta['note']}**", ""]
     kf = rules.cfg["kf"]
+    th = kf["threshold"]
     kf_desc = {
-        "threshold": f"threshold: sigma_hat < {kf['threshold_raise']} held {kf['hold']} s",
-        "derivative": f"derivative: d sigma_hat/dt < {kf.get('derivative_threshold')} 1/s",
+        "threshold": f"threshold: sigma_hat < {th['raise']} held {th['hold']} s",
+        "derivative": "derivative: d sigma_hat/dt < "
+        f"{kf.get('derivative', {}).get('threshold')} 1/s",
     }.get(
         rules.kf,
-        f"{rules.kf}: target mean time between false alarms {kf.get('cusum_mtbfa_hours')} h",
+        f"{rules.kf}: target mean time between false alarms "
+        f"{kf.get('cusum', {}).get('mtbfa_hours')} h",
     )
     L += [
         "Estimator configuration (base scenario, snapshotted when the campaign started): "
-        f"KF detector **{kf_desc}** (clear above {kf['threshold_clear']}); "
+        f"KF detector **{kf_desc}** (clear above {th['clear']}); "
         + "; ".join(_imm_desc(rules, n) for n in IMMS)
         + ".",
         "",
@@ -121,7 +129,7 @@ def _missed_by(tg: dict[str, Any]) -> str:
 def _targets(doc: dict[str, Any]) -> list[str]:
     rows = []
     for tg in doc["targets"]:
-        what = f"{LABELS[tg['estimator']]}: {TARGET_TEXT.get(tg['metric'], tg['metric'])}" + (
+        what = f"{label(tg['estimator'])}: {TARGET_TEXT.get(tg['metric'], tg['metric'])}" + (
             f" on `{tg['scenario']}`" if tg.get("scenario") else ""
         )
         rows.append(
@@ -219,7 +227,7 @@ def _results(doc: dict[str, Any]) -> list[str]:
         ["estimator", "false alarms", "fault-free hours", "per hour"],
         [
             [
-                LABELS[k],
+                label(k),
                 v["false_alarms"],
                 f"{v['fault_free_hours']:.1f}",
                 _f(v["false_alarms_per_hour"]),
@@ -264,7 +272,7 @@ def _tradeoff_text(rules: Rules) -> str:
             "so the KF curve has no star and its points are not the alarms of the tables above."
         )
     return text + "".join(
-        f" The {LABELS[n]} detector is the likelihood-ratio CUSUM, not the probability rule "
+        f" The {label(n)} detector is the likelihood-ratio CUSUM, not the probability rule "
         "swept here (no star)."
         for n in rules.imm
         if rules.imm[n] == "cusum"
@@ -273,7 +281,7 @@ def _tradeoff_text(rules: Rules) -> str:
 
 def _sweep_table(name: str, s: dict[str, Any]) -> list[str]:
     L = [
-        f"**{LABELS[name]}** (delay on `{s['delay_scenario']}`, {s['runs']} runs; "
+        f"**{label(name)}** (delay on `{s['delay_scenario']}`, {s['runs']} runs; "
         f"{s['fault_free_hours']:.1f} fault-free h): "
         "median delay [s] / false alarms per hour; rows threshold, columns hold [s]",
         "",

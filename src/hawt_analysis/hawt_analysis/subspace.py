@@ -22,12 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from hawt_common.errors import HawtError
 
 RANK_TOL = 1e-9  # singular values below RANK_TOL * the largest are numerical zeros
 SEGMENT = 300  # samples per segment of the B, D fit and of the validation (30 s at 0.1 s)
 
 
-class SubspaceError(ValueError):
+class SubspaceError(HawtError, ValueError):
     """The data cannot give a model (too short, not finite, no excitation)."""
 
 

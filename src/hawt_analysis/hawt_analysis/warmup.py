@@ -12,8 +12,8 @@ import time
 
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
-
-from hawt_analysis.run import ESTIMATOR_KINDS, make_estimator, run_estimator
+from hawt_fdi_common.registry import kind_names
+from hawt_fdi_common.run import make_estimator, run_estimator
 
 
 def warm_up() -> dict[str, float]:
@@ -21,7 +21,7 @@ def warm_up() -> dict[str, float]:
     cfg = load_scenario(None, ["duration=2"])
     run = simulate(cfg)
     took = {}
-    for kind in ESTIMATOR_KINDS:
+    for kind in kind_names():
         t0 = time.perf_counter()
         run_estimator(make_estimator(kind, cfg), run)
         took[kind] = time.perf_counter() - t0

@@ -22,6 +22,7 @@ from hawt_bag.errors import CdrError
 __all__ = [
     "CdrError",
     "decode_clock",
+    "decode_diagnostic_status",
     "decode_float64",
     "decode_float64_multi_array",
     "decode_imu",
@@ -531,3 +532,32 @@ def _diagnostic_struct(sizes: tuple[int, ...]) -> struct.Struct:
         elif i == 3:  # after hardware_id: the key-value count
             field("I", 4)
     return struct.Struct("".join(fmt))
+
+
+def _read_u32(data: bytes, pos: int, what: str) -> tuple[int, int]:
+    """(the uint32 at ``pos`` after 4-alignment, the offset after it)."""
+    pos += -pos % 4
+    if pos + 4 > len(data):
+        raise _trunc(what, pos + 4, len(data))
+    return _u32.unpack_from(data, pos)[0], pos + 4
+
+
+def decode_diagnostic_status(data: bytes) -> tuple[int, dict[str, str]]:
+    """(level, key-values) of the first status of a DiagnosticArray; (0, {}) without a status."""
+    what = "diagnostic_msgs/msg/DiagnosticArray"
+    _check_header(data, what, 16)
+    _frame_id, pos = _read_string(data, 12, what)
+    count, pos = _read_u32(data, pos, what)
+    if not count:
+        return 0, {}
+    if pos + 1 > len(data):
+        raise _trunc(what, pos + 1, len(data))
+    level, pos = data[pos], pos + 1
+    for _ in range(3):  # name, message, hardware_id
+        _text, pos = _read_string(data, pos, what)
+    n, pos = _read_u32(data, pos, what)
+    values = {}
+    for _ in range(n):
+        key, pos = _read_string(data, pos, what)
+        values[key], pos = _read_string(data, pos, what)
+    return level, values

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from hawt_common.errors import HawtError
+
 __all__ = ["BagError", "BagWarning", "CdrError"]
 
 
-class BagError(Exception):
+class BagError(HawtError):
     """A bag that cannot be written or read; the message says what was expected and found."""
 
 

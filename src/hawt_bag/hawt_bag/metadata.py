@@ -1,7 +1,7 @@
 """rosbag2 ``metadata.yaml`` (version 9, as Jazzy writes it; split bags list every file) and the
 offered QoS YAML.
 
-The QoS classes come from the scenario schema's table :data:`hawt_common.config.QOS_CLASSES`
+The QoS classes come from the topic contract's table :data:`hawt_common.topics.QOS_CLASSES`
 (plain data, no rclpy); here they are spelled as rosbag2 records them.
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from hawt_common.config import QOS_CLASSES
+from hawt_common.topics import QOS_CLASSES
 
 from hawt_bag.errors import BagError
 

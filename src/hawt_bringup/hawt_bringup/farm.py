@@ -1,7 +1,7 @@
 """Launching a farm: N turbine graphs in namespaces /wt01 ... /wtNN on one domain and one clock.
 
 Each turbine is the graph of :mod:`hawt_bringup.launch` (plant, controller, fault injector,
-estimators) with its own validated scenario (:func:`hawt_common.config.turbine_scenarios`: its
+estimators) with its own validated scenario (:func:`hawt_bringup.farm_config.turbine_scenarios`: its
 seed and ``farm.overrides``), each node in its own supervised process. No plant publishes
 /clock: the clock master :mod:`hawt_bringup.farm_clock` does, and the plants step in lockstep on
 it. One recorder writes the farm's bag, or one recorder per turbine writes ``DIR/wtNN``
@@ -21,8 +21,10 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hawt_common.config import n_steps, resolve_clock_start, turbine_scenarios
+from hawt_common.config import n_steps
+from hawt_fdi_common.registry import kinds
 
+from hawt_bringup.farm_config import resolve_clock_start, turbine_scenarios
 from hawt_bringup.launch import (
     LaunchError,
     LaunchResult,
@@ -68,6 +70,32 @@ def _recorder_args(bag: Path, topics: list[tuple[str, str, str]], hardware_id: s
     return [*args, "--diagnostics-of", hardware_id] if hardware_id else args
 
 
+def _spawn_recorders(
+    cfg: dict[str, Any], turbines: list[dict[str, Any]], bag: Path | None, sup: Supervisor
+) -> int:
+    """Start the farm's recorder, or one per turbine (``farm.bag_per_turbine``); their count."""
+    from hawt_common.runtime import READY_LINE
+
+    from hawt_bringup.supervisor import RestartPolicy
+
+    if bag is None:
+        return 0
+    policy = RestartPolicy.from_config(cfg["supervision"])
+    if cfg["farm"]["bag_per_turbine"]:
+        bag.mkdir(parents=True)
+        for tcfg in turbines:
+            name = tcfg["namespace"].strip("/")
+            args = _recorder_args(bag / name, recorded_topics(tcfg), name)
+            sup.start(f"{name}/recorder", "hawt_bringup.recorder_node", args, policy, READY_LINE)
+        return len(turbines)
+    topics: dict[str, tuple[str, str, str]] = {}
+    for tcfg in turbines:
+        topics.update({t[0]: t for t in recorded_topics(tcfg)})
+    args = _recorder_args(bag, list(topics.values()), "")
+    sup.start("recorder", "hawt_bringup.recorder_node", args, policy, READY_LINE)
+    return 1
+
+
 def _spawn_farm(
     cfg: dict[str, Any],
     turbines: list[dict[str, Any]],
@@ -77,30 +105,13 @@ def _spawn_farm(
 ) -> list[str]:
     """Start the recorder(s), every turbine's nodes, and the clock master last; returns the
     names of the processes whose end ends the run (clock master and plants)."""
-    from hawt_common.runtime import READY_LINE
     from hawt_common.scenario_node import ros_args
 
     from hawt_bringup.supervisor import RestartPolicy
 
     policy = RestartPolicy.from_config(cfg["supervision"])
     no_restart = RestartPolicy.from_config(cfg["supervision"], restart="no")
-    per_turbine = cfg["farm"]["bag_per_turbine"]
-    recorders = 0 if bag is None else (len(turbines) if per_turbine else 1)
-    if bag is not None:
-        if per_turbine:
-            bag.mkdir(parents=True)
-            for tcfg in turbines:
-                name = tcfg["namespace"].strip("/")
-                args = _recorder_args(bag / name, recorded_topics(tcfg), name)
-                sup.start(
-                    f"{name}/recorder", "hawt_bringup.recorder_node", args, policy, READY_LINE
-                )
-        else:
-            topics: dict[str, tuple[str, str, str]] = {}
-            for tcfg in turbines:
-                topics.update({t[0]: t for t in recorded_topics(tcfg)})
-            args = _recorder_args(bag, list(topics.values()), "")
-            sup.start("recorder", "hawt_bringup.recorder_node", args, policy, READY_LINE)
+    recorders = _spawn_recorders(cfg, turbines, bag, sup)
     layout = cfg["farm"]["layout"]
     mains, sync = [CLOCK_MASTER], []
     shared: dict[str, tuple[NodeSpec, list[str], list[str], list[str]]] = {}
@@ -132,6 +143,23 @@ def _spawn_farm(
                 sup.start(f"{name}/{spec.name}", spec.module, args, policy)
         mains += [] if is_shared(layout, plant) else [f"{name}/plant"]
         sync += [T.resolve(ns, s) for s in sync_names(tcfg)]
+    mains += _spawn_shared(shared, expected, sup, policy, no_restart)
+    _spawn_master(cfg, turbines, tmp, sup, sync, len(mains) - 1 + recorders)
+    return mains
+
+
+def _spawn_shared(
+    shared: dict[str, tuple[NodeSpec, list[str], list[str], list[str]]],
+    expected: list[str],
+    sup: Supervisor,
+    policy: Any,
+    no_restart: Any,
+) -> list[str]:
+    """Start each node shared by every turbine (``farm.layout``); the shared plant's name, if
+    the plant is one of them."""
+    from hawt_common.scenario_node import ros_args
+
+    mains = []
     for spec, spaces, scenarios, stats_files in shared.values():
         extra = {**spec.extra, "expected_subscribers": expected, "namespaces": spaces}
         extra["scenarios"] = scenarios
@@ -142,22 +170,37 @@ def _spawn_farm(
             f"farm/{spec.name}", spec.module, args, no_restart if spec.name == "plant" else policy
         )
         mains += ["farm/plant"] if spec.name == "plant" else []
+    return mains
+
+
+def _spawn_master(
+    cfg: dict[str, Any],
+    turbines: list[dict[str, Any]],
+    tmp: str,
+    sup: Supervisor,
+    sync: list[str],
+    clock_readers: int,
+) -> None:
+    """Start the farm's one SCADA bridge (``--scada``) and the clock master, last."""
+    from hawt_common.scenario_node import ros_args
+
+    from hawt_bringup.launch import scada_specs
+    from hawt_bringup.supervisor import RestartPolicy
+
     master = {
         "turbines": [t["namespace"] for t in turbines],
         "sync_topics": sync or [""],
         # every plant node follows /clock: one per turbine, or the shared one
-        "expected_subscribers": [f"{T.CLOCK.name}={len(mains) - 1 + recorders}"],
+        "expected_subscribers": [f"{T.CLOCK.name}={clock_readers}"],
         "stats_file": os.path.join(tmp, "clock_stats.json"),
     }
     scenario = write_scenario(turbines[0], tmp)
-    # --scada: one OPC UA bridge for the farm (one endpoint), discovering every turbine
-    from hawt_bringup.launch import scada_specs
-
-    for spec in scada_specs(cfg):
+    policy = RestartPolicy.from_config(cfg["supervision"])
+    for spec in scada_specs(cfg):  # one OPC UA bridge (one endpoint), discovering every turbine
         sup.start(spec.name, spec.module, [*ros_args(scenario, "/"), "-r", f"__node:={spec.name}"],
                   policy)  # fmt: skip
+    no_restart = RestartPolicy.from_config(cfg["supervision"], restart="no")
     sup.start(CLOCK_MASTER, "hawt_bringup.farm_clock", ros_args(scenario, "/", master), no_restart)
-    return mains
 
 
 def is_shared(layout: str, spec: NodeSpec) -> bool:
@@ -237,9 +280,8 @@ def _stop_farm(sup: Supervisor, mains: list[str], timeout: float) -> None:
     """Stop in data-flow order: clock, plants and loop nodes; estimators; recorders."""
     names = list(sup.children)
     recorders = [n for n in names if n.endswith("recorder")]
-    estimators = [
-        n for n in names if n.rpartition("/")[2].startswith(("kf_", "imm_", "window_", "sls_"))
-    ]
+    nodes = {k.node_name for k in kinds()}
+    estimators = [n for n in names if n.rpartition("/")[2] in nodes]
     loop = [n for n in names if n not in recorders and n not in estimators]
     for stage in (mains + [n for n in loop if n not in mains], estimators, recorders):
         sup.stop(stage, timeout)
@@ -254,9 +296,9 @@ def launch_farm(
 ) -> LaunchResult:
     """Run the farm of the scenario ``cfg`` (``farm.turbines`` > 1) and return when it is done;
     ``steps``: the clock's, ``missed``: summed over the plants."""
-    from hawt_analysis.preflight import preflight
     from hawt_common.stop_signals import catch_stop_signals
 
+    from hawt_bringup.preflight import preflight
     from hawt_bringup.supervisor import Supervisor
 
     cfg = resolve_clock_start(cfg)
@@ -290,11 +332,23 @@ def launch_farm(
             else:
                 _close_bag(sup, bag)
             restore_signals()
-        stats = _read_json(os.path.join(tmp, "clock_stats.json"))
-        missed = 0
-        for tcfg in turbines:
-            plant = _read_json(os.path.join(tmp, tcfg["namespace"].strip("/"), "plant_stats.json"))
-            missed += int(plant.get("missed", 0))
+        return _farm_result(sup, tmp, turbines, t0, bag, interrupted)
+
+
+def _farm_result(
+    sup: Supervisor,
+    tmp: str,
+    turbines: list[dict[str, Any]],
+    t0: float,
+    bag: Path | None,
+    interrupted: bool,
+) -> LaunchResult:
+    """The farm's result from the clock master's and the plants' stats files."""
+    stats = _read_json(os.path.join(tmp, "clock_stats.json"))
+    missed = 0
+    for tcfg in turbines:
+        plant = _read_json(os.path.join(tmp, tcfg["namespace"].strip("/"), "plant_stats.json"))
+        missed += int(plant.get("missed", 0))
     report = {
         n: [dict(r, at=r["at"] - t0) for r in rows] for n, rows in sup.restart_report().items()
     }

@@ -18,7 +18,8 @@ import json
 import time
 from typing import Any
 
-from hawt_common.config import clock_start_ns, n_steps, sample_time_ns
+from hawt_common.clock import clock_start_ns
+from hawt_common.config import n_steps, sample_time_ns
 from hawt_common.messages import diagnostic_array, stamp_ns, to_time
 from hawt_common.node_base import ScenarioNode
 from hawt_common.qos import no_event_handlers, profile

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 from hawt_common.config import n_steps
+from hawt_common.errors import HawtError
 
 from hawt_common import topics as T
 
@@ -43,7 +44,7 @@ if TYPE_CHECKING:  # rclpy and the nodes are imported only when a graph is launc
     from hawt_bringup.supervisor import Supervisor
 
 
-class LaunchError(RuntimeError):
+class LaunchError(HawtError, RuntimeError):
     """The graph could not be started or did not finish."""
 
 
@@ -57,6 +58,12 @@ class NodeSpec:
     subscribes: tuple[T.Topic, ...]
     extra: dict[str, Any] = field(default_factory=dict)
     stage: int = 1  # shutdown order: 1 loop nodes, 2 estimators, 3 recorder
+    executable: str = ""  # the console script of the node's package (ros2 launch, ros2 run)
+
+    @property
+    def package(self) -> str:
+        """The ROS package of the node: its module's top-level package."""
+        return self.module.partition(".")[0]
 
 
 @dataclass
@@ -82,49 +89,14 @@ class LaunchResult:
 
 
 def estimator_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
-    """Estimator nodes enabled by the scenario (registered by the FDI packages)."""
-    specs: list[NodeSpec] = []
-    est = cfg["estimators"]
+    """The nodes of the estimator kinds the scenario enables (:mod:`hawt_fdi_common.registry`)."""
+    from hawt_fdi_common.registry import enabled_kinds
+
     meas = (T.ROTOR_SPEED, T.TOWER_ACCELERATION, T.PITCH_COMMAND)
-    if est["kf"]["enabled"]:
-        specs.append(
-            NodeSpec(
-                "kf_estimator", "hawt_fdi_kf.kf_node", "hawt_fdi_kf.kf_node:KFNode", meas, stage=2
-            )
-        )
-    if est["window"]["enabled"]:
-        specs.append(
-            NodeSpec(
-                "window_estimator",
-                "hawt_fdi_kf.window_node",
-                "hawt_fdi_kf.window_node:WindowNode",
-                meas,
-                stage=2,
-            )
-        )
-    if est["sls"]["enabled"]:
-        specs.append(
-            NodeSpec(
-                "sls_estimator",
-                "hawt_fdi_kf.sls_node",
-                "hawt_fdi_kf.sls_node:SLSNode",
-                meas,
-                stage=2,
-            )
-        )
-    for kind in ("gain", "delay"):
-        if est[f"imm_{kind}"]["enabled"]:
-            specs.append(
-                NodeSpec(
-                    f"imm_{kind}",
-                    "hawt_fdi_imm.imm_node",
-                    "hawt_fdi_imm.imm_node:IMMNode",
-                    meas,
-                    {"kind": kind},
-                    stage=2,
-                )
-            )
-    return specs
+    return [
+        NodeSpec(k.node_name, k.module, k.node, meas, dict(k.parameters), 2, k.executable)
+        for k in enabled_kinds(cfg)
+    ]
 
 
 def graph_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
@@ -135,12 +107,14 @@ def graph_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
             "hawt_controller.controller_node",
             "hawt_controller.controller_node:ControllerNode",
             (T.ROTOR_SPEED,),
+            executable="controller",
         ),
         NodeSpec(
             "fault_injector",
             "hawt_controller.fault_injector_node",
             "hawt_controller.fault_injector_node:FaultInjectorNode",
             (T.PITCH_COMMAND,),
+            executable="fault_injector",
         ),
         *estimator_specs(cfg),
         *scada_specs(cfg),
@@ -153,7 +127,7 @@ def scada_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
     if not cfg.get("scada", {}).get("enabled"):
         return []
     return [NodeSpec("scada_bridge", "hawt_scada.node", "hawt_scada.node:ScadaBridgeNode", (),
-                     stage=2)]  # fmt: skip
+                     stage=2, executable="scada_bridge")]  # fmt: skip
 
 
 def scada_recorded_topics(cfg: dict[str, Any]) -> list[tuple[str, str, str]]:
@@ -233,8 +207,8 @@ def launch(
 ) -> LaunchResult:
     """Run the graph for the scenario ``cfg`` (validated) and return when it is done (a farm,
     ``farm.turbines`` > 1: :func:`hawt_bringup.farm.launch_farm`)."""
-    from hawt_analysis.preflight import preflight
-    from hawt_common.config import resolve_clock_start
+    from hawt_bringup.farm_config import resolve_clock_start
+    from hawt_bringup.preflight import preflight
 
     if cfg["farm"]["turbines"] > 1:
         if in_process:

@@ -261,7 +261,11 @@ def add_play_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
         "--topics", nargs="+", default=None, help="only these topics (recorded names)"
     )
     parser.add_argument(
-        "--delay", type=float, default=0.5, help="seconds for discovery before the first message"
+        "--discovery-wait",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="seconds for discovery before the first message (default 0.5)",
     )
     parser.add_argument(
         "--hold", type=float, default=0.0, help="seconds to keep latched topics alive at the end"
@@ -288,7 +292,7 @@ def run_play(args: argparse.Namespace) -> int:
             namespace_remap=args.remap_namespace,
             loop=args.loop,
             topics=args.topics,
-            start_delay_s=args.delay,
+            start_delay_s=args.discovery_wait,
             hold_s=args.hold,
             stop=lambda: bool(stop_flag),
         )

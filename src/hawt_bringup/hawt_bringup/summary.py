@@ -28,7 +28,7 @@ def print_summary(cfg: dict[str, Any], res: LaunchResult) -> None:
     if n > 1:
         _farm_bags(cfg, res)
         return
-    from hawt_analysis.bag_summary import bag_summary
+    from hawt_bag.summary import bag_summary
 
     s = bag_summary(res.bag)
     print(f"bag: {res.bag}")

@@ -31,12 +31,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import IO
 
+from hawt_common.errors import HawtError
+
 REFUSED_EXIT = 78  # hawt_common.node_base.REFUSED_EXIT: the node refused to start (no restart)
 
 __all__ = ["Child", "RestartPolicy", "SupervisionError", "Supervisor"]
 
 
-class SupervisionError(RuntimeError):
+class SupervisionError(HawtError, RuntimeError):
     """A supervised process failed beyond its restart policy."""
 
 

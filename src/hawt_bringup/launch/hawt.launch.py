@@ -3,7 +3,8 @@
 Arguments: ``scenario:=PATH`` (a scenario YAML, default: the schema's defaults) and
 ``record:=DIR`` (a new bag directory; empty: no recording). The scenario is validated before
 any node starts, exactly as ``hawt launch`` does; the nodes are the same console scripts, with
-the same parameters (:func:`hawt_bringup.launch.graph_specs`). ``hawt launch`` remains the
+the same parameters (:func:`hawt_bringup.launch.graph_specs`, which takes the estimator
+nodes from the registry, :mod:`hawt_fdi_common.registry`). ``hawt launch`` remains the
 supervised launcher of this project; this file is for sites that use ``ros2 launch``.
 """
 
@@ -18,18 +19,6 @@ from launch_ros.actions import Node
 
 if TYPE_CHECKING:
     from launch import LaunchContext
-
-# package and executable of each node module the launcher starts
-EXECUTABLES = {
-    "hawt_plant_sim.plant_node": ("hawt_plant_sim", "plant"),
-    "hawt_controller.controller_node": ("hawt_controller", "controller"),
-    "hawt_controller.fault_injector_node": ("hawt_controller", "fault_injector"),
-    "hawt_fdi_kf.kf_node": ("hawt_fdi_kf", "kf_estimator"),
-    "hawt_fdi_kf.sls_node": ("hawt_fdi_kf", "sls_estimator"),
-    "hawt_fdi_imm.imm_node": ("hawt_fdi_imm", "imm_estimator"),
-    "hawt_scada.node": ("hawt_scada", "scada_bridge"),  # scada.enabled (hawt launch --scada)
-}
-
 
 def _nodes(context: LaunchContext, *args, **kwargs) -> list[Node]:  # noqa: ANN002, ANN003 - launch's signature
     import tempfile
@@ -63,10 +52,15 @@ def _nodes(context: LaunchContext, *args, **kwargs) -> list[Node]:  # noqa: ANN0
             )
         )
     for spec in specs:
-        pkg, exe = EXECUTABLES[spec.module]
         params = {"scenario": scenario, "expected_subscribers": expected, **spec.extra}
         actions.append(
-            Node(package=pkg, executable=exe, name=spec.name, namespace=ns, parameters=[params])
+            Node(
+                package=spec.package,
+                executable=spec.executable,
+                name=spec.name,
+                namespace=ns,
+                parameters=[params],
+            )
         )
     plant = {
         "scenario": scenario,

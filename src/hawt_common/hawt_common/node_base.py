@@ -20,6 +20,7 @@ from rclpy.subscription import Subscription
 
 from hawt_common import topics as T
 from hawt_common.config import load_scenario
+from hawt_common.errors import HawtError
 from hawt_common.messages import diagnostic_array
 from hawt_common.qos import no_event_handlers, profile
 from hawt_common.runtime import PublishStats, RetryingPublisher
@@ -30,11 +31,11 @@ REFUSED_EXIT = 78  # exit of a node process that refused to start (sysexits EX_C
 SHARED_TOPICS = ("/diagnostics", "/rosout", "/parameter_events")
 
 
-class DuplicateNamespaceError(RuntimeError):
+class DuplicateNamespaceError(HawtError, RuntimeError):
     """Another node publishes on this node's topics: the node refuses to start."""
 
 
-class NamespacesError(ValueError):
+class NamespacesError(HawtError, ValueError):
     """The ``namespaces`` and ``scenarios`` parameters of a shared node disagree."""
 
 

@@ -1,6 +1,6 @@
 """rclpy QoS profiles of the QoS classes of :mod:`hawt_common.topics`.
 
-The classes are the plain-data table :data:`hawt_common.config.QOS_CLASSES`; this module turns a
+The classes are the plain-data table :data:`hawt_common.topics.QOS_CLASSES`; this module turns a
 class, or the ``offered_qos_profiles`` recorded in a bag, into an rclpy ``QoSProfile``.
 """
 
@@ -10,7 +10,7 @@ from typing import Any
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from hawt_common.config import QOS_CLASSES
+from hawt_common.topics import QOS_CLASSES
 
 __all__ = ["PROFILES", "no_event_handlers", "profile", "qos_profile_from_offered"]
 

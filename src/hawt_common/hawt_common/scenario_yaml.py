@@ -13,8 +13,10 @@ from typing import Any
 
 import yaml
 
+from hawt_common.errors import HawtError
 
-class ConfigError(ValueError):
+
+class ConfigError(HawtError, ValueError):
     """A scenario file or override does not match the schema."""
 
 

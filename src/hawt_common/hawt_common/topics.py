@@ -118,3 +118,34 @@ def resolve(namespace: str, topic: Topic | str) -> str:
     if name.startswith("/"):
         return name
     return f"{namespace.rstrip('/')}/{name}"
+
+
+# The QoS classes of the contract (each Topic names one), as plain data in rosbag2's metadata
+# spelling: the ONE table that hawt_common.qos turns into rclpy profiles and hawt_bag writes as a
+# bag's offered_qos_profiles. depth 0 with keep_all: unbounded.
+QOS_CLASSES: dict[str, dict[str, object]] = {
+    "stream": {
+        "history": "keep_all",
+        "depth": 0,
+        "reliability": "reliable",
+        "durability": "volatile",
+    },
+    "clock": {
+        "history": "keep_all",
+        "depth": 0,
+        "reliability": "reliable",
+        "durability": "volatile",
+    },
+    "state": {
+        "history": "keep_last",
+        "depth": 1,
+        "reliability": "reliable",
+        "durability": "transient_local",
+    },
+    "diagnostics": {
+        "history": "keep_last",
+        "depth": 100,
+        "reliability": "reliable",
+        "durability": "volatile",
+    },
+}

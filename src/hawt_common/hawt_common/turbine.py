@@ -1,12 +1,13 @@
 """Physical parameters and operating point of the turbine (section 3.4): the schema's defaults.
 
-The scenario schema (:mod:`hawt_common.config`) takes the ``turbine`` section's defaults from
-this dataclass, and :mod:`hawt_plant_sim.model` builds the linear model from it.
+The scenario schema's ``turbine`` section (:mod:`hawt_plant_sim.schema`) takes its defaults and
+descriptions (``doc``) from this dataclass, and :mod:`hawt_plant_sim.model` builds the linear
+model from it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 # Physical validity, checked by the scenario schema: masses, lengths, stiffnesses, inertias,
 # air density, speeds, power and time constants must be positive, dampings may be zero; the
@@ -31,34 +32,39 @@ POSITIVE_FIELDS = (
 NONNEGATIVE_FIELDS = ("k_t", "k_d")
 
 
+def _p(default: float, doc: str) -> float:
+    """A parameter with its description (the schema's ``doc`` of ``turbine.<name>``)."""
+    return field(default=default, metadata={"doc": doc})  # type: ignore[no-any-return]
+
+
 @dataclass(frozen=True)
 class TurbineParameters:
     """Physical parameters and operating point (section 3.4, table of ECN values)."""
 
     # Erratum: section 3.4 prints m_t = 4.9e8 kg, which puts the tower mode at 0.064 rad/s and
     # contradicts the chapter 4 Bode plots (peak near 2 rad/s); 4.9e5 kg is the intended value.
-    m_t: float = 4.9e5  # tower-top equivalent mass [kg]
-    L_t: float = 95.0  # tower height [m]
-    R_b: float = 64.5  # blade radius [m]
-    c_t: float = 2.0e6  # tower stiffness [N/m]
-    k_t: float = 1.0e3  # tower damping [N/(m/s)]
-    c_d: float = 3.3e8  # drive-train torsional stiffness [N m/rad]
-    k_d: float = 3.1e6  # drive-train torsional damping [N m/(rad/s)]
-    J_r: float = 2.6e7  # rotor inertia [kg m^2]
-    J_g: float = 2.9e6  # generator inertia, slow-shaft equivalent [kg m^2]
-    rho: float = 1.125  # air density [kg/m^3]
-    P_nom: float = 6.0e6  # nominal power [W]
-    Omega_r: float = 1.162  # operating-point rotor speed [rad/s]
-    Omega_g: float = 1.162  # operating-point generator speed, slow shaft [rad/s]
-    V_w: float = 14.53  # operating-point rotor-effective wind speed [m/s]
-    theta_p: float = 0.136  # operating-point pitch angle [rad]
-    dCq_dtheta: float = -0.290  # [1/rad]
-    dCq_dlambda: float = -3.74e-3  # [-]
-    Cq: float = 4.9e-2  # [-]
-    dCt_dtheta: float = -2.1142  # [1/rad]
-    dCt_dlambda: float = -1.73e-3  # [-]
-    Ct: float = 0.325  # [-]
-    tau_g: float = 0.1  # generator torque servo time constant [s]
+    m_t: float = _p(4.9e5, "tower-top equivalent mass [kg]")
+    L_t: float = _p(95.0, "tower height [m]")
+    R_b: float = _p(64.5, "blade radius [m]")
+    c_t: float = _p(2.0e6, "tower stiffness [N/m]")
+    k_t: float = _p(1.0e3, "tower damping [N/(m/s)]")
+    c_d: float = _p(3.3e8, "drive-train torsional stiffness [N m/rad]")
+    k_d: float = _p(3.1e6, "drive-train torsional damping [N m/(rad/s)]")
+    J_r: float = _p(2.6e7, "rotor inertia [kg m^2]")
+    J_g: float = _p(2.9e6, "generator inertia, slow-shaft equivalent [kg m^2]")
+    rho: float = _p(1.125, "air density [kg/m^3]")
+    P_nom: float = _p(6.0e6, "nominal power [W]")
+    Omega_r: float = _p(1.162, "operating-point rotor speed [rad/s]")
+    Omega_g: float = _p(1.162, "operating-point generator speed, slow shaft [rad/s]")
+    V_w: float = _p(14.53, "operating-point rotor-effective wind speed [m/s]")
+    theta_p: float = _p(0.136, "operating-point pitch angle [rad]")
+    dCq_dtheta: float = _p(-0.290, "aerodynamic torque coefficient slope dCq/dtheta [1/rad]")
+    dCq_dlambda: float = _p(-3.74e-3, "torque coefficient slope dCq/dlambda [-]")
+    Cq: float = _p(4.9e-2, "operating-point aerodynamic torque coefficient Cq [-]")
+    dCt_dtheta: float = _p(-2.1142, "thrust coefficient slope dCt/dtheta [1/rad]")
+    dCt_dlambda: float = _p(-1.73e-3, "thrust coefficient slope dCt/dlambda [-]")
+    Ct: float = _p(0.325, "operating-point thrust coefficient Ct [-]")
+    tau_g: float = _p(0.1, "generator torque servo time constant [s]")
 
     @classmethod
     def from_mapping(cls, values: dict[str, float]) -> TurbineParameters:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from hawt_common.config import clock_start_ns, sample_time_ns
+from hawt_common.clock import clock_start_ns
+from hawt_common.config import sample_time_ns
 from hawt_common.messages import joint_state, joint_value, stamp_ns
 from hawt_common.node_base import ScenarioNode, Turbine
 from hawt_common.runtime import ACTIVITY, run_nodes

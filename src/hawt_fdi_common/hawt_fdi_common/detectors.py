@@ -8,8 +8,8 @@
   z(k) = (sigma(k|k) - sigma(k|k-1)) / sqrt(K_s S K_s^T), weighting each sample by its
   information about sigma and accounting for the filter's own mean
   reversion; threshold from the target mean time between false alarms (Siegmund's approximation),
-  model constants from a fault-free calibration run (:mod:`hawt_analysis.calibration_kf`, stored
-  in the schema's ``estimators.kf.cusum_*`` defaults);
+  model constants from a fault-free calibration run (``studies/calibration_kf.py``, stored
+  in the schema's ``estimators.kf.cusum.*`` defaults);
 * :class:`IncrementCusumDetector` (``cusum_z``): the earlier one-sided CUSUM on -z / sqrt(lrv)
   alone.
   z is white N(0, 1) when the filter's model holds, but after a gain drop it is negative only
@@ -197,7 +197,7 @@ def _cusum_state(
 class GainCusumDetector:
     """CUSUM of the log-likelihood ratio H1 "sigma = nominal - shift" vs H0 "sigma = nominal" on z.
 
-    Model (fault-free calibration, :mod:`hawt_analysis.calibration_kf`): the sigma increment of the
+    Model (fault-free calibration, ``studies/calibration_kf.py``): the sigma increment of the
     filter is dsg(k) = sigma(k|k) - sigma(k-1|k-1) = K_s e(k) (the sigma state is a random walk,
     so sigma(k|k-1) = sigma(k-1|k-1)), z(k) = dsg / sqrt(v(k)) with v = K_s S K_s^T, hence
     sqrt(v(k)) = dsg / z. For a scalar regressor the innovation mean is h (sigma - sigma(k|k-1)), so
@@ -383,47 +383,36 @@ def make_detector(kf: dict, Ts: float) -> Detector:
     """The detector selected by ``estimators.kf.detector`` of a validated scenario: "adaptive"
     (:class:`AdaptiveGainDetector`), "threshold", "derivative", "cusum"
     (:class:`GainCusumDetector`) or "cusum_z"
-    (:class:`IncrementCusumDetector`). Every parameter comes from the scenario's schema."""
-    kind = kf["detector"]
+    (:class:`IncrementCusumDetector`). Every parameter comes from the scenario's schema
+    (:mod:`hawt_fdi_kf.schema`): each detector's knobs under its name; the clearing rule
+    ``threshold.clear``/``threshold.hold`` is shared, as are ``cusum.shift``/``cusum.warmup``
+    (adaptive) and ``cusum.mtbfa_hours`` (cusum_z)."""
+    kind, th, cu = kf["detector"], kf["threshold"], kf["cusum"]
+    clear = {"threshold_clear": th["clear"], "hold": th["hold"]}
     if kind == "adaptive":
         return AdaptiveGainDetector(
-            shift=kf["cusum_shift"],
-            Ts=Ts,
-            threshold_clear=kf["threshold_clear"],
-            hold=kf["hold"],
-            warmup_s=kf["cusum_warmup"],
-            adaptive=kf["adaptive"],
+            shift=cu["shift"], Ts=Ts, warmup_s=cu["warmup"], adaptive=kf["adaptive"], **clear
         )
     if kind == "threshold":
-        return ThresholdDetector(
-            threshold_raise=kf["threshold_raise"],
-            threshold_clear=kf["threshold_clear"],
-            hold=kf["hold"],
-        )
+        return ThresholdDetector(threshold_raise=th["raise"], **clear)
     if kind == "derivative":
+        d = kf["derivative"]
         return DerivativeDetector(
-            derivative_threshold=kf["derivative_threshold"],
-            threshold_clear=kf["threshold_clear"],
-            hold=kf["derivative_hold"],
+            derivative_threshold=d["threshold"], threshold_clear=th["clear"], hold=d["hold"]
         )
     if kind == "cusum_z":
+        z = kf["cusum_z"]
         return IncrementCusumDetector(
-            mtbfa_hours=kf["cusum_mtbfa_hours"],
-            shift=kf["cusum_z_shift"],
-            lrv=kf["cusum_lrv"],
-            Ts=Ts,
-            threshold_clear=kf["threshold_clear"],
-            hold=kf["hold"],
+            mtbfa_hours=cu["mtbfa_hours"], shift=z["shift"], lrv=z["lrv"], Ts=Ts, **clear
         )
     return GainCusumDetector(
-        mtbfa_hours=kf["cusum_mtbfa_hours"],
-        shift=kf["cusum_shift"],
-        beta=kf["cusum_beta"],
-        z_var=kf["cusum_z_var"],
-        mean_vsg=kf["cusum_mean_vsg"],
+        mtbfa_hours=cu["mtbfa_hours"],
+        shift=cu["shift"],
+        beta=cu["beta"],
+        z_var=cu["z_var"],
+        mean_vsg=cu["mean_vsg"],
         Ts=Ts,
-        threshold_clear=kf["threshold_clear"],
-        hold=kf["hold"],
-        h=kf["cusum_h"],
-        warmup_s=kf["cusum_warmup"],
+        h=cu["h"],
+        warmup_s=cu["warmup"],
+        **clear,
     )

@@ -1,7 +1,7 @@
 """The estimator interface every FDI estimator implements, and its sample and output types.
 
 Node, bag replay, evaluation and the thesis experiments drive an estimator only through this
-interface (:func:`hawt_analysis.run.run_estimator` offline, :class:`EstimatorNode` live), so
+interface (:func:`hawt_fdi_common.run.run_estimator` offline, :class:`EstimatorNode` live), so
 they run the same arithmetic and give the same numbers to the last bit.
 """
 
@@ -60,15 +60,15 @@ class Output(NamedTuple):
 class Estimator(Protocol):
     """A streaming estimator: one paired :class:`Sample` in, values and an alarm out."""
 
-    kind: str  # one spelling everywhere: 'kf', 'imm_gain', 'imm_delay', 'window'
+    kind: str  # its registered kind, one spelling everywhere (hawt_fdi_common.registry)
     output_keys: tuple[str, ...]  # the order of the values :meth:`advance` returns
     counters: dict[str, int]  # input and health counters (names in :data:`COUNTERS`)
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> Estimator:
         """Build the estimator from a validated scenario (the IMM also takes its bank kind,
-        ``from_config(cfg, "gain" | "delay")``; :func:`hawt_analysis.run.make_estimator` builds
-        any kind by name)."""
+        ``from_config(cfg, kind="gain" | "delay")``; :func:`hawt_fdi_common.run.make_estimator`
+        builds any registered kind by name)."""
         ...
 
     def advance(

@@ -1,4 +1,4 @@
-"""Shared ROS shell of the estimator nodes (KF and IMM): inputs, pairing, alarm publishing.
+"""Shared ROS shell of the estimator nodes: inputs, pairing, outputs by the kind's layout, alarms.
 
 Subscribes to the measurements and the controller's command, pairs them by exact stamp
 (:class:`~hawt_fdi_common.pairing.Pairer`), steps the estimator core once per sample in stamp order
@@ -15,6 +15,7 @@ released sample are dropped by the pairer (``dropped_future``) and never move it
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -29,6 +30,7 @@ from hawt_common import topics as T
 from hawt_fdi_common.alarm import AlarmState, AlarmThrottle
 from hawt_fdi_common.estimator import Output, Sample, warm_up
 from hawt_fdi_common.pairing import Pairer
+from hawt_fdi_common.registry import EstimatorKind
 
 ALARM_PERIOD_NS = 1_000_000_000
 
@@ -71,17 +73,25 @@ def labelled_array(values: list[float], labels: list[str]) -> Float64MultiArray:
 
 
 class EstimatorNode(ScenarioNode):
-    """One estimator for each turbine the node serves (:class:`EstimatorChannel`).
+    """One estimator of a registered kind for each turbine the node serves
+    (:class:`EstimatorChannel`); it publishes what the kind's layout says, in its order.
 
-    Subclasses set :attr:`alarm_topic` and implement :meth:`make_estimator`,
-    :meth:`make_outputs` and :meth:`publish_output`."""
+    Subclasses set :attr:`record` (:mod:`hawt_fdi_common.registry`); the estimator, the alarm
+    topic and the output topics all come from it."""
 
-    alarm_topic: T.Topic
+    record: EstimatorKind
 
-    def __init__(self, name: str, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
-        super().__init__(name, cfg, **kwargs)
+    def __init__(
+        self, cfg: dict[str, Any] | None = None, node_name: str | None = None, **kwargs: Any
+    ) -> None:
+        super().__init__(node_name or self.record.node_name, cfg, **kwargs)
         self.channels = [EstimatorChannel(self, t) for t in self.turbines]
         self.when_ready(self._subscribe_inputs)
+
+    @property
+    def alarm_topic(self) -> T.Topic:
+        """The kind's alarm topic."""
+        return self.record.alarm
 
     @property
     def estimator(self) -> Any:
@@ -95,52 +105,38 @@ class EstimatorNode(ScenarioNode):
             self.subscribe(T.TOWER_ACCELERATION, Imu, ch.on_tower, ch.turbine)
             self.subscribe(T.PITCH_COMMAND, JointState, ch.on_command, ch.turbine)
 
-    def float_publishers(
-        self, topics: dict[str, T.Topic], turbine: Turbine
-    ) -> dict[str, Publisher]:
-        """A ``Float64`` publisher for each topic in ``turbine``'s namespace, by key."""
-        return {key: self.publisher(topic, Float64, turbine) for key, topic in topics.items()}
-
     def make_estimator(self, cfg: dict[str, Any]) -> Any:
-        """The estimator core of one turbine's scenario (implemented by the subclass)."""
-        raise NotImplementedError
+        """The estimator core of one turbine's scenario."""
+        return self.record.make_estimator(cfg)
 
-    def make_outputs(self, turbine: Turbine, estimator: Any) -> Any:
-        """The output publishers of one turbine and its ``estimator`` (by the subclass)."""
-        raise NotImplementedError
-
-    def publish_output(self, outputs: Any, out: Output) -> None:
-        """Publish one sample's output on a turbine's ``outputs`` (implemented by the subclass)."""
-        raise NotImplementedError
-
-
-class ScalarEstimatorNode(EstimatorNode):
-    """An estimator node whose outputs are Float64 topics (:attr:`scalar_topics`, value key ->
-    topic) and a labelled innovation array (:attr:`innovation_topic`, values
-    :attr:`innovation_keys` labelled :attr:`innovation_labels`), published last: the KF, the
-    window KF and SLS."""
-
-    scalar_topics: dict[str, T.Topic]
-    innovation_topic: T.Topic
-    innovation_keys: tuple[str, ...]
-    innovation_labels: tuple[str, ...]
-
-    def make_outputs(
-        self, turbine: Turbine, estimator: Any
-    ) -> tuple[dict[str, Publisher], Publisher]:
-        """A turbine's Float64 publishers and its innovation publisher."""
-        return (
-            self.float_publishers(self.scalar_topics, turbine),
-            self.publisher(self.innovation_topic, Float64MultiArray, turbine),
+    def make_outputs(self, turbine: Turbine, estimator: Any) -> NodeOutputs:
+        """A turbine's Float64 publishers and its array publisher, by the kind's layout for
+        ``estimator`` (a farm's turbines may run different IMM model sets)."""
+        lay = self.record.layout(estimator)
+        return NodeOutputs(
+            {k: self.publisher(t, Float64, turbine) for k, t in lay.scalars.items()},
+            self.publisher(lay.array, Float64MultiArray, turbine),
+            lay.array_keys,
+            list(lay.array_labels),
         )
 
-    def publish_output(self, outputs: tuple[dict[str, Publisher], Publisher], out: Output) -> None:
-        """Publish one estimator output (the innovation last: the plant waits for it)."""
-        pubs, innovation = outputs
-        for key, pub in pubs.items():
+    def publish_output(self, outputs: NodeOutputs, out: Output) -> None:
+        """Publish one estimator output: the Float64 values, then the labelled array (last: the
+        plant waits for it in fast pacing)."""
+        for key, pub in outputs.scalars.items():
             pub.publish(Float64(data=out.values[key]))
-        values = [out.values[k] for k in self.innovation_keys]
-        innovation.publish(labelled_array(values, list(self.innovation_labels)))
+        values = [out.values[k] for k in outputs.array_keys]
+        outputs.array.publish(labelled_array(values, outputs.array_labels))
+
+
+@dataclass(frozen=True)
+class NodeOutputs:
+    """One turbine's output publishers: Float64 by value key, the array, its keys and labels."""
+
+    scalars: dict[str, Publisher]
+    array: Publisher
+    array_keys: tuple[str, ...]
+    array_labels: list[str]
 
 
 class EstimatorChannel:

@@ -205,7 +205,7 @@ class GuardSettings:
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> GuardSettings:
-        """The settings of a validated scenario (defaults in :mod:`hawt_common.config`)."""
+        """The settings of a validated scenario (defaults in :mod:`hawt_fdi_common.schema`)."""
         g, c = cfg["guard"], cfg["controller"]
         bounds = ("rotor_speed_min", "rotor_speed_max", "pitch_min", "pitch_max")
         names = set(cls.__dataclass_fields__) - {"Ts", *bounds}

@@ -13,11 +13,11 @@ Detection, ``detector``:
 
 * ``probability`` (:class:`HoldHysteresis`, section 7.3): the probability of the faulty modes
   together, 1 - mu_nominal (for two modes: the faulty mode's probability), above
-  ``threshold_raise`` -> WARN, held ``hold`` seconds -> ERROR; cleared when it stays below
-  ``threshold_clear`` for ``clear_hold`` seconds (default: ``hold``). The alarm names the most
-  probable faulty mode.
+  ``probability.raise`` -> WARN, held ``probability.hold`` seconds -> ERROR; cleared when it stays
+  below ``probability.clear`` for ``probability.clear_hold`` seconds (default: ``hold``). The
+  alarm names the most probable faulty mode.
 * ``cusum`` (:class:`~hawt_fdi_imm.cusum.ModeCusum`): a CUSUM of each faulty mode's
-  log-likelihood ratio against the nominal mode, threshold ``cusum_h``; same clearing. The alarm
+  log-likelihood ratio against the nominal mode, threshold ``cusum.h``; same clearing. The alarm
   names the mode of the largest CUSUM and gives its parameter value as the estimate.
 
 Timing: sample k carries y(k) and the command u(k); one cycle predicts with u(k-1) and updates
@@ -34,11 +34,12 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-from hawt_common.config import ADAPTIVE, defaults
+from hawt_common.config import defaults
 from hawt_fdi_common.alarm import ERROR, OK, AlarmState
 from hawt_fdi_common.estimator import COUNTERS, Output, Sample, output_of
 from hawt_fdi_common.guard import Guard, GuardSettings
 from hawt_fdi_common.hysteresis import HoldHysteresis
+from hawt_fdi_common.schema import ADAPTIVE
 
 from hawt_fdi_imm.banks import ModelBank, build_bank
 from hawt_fdi_imm.cusum import AdaptiveModeCusum, ModeCusum
@@ -103,18 +104,7 @@ class IMMEstimator:
         self._value_list = [float(v) for v in self.values]
         self.nominal = bank.nominal
         nom = bank.models[bank.nominal]
-        self._mu0 = np.full(bank.n_modes, prob_floor)  # thesis: start in the nominal mode
-        self._mu0[bank.nominal] = 1.0 - prob_floor * (bank.n_modes - 1)
-        self._P0 = initial_covariance(nom)
-        self.imm = IMM(
-            bank.models,
-            pi11=pi11,
-            transition=transition,
-            mu0=self._mu0,
-            P0=self._P0,
-            prob_floor=prob_floor,
-            likelihood=likelihood,
-        )
+        self.imm = self._make_imm(pi11, transition, prob_floor, likelihood)
         self.wind_index = nom.wind_index
         self.m = nom.C.shape[0]
         # rows of y whose D-term involves the command (masked when the command is missing)
@@ -138,6 +128,23 @@ class IMMEstimator:
                                                       used)  # fmt: skip
         self._gates: list[float] | None = None  # the guard's gates imm.gates holds (None: inf)
         self.reset()
+
+    def _make_imm(self, pi11: float, transition: Any, prob_floor: float, likelihood: str) -> IMM:
+        """The IMM of the bank, started in the nominal mode (as the thesis) with the nominal
+        model's initial covariance."""
+        bank = self.bank
+        self._mu0 = np.full(bank.n_modes, prob_floor)
+        self._mu0[bank.nominal] = 1.0 - prob_floor * (bank.n_modes - 1)
+        self._P0 = initial_covariance(bank.models[bank.nominal])
+        return IMM(
+            bank.models,
+            pi11=pi11,
+            transition=transition,
+            mu0=self._mu0,
+            P0=self._P0,
+            prob_floor=prob_floor,
+            likelihood=likelihood,
+        )
 
     def _detection(
         self,
@@ -200,11 +207,17 @@ class IMMEstimator:
             raise IMMError(f"IMM kind: expected 'gain' or 'delay', found {kind!r}")
         e = cfg["estimators"][f"imm_{kind}"]
         t = cfg["turbine"]
-        keys = ("pi11", "transition", "prob_floor", "threshold_raise", "threshold_clear", "hold")
-        keys += ("clear_hold", "detector", "cusum_h", "cusum_warmup", "adaptive", "likelihood")
+        keys = ("pi11", "transition", "prob_floor", "detector", "adaptive", "likelihood")
+        p, c = e["probability"], e["cusum"]
         return cls(
             build_bank(cfg, kind),
             **{k: e[k] for k in keys},
+            threshold_raise=p["raise"],
+            threshold_clear=p["clear"],
+            hold=p["hold"],
+            clear_hold=p["clear_hold"],
+            cusum_h=c["h"],
+            cusum_warmup=c["warmup"],
             Ts=cfg["sample_time"],
             theta_bar=t["theta_p"],
             Omega_bar=t["Omega_r"],

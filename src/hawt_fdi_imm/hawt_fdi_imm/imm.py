@@ -48,6 +48,7 @@ from typing import Any
 
 import numba
 import numpy as np
+from hawt_common.errors import HawtError
 
 LOG_2PI = math.log(2.0 * math.pi)
 MIN_PROBABILITY = 1e-300  # lower bound of a predicted mode probability (it divides)
@@ -56,7 +57,7 @@ LIKELIHOODS = ("norm", "determinant")  # log |2 pi S|: the thesis's matrix 2-nor
 jit = numba.njit(cache=True)
 
 
-class IMMError(ValueError):
+class IMMError(HawtError, ValueError):
     """An IMM estimator cannot be built from the given models or parameters."""
 
 

@@ -13,24 +13,18 @@ always the declared parameter, read once the node exists (:attr:`IMMNode.kind`).
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
 from typing import Any
 
-from hawt_common.node_base import Turbine
 from hawt_common.runtime import run_nodes
-from hawt_fdi_common.estimator import Output
-from hawt_fdi_common.estimator_node import EstimatorNode, labelled_array
+from hawt_fdi_common.estimator_node import EstimatorNode
+from hawt_fdi_common.registry import EstimatorKind
 from rclpy.parameter import Parameter
-from rclpy.publisher import Publisher
-from std_msgs.msg import Float64, Float64MultiArray
 
-from hawt_common import topics as T
-from hawt_fdi_imm.estimator import IMMEstimator
+from hawt_fdi_common import registry
 from hawt_fdi_imm.imm import IMMError
-from hawt_fdi_imm.topics import imm_topics
 
 DEFAULT_KIND = "gain"
-KINDS = ("gain", "delay")
+KINDS = ("gain", "delay")  # the banks of hawt_fdi_imm.kinds
 
 
 def kind_override(parameter_overrides: list[Parameter] | None) -> str | None:
@@ -60,39 +54,18 @@ def kind_from_args(args: list[str] | None) -> str | None:
     return kind
 
 
-@dataclass(frozen=True)
-class ImmOutputs:
-    """One turbine's IMM output publishers, with its bank's estimate key and mode names."""
-
-    estimate: Publisher
-    wind: Publisher
-    probabilities: Publisher
-    estimate_key: str
-    mode_names: list[str]
-
-
 class IMMNode(EstimatorNode):
-    """One IMM bank ('gain' or 'delay') as a node: estimate, wind speed, probabilities, alarm."""
+    """One IMM bank ('gain' or 'delay') as a node: estimate, wind speed, probabilities, alarm; the
+    record (:mod:`hawt_fdi_imm.kinds`) is the one of the declared ``kind``."""
 
     def __init__(self, cfg: dict[str, Any] | None = None, **kwargs: Any) -> None:
         hint = kind_override(kwargs.get("parameter_overrides")) or DEFAULT_KIND
-        super().__init__(f"imm_{hint}", cfg, **kwargs)  # reads self.alarm_topic -> self.kind
+        super().__init__(cfg, f"imm_{hint}", **kwargs)  # reads self.record -> self.kind
 
-    def make_estimator(self, cfg: dict[str, Any]) -> IMMEstimator:
-        """The IMM bank of this node's kind for a scenario."""
-        return IMMEstimator.from_config(cfg, self.kind)
-
-    def make_outputs(self, turbine: Turbine, estimator: IMMEstimator) -> ImmOutputs:
-        """A turbine's estimate, wind speed and mode probability publishers, and its bank's
-        estimate key and mode names (a farm's turbines may run different banks)."""
-        topics = imm_topics(self.kind)
-        return ImmOutputs(
-            self.publisher(topics["estimate"], Float64, turbine),
-            self.publisher(topics["wind"], Float64, turbine),
-            self.publisher(topics["probabilities"], Float64MultiArray, turbine),
-            estimator.estimate_key,
-            list(estimator.mode_names),
-        )
+    @property
+    def record(self) -> EstimatorKind:  # type: ignore[override]
+        """The registered kind of this node's bank."""
+        return registry.get(f"imm_{self.kind}")
 
     @property
     def kind(self) -> str:
@@ -102,19 +75,6 @@ class IMMNode(EstimatorNode):
             if kind not in KINDS:
                 raise IMMError(f"parameter kind: expected 'gain' or 'delay', found {kind!r}")
         return self.get_parameter("kind").value
-
-    @property
-    def alarm_topic(self) -> T.Topic:  # type: ignore[override]
-        """The alarm topic of this kind."""
-        return imm_topics(self.kind)["alarm"]
-
-    def publish_output(self, outputs: ImmOutputs, out: Output) -> None:
-        """Publish the estimate, the wind speed and the labelled mode probabilities."""
-        v = out.values
-        outputs.estimate.publish(Float64(data=v[outputs.estimate_key]))
-        outputs.wind.publish(Float64(data=v["wind_speed"]))
-        p = [v[f"p_{j}"] for j in range(len(outputs.mode_names))]
-        outputs.probabilities.publish(labelled_array(p, outputs.mode_names))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -78,7 +78,7 @@ class KFEstimator:
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> KFEstimator:
         """The estimator of ``cfg["estimators"]["kf"]`` of a validated scenario (its schema in
-        :mod:`hawt_common.config` holds every default)."""
+        :mod:`hawt_fdi_kf.schema` holds every default)."""
         kf = cfg["estimators"]["kf"]
         with_sigma = kf["config"] == "wind_sigma"
         model = augment(
@@ -96,7 +96,9 @@ class KFEstimator:
         t, Ts = cfg["turbine"], cfg["sample_time"]
 
         def new_detector(warmup: float | None = None) -> Any:
-            return make_detector(kf if warmup is None else {**kf, "cusum_warmup": warmup}, Ts)
+            if warmup is None:
+                return make_detector(kf, Ts)
+            return make_detector({**kf, "cusum": {**kf["cusum"], "warmup": warmup}}, Ts)
 
         return cls(
             model,

@@ -2,35 +2,22 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from hawt_common.runtime import run_nodes
-from hawt_fdi_common.estimator_node import ScalarEstimatorNode
+from hawt_fdi_common.estimator_node import EstimatorNode
 
-from hawt_fdi_kf import topics as KT
-from hawt_fdi_kf.estimator import KFEstimator
+from hawt_fdi_kf import kinds
 
 
-class KFNode(ScalarEstimatorNode):
-    """The ROS node of :class:`KFEstimator`: its values on Float64 topics, the labelled
-    innovation, the alarm (the sample loop is :class:`EstimatorNode`'s)."""
+class KFNode(EstimatorNode):
+    """The ROS node of :data:`hawt_fdi_kf.kinds.KF`: its values on Float64 topics, the labelled
+    innovation, the alarm latched and on /diagnostics (the sample loop is
+    :class:`EstimatorNode`'s)."""
 
-    alarm_topic = KT.KF_ALARM
-    scalar_topics = KT.KF_SCALAR_OUTPUTS
-    innovation_topic = KT.KF_INNOVATION
-    innovation_keys = KT.KF_INNOVATION_KEYS
-    innovation_labels = KT.KF_INNOVATION_LABELS
-
-    def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
-        super().__init__("kf_estimator", cfg, **kwargs)
-
-    def make_estimator(self, cfg: dict[str, Any]) -> KFEstimator:
-        """The KF estimator of a scenario."""
-        return KFEstimator.from_config(cfg)
+    record = kinds.KF
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the KF estimator node (``-p namespaces:=[...]``: one for several turbines)."""
+    """Run the node (``-p namespaces:=[...]``: one node for several turbines)."""
     return run_nodes(lambda ctx: [KFNode(context=ctx)], args)
 
 

@@ -55,6 +55,7 @@ from hawt_fdi_common.guard import Guard, GuardSettings, command_deviation
 
 from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
 from hawt_fdi_kf.estimator import COUNTER_NAMES
+from hawt_fdi_kf.schema import check_threshold
 
 OUTPUT_KEYS = (
     "wind_speed",
@@ -308,13 +309,9 @@ class WindowShell:
     def from_config(cls, cfg: dict[str, Any]) -> WindowShell:
         """The estimator of ``cfg["estimators"][cls.kind]`` of a validated scenario."""
         wc = cfg["estimators"][cls.kind]
-        if wc["threshold_clear"] <= wc["threshold_raise"]:
-            raise ConfigError(
-                f"estimators.{cls.kind}.threshold_clear: expected above threshold_raise "
-                f"({wc['threshold_raise']}), found {wc['threshold_clear']!r}"
-            )
-        t = cfg["turbine"]
-        det = {k: wc[k] for k in ("threshold_raise", "threshold_clear", "hold")}
+        check_threshold(wc, f"estimators.{cls.kind}")
+        t, th = cfg["turbine"], wc["threshold"]
+        det = {"threshold_raise": th["raise"], "threshold_clear": th["clear"], "hold": th["hold"]}
         return cls(
             cls.build_model(cfg),
             t["Omega_r"],

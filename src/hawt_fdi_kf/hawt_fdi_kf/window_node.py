@@ -2,36 +2,22 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from hawt_common.runtime import run_nodes
-from hawt_fdi_common.estimator_node import ScalarEstimatorNode
+from hawt_fdi_common.estimator_node import EstimatorNode
 
-from hawt_fdi_kf import topics as KT
-from hawt_fdi_kf.window import WindowEstimator
+from hawt_fdi_kf import kinds
 
 
-class WindowNode(ScalarEstimatorNode):
-    """The ROS node of :class:`WindowEstimator`: wind speed and pitch gain on Float64 topics, the
-    labelled innovation, the alarm latched and on /diagnostics (the sample loop is
+class WindowNode(EstimatorNode):
+    """The ROS node of :data:`hawt_fdi_kf.kinds.WINDOW`: its values on Float64 topics, the labelled
+    innovation, the alarm latched and on /diagnostics (the sample loop is
     :class:`EstimatorNode`'s)."""
 
-    alarm_topic = KT.WINDOW_ALARM
-    scalar_topics = KT.WINDOW_SCALAR_OUTPUTS
-    innovation_topic = KT.WINDOW_INNOVATION
-    innovation_keys = KT.WINDOW_INNOVATION_KEYS
-    innovation_labels = KT.KF_INNOVATION_LABELS
-
-    def __init__(self, cfg: dict | None = None, **kwargs: Any) -> None:
-        super().__init__(KT.WINDOW_NODE, cfg, **kwargs)
-
-    def make_estimator(self, cfg: dict[str, Any]) -> WindowEstimator:
-        """The window KF of a scenario."""
-        return WindowEstimator.from_config(cfg)
+    record = kinds.WINDOW
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the window KF estimator node."""
+    """Run the node (``-p namespaces:=[...]``: one node for several turbines)."""
     return run_nodes(lambda ctx: [WindowNode(context=ctx)], args)
 
 

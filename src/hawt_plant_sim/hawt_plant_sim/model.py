@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 import scipy.signal
+from hawt_common.errors import HawtError
 from hawt_common.turbine import TurbineParameters
 
 STATE_NAMES_PHYSICAL = (
@@ -44,7 +45,7 @@ INPUT_NAMES = ("dV_w", "dtheta_p")
 OUTPUT_NAMES = ("dOmega_r", "xdd_nd", "xdd_ny")
 
 
-class ModelError(ValueError):
+class ModelError(HawtError, ValueError):
     """A model cannot be built from the given parameters."""
 
 

@@ -19,7 +19,9 @@ import json
 import time
 from typing import Any
 
-from hawt_common.config import clock_start_ns, sample_time_ns
+from hawt_common.clock import clock_start_ns
+from hawt_common.config import sample_time_ns
+from hawt_common.errors import HawtError
 from hawt_common.messages import (
     diagnostic_array,
     joint_state,
@@ -40,7 +42,7 @@ from hawt_common import topics as T
 from hawt_plant_sim.plant import PlantCore
 
 
-class PlantError(ValueError):
+class PlantError(HawtError, ValueError):
     """A plant node's parameters do not describe what it can simulate."""
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from hawt_common.errors import HawtError
 
 from hawt_plant_sim.gusts import event_series
 
@@ -25,7 +26,7 @@ from hawt_plant_sim.gusts import event_series
 VON_KARMAN_PER_KAIMAL_LENGTH = 3.5 / 8.1
 
 
-class WindError(ValueError):
+class WindError(HawtError, ValueError):
     """A wind time series cannot be produced or read."""
 
 

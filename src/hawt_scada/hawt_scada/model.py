@@ -6,10 +6,9 @@ no logical node for)::
 
     Objects/WindPowerPlant/<turbine>/
         WROT/RotSpd                         measurements/rotor_speed       rad/s
-        FDI/WindSpeed                       fdi/kf/wind_speed              m/s
-        FDI/PitchGain, FDI/PitchGainStd     fdi/kf/pitch_gain(_std)        1
-        FDI/ImmPitchGain                    fdi/imm/pitch_gain             1
-        FDI/PitchDelay                      fdi/imm/pitch_delay            s
+        FDI/<value>                         the estimator kinds' SCADA values (registry)
+          e.g. FDI/WindSpeed                fdi/kf/wind_speed              m/s
+               FDI/PitchDelay               fdi/imm/pitch_delay            s
         FDI/ModeProbabilities/<bank>/<mode> fdi/imm/<bank>/mode_probabilities (labelled)
         WALM/<source>/Level, LevelName, FaultType, Estimate, OnsetTime, Acknowledged,
                       Suppressed, Alarm (AlarmConditionType)   fdi/<path>/alarm
@@ -26,14 +25,12 @@ import re
 from dataclasses import dataclass
 
 from hawt_common.topics import ROTOR_SPEED
-from hawt_fdi_imm.topics import imm_topics
-from hawt_fdi_kf.topics import KF_GAIN, KF_GAIN_STD, KF_WIND
+from hawt_fdi_common.registry import kinds
 
 NAMESPACE_URI = "urn:hawt:fdi"
 PLANT = "WindPowerPlant"
 ALARM_FOLDER = "WALM"
 MODES_FOLDER = "ModeProbabilities"
-IMM_BANKS = ("gain", "delay")
 
 # UNECE Recommendation 20 common codes (OPC UA Part 8, EUInformation)
 UNECE_URI = "http://www.opcfoundation.org/UA/units/un/cefact"
@@ -73,20 +70,27 @@ class ValueSpec:
     description: str
 
 
+UNITS = {u.symbol: u for u in (RAD_PER_S, M_PER_S, SECOND, ONE)} | {"-": ONE}
+
+
+def _estimator_values() -> tuple[ValueSpec, ...]:
+    """The values every registered estimator kind shows (its SCADA view, in registry order)."""
+    return tuple(
+        ValueSpec("FDI", v.name, v.topic.name, UNITS[v.topic.unit], v.description)
+        for k in kinds()
+        for v in k.scada_values
+    )
+
+
 VALUES: tuple[ValueSpec, ...] = (
     ValueSpec("WROT", "RotSpd", ROTOR_SPEED.name, RAD_PER_S, "measured rotor speed"),
-    ValueSpec("FDI", "WindSpeed", KF_WIND.name, M_PER_S, "estimated rotor-effective wind (KF)"),
-    ValueSpec("FDI", "PitchGain", KF_GAIN.name, ONE, "estimated pitch actuator gain sigma (KF)"),
-    ValueSpec("FDI", "PitchGainStd", KF_GAIN_STD.name, ONE, "standard deviation of sigma (KF)"),
-    ValueSpec(
-        "FDI", "ImmPitchGain", imm_topics("gain")["estimate"].name, ONE, "sigma, gain IMM (7.9)"
-    ),
-    ValueSpec(
-        "FDI", "PitchDelay", imm_topics("delay")["estimate"].name, SECOND, "delay, IMM (7.9)"
-    ),
+    *_estimator_values(),
 )
 VALUE_BY_TOPIC = {v.topic: v for v in VALUES}
-MODE_TOPICS = {imm_topics(b)["probabilities"].name: b for b in IMM_BANKS}
+# mode probability topics -> the folder of their bank under FDI/ModeProbabilities
+MODE_TOPICS = {k.scada_modes.topic.name: k.scada_modes.name for k in kinds() if k.scada_modes}
+# the alarm sources the bridge watches from the start (others are found by discovery)
+ALARM_PATHS = tuple(k.scada_path for k in kinds())
 
 # alarm fields under WALM/<source>: name -> (OPC UA built-in type name, unit or None)
 ALARM_FIELDS: dict[str, tuple[str, Unit | None]] = {

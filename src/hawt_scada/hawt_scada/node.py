@@ -38,8 +38,9 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from hawt_common import topics as T
 from hawt_scada import model
+from hawt_scada.access import Settings
 from hawt_scada.alarms import Acknowledgement, parse_alarm
-from hawt_scada.server import ScadaServer, Settings
+from hawt_scada.server import ScadaServer
 from hawt_scada.trust import check_trusted_dir
 from hawt_scada.users import UserEntry, check_users
 
@@ -63,7 +64,6 @@ NO_PUB_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 # message applied in order) was measured: 100 turbines p50 125 ms, p99 1.3 s, the bridge a whole
 # sample behind, against p50 41 ms, p99 105 ms with depth 1 (docs/benchmarks.md).
 ALARM_QOS = profile("state")
-DEFAULT_PATHS = ("kf", "window", "imm/gain", "imm/delay")
 _VALUE_TOPICS = (*model.VALUE_BY_TOPIC, *model.MODE_TOPICS)
 
 
@@ -147,7 +147,7 @@ class ScadaBridgeNode(ScenarioNode):
             raise ScadaError(f"scada.endpoint {sc['endpoint']}: cannot serve ({self._error})")
         for ns in sorted(self.namespaces):
             self._bridged.add(ns)
-            for path in DEFAULT_PATHS:
+            for path in model.ALARM_PATHS:
                 self._watch_alarm(ns, path)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discover()

@@ -20,15 +20,9 @@ Runs on one asyncio loop. The ROS shell (:mod:`hawt_scada.node`) hands it messag
 from __future__ import annotations
 
 import asyncio
-import contextvars
 import gc
-import hashlib
-import hmac
-import json
 import logging
 import math
-import os
-import socket
 import threading
 import time
 from collections import deque
@@ -39,39 +33,36 @@ from pathlib import Path
 from typing import Any
 
 from asyncua import Node, Server, ua
-from asyncua.crypto.cert_gen import setup_self_signed_certificate
-from asyncua.crypto.permission_rules import USER_TYPES, PermissionRuleset, User, UserRole
-from asyncua.server.user_managers import UserManager
-from cryptography.x509.oid import ExtendedKeyUsageOID
 
 from hawt_scada import model
+from hawt_scada.access import (
+    APP_URI,
+    CALLER,
+    POLICIES,
+    Roles,
+    Settings,
+    Users,
+    ensure_certificate,
+)
+from hawt_scada.ack_store import load_acks, save_acks
 from hawt_scada.alarms import Acknowledgement, AlarmCondition, AlarmEvent, AlarmInput
 from hawt_scada.trust import check_trusted_dir, client_validator
-from hawt_scada.users import UserEntry, verify_password
+from hawt_scada.users import UserEntry
 
 LOG = logging.getLogger("hawt_scada")
 EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
-APP_URI = "urn:hawt:scada:bridge"
-POLICIES = {
-    "Basic256Sha256_Sign": ua.SecurityPolicyType.Basic256Sha256_Sign,
-    "Basic256Sha256_SignAndEncrypt": ua.SecurityPolicyType.Basic256Sha256_SignAndEncrypt,
-    "none": ua.SecurityPolicyType.NoSecurity,
-}
-_CALLER: contextvars.ContextVar[User | None] = contextvars.ContextVar("hawt_scada_caller")
-_REFUSED = {
-    ua.NodeId(i)
-    for i in (
-        ua.ObjectIds.WriteRequest_Encoding_DefaultBinary,
-        ua.ObjectIds.HistoryUpdateRequest_Encoding_DefaultBinary,
-        ua.ObjectIds.AddNodesRequest_Encoding_DefaultBinary,
-        ua.ObjectIds.DeleteNodesRequest_Encoding_DefaultBinary,
-        ua.ObjectIds.AddReferencesRequest_Encoding_DefaultBinary,
-        ua.ObjectIds.DeleteReferencesRequest_Encoding_DefaultBinary,
-    )
-}
-_ALLOWED = {ua.NodeId(i) for i in USER_TYPES} - _REFUSED
 _ACK_METHOD = ua.NodeId(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge)
 _REFRESH_METHOD = ua.NodeId(ua.ObjectIds.ConditionType_ConditionRefresh)
+# the alarm fields of a new source (model.ALARM_FIELDS): no alarm
+_ALARM_INITIAL = {
+    "Level": 0,
+    "LevelName": "OK",
+    "FaultType": "none",
+    "Estimate": math.nan,
+    "OnsetTime": math.nan,
+    "Acknowledged": True,
+    "Suppressed": 0,
+}
 # the condition node's state, kept equal to its last event (a late client reads the EventId
 # to acknowledge, or calls ConditionRefresh)
 _CONDITION_FIELDS = (
@@ -83,34 +74,6 @@ _CONDITION_FIELDS = (
     "ActiveState/Id",
     "AckedState/Id",
 )
-
-
-@dataclass
-class Settings:
-    """The bridge's OPC UA settings (the scenario's ``scada`` block)."""
-
-    endpoint: str = "opc.tcp://127.0.0.1:4840/hawt"
-    allow_anonymous: bool = False
-    security: tuple[str, ...] = ("Basic256Sha256_Sign", "Basic256Sha256_SignAndEncrypt")
-    certificate_dir: str = "~/.local/share/hawt/scada/pki"
-    chatter_max_changes: int = 5
-    chatter_window: float = 60.0
-    state_file: str | None = None  # acknowledgements kept across restarts
-    trusted_certificates: str | None = None  # client-certificate trust list (hawt_scada.trust)
-
-    @classmethod
-    def from_config(cls, scada: dict[str, Any]) -> Settings:
-        """From the validated ``scada`` block of a scenario."""
-        return cls(
-            endpoint=scada["endpoint"],
-            allow_anonymous=scada["allow_anonymous"],
-            security=tuple(scada["security"]),
-            certificate_dir=scada["certificate_dir"],
-            chatter_max_changes=scada["chatter_max_changes"],
-            chatter_window=scada["chatter_window"],
-            state_file=scada["state_file"],
-            trusted_certificates=scada.get("trusted_certificates"),
-        )
 
 
 _UNSET = object()
@@ -151,54 +114,6 @@ def source_time(stamp: float) -> datetime | None:
     return EPOCH + timedelta(seconds=stamp)
 
 
-class _Users(UserManager):
-    """Sessions: users of the file by password; anonymous only if allowed (as a viewer)."""
-
-    def __init__(self, users: dict[str, UserEntry], allow_anonymous: bool, counters: dict) -> None:
-        self.users, self.allow_anonymous, self.counters = users, allow_anonymous, counters
-        # passwords that passed scrypt once, as HMACs under a per-process random key, so that
-        # 50 clients connecting at once do not cost 50 scrypt runs on the server's loop
-        self._key = os.urandom(32)
-        self._verified: dict[str, bytes] = {}
-
-    def get_user(
-        self,
-        iserver: Any,
-        username: str | None = None,
-        password: str | None = None,
-        certificate: Any = None,
-    ) -> User | None:
-        if username is None:
-            if self.allow_anonymous:  # only username and anonymous tokens are offered
-                return User(role=UserRole.Anonymous)
-            self.counters["sessions_refused"] += 1
-            LOG.warning("refused an anonymous session (anonymous access is off)")
-            return None
-        entry = self.users.get(username)
-        tag = hmac.new(self._key, (password or "").encode(), hashlib.sha256).digest()
-        if entry is not None and hmac.compare_digest(self._verified.get(username, b""), tag):
-            pass  # verified before: skip the (deliberately slow) scrypt
-        elif entry is None or not verify_password(password or "", entry.password_hash):
-            self.counters["sessions_refused"] += 1
-            LOG.warning(
-                "refused user %r: %s",
-                username[:64],
-                "unknown user" if entry is None else "wrong password",
-            )
-            return None
-        else:
-            self._verified[username] = tag
-        self.counters["sessions"] += 1
-        LOG.info("session for user %r (%s)", username, entry.role)
-        return User(role=UserRole.User, name=username)
-
-
-class _Roles(PermissionRuleset):
-    """Per request: nothing writes; remembers the caller for the method callbacks."""
-
-    def check_validity(self, user: User | None, action_type_id: ua.NodeId, body: Any) -> bool:
-        _CALLER.set(user)
-        return action_type_id in _ALLOWED and user is not None
 
 
 @dataclass
@@ -270,7 +185,7 @@ class ScadaServer:
         """Certificates, endpoints, users, the plant folder, the Acknowledge method; listen."""
         self.loop = asyncio.get_running_loop()
         server = Server(
-            user_manager=_Users(self.users, self.settings.allow_anonymous, self.counters)
+            user_manager=Users(self.users, self.settings.allow_anonymous, self.counters)
         )
         await server.init()
         cache_subtypes(server.iserver.view_service)
@@ -286,7 +201,7 @@ class ScadaServer:
             key, cert = await ensure_certificate(Path(self.settings.certificate_dir).expanduser())
             await server.load_certificate(str(cert))
             await server.load_private_key(str(key))
-        server.set_security_policy([POLICIES[p] for p in self.settings.security], _Roles())
+        server.set_security_policy([POLICIES[p] for p in self.settings.security], Roles())
         trusted = check_trusted_dir({"trusted_certificates": self.settings.trusted_certificates})
         if trusted is not None:
             server.set_certificate_validator(await client_validator(trusted, self.counters))
@@ -493,25 +408,7 @@ class ScadaServer:
         alarm = AlarmCondition(
             t.name, name, self.settings.chatter_max_changes, self.settings.chatter_window
         )
-        initial = {
-            "Level": 0,
-            "LevelName": "OK",
-            "FaultType": "none",
-            "Estimate": math.nan,
-            "OnsetTime": math.nan,
-            "Acknowledged": True,
-            "Suppressed": 0,
-        }
-        values = {}
-        for fname, (vtype, unit) in model.ALARM_FIELDS.items():
-            values[fname] = await self._variable(
-                folder,
-                self._id(t.name, model.ALARM_FOLDER, name, fname),
-                fname,
-                initial[fname],
-                getattr(ua.VariantType, vtype),
-                unit,
-            )
+        values = await self._alarm_fields(t, folder, name)
         assert self.server is not None
         condition = await folder.add_object(
             self._id(t.name, model.ALARM_FOLDER, name, "Alarm"),
@@ -544,6 +441,20 @@ class ScadaServer:
         gc.freeze()
         await asyncio.sleep(0)  # ~40 ms of node creation: let the clients' requests in
         return s
+
+    async def _alarm_fields(self, t: TurbineNodes, folder: Node, name: str) -> dict[str, Node]:
+        """The variables of an alarm source under ``WALM/<name>``, at OK."""
+        values = {}
+        for fname, (vtype, unit) in model.ALARM_FIELDS.items():
+            values[fname] = await self._variable(
+                folder,
+                self._id(t.name, model.ALARM_FOLDER, name, fname),
+                fname,
+                _ALARM_INITIAL[fname],
+                getattr(ua.VariantType, vtype),
+                unit,
+            )
+        return values
 
     async def set_alarm(self, namespace: str, path: str, alarm_in: AlarmInput) -> None:
         """One FDI alarm message: the alarm logic decides; nodes and an event follow."""
@@ -654,7 +565,7 @@ class ScadaServer:
         self, parent: ua.NodeId, event_id: Any = None, comment: Any = None
     ) -> ua.StatusCode:
         """Part 9 Acknowledge(EventId, Comment) on a condition; operators only."""
-        user = _CALLER.get(None)
+        user = CALLER.get(None)
         role = "viewer"
         if user is not None and user.name in self.users:
             role = self.users[user.name].role
@@ -682,63 +593,3 @@ class ScadaServer:
         if self.on_acknowledge is not None:
             self.on_acknowledge(self.turbines[s.turbine].namespace, s.path, ack)
         return ua.StatusCode(ua.StatusCodes.Good)
-
-
-async def ensure_certificate(directory: Path) -> tuple[Path, Path]:
-    """The server's private key and self-signed certificate, generated on first start."""
-    directory.mkdir(parents=True, exist_ok=True, mode=0o700)
-    key, cert = directory / "server_key.pem", directory / "server_cert.der"
-    await setup_self_signed_certificate(
-        key,
-        cert,
-        APP_URI,
-        socket.gethostname(),
-        [ExtendedKeyUsageOID.SERVER_AUTH],
-        {"countryName": "DK", "organizationName": "HAWT FDI", "commonName": "hawt scada bridge"},
-    )
-    os.chmod(key, 0o600)
-    return key, cert
-
-
-def load_acks(path: str | None) -> dict[tuple[str, str], Acknowledgement]:
-    """The acknowledgements kept by a previous run (none if the file is missing or bad)."""
-    if not path:
-        return {}
-    try:
-        data = json.loads(Path(path).expanduser().read_text(encoding="utf-8"))
-        out = {}
-        for item in data:
-            onset = item["onset_time"]
-            ack = Acknowledgement(
-                str(item["user"]),
-                float(item["time"]),
-                str(item["comment"]),
-                math.nan if onset is None else float(onset),
-                int(item["level"]),
-            )
-            out[(str(item["namespace"]), str(item["path"]))] = ack
-        return out
-    except FileNotFoundError:
-        return {}
-    except (OSError, ValueError, TypeError, KeyError) as exc:
-        LOG.warning("ignoring the acknowledgements file %s: %s", path, exc)
-        return {}
-
-
-def save_acks(path: str | None, acks: dict[tuple[str, str], Acknowledgement]) -> None:
-    """Write the acknowledgements atomically (a temporary file renamed over the old one)."""
-    if not path:
-        return
-    target = Path(path).expanduser()
-    items = [
-        {"namespace": ns, "path": p, "user": a.user, "time": a.time, "comment": a.comment,
-         "onset_time": None if math.isnan(a.onset_time) else a.onset_time, "level": a.level}
-        for (ns, p), a in acks.items()
-    ]  # fmt: skip
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = target.with_suffix(target.suffix + ".tmp")
-        tmp.write_text(json.dumps(items, indent=1), encoding="utf-8")
-        os.replace(tmp, target)
-    except OSError as exc:
-        LOG.warning("could not keep the acknowledgements in %s: %s", path, exc)

@@ -1,0 +1,113 @@
+"""Every benchmark of the project by name: ``hawt bench NAME|all``, ``python bench/bench_suite.py``.
+
+Each benchmark writes ``bench/results/<name>.json`` (:func:`bench_results.write_results`);
+after them :func:`bench_report.write_report` rewrites ``docs/benchmarks.md`` from every results
+file. This folder is not installed: it is found next to the repository's ``src/``.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+
+def _sim() -> int:
+    from bench_results import write_results
+    from bench_sim import bench_sim
+
+    write_results("sim", bench_sim())
+    return 0
+
+
+def _kf() -> int:
+    from bench_kf import main
+
+    return main()
+
+
+def _imm() -> int:
+    from bench_imm import main
+
+    return main()
+
+
+def _bag() -> int:
+    from bench_bag import bench_bag
+    from bench_results import write_results
+
+    write_results("bag", bench_bag(50000))
+    return 0
+
+
+def _live() -> int:
+    from bench_live import bench_graph, bench_latency
+    from bench_results import write_results
+
+    write_results(
+        "live",
+        {
+            "latency_realtime": bench_latency(60.0),
+            "latency_realtime_events": bench_latency(60.0, executor="events"),
+            "graph_fast": bench_graph(300.0),
+        },
+    )
+    return 0
+
+
+def _scada() -> int:  # the OPC UA SCADA bridge at 10, 30 and the issue's 100 turbines
+    from bench_results import write_results
+    from bench_scada import bench_all
+
+    write_results("scada", bench_all())
+    return 0
+
+
+def _farm() -> int:  # the largest real-time farm per layout
+    from bench_farm import bench_farm
+    from bench_results import write_results
+
+    write_results("farm", bench_farm())
+    return 0
+
+
+def _window() -> int:
+    from bench_window import main
+
+    return main()
+
+
+def _sls() -> int:
+    from bench_sls import main
+
+    return main()
+
+
+# name -> the benchmark; ``all`` runs them in this order (status 1: a benchmark missed a target)
+BENCHES: dict[str, Callable[[], int]] = {
+    "sim": _sim,
+    "kf": _kf,
+    "imm": _imm,
+    "bag": _bag,
+    "live": _live,
+    "scada": _scada,
+    "farm": _farm,
+    "window": _window,
+    "sls": _sls,
+}
+
+
+def run(what: str) -> int:
+    """Run benchmark ``what`` (a key of :data:`BENCHES`, or ``all``), then write the report."""
+    from bench_report import write_report
+
+    names = list(BENCHES) if what == "all" else [what]
+    status = max((BENCHES[name]() or 0 for name in names), default=0)
+    print(f"-> {write_report()}")
+    return status
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    if len(args) != 1 or args[0] not in (*BENCHES, "all"):
+        raise SystemExit(f"usage: python bench/bench_suite.py {{{'|'.join(BENCHES)}|all}}")
+    raise SystemExit(run(args[0]))

@@ -1,0 +1,316 @@
+"""The schema sections of the simulator: ``turbine``, ``actuator``, ``noise``, ``wind``,
+``plant_error`` and ``faults``, with their cross-field checks (registered in ``hawt.schema`` by
+this package's setup.cfg; README "Wind, noise and plant envelope").
+
+The wind and plant-error ranges are the envelope the simulator is meant for: a value outside is
+refused.
+
+Example:
+    >>> from hawt_common.config import load_scenario
+    >>> load_scenario(None, ["wind.events=[{kind: step, start: 10, amplitude: -2}]"])[
+    ...     "wind"]["events"]
+    [{'kind': 'step', 'start': 10.0, 'amplitude': -2.0, 'duration': None}]
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+from typing import Any
+
+from hawt_common.fields import Field, Section, choice, nonnegative, number, positive
+from hawt_common.scenario_yaml import ConfigError
+from hawt_common.turbine import NONNEGATIVE_FIELDS, POSITIVE_FIELDS, TurbineParameters
+
+
+def _turbine_field(name: str, default: float, doc: str) -> Field:
+    if name in POSITIVE_FIELDS:
+        return positive(default, doc)
+    return nonnegative(default, doc) if name in NONNEGATIVE_FIELDS else number(default, doc=doc)
+
+
+# theta_p is checked against the pitch limits by the controller's section
+TURBINE = Section(
+    {
+        f.name: _turbine_field(f.name, f.default, f.metadata["doc"])
+        for f in fields(TurbineParameters)
+    },
+    doc="physical parameters and operating point of the turbine (section 3.4, "
+    "hawt_common.turbine); the plant and the estimators' models",
+)
+
+ACTUATOR = Section(
+    {
+        "delay": number(
+            0.2,
+            lambda v: 0.0 < v <= 2.0,
+            "a delay in (0, 2] s",
+            doc="nominal pitch actuator delay T [s]",
+        )
+    },
+    doc="the pitch actuator (hawt_plant_sim.model)",
+)
+
+NOISE = Section(
+    {
+        "enabled": Field(bool, True, doc="measurement noise on the simulated sensors"),
+        "std_rotor_speed": nonnegative(
+            0.006, "rotor speed measurement noise std [rad/s] (section 3.6.3)"
+        ),
+        "std_acceleration": nonnegative(
+            0.011, "tower-top nodding acceleration noise std [m/s^2] (section 3.6.3)"
+        ),
+        # plant only: the estimators' R (R_smn, 6.12) keeps the nominal std_*
+        "scale": number(
+            1.0,
+            lambda v: 0.0 <= v <= 10.0,
+            "a factor in [0, 10]",
+            doc="the simulated sensors' noise std is scale * std_* [-] (plant only)",
+        ),
+    },
+    doc="measurement noise (hawt_plant_sim.plant)",
+)
+
+
+def _within(lo: float, hi: float, what: str, default: float, doc: str) -> Field:
+    return number(default, lambda v: lo <= v <= hi, f"{what} in [{lo:g}, {hi:g}]", doc=doc)
+
+
+EVENT_KINDS = ("eog", "step", "ramp")
+EVENT_FIELDS = ("kind", "start", "amplitude", "duration")
+
+_WIND = {
+    "source": choice(
+        "synthetic", ("synthetic", "csv"), "synthetic turbulence or a measured series (wind.csv)"
+    ),
+    "csv": Field(str, None, nullable=True, doc="CSV file of time [s], wind speed [m/s] rows"),
+    # a larger step is a gap and is refused
+    "csv_max_gap": number(
+        1.0,
+        lambda v: 0.0 < v <= 3600.0,
+        "a time step in (0, 3600] s",
+        doc="largest time step between consecutive CSV rows [s]",
+    ),
+    "mean": number(
+        14.53,
+        lambda v: 0.0 < v <= 100.0,
+        "a mean wind speed in (0, 100] m/s",
+        doc="mean wind speed [m/s]",
+    ),
+    "spectrum": choice("kaimal", ("kaimal", "von_karman"), "turbulence spectrum"),
+    "turbulence_intensity": _within(
+        0.0, 0.5, "a turbulence intensity", 0.1, "turbulence intensity std / mean [-]"
+    ),
+    "length_scale": number(
+        340.2,
+        lambda v: 0 < v <= 5000,
+        "a length in (0, 5000] m",
+        doc="Kaimal integral length scale L_k [m]",
+    ),
+    "von_karman_length_scale": number(
+        None,
+        lambda v: 0 < v <= 5000,
+        "a length in (0, 5000] m or null",
+        nullable=True,
+        doc="von Karman integral length [m]; null: 3.5 / 8.1 * length_scale (IEC 61400-1 ed. 2, B)",
+    ),
+    "rotor_averaging": _within(
+        0.0, 2.0, "a rotor-averaging strength", 1.0, "rotor-averaging strength of the spectrum [-]"
+    ),
+    "p3_fraction": _within(
+        0.0, 0.5, "a variance share", 0.02, "share of the turbulence variance moved to 3p [-]"
+    ),
+    "p6_fraction": _within(
+        0.0, 0.5, "a variance share", 0.005, "share of the turbulence variance moved to 6p [-]"
+    ),
+    "peak_width": number(
+        0.02,
+        lambda v: 0 < v <= 0.5,
+        "a relative width in (0, 0.5]",
+        doc="relative width of the 3p and 6p peaks [-]",
+    ),
+    "events": Field(
+        list,
+        [],
+        expect="a list of events {kind, start, amplitude, duration}",
+        doc="deterministic events on top of the turbulence (hawt_plant_sim.gusts): "
+        "[{kind: eog|step|ramp, start: s, amplitude: m/s or null, duration: s or null}]",
+    ),
+    # only gusts that end inside the run, so that one variant fits campaign runs of any duration
+    "eog_period": number(
+        None,
+        lambda v: v >= 10.5,
+        "a period >= 10.5 s (one IEC gust) or null",
+        nullable=True,
+        doc="an IEC extreme operating gust every eog_period s, the first at eog_period s "
+        "[s] (null: none)",
+    ),
+    "eog_V_ref": _within(
+        10.0,
+        100.0,
+        "a reference wind speed [m/s]",
+        50.0,
+        "IEC 61400-1 ed. 3 reference wind speed V_ref of the EOG magnitude [m/s] (class I)",
+    ),
+    "eog_I_ref": _within(
+        0.0,
+        0.5,
+        "a reference turbulence intensity",
+        0.14,
+        "IEC 61400-1 ed. 3 reference turbulence intensity I_ref of the EOG [-] (category B)",
+    ),
+}
+
+
+def _event_fields(ev: Any, where: str) -> dict[str, Any]:
+    """One event's known fields, its kind checked and its numbers as floats (or None)."""
+    if not isinstance(ev, dict):
+        raise ConfigError(f"{where}: expected a mapping {{kind, start, ...}}, found {ev!r}")
+    unknown = sorted(str(k) for k in ev if k not in EVENT_FIELDS)
+    if unknown:
+        raise ConfigError(
+            f"{where}.{unknown[0]}: unknown field; expected one of {list(EVENT_FIELDS)}"
+        )
+    e = {k: ev.get(k) for k in EVENT_FIELDS}
+    if e["kind"] not in EVENT_KINDS:
+        raise ConfigError(f"{where}.kind: expected one of {list(EVENT_KINDS)}, found {e['kind']!r}")
+    for k in ("start", "amplitude", "duration"):
+        v = e[k]
+        if v is not None and (
+            isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+        ):
+            raise ConfigError(f"{where}.{k}: expected a finite number or null, found {v!r}")
+        e[k] = None if v is None else float(v)
+    return e
+
+
+def _event_timing(e: dict[str, Any], where: str, duration: float) -> None:
+    """The event starts and ends inside the run, with a duration that fits its kind."""
+    if e["start"] is None or not 0.0 <= e["start"] < duration:
+        raise ConfigError(
+            f"{where}.start: expected a time in [0, {duration:g}) s (inside "
+            f"the run), found {e['start']!r}"
+        )
+    if e["kind"] == "step" and e["duration"] not in (None, 0.0):
+        raise ConfigError(f"{where}.duration: expected null for a step, found {e['duration']!r}")
+    if e["kind"] == "ramp" and (e["duration"] is None or e["duration"] <= 0):
+        raise ConfigError(
+            f"{where}.duration: expected a positive ramp time [s], found {e['duration']!r}"
+        )
+    if e["kind"] == "eog" and e["duration"] is not None and e["duration"] <= 0:
+        raise ConfigError(
+            f"{where}.duration: expected a positive gust period [s] or null "
+            f"(IEC: 10.5 s), found {e['duration']!r}"
+        )
+    span = e["duration"] or (10.5 if e["kind"] == "eog" else 0.0)  # IEC EOG: T = 10.5 s
+    end = e["start"] + span
+    if end > duration:
+        raise ConfigError(
+            f"{where}.duration: expected the event to end inside the run "
+            f"({duration:g} s), found it ending at {end:g} s"
+        )
+
+
+def _event_amplitude(e: dict[str, Any], where: str) -> None:
+    """An EOG's magnitude in the IEC range (or null); a step or ramp needs its wind change."""
+    if e["kind"] == "eog":
+        if e["amplitude"] is not None and not 0.0 < e["amplitude"] <= 30.0:
+            raise ConfigError(
+                f"{where}.amplitude: expected a gust magnitude V_gust in "
+                f"(0, 30] m/s or null (IEC), found {e['amplitude']!r}"
+            )
+    elif e["amplitude"] is None:
+        raise ConfigError(
+            f"{where}.amplitude: expected a wind change [m/s] for a {e['kind']}, found null"
+        )
+
+
+def _event_checks(w: dict[str, Any], duration: float) -> None:
+    """Each wind event: known kind and fields, start inside the run, amplitude and duration;
+    the mean wind plus the steps and ramps stays positive."""
+    events = []
+    for i, ev in enumerate(w["events"]):
+        where = f"wind.events[{i}]"
+        e = _event_fields(ev, where)
+        _event_timing(e, where, duration)
+        _event_amplitude(e, where)
+        events.append(e)
+    drop = sum(e["amplitude"] for e in events if e["kind"] != "eog" and e["amplitude"] < 0)
+    if w["mean"] + drop <= 0.0:
+        raise ConfigError(
+            f"wind.events: expected the mean wind ({w['mean']:g} m/s) plus the "
+            f"steps and ramps to stay positive, found {w['mean'] + drop:g} m/s"
+        )
+    w["events"] = events
+
+
+def _check_wind(cfg: dict[str, Any]) -> None:
+    """A CSV file for a CSV source, the 3p/6p shares and the wind events."""
+    w = cfg["wind"]
+    if w["source"] == "csv" and not w["csv"]:
+        raise ConfigError(
+            "wind.csv: expected a CSV file path when wind.source is 'csv', found null"
+        )
+    if w["p3_fraction"] + w["p6_fraction"] > 0.5:
+        raise ConfigError(
+            f"wind.p6_fraction: expected p3_fraction + p6_fraction <= 0.5, found "
+            f"{w['p3_fraction']!r} + {w['p6_fraction']!r}"
+        )
+    _event_checks(w, cfg["duration"])
+
+
+WIND = Section(_WIND, _check_wind, "the wind (hawt_plant_sim.wind, .gusts)")
+
+# plant only: the estimators keep the nominal turbine
+PLANT_ERROR = Section(
+    {
+        name: _within(
+            -0.5,
+            0.5,
+            "a relative error",
+            0.0,
+            f"relative error of the simulator's turbine.{name} [-] (plant only)",
+        )
+        for name in ("dCq_dtheta", "c_t", "J_r", "c_d")
+    },
+    doc="relative errors of the simulator's turbine parameters (hawt_plant_sim.plant_error)",
+)
+
+FAULT_KINDS = ("none", "abrupt", "incipient", "intermittent")
+
+
+def _fault(kind: str, value: float, what: str) -> dict[str, Field]:
+    return {
+        "kind": choice(kind, FAULT_KINDS, "fault schedule (hawt_plant_sim.faults)"),
+        "start": nonnegative(150.0, "fault time t_f [s]"),
+        "value": positive(value, f"faulty value: {what}"),
+        "ramp": positive(60.0, "incipient: drift duration T [s]"),
+        "end": nonnegative(200.0, "intermittent: end of the on window [s]"),
+        "period": number(
+            None,
+            lambda v: v > 0,
+            "a positive number or null",
+            nullable=True,
+            doc="intermittent: repeat period [s] (null: once)",
+        ),
+    }
+
+
+def _check_faults(cfg: dict[str, Any]) -> None:
+    """An intermittent fault ends after it starts."""
+    for kind in ("gain", "delay"):
+        f = cfg["faults"][kind]
+        if f["kind"] == "intermittent" and f["end"] <= f["start"]:
+            raise ConfigError(
+                f"faults.{kind}.end: expected a time after start ({f['start']}), found {f['end']!r}"
+            )
+
+
+FAULTS = Section(
+    {
+        "gain": _fault("abrupt", 2.0 / 3.0, "pitch actuator gain sigma [-]"),
+        "delay": _fault("none", 0.4, "pitch actuator delay T [s]"),
+    },
+    _check_faults,
+    "the pitch actuator faults the injector applies (hawt_plant_sim.faults)",
+)

@@ -1,0 +1,1 @@
+"""hawt_thesis: the thesis experiments reproduced offline (``hawt experiment``); development."""

@@ -10,6 +10,7 @@ import numpy as np
 from hawt_fdi_common.registry import kind_names
 
 from hawt_analysis import stats
+from hawt_fdi_common import registry
 
 
 def median_with_missed(delays: list[float]) -> float:
@@ -138,7 +139,7 @@ def aggregate_sweep(campaign: dict[str, Any], results: list[dict[str, Any]]) -> 
     sw = campaign.get("sweep") or {}
     out = {}
     for name in kind_names():
-        grid = sw.get("kf" if name == "kf" else "imm")
+        grid = sw.get(registry.get(name).detector_family)
         dsc = (sw.get("delay_scenario") or {}).get(name)
         ms = [
             (r, r["estimators"][name])

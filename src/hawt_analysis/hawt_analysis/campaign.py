@@ -20,12 +20,8 @@ from hawt_fdi_common.registry import kind_names
 
 from hawt_analysis.campaign_job import run_job
 
-COST = {
-    "sim": 0.7,
-    "kf": 1.0,
-    "imm_gain": 2.0,
-    "imm_delay": 2.0,
-}  # relative cost per step (for the ETA)
+# relative cost per step of the simulation and of an estimator (the ETA; measured: KF 1, IMM 2)
+COST_SIM, COST_ESTIMATOR = 0.7, 1.5
 
 
 class CampaignError(HawtError, ValueError):
@@ -126,7 +122,7 @@ def plan(campaign: dict[str, Any]) -> list[dict[str, Any]]:
                         "estimators": list(sc["estimators"]),
                         "warmup": float(campaign["warmup"]),
                         "sweep": campaign["sweep"],
-                        "cost": dur * (COST["sim"] + sum(COST[e] for e in sc["estimators"])),
+                        "cost": dur * (COST_SIM + COST_ESTIMATOR * len(sc["estimators"])),
                     }
                 )
     return jobs

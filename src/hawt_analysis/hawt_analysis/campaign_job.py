@@ -52,7 +52,7 @@ def estimator_trace(name: str, cfg: dict[str, Any], run: Any) -> dict[str, Any]:
     """Estimator ``name`` over ``run``: level, estimate, detection statistic, wind; IMM: the mode
     probabilities, the most likely mode and the mode each alarm names."""
     est = make_estimator(name, cfg)
-    if name == "kf":
+    if not registry.get(name).bank:  # a sigma estimator: its estimate is the statistic
         out = run_estimator(est, run)
         gain = out.column("pitch_gain")
         return {
@@ -84,7 +84,7 @@ def estimator_trace(name: str, cfg: dict[str, Any], run: Any) -> dict[str, Any]:
 
 
 def _levels_fn(name: str, tr: dict[str, Any], Ts: float) -> Any:
-    if name == "kf":
+    if not registry.get(name).bank:
         return lambda t, s, thr, hold: stats.kf_threshold_levels(t, s, thr, hold, Ts=Ts)
     clear = float(tr["clear"])
     return lambda t, s, thr, hold: stats.probability_levels(t, s, thr, hold, clear, Ts=Ts)
@@ -164,7 +164,7 @@ def estimator_metrics(
     }
     if fault is not None:
         m.update(_fault_metrics(name, tr, run, t, fault))
-    grid = job["sweep"].get("kf" if name == "kf" else "imm")
+    grid = job["sweep"].get(registry.get(name).detector_family)
     if grid:
         m["sweep"] = stats.sweep_detector(
             t,

@@ -13,37 +13,30 @@ from typing import Any
 import numpy as np
 
 from hawt_analysis import stats
-from hawt_analysis.figures import pyplot
+from hawt_analysis.figures import color, pyplot
 from hawt_analysis.markdown import fmt as _f
 from hawt_analysis.markdown import table as _table
+from hawt_fdi_common import registry
 
-SERIES = (
-    "truth/pitch_gain",
-    "truth/pitch_delay",
-    "truth/wind_speed",
-    "fdi/kf/pitch_gain",
-    "fdi/kf/wind_speed",
-    "fdi/imm/pitch_gain",
-    "fdi/imm/pitch_delay",
-    "fdi/imm/gain/wind_speed",
-    "fdi/imm/delay/wind_speed",
-    "measurements/rotor_speed",
-)
-QUALITY = (  # (estimate, truth)
-    ("fdi/kf/pitch_gain", "truth/pitch_gain"),
-    ("fdi/imm/pitch_gain", "truth/pitch_gain"),
-    ("fdi/imm/pitch_delay", "truth/pitch_delay"),
-    ("fdi/kf/wind_speed", "truth/wind_speed"),
-    ("fdi/imm/gain/wind_speed", "truth/wind_speed"),
-    ("fdi/imm/delay/wind_speed", "truth/wind_speed"),
-)
-WIND = (
-    "truth/wind_speed",
-    "fdi/kf/wind_speed",
-    "fdi/imm/gain/wind_speed",
-    "fdi/imm/delay/wind_speed",
-)
-COLORS = {"kf": "tab:blue", "imm/gain": "tab:orange", "imm/delay": "tab:green"}
+TRUTH = {"gain": "truth/pitch_gain", "delay": "truth/pitch_delay", "wind": "truth/wind_speed"}
+
+
+def _estimates(what: str) -> list[tuple[str, str]]:
+    """(topic, kind) of every registered kind's output of ``what``: its estimate of the pitch
+    ``gain`` or ``delay`` (``fdi/.../pitch_<what>``), or its ``wind`` speed estimate."""
+    end = "/wind_speed" if what == "wind" else f"/pitch_{what}"
+    return [(t.name, k.kind) for k in registry.kinds() for t in k.topics if t.name.endswith(end)]
+
+
+def _series() -> tuple[str, ...]:
+    est = [t for what in ("gain", "delay", "wind") for t, _ in _estimates(what)]
+    return (*TRUTH.values(), *est, "measurements/rotor_speed")
+
+
+def _quality_pairs() -> tuple[tuple[str, str], ...]:  # (estimate, truth)
+    return tuple((t, TRUTH[w]) for w in ("gain", "delay", "wind") for t, _ in _estimates(w))
+
+
 ALARM_HEADER = [
     "alarm topic",
     "alarms",
@@ -96,7 +89,7 @@ def _bag_series(bag: Path) -> dict[str, Any]:
     with BagReader(bag) as r:
         topics = dict(r.topics())
     s: dict[str, Any] = {"topics": topics}
-    for key in SERIES:
+    for key in _series():
         t, v = topic_series(bag, key)
         if len(t):
             s[key] = (t, v)
@@ -164,7 +157,7 @@ def _alarms(b: BagData, lines: list[str]) -> list[str]:
 def _quality(b: BagData, lines: list[str]) -> list[str]:
     s, onset = b.s, b.onset
     rows = []
-    for key, truth_key in QUALITY:
+    for key, truth_key in _quality_pairs():
         if key not in s or truth_key not in s:
             continue
         te, ve = s[key]
@@ -185,41 +178,39 @@ def _quality(b: BagData, lines: list[str]) -> list[str]:
 
 # -- figure ------------------------------------------------------------------------------------
 def _panels(s: dict[str, Any]) -> list[str]:
-    gain = ("fdi/kf/pitch_gain", "fdi/imm/pitch_gain", "truth/pitch_gain")
     wanted = {
-        "gain": any(k in s for k in gain),
-        "delay": any(k in s for k in ("fdi/imm/pitch_delay", "truth/pitch_delay")),
-        "probs": bool(s["probs"]),
-        "wind": any(k.endswith("wind_speed") for k in s if isinstance(s[k], tuple)),
+        p: any(k in s for k in [TRUTH[p], *(t for t, _ in _estimates(p))])
+        for p in ("gain", "delay")
     }
+    wanted["probs"] = bool(s["probs"])
+    wanted["wind"] = any(k.endswith("wind_speed") for k in s if isinstance(s[k], tuple))
     return [p for p, on in wanted.items() if on]
 
 
-def _alarm_source(topic: str) -> str | None:
-    if "/kf/" in topic:
-        return "kf"
-    if "/gain/" in topic:
-        return "imm/gain"
-    return "imm/delay" if "/delay/" in topic else None
+def _alarm_kind(topic: str) -> str | None:
+    """The registered kind whose alarm ``topic`` (absolute) is, if any."""
+    for k in registry.kinds():
+        if topic.endswith("/" + k.alarm.name):
+            return k.kind
+    return None
 
 
 def _parameter_panel(ax: Any, b: BagData, p: str) -> None:
     """Truth, estimates and alarm onsets of the pitch ``p`` (gain or delay)."""
     s = b.s
-    tk = f"truth/pitch_{p}"
+    tk = TRUTH[p]
     if tk in s:
         ax.plot(b.rel(s[tk][0]), s[tk][1], "k", lw=1.5, label=tk)
-    for key in (f"fdi/kf/pitch_{p}", f"fdi/imm/pitch_{p}"):
+    for key, kind in _estimates(p):
         if key in s:
-            color = COLORS["kf" if "/kf/" in key else f"imm/{p}"]
-            ax.plot(b.rel(s[key][0]), s[key][1], lw=0.9, label=key, color=color)
+            ax.plot(b.rel(s[key][0]), s[key][1], lw=0.9, label=key, color=color(kind))
     for topic, (at, al) in s["alarms"].items():
-        src = _alarm_source(topic)
-        if src is None or (p == "gain") != (src in ("kf", "imm/gain")):
+        kind = _alarm_kind(topic)
+        if kind is None or registry.get(kind).fault != p:
             continue
         for i, a in enumerate(stats.alarm_times(b.rel(at), al)):
             label = f"{topic} ERROR" if i == 0 else None
-            ax.axvline(a, color=COLORS[src], ls="--", lw=1.0, label=label)
+            ax.axvline(a, color=color(kind), ls="--", lw=1.0, label=label)
     ax.set_ylabel("sigma [-]" if p == "gain" else "delay [s]")
 
 
@@ -233,7 +224,7 @@ def _probs_panel(ax: Any, b: BagData) -> None:
 
 
 def _wind_panel(ax: Any, b: BagData) -> None:
-    for key in WIND:
+    for key in [TRUTH["wind"], *(t for t, _ in _estimates("wind"))]:
         if key in b.s:
             truth = key.startswith("truth")
             ax.plot(

@@ -74,6 +74,7 @@ class EstimatorKind:
     doc: str
     label: str  # short display name (figures, reports): 'KF (sigma_hat)'
     fault: str  # the actuator parameter it estimates and alarms on: 'gain' | 'delay'
+    bank: bool  # a bank of models with mode probabilities (IMM), else a sigma estimator
     schema: dict[str, Any]  # the fields of estimators.<kind>
     estimator: str  # "module:Class" with Class.from_config(cfg, **estimator_args)
     node: str  # "module:Class": the ROS node (python -m module, or in-process)
@@ -90,6 +91,11 @@ class EstimatorKind:
     parameters: dict[str, Any] = field(default_factory=dict)  # ROS parameters of the node
     scada_values: tuple[ScadaValue, ...] = ()
     scada_modes: ScadaValue | None = None  # mode probabilities: a folder of one value per mode
+
+    @property
+    def detector_family(self) -> str:
+        """The campaign's name of its detector family (``sweep.kf`` / ``sweep.imm`` grids)."""
+        return "imm" if self.bank else "kf"
 
     @property
     def section(self) -> str:

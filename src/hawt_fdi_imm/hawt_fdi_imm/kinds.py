@@ -35,6 +35,7 @@ def _imm(bank: str, section: dict[str, Any], doc: str, value: ScadaValue) -> Est
         doc=doc,
         label=f"IMM {bank}",
         fault=bank,
+        bank=True,
         schema=section,
         check=schema.check_imm,
         preflight="hawt_fdi_imm.preflight:check",

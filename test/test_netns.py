@@ -48,7 +48,7 @@ DURATION = 100.0
 CUT1 = (10.0, 10.0)  # (start [s of plant time], length [s]): shorter than the DDS lease
 CUT2 = (30.0, 25.0)  # longer than the lease (Fast DDS default 20 s)
 FAULT_T = 85.0  # sigma 1 -> 0.5
-START_LOSS = 2.0  # s: samples the start-up may lose across the namespaces (README limitations)
+START_LOSS = 2.0  # s: samples the start-up may lose across the namespaces (docs/limitations.md)
 REMATCH_LOSS = 6.0  # s after a lease-long cut's gap in which other topics may still lack samples
 SUFFIX = str(os.getpid() % 100000)
 
@@ -309,7 +309,7 @@ def test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts(hosts, tmp_
     assert np.count_nonzero(kf_gain < CUT2[0] * 1e9) >= len(before2) - 1
     # ... none was released incomplete by the estimators' pairers after the start (the burst of
     # one topic can lag another's by the whole cut). At the start the controller can miss the
-    # first rotor speeds, its side of the DDS match lagging the plant's (README limitations:
+    # first rotor speeds, its side of the DDS match lagging the plant's (docs/limitations.md:
     # 9 samples, 0.9 s, in 1 of 8 runs): their commands were never published, so every reader
     # lacks the same ones, within START_LOSS s.
     # After cut 2 the participants re-discover each other, and each topic's writer and reader

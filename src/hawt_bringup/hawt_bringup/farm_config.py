@@ -1,4 +1,4 @@
-"""The ``farm`` section of the schema and the launcher's expansion of a scenario (README "Farm").
+"""The ``farm`` section of the schema and the launcher's expansion of a scenario (docs/farm.md).
 
 ``hawt launch --turbines N``: N turbines in namespaces /wt01 ... /wtNN on one domain and one
 clock, each with its own validated scenario (:func:`turbine_scenarios`: its namespace, its seed

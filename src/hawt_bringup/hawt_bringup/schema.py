@@ -1,5 +1,5 @@
 """The ``supervision`` and ``ros`` sections of the schema: what the launcher does with the nodes
-(:mod:`hawt_bringup.supervisor`, ``hawt launch``; README "Discovery and security"); registered
+(:mod:`hawt_bringup.supervisor`, ``hawt launch``; docs/discovery_and_security.md); registered
 in ``hawt.schema`` by this package's setup.cfg. The ``farm`` section is
 :mod:`hawt_bringup.farm_config`'s."""
 

@@ -1,4 +1,4 @@
-"""The ``clock`` section of the schema: the simulation time of sample 0 (README "Farm").
+"""The ``clock`` section of the schema: the simulation time of sample 0 (docs/farm.md).
 
 ``clock.start`` is 0 (1970, the default), ``"now"`` (resolved once by the launcher, whole
 seconds: :func:`hawt_bringup.farm_config.resolve_clock_start`) or an ISO 8601 date

@@ -61,7 +61,7 @@ def no_event_handlers(kind: str) -> dict[str, Any]:
     Those handlers only log an incompatible QoS, but rclpy adds each one to the executor's wait
     set in Python on every wait: in a node with hundreds of entities (a farm's shared node, its
     clock master and recorder) they dominate the wait (78 ms per wait at 100 turbines instead
-    of about 1 ms; README "Farm"). An incompatible QoS still shows as a subscriber that never
+    of about 1 ms; docs/farm.md). An incompatible QoS still shows as a subscriber that never
     matches, which the graph's start-up check waits for."""
     from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 

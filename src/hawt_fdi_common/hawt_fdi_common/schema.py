@@ -42,7 +42,8 @@ _GUARD = {
         60.0, "memory of the running mean of nu' S^-1 nu per row [s] (0: fixed gate)"
     ),
     # repeated exceedances are taken as a change (an abrupt fault), not outliers. With 1 s, a
-    # 2-s burst of plausible wrong rotor speeds raised a false pitch_gain ERROR (README "Health")
+    # 2-s burst of plausible wrong rotor speeds raised a false pitch_gain ERROR
+    # (docs/estimators.md, "Health")
     "gate_lift_window": nonnegative(
         0.0,
         "a second gated sample within this many s lifts the gate until none for "
@@ -71,7 +72,8 @@ _GUARD = {
     "reconverge_time": nonnegative(
         5.0, "time shown as estimator_reset after a re-initialisation [s]"
     ),
-    # 2 s gave false pitch_gain alarms 3 s after a 25 s gap, KF and gain IMM (README "Health")
+    # 2 s gave false pitch_gain alarms 3 s after a 25 s gap, KF and gain IMM
+    # (docs/estimators.md, "Health")
     "reset_warmup": nonnegative(
         5.0, "detector warm-up after a re-initialisation (no evidence while re-converging) [s]"
     ),

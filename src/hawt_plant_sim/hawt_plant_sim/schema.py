@@ -1,6 +1,6 @@
 """The schema sections of the simulator: ``turbine``, ``actuator``, ``noise``, ``wind``,
 ``plant_error`` and ``faults``, with their cross-field checks (registered in ``hawt.schema`` by
-this package's setup.cfg; README "Wind, noise and plant envelope").
+this package's setup.cfg; docs/scenarios.md).
 
 The wind and plant-error ranges are the envelope the simulator is meant for: a value outside is
 refused.

@@ -1,5 +1,5 @@
 """The ``scada`` section of the schema: the OPC UA SCADA bridge (hawt scada, hawt launch --scada;
-README "SCADA"); registered in ``hawt.schema`` by this package's setup.cfg."""
+docs/scada.md); registered in ``hawt.schema`` by this package's setup.cfg."""
 
 from __future__ import annotations
 

@@ -7,8 +7,14 @@ file. This folder is not installed: it is found next to the repository's ``src/`
 
 from __future__ import annotations
 
+import importlib
 import sys
 from collections.abc import Callable
+
+
+def _main_of(module: str) -> Callable[[], int]:
+    """The benchmark that is ``main()`` of ``bench/<module>.py`` (imported when it runs)."""
+    return lambda: importlib.import_module(module).main()
 
 
 def _sim() -> int:
@@ -17,18 +23,6 @@ def _sim() -> int:
 
     write_results("sim", bench_sim())
     return 0
-
-
-def _kf() -> int:
-    from bench_kf import main
-
-    return main()
-
-
-def _imm() -> int:
-    from bench_imm import main
-
-    return main()
 
 
 def _bag() -> int:
@@ -70,29 +64,17 @@ def _farm() -> int:  # the largest real-time farm per layout
     return 0
 
 
-def _window() -> int:
-    from bench_window import main
-
-    return main()
-
-
-def _sls() -> int:
-    from bench_sls import main
-
-    return main()
-
-
 # name -> the benchmark; ``all`` runs them in this order (status 1: a benchmark missed a target)
 BENCHES: dict[str, Callable[[], int]] = {
     "sim": _sim,
-    "kf": _kf,
-    "imm": _imm,
+    "kf": _main_of("bench_kf"),
+    "imm": _main_of("bench_imm"),
     "bag": _bag,
     "live": _live,
     "scada": _scada,
     "farm": _farm,
-    "window": _window,
-    "sls": _sls,
+    "window": _main_of("bench_window"),
+    "sls": _main_of("bench_sls"),
 }
 
 

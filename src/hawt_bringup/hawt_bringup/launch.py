@@ -23,7 +23,6 @@ import os
 import signal
 import tempfile
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -181,14 +180,6 @@ def sync_names(cfg: dict[str, Any]) -> list[str]:
     return [t.name for t in sync_topics(cfg)]
 
 
-def _factory(path: str) -> Callable[..., Node]:
-    """The node class named by 'module:Class' (imported on demand)."""
-    import importlib
-
-    module, cls = path.split(":")
-    return getattr(importlib.import_module(module), cls)
-
-
 def write_scenario(cfg: dict[str, Any], directory: str) -> str:
     """Write the resolved scenario to ``directory``/scenario.yaml and return its path."""
     path = os.path.join(directory, "scenario.yaml")
@@ -240,6 +231,7 @@ def _add_graph_nodes(
 ) -> PlantNode:
     """Create the nodes of ``specs`` and then the plant in ``ctx``, appending each to ``nodes``
     (so that the caller shuts down those already made if one fails); return the plant."""
+    from hawt_fdi_common.registry import resolve
     from hawt_plant_sim.plant_node import PlantNode
     from rclpy.parameter import Parameter
 
@@ -249,7 +241,7 @@ def _add_graph_nodes(
             Parameter("expected_subscribers", value=expected)
         ]
         nodes.append(
-            _factory(spec.factory)(cfg, context=ctx, namespace=ns, parameter_overrides=overrides)
+            resolve(spec.factory)(cfg, context=ctx, namespace=ns, parameter_overrides=overrides)
         )
     plant = PlantNode(
         cfg,

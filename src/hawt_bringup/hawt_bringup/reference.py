@@ -27,7 +27,6 @@ Example:
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import re
 import sys
@@ -37,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from hawt_common.errors import HawtError
+from hawt_common.topics import QOS_CLASSES
 
 REPO = Path(__file__).resolve().parents[3]
 README = Path("README.md")
@@ -132,17 +132,7 @@ def _topic_table(rows: list[TopicRow]) -> str:
     )
 
 
-def _qos_classes() -> tuple[str, dict[str, dict[str, Any]]]:
-    """The QoS class table and its module (the topic contract's; the schema's before that)."""
-    for module in ("hawt_common.topics", "hawt_common.config"):
-        found = getattr(importlib.import_module(module), "QOS_CLASSES", None)
-        if found is not None:
-            return module, found
-    raise ReferenceDocError("expected QOS_CLASSES in hawt_common.topics, found none")
-
-
 def _qos_table() -> str:
-    _module, QOS_CLASSES = _qos_classes()  # noqa: N806 - the table's own name
     rows = []
     for name, policies in QOS_CLASSES.items():
         history = str(policies.get("history", "")).upper()
@@ -176,7 +166,7 @@ def topics_md() -> str:
         "[`docs/messages.md`](../messages.md).\n\n"
         + _topic_table(topic_rows())
         + "\n## QoS classes\n\n"
-        f"From `{_qos_classes()[0]}.QOS_CLASSES` (read by the rclpy profiles and the bag "
+        "From `hawt_common.topics.QOS_CLASSES` (read by the rclpy profiles and the bag "
         "metadata).\n\n" + _qos_table()
     )
 

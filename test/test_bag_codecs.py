@@ -150,7 +150,6 @@ def test_stamp_of_diagnostic_array():
     assert cdr.stamp_ns_of(raw) == STAMPS[2]
 
 
-
 @pytest.mark.parametrize("frame", ["", "f", "abcde"])
 @pytest.mark.parametrize("values", [{}, {"k": "v"}, {"fault_type": "gain", "estimate": "0.66"}])
 def test_diagnostic_status_decoder_matches_rosbags(frame, values):
@@ -169,6 +168,7 @@ def test_diagnostic_status_decoder_matches_rosbags(frame, values):
     for cut in range(len(raw)):
         with pytest.raises(cdr.CdrError, match="expected"):
             cdr.decode_diagnostic_status(raw[:cut])
+
 
 def test_decoders_reject_truncated_and_wrong_data():
     js = cdr.encode_joint_state(STAMPS[1], "base", ["a", "bb"], [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])

@@ -14,9 +14,10 @@ from hawt_analysis.closed_loop_analysis import (
     sigma_stable_range,
     spectral_radius,
 )
-from hawt_common.config import load_scenario, turbine_parameters
+from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import closed_loop_matrix
-from hawt_plant_sim.model import aero_derivatives, build_pieces
+from hawt_turbine.linear import aero_derivatives, build_pieces
+from hawt_turbine.parameters import turbine_parameters
 
 
 @pytest.fixture(scope="module")

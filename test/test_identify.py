@@ -9,10 +9,11 @@ import pytest
 from hawt_analysis.identify import IdentifyError, identify_arrays, identify_bag, references
 from hawt_analysis.sim_bag import write_run_bag
 from hawt_analysis.subspace import DiscreteModel, SubspaceError, po_moesp
-from hawt_common.config import load_scenario, turbine_parameters
+from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_controller.pi import PIController
-from hawt_plant_sim.model import build_pieces
+from hawt_turbine.linear import build_pieces
+from hawt_turbine.parameters import turbine_parameters
 
 
 @pytest.fixture(scope="module")

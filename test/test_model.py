@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import closed_loop_matrix, simulate
-from hawt_plant_sim.model import (
+from hawt_turbine.linear import (
     TurbineParameters,
     aero_derivatives,
     build_pieces,

@@ -160,6 +160,7 @@ def test_failed_check_creates_no_bag_directory(tmp_path, overrides):
 
 HAWT_LAUNCH = [sys.executable, "-m", "hawt_bringup.cli", "launch"]
 
+
 @pytest.mark.slow
 def test_cli_launch_refuses_without_traceback_or_directory(tmp_path):
     p = tmp_path / "bad.yaml"

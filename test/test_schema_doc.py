@@ -8,7 +8,7 @@ from hawt_common.fields import Field, leaves
 
 # where each top-level section is declared (hawt.schema entry points)
 OWNERS = {
-    "turbine": "hawt_plant_sim.schema",
+    "turbine": "hawt_turbine.schema",
     "actuator": "hawt_plant_sim.schema",
     "noise": "hawt_plant_sim.schema",
     "wind": "hawt_plant_sim.schema",

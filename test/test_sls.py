@@ -363,6 +363,7 @@ def test_many_steps_stay_finite(n, duration):
 # -- the node: live outputs equal bag replay's byte for byte (as test/test_window_ros.py) --------
 # (live_bag: test/conftest.py, one launch with every estimator for the replay tests)
 
+
 @pytest.mark.slow
 def test_sls_node_and_topics_are_registered_only_when_enabled():
     from hawt_bringup.graph_topics import output_topics, sync_topics

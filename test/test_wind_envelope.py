@@ -12,15 +12,16 @@ import math
 import numpy as np
 import pytest
 from hawt_bringup.preflight import PreflightError, preflight
-from hawt_common.config import ConfigError, load_scenario, turbine_parameters
+from hawt_common.config import ConfigError, load_scenario
 from hawt_controller.stability import unstable_cases
 from hawt_fdi_common.run import make_estimator
 from hawt_fdi_kf.augmented import pieces_for, r_smn
 from hawt_plant_sim.gusts import EOG_PERIOD, eog_magnitude, eog_shape
-from hawt_plant_sim.model import build_pieces, modes
 from hawt_plant_sim.plant import PlantCore
 from hawt_plant_sim.plant_error import plant_parameters
 from hawt_plant_sim.wind import WindError, csv_wind, synthetic_wind, wind_series
+from hawt_turbine.linear import build_pieces, modes
+from hawt_turbine.parameters import turbine_parameters
 
 TS = 0.1
 N_LONG = 2**18  # 7.3 h at 0.1 s: frequency resolution 3.8e-5 Hz

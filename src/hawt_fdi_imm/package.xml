@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>hawt_common</exec_depend>
+  <exec_depend>hawt_turbine</exec_depend>
   <exec_depend>hawt_fdi_common</exec_depend>
   <exec_depend>hawt_fdi_kf</exec_depend>
   <exec_depend>hawt_plant_sim</exec_depend>

@@ -1,7 +1,7 @@
 """``hawt analyze``: the closed-loop analysis of thesis chapter 4 (figures 4.3-4.5, 4.7-4.9).
 
 The discrete closed loop of the project's own pieces (G0* and the Pade delay d0 discretized by
-:func:`hawt_plant_sim.model.build_pieces`, the PI of :mod:`hawt_controller.pi`) with gain sigma
+:func:`hawt_turbine.linear.build_pieces`, the PI of :mod:`hawt_controller.pi`) with gain sigma
 on the controller output, state [x, x_delay, x_pi] (4.10)-(4.13) and (4.21)-(4.22); its A is
 :func:`hawt_controller.closed_loop.closed_loop_matrix`. Outputs: the transfer functions from the
 wind deviation dV_w to the rotor speed dOmega_r, to the faulty controlled input dtheta_p
@@ -38,7 +38,7 @@ class AnalysisError(HawtError, ValueError):
 class LoopParts:
     """The delay-free plant G0* (ZOH) and the PI of a scenario, built once."""
 
-    plant_d: Any  # hawt_plant_sim.model.StateSpace
+    plant_d: Any  # hawt_turbine.linear.StateSpace
     pi: Any  # hawt_controller.pi.PIMatrices
     Ts: float
     nominal_delay: float
@@ -46,9 +46,9 @@ class LoopParts:
 
 def loop_parts(cfg: dict[str, Any]) -> LoopParts:
     """The pieces of the scenario's closed loop that do not depend on sigma or the delay."""
-    from hawt_common.config import turbine_parameters
     from hawt_controller.pi import pi_matrices
-    from hawt_plant_sim.model import build_pieces
+    from hawt_turbine.linear import build_pieces
+    from hawt_turbine.parameters import turbine_parameters
 
     Ts = cfg["sample_time"]
     delay = cfg["actuator"]["delay"]
@@ -62,7 +62,7 @@ def closed_loop(parts: LoopParts, sigma: float, delay: float) -> dict[str, np.nd
 
     u_bar = -(C_pi x_pi + D_pi dOmega_r), theta_p = sigma u_bar, theta_d = C_d x_d + D_d theta_p.
     """
-    from hawt_plant_sim.model import delay_model, discretize
+    from hawt_turbine.linear import delay_model, discretize
 
     if not (math.isfinite(delay) and delay > 0.0):
         raise AnalysisError(f"delay: expected a positive number of seconds, found {delay!r}")

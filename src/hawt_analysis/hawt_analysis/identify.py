@@ -4,7 +4,7 @@ Direct identification from the recorded pitch command u (``control/pitch_command
 measured rotor speed y (``measurements/rotor_speed``) with PO-MOESP
 (:mod:`hawt_analysis.subspace`). The identified frequency response over 0.3-3 rad/s is compared
 with the nominal plant G0 (pitch command -> rotor speed with the nominal delay and sigma = 1,
-:func:`hawt_plant_sim.model.build_pieces`) and with the negative inverse controller -1/C_d
+:func:`hawt_turbine.linear.build_pieces`) and with the negative inverse controller -1/C_d
 (:mod:`hawt_controller.pi`). Without external excitation the loop's only deterministic
 relation between u and y is the controller, u = -C_d y, so the method finds -1/C_d (5.17): the
 ``verdict`` of the default scenario is ``"inverse_controller"`` and sigma cannot be estimated
@@ -53,9 +53,9 @@ class References:
 
 def references(cfg: dict[str, Any]) -> References:
     """G0 (rotor-speed output, pitch input of the series model) and -1/C_d of the scenario."""
-    from hawt_common.config import turbine_parameters
     from hawt_controller.pi import pi_matrices
-    from hawt_plant_sim.model import build_pieces
+    from hawt_turbine.linear import build_pieces
+    from hawt_turbine.parameters import turbine_parameters
 
     Ts = cfg["sample_time"]
     g = build_pieces(turbine_parameters(cfg), Ts, cfg["actuator"]["delay"]).series_d

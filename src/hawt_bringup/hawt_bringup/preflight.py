@@ -27,8 +27,8 @@ class PreflightError(HawtError, ValueError):
 
 def check_model(cfg: dict[str, Any]) -> None:
     """The plant model of the turbine parameters must build and be finite."""
-    from hawt_common.config import turbine_parameters
-    from hawt_plant_sim.model import ModelError, build_pieces
+    from hawt_turbine.linear import ModelError, build_pieces
+    from hawt_turbine.parameters import turbine_parameters
 
     try:
         pieces = build_pieces(turbine_parameters(cfg), cfg["sample_time"], cfg["actuator"]["delay"])

@@ -20,6 +20,7 @@ from launch_ros.actions import Node
 if TYPE_CHECKING:
     from launch import LaunchContext
 
+
 def _nodes(context: LaunchContext, *args, **kwargs) -> list[Node]:  # noqa: ANN002, ANN003 - launch's signature
     import tempfile
 

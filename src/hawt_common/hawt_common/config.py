@@ -32,7 +32,6 @@ import yaml
 
 from hawt_common.fields import SCHEMA_GROUP, Field, Moved, Section, choice, positive
 from hawt_common.scenario_yaml import ConfigError, read_scenario_file, yaml_load
-from hawt_common.turbine import TurbineParameters
 
 __all__ = ["ConfigError", "read_scenario_file"]  # (defined in hawt_common.scenario_yaml)
 
@@ -309,11 +308,6 @@ def load_scenario(
     if seed is not None:
         data["seed"] = seed
     return validate(data)
-
-
-def turbine_parameters(cfg: dict[str, Any]) -> TurbineParameters:
-    """The scenario's turbine parameters."""
-    return TurbineParameters.from_mapping(cfg["turbine"])
 
 
 def n_steps(cfg: dict[str, Any]) -> int:

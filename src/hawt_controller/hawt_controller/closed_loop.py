@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 from hawt_common.config import sample_time_ns
-from hawt_plant_sim.model import ModelPieces, delay_model, discretize
 from hawt_plant_sim.plant import PlantCore
+from hawt_turbine.linear import ModelPieces, delay_model, discretize
 
 from hawt_controller.excitation import excitation_from_config
 from hawt_controller.injector import FaultInjector

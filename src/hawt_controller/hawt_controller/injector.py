@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 from hawt_plant_sim.faults import FaultSchedule, delay_schedule, gain_schedule
-from hawt_plant_sim.model import StateSpace, delay_model, discretize
+from hawt_turbine.linear import StateSpace, delay_model, discretize
 
 
 class FaultInjector:

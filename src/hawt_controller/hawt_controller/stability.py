@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from hawt_plant_sim.model import build_pieces
 from hawt_plant_sim.plant_error import plant_parameters
+from hawt_turbine.linear import build_pieces
 
 from hawt_controller.closed_loop import closed_loop_matrix
 

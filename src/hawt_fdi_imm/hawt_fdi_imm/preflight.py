@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from hawt_plant_sim.model import ModelError
+from hawt_turbine.linear import ModelError
 
 from hawt_fdi_imm.banks import build_bank
 from hawt_fdi_imm.imm import IMMError, transition_matrix

@@ -17,8 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from hawt_common.config import turbine_parameters
-from hawt_plant_sim.model import (
+from hawt_turbine.linear import (
     ModelPieces,
     StateSpace,
     build_pieces,
@@ -26,6 +25,7 @@ from hawt_plant_sim.model import (
     discretize,
     series_with_delay,
 )
+from hawt_turbine.parameters import turbine_parameters
 
 MEASUREMENT_ROWS = {"siso": (0,), "mimo": (0, 1)}  # rows of [dOmega_r, xdd_nd, xdd_ny]
 

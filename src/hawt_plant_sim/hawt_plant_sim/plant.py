@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 from hawt_common.config import n_steps
+from hawt_turbine.linear import ModelPieces, build_pieces
 
 from hawt_plant_sim.faults import delay_schedule, gain_schedule
-from hawt_plant_sim.model import ModelPieces, build_pieces
 from hawt_plant_sim.plant_error import plant_parameters
 from hawt_plant_sim.wind import wind_series
 

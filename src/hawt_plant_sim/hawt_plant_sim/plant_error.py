@@ -8,7 +8,7 @@ loop that runs) uses :func:`plant_parameters`; the estimators (``hawt_fdi_kf.aug
 .turbine_parameters`, the nominal ones.
 
 Mapping of the issue's names to the thesis (section 3.2, table of section 3.4) and to
-:class:`~hawt_common.turbine.TurbineParameters`:
+:class:`~hawt_turbine.parameters.TurbineParameters`:
 
 * ``dCq_dtheta`` -> ``dCq_dtheta``: dCq/dtheta_p, the pitch derivative of the torque coefficient
   in (T_a)'_theta (3.21), the loop gain from pitch to rotor speed;
@@ -24,8 +24,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from hawt_common.config import turbine_parameters
-from hawt_common.turbine import TurbineParameters
+from hawt_turbine.parameters import TurbineParameters, turbine_parameters
 
 # plant_error field -> TurbineParameters field
 PLANT_ERROR_FIELDS = {"dCq_dtheta": "dCq_dtheta", "c_t": "c_t", "J_r": "J_r", "c_d": "c_d"}

@@ -1,6 +1,6 @@
-"""The schema sections of the simulator: ``turbine``, ``actuator``, ``noise``, ``wind``,
-``plant_error`` and ``faults``, with their cross-field checks (registered in ``hawt.schema`` by
-this package's setup.cfg; docs/scenarios.md).
+"""The schema sections of the simulator: ``actuator``, ``noise``, ``wind``, ``plant_error``
+and ``faults``, with their cross-field checks (registered in ``hawt.schema`` by this package's
+setup.cfg; docs/scenarios.md). The ``turbine`` section is hawt_turbine's.
 
 The wind and plant-error ranges are the envelope the simulator is meant for: a value outside is
 refused.
@@ -15,29 +15,10 @@ Example:
 from __future__ import annotations
 
 import math
-from dataclasses import fields
 from typing import Any
 
 from hawt_common.fields import Field, Section, choice, nonnegative, number, positive
 from hawt_common.scenario_yaml import ConfigError
-from hawt_common.turbine import NONNEGATIVE_FIELDS, POSITIVE_FIELDS, TurbineParameters
-
-
-def _turbine_field(name: str, default: float, doc: str) -> Field:
-    if name in POSITIVE_FIELDS:
-        return positive(default, doc)
-    return nonnegative(default, doc) if name in NONNEGATIVE_FIELDS else number(default, doc=doc)
-
-
-# theta_p is checked against the pitch limits by the controller's section
-TURBINE = Section(
-    {
-        f.name: _turbine_field(f.name, f.default, f.metadata["doc"])
-        for f in fields(TurbineParameters)
-    },
-    doc="physical parameters and operating point of the turbine (section 3.4, "
-    "hawt_common.turbine); the plant and the estimators' models",
-)
 
 ACTUATOR = Section(
     {
@@ -48,7 +29,7 @@ ACTUATOR = Section(
             doc="nominal pitch actuator delay T [s]",
         )
     },
-    doc="the pitch actuator (hawt_plant_sim.model)",
+    doc="the pitch actuator (hawt_turbine.linear)",
 )
 
 NOISE = Section(

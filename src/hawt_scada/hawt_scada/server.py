@@ -114,8 +114,6 @@ def source_time(stamp: float) -> datetime | None:
     return EPOCH + timedelta(seconds=stamp)
 
 
-
-
 @dataclass
 class SourceNodes:
     """The nodes of one alarm source of one turbine, with its alarm logic."""

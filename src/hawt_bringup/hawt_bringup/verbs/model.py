@@ -14,8 +14,8 @@ if TYPE_CHECKING:
 
 def model_report(delay: float, cfg: dict[str, Any]) -> dict[str, Any]:
     """G0 (continuous and discrete) for pitch delay ``delay`` [s]: matrices, modes, signals."""
-    from hawt_common.config import turbine_parameters
-    from hawt_plant_sim.model import build_pieces, modes, series_with_delay
+    from hawt_turbine.linear import build_pieces, modes, series_with_delay
+    from hawt_turbine.parameters import turbine_parameters
 
     pieces = build_pieces(turbine_parameters(cfg), cfg["sample_time"], delay)
     cont = series_with_delay(pieces.plant_c, pieces.delay_c)

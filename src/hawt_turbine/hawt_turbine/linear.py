@@ -28,7 +28,8 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 from hawt_common.errors import HawtError
-from hawt_common.turbine import TurbineParameters
+
+from hawt_turbine.parameters import TurbineParameters
 
 STATE_NAMES_PHYSICAL = (
     "x_nd",  # tower nodding displacement [m]

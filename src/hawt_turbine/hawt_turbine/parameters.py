@@ -1,13 +1,14 @@
 """Physical parameters and operating point of the turbine (section 3.4): the schema's defaults.
 
 The scenario schema's ``turbine`` section (:mod:`hawt_plant_sim.schema`) takes its defaults and
-descriptions (``doc``) from this dataclass, and :mod:`hawt_plant_sim.model` builds the linear
+descriptions (``doc``) from this dataclass, and :mod:`hawt_turbine.linear` builds the linear
 model from it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 # Physical validity, checked by the scenario schema: masses, lengths, stiffnesses, inertias,
 # air density, speeds, power and time constants must be positive, dampings may be zero; the
@@ -81,3 +82,8 @@ class TurbineParameters:
     def tip_speed_ratio(self) -> float:
         """lambda = Omega_r R_b / V_w at the operating point (3.4)."""
         return self.Omega_r * self.R_b / self.V_w
+
+
+def turbine_parameters(cfg: dict[str, Any]) -> TurbineParameters:
+    """The scenario's turbine parameters (its ``turbine`` section)."""
+    return TurbineParameters.from_mapping(cfg["turbine"])

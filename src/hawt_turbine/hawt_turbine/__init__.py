@@ -1,0 +1,1 @@
+"""The turbine description shared by the simulator and the estimators."""

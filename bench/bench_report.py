@@ -11,6 +11,9 @@ REPO = Path(__file__).resolve().parents[1]
 
 ROWS = [
     ("sim", "offline_steps_per_s", "offline closed loop", "steps/s", None),
+    ("plant", "core_linear_realtime_factor", "linear plant alone", "x real time", None),
+    ("plant", "core_nonlinear_realtime_factor", "nonlinear plant alone", "x real time", ">= 50"),
+    ("plant", "loop_nonlinear_realtime_factor", "offline loop, nonlinear", "x real time", None),
     (
         "sim",
         "ros_processes_steps_per_s",

@@ -75,6 +75,7 @@ BENCHES: dict[str, Callable[[], int]] = {
     "farm": _farm,
     "window": _main_of("bench_window"),
     "sls": _main_of("bench_sls"),
+    "plant": _main_of("bench_plant"),  # the nonlinear plant against the linear one
 }
 
 

@@ -7,7 +7,8 @@ import time
 
 import pytest
 
-os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+# (the domain is conftest.py's, one per test process: set here at import, under xdist it also
+# changed the other tests' domain, the same 1 + pid % 100 on both workers when the pids agreed)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 rclpy = pytest.importorskip("rclpy")

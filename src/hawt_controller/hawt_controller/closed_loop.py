@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 from hawt_common.config import sample_time_ns
-from hawt_plant_sim.plant import PlantCore
+from hawt_plant_sim.plant import make_plant, pitch_trim
 from hawt_turbine.linear import ModelPieces, delay_model, discretize
 
 from hawt_controller.excitation import excitation_from_config
@@ -64,16 +64,18 @@ def pitch_limits(cfg: dict[str, Any]) -> PitchLimits:
 
 
 def make_controller(cfg: dict[str, Any]) -> PIController:
-    """The scenario's PI controller (gains, sample time, reference speed, trim and limits)."""
+    """The scenario's PI controller (gains, sample time, reference speed, trim and limits); the
+    trim is the plant's initial steady pitch (:func:`hawt_plant_sim.plant.pitch_trim`:
+    ``turbine.theta_p`` for the linear plant), so the loop starts without a transient."""
     c, t = cfg["controller"], cfg["turbine"]
     return PIController(
-        c["K_PD"], c["tau_PD"], cfg["sample_time"], t["Omega_r"], t["theta_p"], pitch_limits(cfg)
+        c["K_PD"], c["tau_PD"], cfg["sample_time"], t["Omega_r"], pitch_trim(cfg), pitch_limits(cfg)
     )
 
 
 def simulate(cfg: dict[str, Any], steps: int | None = None) -> Run:
     """Run the scenario offline; ``steps`` limits the number of samples (default: duration)."""
-    plant = PlantCore(cfg)
+    plant = make_plant(cfg)
     ctrl = make_controller(cfg)
     inj = FaultInjector.from_config(cfg)
     exc = excitation_from_config(cfg)

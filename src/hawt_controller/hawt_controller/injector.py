@@ -1,10 +1,11 @@
-"""Pitch actuator with gain and delay faults: theta_applied = d0_T(sigma * theta_cmd), chapter 4.
+"""Pitch actuator with gain, delay and dynamics faults: theta_applied = act_T(sigma theta_cmd).
 
-The gain scales the command deviation (4.3); the delay is the discretized Pade block d0 (3.6)
-for the current true delay, built from the same model pieces the estimators use. When the delay
-changes, the block's state is carried over. A command that is non-finite or outside the pitch
-range [pitch_min, pitch_max] (only a foreign publisher can send one: the controller limits its
-own) is replaced by the last accepted command and counted in ``rejected``.
+The gain scales the command deviation (4.3); the actuator (:mod:`hawt_plant_sim.actuator`,
+``actuator.model``) is the thesis's Pade block d0 (3.6), an exact transport delay or a hydraulic
+2nd-order actuator, driven with the current true delay and dynamics-fault severity. A command
+that is non-finite or outside the pitch range [pitch_min, pitch_max] (only a foreign publisher
+can send one: the controller limits its own) is replaced by the last accepted command and
+counted in ``rejected``.
 """
 
 from __future__ import annotations
@@ -12,9 +13,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-from hawt_plant_sim.faults import FaultSchedule, delay_schedule, gain_schedule
-from hawt_turbine.linear import StateSpace, delay_model, discretize
+from hawt_plant_sim.actuator import Actuator, PadeActuator, make_actuator
+from hawt_plant_sim.faults import FaultSchedule, delay_schedule, dynamics_schedule, gain_schedule
+from hawt_plant_sim.plant import pitch_trim
 
 
 class FaultInjector:
@@ -27,6 +28,8 @@ class FaultInjector:
         Ts: float,
         theta_bar: float,
         pitch_range: tuple[float, float] = (-math.inf, math.inf),
+        actuator: Actuator | None = None,
+        dynamics: FaultSchedule | None = None,
     ) -> None:
         self.gain = gain
         self.delay = delay
@@ -35,8 +38,8 @@ class FaultInjector:
         self.pitch_range = pitch_range
         self.last = theta_bar  # the last accepted command [rad]
         self.rejected = 0
-        self.x = np.zeros(2)
-        self._blocks: dict[float, StateSpace] = {}
+        self.actuator: Actuator = actuator or PadeActuator(Ts)
+        self.dynamics = dynamics or FaultSchedule("none", 0.0, 1.0, 0.0, 1.0, 0.0)
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> FaultInjector:
@@ -46,19 +49,11 @@ class FaultInjector:
             gain_schedule(cfg),
             delay_schedule(cfg),
             cfg["sample_time"],
-            cfg["turbine"]["theta_p"],
+            pitch_trim(cfg),  # turbine.theta_p, or the nonlinear plant's initial steady pitch
             (c["pitch_min"], c["pitch_max"]),
+            make_actuator(cfg),
+            dynamics_schedule(cfg),
         )
-
-    def block(self, delay: float) -> StateSpace:
-        """The ZOH-discretized delay block d0 for ``delay`` [s] (cached)."""
-        blk = self._blocks.get(delay)
-        if blk is None:
-            blk = discretize(delay_model(delay), self.Ts)
-            if len(self._blocks) > 64:  # an incipient drift visits many delays
-                self._blocks.clear()
-            self._blocks[delay] = blk
-        return blk
 
     def step(self, k: int, theta_command: float) -> float:
         """Applied pitch theta(k) [rad] for the command theta_cmd(k) [rad] at sample k.
@@ -72,7 +67,4 @@ class FaultInjector:
         self.last = theta_command
         t = k * self.Ts
         v = self.gain.at(t) * (theta_command - self.theta_bar)
-        d = self.block(self.delay.at(t))
-        y = float(d.C[0] @ self.x + d.D[0, 0] * v)
-        self.x = d.A @ self.x + d.B[:, 0] * v
-        return self.theta_bar + y
+        return self.theta_bar + self.actuator.step(v, self.delay.at(t), self.dynamics.at(t))

@@ -16,7 +16,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from hawt_fdi_kf.augmented import AugmentedModel, augment, pieces_for, r_smn, series_for_delay
+from hawt_fdi_kf.augmented import (
+    AugmentedModel,
+    augment,
+    delay_lags,
+    estimator_series,
+    r_smn,
+)
 
 from hawt_fdi_imm.imm import IMMError
 
@@ -103,11 +109,13 @@ def build_bank(
         )
     nominal = 1.0 if kind == "gain" else float(cfg["actuator"]["delay"])
     vals = _values(kind, ecfg["values"] if values is None else values, nominal)
-    pieces = pieces_for(cfg)
     if kind == "gain":
-        models = tuple(augment(pieces.series_d, meas, Q_vw, R, sigma=v) for v in vals)
+        G0 = estimator_series(cfg)
+        models = tuple(augment(G0, meas, Q_vw, R, sigma=v) for v in vals)
     else:
-        models = tuple(augment(series_for_delay(pieces, v), meas, Q_vw, R) for v in vals)
+        lags = max(delay_lags(v, cfg["sample_time"]) for v in vals)
+        series = (estimator_series(cfg, v, lags) for v in vals)
+        models = tuple(augment(G0, meas, Q_vw, R) for G0 in series)
     nom = int(np.argmin([abs(v - nominal) for v in vals]))
     return ModelBank(kind, vals, tuple(mode_name(kind, v) for v in vals), models, nom)
 

@@ -13,6 +13,7 @@ R_smn (6.12) is diag(std_rotor_speed^2, std_acceleration^2) of the scenario's st
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,6 +25,7 @@ from hawt_turbine.linear import (
     delay_model,
     discretize,
     series_with_delay,
+    series_with_transport_delay,
 )
 from hawt_turbine.parameters import turbine_parameters
 
@@ -92,6 +94,24 @@ def pieces_for(cfg: dict[str, Any], delay: float | None = None) -> ModelPieces:
 def series_for_delay(pieces: ModelPieces, delay: float) -> StateSpace:
     """Discrete G0 for another delay, from the same plant piece (used by the delay IMM bank)."""
     return series_with_delay(pieces.plant_d, discretize(delay_model(delay), pieces.Ts))
+
+
+def delay_lags(delay: float, Ts: float) -> int:
+    """Delay-line states of an exact transport delay: ceil(T / Ts)."""
+    return int(math.ceil(delay / Ts - 1e-9))
+
+
+def estimator_series(
+    cfg: dict[str, Any], delay: float | None = None, lags: int = 0
+) -> StateSpace:
+    """The estimators' discrete G0 with the nominal (or a given) delay, by
+    ``estimator_model.actuator``: the thesis's Pade block (3.6), (4.19), or the exact transport
+    delay (:func:`~hawt_turbine.linear.series_with_transport_delay`, ``lags`` pads its line)."""
+    pieces = pieces_for(cfg)
+    T = pieces.delay if delay is None else delay
+    if cfg["estimator_model"]["actuator"] == "pade":
+        return pieces.series_d if delay is None else series_for_delay(pieces, T)
+    return series_with_transport_delay(pieces.plant_c, T, pieces.Ts, lags)
 
 
 def augment(

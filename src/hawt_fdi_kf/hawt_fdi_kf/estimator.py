@@ -21,7 +21,7 @@ from hawt_fdi_common.detectors import AdaptiveGainDetector, make_detector
 from hawt_fdi_common.estimator import COUNTERS, Output, Sample, output_of
 from hawt_fdi_common.guard import Guard, GuardSettings, command_deviation
 
-from hawt_fdi_kf.augmented import AugmentedModel, augment, pieces_for, r_smn
+from hawt_fdi_kf.augmented import AugmentedModel, augment, estimator_series, r_smn
 from hawt_fdi_kf.kalman import NO_SIGMA, AugmentedKalman
 
 OUTPUT_KEYS = (
@@ -82,7 +82,7 @@ class KFEstimator:
         kf = cfg["estimators"]["kf"]
         with_sigma = kf["config"] == "wind_sigma"
         model = augment(
-            pieces_for(cfg).series_d,
+            estimator_series(cfg),
             kf["measurements"],
             kf["Q_vw"],
             kf["R_scale"] * r_smn(cfg, kf["measurements"]),

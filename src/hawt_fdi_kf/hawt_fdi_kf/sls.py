@@ -64,7 +64,7 @@ from hawt_controller.pi import pi_matrices
 from hawt_fdi_common.guard import Guard
 from scipy.optimize import minimize_scalar
 
-from hawt_fdi_kf.augmented import pieces_for, r_smn
+from hawt_fdi_kf.augmented import estimator_series, r_smn
 from hawt_fdi_kf.window import WindowShell
 
 INFO_MIN = 1e-6  # J flatter than this (no information about sigma): sigma-hat is held
@@ -399,7 +399,7 @@ def model_from_config(cfg: dict[str, Any]) -> SLSModel:
             f"estimators.sls.sigma_min: expected below sigma_max ({sc['sigma_max']!r}), "
             f"found {sc['sigma_min']!r}"
         )
-    G0 = pieces_for(cfg).series_d
+    G0 = estimator_series(cfg)
     n = G0.A.shape[0]
     if len(sc["Q_diag"]) != n:
         raise ConfigError(

@@ -53,7 +53,7 @@ from hawt_fdi_common.detectors import ThresholdDetector
 from hawt_fdi_common.estimator import Output, Sample, output_of
 from hawt_fdi_common.guard import Guard, GuardSettings, command_deviation
 
-from hawt_fdi_kf.augmented import augment, pieces_for, r_smn
+from hawt_fdi_kf.augmented import augment, estimator_series, r_smn
 from hawt_fdi_kf.estimator import COUNTER_NAMES
 from hawt_fdi_kf.schema import check_threshold
 
@@ -266,7 +266,7 @@ def model_from_config(cfg: dict[str, Any]) -> WindowModel:
     """The window model of ``cfg["estimators"]["window"]`` (MIMO measurements, as in 6.3)."""
     wc = cfg["estimators"]["window"]
     R = wc["R_scale"] * r_smn(cfg, "mimo")
-    aug = augment(pieces_for(cfg).series_d, "mimo", wc["Q_vw"], R)
+    aug = augment(estimator_series(cfg), "mimo", wc["Q_vw"], R)
     n = aug.n_plant
     if len(wc["Q_diag"]) != n:
         raise ConfigError(

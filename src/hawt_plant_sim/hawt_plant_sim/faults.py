@@ -67,3 +67,8 @@ def gain_schedule(cfg: dict[str, Any]) -> FaultSchedule:
 def delay_schedule(cfg: dict[str, Any]) -> FaultSchedule:
     """The schedule of the pitch actuator delay T [s] (nominal: ``actuator.delay``)."""
     return FaultSchedule.from_config(cfg["faults"]["delay"], cfg["actuator"]["delay"])
+
+
+def dynamics_schedule(cfg: dict[str, Any]) -> FaultSchedule:
+    """The schedule of the 2nd-order actuator's dynamics-fault severity (nominal 0, healthy)."""
+    return FaultSchedule.from_config(cfg["faults"]["dynamics"], 0.0)

@@ -17,7 +17,7 @@ from hawt_turbine.linear import ModelPieces, build_pieces
 
 from hawt_plant_sim.faults import delay_schedule, gain_schedule
 from hawt_plant_sim.plant_error import plant_parameters
-from hawt_plant_sim.wind import wind_series
+from hawt_plant_sim.wind import initial_mean_wind, wind_series
 
 
 @dataclass(frozen=True)
@@ -29,23 +29,15 @@ class Truth:
     pitch_delay: float  # [s]
 
 
-class PlantCore:
-    """Discrete G0* (ZOH, Ts) driven by the wind series and the applied pitch, plus white noise.
+class PlantBase:
+    """What every plant model shares: the scenario's plant parameters (``plant_error`` applied,
+    :mod:`hawt_plant_sim.plant_error`), the wind series, the fault schedules (for the truth) and
+    the measurement noise, whose std is ``noise.scale`` times the nominal ``noise.std_*``: all
+    the simulated turbine's, never the estimators'."""
 
-    The model is built from the plant's parameters (the turbine with ``plant_error`` applied,
-    :mod:`hawt_plant_sim.plant_error`) and the noise std is ``noise.scale`` times the nominal
-    ``noise.std_*``: both are the simulated turbine's, never the estimators'.
-    """
-
-    def __init__(self, cfg: dict[str, Any], pieces: ModelPieces | None = None) -> None:
+    def __init__(self, cfg: dict[str, Any]) -> None:
         self.cfg = cfg
         self.params = plant_parameters(cfg)
-        self.pieces = pieces or build_pieces(
-            self.params, cfg["sample_time"], cfg["actuator"]["delay"]
-        )
-        sys = self.pieces.plant_d
-        self.A, self.B, self.C, self.D = sys.A, sys.B, sys.C, sys.D
-        self.x = np.zeros(sys.n)
         self.wind = wind_series(cfg)
         self.n_steps = n_steps(cfg)
         self.Ts = cfg["sample_time"]
@@ -62,7 +54,6 @@ class PlantCore:
         )  # "NOIS"
         self.k = 0
         self._noise = np.zeros(3)
-        self._dv = 0.0
 
     def time(self, k: int) -> float:
         """Time of sample ``k`` [s]."""
@@ -72,6 +63,29 @@ class PlantCore:
         """The true wind speed, pitch gain and delay at sample ``k``."""
         t = self.time(k)
         return Truth(float(self.wind[k]), self.gain.at(t), self.delay.at(t))
+
+    def rotor_speed(self) -> float:
+        """Measured absolute Omega_r(k) [rad/s] (first half of step k)."""
+        raise NotImplementedError
+
+    def complete(self, pitch_applied: float) -> tuple[float, float]:
+        """Tower accelerations of sample k for the applied pitch [rad]; advance to k+1."""
+        raise NotImplementedError
+
+
+class PlantCore(PlantBase):
+    """Discrete G0* (ZOH, Ts) driven by the wind series and the applied pitch, plus white noise
+    (``plant.model: linear``): the model is built from the plant's parameters."""
+
+    def __init__(self, cfg: dict[str, Any], pieces: ModelPieces | None = None) -> None:
+        super().__init__(cfg)
+        self.pieces = pieces or build_pieces(
+            self.params, cfg["sample_time"], cfg["actuator"]["delay"]
+        )
+        sys = self.pieces.plant_d
+        self.A, self.B, self.C, self.D = sys.A, sys.B, sys.C, sys.D
+        self.x = np.zeros(sys.n)
+        self._dv = 0.0
 
     def rotor_speed(self) -> float:
         """Measured absolute Omega_r(k) [rad/s]; draws the sample's measurement noise."""
@@ -86,3 +100,33 @@ class PlantCore:
         self.x = self.A @ self.x + self.B @ u
         self.k += 1
         return float(acc[0]), float(acc[1])
+
+
+def plant_model(cfg: dict[str, Any]) -> str:
+    """The scenario's ``plant.model`` ('linear' when the section is absent)."""
+    return (cfg.get("plant") or {}).get("model", "linear")
+
+
+def make_plant(cfg: dict[str, Any]) -> PlantBase:
+    """The plant of ``plant.model``: :class:`PlantCore` (linear) or
+    :class:`hawt_plant_sim.nonlinear.NonlinearPlantCore`."""
+    if plant_model(cfg) == "nonlinear":
+        from hawt_plant_sim.nonlinear import NonlinearPlantCore
+
+        return NonlinearPlantCore(cfg)
+    return PlantCore(cfg)
+
+
+def pitch_trim(cfg: dict[str, Any]) -> float:
+    """The pitch [rad] the controller starts from, so that the loop starts in its steady state:
+    ``turbine.theta_p`` for the linear plant (its operating point), the full-load steady pitch
+    of the initial mean wind on the rotor table for the nonlinear one
+    (:func:`hawt_turbine.operating_point.full_load_pitch`)."""
+    if plant_model(cfg) != "nonlinear":
+        return float(cfg["turbine"]["theta_p"])
+    from hawt_turbine.operating_point import full_load_pitch
+    from hawt_turbine.rotor_table import load_table
+
+    return full_load_pitch(
+        plant_parameters(cfg), load_table(cfg["turbine"]["aero_table"]), initial_mean_wind(cfg)
+    )

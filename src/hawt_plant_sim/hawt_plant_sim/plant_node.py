@@ -39,7 +39,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from hawt_common import topics as T
-from hawt_plant_sim.plant import PlantCore
+from hawt_plant_sim.plant import make_plant, pitch_trim
 
 
 class PlantError(HawtError, ValueError):
@@ -212,7 +212,7 @@ class TurbinePlant:
     def __init__(self, node: PlantNode, turbine: Turbine, stats_file: str) -> None:
         self.node, self.turbine, self.stats_file = node, turbine, stats_file
         cfg = turbine.cfg
-        self.core = PlantCore(cfg)
+        self.core = make_plant(cfg)  # plant.model: linear or nonlinear
         self.dt_ns = sample_time_ns(cfg)
         self.t0_ns = clock_start_ns(cfg)  # sim time of sample 0 (clock.start)
         self.acc_var = cfg["noise"]["std_acceleration"] ** 2 if cfg["noise"]["enabled"] else 0.0
@@ -225,7 +225,7 @@ class TurbinePlant:
         self.k = 0
         self.awaiting: int | None = None
         self.waiting_since = 0.0
-        self.last_pitch = cfg["turbine"]["theta_p"]
+        self.last_pitch = pitch_trim(cfg)
         self.missed = 0
         self.late = 0
         self.done = False

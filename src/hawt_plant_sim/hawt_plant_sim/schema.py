@@ -20,6 +20,8 @@ from typing import Any
 from hawt_common.fields import Field, Section, choice, nonnegative, number, positive
 from hawt_common.scenario_yaml import ConfigError
 
+from hawt_plant_sim.actuator import ACTUATOR_MODELS, DYNAMICS_FAULTS, NOMINAL_DYNAMICS
+
 ACTUATOR = Section(
     {
         "delay": number(
@@ -27,9 +29,26 @@ ACTUATOR = Section(
             lambda v: 0.0 < v <= 2.0,
             "a delay in (0, 2] s",
             doc="nominal pitch actuator delay T [s]",
-        )
+        ),
+        "model": choice(
+            "pade",
+            ACTUATOR_MODELS,
+            "the simulated actuator: the thesis's Pade block of the delay, an exact transport "
+            "delay, or a hydraulic 2nd-order actuator behind the delay (plant only)",
+        ),
+        "wn": positive(NOMINAL_DYNAMICS[0], "second_order: natural frequency wn [rad/s]"),
+        "zeta": positive(NOMINAL_DYNAMICS[1], "second_order: damping ratio zeta [-]"),
+        "rate_limit": positive(math.radians(10.0), "second_order: pitch rate limit [rad/s]"),
+        "substeps": Field(
+            int,
+            20,
+            lambda v: 1 <= v <= 1000,
+            "an integer in [1, 1000]",
+            doc="integration steps per sample of the transport and 2nd-order actuators",
+        ),
     },
-    doc="the pitch actuator (hawt_turbine.linear)",
+    doc="the simulated pitch actuator (hawt_plant_sim.actuator); the estimators read only "
+    "the nominal delay",
 )
 
 NOISE = Section(
@@ -140,6 +159,14 @@ _WIND = {
         0.14,
         "IEC 61400-1 ed. 3 reference turbulence intensity I_ref of the EOG [-] (category B)",
     ),
+    "mean_profile": Field(
+        list,
+        [],
+        expect="a list of [time s, mean wind m/s] points",
+        doc="a moving mean wind (hawt_plant_sim.wind.mean_profile): [[t, V], ...], times "
+        "non-decreasing (two points at one time: a step), joined linearly, held outside; "
+        "the turbulence scales with the local mean; [] (default): the constant wind.mean",
+    ),
 }
 
 
@@ -238,6 +265,39 @@ def _check_wind(cfg: dict[str, Any]) -> None:
             f"{w['p3_fraction']!r} + {w['p6_fraction']!r}"
         )
     _event_checks(w, cfg["duration"])
+    _check_profile(w)
+
+
+def _check_profile(w: dict[str, Any]) -> None:
+    """``wind.mean_profile``: [t, V] points, times non-decreasing, at most two per time, winds
+    in (0, 100] m/s; synthetic source only. Stored as lists of two floats."""
+    pts = []
+    for i, pt in enumerate(w["mean_profile"]):
+        where = f"wind.mean_profile[{i}]"
+        if not (isinstance(pt, (list, tuple)) and len(pt) == 2) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in pt
+        ):
+            raise ConfigError(f"{where}: expected a point [time s, mean wind m/s], found {pt!r}")
+        t, v = float(pt[0]), float(pt[1])
+        if t < 0.0 or not 0.0 < v <= 100.0:
+            raise ConfigError(
+                f"{where}: expected a time >= 0 s and a mean wind in (0, 100] m/s, found {pt!r}"
+            )
+        if len(pts) >= 1 and t < pts[-1][0]:
+            raise ConfigError(
+                f"{where}: expected times in non-decreasing order, found {t:g} s after "
+                f"{pts[-1][0]:g} s"
+            )
+        if len(pts) >= 2 and t == pts[-1][0] == pts[-2][0]:
+            raise ConfigError(f"{where}: expected at most two points at one time, found three")
+        pts.append([t, v])
+    if pts and w["source"] != "synthetic":
+        raise ConfigError(
+            f"wind.mean_profile: expected [] with wind.source {w['source']!r} (a profile shapes "
+            "the synthetic wind only), found a profile"
+        )
+    w["mean_profile"] = pts
 
 
 WIND = Section(_WIND, _check_wind, "the wind (hawt_plant_sim.wind, .gusts)")
@@ -278,20 +338,79 @@ def _fault(kind: str, value: float, what: str) -> dict[str, Field]:
 
 
 def _check_faults(cfg: dict[str, Any]) -> None:
-    """An intermittent fault ends after it starts."""
-    for kind in ("gain", "delay"):
+    """An intermittent fault ends after it starts; the actuator integration is stable."""
+    for kind in ("gain", "delay", "dynamics"):
         f = cfg["faults"][kind]
         if f["kind"] == "intermittent" and f["end"] <= f["start"]:
             raise ConfigError(
                 f"faults.{kind}.end: expected a time after start ({f['start']}), found {f['end']!r}"
             )
+    sev = cfg["faults"]["dynamics"]["value"]
+    if sev > 1.0:
+        raise ConfigError(f"faults.dynamics.value: expected a severity in (0, 1], found {sev!r}")
+    act = cfg["actuator"]
+    wn_h = max(act["wn"], *(w for w, _ in DYNAMICS_FAULTS.values())) * cfg["sample_time"]
+    if act["model"] == "second_order" and wn_h / act["substeps"] > 0.5:
+        raise ConfigError(
+            f"actuator.substeps: expected wn Ts / substeps <= 0.5 for a stable integration, "
+            f"found {wn_h / act['substeps']:.3g} (substeps {act['substeps']})"
+        )
 
 
 FAULTS = Section(
     {
         "gain": _fault("abrupt", 2.0 / 3.0, "pitch actuator gain sigma [-]"),
         "delay": _fault("none", 0.4, "pitch actuator delay T [s]"),
+        "dynamics": {
+            **_fault("none", 1.0, "severity of the dynamics fault, 1 = the benchmark's fault"),
+            "mode": choice(
+                "pressure_drop",
+                tuple(DYNAMICS_FAULTS),
+                "second_order actuator dynamics fault (Odgaard et al. 2013)",
+            ),
+        },
     },
     _check_faults,
     "the pitch actuator faults the injector applies (hawt_plant_sim.faults)",
+)
+
+
+PLANT_MODELS = ("linear", "nonlinear")
+
+
+def _check_plant(cfg: dict[str, Any]) -> None:
+    """A sub-step that divides the sample time; the nonlinear plant only in full load, on a
+    table that holds the controller's pitch range (:mod:`hawt_plant_sim.nonlinear`)."""
+    p, Ts = cfg["plant"], cfg["sample_time"]
+    n = round(Ts / p["substep"])
+    if n < 1 or abs(n * p["substep"] - Ts) > 1e-9 * Ts:
+        raise ConfigError(
+            f"plant.substep: expected sample_time ({Ts:g} s) / a whole number, found "
+            f"{p['substep']!r}"
+        )
+    if p["model"] == "nonlinear":
+        from hawt_plant_sim.nonlinear import check_nonlinear
+
+        check_nonlinear(cfg)
+
+
+PLANT = Section(
+    {
+        "model": choice(
+            "linear",
+            PLANT_MODELS,
+            "the simulated rotor: the thesis's linear model G0* at turbine.* "
+            "(hawt_turbine.linear), or the nonlinear aerodynamics of turbine.aero_table, "
+            "full load only (hawt_plant_sim.nonlinear; plant only)",
+        ),
+        "substep": number(
+            0.01,
+            lambda v: 0.0 < v <= 1.0,
+            "a time step in (0, 1] s",
+            doc="nonlinear: RK4 integration step inside each sample [s] (sample_time / a whole "
+            "number)",
+        ),
+    },
+    _check_plant,
+    "the simulated plant model (hawt_plant_sim.plant.make_plant); the estimators never read it",
 )

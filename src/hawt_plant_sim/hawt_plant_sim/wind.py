@@ -5,8 +5,11 @@ spectrum (IEC 61400-1) or the longitudinal von Karman spectrum (``wind.spectrum`
 by a first-order rotor-averaging admittance, with a share of the variance moved into narrow
 peaks at 3p and 6p (the blade-passage harmonics of the rotor speed). The realization uses a
 uniformly distributed random phase in [0, 2 pi) for every frequency point and an inverse FFT,
-seeded for reproducibility. The deterministic events of :mod:`hawt_plant_sim.gusts` (IEC
-extreme operating gusts, steps, ramps) are added to the series, synthetic or CSV.
+seeded for reproducibility. With ``wind.mean_profile`` (time, mean wind) points, the mean moves
+piecewise linearly (:func:`mean_profile`) and the turbulence, drawn for ``wind.mean``, is scaled
+by the local mean over ``wind.mean`` (the intensity is kept). The deterministic events of
+:mod:`hawt_plant_sim.gusts` (IEC extreme operating gusts, steps, ramps) are added to the series,
+synthetic or CSV.
 """
 
 from __future__ import annotations
@@ -157,6 +160,33 @@ def check_csv(path: str | Path, n: int, Ts: float, max_gap: float = 1.0) -> None
     csv_wind(path, n, Ts, max_gap)
 
 
+def profile_points(wind: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """The ``wind.mean_profile`` points as (times [s], mean winds [m/s]) arrays."""
+    pts = np.asarray(wind.get("mean_profile") or [], dtype=float).reshape(-1, 2)
+    return pts[:, 0], pts[:, 1]
+
+
+def mean_profile(t: np.ndarray, wind: dict[str, Any]) -> np.ndarray:
+    """The mean wind [m/s] at times ``t`` [s]: ``wind.mean`` without a profile, else the
+    profile's points joined by straight lines (held before the first and after the last; two
+    points at one time are a step, the later one applying from that time on)."""
+    t = np.asarray(t, dtype=float)
+    times, values = profile_points(wind)
+    if len(times) == 0:
+        return np.full(t.shape, float(wind["mean"]))
+    i = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 1)
+    j = np.minimum(i + 1, len(times) - 1)
+    span = times[j] - times[i]
+    frac = np.where(span > 0, (t - times[i]) / np.where(span > 0, span, 1.0), 0.0)
+    frac = np.clip(frac, 0.0, 1.0)
+    return values[i] + frac * (values[j] - values[i])
+
+
+def initial_mean_wind(cfg: dict[str, Any]) -> float:
+    """The mean wind at t = 0 [m/s] (where a nonlinear plant starts in its steady state)."""
+    return float(mean_profile(np.zeros(1), cfg["wind"])[0])
+
+
 def wind_series(cfg: dict[str, Any]) -> np.ndarray:
     """The scenario's absolute wind speed, one value per sample."""
     n = int(round(cfg["duration"] / cfg["sample_time"]))
@@ -167,6 +197,9 @@ def wind_series(cfg: dict[str, Any]) -> np.ndarray:
     else:
         t = cfg["turbine"]
         v = synthetic_wind(n, Ts, w, cfg["seed"], t["R_b"], t["Omega_r"])
+        if w.get("mean_profile"):
+            m = mean_profile(np.arange(n) * Ts, w)
+            v = m + (v - w["mean"]) * (m / w["mean"])
     if w["events"] or w["eog_period"] is not None:
         v = v + event_series(np.arange(n) * Ts, cfg)
     return v

@@ -317,3 +317,66 @@ def modes(A: np.ndarray) -> list[Mode]:
         wn = abs(lam)
         out.append(Mode(complex(lam), float(wn), float(-lam.real / wn) if wn > 0 else 1.0))
     return sorted(out, key=lambda m: (m.natural_frequency, m.eigenvalue.imag))
+
+
+def _zoh_integrals(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """(e^{A tau}, int_0^tau e^{A s} ds B) from one block matrix exponential (Van Loan)."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A * tau, B * tau
+    E = scipy.linalg.expm(M)
+    return E[:n, :n], E[:n, n:]
+
+
+def series_with_transport_delay(
+    plant_c: StateSpace, delay: float, Ts: float, lags: int = 0
+) -> StateSpace:
+    """Discrete G0 for an exact transport delay T = l Ts + m on the pitch input (ZOH at Ts).
+
+    With the pitch held over each sample and delayed by T, (Astrom & Wittenmark, section 2.3)
+
+        x(k+1) = Phi x(k) + Gamma_0 u(k-l) + Gamma_1 u(k-l-1) + Gamma_w w(k),
+        Gamma_0 = int_0^{Ts-m} e^{As} ds B,  Gamma_1 = e^{A(Ts-m)} int_0^m e^{As} ds B,
+
+    and the feedthrough sees the delayed pitch at the sample, u(k-l) (m = 0) or u(k-l-1). The
+    past inputs u(k-1) ... u(k-L) are states [x, u(k-1), ..., u(k-L)]; unlike the Pade block
+    (3.6), whose gain tends to 1 at high frequency, the command of sample k reaches no output
+    before T. Inputs ``[dV_w, dtheta_p]`` as for :func:`series_with_delay`. ``lags`` pads the
+    delay line to at least that many states (a bank of delays shares one state space).
+    """
+    if not (delay >= 0.0 and math.isfinite(delay)):
+        raise ModelError(f"pitch delay must be a finite number >= 0 s, found {delay!r}")
+    whole = int(math.floor(delay / Ts + 1e-9))
+    m = max(0.0, delay - whole * Ts)
+    if m < 1e-9 * Ts:
+        m = 0.0
+    L = whole + (1 if m > 0.0 else 0)
+    n, L_states = plant_c.n, max(L, lags)
+    Bw, Bth = plant_c.B[:, :1], plant_c.B[:, 1:]
+    Phi, Gw = _zoh_integrals(plant_c.A, Bw, Ts)
+    E0, G0 = _zoh_integrals(plant_c.A, Bth, Ts - m)
+    _, Gm = _zoh_integrals(plant_c.A, Bth, m) if m > 0.0 else (None, np.zeros_like(Bth))
+    Gam0, Gam1 = G0, E0 @ Gm
+    N = n + L_states
+    A, B = np.zeros((N, N)), np.zeros((N, 2))
+    C, D = np.zeros((plant_c.C.shape[0], N)), np.zeros((plant_c.C.shape[0], 2))
+    A[:n, :n], B[:n, :1] = Phi, Gw
+    C[:, :n], D[:, :1] = plant_c.C, plant_c.D[:, :1]
+
+    def feed(lag: int, gain: np.ndarray, rows: slice, M: np.ndarray, Bm: np.ndarray) -> None:
+        """Add gain * u(k - lag): from the input (lag 0) or from the delay state of that lag."""
+        if lag == 0:
+            Bm[rows, 1:] += gain
+        else:
+            M[rows, n + lag - 1 : n + lag] += gain
+
+    feed(whole, Gam0, slice(0, n), A, B)
+    if m > 0.0:
+        feed(whole + 1, Gam1, slice(0, n), A, B)
+    feed(L, plant_c.D[:, 1:], slice(None), C, D)
+    if L_states > 0:
+        B[n, 1] = 1.0  # u(k-1) <- u(k)
+        for j in range(1, L_states):
+            A[n + j, n + j - 1] = 1.0
+    states = plant_c.states + tuple(f"u_{j}" for j in range(1, L_states + 1))
+    return StateSpace(A, B, C, D, states, INPUT_NAMES, plant_c.outputs, dt=Ts)

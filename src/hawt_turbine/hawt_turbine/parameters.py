@@ -85,5 +85,7 @@ class TurbineParameters:
 
 
 def turbine_parameters(cfg: dict[str, Any]) -> TurbineParameters:
-    """The scenario's turbine parameters (its ``turbine`` section)."""
-    return TurbineParameters.from_mapping(cfg["turbine"])
+    """The scenario's turbine parameters (its ``turbine`` section's numeric fields; the rotor
+    table ``aero_table`` is :func:`hawt_turbine.rotor_table.load_table`'s)."""
+    known = {f.name for f in fields(TurbineParameters)}
+    return TurbineParameters.from_mapping({k: v for k, v in cfg["turbine"].items() if k in known})

@@ -18,7 +18,7 @@ class AlarmState(NamedTuple):
 
     level: int = OK
     fault_type: str = "none"  # 'none' | 'pitch_gain' | 'pitch_delay' | 'input_invalid' | ...
-    # 'estimator_reset' (the estimator cannot see: hawt_fdi_common.guard)
+    # 'estimator_reset' | 'input_gap' | 'not_observable' (the estimator cannot see: guard)
     estimate: float = float("nan")  # identified fault parameter (sigma or delay [s])
     onset_time: float | None = None  # sample time [s] when the level first left OK
     message: str = "no fault"

@@ -67,6 +67,12 @@ Per sample, in this order:
    sample, as on a re-synchronisation. Samples that arrive late but complete (a
    RELIABLE/KEEP_ALL stream after the link is back) leave no gap in the stamps: they give the
    numbers an uncut run gives.
+6. **Observability** (:meth:`Guard.observe_pitch`): with the pitch command within
+   ``guard.limit_margin`` of ``controller.pitch_min`` or ``pitch_max`` (below rated the
+   controller holds the fine pitch; in a saturation the loop is open) the actuator cannot be
+   seen. Until ``guard.observable_after`` s after it left the limit, the estimator learns
+   nothing (the KF holds sigma-hat and its variance, the IMM its mode probabilities, neither
+   detector takes evidence) and the alarm is WARN ``not_observable``, never a fault.
 
 The alarm never says "OK, no fault" while the estimator cannot see: while a sample is rejected
 (stamp, bounds or gate) or lacks an input the alarm is WARN with ``fault_type: input_invalid``,
@@ -88,11 +94,12 @@ from hawt_fdi_common.alarm import ERROR, WARN, AlarmState
 INPUT_INVALID = "input_invalid"
 ESTIMATOR_RESET = "estimator_reset"
 INPUT_GAP = "input_gap"
+NOT_OBSERVABLE = "not_observable"
 # the guard's counters, merged into the estimator's one set (hawt_fdi_common.estimator.COUNTERS)
 GUARD_COUNTERS = ("rejected_inputs", "missing_inputs", "rejected_stamps", "gated", "diverged",
                   "resyncs", "input_gaps", "gap_samples")  # fmt: skip
 
-_HEALTH = (INPUT_INVALID, ESTIMATOR_RESET, INPUT_GAP)
+_HEALTH = (INPUT_INVALID, ESTIMATOR_RESET, INPUT_GAP, NOT_OBSERVABLE)
 
 
 def chi2_quantile(dof: int, tail: float) -> float:
@@ -202,6 +209,8 @@ class GuardSettings:
     gain_min: float
     gain_max: float
     wind_std_max: float
+    limit_margin: float
+    observable_after: float
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> GuardSettings:
@@ -257,6 +266,8 @@ class Guard:
         self._gated_run = 0
         # the gate's level (kept through a health re-initialisation: the conditions stay)
         self.gates = list(self.design_gates)
+        self.seeing = True  # the pitch loop is closed (observe_pitch)
+        self._limit_at: float | None = None  # last time [s] the command sat at a pitch limit
         self.nis_level = 1.0  # running mean of nu' S^-1 nu per row (1: the model's S is right)
         self.lifted = False  # the gate lifted: repeated exceedances are a change (item 3)
         self._last_gated = self._last_exceeded = -math.inf  # times [s]
@@ -383,6 +394,26 @@ class Guard:
         self._gate_from = int(round(t * 1e9)) + self._reconverge_ns
         self.gating = self.lifted = False
 
+    def observe_pitch(self, t: float, pitch_command: float) -> bool:
+        """Whether the pitch loop is closed at sample time ``t`` [s] (item 6): False while the
+        cleaned command sits within ``guard.limit_margin`` of a pitch limit (below rated the
+        controller holds the fine pitch; the loop is open and sigma cannot be seen) and for
+        ``guard.observable_after`` s after it left. The estimator then learns nothing from the
+        sample (no sigma update, no detector evidence) and its alarm is WARN not_observable."""
+        s = self.settings
+        if pitch_command == pitch_command and (
+            pitch_command <= s.pitch_min + s.limit_margin
+            or pitch_command >= s.pitch_max - s.limit_margin
+        ):
+            self._limit_at = t
+        seeing = self._limit_at is None or t - self._limit_at >= s.observable_after
+        if not seeing:
+            self.quiet = False
+            if self.seeing:
+                self.counters["not_observable"] = self.counters.get("not_observable", 0) + 1
+        self.seeing = seeing
+        return seeing
+
     def verdict(
         self, t: float, alarm: AlarmState, rejected: bool, gated: bool, diverged: bool
     ) -> tuple[AlarmState, bool]:
@@ -419,8 +450,19 @@ class Guard:
             if t - self._reset_at < self.settings.reconverge_time:
                 return self._worse(alarm, ESTIMATOR_RESET, t - self._reset_since, t), reset
             self._reset_at = None
+        if not self.seeing:
+            return self._not_observable(alarm), reset
         self.quiet = self._gated_run == 0
         return alarm, reset
+
+    def _not_observable(self, alarm: AlarmState) -> AlarmState:
+        """WARN ``not_observable`` unless ``alarm`` is worse (a fault found before stays)."""
+        if alarm.level > WARN or (alarm.level == WARN and alarm.fault_type not in _HEALTH):
+            return alarm
+        what = "pitch at its limit (below rated or saturated): the pitch loop is open, " \
+            "the actuator cannot be seen"
+        onset = self._limit_at if self._limit_at is not None else math.nan
+        return AlarmState(WARN, NOT_OBSERVABLE, math.nan, onset, what, self.detector)
 
     def rejected_alarm(self, last: AlarmState) -> AlarmState:
         """The alarm of a sample whose stamp was refused (time: the estimator's "now")."""
@@ -457,5 +499,7 @@ class Guard:
 
     @property
     def healthy(self) -> bool:
-        """No rejection run, no re-convergence and no gap shown."""
-        return self._bad_since is None and self._reset_at is None and self._gap is None
+        """No rejection run, no re-convergence, no gap and no open pitch loop shown."""
+        return (
+            self._bad_since is None and self._reset_at is None and self._gap is None and self.seeing
+        )

@@ -62,6 +62,13 @@ _GUARD = {
         "(0: never)",
     ),
     "error_after": nonnegative(2.0, "rejection or re-convergence time before WARN -> ERROR [s]"),
+    # the pitch loop is open at a pitch limit: below rated (the fine pitch) or saturated
+    "limit_margin": nonnegative(
+        0.0087, "a command within this of controller.pitch_min/max is at the limit [rad]"
+    ),
+    "observable_after": nonnegative(
+        5.0, "time after the command left a pitch limit still shown as not_observable [s]"
+    ),
     "max_gated": Field(
         int,
         20,

@@ -271,7 +271,7 @@ class IMMEstimator:
         self._last_stamp: int | None = None
         self._u_last = 0.0
         self._values = self._initial_values()
-        self._alarm = AlarmState(detector=self.detector_name)
+        self._alarm = self._detector_alarm = AlarmState(detector=self.detector_name)
         if self.guard is not None:
             self.guard.reset()
 
@@ -333,7 +333,11 @@ class IMMEstimator:
             return self._values, self._alarm, False
         u = self._measurement(rotor_speed, acc_nodding, pitch_command)
         gated_before = self.imm.counters["gated"]
+        seeing = guard is None or guard.observe_pitch(stamp * 1e-9, pitch_command)
+        mu_before = None if seeing else self.imm.mu.copy()
         updated = self._filter(gap, u)
+        if mu_before is not None:  # an open pitch loop: the modes learn nothing (Guard)
+            self.imm.mu[:] = mu_before
         gated = self.imm.counters["gated"] != gated_before
         if guard is not None and (updated or gated):  # the gate's level, and its lifting
             guard.observe_nis(stamp * 1e-9, self.imm.last_nis, self.imm.last_rows, gated)
@@ -341,7 +345,10 @@ class IMMEstimator:
         non_finite = c["non_finite_outputs"]
         values = self._outputs()
         t = stamp * 1e-9
-        alarm = self._detect(t, values[:-3], values[-3], updated)
+        if seeing:
+            alarm = self._detector_alarm = self._detect(t, values[:-3], values[-3], updated)
+        else:
+            alarm = self._detector_alarm
         if guard is not None:
             c["gated"] += gated
             diverged = c["non_finite_outputs"] != non_finite or guard.out_of_bounds(values[-2])

@@ -72,7 +72,7 @@ class KFEstimator:
         self.last_u = 0.0
         self.last_z = 0.0
         self._last_good: tuple[float, ...] | None = None
-        self._alarm = AlarmState(detector="kf")
+        self._alarm = self._detector_alarm = AlarmState(detector="kf")
         self.guard = Guard(self.guard_settings, self.counters, "kf", (True, self.mimo, True))
 
     @classmethod
@@ -119,7 +119,7 @@ class KFEstimator:
         self.last_u = 0.0
         self.last_z = 0.0
         self._last_good = None
-        self._alarm = AlarmState(detector="kf")
+        self._alarm = self._detector_alarm = AlarmState(detector="kf")
         self.guard.reset()
 
     def _reinitialise(self, t: float, keep_sigma: bool = False) -> None:
@@ -179,7 +179,10 @@ class KFEstimator:
             rows += acc_nodding == acc_nodding
         gates = guard.active_gates
         gate = gates[rows] if gates is not None else math.inf
-        status = self._kf_step(u, gate)  # rows used; 0: none valid; < 0: update rejected
+        if guard.observe_pitch(stamp * 1e-9, pc) or self.isg is None:
+            status = self._kf_step(u, gate)  # rows used; 0: none valid; < 0: update rejected
+        else:
+            status = self._open_loop_step(u, gate)
         nis = float(self._out[-1])
         gated = status < 0 and nis > gate
         if status > 0 or gated:  # the gate follows the innovations (and lifts on a change)
@@ -192,6 +195,21 @@ class KFEstimator:
         if status != self.m and status != -self.m:
             c["rows_skipped"] += self.m - abs(status)
         return self._outputs(stamp, status > 0, bad > 0, gated)
+
+    def _open_loop_step(self, u: float, gate: float) -> int:
+        """A step with the pitch loop open (:meth:`Guard.observe_pitch`): sigma learns nothing.
+        Its estimate and variance are kept and its correlations with the other states dropped
+        (a block-diagonal P stays positive semi-definite)."""
+        kf, s = self.kf, self.isg
+        sigma, var = kf.x[s], kf.P[s, s]
+        status = self._kf_step(u, gate)
+        kf.x[s] = sigma
+        kf.P[s, :] = 0.0
+        kf.P[:, s] = 0.0
+        kf.P[s, s] = var
+        i = self.m + 4  # sigma's (x, P, dx, var dx) in the outputs (the wind's come first)
+        self._out[i], self._out[i + 1], self._out[i + 2] = sigma, var, 0.0
+        return status
 
     def _admit(self, stamp: int) -> bool:
         """:meth:`Guard.admit_stamp` off the usual path: False if refused (the alarm says so);
@@ -242,8 +260,11 @@ class KFEstimator:
             self._last_good = values
         self.last_z = z
         t = stamp * 1e-9
-        alarm = self.detector.update(t, values[2], z)
         guard = self.guard
+        if guard.seeing:
+            alarm = self._detector_alarm = self.detector.update(t, values[2], z)
+        else:  # the detector learns nothing from an open pitch loop
+            alarm = self._detector_alarm
         if rejected or gated or diverged or not guard.quiet:
             alarm, reset = guard.verdict(t, alarm, rejected, gated, diverged)
             if reset:

@@ -92,10 +92,12 @@ def build_bank(
     Q_vw: float | None = None,
     R_scale: float | None = None,
     measurements: str | None = None,
+    params: Any = None,
 ) -> ModelBank:
     """The model set of ``kind`` ('gain' or 'delay') from the scenario.
 
-    Keyword arguments override the configuration."""
+    Keyword arguments override the configuration; ``params`` is another operating point's
+    linearization (:mod:`hawt_fdi_kf.schedule`)."""
     if kind not in KINDS:
         raise IMMError(f"IMM kind: expected one of {KINDS}, found {kind!r}")
     ecfg = cfg["estimators"][f"imm_{kind}"]
@@ -110,11 +112,11 @@ def build_bank(
     nominal = 1.0 if kind == "gain" else float(cfg["actuator"]["delay"])
     vals = _values(kind, ecfg["values"] if values is None else values, nominal)
     if kind == "gain":
-        G0 = estimator_series(cfg)
+        G0 = estimator_series(cfg, params=params)
         models = tuple(augment(G0, meas, Q_vw, R, sigma=v) for v in vals)
     else:
         lags = max(delay_lags(v, cfg["sample_time"]) for v in vals)
-        series = (estimator_series(cfg, v, lags) for v in vals)
+        series = (estimator_series(cfg, v, lags, params) for v in vals)
         models = tuple(augment(G0, meas, Q_vw, R) for G0 in series)
     nom = int(np.argmin([abs(v - nominal) for v in vals]))
     return ModelBank(kind, vals, tuple(mode_name(kind, v) for v in vals), models, nom)

@@ -40,10 +40,11 @@ from hawt_fdi_common.estimator import COUNTERS, Output, Sample, output_of
 from hawt_fdi_common.guard import Guard, GuardSettings
 from hawt_fdi_common.hysteresis import HoldHysteresis
 from hawt_fdi_common.schema import ADAPTIVE
+from hawt_fdi_kf.schedule import OperatingPoint, Schedule, ScheduledState, shift
 
 from hawt_fdi_imm.banks import ModelBank, build_bank
 from hawt_fdi_imm.cusum import AdaptiveModeCusum, ModeCusum
-from hawt_fdi_imm.imm import IMM, IMMError, check_probability
+from hawt_fdi_imm.imm import IMM, IMMError, check_probability, stacked_models
 
 __all__ = ["IMMEstimator", "Output", "Sample", "initial_covariance"]
 
@@ -96,8 +97,10 @@ class IMMEstimator:
         guard: GuardSettings | None = None,
         adaptive: dict | None = None,
         likelihood: str = "norm",
+        schedule: Schedule | None = None,
     ) -> None:
         self.bank = bank
+        self.schedule = schedule
         self._detection(threshold_raise, threshold_clear, hold, clear_hold, Ts)
         self.theta_bar, self.Omega_bar, self.V_w_bar = map(float, (theta_bar, Omega_bar, V_w_bar))
         self.values = np.array(bank.values)
@@ -127,6 +130,8 @@ class IMMEstimator:
         self.guard = None if guard is None else Guard(guard, self.counters, self.detector_name,
                                                       used)  # fmt: skip
         self._gates: list[float] | None = None  # the guard's gates imm.gates holds (None: inf)
+        self._start = (bank, self.theta_bar, self.V_w_bar)
+        self.operating = None if schedule is None else ScheduledState(schedule, self.V_w_bar)
         self.reset()
 
     def _make_imm(self, pi11: float, transition: Any, prob_floor: float, likelihood: str) -> IMM:
@@ -209,8 +214,13 @@ class IMMEstimator:
         t = cfg["turbine"]
         keys = ("pi11", "transition", "prob_floor", "detector", "adaptive", "likelihood")
         p, c = e["probability"], e["cusum"]
+        bank, op, schedule = None, (t["theta_p"], t["V_w"]), None
+        if cfg["estimator_model"]["schedule"] == "operating_point":
+            schedule = Schedule(cfg, lambda params: build_bank(cfg, kind, params=params))
+            start = schedule.point(schedule.index(t["V_w"]))
+            bank, op = start.model, (start.theta, start.V)
         return cls(
-            build_bank(cfg, kind),
+            bank or build_bank(cfg, kind),
             **{k: e[k] for k in keys},
             threshold_raise=p["raise"],
             threshold_clear=p["clear"],
@@ -219,10 +229,11 @@ class IMMEstimator:
             cusum_h=c["h"],
             cusum_warmup=c["warmup"],
             Ts=cfg["sample_time"],
-            theta_bar=t["theta_p"],
+            theta_bar=op[0],
             Omega_bar=t["Omega_r"],
-            V_w_bar=t["V_w"],
+            V_w_bar=op[1],
             guard=GuardSettings.from_config(cfg),
+            schedule=schedule,
         )
 
     # ------------------------------------------------------------------ properties
@@ -264,6 +275,8 @@ class IMMEstimator:
     def reset(self) -> None:
         """Re-initialise the filter bank and the detectors (new ones: an adaptive CUSUM
         forgets what it learnt, the estimator may be re-used on another turbine's data)."""
+        if self.operating is not None:
+            self._use(self.operating.reset(self._start[2]))
         self.imm.reset(self._mu0, None, self._P0)
         self._detector_rule(self.detector_kind, *self._cusum_args)
         self.alarm_mode: int | None = None  # the mode the current alarm names (None: no alarm)
@@ -281,6 +294,8 @@ class IMMEstimator:
         within seconds; the adaptive one keeps the fault-free model it learnt: re-learning it
         from the prior after every gap made the false-alarm rate the prior's)."""
         self.counters["resets"] += 1
+        if self.operating is not None:
+            self._use(self.operating.reset(self._start[2]))
         self.imm.reset(self._mu0, None, self._P0)
         self.detector.reset()
         if self._cusum is not None:
@@ -358,7 +373,30 @@ class IMMEstimator:
                     self._reinitialise(t)
                     self._values = self._initial_values()
         self._alarm = alarm
+        if self.operating is not None:
+            self._reschedule(values[-2])
         return values, alarm, updated
+
+    def _reschedule(self, wind: float) -> None:
+        """Follow the operating point (:mod:`hawt_fdi_kf.schedule`): a new grid point shifts
+        every mode's state and the held command, and brings its bank in."""
+        old = self.operating.current
+        new = self.operating.observe(wind)
+        if new is None:
+            return
+        for j, model in enumerate(new.model.models):
+            du = shift(self.imm.X[j], old, new, model, 1.0)
+        shift(self.imm.x, old, new, new.model.models[self.nominal], 1.0)
+        self._u_last += du
+        self._use(new)
+
+    def _use(self, op: OperatingPoint) -> None:
+        """Run about operating point ``op``: its bank's matrices into the IMM (in place), its
+        trim and wind."""
+        st = stacked_models(op.model.models)
+        for arr, key in zip(self.imm.model[1:5], ("A", "B", "C", "D")):
+            arr[:] = st[key]
+        self.bank, self.theta_bar, self.V_w_bar = op.model, op.theta, op.V
 
     def _gap(self, stamp: int) -> int:
         """Samples since the last one (0: stale or repeated stamp); a long gap resets the bank."""

@@ -27,7 +27,7 @@ from hawt_turbine.linear import (
     series_with_delay,
     series_with_transport_delay,
 )
-from hawt_turbine.parameters import turbine_parameters
+from hawt_turbine.parameters import TurbineParameters, turbine_parameters
 
 MEASUREMENT_ROWS = {"siso": (0,), "mimo": (0, 1)}  # rows of [dOmega_r, xdd_nd, xdd_ny]
 
@@ -102,12 +102,18 @@ def delay_lags(delay: float, Ts: float) -> int:
 
 
 def estimator_series(
-    cfg: dict[str, Any], delay: float | None = None, lags: int = 0
+    cfg: dict[str, Any],
+    delay: float | None = None,
+    lags: int = 0,
+    params: TurbineParameters | None = None,
 ) -> StateSpace:
     """The estimators' discrete G0 with the nominal (or a given) delay, by
     ``estimator_model.actuator``: the thesis's Pade block (3.6), (4.19), or the exact transport
-    delay (:func:`~hawt_turbine.linear.series_with_transport_delay`, ``lags`` pads its line)."""
+    delay (:func:`~hawt_turbine.linear.series_with_transport_delay`, ``lags`` pads its line).
+    ``params``: another operating point's linearization, in the design point's coordinates."""
     pieces = pieces_for(cfg)
+    if params is not None:
+        pieces = build_pieces(params, pieces.Ts, pieces.delay, np.diag(pieces.plant_c.T))
     T = pieces.delay if delay is None else delay
     if cfg["estimator_model"]["actuator"] == "pade":
         return pieces.series_d if delay is None else series_for_delay(pieces, T)

@@ -23,6 +23,7 @@ from hawt_fdi_common.guard import Guard, GuardSettings, command_deviation
 
 from hawt_fdi_kf.augmented import AugmentedModel, augment, estimator_series, r_smn
 from hawt_fdi_kf.kalman import NO_SIGMA, AugmentedKalman
+from hawt_fdi_kf.schedule import OperatingPoint, Schedule, ScheduledState, shift
 
 OUTPUT_KEYS = (
     "wind_speed",
@@ -56,6 +57,7 @@ class KFEstimator:
     P0: np.ndarray
     guard_settings: GuardSettings
     counters: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTER_NAMES, 0))
+    schedule: Schedule | None = None  # the model scheduled on the operating point (or fixed)
 
     kind = "kf"
     output_keys = OUTPUT_KEYS  # the order of the values :meth:`advance` returns
@@ -74,6 +76,11 @@ class KFEstimator:
         self._last_good: tuple[float, ...] | None = None
         self._alarm = self._detector_alarm = AlarmState(detector="kf")
         self.guard = Guard(self.guard_settings, self.counters, "kf", (True, self.mimo, True))
+        self._start = (self.model, self.theta_bar, self.V_bar)
+        self.operating = None
+        if self.schedule is not None:
+            self.operating = ScheduledState(self.schedule, self.V_bar)
+            self._op = self.operating.current
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> KFEstimator:
@@ -81,19 +88,24 @@ class KFEstimator:
         :mod:`hawt_fdi_kf.schema` holds every default)."""
         kf = cfg["estimators"]["kf"]
         with_sigma = kf["config"] == "wind_sigma"
-        model = augment(
-            estimator_series(cfg),
-            kf["measurements"],
-            kf["Q_vw"],
-            kf["R_scale"] * r_smn(cfg, kf["measurements"]),
-            with_sigma=with_sigma,
-            Psi=kf["Psi"],
-        )
+        R = kf["R_scale"] * r_smn(cfg, kf["measurements"])
+
+        def build(params: Any = None) -> AugmentedModel:
+            return augment(estimator_series(cfg, params=params), kf["measurements"], kf["Q_vw"],
+                           R, with_sigma=with_sigma, Psi=kf["Psi"])  # fmt: skip
+
+        t, Ts = cfg["turbine"], cfg["sample_time"]
+        schedule, op = None, (t["theta_p"], t["V_w"])
+        if cfg["estimator_model"]["schedule"] == "operating_point":
+            schedule = Schedule(cfg, build)
+            start = schedule.point(schedule.index(t["V_w"]))
+            model, op = start.model, (start.theta, start.V)
+        else:
+            model = build()
         p0 = [kf["P0_x"]] * model.n_plant + [kf["P0_vw"]] + ([kf["P0_sigma"]] if with_sigma else [])
         x0 = np.zeros(model.n)
         if with_sigma:
             x0[model.sigma_index] = 1.0
-        t, Ts = cfg["turbine"], cfg["sample_time"]
 
         def new_detector(warmup: float | None = None) -> Any:
             if warmup is None:
@@ -103,18 +115,21 @@ class KFEstimator:
         return cls(
             model,
             t["Omega_r"],
-            t["theta_p"],
-            t["V_w"],
+            *op,
             kf["measurements"],
             new_detector,
             x0,
             np.diag(p0),
             GuardSettings.from_config(cfg),
+            schedule=schedule,
         )
 
     def reset(self) -> None:
-        """Re-initialise the filter (x0, P0), the detector and the input state."""
+        """Re-initialise the filter (x0, P0), the detector, the input state and the operating
+        point."""
         self.kf.reset()
+        if self.operating is not None:
+            self._use(self.operating.reset(self._start[2]))
         self.detector = self.new_detector()
         self.last_u = 0.0
         self.last_z = 0.0
@@ -270,4 +285,20 @@ class KFEstimator:
             if reset:
                 self._reinitialise(t)
         self._alarm = alarm
+        if self.operating is not None:
+            moved = self.operating.observe(values[0])
+            if moved is not None:
+                x, s = self.kf.x, self.isg
+                gain = 1.0 if s is None else float(x[s])
+                self.last_u += shift(x, self._op, moved, moved.model, gain)
+                self._use(moved)
         return values, alarm, updated
+
+    def _use(self, op: OperatingPoint) -> None:
+        """Run about operating point ``op``: its model into the filter's arrays (in place, they
+        are bound to the compiled step), its trim and wind."""
+        kf, m = self.kf, op.model
+        kf.A[:], kf.C[:] = m.A, m.C
+        kf.b[:] = (m.Bu if m.has_sigma else m.B)[:, 0]
+        kf.d[:] = (m.Du if m.has_sigma else m.D)[:, 0]
+        self.model, self.theta_bar, self.V_bar, self._op = m, op.theta, op.V, op

@@ -9,7 +9,7 @@ sample. ``transport`` is the exact delay, the path no physical actuator lacks
 
 from __future__ import annotations
 
-from hawt_common.fields import Section, choice
+from hawt_common.fields import Section, choice, positive
 
 ESTIMATOR_MODEL = Section(
     {
@@ -19,6 +19,17 @@ ESTIMATOR_MODEL = Section(
             "the pitch delay in the estimators' model: the thesis's Pade block (3.6) or an "
             "exact transport delay z^-l (fractional delays exact at ZOH)",
         ),
+        "schedule": choice(
+            "fixed",
+            ("fixed", "operating_point"),
+            "the linearization: fixed at turbine.V_w (the thesis), or re-linearized from "
+            "turbine.aero_table at the operating point the estimator finds "
+            "(hawt_fdi_kf.schedule)",
+        ),
+        "schedule_time_constant": positive(
+            60.0, "operating_point: low-pass time constant of the wind that schedules [s]"
+        ),
+        "schedule_step": positive(0.25, "operating_point: wind grid of the models [m/s]"),
     },
     doc="the linear model the estimators build (hawt_fdi_kf.augmented)",
 )

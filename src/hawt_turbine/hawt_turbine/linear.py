@@ -202,9 +202,11 @@ def physical_plant(p: TurbineParameters) -> StateSpace:
     )
 
 
-def scaled(sys: StateSpace) -> StateSpace:
-    """Diagonal power-of-two state scaling (exact similarity) that balances A's row/column norms."""
-    _, (scale, _perm) = scipy.linalg.matrix_balance(sys.A, permute=False, separate=True)
+def scaled(sys: StateSpace, scale: np.ndarray | None = None) -> StateSpace:
+    """Diagonal power-of-two state scaling (exact similarity) that balances A's row/column norms;
+    a given ``scale`` (another operating point's) keeps one set of coordinates across models."""
+    if scale is None:
+        _, (scale, _perm) = scipy.linalg.matrix_balance(sys.A, permute=False, separate=True)
     T = np.diag(scale)
     Tinv = np.diag(1.0 / scale)
     return StateSpace(
@@ -220,9 +222,10 @@ def scaled(sys: StateSpace) -> StateSpace:
     )
 
 
-def plant_model(p: TurbineParameters) -> StateSpace:
-    """Continuous G0* (no pitch delay) in the scaled realization used everywhere in the project."""
-    return scaled(physical_plant(p))
+def plant_model(p: TurbineParameters, scale: np.ndarray | None = None) -> StateSpace:
+    """Continuous G0* (no pitch delay) in the scaled realization used everywhere in the project
+    (``scale``: the diagonal of another realization's T, for common coordinates)."""
+    return scaled(physical_plant(p), scale)
 
 
 def pade_coefficients(delay: float) -> tuple[float, float]:
@@ -290,9 +293,12 @@ class ModelPieces:
     series_d: StateSpace  # G0 = G0*_d . d0_d (4.19)
 
 
-def build_pieces(p: TurbineParameters, Ts: float = 0.1, delay: float = 0.2) -> ModelPieces:
-    """G0*, d0 and G0 for sample time ``Ts`` [s] and pitch delay ``delay`` [s]."""
-    plant_c = plant_model(p)
+def build_pieces(
+    p: TurbineParameters, Ts: float = 0.1, delay: float = 0.2, scale: np.ndarray | None = None
+) -> ModelPieces:
+    """G0*, d0 and G0 for sample time ``Ts`` [s] and pitch delay ``delay`` [s] (``scale``: see
+    :func:`plant_model`)."""
+    plant_c = plant_model(p, scale)
     delay_c = delay_model(delay)
     plant_d = discretize(plant_c, Ts)
     delay_d = discretize(delay_c, Ts)

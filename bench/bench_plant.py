@@ -7,10 +7,12 @@ that a change of machine load affects them alike:
 * ``core_*``: the plant alone, :meth:`rotor_speed` then :meth:`complete` per sample, the PI
   controller between them untimed (turbulent 16 m/s, noise on);
 * ``loop_*``: the offline closed loop :func:`hawt_controller.closed_loop.simulate` (plant, PI,
-  actuator) on the same scenario.
+  actuator) on the same scenario;
+* ``*_nonlinear_rated``: the nonlinear plant near rated (13 m/s, 8 % turbulence), where the
+  pitch reaches its fine limit and the generator law switches regions.
 
 The real-time factor is samples/s times the sample time. Target (issue 20): the nonlinear plant
-alone at least 50 x real time per turbine.
+alone at least 50 x real time per turbine, in both wind cases.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Any
 
 TARGET_RTF = 50.0
 SETS = ["controller.pitch_min=0", "wind.mean=16", "faults.gain.kind=none"]
+RATED = ["wind.mean=13", "wind.turbulence_intensity=0.08"]  # later settings win
 
 
 def _core_rate(cfg: dict[str, Any]) -> float:
@@ -61,6 +64,9 @@ def bench_plant(duration: float = 600.0, repeats: int = 3) -> dict[str, Any]:
         m: load_scenario(None, [*SETS, f"duration={duration}", f"plant.model={m}"])
         for m in ("linear", "nonlinear")
     }
+    cfgs["nonlinear_rated"] = load_scenario(
+        None, [*SETS, *RATED, f"duration={duration}", "plant.model=nonlinear"]
+    )
     make_plant(load_scenario(None, [*SETS, "duration=1", "plant.model=nonlinear"]))  # compile
     rates: dict[str, list[float]] = {}
     for _ in range(repeats):
@@ -78,7 +84,10 @@ def bench_plant(duration: float = 600.0, repeats: int = 3) -> dict[str, Any]:
     )
     out["substep_s"] = cfgs["nonlinear"]["plant"]["substep"]
     out["target_realtime_factor"] = TARGET_RTF
-    out["target_met"] = out["core_nonlinear_realtime_factor"] >= TARGET_RTF
+    out["target_met"] = (
+        min(out["core_nonlinear_realtime_factor"], out["core_nonlinear_rated_realtime_factor"])
+        >= TARGET_RTF
+    )
     return out
 
 

@@ -22,7 +22,7 @@ from hawt_turbine.linear import StateSpace, build_pieces, delay_model, series_wi
 from hawt_turbine.parameters import TurbineParameters
 
 ACTUATORS = ("pade", "transport", "second_order")
-MODELS = ("pade", "transport")
+MODELS = ("pade", "transport", "second_order")
 
 
 def _second_order(wn: float = 11.11, zeta: float = 0.6) -> StateSpace:

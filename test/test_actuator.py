@@ -21,22 +21,24 @@ Ts = 0.1
 
 
 def _drive(act, v: np.ndarray, delay: float, severity: float = 0.0) -> np.ndarray:
-    return np.array([act.step(float(x), delay, severity) for x in v])
+    """The pitch at each fine step of each sample, flattened."""
+    return np.concatenate([act.substeps(float(x), delay, severity).copy() for x in v])
 
 
 def test_transport_whole_samples_is_a_pure_shift():
     v = np.random.default_rng(1).standard_normal(200)
-    y = _drive(TransportActuator(Ts, 0.4), v, 0.2)
+    y = _drive(TransportActuator(Ts, 10, 0.4), v, 0.2)[::10]  # at the sample instants
     assert np.array_equal(y[2:], v[:-2]) and np.all(y[:2] == 0.0)
-    y4 = _drive(TransportActuator(Ts, 0.4), v, 0.4)
+    y4 = _drive(TransportActuator(Ts, 10, 0.4), v, 0.4)[::10]
     assert np.array_equal(y4[4:], v[:-4])
 
 
-def test_transport_fractional_delay_is_the_exact_sample_mean():
-    # T = 0.25 s = 2 Ts + 0.05: the held v(k-3) for the first 0.05 s, then v(k-2)
+def test_transport_fractional_delay_switches_at_the_fine_step():
+    # T = 0.25 s = 2 Ts + 0.05: v(k-3) for the first 0.05 s of sample k, then v(k-2)
     v = np.random.default_rng(2).standard_normal(100)
-    y = _drive(TransportActuator(Ts, 0.4), v, 0.25)
-    np.testing.assert_allclose(y[3:], 0.5 * v[:-3] + 0.5 * v[1:-2], rtol=0, atol=1e-15)
+    y = _drive(TransportActuator(Ts, 10, 0.4), v, 0.25).reshape(100, 10)
+    assert np.array_equal(y[3:, :5], np.repeat(v[:-3, None], 5, axis=1))
+    assert np.array_equal(y[3:, 5:], np.repeat(v[1:-2, None], 5, axis=1))
 
 
 def test_second_order_step_has_unit_gain_and_the_overshoot_of_its_damping():
@@ -44,16 +46,18 @@ def test_second_order_step_has_unit_gain_and_the_overshoot_of_its_damping():
     y = _drive(act, np.full(100, 0.01), 0.2)
     assert abs(y[-1] - 0.01) < 1e-9
     overshoot = y.max() / 0.01 - 1.0
-    # exp(-zeta pi / sqrt(1 - zeta^2)) = 9.5 % for the continuous peak; sample means lower it
-    assert 0.06 < overshoot < 0.095
-    assert np.all(y[:2] == 0.0) and y[2] > 0.0  # nothing before the transport delay
+    # exp(-zeta pi / sqrt(1 - zeta^2)) = 9.48 % for the continuous response
+    assert abs(overshoot - 0.0948) < 0.005
+    # nothing before the transport delay, and the pitch is continuous: at the instant the
+    # delayed step arrives (fine step 400) it has not moved yet
+    assert np.all(y[:401] == 0.0) and y[401] > 0.0
 
 
 def test_second_order_rate_limit_bounds_the_pitch_rate():
     rate = math.radians(10.0)
     act = SecondOrderActuator(Ts, 20, 0.4, Dynamics(11.11, 0.6), "pressure_drop", rate)
     y = _drive(act, np.full(60, math.radians(8.0)), 0.0)
-    assert np.max(np.abs(np.diff(y))) <= rate * Ts * (1 + 1e-12)
+    assert np.max(np.abs(np.diff(y))) <= rate * Ts / 20 * (1 + 1e-12)
     assert abs(y[-1] - math.radians(8.0)) < 1e-6  # it gets there, later
 
 
@@ -139,3 +143,40 @@ def test_actuator_schema_refuses_what_it_cannot_simulate():
         load_scenario(None, ["faults.dynamics.value=1.5"])
     with pytest.raises(ConfigError, match="actuator.substeps"):
         load_scenario(None, ["actuator.model=second_order", "actuator.substeps=1"])
+
+
+def _plant_error(substeps: int) -> np.ndarray:
+    """max |plant - exact| / std of (rotor speed, nodding acceleration), open loop, for a held
+    random command through a 0.2 s delay and the 2nd-order actuator."""
+    from hawt_plant_sim.plant import PlantCore
+    from hawt_turbine.linear import with_actuator_dynamics
+
+    cfg = load_scenario(None, [
+        "actuator.model=second_order", f"actuator.substeps={substeps}",
+        "actuator.rate_limit=100", "noise.enabled=false", "wind.turbulence_intensity=0",
+        "faults.gain.kind=none",
+    ])  # fmt: skip
+    plant = PlantCore(cfg)
+    exact = series_with_transport_delay(
+        with_actuator_dynamics(plant.pieces.plant_c, 11.11, 0.6), 0.2, Ts
+    )
+    v = np.random.default_rng(4).standard_normal(300) * 0.01
+    x, ref, got = np.zeros(exact.n), [], []
+    for vk in v:
+        omega = plant.rotor_speed()
+        nd, _ = plant.complete(plant.trim + vk)
+        got.append((omega - plant.params.Omega_r, nd))
+        ref.append(exact.C[:2] @ x + exact.D[:2] @ [0.0, vk])
+        x = exact.A @ x + exact.B @ [0.0, vk]
+    got, ref = np.array(got), np.array(ref)
+    return np.max(np.abs(got - ref), axis=0) / np.std(ref, axis=0)
+
+
+def test_linear_plant_integrates_the_2nd_order_actuator_like_the_exact_solution():
+    """The plant runs a physical actuator at its fine step; the exact solution of delay, actuator
+    and plant under a held command is the ZOH discretization of their series connection
+    (:func:`with_actuator_dynamics`, :func:`series_with_transport_delay`). The error is first
+    order in the fine step: a quarter of the step, a quarter of the error."""
+    coarse, fine = _plant_error(25), _plant_error(100)
+    assert np.all(fine < 0.02), fine  # 1.6 % of the nodding std at Ts / 100
+    assert np.all(coarse / fine > 3.0), (coarse, fine)

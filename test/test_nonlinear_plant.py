@@ -138,8 +138,8 @@ def test_pitch_feedthrough() -> None:
 
 
 def test_refusals() -> None:
-    with pytest.raises(ConfigError, match=r"at or above rated \(12.291 m/s for rotor table"):
-        load_scenario(None, ["plant.model=nonlinear", "controller.pitch_min=0", "wind.mean=11"])
+    with pytest.raises(ConfigError, match=r"at or above plant.cut_in_wind \(3 m/s\)"):
+        load_scenario(None, ["plant.model=nonlinear", "controller.pitch_min=0", "wind.mean=2.5"])
     with pytest.raises(ConfigError, match="controller.pitch_min: expected >= -3 deg"):
         load_scenario(None, ["plant.model=nonlinear"])
     with pytest.raises(ConfigError, match="plant.substep: expected sample_time"):

@@ -98,13 +98,19 @@ def _false_alarm_totals(table: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def aggregate(campaign: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, Any]:
-    """The summary table, the false-alarm totals and the pooled sweep of a campaign's results."""
+    """The summary table, the false-alarm totals and the pooled sweep of a campaign's results;
+    with ``operating_points``, the per-(variant, bin) rows (:mod:`hawt_analysis.op_points`)."""
     table = [_row(sc, var, name, ms) for (sc, var, name), ms in sorted(_groups(results).items())]
-    return {
+    out = {
         "table": table,
         "false_alarm_totals": _false_alarm_totals(table),
         "sweep": aggregate_sweep(campaign, results),
     }
+    if campaign.get("operating_points") is not None:
+        from hawt_analysis.op_points import op_rows
+
+        out["operating_points"] = op_rows(campaign, results)
+    return out
 
 
 def _sweep_of(

@@ -18,6 +18,7 @@ import yaml
 from hawt_common.errors import HawtError
 from hawt_fdi_common.registry import kind_names
 
+from hawt_analysis.axes import AxesError, add_cells, plain_variants
 from hawt_analysis.campaign_job import run_job
 
 # relative cost per step of the simulation and of an estimator (the ETA; measured: KF 1, IMM 2)
@@ -55,10 +56,15 @@ def load_campaign(path: str | Path) -> dict[str, Any]:
     data.setdefault("name", p.stem)
     data.setdefault("seeds", 20)
     data.setdefault("warmup", 0.0)
-    data.setdefault("variants", {"standard": {"overrides": []}})
+    # a campaign of axes alone has no plain variant
+    data.setdefault("variants", {"standard": {"overrides": []}} if "axes" not in data else {})
     data.setdefault("defaults", {})
     data.setdefault("sweep", {})
     data.setdefault("targets", [])
+    try:
+        add_cells(data)
+    except AxesError as exc:
+        raise CampaignError(f"campaign {str(p)!r}: {exc}") from None
     _check_scenarios(data)
     return data
 
@@ -73,12 +79,14 @@ def _check_scenarios(data: dict[str, Any]) -> None:
                 f"scenarios.{name}.estimators: expected a non-empty list of "
                 f"{list(kind_names())}, found {sc.get('estimators')!r}"
             )
-        for v in sc.get("variants", list(data["variants"])):
-            if v not in data["variants"]:
+        for v in sc.get("variants", []):
+            if v not in plain_variants(data):
                 raise CampaignError(
                     f"scenarios.{name}.variants: unknown variant {v!r}; "
-                    f"expected one of {sorted(data['variants'])}"
+                    f"expected one of {sorted(plain_variants(data))}"
                 )
+        if sc.get("axes") and not data["cells"]:
+            raise CampaignError(f"scenarios.{name}.axes: the campaign has no axes")
 
 
 def _read_base(path: str | None) -> dict[str, Any]:
@@ -96,11 +104,19 @@ def _seeds(spec: Any) -> list[int]:
     return [int(s) for s in spec]
 
 
+def scenario_variants(campaign: dict[str, Any], sc: dict[str, Any]) -> list[str]:
+    """The variants a scenario runs on: its ``variants`` (default: every plain variant), then
+    every axis cell if it says ``axes: true``."""
+    names = list(sc.get("variants", plain_variants(campaign)))
+    return names + (list(campaign.get("cells", [])) if sc.get("axes") else [])
+
+
 def plan(campaign: dict[str, Any]) -> list[dict[str, Any]]:
     """One job per (scenario, variant, seed)."""
     jobs = []
+    op = campaign.get("operating_points")
     for name, sc in campaign["scenarios"].items():
-        for vname in sc.get("variants", list(campaign["variants"])):
+        for vname in scenario_variants(campaign, sc):
             var = campaign["variants"][vname] or {}
             dur = float(sc.get("duration", campaign["defaults"].get("duration", 300.0)))
             if var.get("max_duration") is not None:
@@ -125,6 +141,8 @@ def plan(campaign: dict[str, Any]) -> list[dict[str, Any]]:
                         "cost": dur * (COST_SIM + COST_ESTIMATOR * len(sc["estimators"])),
                     }
                 )
+                if op is not None:  # the per-operating-point metrics (hawt_analysis.op_points)
+                    jobs[-1]["op_bin_width"] = float(op.get("bin_width", 1.0))
     return jobs
 
 

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from hawt_fdi_common.run import make_estimator, run_estimator
 
-from hawt_analysis import stats
+from hawt_analysis import op_points, stats
 from hawt_fdi_common import registry
 
 
@@ -164,6 +164,8 @@ def estimator_metrics(
     }
     if fault is not None:
         m.update(_fault_metrics(name, tr, run, t, fault))
+    if job.get("op_bin_width"):
+        m["op"] = _op_metrics(name, tr, cfg, t, onset, warm, float(job["op_bin_width"]))
     grid = job["sweep"].get(registry.get(name).detector_family)
     if grid:
         m["sweep"] = stats.sweep_detector(
@@ -176,6 +178,28 @@ def estimator_metrics(
             warm,
         )
     return m
+
+
+def _op_metrics(
+    name: str,
+    tr: dict[str, Any],
+    cfg: dict[str, Any],
+    t: np.ndarray,
+    onset: float | None,
+    warm: float,
+    width: float,
+) -> dict[str, Any]:
+    """The fault-free time per bin of the local mean wind (:func:`op_points.run_bins`): bias of
+    the estimate against the nominal value of its parameter, false alarms, the onset's bin."""
+    from hawt_plant_sim.faults import delay_schedule, gain_schedule
+    from hawt_plant_sim.wind import mean_profile
+
+    sched = gain_schedule(cfg) if registry.get(name).fault == "gain" else delay_schedule(cfg)
+    local = mean_profile(t, cfg["wind"])
+    return op_points.run_bins(
+        t, tr["estimate"], float(sched.nominal), tr["level"], local, onset, warm,
+        cfg["sample_time"], width,
+    )  # fmt: skip
 
 
 # -- the job -----------------------------------------------------------------------------------

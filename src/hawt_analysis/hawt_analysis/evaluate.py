@@ -62,6 +62,7 @@ def _meta(camp: dict[str, Any], jobs: int | None, wall_s: float, results: list[A
         },
         "variants": camp["variants"],
         "estimator_config": _estimator_config(camp),
+        **_axes_meta(camp),
     }
 
 
@@ -88,6 +89,8 @@ def evaluate(
         "sweep": agg["sweep"],
         "runs": results,
     }
+    if "operating_points" in agg:
+        doc["operating_points"] = agg["operating_points"]
     (out / "results.json").write_text(
         json.dumps(json_safe(doc), indent=1, default=json_default) + "\n"
     )
@@ -96,6 +99,17 @@ def evaluate(
 
         write_campaign_report(doc, traces, out)
     return doc
+
+
+def _axes_meta(camp: dict[str, Any]) -> dict[str, Any]:
+    """The axes, exclusions and operating-point settings of a campaign that has them."""
+    if camp.get("axes") is None:
+        return {}
+    return {
+        "axes": camp["axes"],
+        "exclude": camp.get("exclude") or [],
+        "operating_points": camp.get("operating_points") or {},
+    }
 
 
 def _estimator_config(camp: dict[str, Any]) -> dict[str, Any]:
@@ -119,6 +133,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     doc = evaluate(args.campaign, args.out, args.jobs, progress=not args.quiet)  # CampaignError: 2
     for tg in doc["targets"]:
         where = tg.get("scenario", "fault-free")
+        if "cells" in tg:
+            where += f" [{tg['variant']}]"
         goal = f"{tg['metric']:13s} {tg['op']} {tg['value']:g}"
         print(
             f"{tg['status']:>12}: {tg['estimator']:9s} {where:18s} {goal}: "

@@ -226,10 +226,68 @@ def tradeoff_figure(
     ax.set_xlabel("false alarms per hour of fault-free operation (symlog; 0 = none observed)")
     ax.set_ylabel("median detection delay [s]")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:  # a campaign without a sweep has no curve
+        ax.legend(fontsize=8)
     ax.set_title(
         "Trade-off over detection threshold x hold time (star: configured default)", fontsize=10
     )
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+# -- per operating point -----------------------------------------------------------------------
+def _op_points(bins: dict[int, dict[str, Any]], name: str, key: str, sc: str | None) -> Any:
+    xs, ys = [], []
+    for b in bins.values():
+        e = b.get(name)
+        if e is None:
+            continue
+        y = e[key] if sc is None else (e["faults"].get(sc) or {}).get("median_delay", math.nan)
+        if y is not None and math.isfinite(y):
+            xs.append(0.5 * (b["bin"][0] + b["bin"][1]))
+            ys.append(y)
+    return xs, ys
+
+
+def op_figure(
+    path: Path,
+    lines: dict[str, dict[int, dict[str, Any]]],
+    faults: dict[str, str],
+    limits: dict[str, float],
+    estimators: list[str],
+) -> None:
+    """Fault-free bias (top) and detection delay (bottom) against the mean wind: a colour per
+    line (``lines``: name -> bin -> pooled estimators), a line style per estimator (in the
+    order of ``estimators``)."""
+    plt = pyplot()
+    fig, (ax_b, ax_d) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    styles = ["-o", "--s", ":^", "-.v"]
+    for i, (key, bins) in enumerate(lines.items()):
+        c = f"C{i % 10}"
+        for j, n in enumerate(estimators):
+            sty = styles[j % len(styles)]
+            if registry.get(n).fault == "gain":
+                xs, ys = _op_points(bins, n, "bias", None)
+                ax_b.plot(xs, ys, sty, color=c, ms=4, label=f"{key}: {n}")
+            xs, ys = _op_points(bins, n, "", faults.get(registry.get(n).fault))
+            ax_d.plot(xs, ys, sty, color=c, ms=4, label=f"{key}: {n}")
+    if "bias" in limits:
+        for s in (-1, 1):
+            ax_b.axhline(s * limits["bias"], color="k", lw=0.8, ls=":")
+    for k in ("gain_delay", "delay_delay"):
+        if k in limits:
+            ax_d.axhline(limits[k], color="k", lw=0.8, ls=":")
+    ax_b.axhline(0.0, color="k", lw=0.5)
+    ax_b.set_ylabel("fault-free bias of the estimate [-]")
+    ax_d.set_ylabel("detection delay, median [s]")
+    ax_d.set_xlabel("mean wind (bin centre) [m/s]")
+    fault_text = ", ".join(f"{k}: {v}" for k, v in faults.items())
+    ax_d.set_title(f"detection delay ({fault_text})", fontsize=9)
+    for ax in (ax_b, ax_d):
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

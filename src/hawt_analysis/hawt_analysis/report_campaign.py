@@ -128,7 +128,7 @@ def _missed_by(tg: dict[str, Any]) -> str:
 
 def _targets(doc: dict[str, Any]) -> list[str]:
     rows = []
-    for tg in doc["targets"]:
+    for tg in (t for t in doc["targets"] if "cells" not in t):  # cells': report_physical
         what = f"{label(tg['estimator'])}: {TARGET_TEXT.get(tg['metric'], tg['metric'])}" + (
             f" on `{tg['scenario']}`" if tg.get("scenario") else ""
         )
@@ -374,7 +374,12 @@ def write_campaign_report(doc: dict[str, Any], traces: dict[Any, Any], out: Path
     out = Path(out)
     meta = doc["meta"]
     rules = Rules(meta.get("estimator_config") or defaults()["estimators"])
-    L = _header(meta, rules) + _targets(doc) + _results(doc) + _tradeoff(doc, rules, out)
+    L = _header(meta, rules) + _targets(doc) + _results(doc)
+    if doc.get("operating_points") is not None:
+        from hawt_analysis.report_physical import physical_section
+
+        L += physical_section(doc, out)
+    L += _tradeoff(doc, rules, out)
     L += ["## Detection-delay distributions", "", "![delays](delays.png)", ""]
     delay_figure(out / "delays.png", doc["summary"])
     L += _runs(doc, traces, out) + _campaign(meta) + DEFINITIONS

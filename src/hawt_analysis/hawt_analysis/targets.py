@@ -64,6 +64,59 @@ def check_target(tg: dict[str, Any], agg: dict[str, Any]) -> dict[str, Any]:
     return res
 
 
+def _status(
+    measured: float, op: str, goal: float, short_of_hours: bool
+) -> tuple[str, float]:
+    ok = (
+        (measured <= goal if op == "<=" else measured >= goal)
+        if not math.isnan(measured)
+        else False
+    )
+    status = "not verified" if ok and short_of_hours else ("met" if ok else "missed")
+    return status, (measured - goal) if math.isfinite(measured) else measured
+
+
+def check_on_rows(tg: dict[str, Any], rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Target ``tg`` measured on per-operating-point rows (one cell's, or one bin's):
+    :func:`hawt_analysis.op_points.measure`."""
+    from hawt_analysis.op_points import measure
+
+    try:
+        measured, hours, note = measure(tg, rows)
+    except ValueError as exc:
+        raise CampaignError(str(exc)) from None
+    short = bool(tg.get("min_hours")) and hours < tg["min_hours"]
+    if short:
+        note += f"; only {hours:.1f} of the required {tg['min_hours']:g} h observed"
+    status, margin = _status(measured, tg.get("op", "<="), float(tg["value"]), short)
+    return {**tg, "measured": measured, "status": status, "margin": margin, "note": note}
+
+
+def cell_targets(
+    campaign: dict[str, Any], agg: dict[str, Any], tg: dict[str, Any]
+) -> list[dict[str, Any]]:
+    """A target with ``cells: {axis: level(s)}``, checked on every matching axis cell."""
+    from hawt_analysis.axes import matches
+
+    rows = agg.get("operating_points")
+    if rows is None:
+        raise CampaignError("targets: a target with 'cells' needs an operating_points section")
+    out = []
+    for cell in campaign.get("cells", []):
+        levels = campaign["variants"][cell]["axes"]
+        if matches(levels, tg["cells"]):
+            res = check_on_rows(tg, [r for r in rows if r["variant"] == cell])
+            out.append({**res, "variant": cell, "axes": levels})
+    return out
+
+
 def check_targets(campaign: dict[str, Any], agg: dict[str, Any]) -> list[dict[str, Any]]:
-    """Measured value, pass/fail and the margin of every target of the campaign."""
-    return [check_target(tg, agg) for tg in campaign.get("targets", [])]
+    """Measured value, pass/fail and the margin of every target of the campaign (a target with
+    ``cells``: one per matching axis cell)."""
+    out = []
+    for tg in campaign.get("targets", []):
+        if "cells" in tg:
+            out += cell_targets(campaign, agg, tg)
+        else:
+            out.append(check_target(tg, agg))
+    return out

@@ -1,9 +1,11 @@
-"""Compile the numba-jitted estimator cores once, into numba's on-disk cache.
+"""Compile the numba-jitted estimator cores and the nonlinear plant's kernel once, into numba's
+on-disk cache.
 
 The first call of a jitted function compiles it (about 25 s for the IMM's cycle on this
-machine); later processes load the cached machine code in well under a second. ``make install``
-runs this after installing, so that the first ROS node or replay after a fresh clone does not
-stall on compilation: ``python -m hawt_analysis.warmup``.
+machine, a few seconds for the nonlinear plant's RK4 kernel); later processes load the cached
+machine code in well under a second. ``make install`` runs this after installing, so that the
+first ROS node, replay or ``plant.model: nonlinear`` run after a fresh clone does not stall on
+compilation: ``python -m hawt_analysis.warmup``.
 """
 
 from __future__ import annotations
@@ -15,12 +17,17 @@ from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.registry import kind_names
 from hawt_fdi_common.run import make_estimator, run_estimator
 
+NONLINEAR = ["duration=2", "plant.model=nonlinear", "controller.pitch_min=0"]
+
 
 def warm_up() -> dict[str, float]:
-    """Run every estimator kind over a short simulated run; returns the seconds each took."""
+    """Run the nonlinear plant (hawt_plant_sim.nonlinear) and every estimator kind over short
+    simulated runs; returns the seconds each took."""
+    t0 = time.perf_counter()
+    simulate(load_scenario(None, NONLINEAR))
+    took = {"nonlinear_plant": time.perf_counter() - t0}
     cfg = load_scenario(None, ["duration=2"])
     run = simulate(cfg)
-    took = {}
     for kind in kind_names():
         t0 = time.perf_counter()
         run_estimator(make_estimator(kind, cfg), run)
@@ -29,7 +36,7 @@ def warm_up() -> dict[str, float]:
 
 
 def main() -> None:
-    """Print what each estimator's first run took (compilation or cache load)."""
+    """Print what each first run took (compilation or cache load)."""
     for kind, seconds in warm_up().items():
         print(f"numba warm-up: {kind} {seconds:.1f} s")
 

@@ -26,6 +26,7 @@ from hawt_turbine.linear import (
     discretize,
     series_with_delay,
     series_with_transport_delay,
+    with_actuator_dynamics,
 )
 from hawt_turbine.parameters import TurbineParameters, turbine_parameters
 
@@ -108,16 +109,22 @@ def estimator_series(
     params: TurbineParameters | None = None,
 ) -> StateSpace:
     """The estimators' discrete G0 with the nominal (or a given) delay, by
-    ``estimator_model.actuator``: the thesis's Pade block (3.6), (4.19), or the exact transport
-    delay (:func:`~hawt_turbine.linear.series_with_transport_delay`, ``lags`` pads its line).
+    ``estimator_model.actuator``: the thesis's Pade block (3.6), (4.19), the exact transport
+    delay (:func:`~hawt_turbine.linear.series_with_transport_delay`, ``lags`` pads its line), or
+    the delay with the turbine's nominal actuator dynamics in series
+    (:func:`~hawt_turbine.linear.with_actuator_dynamics`).
     ``params``: another operating point's linearization, in the design point's coordinates."""
     pieces = pieces_for(cfg)
     if params is not None:
         pieces = build_pieces(params, pieces.Ts, pieces.delay, np.diag(pieces.plant_c.T))
     T = pieces.delay if delay is None else delay
-    if cfg["estimator_model"]["actuator"] == "pade":
+    em = cfg["estimator_model"]
+    if em["actuator"] == "pade":
         return pieces.series_d if delay is None else series_for_delay(pieces, T)
-    return series_with_transport_delay(pieces.plant_c, T, pieces.Ts, lags)
+    plant_c = pieces.plant_c
+    if em["actuator"] == "second_order":
+        plant_c = with_actuator_dynamics(plant_c, em["wn"], em["zeta"])
+    return series_with_transport_delay(plant_c, T, pieces.Ts, lags)
 
 
 def augment(

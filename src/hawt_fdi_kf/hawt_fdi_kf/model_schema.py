@@ -15,10 +15,13 @@ ESTIMATOR_MODEL = Section(
     {
         "actuator": choice(
             "pade",
-            ("pade", "transport"),
-            "the pitch delay in the estimators' model: the thesis's Pade block (3.6) or an "
-            "exact transport delay z^-l (fractional delays exact at ZOH)",
+            ("pade", "transport", "second_order"),
+            "the pitch actuator in the estimators' model: the thesis's Pade block (3.6), an "
+            "exact transport delay z^-l (fractional delays exact at ZOH), or the delay behind "
+            "the nominal 2nd-order dynamics wn, zeta",
         ),
+        "wn": positive(11.11, "second_order: the turbine's nominal actuator wn [rad/s]"),
+        "zeta": positive(0.6, "second_order: the turbine's nominal actuator zeta [-]"),
         "schedule": choice(
             "fixed",
             ("fixed", "operating_point"),

@@ -1,22 +1,26 @@
 """The physical pitch actuator of the simulated turbine (``actuator.model``): simulator only.
 
-The fault injector drives one of these with the gain-scaled command deviation v(k) = sigma
-(theta_cmd(k) - theta_bar), held over the sample (ZOH), and publishes one applied pitch per
-sample. What the actuator does inside the sample is integrated at a fine step h = Ts /
-``actuator.substeps``; the published value is the mean of the actuator's output over the sample
-interval [k Ts, (k+1) Ts), the held input that carries the same pitch-time area into the plant.
+The actuator is driven with the gain-scaled command deviation v(k) = sigma (theta_cmd(k) -
+theta_bar), held over the sample (ZOH).
 
 * ``pade``: the thesis's model, the second-order Pade block d0 (3.6) of the current delay,
-  ZOH-discretized at Ts and sampled (the estimators' own model; bit for bit today's actuator).
-* ``transport``: an exact transport delay T. For T = l Ts + m (0 <= m < Ts) the output over the
-  sample is v(k-l-1) during the first m seconds and v(k-l) after; for a whole number of samples
-  it is exactly v(k-l).
+  ZOH-discretized at Ts and sampled. It runs in the fault injector, which publishes its output as
+  the applied pitch (bit for bit the actuator of before; the estimators' own model).
+* ``transport``: an exact transport delay T. For T = l Ts + m the pitch is v(k-l-1) during the
+  first m seconds of the sample and v(k-l) after (at a whole number of samples, the pitch at
+  the sample instant is v(k-l), as a fine-step simulator has it).
 * ``second_order``: the hydraulic pitch actuator of the wind-turbine FTC benchmark (Odgaard,
   Stoustrup & Kinnaert 2013), theta'' = wn^2 (v(t - T) - theta) - 2 zeta wn theta', behind the
   transport delay T, with the pitch rate limited to ``actuator.rate_limit``. The benchmark's
   dynamics faults move (wn, zeta) towards a pressure drop (5.73 rad/s, 0.45) or air in the oil
   (3.42 rad/s, 0.9): (wn^2, 2 zeta wn) are interpolated linearly with the fault's severity, as
   the benchmark interpolates them with the oil's pressure or air content.
+
+The physical two run inside the plant (:meth:`~hawt_plant_sim.plant.PlantBase.actuate`): the
+pitch varies inside a sample, so the plant integrates it with its own states at the fine step
+h = Ts / ``actuator.substeps`` (:meth:`substeps` gives the pitch at the start of each fine
+step), and the feedthrough of sample k sees the pitch at the instant k Ts. The fault injector
+then passes the gain-scaled command through (:class:`PassThrough`).
 """
 
 from __future__ import annotations
@@ -89,23 +93,30 @@ class DelayLine:
         return self.history[-1 - min(back, len(self.history) - 1)]
 
 
-class TransportActuator:
-    """An exact transport delay: the output over the sample is the mean of v(t - T)."""
-
-    def __init__(self, Ts: float, max_delay: float) -> None:
-        self.Ts = Ts
-        self.line = DelayLine(Ts, max_delay)
+class PassThrough:
+    """The injector's actuator when the plant simulates a physical one: v unchanged."""
 
     def step(self, v: float, delay: float, severity: float = 0.0) -> float:
-        """(m v(k-l-1) + (Ts - m) v(k-l)) / Ts for T = l Ts + m."""
+        """The held input itself (the plant delays and filters it)."""
+        return v
+
+
+class TransportActuator:
+    """An exact transport delay at the fine step: the pitch is v(t - T)."""
+
+    def __init__(self, Ts: float, substeps: int, max_delay: float) -> None:
+        self.Ts, self.n, self.h = Ts, substeps, Ts / substeps
+        self.line = DelayLine(Ts, max_delay)
+        self._out = np.zeros(substeps)
+
+    def substeps(self, v: float, delay: float, severity: float = 0.0) -> np.ndarray:
+        """The pitch deviation at the start of each fine step of the sample that starts now
+        with the held input ``v`` (index 0: the sample instant)."""
         self.line.push(v)
-        l_whole = int(math.floor(delay / self.Ts + 1e-9))
-        m = delay - l_whole * self.Ts
-        if m < 1e-9 * self.Ts:
-            return self.line.at(0.0, l_whole * self.Ts)
-        early = self.line.at(0.0, delay)  # v(k-l-1), during the first m seconds
-        late = self.line.at(m, delay)  # v(k-l), for the rest
-        return (m * early + (self.Ts - m) * late) / self.Ts
+        out = self._out
+        for i in range(self.n):
+            out[i] = self.line.at(i * self.h, delay)
+        return out
 
 
 @dataclass(frozen=True)
@@ -148,31 +159,42 @@ class SecondOrderActuator:
         self.healthy, self.fault, self.rate_limit = healthy, fault, rate_limit
         self.theta = 0.0
         self.rate = 0.0
+        self._out = np.zeros(substeps)
 
-    def step(self, v: float, delay: float, severity: float = 0.0) -> float:
-        """Mean of theta over the sample (trapezoid on the fine grid)."""
+    def substeps(self, v: float, delay: float, severity: float = 0.0) -> np.ndarray:
+        """theta at the start of each fine step of the sample (index 0: the sample instant,
+        before the new input has had any effect: the pitch is continuous)."""
         self.line.push(v)
         dyn = Dynamics.faulty(self.healthy, self.fault, severity)
         w2, c = dyn.wn**2, 2.0 * dyn.zeta * dyn.wn
-        total = 0.5 * self.theta
+        out = self._out
         for i in range(self.n):
+            out[i] = self.theta
             u = self.line.at(i * self.h, delay)
             acc = w2 * (u - self.theta) - c * self.rate
             self.rate = min(max(self.rate + self.h * acc, -self.rate_limit), self.rate_limit)
             self.theta += self.h * self.rate
-            total += self.theta if i < self.n - 1 else 0.5 * self.theta
-        return total / self.n
+        return out
+
+
+def physical(cfg: dict[str, Any]) -> bool:
+    """Whether the plant simulates the actuator (``transport``, ``second_order``)."""
+    return cfg["actuator"]["model"] != "pade"
 
 
 def make_actuator(cfg: dict[str, Any]) -> Actuator:
-    """The scenario's physical pitch actuator (``actuator`` and ``faults.dynamics``)."""
+    """The fault injector's actuator: the Pade block, or a pass-through when the plant
+    simulates a physical one."""
+    return PadeActuator(cfg["sample_time"]) if not physical(cfg) else PassThrough()
+
+
+def make_plant_actuator(cfg: dict[str, Any]) -> TransportActuator | SecondOrderActuator:
+    """The plant's physical pitch actuator (``actuator`` and ``faults.dynamics``)."""
     act, Ts = cfg["actuator"], cfg["sample_time"]
     model = act["model"]
     max_delay = max(act["delay"], cfg["faults"]["delay"]["value"])
-    if model == "pade":
-        return PadeActuator(Ts)
     if model == "transport":
-        return TransportActuator(Ts, max_delay)
+        return TransportActuator(Ts, act["substeps"], max_delay)
     if model == "second_order":
         return SecondOrderActuator(
             Ts,
@@ -182,4 +204,4 @@ def make_actuator(cfg: dict[str, Any]) -> Actuator:
             cfg["faults"]["dynamics"]["mode"],
             act["rate_limit"],
         )
-    raise ValueError(f"actuator.model: expected one of {ACTUATOR_MODELS}, found {model!r}")
+    raise ValueError(f"actuator.model: expected transport or second_order, found {model!r}")

@@ -1,4 +1,5 @@
-"""The nonlinear turbine: the rows of :func:`hawt_turbine.linear.physical_plant` on absolute values.
+"""The nonlinear turbine: the rows of :func:`hawt_turbine.linear.physical_plant` on absolute values,
+with a generator law for partial and full load.
 
 State (absolute, the order of :data:`hawt_turbine.linear.STATE_NAMES_PHYSICAL`): tower nodding
 and naying displacements and speeds, shaft distortion and its speed, rotor speed Omega_r and
@@ -10,15 +11,42 @@ generator torque T_e. Inputs: the rotor-effective wind V_w and the applied pitch
 * drive train (3.25)-(3.26): J_r Omega_r' = T_a - c_d gamma - k_d gamma', and gamma'' =
   Omega_r' - Omega_g' with J_g Omega_g' = c_d gamma + k_d gamma' - T_e, Omega_g = Omega_r -
   gamma' (3.27);
-* generator (3.15)-(3.16): tau_g T_e' = T_ref - T_e with the constant-power law
-  T_ref = P_nom / Omega_g - dT. The constant dT = (P_nom - P_a) / Omega_r reconciles (3.16) with
-  the thesis operating point, whose aerodynamic power P_a (:func:`hawt_turbine.operating_point
-  .rated_power`, 5.70 MW) is 5.0 % below P_nom: the slope at Omega_r is (3.31)'s
-  -P_nom / Omega_g^2 and the steady states are the solver's. Full load only: the partial-load
-  law K_opt Omega^2 (figure 3.1) needs a region-2.5 speed controller this project does not
-  model, so a scenario below rated is refused when it is loaded (:mod:`hawt_plant_sim.schema`);
+* generator (3.15)-(3.16): tau_g T_e' = T_ref - T_e, T_ref(Omega_g, theta) the law below;
 * tower (3.23)-(3.24) with the nacelle torque (3.28): m_t xdd_nd = F_a - c_t x_nd - k_t xd_nd,
   m_t xdd_ny = -c_t x_ny - k_t xd_ny + 1.5 / L_t (J_g Omega_r' + T_e).
+
+The generator law (:func:`_torque_ref`, :class:`TorqueLaw`), the thesis's (3.16) with the
+region 2.5 of real torque controllers (Jonkman et al. 2009, NREL/TP-500-38060, 7.2):
+
+* region 3, constant power: T_3 = P_nom / Omega_g - dT. The constant dT = (P_nom - P_a) /
+  Omega_r reconciles (3.16) with the thesis operating point, whose aerodynamic power P_a
+  (:func:`hawt_turbine.operating_point.rated_power`, 5.70 MW) is 5.0 % below P_nom: the slope at
+  Omega_r is (3.31)'s -P_nom / Omega_g^2 and the full-load steady states are the solver's;
+* region 2: K_opt Omega_g^2 (K_opt of :func:`hawt_turbine.operating_point.k_opt` at the fine
+  pitch), up to Omega_t;
+* region 2.5: the line S (Omega_g - Omega_sync) from Omega_t to Omega_25 = ``rated_speed``
+  Omega_r, where it meets the rated torque T_3(Omega_25): Omega_sync = Omega_25 / (1 + slip),
+  S = T_3(Omega_25) / (Omega_25 - Omega_sync), Omega_t the lower root of K_opt Omega^2 = S
+  (Omega - Omega_sync) (thesis values: Omega_t 1.092, Omega_25 1.150, Omega_sync 1.046 rad/s);
+* the switch: T_3 at or above Omega_25; below it T_low + w (T_3 - T_low), T_low the region-2/2.5
+  law, w = s(pitch) s(speed) with s smoothsteps from the fine pitch (``controller.pitch_min``)
+  to fine + ``handover`` and from (``region3_floor`` - 0.05) Omega_r to ``region3_floor``
+  Omega_r (0.80 to 0.85 Omega_r). So region 3 holds while the pitch is
+  off its fine limit, the lower law while it sits there, and the torque is a continuous (C1 in
+  each argument) function of (Omega_g, theta) with no jump at the hand-over. The speed factor
+  is what keeps a pitch that cannot reach fine (a gain fault scales the applied pitch about the
+  trim) from holding constant power while the rotor slows down: without it the torque brakes
+  an open pitch loop to a stall (the runaway this law removes); it sits below the speed dips
+  of a working pitch loop in full load (0.92 Omega_r at 18 m/s with a gain fault 0.6).
+
+At Omega_g >= Omega_25, or with theta >= fine + handover and Omega_g >= the floor, the law is the
+constant-power one bit for bit, so at every full-load steady state (Omega_r > Omega_25) the
+Jacobian is :func:`hawt_turbine.linear.physical_plant`'s. Below rated the plant starts at the
+fine-pitch steady state on the lower law (:meth:`NonlinearModel.partial_speed`: the solver's
+:func:`hawt_turbine.operating_point.partial_load_equilibrium` in region 2). The thesis table
+ends at TSR 8, which is also its lambda_opt: region 2 runs on the table's edge, so a turbulent
+run that drops into region 2 leaves the table (refused, no extrapolation); the ``nrel_5mw``
+table covers it.
 
 The table enters as the interpolating bicubic splines of :class:`hawt_turbine.rotor_table
 .RotorTable` (their B-spline coefficients, evaluated by de Boor's recursion in a numba kernel),
@@ -31,24 +59,38 @@ per-step amplitude error ~(lambda h)^6/144 = 1e-8.
 
 from __future__ import annotations
 
+import functools
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numba
 import numpy as np
 from hawt_common.errors import HawtError
-from hawt_turbine.operating_point import full_load_equilibrium, rated_power
+from hawt_turbine.operating_point import (
+    FINE_PITCH,
+    OperatingPointError,
+    full_load_equilibrium,
+    k_opt,
+    partial_load_equilibrium,
+    rated_power,
+    rated_wind,
+)
 from hawt_turbine.parameters import TurbineParameters
-from hawt_turbine.rotor_table import RotorTable, load_table
+from hawt_turbine.rotor_table import RotorTable, RotorTableError, load_table
+from scipy.optimize import brentq
 
 from hawt_plant_sim.plant import PlantBase
+from hawt_plant_sim.plant_error import plant_parameters
 from hawt_plant_sim.wind import initial_mean_wind
 
 jit = numba.njit(cache=True)
 
 # constants vector of the kernel
 (R, Q2, Q3, LT, JR, JG, CD, KD, JSUM, MT, CT, KT, TAUG, PNOM, DT, LAM0, LAM1, TH0, TH1) = range(19)
-N_CONST = 19
+FINE, HAND, KOPT, OMT, OM25, SLOPE, OMSYNC, R3LO, R3HI = range(19, 28)  # the law (TorqueLaw)
+N_CONST = 28
+FLOOR_BAND = 0.05  # width of region 3's speed fade-out, below its floor [Omega_r]
 NX = 8
 X_ND, XD_ND, X_NY, XD_NY, GAM, GAM_D, OM, TE = range(NX)
 
@@ -110,6 +152,39 @@ def _cq_ct(
 
 
 @jit
+def _smoothstep(u: float) -> float:
+    """3u^2 - 2u^3 on [0, 1], 0 below and 1 above (C1)."""
+    if u <= 0.0:
+        return 0.0
+    if u >= 1.0:
+        return 1.0
+    return u * u * (3.0 - 2.0 * u)
+
+
+@jit
+def _torque_ref(om_g: float, th: float, k: np.ndarray) -> float:
+    """T_ref(Omega_g, theta) of the generator law (module doc): constant power (region 3) at
+    or above Omega_25; below, the lower law (K_opt Omega_g^2, then the region-2.5 ramp) with
+    region 3 blended in by smoothsteps of the pitch (fine to fine + hand-over) and of the
+    speed (its floor - 0.05 Omega_r to the floor)."""
+    t3 = k[PNOM] / om_g - k[DT]
+    if om_g >= k[OM25]:
+        return t3
+    s = (th - k[FINE]) / k[HAND]
+    u = (om_g - k[R3LO]) / (k[R3HI] - k[R3LO])
+    if s >= 1.0 and u >= 1.0:
+        return t3
+    if om_g < k[OMT]:
+        low = k[KOPT] * om_g * om_g
+    else:
+        low = k[SLOPE] * (om_g - k[OMSYNC])
+    w = _smoothstep(s) * _smoothstep(u)
+    if w <= 0.0:
+        return low
+    return low + w * (t3 - low)
+
+
+@jit
 def _rhs(
     x: np.ndarray,
     V: float,
@@ -140,7 +215,7 @@ def _rhs(
     dx[GAM] = x[GAM_D]
     dx[GAM_D] = T_a / k[JR] - shaft * k[JSUM] + x[TE] / k[JG]
     dx[OM] = om_dot
-    dx[TE] = (k[PNOM] / om_g - k[DT] - x[TE]) / k[TAUG]
+    dx[TE] = (_torque_ref(om_g, th, k) - x[TE]) / k[TAUG]
     return True
 
 
@@ -173,14 +248,71 @@ def _advance(
     return True
 
 
+@dataclass(frozen=True)
+class TorqueLaw:
+    """The generator law's settings (``plant.torque_*``, ``controller.pitch_min``; module doc).
+
+    ``rated_speed``: Omega_25 / Omega_r, where the region-2.5 ramp meets the rated torque;
+    ``slip``: the ramp passes zero torque at Omega_25 / (1 + slip); ``handover``: the pitch
+    width [rad] above ``fine_pitch`` [rad] over which region 3 takes over; ``region3_floor``:
+    Omega / Omega_r below which region 3 fades out (to nothing 0.05 Omega_r lower).
+    """
+
+    fine_pitch: float = FINE_PITCH
+    rated_speed: float = 0.99
+    slip: float = 0.10
+    handover: float = math.radians(1.0)
+    region3_floor: float = 0.85
+
+    @classmethod
+    def from_config(cls, cfg: dict[str, Any]) -> TorqueLaw:
+        """The law of a scenario: its ``plant.torque_*`` and fine pitch ``controller.pitch_min``."""
+        p = cfg["plant"]
+        return cls(
+            cfg["controller"]["pitch_min"],
+            p["torque_rated_speed"],
+            p["torque_slip"],
+            p["torque_handover"],
+            p["torque_region3_floor"],
+        )
+
+
+def _law_constants(
+    p: TurbineParameters, table: RotorTable, law: TorqueLaw, dT: float
+) -> tuple[float, float, float, float, float]:
+    """(K_opt, Omega_t, Omega_25, slope, Omega_sync) of the lower law: K_opt of
+    :func:`hawt_turbine.operating_point.k_opt`; the ramp slope (T_25 / (Omega_25 - Omega_sync))
+    with T_25 the region-3 torque at Omega_25; Omega_t, where the ramp meets K_opt Omega^2, the
+    lower root of K_opt Omega^2 = slope (Omega - Omega_sync)."""
+    K = k_opt(p, table, law.fine_pitch)[0]
+    om25 = law.rated_speed * p.Omega_r
+    om_sync = om25 / (1.0 + law.slip)
+    t25 = p.P_nom / om25 - dT
+    slope = t25 / (om25 - om_sync)
+    disc = slope * (slope - 4.0 * K * om_sync)
+    if disc < 0.0 or K * om25**2 >= t25:
+        raise NonlinearPlantError(
+            f"plant.torque_slip: expected a region-2.5 ramp ({slope:.4g} N m s) that meets "
+            f"K_opt Omega^2 (K_opt {K:.4g} N m s^2) below {om25:.4f} rad/s, found none: "
+            f"slip {law.slip:g} is too large"
+        )
+    om_t = (slope - math.sqrt(disc)) / (2.0 * K)
+    return K, om_t, om25, slope, om_sync
+
+
 class NonlinearModel:
     """The right-hand side f(x, V, theta) of one turbine on one rotor table (module doc)."""
 
     def __init__(
-        self, p: TurbineParameters, table: RotorTable, power: float | None = None
+        self,
+        p: TurbineParameters,
+        table: RotorTable,
+        power: float | None = None,
+        law: TorqueLaw | None = None,
     ) -> None:
         self.params, self.table = p, table
         self.power = rated_power(p) if power is None else power
+        self.law = TorqueLaw() if law is None else law
         tx, ty, cq = table.spline("cq").tck
         tx2, ty2, ct = table.spline("ct").tck
         if not (np.array_equal(tx, tx2) and np.array_equal(ty, ty2)):
@@ -197,6 +329,10 @@ class NonlinearModel:
         k[JSUM] = (p.J_r + p.J_g) / (p.J_r * p.J_g)
         k[DT] = (p.P_nom - self.power) / p.Omega_r
         k[[LAM0, LAM1, TH0, TH1]] = table.tsr[0], table.tsr[-1], table.pitch[0], table.pitch[-1]
+        k[[FINE, HAND]] = self.law.fine_pitch, self.law.handover
+        k[[KOPT, OMT, OM25, SLOPE, OMSYNC]] = _law_constants(p, table, self.law, k[DT])
+        k[R3HI] = self.law.region3_floor * p.Omega_r
+        k[R3LO] = k[R3HI] - FLOOR_BAND * p.Omega_r
         self.k = k
 
     def rhs(self, x: np.ndarray, V: float, theta: float) -> np.ndarray:
@@ -205,6 +341,11 @@ class NonlinearModel:
         if not _rhs(np.asarray(x, float), V, theta, self.k, *self._tables(), dx):
             self.refuse(x, V, theta)
         return dx
+
+    def torque_ref(self, omega_g: float, theta: float) -> float:
+        """The generator law's T_ref [N m] at generator speed ``omega_g`` [rad/s] (slow shaft)
+        and applied pitch ``theta`` [rad]."""
+        return float(_torque_ref(float(omega_g), float(theta), self.k))
 
     def _tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         return self.tx, self.ty, self.cq, self.ct
@@ -226,22 +367,73 @@ class NonlinearModel:
             f"{x[OM]:.4f} rad/s): the plant does not extrapolate the table"
         )
 
+    @functools.cached_property
+    def rated_wind(self) -> float:
+        """The lowest wind [m/s] with a full-load steady state (pitch >= the fine pitch)."""
+        return rated_wind(self.params, self.table, self.power, self.law.fine_pitch)
+
+    def partial_speed(self, V: float) -> float:
+        """The steady rotor speed [rad/s] at fine pitch and wind ``V`` below rated: the solver's
+        :func:`hawt_turbine.operating_point.partial_load_equilibrium` in region 2 (up to
+        Omega_t), else where the aerodynamic torque meets the lower law (the region-2.5 ramp)."""
+        p, k, th = self.params, self.k, self.law.fine_pitch
+        try:
+            om = partial_load_equilibrium(p, self.table, V, th).Omega
+        except (OperatingPointError, RotorTableError):
+            om = math.inf  # above Omega_r, or the solver's bracket rounding off the table
+        if om <= k[OMT]:
+            return om
+
+        def excess(w: float) -> float:
+            lam = w * p.R_b / V
+            return k[Q3] * V * V * self.table.value("cq", lam, th) - self.torque_ref(w, th)
+
+        lo = self.table.tsr[0] * V / p.R_b * (1.0 + 1e-12)
+        hi = min(k[OM25], self.table.tsr[-1] * V / p.R_b)
+        if excess(hi) >= 0.0 and hi < k[OM25]:
+            return hi  # region 2 at lambda_opt, the table's edge (as the solver)
+        if not excess(lo) > 0.0 > excess(hi):
+            raise NonlinearPlantError(
+                f"wind {V:g} m/s: expected a partial-load steady state at fine pitch "
+                f"{math.degrees(th):g} deg below {hi:.4f} rad/s, found none"
+            )
+        return float(brentq(excess, lo, hi, xtol=1e-13))
+
     def equilibrium(self, V: float) -> tuple[np.ndarray, float]:
-        """(steady state x, steady pitch [rad]) at the constant wind ``V`` [m/s]."""
-        p = self.params
-        s = full_load_equilibrium(p, self.table, V, self.power)
+        """(steady state x, steady pitch [rad]) at the constant wind ``V`` [m/s]: full load at
+        or above :attr:`rated_wind`, else fine pitch at :meth:`partial_speed`."""
+        p, fine = self.params, self.law.fine_pitch
         x = np.zeros(NX)
-        x[OM] = p.Omega_r
-        x[TE] = p.P_nom / p.Omega_r - self.k[DT]
+        if V >= self.rated_wind:
+            s = full_load_equilibrium(p, self.table, V, self.power, fine)
+            x[OM], th, F_a = p.Omega_r, s.theta, s.F_a
+            x[TE] = p.P_nom / p.Omega_r - self.k[DT]
+        else:
+            x[OM], th = self.partial_speed(V), fine
+            F_a = self.k[Q2] * V * V * self.table.value("ct", x[OM] * p.R_b / V, th)
+            x[TE] = self.torque_ref(x[OM], th)
         x[GAM] = x[TE] / p.c_d
-        x[X_ND] = s.F_a / p.c_t
+        x[X_ND] = F_a / p.c_t
         x[X_NY] = 1.5 * x[TE] / (p.L_t * p.c_t)
-        return x, s.theta
+        return x, th
 
 
 def plant_table(cfg: dict[str, Any]) -> RotorTable:
     """The scenario's rotor table (``turbine.aero_table``)."""
     return load_table(cfg["turbine"]["aero_table"])
+
+
+def plant_model_of(cfg: dict[str, Any]) -> NonlinearModel:
+    """The scenario's nonlinear model: plant parameters (``plant_error`` applied), rotor table
+    and generator law (:meth:`TorqueLaw.from_config`)."""
+    return NonlinearModel(plant_parameters(cfg), plant_table(cfg), law=TorqueLaw.from_config(cfg))
+
+
+def initial_pitch(cfg: dict[str, Any]) -> float:
+    """The steady pitch [rad] of the initial mean wind: the full-load pitch at or above rated,
+    the fine pitch ``controller.pitch_min`` below (the PI trim, :func:`hawt_plant_sim.plant
+    .pitch_trim`)."""
+    return plant_model_of(cfg).equilibrium(initial_mean_wind(cfg))[1]
 
 
 class NonlinearPlantCore(PlantBase):
@@ -254,7 +446,7 @@ class NonlinearPlantCore(PlantBase):
 
     def __init__(self, cfg: dict[str, Any]) -> None:
         super().__init__(cfg)
-        self.model = NonlinearModel(self.params, plant_table(cfg))
+        self.model = NonlinearModel(self.params, plant_table(cfg), law=TorqueLaw.from_config(cfg))
         self.x, self.theta0 = self.model.equilibrium(initial_mean_wind(cfg))
         self.n_sub = max(1, int(round(self.Ts / cfg["plant"]["substep"])))
         self.h = self.Ts / self.n_sub
@@ -270,26 +462,53 @@ class NonlinearPlantCore(PlantBase):
     def complete(self, pitch_applied: float) -> tuple[float, float]:
         """Measured tower accelerations (nodding, naying) of sample k [m/s^2] with the applied
         pitch of sample k (feedthrough); advance to k+1 with the pitch held."""
-        m, th = self.model, float(pitch_applied)
+        m, pitch = self.model, self.actuate(pitch_applied)
+        th = float(pitch_applied) if pitch is None else float(pitch[0])
         if not _rhs(self.x, self._v, th, m.k, m.tx, m.ty, m.cq, m.ct, self._dx):
             m.refuse(self.x, self._v, th)
         nd = self._dx[XD_ND] + self._noise[1]
         ny = self._dx[XD_NY] + self._noise[2]
-        m.advance(self.x, self._v, th, self.h, self.n_sub)
+        if pitch is None:
+            m.advance(self.x, self._v, th, self.h, self.n_sub)
+        else:  # a physical actuator: one RK4 step per fine step of the actuator
+            h = self.Ts / len(pitch)
+            for th_i in pitch:
+                m.advance(self.x, self._v, float(th_i), h, 1)
         self.k += 1
         return float(nd), float(ny)
 
 
+def _check_winds(cfg: dict[str, Any]) -> None:
+    """The mean winds (``wind.mean`` or the profile's points): none below ``plant.cut_in_wind``,
+    a steady state for the lowest (partial load below rated) and the highest."""
+    from hawt_common.scenario_yaml import ConfigError
+
+    from hawt_plant_sim.wind import profile_points
+
+    w = cfg["wind"]
+    _, values = profile_points(w)
+    where = "wind.mean_profile" if len(values) else "wind.mean"
+    winds = values if len(values) else np.array([w["mean"]])
+    cut_in = cfg["plant"]["cut_in_wind"]
+    if winds.min() < cut_in:
+        raise ConfigError(
+            f"{where}: expected a mean wind at or above plant.cut_in_wind ({cut_in:g} m/s) with "
+            f"plant.model nonlinear (the generator law has no region 1), found {winds.min():g} m/s"
+        )
+    try:
+        m = plant_model_of(cfg)
+        for V in {float(winds.min()), float(winds.max())}:
+            m.equilibrium(V)
+    except (OperatingPointError, NonlinearPlantError, RotorTableError) as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
 def check_nonlinear(cfg: dict[str, Any]) -> None:
     """Refuse (``ConfigError``) a scenario the nonlinear plant cannot run: a rotor table that
-    cannot be read, a mean wind below rated or beyond the table, a controller pitch range
-    beyond the table, or a ``plant_error`` of the linear model's dCq/dtheta."""
+    cannot be read, a mean wind below cut-in, without a steady state (partial or full load)
+    or beyond the table, a controller pitch range beyond the table, or a ``plant_error`` of the
+    linear model's dCq/dtheta."""
     from hawt_common.scenario_yaml import ConfigError
-    from hawt_turbine.operating_point import OperatingPointError, full_load_pitch, rated_wind
-    from hawt_turbine.rotor_table import RotorTableError
-
-    from hawt_plant_sim.plant_error import plant_parameters
-    from hawt_plant_sim.wind import profile_points
 
     try:
         table = plant_table(cfg)
@@ -308,19 +527,4 @@ def check_nonlinear(cfg: dict[str, Any]) -> None:
             f"pitch of rotor table {table.name}) with plant.model nonlinear, found "
             f"{math.degrees(c['pitch_min']):g} deg"
         )
-    w = cfg["wind"]
-    _, values = profile_points(w)
-    where = "wind.mean_profile" if len(values) else "wind.mean"
-    winds = values if len(values) else np.array([w["mean"]])
-    p = plant_parameters(cfg)
-    rated = rated_wind(p, table)
-    if winds.min() < rated:
-        raise ConfigError(
-            f"{where}: expected a mean wind at or above rated ({rated:.3f} m/s for rotor table "
-            f"{table.name}) with plant.model nonlinear (full load only), found "
-            f"{winds.min():g} m/s"
-        )
-    try:
-        full_load_pitch(p, table, float(winds.max()))
-    except OperatingPointError as exc:
-        raise ConfigError(f"{where}: {exc}") from None
+    _check_winds(cfg)

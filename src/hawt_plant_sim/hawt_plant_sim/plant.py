@@ -13,11 +13,12 @@ from typing import Any
 
 import numpy as np
 from hawt_common.config import n_steps
-from hawt_turbine.linear import ModelPieces, build_pieces
+from hawt_turbine.linear import ModelPieces, build_pieces, discretize
 
-from hawt_plant_sim.faults import delay_schedule, gain_schedule
+from hawt_plant_sim.actuator import make_plant_actuator, physical
+from hawt_plant_sim.faults import delay_schedule, dynamics_schedule, gain_schedule
 from hawt_plant_sim.plant_error import plant_parameters
-from hawt_plant_sim.wind import initial_mean_wind, wind_series
+from hawt_plant_sim.wind import wind_series
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,21 @@ class PlantBase:
         )  # "NOIS"
         self.k = 0
         self._noise = np.zeros(3)
+        # the physical actuator (transport, second_order) runs here, at the fine step
+        self.actuator = make_plant_actuator(cfg) if physical(cfg) else None
+        self.dynamics = dynamics_schedule(cfg)
+        self.trim = pitch_trim(cfg)  # the injector's: its output is trim + sigma (cmd - trim)
+        self.substeps = cfg["actuator"]["substeps"]
+
+    def actuate(self, pitch_applied: float) -> np.ndarray | None:
+        """The pitch [rad] at the start of each fine step of sample k, from the physical actuator
+        driven by the injector's output (index 0: at the instant k Ts); None for ``pade`` (the
+        injector applied the Pade block: the plant holds its output over the sample)."""
+        if self.actuator is None:
+            return None
+        t = self.time(self.k)
+        v = pitch_applied - self.trim
+        return self.trim + self.actuator.substeps(v, self.delay.at(t), self.dynamics.at(t))
 
     def time(self, k: int) -> float:
         """Time of sample ``k`` [s]."""
@@ -86,6 +102,8 @@ class PlantCore(PlantBase):
         self.A, self.B, self.C, self.D = sys.A, sys.B, sys.C, sys.D
         self.x = np.zeros(sys.n)
         self._dv = 0.0
+        if self.actuator is not None:  # G0* at the actuator's fine step
+            self.fine = discretize(self.pieces.plant_c, self.Ts / self.substeps)
 
     def rotor_speed(self) -> float:
         """Measured absolute Omega_r(k) [rad/s]; draws the sample's measurement noise."""
@@ -94,10 +112,19 @@ class PlantCore(PlantBase):
         return float(self.params.Omega_r + self.C[0] @ self.x + self._noise[0])
 
     def complete(self, pitch_applied: float) -> tuple[float, float]:
-        """Measured tower accelerations (nodding, naying) of sample k [m/s^2]; advance to k+1."""
-        u = np.array([self._dv, pitch_applied - self.params.theta_p])
+        """Measured tower accelerations (nodding, naying) of sample k [m/s^2]; advance to k+1
+        (a physical actuator: through its fine steps, the pitch held over each)."""
+        pitch = self.actuate(pitch_applied)
+        now = pitch_applied if pitch is None else pitch[0]
+        u = np.array([self._dv, now - self.params.theta_p])
         acc = self.C[1:] @ self.x + self.D[1:] @ u + self._noise[1:]
-        self.x = self.A @ self.x + self.B @ u
+        if pitch is None:
+            self.x = self.A @ self.x + self.B @ u
+        else:
+            F = self.fine
+            for th in pitch:
+                u[1] = th - self.params.theta_p
+                self.x = F.A @ self.x + F.B @ u
         self.k += 1
         return float(acc[0]), float(acc[1])
 
@@ -119,14 +146,12 @@ def make_plant(cfg: dict[str, Any]) -> PlantBase:
 
 def pitch_trim(cfg: dict[str, Any]) -> float:
     """The pitch [rad] the controller starts from, so that the loop starts in its steady state:
-    ``turbine.theta_p`` for the linear plant (its operating point), the full-load steady pitch
-    of the initial mean wind on the rotor table for the nonlinear one
-    (:func:`hawt_turbine.operating_point.full_load_pitch`)."""
+    ``turbine.theta_p`` for the linear plant (its operating point), the steady pitch of the
+    initial mean wind for the nonlinear one (:func:`hawt_plant_sim.nonlinear.initial_pitch`:
+    the full-load pitch on the rotor table at or above rated, the fine pitch
+    ``controller.pitch_min`` below)."""
     if plant_model(cfg) != "nonlinear":
         return float(cfg["turbine"]["theta_p"])
-    from hawt_turbine.operating_point import full_load_pitch
-    from hawt_turbine.rotor_table import load_table
+    from hawt_plant_sim.nonlinear import initial_pitch
 
-    return full_load_pitch(
-        plant_parameters(cfg), load_table(cfg["turbine"]["aero_table"]), initial_mean_wind(cfg)
-    )
+    return initial_pitch(cfg)

@@ -379,8 +379,9 @@ PLANT_MODELS = ("linear", "nonlinear")
 
 
 def _check_plant(cfg: dict[str, Any]) -> None:
-    """A sub-step that divides the sample time; the nonlinear plant only in full load, on a
-    table that holds the controller's pitch range (:mod:`hawt_plant_sim.nonlinear`)."""
+    """A sub-step that divides the sample time; the nonlinear plant only with steady states
+    at its mean winds, on a table that holds the controller's pitch range
+    (:mod:`hawt_plant_sim.nonlinear`)."""
     p, Ts = cfg["plant"], cfg["sample_time"]
     n = round(Ts / p["substep"])
     if n < 1 or abs(n * p["substep"] - Ts) > 1e-9 * Ts:
@@ -400,8 +401,8 @@ PLANT = Section(
             "linear",
             PLANT_MODELS,
             "the simulated rotor: the thesis's linear model G0* at turbine.* "
-            "(hawt_turbine.linear), or the nonlinear aerodynamics of turbine.aero_table, "
-            "full load only (hawt_plant_sim.nonlinear; plant only)",
+            "(hawt_turbine.linear), or the nonlinear aerodynamics of turbine.aero_table with "
+            "a generator law for partial and full load (hawt_plant_sim.nonlinear; plant only)",
         ),
         "substep": number(
             0.01,
@@ -409,6 +410,44 @@ PLANT = Section(
             "a time step in (0, 1] s",
             doc="nonlinear: RK4 integration step inside each sample [s] (sample_time / a whole "
             "number)",
+        ),
+        # the generator law of the nonlinear plant; defaults after the NREL 5-MW torque
+        # controller (Jonkman et al. 2009, NREL/TP-500-38060, 7.2: region 2.5 ends at 99 % of
+        # rated speed, 10 % slip; region 3 above 1 deg pitch)
+        "torque_rated_speed": number(
+            0.99,
+            lambda v: 0.9 <= v < 1.0,
+            "a fraction in [0.9, 1)",
+            doc="nonlinear: Omega_25 / turbine.Omega_r, the speed where the region-2.5 torque "
+            "ramp reaches the rated (region-3) torque [-]",
+        ),
+        "torque_slip": number(
+            0.10,
+            lambda v: 0.0 < v <= 0.5,
+            "a slip in (0, 0.5]",
+            doc="nonlinear: the region-2.5 ramp is zero at Omega_25 / (1 + slip) [-]",
+        ),
+        "torque_handover": number(
+            math.radians(1.0),
+            lambda v: 0.0 < v <= math.radians(10.0),
+            "a pitch width in (0, 0.1745] rad (10 deg)",
+            doc="nonlinear: pitch width above controller.pitch_min (the fine pitch) over which "
+            "region 3 (constant power) takes over from the lower law [rad]",
+        ),
+        "torque_region3_floor": number(
+            0.85,
+            lambda v: 0.5 <= v <= 0.99,
+            "a fraction in [0.5, 0.99]",
+            doc="nonlinear: below this fraction of turbine.Omega_r region 3 fades out (to none "
+            "0.05 Omega_r lower) whatever the pitch, so a pitch that cannot reach fine does not "
+            "brake the rotor to a stall [-]",
+        ),
+        "cut_in_wind": number(
+            3.0,
+            lambda v: 0.0 < v <= 25.0,
+            "a wind speed in (0, 25] m/s",
+            doc="nonlinear: the lowest mean wind accepted [m/s] (the generator law has no "
+            "region 1; NREL 5-MW cut-in)",
         ),
     },
     _check_plant,

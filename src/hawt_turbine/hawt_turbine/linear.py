@@ -386,3 +386,22 @@ def series_with_transport_delay(
             A[n + j, n + j - 1] = 1.0
     states = plant_c.states + tuple(f"u_{j}" for j in range(1, L_states + 1))
     return StateSpace(A, B, C, D, states, INPUT_NAMES, plant_c.outputs, dt=Ts)
+
+
+def with_actuator_dynamics(plant_c: StateSpace, wn: float, zeta: float) -> StateSpace:
+    """Continuous G0* behind a second-order actuator theta_d'' = wn^2 (u - theta_d) - 2 zeta wn
+    theta_d' on its pitch input; states [x, theta_d, theta_d'], inputs ``[dV_w, dtheta]``."""
+    if not (wn > 0.0 and zeta > 0.0 and math.isfinite(wn + zeta)):
+        raise ModelError(f"actuator dynamics: expected wn > 0 and zeta > 0, found {wn!r}, {zeta!r}")
+    n = plant_c.n
+    Bw, Bth = plant_c.B[:, :1], plant_c.B[:, 1:]
+    A = np.zeros((n + 2, n + 2))
+    A[:n, :n], A[:n, n : n + 1] = plant_c.A, Bth
+    A[n, n + 1] = 1.0
+    A[n + 1, n], A[n + 1, n + 1] = -(wn**2), -2.0 * zeta * wn
+    B = np.zeros((n + 2, 2))
+    B[:n, :1], B[n + 1, 1] = Bw, wn**2
+    C = np.hstack([plant_c.C, plant_c.D[:, 1:], np.zeros((plant_c.C.shape[0], 1))])
+    D = np.hstack([plant_c.D[:, :1], np.zeros((plant_c.C.shape[0], 1))])
+    states = plant_c.states + ("theta_d", "theta_d_rate")
+    return StateSpace(A, B, C, D, states, INPUT_NAMES, plant_c.outputs, T=plant_c.T)

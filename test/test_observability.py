@@ -32,7 +32,9 @@ def _alarms(kind: str, overrides: list[str]) -> tuple[np.ndarray, list, np.ndarr
     return run["time"], alarms, np.array(values), run["pitch_command"]
 
 
-@pytest.mark.parametrize("kind", ["kf", "imm_gain"])
+# (the SLS estimator is left out: its sigma-hat reads about 0.7 on this plant before any fault
+# and raises pitch_gain before the first limit; docs/physical_plant.md, "Not yet")
+@pytest.mark.parametrize("kind", ["kf", "imm_gain", "imm_delay", "window"])
 def test_open_pitch_loop_is_not_observable_and_never_a_fault(kind):
     t, alarms, values, pc = _alarms(kind, LULL)
     at_limit = pc <= 0.1 + 0.0087

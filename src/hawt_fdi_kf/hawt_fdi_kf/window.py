@@ -331,7 +331,7 @@ class WindowShell:
         self._last_good: tuple[float, ...] | None = None
         self._initial = (self.V_bar, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0)
         self.guard.reset()
-        self._alarm = AlarmState(detector=ThresholdDetector.name)
+        self._alarm = self._detector_alarm = AlarmState(detector=ThresholdDetector.name)
 
     def step(self, sample: Sample) -> Output:
         """One sample in, one :class:`Output` out (the node's entry; :meth:`advance` computes)."""
@@ -367,6 +367,7 @@ class WindowShell:
         if admitted == 2:
             self._reinitialise(stamp * 1e-9)
         rotor_speed, acc_nodding, pc, bad = guard.clean(rotor_speed, acc_nodding, pitch_command)
+        guard.observe_pitch(stamp * 1e-9, pc)  # an open pitch loop: not_observable (Guard)
         u = self.last_u = command_deviation(pc, self.theta_bar, self.last_u, c)
         y = self._y
         y[0] = rotor_speed - self.Omega_bar
@@ -416,9 +417,9 @@ class WindowShell:
             self._last_good = values
             self.sigma_filt = sf
         t = stamp * 1e-9
-        alarm, reset = self.guard.verdict(
-            t, self.detector.update(t, values[4]), rejected, False, diverged
-        )
+        if self.guard.seeing:  # the detector learns nothing from an open pitch loop
+            self._detector_alarm = self.detector.update(t, values[4])
+        alarm, reset = self.guard.verdict(t, self._detector_alarm, rejected, False, diverged)
         if reset:
             self._reinitialise(t)
         self._alarm = alarm

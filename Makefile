@@ -19,10 +19,12 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/hawt demo
 
+# one session on three workers, the longest tests first (test/conftest.py: LONGEST): the slow
+# tests (ROS graphs, real time) wait on discovery and on the clock much of the time, and the fast
+# ones fill it; each worker has its own ROS domain (test/conftest.py)
 test: $(STAMP)
 	$(BIN)/ruff check src test bench studies
-	$(BIN)/python -m pytest -q -m "not slow and not soak" -n 2 test
-	$(BIN)/python -m pytest -q -m "slow and not soak" test
+	$(BIN)/python -m pytest -q -m "not soak" -n 3 --durations=15 test
 
 check: $(STAMP)
 	$(BIN)/ruff check src test bench studies

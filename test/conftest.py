@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import zlib
+from pathlib import Path
 
 
 def _domain_id() -> int:
@@ -46,9 +47,9 @@ settings.register_profile(
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 # The longest tests, with their duration [s] in a serial run on this 2-core machine (--durations):
-# they are started first, so that `make test`'s two workers (pytest-xdist, --dist loadgroup) run
-# them side by side and end together rather than one waiting on a long test picked up last.
-# Only the order changes: a test missing here runs after them, in file order.
+# they are started first, so that `make test`'s workers (pytest-xdist) run them side by side and
+# end together rather than one waiting on a long test picked up last. Only the order changes: a
+# test missing here runs after them, in file order.
 LONGEST = {
     "test_netns.py::test_turbine_and_fdi_in_two_network_namespaces_survive_link_cuts": 122,
     "test_farm.py::test_shared_processes_give_each_turbine_the_numbers_of_its_own_processes": 90,
@@ -58,7 +59,7 @@ LONGEST = {
     "test_scada_ros.py::test_the_farm_launch_with_scada_keeps_two_turbines_alarms_apart": 51,
     "test_registry.py::test_every_registered_kind_runs_live_and_replays_to_the_same_bytes": 48,
     "test_colcon.py::test_colcon_build_on_a_copy": 43,
-    "live_bag": 40,  # the tests on the session's live launch (one xdist group): ~35 s together
+    "live_bag": 40,  # the tests on the session's live launch (recorded once): ~35 s together
     "test_launch_cli.py::test_two_turbines_side_by_side": 38,
     "test_lab_imports.py::test_launch_and_replay_without_the_lab_libraries": 31,
     "test_supervision.py::test_kill_9_of_the_launcher_leaves_no_orphan_and_a_closed_bag": 25,
@@ -76,49 +77,59 @@ LONGEST = {
 }
 
 
-@pytest.hookimpl(tryfirst=True)  # before xdist reads the xdist_group marks
 def pytest_collection_modifyitems(config, items):
-    """The tests on the session's ``live_bag`` share one xdist group (one worker: one launch,
-    not one per worker); the longest tests go first (:data:`LONGEST`), the others keep their
-    order. Every worker computes the same order, as xdist requires."""
+    """The longest tests go first (:data:`LONGEST`), the others keep their order; every worker
+    computes the same order, as xdist requires. (No xdist_group marks: with pytest 9.2,
+    pytest-xdist 3.8's --dist loadgroup does not group, it sets ``item._nodeid``, which pytest 9
+    no longer reads; the live_bag fixture shares its launch across workers itself.)"""
 
     def weight(item) -> float:
         if "live_bag" in getattr(item, "fixturenames", ()):
             return LONGEST["live_bag"]
         return LONGEST.get(item.nodeid.rpartition("/")[2].partition("[")[0], 0)
 
-    for item in items:
-        if "live_bag" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("live_bag"))
     items.sort(key=lambda item: -weight(item))  # stable
 
 
 @pytest.fixture(scope="session")
-def live_bag(tmp_path_factory):
+def live_bag(tmp_path_factory, worker_id):
     """One recorded live launch (a process per node) with every estimator enabled (kf, both
     IMMs, window, sls): 40 s, a gain fault at 20 s, seed 4. The replay-equals-live tests of
     test_replay, test_window_ros and test_sls compare their estimator's topics with it: one
     launch (~15-25 s) instead of one per file; the estimators do not feed the plant, so each
-    one's inputs are those of a launch with it alone."""
+    one's inputs are those of a launch with it alone. Under pytest-xdist the first worker that
+    needs it records it in the run's common temporary directory (under a lock) and the others
+    read that bag: one launch per run, not one per worker."""
+    import fcntl
+    import json
+    import tempfile
+
     from hawt_common.config import load_scenario
 
     from hawt_bringup.launch import launch
 
-    cfg = load_scenario(
-        None,
-        [
-            "duration=40",
-            "faults.gain.start=20",
-            *(
-                f"estimators.{k}.enabled=true"
-                for k in ("kf", "imm_gain", "imm_delay", "window", "sls")
-            ),
-            "seed=4",
-        ],
-    )
-    bag = tmp_path_factory.mktemp("live") / "bag"
-    launch(cfg, record=bag, in_process=False)
-    return cfg, bag
+    sets = [
+        "duration=40",
+        "faults.gain.start=20",
+        *(f"estimators.{k}.enabled=true" for k in ("kf", "imm_gain", "imm_delay", "window", "sls")),
+        "seed=4",
+    ]
+    cfg = load_scenario(None, sets)
+    if worker_id == "master":  # no xdist
+        bag = tmp_path_factory.mktemp("live") / "bag"
+        launch(cfg, record=bag, in_process=False)
+        return cfg, bag
+    root = tmp_path_factory.getbasetemp().parent  # common to the run's workers
+    done = root / "live_bag.json"
+    with open(root / "live_bag.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also on an error
+        if not done.exists():
+            bag = Path(tempfile.mkdtemp(prefix="live", dir=root)) / "bag"
+            launch(cfg, record=bag, in_process=False)
+            done.write_text(json.dumps({"bag": str(bag), "sets": sets}))
+    info = json.loads(done.read_text())
+    assert info["sets"] == sets, info
+    return cfg, Path(info["bag"])
 
 
 @pytest.fixture

@@ -177,6 +177,11 @@ def _times_and_values(bag, topic):
     return np.array(times, dtype=np.int64), np.array(values)
 
 
+# 40 s of farm (400 samples a stream, the fault at 30 s on wt01 and wt03): the checks are per
+# sample, so the length only adds samples (60 s before: ~20 s more of 20 processes in lockstep)
+FARM_S = 40
+
+
 @pytest.mark.slow
 def test_three_turbines_one_clock_every_stream_complete_and_stamped(tmp_path):
     scenario = tmp_path / "farm.yaml"
@@ -200,7 +205,7 @@ def test_three_turbines_one_clock_every_stream_complete_and_stamped(tmp_path):
             "--turbines",
             "3",
             "--duration",
-            "60",
+            str(FARM_S),
             "--record",
             str(bag),
         ],
@@ -209,19 +214,20 @@ def test_three_turbines_one_clock_every_stream_complete_and_stamped(tmp_path):
         timeout=900,
     )
     assert r.returncode == 0, r.stderr[-3000:]
-    cfg = load_scenario(scenario, ["duration=60", "farm.turbines=3"])
-    expected = JUNE_NS + np.arange(600, dtype=np.int64) * sample_time_ns(cfg)
+    cfg = load_scenario(scenario, [f"duration={FARM_S}", "farm.turbines=3"])
+    n = round(FARM_S / cfg["sample_time"])
+    expected = JUNE_NS + np.arange(n, dtype=np.int64) * sample_time_ns(cfg)
     with BagReader(bag) as reader:
         counts = reader.counts()
         clocks = [decode_clock(d) for _t, _m, _lt, d in reader.messages(["/clock"])]
-    assert counts["/clock"] == 600  # one clock master, not one /clock per plant
+    assert counts["/clock"] == n  # one clock master, not one /clock per plant
     np.testing.assert_array_equal(np.array(clocks, dtype=np.int64), expected)
     for tcfg in turbine_scenarios(cfg):
         ns = tcfg["namespace"]
         run = simulate(tcfg)
         for stream in STREAMS:
             t, _v = _times_and_values(bag, f"{ns}/{stream}")
-            # 600 samples, each logged at its own sample time (headerless ones through /clock)
+            # n samples, each logged at its own sample time (headerless ones through /clock)
             np.testing.assert_array_equal(t, expected, err_msg=f"{ns}/{stream}")
         for stream, signal in (
             ("measurements/rotor_speed", "rotor_speed"),

@@ -293,7 +293,7 @@ def _rosbags_count(bag) -> int:
 def test_killed_recorder_restarts_into_the_next_bag_file(tmp_path):
     bag = tmp_path / "bag"
     p = subprocess.Popen(
-        [*HAWT, "--duration", "300", "--record", str(bag), *ONLY_KF],
+        [*HAWT, "--duration", "200", "--record", str(bag), *ONLY_KF],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -310,12 +310,12 @@ def test_killed_recorder_restarts_into_the_next_bag_file(tmp_path):
     assert info["relative_file_paths"] == ["bag_0.mcap", "bag_1.mcap"]
     assert _rosbags_count(bag) == info["message_count"]
     rotor = _times(bag, "/wt01/measurements/rotor_speed")
-    assert rotor == sorted(rotor) and rotor[-1] == 2999 * 100_000_000
+    assert rotor == sorted(rotor) and rotor[-1] == 1999 * 100_000_000
     steps = sorted(set(rotor))
     gaps = [b - a for a, b in zip(steps, steps[1:]) if b - a > 100_000_000]
     print(
         f"recorder restart: {len(gaps)} gap(s) of {[g / 1e9 for g in gaps]} s sim, "
-        f"{3000 - len(steps)} rotor-speed samples lost"
+        f"{2000 - len(steps)} rotor-speed samples lost"
     )
     assert len(gaps) <= 1  # only what was in flight or published while the recorder was down
 

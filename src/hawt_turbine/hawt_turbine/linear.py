@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from hawt_common.errors import HawtError
 
 from hawt_turbine.parameters import TurbineParameters
@@ -256,6 +255,8 @@ def discretize(sys: StateSpace, Ts: float) -> StateSpace:
     """Zero-order-hold discretization with scipy.signal.cont2discrete."""
     if sys.dt is not None:
         raise ModelError("system is already discrete")
+    import scipy.signal  # lazily: a process that never discretizes does not import it
+
     Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((sys.A, sys.B, sys.C, sys.D), Ts, method="zoh")
     return StateSpace(Ad, Bd, Cd, Dd, sys.states, sys.inputs, sys.outputs, dt=Ts, T=sys.T)
 

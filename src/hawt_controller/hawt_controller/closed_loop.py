@@ -17,7 +17,7 @@ from hawt_turbine.linear import ModelPieces, delay_model, discretize
 
 from hawt_controller.excitation import excitation_from_config
 from hawt_controller.injector import FaultInjector
-from hawt_controller.pi import PIController, PitchLimits, pi_matrices
+from hawt_controller.pi import GainSchedule, PIController, PitchLimits, pi_matrices
 
 SIGNALS = (
     "time",
@@ -66,10 +66,17 @@ def pitch_limits(cfg: dict[str, Any]) -> PitchLimits:
 def make_controller(cfg: dict[str, Any]) -> PIController:
     """The scenario's PI controller (gains, sample time, reference speed, trim and limits); the
     trim is the plant's initial steady pitch (:func:`hawt_plant_sim.plant.pitch_trim`:
-    ``turbine.theta_p`` for the linear plant), so the loop starts without a transient."""
+    ``turbine.theta_p`` for the linear plant), so the loop starts without a transient. A
+    non-empty ``controller.gain_schedule`` schedules KP and KI on the pitch command."""
     c, t = cfg["controller"], cfg["turbine"]
     return PIController(
-        c["K_PD"], c["tau_PD"], cfg["sample_time"], t["Omega_r"], pitch_trim(cfg), pitch_limits(cfg)
+        c["K_PD"],
+        c["tau_PD"],
+        cfg["sample_time"],
+        t["Omega_r"],
+        pitch_trim(cfg),
+        pitch_limits(cfg),
+        GainSchedule.from_points(c.get("gain_schedule") or []),
     )
 
 

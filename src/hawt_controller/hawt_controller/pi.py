@@ -13,6 +13,15 @@ within the limits whatever arrives.
 An external excitation r (:mod:`hawt_controller.excitation`, beyond the thesis) is added to the
 PI output before the limits: theta = theta_bar + u + r. With r = 0 the command is the PI's, bit
 for bit.
+
+**Gain schedule** (``controller.gain_schedule``, beyond the thesis; the NREL 5-MW's from ROSCO):
+points [pitch rad, KP, KI] on the slow shaft, KP [rad/(rad/s)] and KI [rad/(rad/s)/s] linearly
+interpolated on the last pitch command (held beyond the end points, as ROSCO's ``interp1d``).
+The PI is then run in ROSCO's form with the integrator in pitch units: u(k) = -(I(k) + KP e(k)),
+I(k+1) = I(k) + KI Ts e(k), the back-calculation I -= (Ts / T_t) (u_sat - u). With a constant
+schedule this is the state-space form above with K_PD = KI, tau_PD = KP / KI and I = C x_c
+(the same discrete PI up to rounding); with no schedule (None, or ``[]`` in the scenario) the
+state-space path runs unchanged, bit for bit.
 """
 
 from __future__ import annotations
@@ -56,6 +65,38 @@ def pi_matrices(K_PD: float, tau_PD: float, Ts: float) -> PIMatrices:
     return PIMatrices(float(Ad[0, 0]), float(Bd[0, 0]), float(Cd[0, 0]), float(Dd[0, 0]))
 
 
+@dataclass(frozen=True)
+class GainSchedule:
+    """PI gains over the pitch: increasing pitch [rad], KP and KI at each (slow shaft)."""
+
+    pitch: np.ndarray
+    kp: np.ndarray
+    ki: np.ndarray
+
+    @classmethod
+    def from_points(cls, points: list[list[float]]) -> GainSchedule | None:
+        """The schedule of [[pitch, KP, KI], ...] points; None for no points (the fixed PI)."""
+        if not points:
+            return None
+        a = np.array(points, dtype=float)
+        return cls(a[:, 0].copy(), a[:, 1].copy(), a[:, 2].copy())
+
+    def gains(self, theta: float) -> tuple[float, float]:
+        """(KP, KI) at pitch ``theta`` [rad], linear between points, held beyond the ends."""
+        kp = float(np.interp(theta, self.pitch, self.kp))
+        return kp, float(np.interp(theta, self.pitch, self.ki))
+
+
+def schedule_gains(points: list[list[float]], theta: float) -> tuple[float, float]:
+    """(K_PD, tau_PD) of the (3.18) form equal to the schedule's PI at pitch ``theta`` [rad]:
+    K_PD = KI, tau_PD = KP / KI."""
+    sched = GainSchedule.from_points(points)
+    if sched is None:
+        raise ValueError("expected a gain schedule of at least one point, found none")
+    kp, ki = sched.gains(theta)
+    return ki, kp / ki
+
+
 class PIController:
     """Discrete PI pitch controller on the rotor-speed error, around the pitch trim theta_bar."""
 
@@ -67,13 +108,15 @@ class PIController:
         omega_ref: float,
         theta_bar: float,
         limits: PitchLimits | None = None,
+        schedule: GainSchedule | None = None,
     ) -> None:
         self.m = pi_matrices(K_PD, tau_PD, Ts)
+        self.schedule = schedule  # None: the fixed PI (K_PD, tau_PD); else KP/KI form
         self.Ts = float(Ts)
         self.omega_ref = omega_ref
         self.theta_bar = theta_bar
         self.limits = limits or PitchLimits()
-        self.x = 0.0
+        self.x = 0.0  # x_c, or the integral I [rad] with a schedule
         self.last = theta_bar
         self.rejected = 0  # measurements refused (non-finite or implausible)
         self.saturated = 0  # samples with the angle limit active
@@ -110,7 +153,12 @@ class PIController:
             self.rejected += 1
             return self.last
         e = omega_measured - self.omega_ref
-        u = -(self.m.C * self.x + self.m.D * e)
+        if self.schedule is None:
+            u = -(self.m.C * self.x + self.m.D * e)
+            ki = 0.0
+        else:
+            kp, ki = self.schedule.gains(self.last)
+            u = -(self.x + kp * e)
         theta = self.theta_bar + u
         if excitation != 0.0:
             theta += excitation
@@ -118,10 +166,19 @@ class PIController:
             self.rejected += 1
             return self.last
         limited = self._limit(theta)
-        x = self.m.A * self.x + self.m.B * e
-        if limited != theta and self.m.C != 0.0:
-            x -= (self.Ts / self.limits.tracking_time) * (limited - theta) / self.m.C
-        self.x = x
+        self.x = self._next_state(e, theta, limited, ki)
         self.last = limited
         self.excitation = excitation
         return limited
+
+    def _next_state(self, e: float, theta: float, limited: float, ki: float) -> float:
+        """The integrator after this sample, with back-calculation when a limit was active."""
+        if self.schedule is None:
+            x = self.m.A * self.x + self.m.B * e
+            if limited != theta and self.m.C != 0.0:
+                x -= (self.Ts / self.limits.tracking_time) * (limited - theta) / self.m.C
+            return x
+        x = self.x + ki * self.Ts * e
+        if limited != theta:
+            x -= (self.Ts / self.limits.tracking_time) * (limited - theta)
+        return x

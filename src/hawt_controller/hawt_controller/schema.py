@@ -36,9 +36,62 @@ _EXCITATION = {
     ),
 }
 
+
+def _valid_schedule(points: Any) -> bool:
+    """A list of [pitch, KP, KI] finite numbers, pitch strictly increasing, KI nonzero."""
+    if not all(isinstance(p, list) and len(p) == 3 for p in points):
+        return False
+    flat = [v for p in points for v in p]
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in flat):
+        return False
+    if not all(math.isfinite(v) for v in flat) or any(p[2] == 0 for p in points):
+        return False
+    return all(a[0] < b[0] for a, b in zip(points, points[1:]))
+
+
+def _resolve(cfg: dict[str, Any]) -> None:
+    """The null turbine fields (hawt_turbine.schema.resolve) and the null K_PD, tau_PD and
+    gain_schedule from ``turbine.preset`` (in place, idempotent)."""
+    from hawt_turbine.presets import controller_gains, gain_schedule
+    from hawt_turbine.schema import resolve
+
+    t, c = resolve(cfg), cfg["controller"]
+    if c["gain_schedule"] is None:
+        c["gain_schedule"] = gain_schedule(t["preset"])
+    if c["K_PD"] is None or c["tau_PD"] is None:
+        k, tau = controller_gains(t["preset"], t["theta_p"])
+        c["K_PD"] = k if c["K_PD"] is None else c["K_PD"]
+        c["tau_PD"] = tau if c["tau_PD"] is None else c["tau_PD"]
+
+
 _CONTROLLER = {
-    "K_PD": number(-4.02508e-2, doc="PI gain (3.18) [rad/(rad/s)/s], ECN design"),
-    "tau_PD": positive(14.254, "PI zero (3.18) [s]"),
+    # null: the preset's (turbine.preset, hawt_turbine.presets): typed in (thesis_6mw: the
+    # ECN design) or its gain schedule's at the design pitch (nrel_5mw)
+    "K_PD": number(
+        None,
+        nullable=True,
+        doc="PI gain (3.18) [rad/(rad/s)/s]; null: the preset's (thesis_6mw: -0.0402508, the "
+        "ECN design; nrel_5mw: KI of its gain schedule at the design pitch)",
+    ),
+    "tau_PD": number(
+        None,
+        lambda v: v > 0,
+        "a positive number or null (the preset's)",
+        nullable=True,
+        doc="PI zero (3.18) [s]; null: the preset's (thesis_6mw: 14.254; nrel_5mw: KP / KI of "
+        "its gain schedule at the design pitch)",
+    ),
+    "gain_schedule": Field(
+        list,
+        None,
+        _valid_schedule,
+        "a list of [pitch rad, KP, KI] points, finite, pitch strictly increasing, KI nonzero",
+        True,
+        doc="PI gain schedule over the pitch command (hawt_controller.pi): [[pitch rad, KP "
+        "rad/(rad/s), KI rad/(rad/s)/s], ...] on the slow shaft, linear in between; [] the fixed "
+        "PI (K_PD, tau_PD); null: the preset's (thesis_6mw: []; nrel_5mw: ROSCO's DISCON.IN "
+        "schedule x gearbox 97)",
+    ),
     # Pitch limits (hawt_controller.pi) on the command. The thesis gives none; 90 deg
     # (feather) and the rate limit are assumptions after the NREL 5-MW reference (Jonkman et
     # al. 2009, NREL/TP-500-38060: 0 to 90 deg, 8 deg/s), widened so that they stay inactive
@@ -74,7 +127,9 @@ _CONTROLLER = {
 
 
 def _check_controller(cfg: dict[str, Any]) -> None:
-    """Pitch limits around the trim, plausible speeds around the reference, T_t >= Ts."""
+    """The preset resolved (this check runs before the turbine section's), pitch limits around
+    the trim, plausible speeds around the reference, T_t >= Ts."""
+    _resolve(cfg)
     c, t = cfg["controller"], cfg["turbine"]
     if not c["pitch_min"] < c["pitch_max"]:
         raise ConfigError(

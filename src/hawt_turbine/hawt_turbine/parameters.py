@@ -1,8 +1,9 @@
-"""Physical parameters and operating point of the turbine (section 3.4): the schema's defaults.
+"""Physical parameters and operating point of the turbine (section 3.4): the thesis's values.
 
-The scenario schema's ``turbine`` section (:mod:`hawt_plant_sim.schema`) takes its defaults and
-descriptions (``doc``) from this dataclass, and :mod:`hawt_turbine.linear` builds the linear
-model from it.
+The scenario schema's ``turbine`` section (:mod:`hawt_turbine.schema`) takes its descriptions
+(``doc``) from this dataclass, its values from ``turbine.preset`` (:mod:`hawt_turbine.presets`;
+the default ``thesis_6mw`` holds these defaults, value for value), and
+:mod:`hawt_turbine.linear` builds the linear model from it.
 """
 
 from __future__ import annotations
@@ -57,7 +58,11 @@ class TurbineParameters:
     P_nom: float = _p(6.0e6, "nominal power [W]")
     Omega_r: float = _p(1.162, "operating-point rotor speed [rad/s]")
     Omega_g: float = _p(1.162, "operating-point generator speed, slow shaft [rad/s]")
-    V_w: float = _p(14.53, "operating-point rotor-effective wind speed [m/s]")
+    V_w: float = _p(
+        14.53,
+        "operating-point rotor-effective wind speed [m/s] (a preset with a computed design "
+        "point, nrel_5mw, re-linearizes at it when given)",
+    )
     theta_p: float = _p(0.136, "operating-point pitch angle [rad]")
     dCq_dtheta: float = _p(-0.290, "aerodynamic torque coefficient slope dCq/dtheta [1/rad]")
     dCq_dlambda: float = _p(-3.74e-3, "torque coefficient slope dCq/dlambda [-]")

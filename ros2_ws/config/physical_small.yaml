@@ -13,7 +13,9 @@ axes:
     transport: {overrides: ["actuator.model=transport"]}
   rotor:
     linear: {overrides: ["plant.model=linear"]}
-    nonlinear: {overrides: ["plant.model=nonlinear", "controller.pitch_min=0.0"]}
+    # on the nonlinear rotor the estimators run scheduled on the operating point they find
+    nonlinear: {overrides: ["plant.model=nonlinear", "controller.pitch_min=0.0",
+                            "estimator_model.schedule=operating_point"]}
   wind:
     mean_14.53: {overrides: ["wind.mean=14.53"]}
     ramp_13_20: {overrides: ["wind.mean=13.0", "wind.mean_profile=[[0,13.0],[240,20.0]]"]}

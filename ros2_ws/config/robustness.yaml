@@ -42,7 +42,9 @@ axes:                       # the physical plant (docs/physical_plant.md); simul
     second_order: {overrides: ["actuator.model=second_order"]}
   rotor:
     linear: {overrides: ["plant.model=linear"]}
-    nonlinear: {overrides: ["plant.model=nonlinear", "controller.pitch_min=0.0"]}
+    # on the nonlinear rotor the estimators run scheduled on the operating point they find
+    nonlinear: {overrides: ["plant.model=nonlinear", "controller.pitch_min=0.0",
+                            "estimator_model.schedule=operating_point"]}
   wind:                     # constant means over full load (rated ~12.3 m/s), a ramp, 10-min steps
     mean_12.5: {overrides: ["wind.mean=12.5"]}
     mean_14.53: {overrides: ["wind.mean=14.53"]}
@@ -57,6 +59,7 @@ axes:                       # the physical plant (docs/physical_plant.md); simul
   estimator_model:
     pade: {overrides: ["estimator_model.actuator=pade"]}
     transport: {overrides: ["estimator_model.actuator=transport"]}
+    second_order: {overrides: ["estimator_model.actuator=second_order"]}
 exclude:                    # the linear rotor is the design point's linearization: only there
   - {rotor: linear, wind: [mean_12.5, mean_16, mean_18, mean_20, mean_22, mean_24, ramp_13_20, steps_13_19]}
 operating_points:

@@ -75,3 +75,20 @@ def test_the_operating_point_follows_a_ramp_without_jumps_or_bias():
         assert abs(np.mean(sigma[window]) - 1.0) < 0.1, start
     # the grid switches re-express the state: no jump in the wind estimate beyond turbulence
     assert np.max(np.abs(np.diff(wind[t > 20]))) < 1.0
+
+
+def test_a_wind_without_a_steady_state_ends_the_grid_instead_of_failing(monkeypatch):
+    import hawt_fdi_kf.schedule as schedule
+    from hawt_turbine.operating_point import OperatingPointError
+
+    real = schedule.linearized_parameters
+
+    def beyond_20(params, table, V, *a, **k):
+        if V > 20.0:
+            raise OperatingPointError(f"no steady state at {V} m/s")
+        return real(params, table, V, *a, **k)
+
+    monkeypatch.setattr(schedule, "linearized_parameters", beyond_20)
+    sch = Schedule(load_scenario(None, SCHEDULED), lambda params: params)
+    pt = sch.point(sch.index(30.0))
+    assert 19.7 < pt.V <= 20.0 and sch.index(30.0) == sch.n

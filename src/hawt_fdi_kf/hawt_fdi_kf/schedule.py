@@ -37,7 +37,7 @@ from hawt_turbine.operating_point import (
     rated_wind,
 )
 from hawt_turbine.parameters import TurbineParameters, turbine_parameters
-from hawt_turbine.rotor_table import load_table
+from hawt_turbine.rotor_table import RotorTableError, load_table
 
 from hawt_fdi_kf.augmented import AugmentedModel, pieces_for
 
@@ -82,12 +82,20 @@ class Schedule:
         return min(max(j, 0), self.n)
 
     def point(self, j: int) -> OperatingPoint:
-        """Grid point ``j`` (built and cached on first use)."""
+        """Grid point ``j`` (built and cached on first use). A wind with no full-load steady
+        state on the table (the pitch beyond its grid) ends the grid below it."""
+        j = min(j, self.n)
         pt = self._points.get(j)
         if pt is None:
             V = self.V_min + j * self.step
-            p = linearized_parameters(self.params, self.table, V)
-            s = full_load_equilibrium(self.params, self.table, V)
+            try:
+                p = linearized_parameters(self.params, self.table, V)
+                s = full_load_equilibrium(self.params, self.table, V)
+            except (OperatingPointError, RotorTableError):
+                if j == 0:
+                    raise
+                self.n = j - 1
+                return self.point(j - 1)
             pt = OperatingPoint(V, p.theta_p, self.build(p), s.F_a / p.c_t * self._scale_nd)
             self._points[j] = pt
         return pt

@@ -19,12 +19,13 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/hawt demo
 
-# one session on three workers, the longest tests first (test/conftest.py: LONGEST): the slow
-# tests (ROS graphs, real time) wait on discovery and on the clock much of the time, and the fast
-# ones fill it; each worker has its own ROS domain (test/conftest.py)
+# the fast tests on two workers, then the slow ones (ROS graphs, real time) one at a time: run
+# beside other tests on two cores, the lockstep farm test's live numbers parted from the offline
+# run's (docs/development.md)
 test: $(STAMP)
 	$(BIN)/ruff check src test bench studies
-	$(BIN)/python -m pytest -q -m "not soak" -n 3 --durations=15 test
+	$(BIN)/python -m pytest -q -m "not slow and not soak" -n 2 test
+	$(BIN)/python -m pytest -q -m "slow and not soak" test
 
 check: $(STAMP)
 	$(BIN)/ruff check src test bench studies

@@ -25,6 +25,7 @@ from hawt_turbine.presets import (
     preset_parameters,
 )
 from hawt_turbine.rotor_table import load_table
+from test_nonlinear_plant import jacobian  # the central-difference [A B] of the plant
 
 NREL = preset_parameters("nrel_5mw")
 TABLE = load_table("nrel_5mw")
@@ -34,9 +35,6 @@ NONLINEAR = [
     "controller.pitch_min=0",
     "faults.gain.kind=none",
 ]
-# central-difference steps as test_nonlinear_plant: [x_nd, xd_nd, x_ny, xd_ny, gamma, gamma',
-# Omega_r, T_e, V, theta]
-STEPS = np.array([1e-4, 1e-4, 1e-4, 1e-4, 1e-6, 1e-5, 1e-4, 1e2, 1e-3, 1e-5])
 
 
 def test_thesis_preset_is_todays_defaults():
@@ -103,18 +101,6 @@ def test_schema_refuses_unknown_presets_and_impossible_design_points():
         load_scenario(None, ["turbine.m_t=-1"])
 
 
-def _jacobian(m: NonlinearModel, V: float) -> np.ndarray:
-    x0, th0 = m.equilibrium(V)
-    z0 = np.concatenate([x0, [V, th0]])
-    cols = []
-    for i, h in enumerate(STEPS):
-        e = np.zeros(len(z0))
-        e[i] = h
-        fp, fm = (m.rhs(z[:8], z[8], z[9]) for z in (z0 + e, z0 - e))
-        cols.append((fp - fm) / (2 * h))
-    return np.array(cols).T
-
-
 def _worst(J: np.ndarray, AB: np.ndarray) -> float:
     row = np.abs(AB).max(axis=1, keepdims=True)
     ref = np.where(np.abs(AB) > 1e-12 * row, np.abs(AB), row)
@@ -125,7 +111,7 @@ def _worst(J: np.ndarray, AB: np.ndarray) -> float:
 def test_jacobian_of_the_nonlinear_plant_is_physical_plant(wind):
     m = NonlinearModel(NREL, TABLE)
     lin = physical_plant(linearized_parameters(NREL, TABLE, wind, power=NREL.P_nom))
-    assert _worst(_jacobian(m, wind), np.hstack([lin.A, lin.B])) < 1e-5
+    assert _worst(jacobian(m, wind)[0], np.hstack([lin.A, lin.B])) < 1e-5
 
 
 @pytest.mark.parametrize("wind", [14.0, 18.0, 24.0])

@@ -81,14 +81,14 @@ def test_a_wind_without_a_steady_state_ends_the_grid_instead_of_failing(monkeypa
     import hawt_fdi_kf.schedule as schedule
     from hawt_turbine.operating_point import OperatingPointError
 
-    real = schedule.linearized_parameters
+    real = schedule.full_load_equilibrium
 
     def beyond_20(params, table, V, *a, **k):
         if V > 20.0:
             raise OperatingPointError(f"no steady state at {V} m/s")
         return real(params, table, V, *a, **k)
 
-    monkeypatch.setattr(schedule, "linearized_parameters", beyond_20)
+    monkeypatch.setattr(schedule, "full_load_equilibrium", beyond_20)
     sch = Schedule(load_scenario(None, SCHEDULED), lambda params: params)
     pt = sch.point(sch.index(30.0))
     assert 19.7 < pt.V <= 20.0 and sch.index(30.0) == sch.n

@@ -33,7 +33,7 @@ from hawt_turbine.linear import X_ND
 from hawt_turbine.operating_point import (
     OperatingPointError,
     full_load_equilibrium,
-    linearized_parameters,
+    linearized_at,
     rated_wind,
 )
 from hawt_turbine.parameters import TurbineParameters, turbine_parameters
@@ -89,8 +89,8 @@ class Schedule:
         if pt is None:
             V = self.V_min + j * self.step
             try:
-                p = linearized_parameters(self.params, self.table, V)
                 s = full_load_equilibrium(self.params, self.table, V)
+                p = linearized_at(self.params, s)
             except (OperatingPointError, RotorTableError):
                 if j == 0:
                     raise

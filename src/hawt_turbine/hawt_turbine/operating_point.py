@@ -228,11 +228,15 @@ def linearized_parameters(
 ) -> TurbineParameters:
     """``p`` re-linearized at the full-load steady state of wind ``V`` [m/s]: V_w, theta_p, Cq,
     Ct and the four derivatives of (3.19)-(3.20) from the table; the rest unchanged."""
-    s = full_load_equilibrium(p, table, V, power, fine_pitch)
+    return linearized_at(p, full_load_equilibrium(p, table, V, power, fine_pitch))
+
+
+def linearized_at(p: TurbineParameters, s: SteadyState) -> TurbineParameters:
+    """``p`` re-linearized at the steady state ``s`` (:func:`linearized_parameters`)."""
     c = s.coefficients
     return dataclasses.replace(
         p,
-        V_w=float(V),
+        V_w=float(s.V),
         theta_p=s.theta,
         Cq=c.Cq,
         Ct=c.Ct,

@@ -76,6 +76,7 @@ BENCHES: dict[str, Callable[[], int]] = {
     "window": _main_of("bench_window"),
     "sls": _main_of("bench_sls"),
     "plant": _main_of("bench_plant"),  # the nonlinear plant against the linear one
+    "diagnosis": _main_of("bench_diagnosis"),  # replay of the diagnosis (issue 21: 5,000/s)
 }
 
 

@@ -43,8 +43,8 @@ def diagnose(cfg: dict, run: Any) -> list:
 
     d = Diagnoser(cfg)
     cols = [run[k] for k in ("rotor_speed", "generator_speed", "acc_nodding", "pitch_command",
-                             "pitch_measured")]  # fmt: skip
-    return [d.advance(int(st), *map(float, row)) for st, row in zip(run.stamps_ns, zip(*cols))]
+                             "pitch_angle")]  # fmt: skip
+    return [d.diagnose(int(st), *map(float, row)) for st, row in zip(run.stamps_ns, zip(*cols))]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -127,3 +127,22 @@ def test_diagnostic_array_equals_rosbags(frame):
                 12_000_000_345, level, name, message, values, hw, frame
             )
             assert ours == ref
+
+
+@pytest.mark.parametrize("joint", ["rotor", "generator"])
+def test_reader_reads_either_joint_of_a_changing_array_at_its_offset(joint):
+    """Rotor and generator speed share one velocity array whose values change every message:
+    after the first, each message is read at the learned offset (the fast path), with the
+    generic decoder's number; a message with the joints swapped (same length) is not."""
+    msgs = [encode_joint_state(10 * k, "", ["rotor", "generator"], velocity=[0.1 * k, -0.2 * k])
+            for k in range(6)]  # fmt: skip
+    swapped = encode_joint_state(99, "", ["generator", "rotor"], velocity=[5.0, 6.0])
+    cache = FieldReader(True)
+    joint_state_field(msgs[0], joint, 1, cache)
+    for data in msgs[1:]:
+        stamp, names, _p, vel, _e = decode_joint_state(data)
+        assert cache.read(data) == (stamp, vel[names.index(joint)])
+    assert cache.read(swapped) is None
+    st, va, k, exc = decode_column(msgs, lambda d: joint_state_field(d, joint, 1, cache), cache)
+    want = [decode_joint_state(d)[3][["rotor", "generator"].index(joint)] for d in msgs]
+    assert exc is None and k == len(msgs) and va.tolist() == want

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 T_FAULT = 150.0
 S = "faults.sensors"
-COLUMNS = ("rotor_speed", "generator_speed", "acc_nodding", "pitch_command", "pitch_measured")
+COLUMNS = ("rotor_speed", "generator_speed", "acc_nodding", "pitch_command", "pitch_angle")
 
 
 def _run(*overrides: str, duration: float = 300.0):
@@ -28,7 +28,7 @@ def _run(*overrides: str, duration: float = 300.0):
 def _first_error(cfg, run):
     d = Diagnoser(cfg)
     for stamp, row in zip(run.stamps_ns, zip(*(run[c] for c in COLUMNS))):
-        diag = d.advance(int(stamp), *map(float, row))
+        diag = d.diagnose(int(stamp), *map(float, row))
         if diag.level == ERROR:
             return diag, stamp * 1e-9
     return None, None
@@ -43,8 +43,8 @@ def test_the_actuator_model_predicts_the_pitch_sensor(actuator, atol):
     cfg, run = _run("noise.enabled=false", f"actuator.model={actuator}", duration=100.0)
     model = Actuator(pitch_actuator(actuator, 0.2, 0.1, 11.11, 0.6))
     pred = np.array([model.step(float(u))[0] for u in run["pitch_command"]])
-    np.testing.assert_allclose(pred, run["pitch_measured"], atol=atol)
-    assert np.std(run["pitch_measured"]) > 100 * atol  # the pitch did move
+    np.testing.assert_allclose(pred, run["pitch_angle"], atol=atol)
+    assert np.std(run["pitch_angle"]) > 100 * atol  # the pitch did move
 
 
 def test_fault_free_is_no_diagnosis():
@@ -80,7 +80,7 @@ def test_each_fault_is_diagnosed_as_itself(overrides, expected, within):
 def test_without_a_pitch_sensor_the_kf_still_diagnoses_a_gain_fault():
     cfg, run = _run("faults.gain.kind=abrupt", "faults.gain.value=0.6",
                     f"faults.gain.start={T_FAULT}")  # fmt: skip
-    run.signals["pitch_measured"] = np.full(len(run.stamps_ns), np.nan)  # an older bag
+    run.signals["pitch_angle"] = np.full(len(run.stamps_ns), np.nan)  # an older bag
     run.signals["generator_speed"] = np.full(len(run.stamps_ns), np.nan)
     diag, at = _first_error(cfg, run)
     assert diag is not None and diag.fault_type == "pitch_gain" and at > T_FAULT
@@ -105,7 +105,7 @@ FINITE_OR_NOT = st.one_of(st.floats(-1e3, 1e3), st.just(math.nan), st.just(math.
 def test_any_readings_give_a_diagnosis_never_an_exception(rows):
     d = Diagnoser(load_scenario(None))
     for k, row in enumerate(rows):
-        diag = d.advance(k * 100_000_000, *row)
+        diag = d.diagnose(k * 100_000_000, *row)
         assert diag.level in (0, 1, 2)
         assert isinstance(diag.fault_type, str) and math.isfinite(diag.confidence)
 
@@ -115,10 +115,10 @@ def test_an_implausible_burst_is_missing_input_and_poisons_nothing():
     # burst is refused as missing (no diagnosis), and the pitch relation still names the fault
     cfg, run = _run("faults.delay.kind=abrupt", "faults.delay.value=0.4",
                     f"faults.delay.start={T_FAULT}")  # fmt: skip
-    pitch = run.signals["pitch_measured"]
+    pitch = run.signals["pitch_angle"]
     pitch[1000:1005] = [1e308, -1e308, math.inf, -math.inf, 1e308]
     d = Diagnoser(cfg)
-    diags = [d.advance(int(s), *map(float, row))
+    diags = [d.diagnose(int(s), *map(float, row))
              for s, row in zip(run.stamps_ns, zip(*(run[c] for c in COLUMNS)))]  # fmt: skip
     t = run.stamps_ns * 1e-9
     assert all(g.level < ERROR for g, ti in zip(diags, t) if ti < T_FAULT)

@@ -7,12 +7,15 @@ import json
 import math
 
 import pytest
-from hawt_fdi_common.registry import kind_names
+from hawt_fdi_common.inputs import CORE_INPUTS
+from hawt_fdi_common.registry import kinds
 from hawt_thesis.experiments import EXPERIMENTS, register, run_experiment, write_markdown
 
 
 def test_every_experiment_names_an_estimator_kind():
-    assert {e.estimator for e in EXPERIMENTS.values()} == set(kind_names())
+    """... and every kind of the thesis (its three inputs) has an experiment."""
+    thesis = {k.kind for k in kinds() if k.inputs == CORE_INPUTS}
+    assert {e.estimator for e in EXPERIMENTS.values()} == thesis
 
 
 def test_kf_sigma_experiment_end_to_end(tmp_path):

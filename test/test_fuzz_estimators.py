@@ -1,10 +1,10 @@
 """Fuzzing the estimators' inputs (hypothesis): any float, any stamp order, wrong names.
 
-Properties, for the KF and both IMMs: no exception; every output finite; the alarm is never OK
-while the sample was refused (stamp, bounds or gate); after the bad input stops, the estimator is
-back to normal operation (its alarm no longer ``input_invalid`` / ``estimator_reset``) within a
-bounded number of samples. ``make fuzz`` runs these with the "fuzz" profile (2500 examples per
-test); ``make test`` runs the "ci" profile's 25.
+Properties, for every registered kind (on the inputs it reads): no exception; every output
+finite; the alarm is never OK while the sample was refused (stamp, bounds or gate); after the bad
+input stops, the estimator is back to normal operation (its alarm no longer ``input_invalid`` /
+``estimator_reset``) within a bounded number of samples. ``make fuzz`` runs these with the
+"fuzz" profile (2500 examples per test); ``make test`` runs the "ci" profile's 25.
 """
 
 from __future__ import annotations
@@ -17,11 +17,14 @@ from hawt_common.config import load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.alarm import OK
 from hawt_fdi_common.guard import ESTIMATOR_RESET, INPUT_INVALID, Guard, GuardSettings
+from hawt_fdi_common.inputs import CORE_INPUTS, INPUTS
 from hawt_fdi_common.pairing import Pairer
 from hawt_fdi_common.registry import kind_names
 from hawt_fdi_common.run import make_estimator
 from hypothesis import given
 from hypothesis import strategies as st
+
+from hawt_fdi_common import registry
 
 pytestmark = pytest.mark.fuzz
 
@@ -41,11 +44,17 @@ def _setup():
     if "rows" not in _CACHE:
         cfg = load_scenario(None, ["duration=60", "faults.gain.kind=none", "seed=3"])
         run = simulate(cfg)
-        cols = (run["rotor_speed"], run["acc_nodding"], run["pitch_command"])
-        _CACHE["cfg"] = cfg
-        _CACHE["values"] = np.column_stack(cols).tolist()
+        _CACHE["cfg"], _CACHE["run"] = cfg, run
+        _CACHE["values"] = np.column_stack([run[i.name] for i in CORE_INPUTS]).tolist()
         _CACHE["dt"] = int(round(cfg["sample_time"] * 1e9))
     return _CACHE["cfg"], _CACHE["values"], _CACHE["dt"]
+
+
+def _rows(kind):
+    """The clean run's rows of the inputs of ``kind`` (its registered order)."""
+    _setup()
+    run = _CACHE["run"]
+    return np.column_stack([run[i.name] for i in registry.get(kind).inputs]).tolist()
 
 
 def _estimator(kind):
@@ -69,12 +78,11 @@ STAMP_MOVES = st.one_of(
     st.tuples(st.just("jump"), st.sampled_from([10**15, -(10**15), 10**18, -(10**18)])),
     st.tuples(st.just("abs"), st.integers(-(2**62), 2**62)),
 )
-# one bad sample: the stamp move, then each value either the clean one (None) or any float
+# one bad sample: the stamp move, then each value either the clean one (None) or any float (as
+# many as the most inputs any kind reads; a kind uses its first ones)
 EVENT = st.tuples(
     STAMP_MOVES,
-    st.one_of(st.none(), ANY_FLOAT),
-    st.one_of(st.none(), ANY_FLOAT),
-    st.one_of(st.none(), ANY_FLOAT),
+    *[st.one_of(st.none(), ANY_FLOAT) for _ in INPUTS],
 )
 
 
@@ -105,7 +113,8 @@ def _check(est, stamp, row):
 @pytest.mark.parametrize("kind", kind_names())
 @given(events=st.lists(EVENT, min_size=1, max_size=40))
 def test_any_input_no_crash_finite_honest_alarm_and_recovery(kind, events):
-    _cfg, clean, dt = _setup()
+    _cfg, _, dt = _setup()
+    clean = _rows(kind)
     est = _estimator(kind)
     for k in range(WARM):
         _check(est, k * dt, clean[k])
@@ -122,19 +131,17 @@ def test_any_input_no_crash_finite_honest_alarm_and_recovery(kind, events):
     ][-3:]
 
 
-@given(
-    st.lists(
-        st.tuples(st.integers(0, 2), st.integers(-(2**62), 2**62), ANY_FLOAT),
-        max_size=60,
-    )
-)
-def test_pairer_any_messages_in_stamp_order(messages):
+@pytest.mark.parametrize("fields", [3, 5])
+@given(data=st.data())
+def test_pairer_any_messages_in_stamp_order(fields, data):
     """The pairer never releases a stamp twice or out of order, nor far ahead of the last one,
-    and the bulk path agrees with the per-message calls."""
+    and the bulk path agrees with the per-message calls (the thesis's three inputs, and the
+    diagnosis's five)."""
+    message = st.tuples(st.integers(0, fields - 1), st.integers(-(2**62), 2**62), ANY_FLOAT)
+    messages = data.draw(st.lists(message, max_size=60))
     ahead = 100 * 100_000_000
-    one, bulk = Pairer(max_ahead_ns=ahead), Pairer(max_ahead_ns=ahead)
-    adders = (one.add_rotor_speed, one.add_tower_acceleration, one.add_pitch_command)
-    released = [s.stamp_ns for kind, stamp, v in messages for s in adders[kind](stamp, v)]
+    one, bulk = Pairer(max_ahead_ns=ahead, fields=fields), Pairer(max_ahead_ns=ahead, fields=fields)
+    released = [s[0] for kind, stamp, v in messages for s in one.add(stamp, kind, v)]
     assert released == sorted(set(released))
     kinds = np.array([m[0] for m in messages], np.int8)
     stamps = np.array([m[1] for m in messages], np.int64)

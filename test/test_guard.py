@@ -13,13 +13,17 @@ from hawt_common.config import ConfigError, load_scenario
 from hawt_controller.closed_loop import simulate
 from hawt_fdi_common.alarm import ERROR, OK, WARN, AlarmState
 from hawt_fdi_common.guard import ESTIMATOR_RESET, INPUT_INVALID, Guard, GuardSettings, StampWindow
+from hawt_fdi_common.inputs import CORE_INPUTS
 from hawt_fdi_common.pairing import Pairer
-from hawt_fdi_common.registry import kind_names
+from hawt_fdi_common.registry import kinds
 from hawt_fdi_common.run import make_estimator
 
 from hawt_bag import BagReader, BagWriter
 
 HEALTH = (INPUT_INVALID, ESTIMATOR_RESET)
+# the kinds on the thesis's three inputs, behind the shared guard (the diagnosis, on five, wraps
+# a KF and is probed in test/test_diagnosis_estimator.py)
+GUARDED = [k.kind for k in kinds() if k.inputs == CORE_INPUTS]
 FAULT_T = 150.0
 K0 = 1000  # the probe sample (t = 100 s), 50 s before the fault
 S = 1_000_000_000
@@ -122,7 +126,7 @@ def baseline(runs):
     return {k: _detect(cfg, rows, k, ft)[2] for k, (cfg, rows, ft) in runs.items()}
 
 
-@pytest.mark.parametrize("kind", kind_names())
+@pytest.mark.parametrize("kind", GUARDED)
 @pytest.mark.parametrize("name", PROBES)
 def test_probe_is_refused_shown_and_the_fault_still_detected(runs, baseline, kind, name):
     cfg, rows, fault_type = runs[kind]
@@ -171,7 +175,7 @@ def test_plausible_outlier_is_gated_without_updating(runs, kind):
     assert abs(wind["gated"] - wind["clean"]) < 0.2 * abs(wind["ungated"] - wind["clean"])
 
 
-@pytest.mark.parametrize("kind", kind_names())
+@pytest.mark.parametrize("kind", GUARDED)
 def test_divergence_reinitialises_and_reraises_the_standing_fault(runs, kind):
     cfg, rows, fault_type = runs[kind]
     est = make_estimator(kind, cfg)
@@ -198,7 +202,7 @@ def test_divergence_reinitialises_and_reraises_the_standing_fault(runs, kind):
     assert all(math.isfinite(v) for values, _, _ in outs for v in values)
 
 
-@pytest.mark.parametrize("kind", kind_names())
+@pytest.mark.parametrize("kind", GUARDED)
 def test_gate_rate_on_fault_free_noise(kind):
     cfg = load_scenario(None, ["duration=300", "faults.gain.kind=none", "seed=11"])
     est = make_estimator(kind, cfg)

@@ -54,14 +54,17 @@ def test_record_is_consistent_with_its_package(kind):
     assert set(lay.scalars) | set(lay.array_keys) <= set(est.output_keys)
     assert len(lay.array_keys) == len(lay.array_labels)
     assert lay.array == k.sync  # the last output per sample is the one the plant waits for
-    assert k.fault in ("gain", "delay") and k.label
+    assert k.fault in ("gain", "delay", "all") and k.label
 
 
 @pytest.mark.slow
 def test_every_registered_kind_runs_live_and_replays_to_the_same_bytes(tmp_path):
     """``hawt launch`` with every registered kind enabled starts each kind's node; ``hawt replay
-    --estimator <kind>`` of the bag writes every output topic of the kind with the payloads the
-    live node published, byte for byte, at the same log times."""
+    --estimator <kind>`` of the bag writes every output topic of the kind, its alarm included,
+    with the payloads the live node published, byte for byte, at the same log times."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
     sets = ["duration=20", "faults.gain.start=10", "seed=3"]
     sets += [f"estimators.{k}.enabled=true" for k in kind_names()]
     bag = tmp_path / "live"
@@ -86,6 +89,14 @@ def test_every_registered_kind_runs_live_and_replays_to_the_same_bytes(tmp_path)
                 a = [(t, d) for _, _, t, d in live.messages([topic])]
                 b = [(t, d) for _, _, t, d in rep.messages([topic])]
                 assert len(a) == 200 and a == b, (k.kind, topic)
+            # the alarms too, counters included, field by field: a DDS payload's padding bytes
+            # are not ours to set (test_replay.test_alarm_encoder_equals_rclpy)
+            alarm = f"/wt01/{k.alarm.name}"
+            a = [(t, deserialize_message(d, DiagnosticArray))
+                 for _, _, t, d in live.messages([alarm])]  # fmt: skip
+            b = [(t, deserialize_message(d, DiagnosticArray))
+                 for _, _, t, d in rep.messages([alarm])]  # fmt: skip
+            assert len(a) >= 20 and a == b, (k.kind, alarm, len(a), len(b))
 
 
 NEW_KIND = """

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -12,6 +13,7 @@ from hawt_bag.cdr import encode_float64, encode_imu, encode_joint_state
 from hawt_bag.summary import topic_series
 from hawt_common.config import load_scenario
 from hawt_fdi_common.alarm import ERROR, OK, WARN, AlarmState
+from hawt_fdi_common.registry import kind_names
 
 from hawt_bag import BagReader, BagWriter
 
@@ -175,7 +177,5 @@ def test_bad_message_is_reported_by_number(tmp_path):
 def test_estimator_kinds_one_spelling():
     assert estimator_kind("imm_gain").kind == "imm_gain"
     for other in ("imm-delay", "imm", "gain"):
-        with pytest.raises(
-            ReplayError, match=r"expected one of \['imm_delay', 'imm_gain', 'kf', 'sls', 'window'\]"
-        ):
+        with pytest.raises(ReplayError, match=re.escape(f"expected one of {list(kind_names())}")):
             estimator_kind(other)

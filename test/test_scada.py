@@ -121,7 +121,13 @@ def test_topics_map_to_turbines_and_sources():
     assert model.parse_alarm_topic("/wt01/fdi/imm/gain/alarm") == ("/wt01", "imm_gain", "imm/gain")
     assert model.parse_alarm_topic("/farm/wt07/fdi/window/alarm")[0] == "/farm/wt07"
     assert model.parse_alarm_topic("/fdi/kf/alarm") == ("/", "kf", "kf")
-    for bad in ("/wt01/fdi/alarm", "/wt01/fdi/kf/alarmx", "/wt01/kf/alarm", "/wt01/fdi/kf/wind"):
+    # the diagnosis's alarm is fdi/diagnosis (issue 21), its acknowledgement beside it
+    assert model.parse_alarm_topic("/wt01/fdi/diagnosis") == ("/wt01", "diagnosis", "diagnosis")
+    assert model.parse_alarm_topic("/fdi/diagnosis") == ("/", "diagnosis", "diagnosis")
+    assert model.alarm_topic("diagnosis") == "fdi/diagnosis" and "diagnosis" in model.ALARM_PATHS
+    assert model.acknowledge_topic("diagnosis") == "fdi/diagnosis/acknowledge"
+    for bad in ("/wt01/fdi/alarm", "/wt01/fdi/kf/alarmx", "/wt01/kf/alarm", "/wt01/fdi/kf/wind",
+                "/wt01/fdi/diagnosisx", "/wt01/fdi/diagnosis/state", "fdi/diagnosis"):
         assert model.parse_alarm_topic(bad) is None
     assert model.turbine_name("/wt01") == "wt01"
     assert model.turbine_name("/farm/wt07") == "farm_wt07"

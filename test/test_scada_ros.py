@@ -258,8 +258,9 @@ def test_an_endpoint_in_use_is_refused_with_a_message(ros_graph, tmp_path):
 
 @pytest.mark.slow
 def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path):
-    """The real graph (plant, controller, injector, KF) with a gain fault and ``scada_bridge`` in
-    its own process, as a site runs it; the level stays 2 after the run has ended."""
+    """The real graph (plant, controller, injector, KF, diagnosis) with a gain fault and
+    ``scada_bridge`` in its own process, as a site runs it: the KF's alarm and the diagnosis
+    reach level 2, and stay there after the run has ended."""
     import os
     import subprocess
     import sys
@@ -277,6 +278,7 @@ def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path)
             "faults.gain.value=0.5",
             "faults.gain.start=20",
             "estimators.kf.enabled=true",  # (the schema's default enables none)
+            "estimators.diagnosis.enabled=true",
             "estimators.imm_gain.enabled=false",
             "estimators.imm_delay.enabled=false",
         ],
@@ -291,10 +293,10 @@ def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path)
     log = (tmp_path / "bridge.log").open("wb")
     command = [sys.executable, "-m", "hawt_scada.node", "--scenario", str(scenario)]
     bridge = subprocess.Popen(command, env=dict(os.environ), stdout=log, stderr=subprocess.STDOUT)
-    levels: list[int] = []
+    levels: dict[str, list[int]] = {"kf": [], "diagnosis": []}
     done = threading.Event()
 
-    async def watch() -> int:
+    async def watch() -> list[int]:
         c = client(scfg, "victor")
         t_end = time.monotonic() + 120
         while True:
@@ -305,24 +307,29 @@ def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path)
                 assert time.monotonic() < t_end and bridge.poll() is None
                 await asyncio.sleep(0.5)
         try:
-            node = None
-            while node is None:
-                try:
-                    node = await find(c, "wt01", "WALM", "kf", "Level")
-                except ua.UaError:
-                    assert not done.is_set() or time.monotonic() < t_end
-                    await asyncio.sleep(0.2)
+            nodes = {}
+            for source in levels:
+                while source not in nodes:
+                    try:
+                        nodes[source] = await find(c, "wt01", "WALM", source, "Level")
+                    except ua.UaError:
+                        assert not done.is_set() or time.monotonic() < t_end
+                        await asyncio.sleep(0.2)
 
             class H:
-                def datachange_notification(self, n: Any, val: int, data: Any) -> None:
-                    levels.append(val)
+                def __init__(self, source: str) -> None:
+                    self.source = source
 
-            sub = await c.create_subscription(20, H())
-            await sub.subscribe_data_change(node)
+                def datachange_notification(self, n: Any, val: int, data: Any) -> None:
+                    levels[self.source].append(val)
+
+            for source, node in nodes.items():
+                sub = await c.create_subscription(20, H(source))
+                await sub.subscribe_data_change(node)
             while not done.is_set():
                 await asyncio.sleep(0.1)
             await asyncio.sleep(1.0)
-            return await node.read_value()
+            return [await node.read_value() for node in nodes.values()]
         finally:
             await c.disconnect()
 
@@ -338,8 +345,9 @@ def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path)
         except subprocess.TimeoutExpired:
             bridge.kill()
         log.close()
-    assert 2 in levels, (levels, (tmp_path / "bridge.log").read_text()[-2000:])
-    assert final == 2
+    for source, seen in levels.items():
+        assert 2 in seen, (source, levels, (tmp_path / "bridge.log").read_text()[-2000:])
+    assert final == [2, 2]
 
 
 @pytest.mark.slow

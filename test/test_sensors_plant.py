@@ -40,7 +40,7 @@ def test_linear_and_nonlinear_plants_agree_on_the_generator_speed():
 )
 def test_pitch_sensor_reads_the_pitch_at_the_sample_instant(actuator, lag):
     run = simulate(load_scenario(None, [*QUIET, f"actuator.model={actuator}", "duration=60"]))
-    measured, applied = run["pitch_measured"], run["pitch_applied"]
+    measured, applied = run["pitch_angle"], run["pitch_applied"]
     # pade: the injector's output is held over the sample; transport 0.2 s: the pitch at k Ts
     # is the injector's output of two samples before (it switches at the instant)
     np.testing.assert_allclose(measured[lag + 1 :], applied[1 : len(applied) - lag], atol=1e-12)
@@ -53,7 +53,7 @@ def test_new_sensor_noise_has_its_std_and_leaves_the_old_streams_alone():
                                           "noise.std_pitch_angle=0"]))  # fmt: skip
     for name in ("rotor_speed", "acc_nodding", "pitch_command"):
         np.testing.assert_array_equal(noisy[name], quiet[name])  # a stream of their own
-    e_pitch = noisy["pitch_measured"] - quiet["pitch_measured"]
+    e_pitch = noisy["pitch_angle"] - quiet["pitch_angle"]
     e_gen = noisy["generator_speed"] - quiet["generator_speed"]
     assert np.std(e_pitch) == pytest.approx(0.0035, rel=0.05)
     assert np.std(e_gen) == pytest.approx(0.0063, rel=0.05)
@@ -91,8 +91,8 @@ def test_offset_on_the_accelerometer_and_stuck_pitch_sensor():
     np.testing.assert_allclose(run["acc_nodding"][t >= 100] - healthy["acc_nodding"][t >= 100],
                                0.05, atol=1e-12)  # fmt: skip
     np.testing.assert_array_equal(run["acc_nodding"][t < 100], healthy["acc_nodding"][t < 100])
-    stuck = run["pitch_measured"][t >= 120]
-    assert np.all(stuck == stuck[0]) and stuck[0] == healthy["pitch_measured"][t >= 120][0]
+    stuck = run["pitch_angle"][t >= 120]
+    assert np.all(stuck == stuck[0]) and stuck[0] == healthy["pitch_angle"][t >= 120][0]
 
 
 def test_a_rotor_speed_dropout_is_refused_by_controller_and_estimator_not_a_crash():
@@ -134,10 +134,5 @@ def test_any_sensor_faults_run_the_loop_and_every_estimator_without_a_crash(faul
     for kind in ("kf", "imm_gain"):
         out = run_estimator(make_estimator(kind, cfg), run)
         assert np.isfinite(out.values).all()
-    from hawt_fdi_diag.diagnoser import Diagnoser
-
-    d = Diagnoser(cfg)
-    cols = [run[c] for c in ("rotor_speed", "generator_speed", "acc_nodding", "pitch_command",
-                             "pitch_measured")]  # fmt: skip
-    for stamp, row in zip(run.stamps_ns, zip(*cols)):
-        assert d.advance(int(stamp), *map(float, row)).level in (0, 1, 2)
+    out = run_estimator(make_estimator("diagnosis", cfg), run)
+    assert np.isfinite(out.column("level")).all() and set(out.level) <= {0, 1, 2}

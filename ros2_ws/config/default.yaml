@@ -23,3 +23,4 @@ estimators:
   kf: {enabled: true, config: wind_sigma, measurements: mimo, Q_vw: 0.08, Psi: 2.0e-4, detector: adaptive}
   imm_gain: {enabled: true, pi11: 0.999, Q_vw: 0.1}
   imm_delay: {enabled: true, pi11: 0.9995, Q_vw: 0.1}
+  diagnosis: {enabled: true}   # the turbine's one diagnosis, fdi/diagnosis (docs/diagnosis.md)

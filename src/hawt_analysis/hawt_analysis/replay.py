@@ -11,7 +11,7 @@ bit-for-bit those the live node published. The CDR work is :mod:`hawt_bag.cdr_ba
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,7 @@ from hawt_bag.cdr_batch import (
 from hawt_common.errors import HawtError
 from hawt_fdi_common.alarm import AlarmState, AlarmThrottle
 from hawt_fdi_common.estimator import Estimator
+from hawt_fdi_common.inputs import CORE_INPUTS, Input, by_topic
 from hawt_fdi_common.pairing import Pairer
 from hawt_fdi_common.registry import EstimatorKind
 from hawt_fdi_common.run import EstimatorRun, SampleHook, run_estimator
@@ -37,11 +38,6 @@ from hawt_bag import BagError, BagReader, BagWriter
 from hawt_common import topics as T
 from hawt_fdi_common import registry
 
-INPUTS = {
-    T.ROTOR_SPEED.name: T.ROTOR_SPEED.type,
-    T.TOWER_ACCELERATION.name: T.TOWER_ACCELERATION.type,
-    T.PITCH_COMMAND.name: T.PITCH_COMMAND.type,
-}
 Records = tuple[tuple[str, bytes], ...]
 
 
@@ -172,71 +168,115 @@ class _Outputs:
 
 
 class _Inputs:
-    """The paired samples of a bag's input topics, decoded a chunk at a time."""
+    """The paired samples of a bag's input topics, decoded a chunk at a time: the estimator's
+    ``inputs`` (:mod:`hawt_fdi_common.inputs`), an optional one the bag lacks NaN throughout."""
 
-    def __init__(self, reader: BagReader, ns: str) -> None:
+    def __init__(
+        self, reader: BagReader, ns: str, inputs: tuple[Input, ...] = CORE_INPUTS
+    ) -> None:
         topics = reader.topics()
-        for full, typ in ((T.resolve(ns, name), typ) for name, typ in INPUTS.items()):
+        self.width = len(inputs)
+        self.used: list[int] = []  # the estimator's column of each of the pairer's fields
+        self.names: list[str] = []
+        self.types: list[str] = []
+        # per topic, per input on it: (pairer field, the decoder of one message, its reader)
+        self.columns: list[list[tuple[int, Callable[[bytes], tuple[int, float]], FieldReader]]]
+        self.columns = []
+        for topic, group in by_topic(inputs):
+            full = T.resolve(ns, topic.name)
             if full not in topics:
-                raise ReplayError(f"bag has no topic {full!r} (expected type {typ})")
-            if topics[full] != typ:
-                raise ReplayError(f"topic {full!r}: expected type {typ}, found {topics[full]}")
+                if any(i.required for i in group):
+                    raise ReplayError(f"bag has no topic {full!r} (expected type {topic.type})")
+                continue
+            if topics[full] != topic.type:
+                raise ReplayError(f"topic {full!r}: expected type {topic.type}, found "
+                                  f"{topics[full]}")  # fmt: skip
+            self.names.append(full)
+            self.types.append(topic.type)
+            self.columns.append([(len(self.used) + j, *_decoder(i)) for j, i in enumerate(group)])
+            self.used += [inputs.index(i) for i in group]
         self.reader = reader
-        self.names = [T.resolve(ns, n) for n in INPUTS]
         self.count = 0
-        rotor, tower, command = FieldReader(True), FieldReader(False), FieldReader(True)
-        # the contract's joint names and frame: any other gives inf, refused by the estimator's
-        # guard as the live node refuses it (EstimatorNode)
-        inf = float("inf")
-        self.columns = (
-            (lambda data: joint_state_field(data, T.ROTOR_JOINT, 1, rotor, inf), rotor),
-            (lambda data: imu_nodding(data, tower, T.TOWER_FRAME), tower),
-            (lambda data: joint_state_field(data, T.PITCH_JOINT, 0, command, inf), command),
-        )
+
+    @property
+    def fields(self) -> int:
+        """How many inputs the pairer pairs (the bag's)."""
+        return len(self.used)
 
     def blocks(self, pairer: Pairer) -> Iterator[tuple[np.ndarray, np.ndarray, bool]]:
         """What ``pairer.add_messages`` yields over the bag, then the flushed rest: (stamps,
-        samples, stepwise); a message that does not decode ends it with a :class:`ReplayError`
-        (everything before it in log-time order is used)."""
+        samples, stepwise), samples with one column per input; a message that does not decode
+        ends it with a :class:`ReplayError` (everything before it in log-time order is used)."""
         for cols, order in self.reader.column_batches(self.names):
             kinds, stamps, values, stop, error = self._decode(cols, order)
-            yield from pairer.add_messages(kinds[:stop], stamps[:stop], values[:stop])
-            self.count += stop
+            for st, samples, stepwise in pairer.add_messages(
+                kinds[:stop], stamps[:stop], values[:stop]
+            ):
+                yield st, self._widen(samples), stepwise
+            self.count += self._messages
             if error is not None:
                 self.count += 1
                 i, exc = error
                 raise ReplayError(
                     f"topic {self.names[i]!r}: message {self.count} is not a valid "
-                    f"{list(INPUTS.values())[i]}: {exc}"
+                    f"{self.types[i]}: {exc}"
                 ) from None
         rest = pairer.flush()
         if rest:
-            stamps = np.array([r.stamp_ns for r in rest], np.int64)
-            yield stamps, np.array([r[1:] for r in rest], np.float64), False
+            stamps = np.array([r[0] for r in rest], np.int64)
+            yield stamps, self._widen(np.array([r[1:] for r in rest], np.float64)), False
+
+    def _widen(self, samples: np.ndarray) -> np.ndarray:
+        """The pairer's samples with a column per input, NaN for those the bag lacks."""
+        if len(self.used) == self.width:
+            return samples
+        out = np.full((len(samples), self.width), np.nan)
+        out[:, self.used] = samples
+        return out
 
     def _decode(
         self, cols: list[tuple[np.ndarray, list[bytes]]], order: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, tuple[int, Exception] | None]:
-        """A chunk's messages decoded topic by topic, in log-time order: (kinds, stamps, values,
-        the number of messages before the first bad one, (its topic, the error) or None)."""
+        """A chunk's messages decoded topic by topic, in log-time order, each message giving its
+        inputs one after the other: (pairer fields, stamps, values, how many of them come before
+        the first bad message, (its topic, the error) or None). Sets ``_messages``, the number
+        of messages before the bad one."""
         sizes = [len(datas) for _, datas in cols]
+        m, width = sum(sizes), max((len(c) for c in self.columns), default=1)
         base = np.cumsum([0] + sizes[:-1])
-        st_cat, va_cat, bad = [], [], []
-        for i, ((_, datas), (single, reader)) in enumerate(zip(cols, self.columns)):
-            st, va, k, exc = decode_column(datas, single, reader)
-            st_cat.append(st)
-            va_cat.append(va)
-            if exc is not None:
-                bad.append((int(base[i]) + k, i, exc))
-        kinds = np.repeat(np.arange(3, dtype=np.int8), sizes)[order]
-        m = len(order)
+        kinds = np.full((m, width), -1, np.int8)
+        stamps = np.zeros(m, np.int64)
+        values = np.zeros((m, width), np.float64)
+        bad = []
+        for i, ((_, datas), entries) in enumerate(zip(cols, self.columns)):
+            rows = slice(int(base[i]), int(base[i]) + sizes[i])
+            for j, (field, single, reader) in enumerate(entries):
+                st, va, k, exc = decode_column(datas, single, reader)
+                stamps[rows], values[rows, j], kinds[rows, j] = st, va, field
+                if exc is not None:
+                    bad.append((int(base[i]) + k, i, exc))
         stop, error = m, None
         if bad:  # the first bad message in log-time order
             where = np.empty(m, np.int64)
             where[order] = np.arange(m)
             stop, i, exc = min((int(where[c]), i, exc) for c, i, exc in bad)
             error = (i, exc)
-        return kinds, np.concatenate(st_cat)[order], np.concatenate(va_cat)[order], stop, error
+        self._messages = stop
+        kinds, values = kinds[order], values[order]
+        keep = kinds >= 0
+        n_before = int(keep[:stop].sum())
+        stamps = np.broadcast_to(stamps[order][:, None], kinds.shape)
+        return kinds[keep], stamps[keep], values[keep], n_before, error
+
+
+def _decoder(inp: Input) -> tuple[Callable[[bytes], tuple[int, float]], FieldReader]:
+    """The decoder of ``inp`` from one message of its topic, and the reader it learns."""
+    if inp.joint is None:
+        reader = FieldReader(False)
+        return (lambda data: imu_nodding(data, reader, T.TOWER_FRAME)), reader
+    reader = FieldReader(True)
+    joint, field, absent = inp.joint, inp.field, inp.absent
+    return (lambda data: joint_state_field(data, joint, field, reader, absent)), reader
 
 
 def bag_samples(
@@ -268,12 +308,13 @@ def replay(
         raise ReplayError(f"--out {str(out)!r} already exists; expected a new directory")
     t0 = time.perf_counter()
     estimator = record.make_estimator(cfg)
-    pairer = Pairer.from_config(cfg)
     n_samples = 0
     try:
         with BagReader(bag) as reader:
             ns = namespace or find_namespace(reader.topics())
-            inputs = _Inputs(reader, ns)
+            inputs = _Inputs(reader, ns, record.inputs)
+            # the live node pairs every input; a bag without an optional one pairs the others
+            pairer = Pairer.from_config(cfg, inputs.fields)
             with BagWriter(out) as writer:
                 outputs = _Outputs(record, ns, estimator, writer)
                 for stamps, samples, stepwise in inputs.blocks(pairer):

@@ -79,5 +79,5 @@ def _sample_messages(run: Run, k: int, stamp: int, cfg: dict[str, Any]) -> list[
                 angular_velocity_covariance=unmeasured,
             ),
         ),
-        (T.PITCH_ANGLE, joint(T.PITCH_JOINT, position=[float(run["pitch_measured"][k])])),
+        (T.PITCH_ANGLE, joint(T.PITCH_JOINT, position=[float(run["pitch_angle"][k])])),
     ]

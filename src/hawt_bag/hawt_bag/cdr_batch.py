@@ -40,45 +40,51 @@ _f64 = struct.Struct("<d")
 class FieldReader:
     """Stamp and one double of messages that repeat the layout of a previous one.
 
-    A message whose bytes equal the learned one everywhere except in the stamp and the wanted
-    double (``check_suffix``), or except in the stamp and from the double on (Imu: only the
-    bytes up to the doubles and the length are compared), has that one's layout, so the value is
-    read at the learned offset: the same number the generic decoder returns.
+    A message whose bytes equal the learned one everywhere except in the stamp and the doubles of
+    the wanted double's array (``check_suffix``), or except in the stamp and from that array on
+    (Imu: only the bytes up to the doubles and the length are compared), has that one's layout,
+    so the value is read at the learned offset: the same number the generic decoder returns. The
+    array's other doubles (a JointState's second joint) may change from message to message: its
+    length, which fixes the layout, lies before it and is compared.
     """
 
-    __slots__ = ("n", "head", "prefix", "off", "suffix", "check_suffix")
+    __slots__ = ("n", "head", "prefix", "off", "start", "end", "suffix", "check_suffix")
 
     def __init__(self, check_suffix: bool) -> None:
         self.n = -1
         self.check_suffix = check_suffix
         self.head = self.prefix = self.suffix = b""
-        self.off = 12
+        self.off = self.start = self.end = 12
 
-    def learn(self, data: bytes, off: int) -> None:
-        """Take ``data``'s layout, the wanted double at offset ``off``."""
+    def learn(
+        self, data: bytes, off: int, start: int | None = None, end: int | None = None
+    ) -> None:
+        """Take ``data``'s layout, the wanted double at offset ``off`` in the array of doubles
+        ``data[start:end]`` (default: the double alone)."""
         self.n = len(data)
         self.head = data[:4]
-        self.prefix = data[12:off]
         self.off = off
-        self.suffix = data[off + 8 :] if self.check_suffix else b""
+        self.start = off if start is None else start
+        self.end = off + 8 if end is None else end
+        self.prefix = data[12 : self.start]
+        self.suffix = data[self.end :] if self.check_suffix else b""
 
     def read(self, data: bytes) -> tuple[int, float] | None:
         """(stamp, value) of a message with the learned layout, else None."""
-        off = self.off
         if (
             len(data) == self.n
-            and data[12:off] == self.prefix
+            and data[12 : self.start] == self.prefix
             and data[:4] == self.head
-            and (not self.check_suffix or data[off + 8 :] == self.suffix)
+            and (not self.check_suffix or data[self.end :] == self.suffix)
         ):
             sec, nsec = _stamp.unpack_from(data, 4)
-            return sec * _NS + nsec, _f64.unpack_from(data, off)[0]
+            return sec * _NS + nsec, _f64.unpack_from(data, self.off)[0]
         return None
 
     def reference(self) -> np.ndarray:
-        """The learned bytes (zeros for the stamp and the double) up to what is compared."""
-        end = self.off + 8 + len(self.suffix) if self.check_suffix else self.off
-        ref = self.head + bytes(8) + self.prefix + bytes(8) + self.suffix
+        """The learned bytes (zeros for the stamp and the array) up to what is compared."""
+        end = self.end + len(self.suffix) if self.check_suffix else self.start
+        ref = self.head + bytes(8) + self.prefix + bytes(self.end - self.start) + self.suffix
         return np.frombuffer(ref, np.uint8)[:end]
 
 
@@ -95,7 +101,7 @@ def joint_state_field(
     start, n = spans[field]
     if joint in names and n > names.index(joint):
         off = start + 8 * names.index(joint)
-        reader.learn(data, off)
+        reader.learn(data, off, start, start + 8 * n)
         return stamp, _f64.unpack_from(data, off)[0]
     return stamp, missing
 
@@ -159,10 +165,10 @@ def decode_column(
 
 def _same_layout(arr: np.ndarray, reader: FieldReader) -> np.ndarray:
     """Rows of ``arr`` (messages of the learned length) that have the learned layout."""
-    ref, off = reader.reference(), reader.off
-    ok = (arr[:, :4] == ref[:4]).all(1) & (arr[:, 12:off] == ref[12:off]).all(1)
+    ref, start, end = reader.reference(), reader.start, reader.end
+    ok = (arr[:, :4] == ref[:4]).all(1) & (arr[:, 12:start] == ref[12:start]).all(1)
     if reader.check_suffix:
-        ok &= (arr[:, off + 8 : len(ref)] == ref[off + 8 :]).all(1)
+        ok &= (arr[:, end : len(ref)] == ref[end:]).all(1)
     return ok
 
 

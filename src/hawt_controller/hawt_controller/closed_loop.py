@@ -31,7 +31,7 @@ SIGNALS = (
     "pitch_applied",
     "excitation",  # r [rad] in the command (controller.excitation; 0 when off)
     "generator_speed",  # measured Omega_g [rad/s] (slow shaft)
-    "pitch_measured",  # measured blade pitch [rad] (the pitch position sensor)
+    "pitch_angle",  # measured blade pitch [rad] (the pitch position sensor)
 )
 
 

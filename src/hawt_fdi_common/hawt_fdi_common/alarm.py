@@ -23,15 +23,18 @@ class AlarmState(NamedTuple):
     onset_time: float | None = None  # sample time [s] when the level first left OK
     message: str = "no fault"
     detector: str = ""
+    details: tuple[tuple[str, str], ...] = ()  # further key values (the diagnosis's evidence)
 
     def key_values(self, counters: dict[str, int] | None = None) -> dict[str, str]:
-        """The DiagnosticStatus key-values: the alarm's fields, then the input counters."""
+        """The DiagnosticStatus key-values: the alarm's fields and details, then the input
+        counters."""
         values = {
             "fault_type": self.fault_type,
             "estimate": f"{self.estimate:.6g}",
             "onset_time": "" if self.onset_time is None else f"{self.onset_time:.3f}",
             "detector": self.detector,
             "level": LEVEL_NAMES[self.level],
+            **dict(self.details),
         }
         for key, v in (counters or {}).items():
             values[key] = str(v)

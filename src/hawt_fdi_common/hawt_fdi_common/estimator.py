@@ -11,6 +11,7 @@ import copy
 from typing import Any, NamedTuple, Protocol
 
 from hawt_fdi_common.alarm import AlarmState
+from hawt_fdi_common.inputs import CORE_INPUTS, Input, probe_value
 
 # The input and health counters: ONE set of names for every estimator (KF, IMMs, window); the
 # node publishes them on /diagnostics next to the pairer's counters.
@@ -90,14 +91,16 @@ def output_of(estimator: Estimator, sample: Sample) -> Output:
     """:meth:`Estimator.advance` on ``sample``, wrapped into an :class:`Output` (every
     estimator's :meth:`~Estimator.step`)."""
     values, alarm, updated = estimator.advance(*sample)
-    return Output(int(sample.stamp_ns), dict(zip(estimator.output_keys, values)), alarm, updated)
+    return Output(int(sample[0]), dict(zip(estimator.output_keys, values)), alarm, updated)
 
 
-def warm_up(estimator: Estimator) -> None:
-    """Load the estimator's compiled (numba) code now, by stepping a copy of it twice, so that its
-    first real sample costs what every sample costs (the nodes call it before subscribing; a
-    cached load takes about 0.2 s, a cold compile much longer)."""
+def warm_up(estimator: Estimator, inputs: tuple[Input, ...] = CORE_INPUTS) -> None:
+    """Load the estimator's compiled (numba) code now, by stepping a copy of it twice with
+    plausible ``inputs`` (its kind's, :mod:`hawt_fdi_common.inputs`), so that its first real
+    sample costs what every sample costs (the nodes call it before subscribing; a cached load
+    takes about 0.2 s, a cold compile much longer)."""
     probe = copy.deepcopy(estimator)
     omega, theta = getattr(estimator, "Omega_bar", 1.0), getattr(estimator, "theta_bar", 0.0)
+    row = [probe_value(i, omega, theta) for i in inputs]
     for k in (1, 2):
-        probe.advance(k * 100_000_000, omega, 0.0, theta)
+        probe.advance(k * 100_000_000, *row)

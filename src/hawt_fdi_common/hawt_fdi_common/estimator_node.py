@@ -1,6 +1,7 @@
 """Shared ROS shell of the estimator nodes: inputs, pairing, outputs by the kind's layout, alarms.
 
-Subscribes to the measurements and the controller's command, pairs them by exact stamp
+Subscribes to the topics of the kind's inputs (:mod:`hawt_fdi_common.inputs`: the measurements
+and the controller's command), pairs them by exact stamp
 (:class:`~hawt_fdi_common.pairing.Pairer`), steps the estimator core once per sample in stamp order
 and hands the :class:`~hawt_fdi_kf.estimator.Output` to the subclass to publish. The alarm is
 published latched (RELIABLE + TRANSIENT_LOCAL, depth 1) on every change and once per second of
@@ -14,7 +15,7 @@ released sample are dropped by the pairer (``dropped_future``) and never move it
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +30,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from hawt_common import topics as T
 from hawt_fdi_common.alarm import AlarmState, AlarmThrottle
 from hawt_fdi_common.estimator import Output, Sample, warm_up
+from hawt_fdi_common.inputs import VELOCITY, Input, by_topic
 from hawt_fdi_common.pairing import Pairer
 from hawt_fdi_common.registry import EstimatorKind
 
@@ -50,18 +52,6 @@ def alarm_message(
     )
 
 
-def contract_joint(msg: JointState, joint: str, field: str) -> float:
-    """``field`` of ``joint`` (the contract's name); inf if the message has no such joint.
-
-    A message in the wrong frame or with the wrong joint names becomes inf, which the
-    estimator's guard refuses as implausible (alarm ``input_invalid``, ``rejected_inputs``): bag
-    replay does the same (:mod:`hawt_analysis.replay`), so both give the same numbers. A joint
-    that is present with a missing value stays NaN (missing)."""
-    if joint not in msg.name:
-        return math.inf
-    return joint_value(msg, joint, field)
-
-
 def labelled_array(values: list[float], labels: list[str]) -> Float64MultiArray:
     """A ``Float64MultiArray`` of ``values`` whose single dimension is labelled 'a,b,...'."""
     msg = Float64MultiArray()
@@ -70,6 +60,20 @@ def labelled_array(values: list[float], labels: list[str]) -> Float64MultiArray:
     ]
     msg.data = [float(v) for v in values]
     return msg
+
+
+MESSAGE_TYPES = {T.ROTOR_SPEED.type: JointState, T.TOWER_ACCELERATION.type: Imu}
+
+
+def read_input(msg: Any, inp: Input) -> float:
+    """``inp``'s value in its topic's message: a JointState's joint (``inp.absent`` if the
+    message has no such joint), or an Imu's nodding acceleration (``inp.absent`` in another
+    frame than the contract's ``tower_top``)."""
+    if inp.joint is None:
+        return msg.linear_acceleration.x if msg.header.frame_id == T.TOWER_FRAME else inp.absent
+    if inp.joint not in msg.name:
+        return inp.absent
+    return joint_value(msg, inp.joint, "velocity" if inp.field == VELOCITY else "position")
 
 
 class EstimatorNode(ScenarioNode):
@@ -100,10 +104,12 @@ class EstimatorNode(ScenarioNode):
 
     def _subscribe_inputs(self) -> None:
         for ch in self.channels:
-            warm_up(ch.estimator)  # compiled code loaded before the first sample arrives
-            self.subscribe(T.ROTOR_SPEED, JointState, ch.on_rotor_speed, ch.turbine)
-            self.subscribe(T.TOWER_ACCELERATION, Imu, ch.on_tower, ch.turbine)
-            self.subscribe(T.PITCH_COMMAND, JointState, ch.on_command, ch.turbine)
+            warm_up(ch.estimator, self.record.inputs)  # compiled code loaded before 1st sample
+            fields = {inp.name: i for i, inp in enumerate(self.record.inputs)}
+            for topic, inputs in by_topic(self.record.inputs):
+                entries = [(fields[inp.name], inp) for inp in inputs]
+                self.subscribe(topic, MESSAGE_TYPES[topic.type], ch.on_message(entries),
+                               ch.turbine)  # fmt: skip
 
     def make_estimator(self, cfg: dict[str, Any]) -> Any:
         """The estimator core of one turbine's scenario."""
@@ -145,36 +151,25 @@ class EstimatorChannel:
 
     def __init__(self, node: EstimatorNode, turbine: Turbine) -> None:
         self.node, self.turbine = node, turbine
-        self.pairer = Pairer.from_config(turbine.cfg)
+        self.pairer = Pairer.from_config(turbine.cfg, len(node.record.inputs))
         self.estimator = node.make_estimator(turbine.cfg)
         self.status_name = node.status_name_of(turbine)
         self.alarm_pub = node.publisher(node.alarm_topic, DiagnosticArray, turbine)
         self.outputs = node.make_outputs(turbine, self.estimator)
         self.throttle = AlarmThrottle(ALARM_PERIOD_NS)
 
-    def on_rotor_speed(self, msg: JointState) -> None:
-        """Measured rotor speed [rad/s] into the pairer; step the samples it releases."""
-        ACTIVITY.tick()
-        self.process(
-            self.pairer.add_rotor_speed(
-                stamp_ns(msg.header.stamp), contract_joint(msg, T.ROTOR_JOINT, "velocity")
-            )
-        )
+    def on_message(self, entries: list[tuple[int, Input]]) -> Callable[[Any], None]:
+        """The callback of one input topic: each of its inputs (pairer index, record) read from
+        the message into the pairer; the samples it releases are stepped."""
+        add, process = self.pairer.add, self.process
 
-    def on_tower(self, msg: Imu) -> None:
-        """Measured nodding acceleration [m/s^2] into the pairer; step the released samples."""
-        ACTIVITY.tick()
-        x = msg.linear_acceleration.x if msg.header.frame_id == T.TOWER_FRAME else math.inf
-        self.process(self.pairer.add_tower_acceleration(stamp_ns(msg.header.stamp), x))
+        def callback(msg: Any) -> None:
+            ACTIVITY.tick()
+            stamp = stamp_ns(msg.header.stamp)
+            for index, inp in entries:
+                process(add(stamp, index, read_input(msg, inp)))
 
-    def on_command(self, msg: JointState) -> None:
-        """Pitch command [rad] into the pairer; step the samples it releases."""
-        ACTIVITY.tick()
-        self.process(
-            self.pairer.add_pitch_command(
-                stamp_ns(msg.header.stamp), contract_joint(msg, T.PITCH_JOINT, "position")
-            )
-        )
+        return callback
 
     def process(self, samples: list[Sample]) -> None:
         """Step the estimator on each sample in order; publish its output and the alarm."""

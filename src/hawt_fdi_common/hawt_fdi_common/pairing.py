@@ -10,15 +10,14 @@ Stamp sanity: a stamp more than ``max_ahead_ns`` after the last released one is 
 future cannot make every later message "old" (:meth:`Pairer.from_config`: ``guard.future_samples``
 sample times, the estimator guard's window).
 
-:meth:`Pairer.add_triples` is the bulk entry of bag replay: it takes the leading run of complete
-triples (the three values of one stamp next to each other, stamps increasing) of a block of
-messages at once, with the result the per-message calls would give.
+:meth:`Pairer.add_groups` is the bulk entry of bag replay: it takes the leading run of complete
+groups (the values of one stamp next to each other, stamps increasing) of a block of messages at
+once, with the result the per-message calls would give.
 
 ``fields`` > 3 pairs further inputs after the three (:meth:`Pairer.add`, index 3 on; e.g. the
 diagnosis's measured pitch): a stamp is then complete when all of them have arrived, and its
 sample is a plain tuple ``(stamp_ns, v0, ..., v_{fields-1})`` rather than a :class:`Sample`
-(whose layout it extends). The bulk entry is the three-field pairer's only; with more fields
-:meth:`Pairer.add_messages` goes one message at a time.
+(whose layout it extends).
 """
 
 from __future__ import annotations
@@ -57,13 +56,14 @@ class Pairer:
         }
 
     @classmethod
-    def from_config(cls, cfg: dict[str, Any]) -> Pairer:
-        """The pairer of a validated scenario: stamps at most ``guard.future_samples`` sample
-        times ahead of the last released one, and as many pending stamps: one topic's burst may
-        lag another's by that much (a link back after a cut) before samples go incomplete."""
+    def from_config(cls, cfg: dict[str, Any], fields: int = 3) -> Pairer:
+        """The pairer of ``fields`` inputs for a validated scenario: stamps at most
+        ``guard.future_samples`` sample times ahead of the last released one, and as many
+        pending stamps: one topic's burst may lag another's by that much (a link back after a
+        cut) before samples go incomplete."""
         dt_ns = int(round(cfg["sample_time"] * 1e9))
         n = cfg["guard"]["future_samples"]
-        return cls(max_pending=n, max_ahead_ns=n * dt_ns)
+        return cls(max_pending=n, max_ahead_ns=n * dt_ns, fields=fields)
 
     def add_rotor_speed(self, stamp_ns: int, value: float) -> list[Sample]:
         """Add a measured rotor speed [rad/s]; return the samples this releases."""
@@ -84,30 +84,30 @@ class Pairer:
             raise ValueError(f"input index: expected 0..{self.fields - 1}, found {index}")
         return self._add(stamp_ns, index, value)
 
-    def add_triples(
+    def add_groups(
         self, kinds: np.ndarray, stamps: np.ndarray, values: np.ndarray
     ) -> tuple[int, np.ndarray]:
-        """Pair the leading complete triples of a block of messages in one go.
+        """Pair the leading complete groups of a block of messages in one go.
 
-        ``kinds[i]`` is 0 (rotor speed), 1 (tower acceleration) or 2 (pitch command) for message i
-        with ``stamps[i]`` and ``values[i]``. With nothing pending, the longest prefix made of
-        triples (three messages with one stamp and the three kinds, each stamp newer than the one
-        before and than the last released) releases exactly what the per-message calls would:
-        one sample per triple, in order. Returns (3 n messages consumed, an (n, 3) float64 array of
-        rotor speed, acceleration and command); the samples' stamps are ``stamps[0:3n:3]``. The
-        caller feeds the remaining messages one by one; a prefix it declines (n = 0) is always
-        safe. ``counters["released"]`` counts the n samples.
+        ``kinds[i]`` is the input index of message i (0 rotor speed, 1 tower acceleration,
+        2 pitch command, 3... the further fields) with ``stamps[i]`` and ``values[i]``. With
+        nothing pending, the longest prefix made of groups (``fields`` messages with one stamp and
+        every kind once, each stamp newer than the one before and than the last released)
+        releases exactly what the per-message calls would: one sample per group, in order.
+        Returns (``fields`` n messages consumed, an (n, fields) float64 array of the inputs); the
+        samples' stamps are ``stamps[0:fields n:fields]``. The caller feeds the remaining
+        messages one by one; a prefix it declines (n = 0) is always safe.
+        ``counters["released"]`` counts the n samples.
         """
-        if self._pending or self.fields != 3:
-            return 0, np.empty((0, 3))
-        n = len(kinds) // 3
-        if n == 0:
-            return 0, np.empty((0, 3))
-        k = np.asarray(kinds[: 3 * n]).reshape(n, 3)
-        st = np.asarray(stamps[: 3 * n]).reshape(n, 3)
+        f = self.fields
+        n = len(kinds) // f
+        if self._pending or n == 0:
+            return 0, np.empty((0, f))
+        k = np.asarray(kinds[: f * n]).reshape(n, f)
+        st = np.asarray(stamps[: f * n]).reshape(n, f)
         first = st[:, 0]
-        ok = (st[:, 1] == first) & (st[:, 2] == first)
-        ok &= (1 << k.astype(np.int64)).sum(axis=1) == 7  # each kind once
+        ok = (st == first[:, None]).all(axis=1)
+        ok &= (1 << k.astype(np.int64)).sum(axis=1) == (1 << f) - 1  # each kind once
         prev = np.empty(n, np.int64)
         prev[0] = np.iinfo(np.int64).min if self.last_released is None else self.last_released
         prev[1:] = first[:-1]
@@ -119,36 +119,37 @@ class Pairer:
         bad = np.flatnonzero(~ok)
         n_ok = int(bad[0]) if len(bad) else n
         if n_ok == 0:
-            return 0, np.empty((0, 3))
-        out = np.empty((n_ok, 3))
+            return 0, np.empty((0, f))
+        out = np.empty((n_ok, f))
         out[np.arange(n_ok)[:, None], k[:n_ok]] = np.asarray(
-            values[: 3 * n_ok], dtype=np.float64
-        ).reshape(n_ok, 3)
+            values[: f * n_ok], dtype=np.float64
+        ).reshape(n_ok, f)
         self.counters["released"] += n_ok
         self.last_released = int(first[n_ok - 1])
-        return 3 * n_ok, out
+        return f * n_ok, out
 
     def add_messages(
         self, kinds: np.ndarray, stamps: np.ndarray, values: np.ndarray
     ) -> Iterator[tuple[np.ndarray, np.ndarray, bool]]:
         """Every message of a block, in order (``kinds``, ``stamps``, ``values`` as for
-        :meth:`add_triples`): the runs of complete triples in bulk, anything else one message at a
+        :meth:`add_groups`): the runs of complete groups in bulk, anything else one message at a
         time, with the samples the per-message calls would release, in the same order.
 
-        Yields (stamps (n,) int64, samples (n, 3), stepwise): ``stepwise`` True means each sample
-        was released by its own message, so after sample i the live node's ``counters["released"]``
-        was ``counters["released"] - n + i + 1`` (the other counters unchanged); False means all n
-        came from one message (the counters are the current ones). The consumer handles each
-        yield before the next message is paired, as the live node does."""
-        add = self._add
+        Yields (stamps (n,) int64, samples (n, fields), stepwise): ``stepwise`` True means each
+        sample was released by its own message, so after sample i the live node's
+        ``counters["released"]`` was ``counters["released"] - n + i + 1`` (the other counters
+        unchanged); False means all n came from one message (the counters are the current ones).
+        The consumer handles each yield before the next message is paired, as the live node
+        does."""
+        add, f = self._add, self.fields
         i, m = 0, len(kinds)
         while i < m:
-            used, block = self.add_triples(kinds[i:], stamps[i:], values[i:])
+            used, block = self.add_groups(kinds[i:], stamps[i:], values[i:])
             if used:
-                yield stamps[i : i + used : 3], block, True
+                yield stamps[i : i + used : f], block, True
                 i += used
                 continue
-            stop = i + 3  # one at a time: at least a triple's worth, then until nothing is pending
+            stop = i + f  # one at a time: at least a group's worth, then until nothing is pending
             while i < m and (i < stop or self._pending):
                 out = add(int(stamps[i]), int(kinds[i]), float(values[i]))
                 if out:

@@ -34,6 +34,8 @@ from hawt_common.fields import Section
 from hawt_common.scenario_yaml import ConfigError
 from hawt_common.topics import Topic
 
+from hawt_fdi_common.inputs import CORE_INPUTS, Input
+
 if TYPE_CHECKING:
     from hawt_fdi_common.estimator import Estimator
 
@@ -73,7 +75,8 @@ class EstimatorKind:
     kind: str  # one spelling: estimators.<kind>, hawt replay --estimator <kind>
     doc: str
     label: str  # short display name (figures, reports): 'KF (sigma_hat)'
-    fault: str  # the actuator parameter it estimates and alarms on: 'gain' | 'delay'
+    fault: str  # the actuator parameter it estimates and alarms on: 'gain' | 'delay'; 'all'
+    # for the diagnosis (every fault)
     bank: bool  # a bank of models with mode probabilities (IMM), else a sigma estimator
     schema: dict[str, Any]  # the fields of estimators.<kind>
     estimator: str  # "module:Class" with Class.from_config(cfg, **estimator_args)
@@ -91,6 +94,7 @@ class EstimatorKind:
     parameters: dict[str, Any] = field(default_factory=dict)  # ROS parameters of the node
     scada_values: tuple[ScadaValue, ...] = ()
     scada_modes: ScadaValue | None = None  # mode probabilities: a folder of one value per mode
+    inputs: tuple[Input, ...] = CORE_INPUTS  # the arguments of advance() after the stamp
 
     @property
     def detector_family(self) -> str:

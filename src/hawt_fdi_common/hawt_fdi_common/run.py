@@ -30,6 +30,7 @@ import numpy as np
 from hawt_fdi_common import registry
 from hawt_fdi_common.alarm import AlarmState
 from hawt_fdi_common.estimator import Estimator
+from hawt_fdi_common.inputs import CORE_INPUTS, Input
 
 # a simulated run: hawt_controller.closed_loop.Run (its signals by name and stamps_ns)
 Run = Any
@@ -66,9 +67,12 @@ class EstimatorRun:
         return self.values[:, self.output_keys.index(key)]
 
 
-def run_blocks(run: Run) -> Iterable[tuple[np.ndarray, np.ndarray]]:
-    """A simulated run as one block of (stamps, [rotor speed, acceleration, command] rows)."""
-    rows = np.column_stack([run["rotor_speed"], run["acc_nodding"], run["pitch_command"]])
+def run_blocks(
+    run: Run, inputs: tuple[Input, ...] = CORE_INPUTS
+) -> Iterable[tuple[np.ndarray, np.ndarray]]:
+    """A simulated run as one block of (stamps, rows of ``inputs``: by default rotor speed,
+    acceleration and command); the run's signals carry the inputs' names."""
+    rows = np.column_stack([run[i.name] for i in inputs])
     yield np.asarray(run.stamps_ns, dtype=np.int64), rows
 
 
@@ -80,9 +84,14 @@ def run_estimator(
     """Step ``estimator`` over every sample of ``source`` and collect its outputs.
 
     ``source``: a simulated :class:`Run`, or blocks of paired samples ``(stamps_ns (n,),
-    rows (n, 3))`` with rows of absolute (rotor speed, nodding acceleration, pitch command).
+    rows (n, k))`` with rows of the estimator's k absolute inputs in its kind's order
+    (:attr:`~hawt_fdi_common.registry.EstimatorKind.inputs`; the three of a simulated run are
+    rotor speed, nodding acceleration and pitch command).
     """
-    blocks = run_blocks(source) if hasattr(source, "stamps_ns") else source
+    if hasattr(source, "stamps_ns"):
+        blocks = run_blocks(source, registry.get(estimator.kind).inputs)
+    else:
+        blocks = source
     advance = estimator.advance
     stamps: list[int] = []
     rows: list[tuple[float, ...]] = []
@@ -92,10 +101,10 @@ def run_estimator(
     for block_stamps, block_rows in blocks:
         st = block_stamps.tolist()
         samples = zip(st, *np.asarray(block_rows).T.tolist())
-        for i, (stamp, rs, acc, pc) in enumerate(samples, len(stamps)):
-            values, alarm, ok = advance(stamp, rs, acc, pc)
+        for i, sample in enumerate(samples, len(stamps)):
+            values, alarm, ok = advance(*sample)
             if on_sample is not None:
-                on_sample(i, stamp, values, alarm, ok)
+                on_sample(i, sample[0], values, alarm, ok)
             add_row(values)
             add_level(alarm.level)
             add_updated(ok)

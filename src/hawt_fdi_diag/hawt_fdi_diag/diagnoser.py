@@ -27,8 +27,9 @@ actuator fault.
    because sigma-hat has a bias of its own on a physical actuator (docs/physical_plant.md). A
    one-sample step of the pitch reading comes first: no actuator makes one, so it is the
    sensor's.
-5. **No pitch sensor** (older bags): the KF's alarm alone (``pitch_gain``), with its
-   ``not_observable`` and ``input_invalid`` WARNs.
+5. **No pitch sensor** (older bags), or the pitch path still learning its operating point (the
+   first ``3 hp_tau`` samples): the KF's alarm alone (``pitch_gain``), with its
+   ``not_observable`` and ``input_invalid`` WARNs (a KF reset: ``not_observable``).
 
 ERROR diagnoses are latched with their onset (the first sample of the evidence that named
 them); the estimate follows the evidence. Channels learn only while no rule has anything to
@@ -41,6 +42,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from hawt_fdi_common.alarm import AlarmState
+from hawt_fdi_common.estimator import COUNTERS, output_of
 from hawt_fdi_common.guard import GuardSettings
 from hawt_fdi_kf.model_schema import model_delay
 from hawt_turbine.linear import pitch_actuator
@@ -54,6 +57,8 @@ from hawt_fdi_diag.residuals import (
     chi2_threshold,
     cusum_threshold,
 )
+from hawt_fdi_diag.settings import DiagnoserSettings
+from hawt_fdi_diag.topics import FAULT_TYPES, STATE_KEYS
 
 OK, WARN, ERROR = 0, 1, 2
 SENSOR_OF = {
@@ -77,36 +82,79 @@ class Diagnosis:
 
 
 NONE = Diagnosis(OK, "none", math.nan, math.nan, 0.0)
+# the KF's counters that are the diagnosis's too (its own: samples and the readings it refused)
+KF_COUNTERS = tuple(c for c in COUNTERS if c not in ("samples", "rejected_inputs",
+                                                      "missing_inputs"))  # fmt: skip
 
 
-@dataclass(frozen=True)
-class DiagnoserSettings:
-    """Windows, memories and rates of the diagnosis (defaults in one place)."""
-
-    mtbfa_hours: float = 1e4  # per test: the threshold's false-alarm rate
-    pitch_window: int = 50  # samples
-    speed_window: int = 5
-    stuck_samples: int = 8
-    dropout_samples: int = 10
-    memory: float = 6000.0  # samples of the learned noise levels
-    hp_tau: float = 300.0  # samples: the pitch's operating point
-    agree_factor: float = 2.0  # sigma-hat this many times nearer g than 1 (or 1 than g)
-    agree_samples: int = 10  # ... for this many samples in a row (nearer g: the actuator's)
-    sensor_wait: float = 30.0  # s nearer 1: the rotor has had the time to show the gain
-    delay_step: float = 0.2  # s: the delay fault's delay, added to the nominal
-    step_sigmas: float = 6.0  # a pitch reading's one-sample jump that no actuator makes
-    structure_gain_band: float = 0.15  # a delay or dynamics fault keeps the gain near 1
-    gain_clear: float = 10.0  # s without a gain anomaly before a structure may be named
-    structure_hold: float = 2.0  # s the structural CUSUM stays above its threshold
+def alarm_of(d: Diagnosis) -> AlarmState:
+    """The diagnosis as the alarm the node publishes on ``fdi/diagnosis`` (its key values:
+    fault_type, estimate, onset_time, confidence, evidence)."""
+    onset = d.onset_time if math.isfinite(d.onset_time) else None
+    if d.level == OK:
+        message = "no fault"
+    else:
+        size = f" {d.estimate:.3g}" if math.isfinite(d.estimate) else ""
+        since = f" since {onset:.1f} s" if onset is not None else ""
+        message = f"{d.fault_type}{size}{since} ({', '.join(d.evidence)})"
+    details = (("confidence", f"{d.confidence:.3g}"), ("evidence", ", ".join(d.evidence)))
+    return AlarmState(d.level, d.fault_type, d.estimate, onset, message, "diagnosis", details)
 
 
 class Diagnoser:
-    """Step :meth:`advance` once per sample with the six readings (absolute, NaN: missing)."""
+    """The diagnosis as an estimator (:class:`~hawt_fdi_common.estimator.Estimator`): step
+    :meth:`advance` once per sample with the stamp and the five readings (absolute, NaN:
+    missing); :meth:`diagnose` gives the :class:`Diagnosis` itself."""
+
+    kind = "diagnosis"
+    output_keys = STATE_KEYS
 
     def __init__(self, cfg: dict[str, Any], settings: DiagnoserSettings | None = None) -> None:
+        self.cfg, self.settings = cfg, settings or DiagnoserSettings()
+        self.counters = dict.fromkeys(COUNTERS, 0)
+        self._init()
+
+    @classmethod
+    def from_config(cls, cfg: dict[str, Any]) -> Diagnoser:
+        """The diagnosis of a validated scenario (``estimators.diagnosis``)."""
+        return cls(cfg, DiagnoserSettings.from_config(cfg))
+
+    def reset(self) -> None:
+        """Forget everything learned and latched (the counters stay)."""
+        self._init()
+
+    def advance(
+        self,
+        stamp_ns: int,
+        rotor: float,
+        generator: float,
+        acc: float,
+        command: float,
+        pitch: float,
+    ) -> tuple[tuple[float, ...], AlarmState, bool]:
+        """One sample: ([level, fault code, confidence], the alarm, True); the estimate and the
+        onset are the alarm's."""
+        d = self.diagnose(stamp_ns, rotor, generator, acc, command, pitch)
+        if d is not self._shown:
+            self._shown, self._alarm = d, alarm_of(d)
+            conf = d.confidence if math.isfinite(d.confidence) else 0.0
+            self._values = (float(d.level), float(FAULT_TYPES.index(d.fault_type)), conf)
+        return self._values, self._alarm, True
+
+    @property
+    def guard(self) -> Any:
+        """The guard that refuses the diagnosis's stamps: its KF's."""
+        return self.kf.guard
+
+    def step(self, sample: Any) -> Any:
+        """:meth:`advance` wrapped into an :class:`~hawt_fdi_common.estimator.Output`."""
+        return output_of(self, sample)
+
+    def _init(self) -> None:
         from hawt_fdi_kf.estimator import KFEstimator
 
-        s = self.settings = settings or DiagnoserSettings()
+        cfg = self.cfg
+        s = self.settings
         self.Ts = cfg["sample_time"]
         noise, em = cfg["noise"], cfg["estimator_model"]
         T = self.nominal_delay = model_delay(cfg)
@@ -128,6 +176,7 @@ class Diagnoser:
         self.h = chi2_threshold(s.mtbfa_hours, self.Ts)
         self.h_cusum = cusum_threshold(s.mtbfa_hours, self.Ts)
         self.kf = KFEstimator.with_sigma(cfg)
+        self._kf_base = {k: self.counters[k] for k in KF_COUNTERS}  # the KFs before a reset
         g = GuardSettings.from_config(cfg)
         speeds, pitches = (g.rotor_speed_min, g.rotor_speed_max), (g.pitch_min, g.pitch_max)
         self.bounds = (speeds, speeds, (-g.acc_max, g.acc_max), pitches, pitches)
@@ -138,8 +187,23 @@ class Diagnoser:
         self.gain_quiet = 10**9  # samples since the gain test last fired
         self.structure_held = 0  # samples the structural CUSUM has been above its threshold
         self.last = NONE
+        self._shown: Diagnosis | None = None
+        self._alarm, self._values = alarm_of(NONE), (0.0, 0.0, 0.0)
 
-    def advance(
+    def _plausible(self, readings: tuple[float, ...]) -> list[float]:
+        """The readings, those outside the guard's bounds NaN (counted: ``rejected_inputs``;
+        NaN ones: ``missing_inputs``)."""
+        out = []
+        c = self.counters
+        for v, (lo, hi) in zip(readings, self.bounds):
+            if lo <= v <= hi:
+                out.append(v)
+                continue
+            c["missing_inputs" if v != v else "rejected_inputs"] += 1
+            out.append(math.nan)
+        return out
+
+    def diagnose(
         self,
         stamp_ns: int,
         rotor: float,
@@ -149,12 +213,17 @@ class Diagnoser:
         pitch: float,
     ) -> Diagnosis:
         """The diagnosis after the sample at ``stamp_ns``."""
-        rotor, generator, acc, command, pitch = (
-            v if lo <= v <= hi else math.nan
-            for v, (lo, hi) in zip((rotor, generator, acc, command, pitch), self.bounds)
+        c = self.counters
+        c["samples"] += 1
+        refused = c["rejected_inputs"]
+        rotor, generator, acc, command, pitch = self._plausible(
+            (rotor, generator, acc, command, pitch)
         )
         t = stamp_ns * 1e-9
         values, kf_alarm, _ = self.kf.advance(stamp_ns, rotor, acc, command)
+        kc = self.kf.counters
+        for key in KF_COUNTERS:
+            c[key] = self._kf_base[key] + kc[key]
         kf_sigma = float(values[self._sigma])
         readings = {"rotor": rotor, "generator": generator, "acc": acc, "pitch": pitch}
         learn = self.last.level == OK and self.latched is None
@@ -166,8 +235,11 @@ class Diagnoser:
                                 speed.ratio)  # fmt: skip
         if found is None and verdict is not None and verdict.ready:
             found = self._pitch(t, verdict, kf_sigma)
-        if found is None and (verdict is None or not math.isfinite(pitch)):
+        if found is None and (verdict is None or not verdict.ready or not math.isfinite(pitch)):
             found = self._kf_only(t, kf_alarm, kf_sigma)
+        if found is None and c["rejected_inputs"] > refused:
+            found = Diagnosis(WARN, "input_invalid", math.nan, math.nan, 0.0,
+                              ("implausible reading",))  # fmt: skip
         if found is None:
             found = self._watch(kf_alarm)
         return self._latch(t, found)
@@ -185,7 +257,7 @@ class Diagnoser:
             if n >= s.dropout_samples:
                 return Diagnosis(ERROR, SENSOR_OF[name], math.nan, t - n * self.Ts,
                                  n / s.dropout_samples, ("dropout",))  # fmt: skip
-            if n and name in ("rotor", "acc"):
+            if n:
                 warn = Diagnosis(WARN, "input_invalid", math.nan, math.nan, 0.0,
                                  (f"{name} missing",))  # fmt: skip
             if self.stuck[name].step(v, learn):
@@ -260,6 +332,8 @@ class Diagnoser:
         """Nothing found: WARN when the KF cannot see, else OK."""
         if alarm.level >= WARN and alarm.fault_type in ("not_observable", "input_invalid"):
             return Diagnosis(WARN, alarm.fault_type, math.nan, math.nan, 0.0, ("kf",))
+        if alarm.level >= WARN and alarm.fault_type == "estimator_reset":  # it cannot see yet
+            return Diagnosis(WARN, "not_observable", math.nan, math.nan, 0.0, ("kf reset",))
         return NONE
 
     def _latch(self, t: float, found: Diagnosis) -> Diagnosis:

@@ -104,6 +104,8 @@ ALARM_FIELDS: dict[str, tuple[str, Unit | None]] = {
 }
 
 _ALARM = re.compile(r"^(/(?:[A-Za-z_][A-Za-z0-9_]*/)*?)fdi/((?:[A-Za-z_][A-Za-z0-9_]*/)+)alarm$")
+# registered alarm topics named otherwise (the diagnosis's fdi/diagnosis): name -> source path
+_OTHER_ALARMS = {k.alarm.name: k.scada_path for k in kinds() if not k.alarm.name.endswith("/alarm")}
 
 
 def turbine_name(namespace: str) -> str:
@@ -117,16 +119,20 @@ def parse_alarm_topic(topic: str) -> tuple[str, str, str] | None:
 
     ``/wt01/fdi/imm/gain/alarm`` -> ``('/wt01', 'imm_gain', 'imm/gain')``."""
     m = _ALARM.match(topic)
-    if m is None:
-        return None
-    namespace = m.group(1).rstrip("/") or "/"
-    path = m.group(2).rstrip("/")
-    return namespace, path.replace("/", "_"), path
+    if m is not None:
+        namespace, path = m.group(1).rstrip("/") or "/", m.group(2).rstrip("/")
+        return namespace, path.replace("/", "_"), path
+    for name, path in _OTHER_ALARMS.items():
+        head = topic.removesuffix("/" + name)
+        if head != topic and (head == "" or re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", head)):
+            return head or "/", path.replace("/", "_"), path
+    return None
 
 
 def alarm_topic(path: str) -> str:
     """The alarm topic of a source path, relative to the namespace."""
-    return f"fdi/{path}/alarm"
+    other = [name for name, p in _OTHER_ALARMS.items() if p == path]
+    return other[0] if other else f"fdi/{path}/alarm"
 
 
 def acknowledge_topic(path: str) -> str:

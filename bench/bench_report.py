@@ -145,6 +145,12 @@ ROWS = [
     ("sls", "dense_ms_per_evaluation", "SLS one J(sigma) by dense QR (jnsig.m)", "ms", None),
     ("sls", "replay_samples_per_s", "SLS replay bag -> bag (10 min bag)", "samples/s", ">= 500"),
     ("sls", "load_average_1min", "SLS bench: 1-min load average before, after", "-", None),
+    # the diagnosis (issue 21), python bench/bench_diagnosis.py
+    ("diagnosis", "replay_samples_per_s", "diagnosis replay bag -> bag (1 h bag, 5 inputs)",
+     "samples/s", ">= 5000"),  # fmt: skip
+    ("diagnosis", "core_samples_per_s", "diagnosis core alone (its KF inside)", "samples/s", None),
+    ("diagnosis", "kf_replay_samples_per_s", "KF replay of the same bag, same process",
+     "samples/s", None),  # fmt: skip
     # -- the OPC UA SCADA bridge (bench_scada): turbines' FDI topics at 10 Hz, one bridge
     *[
         row

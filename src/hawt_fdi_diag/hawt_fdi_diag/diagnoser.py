@@ -82,6 +82,8 @@ class Diagnosis:
 
 
 NONE = Diagnosis(OK, "none", math.nan, math.nan, 0.0)
+# the sensor of each reading of advance() (None: the command)
+_READINGS = ("rotor", "generator", "acc", None, "pitch")
 # the KF's counters that are the diagnosis's too (its own: samples and the readings it refused)
 KF_COUNTERS = tuple(c for c in COUNTERS if c not in ("samples", "rejected_inputs",
                                                       "missing_inputs"))  # fmt: skip
@@ -192,14 +194,18 @@ class Diagnoser:
 
     def _plausible(self, readings: tuple[float, ...]) -> list[float]:
         """The readings, those outside the guard's bounds NaN (counted: ``rejected_inputs``;
-        NaN ones: ``missing_inputs``)."""
+        NaN ones: ``missing_inputs``, but not a sensor that has never given a reading: absent,
+        not missing)."""
         out = []
         c = self.counters
-        for v, (lo, hi) in zip(readings, self.bounds):
+        for v, (lo, hi), name in zip(readings, self.bounds, _READINGS):
             if lo <= v <= hi:
                 out.append(v)
                 continue
-            c["missing_inputs" if v != v else "rejected_inputs"] += 1
+            if v == v:
+                c["rejected_inputs"] += 1
+            elif name is None or name in self.seen:
+                c["missing_inputs"] += 1
             out.append(math.nan)
         return out
 

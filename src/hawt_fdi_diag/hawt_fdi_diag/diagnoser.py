@@ -25,8 +25,11 @@ actuator fault.
    evidence); until then WARN. A structure is named only after ``gain_clear`` s without a gain
    anomaly and ``structure_hold`` s of its CUSUM above the threshold. Relative,
    because sigma-hat has a bias of its own on a physical actuator (docs/physical_plant.md). A
-   one-sample step of the pitch reading comes first: no actuator makes one, so it is the
-   sensor's.
+   one-sample step of the pitch reading comes first: no physical actuator makes one, so it is
+   the sensor's. If the estimators' actuator model passes steps (``pade``, ``transport``: a
+   gain or delay change then steps the pitch too), only a step larger than what those could
+   make: the pitch's deviation from its operating point (a gain in [0, 2]) plus twice its
+   change over ``delay_step`` (a switched delay).
 5. **No pitch sensor** (older bags), or the pitch path still learning its operating point (the
    first ``3 hp_tau`` samples): the KF's alarm alone (``pitch_gain``), with its
    ``not_observable`` and ``input_invalid`` WARNs (a KF reset: ``not_observable``).
@@ -160,6 +163,9 @@ class Diagnoser:
         self.Ts = cfg["sample_time"]
         noise, em = cfg["noise"], cfg["estimator_model"]
         T = self.nominal_delay = model_delay(cfg)
+        # the model actuator passes a step of its command (the delay line, the Pade block's
+        # direct path): a gain fault then steps the pitch, and a step is no proof of the sensor
+        self.passes_steps = em["actuator"] in ("pade", "transport")
         models = {"nominal": pitch_actuator(em["actuator"], T, self.Ts, em["wn"], em["zeta"])}
         models["delay"] = pitch_actuator(em["actuator"], T + s.delay_step, self.Ts, em["wn"],
                                          em["zeta"])  # fmt: skip
@@ -288,17 +294,23 @@ class Diagnoser:
         """Rule 4: a step of the pitch reading (the sensor's), the pitch path's structure, then
         its gain, the KF deciding whose gain."""
         h = self.h
-        if v.step > self.settings.step_sigmas:
-            conf = v.step / self.settings.step_sigmas
+        st = self.settings
+        # what a gain (in [0, 2]) or delay change (by delay_step: up to twice the pitch's
+        # change over it) of an actuator model that passes steps could make jump
+        could = v.deviation + 2.0 * v.rate * st.delay_step / self.Ts if self.passes_steps else 0.0
+        limit = st.step_sigmas + could
+        if v.step > limit:  # a jump that no change of the actuator makes
+            conf = v.step / limit
             return Diagnosis(ERROR, "pitch_sensor", v.absolute_ratio, t, conf,
                              ("pitch reading stepped",))  # fmt: skip
         if v.gain_stat > h:
             self.gain_quiet = 0
         else:
             self.gain_quiet += 1
-        st = self.settings
         pending = self.gain_onset is not None or self.gain_quiet * self.Ts < st.gain_clear
-        structural = abs(v.gain - 1.0) < st.structure_gain_band and not pending
+        # a structure at unit gain explains the window better than any gain of the nominal
+        explained = v.unit_structure_stat > h and v.unit_structure == v.structure
+        structural = (abs(v.gain - 1.0) < st.structure_gain_band and not pending) or explained
         above = v.structure != "nominal" and structural and v.structure_stat > self.h_cusum
         self.structure_held = self.structure_held + 1 if above else 0
         if above and self.structure_held * self.Ts >= st.structure_hold:
@@ -306,6 +318,10 @@ class Diagnoser:
             est = self.nominal_delay + self.settings.delay_step if kind == "pitch_delay" else 1.0
             return Diagnosis(ERROR, kind, est, t, v.structure_stat / self.h_cusum,
                              ("pitch residual cusum", v.structure))  # fmt: skip
+        if explained:  # a structure, not yet held: suspected
+            kind = "pitch_delay" if v.structure == "delay" else "pitch_dynamics"
+            return Diagnosis(WARN, kind, math.nan, t, v.unit_structure_stat / h,
+                             ("pitch residual: structure at unit gain", v.structure))  # fmt: skip
         if v.gain_stat <= h:
             if self.gain_quiet * self.Ts >= self.settings.gain_clear:
                 self.gain_onset = None
@@ -318,7 +334,8 @@ class Diagnoser:
         side = "g" if f * d_g < d_1 else "1" if f * d_1 < d_g else ""
         self.agree = (side, self.agree[1] + 1) if side and side == self.agree[0] else (side, 1)
         ev = ("pitch residual gain", f"kf sigma {kf_sigma:.2f}")
-        if side == "g" and self.agree[1] >= self.settings.agree_samples:
+        lasted = t - self.gain_onset >= self.settings.gain_hold  # longer than a transient
+        if side == "g" and self.agree[1] >= self.settings.agree_samples and lasted:
             return Diagnosis(ERROR, "pitch_gain", g, self.gain_onset, v.gain_stat / h,
                              (*ev, "kf agrees"))  # fmt: skip
         waited = t - self.gain_onset >= self.settings.sensor_wait

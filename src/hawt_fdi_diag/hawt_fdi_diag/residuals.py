@@ -31,7 +31,9 @@ with that variance, so its threshold follows from the false-alarm rate asked for
   gain fault is not read as a structure; Page 1954; its false alarms come no sooner than e^h
   samples on average, :func:`cusum_threshold`). And the step: the pitch of an actuator is
   continuous, so a jump of the absolute residual theta_m - A(q) u beyond ``step_sigmas`` of its
-  learned std in one sample is the sensor's;
+  learned std in one sample is the sensor's, unless a change of the actuator's gain could have
+  made it through a model actuator that passes steps (the jump is then no larger than the
+  pitch's deviation from its operating point);
 * :class:`StuckDetector`: the mean square sample-to-sample change over N samples against the
   learned one.
 """
@@ -135,6 +137,16 @@ class PitchVerdict:
     structure_stat: float  # its CUSUM
     absolute_ratio: float
     step: float  # this sample's change of the absolute residual, in its learned stds
+    # the prediction's deviation from the operating point, in the same stds: the largest jump a
+    # change of the actuator's gain (sigma in [0, 2]) makes through an actuator that passes
+    # steps (a delay line, the Pade block's direct path), which a physical actuator never does
+    deviation: float
+    rate: float  # the prediction's change this sample, in the same stds (a delay change's jump)
+    # the structure that, at unit gain, fits the window better than the nominal model at its
+    # best gain, and by how much (the log-likelihood ratio; <= 0: none does): a delay that
+    # lags the pitch also lowers the nominal model's fitted gain, but is no gain fault
+    unit_structure: str
+    unit_structure_stat: float
     ready: bool  # the window is full and the high-pass has settled (three time constants)
 
 
@@ -163,6 +175,7 @@ class PitchChannel:
         self.noise = Learned(0.0, noise_var, memory, prior_weight=memory)
         self.cusum = np.zeros(self.k - 1)
         self.last_residual: float | None = None
+        self.last_prediction = 0.0
         self.step_var = Learned(0.0, 2.0 * noise_var, memory, prior_weight=memory)
 
     def _width(self) -> int:
@@ -188,8 +201,10 @@ class PitchChannel:
             self.sums = np.sum(self.rows, axis=0)
         r_abs = measured - preds[0]
         jump = 0.0 if self.last_residual is None else r_abs - self.last_residual
-        self.last_residual = r_abs
-        step = abs(jump) / math.sqrt(max(self.step_var.var, 1e-30))
+        rate = 0.0 if self.last_residual is None else float(preds[0]) - self.last_prediction
+        self.last_residual, self.last_prediction = r_abs, float(preds[0])
+        step_std = math.sqrt(max(self.step_var.var, 1e-30))
+        step = abs(jump) / step_std
         sy, syy, y_abs, p0_abs, n = self.sums[:5]
         sp, syp, spp = self.sums[5 : 5 + k], self.sums[5 + k : 5 + 2 * k], self.sums[5 + 2 * k :]
         # the gain: the high-passed signals about zero (their slow content carries it)
@@ -209,6 +224,9 @@ class PitchChannel:
         e = (y - ym) - g_c * (p - pm)
         self.cusum = np.maximum(0.0, self.cusum + (e[0] ** 2 - e[1:] ** 2) / (2.0 * s2))
         best = int(np.argmax(self.cusum)) + 1
+        ss_units = syy - 2.0 * syp[1:] + spp[1:]  # each structure at unit gain
+        j = int(np.argmin(ss_units)) if len(ss_units) else -1
+        unit_stat = float(ss_fit0 - ss_units[j]) / s2 if j >= 0 else 0.0
         return PitchVerdict(
             g0,
             max(0.0, float(ss_one - ss_fit0)) / s2,
@@ -216,6 +234,10 @@ class PitchChannel:
             float(self.cusum[best - 1]),
             float(y_abs / p0_abs) if p0_abs != 0.0 else math.nan,
             step,
+            abs(float(p[0])) / step_std,
+            abs(rate) / step_std,
+            self.names[j + 1] if j >= 0 else "nominal",
+            unit_stat,
             self.count >= max(self.window, self.warmup),
         )
 

@@ -24,12 +24,14 @@ class DiagnoserSettings:
     hp_tau: float = _knob(300.0, "samples: the pitch's operating point (high-pass)")
     agree_factor: float = _knob(2.0, "sigma-hat this many times nearer g than 1 (or 1 than g)")
     agree_samples: int = _knob(10, "... for this many samples in a row")
+    gain_hold: float = _knob(7.5, "s the gain anomaly lasts before it is the actuator's: longer "
+                             "than a switched delay's transient takes to cross the window [s]")
     sensor_wait: float = _knob(30.0, "sigma-hat near 1 this long: the pitch sensor [s]")
     delay_step: float = _knob(0.2, "the delay fault's delay, added to the nominal [s]")
     step_sigmas: float = _knob(6.0, "a pitch reading's one-sample jump no actuator makes [sigma]")
     structure_gain_band: float = _knob(0.15, "a delay or dynamics fault keeps the gain this near 1")
     gain_clear: float = _knob(10.0, "s without a gain anomaly before a structure is named [s]")
-    structure_hold: float = _knob(2.0, "s the structural CUSUM stays above its threshold [s]")
+    structure_hold: float = _knob(5.0, "s the structural CUSUM stays above its threshold [s]")
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> DiagnoserSettings:

@@ -456,7 +456,8 @@ def test_an_orphan_hung_while_holding_the_gil_is_ended(modules, tmp_path):
     t0 = time.monotonic()
     assert _wait(lambda: not _alive(pid), 15), "the hung orphan is still alive"
     assert time.monotonic() - t0 >= 0.5  # after the grace, not at once
-    assert not _children(pid)  # and its sentinel died with it
+    # and its sentinel died with it (an exited one may linger as a zombie of the dead orphan)
+    assert _wait(lambda: not [c for c in _children(pid) if _alive(c)], 5), _children(pid)
 
 
 def _descendants(pid: int) -> dict[int, str]:

@@ -3,7 +3,8 @@
 A campaign (``ros2_ws/config/campaign.yaml``) lists scenarios (overrides of a base scenario),
 variants (standard noise, no noise, ...), seeds and the estimators to run on each. One job is one
 (scenario, variant, seed), run by :func:`hawt_analysis.campaign_job.run_job`. Jobs run on a
-process pool; a progress bar with the estimated time left goes to stderr.
+process pool, or on a Dask cluster (``scheduler``: :mod:`hawt_analysis.cluster`); a progress bar
+with the estimated time left goes to stderr.
 """
 
 from __future__ import annotations
@@ -189,25 +190,36 @@ class Progress:
 
 # -- running -----------------------------------------------------------------------------------
 def run_campaign(
-    campaign: dict[str, Any], jobs: int | None = None, progress: bool = True
+    campaign: dict[str, Any],
+    jobs: int | None = None,
+    progress: bool = True,
+    scheduler: str | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Run every job (in a pool of ``jobs`` processes; 1: in this process). -> (results, traces)."""
+    """Run every job (in a pool of ``jobs`` processes; 1: in this process; ``scheduler``: on the
+    Dask cluster of that address, ``jobs`` unused). -> (results, traces)."""
     todo = sorted(plan(campaign), key=lambda j: -j["cost"])  # longest first: better load balance
     check_jobs(todo)
     n = jobs or os.cpu_count() or 1
     bar = Progress(sum(j["cost"] for j in todo), len(todo)) if progress else None
-    results, traces = [], {}
+    results: list[dict[str, Any] | None] = [None] * len(todo)  # by job index
+    traces = {}
 
-    def take(job: dict[str, Any], res: dict[str, Any]) -> None:
-        results.append(res["result"])
+    def take(idx: int, res: dict[str, Any]) -> None:
+        job = todo[idx]
+        results[idx] = res["result"]
         if res["traces"]:
             traces[(job["scenario"], job["variant"])] = res["traces"]
         if bar:
             bar.update(job["cost"], f"{job['scenario']}/{job['variant']}/seed {job['seed']}")
 
-    if n <= 1 or len(todo) <= 1:
-        for job in todo:
-            take(job, run_job(job))
+    if scheduler is not None:
+        from hawt_analysis.cluster import run_on_cluster  # imports dask: only with a scheduler
+
+        for idx, res in run_on_cluster(scheduler, todo):
+            take(idx, res)
+    elif n <= 1 or len(todo) <= 1:
+        for idx, job in enumerate(todo):
+            take(idx, run_job(job))
     else:
         import multiprocessing as mp
 
@@ -215,9 +227,12 @@ def run_campaign(
             min(n, len(todo))
         ) as pool:
             for idx, res in pool.imap_unordered(_indexed, list(enumerate(todo))):
-                take(todo[idx], res)
-    results.sort(key=lambda r: (r["scenario"], r["variant"], r["seed"]))
-    return results, traces
+                take(idx, res)
+    done = [r for r in results if r is not None]
+    if len(done) != len(todo):  # cannot happen: every job is taken, or an error was raised
+        raise RuntimeError(f"campaign: {len(todo) - len(done)} of {len(todo)} jobs have no result")
+    done.sort(key=lambda r: (r["scenario"], r["variant"], r["seed"]))
+    return done, traces
 
 
 def check_jobs(jobs: list[dict[str, Any]]) -> None:

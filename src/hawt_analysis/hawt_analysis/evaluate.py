@@ -4,6 +4,8 @@
 seed): :mod:`hawt_analysis.campaign_job`), pools the results (:mod:`hawt_analysis.aggregate`),
 checks the targets (:mod:`hawt_analysis.targets`) and writes ``results.json``, ``report.md`` and
 the figures (:mod:`hawt_analysis.report_campaign`) to ``--out`` (default ``docs/evaluation/``).
+The jobs run on a local process pool (``--jobs``) or on a Dask cluster (``--scheduler``:
+:mod:`hawt_analysis.cluster`, imported only then; docs/cluster.md).
 """
 
 from __future__ import annotations
@@ -44,7 +46,13 @@ REPO = Path(__file__).resolve().parents[3]
 DEFAULT_OUT = REPO / "docs" / "evaluation"
 
 
-def _meta(camp: dict[str, Any], jobs: int | None, wall_s: float, results: list[Any]) -> dict:
+def _meta(
+    camp: dict[str, Any],
+    jobs: int | None,
+    wall_s: float,
+    results: list[Any],
+    scheduler: str | None = None,
+) -> dict:
     return {
         "campaign": camp["name"],
         "campaign_file": os.path.relpath(camp["path"], REPO)
@@ -63,6 +71,7 @@ def _meta(camp: dict[str, Any], jobs: int | None, wall_s: float, results: list[A
         "variants": camp["variants"],
         "estimator_config": _estimator_config(camp),
         **_axes_meta(camp),
+        **({"scheduler": scheduler} if scheduler is not None else {}),
     }
 
 
@@ -72,17 +81,20 @@ def evaluate(
     jobs: int | None = None,
     progress: bool = True,
     figures: bool = True,
+    scheduler: str | None = None,
 ) -> dict[str, Any]:
-    """Run a campaign and write results.json, report.md and the figures into ``out``."""
+    """Run a campaign and write results.json, report.md and the figures into ``out``; with
+    ``scheduler`` (``tcp://HOST:PORT``) the jobs run on that Dask cluster, not on ``jobs``
+    local processes."""
     camp = load_campaign(campaign_path)
     t0 = time.monotonic()
-    results, traces = run_campaign(camp, jobs, progress)
+    results, traces = run_campaign(camp, jobs, progress, scheduler=scheduler)
     agg = aggregate(camp, results)
     targets = check_targets(camp, agg)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     doc = {
-        "meta": _meta(camp, jobs, time.monotonic() - t0, results),
+        "meta": _meta(camp, jobs, time.monotonic() - t0, results, scheduler),
         "targets": targets,
         "summary": agg["table"],
         "false_alarm_totals": agg["false_alarm_totals"],
@@ -130,7 +142,9 @@ def _fmt(x: Any) -> str:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """``hawt evaluate``: run the campaign, print the targets."""
-    doc = evaluate(args.campaign, args.out, args.jobs, progress=not args.quiet)  # CampaignError: 2
+    doc = evaluate(
+        args.campaign, args.out, args.jobs, progress=not args.quiet, scheduler=args.scheduler
+    )  # CampaignError, ClusterError: exit 2
     for tg in doc["targets"]:
         where = tg.get("scenario", "fault-free")
         if "cells" in tg:
@@ -156,8 +170,16 @@ def register(sub: Any) -> None:
         metavar="DIR",
         help="output directory (default docs/evaluation/)",
     )
-    p.add_argument(
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
         "--jobs", type=int, default=None, metavar="N", help="worker processes (default: all cores)"
+    )
+    where.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the jobs on the Dask cluster of this scheduler (tcp://HOST:8786) instead; "
+        "its workers run from this virtualenv (docs/cluster.md)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)

@@ -32,6 +32,7 @@ POINTS: dict[str, tuple[str, list[str]]] = {  # name -> (plant actuator, overrid
     "ti_0.05": ("pade", ["wind.turbulence_intensity=0.05"]),
     "ti_0.25": ("pade", ["wind.turbulence_intensity=0.25"]),
     "noise_x2": ("pade", ["noise.scale=2.0"]),
+    "eog_5min": ("pade", ["wind.eog_period=300.0"]),
     "mean_12.5": ("pade", ["wind.mean=12.5"]),
     "mean_18": ("pade", ["wind.mean=18.0"]),
     "mean_22": ("pade", ["wind.mean=22.0"]),

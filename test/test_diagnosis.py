@@ -61,12 +61,14 @@ def test_fault_free_is_no_diagnosis():
         ([f"{S}.generator_speed.kind=stuck"], "generator_speed_sensor", 1.0),
         ([f"{S}.pitch_angle.kind=stuck"], "pitch_sensor", 1.0),
         ([f"{S}.accelerometer.kind=stuck"], "accelerometer", 1.0),
+        ([f"{S}.accelerometer.kind=offset", f"{S}.accelerometer.value=0.05"], "accelerometer",
+         30.0),  # fmt: skip
         ([f"{S}.pitch_angle.kind=gain", f"{S}.pitch_angle.value=1.2"], "pitch_sensor", 40.0),
         (["faults.gain.kind=abrupt", "faults.gain.value=0.6"], "pitch_gain", 45.0),
         (["faults.delay.kind=abrupt", "faults.delay.value=0.4"], "pitch_delay", 30.0),
     ],
     ids=["rotor_gain", "generator_gain", "generator_stuck", "pitch_stuck", "acc_stuck",
-         "pitch_sensor_gain", "actuator_gain", "actuator_delay"],  # fmt: skip
+         "acc_offset", "pitch_sensor_gain", "actuator_gain", "actuator_delay"],  # fmt: skip
 )
 def test_each_fault_is_diagnosed_as_itself(overrides, expected, within):
     starts = [f"{o.split('.kind=')[0]}.start={T_FAULT}" for o in overrides if ".kind=" in o]

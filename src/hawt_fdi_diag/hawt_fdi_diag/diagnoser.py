@@ -11,7 +11,9 @@ actuator fault.
 1. **A reading that stops** (NaN) for ``dropout_samples``: that sensor's fault; shorter: WARN
    ``input_invalid``. A sensor that never gave a reading (a turbine or bag without it) is
    absent, not failed.
-2. **A stuck reading** (:class:`~hawt_fdi_diag.residuals.StuckDetector`): that sensor.
+2. **A stuck reading** (:class:`~hawt_fdi_diag.residuals.StuckDetector`): that sensor. **An
+   accelerometer offset** (:class:`~hawt_fdi_diag.residuals.MeanChannel`): the tower does not
+   move away, so the nodding acceleration's block means are zero but for their learned spread.
 3. **The speeds disagree** (:class:`~hawt_fdi_diag.residuals.SpeedChannel`): the sensor whose
    reading made the impossible step; if neither did (a slow drift), WARN naming both.
 4. **The pitch path** (:class:`~hawt_fdi_diag.residuals.PitchChannel`): a structural change
@@ -53,6 +55,7 @@ from hawt_turbine.linear import pitch_actuator
 
 from hawt_fdi_diag.residuals import (
     DYNAMICS_FAULTS,
+    MeanChannel,
     PitchChannel,
     PitchVerdict,
     SpeedChannel,
@@ -180,6 +183,10 @@ class Diagnoser:
         self.stuck = {k: StuckDetector(s.stuck_samples, 2 * v * v, s.memory)
                       for k, v in prior.items()}  # fmt: skip
         self.missing = dict.fromkeys(prior, 0)
+        acc_var = noise["std_acceleration"] ** 2 / s.acc_block  # a white sensor's block mean
+        self.acc_mean = MeanChannel(s.acc_block, s.acc_blocks, acc_var, s.memory / s.acc_block,
+                                    s.acc_warmup)  # fmt: skip
+        self.h_acc = chi2_threshold(s.mtbfa_hours, s.acc_block * self.Ts, s.acc_blocks)
         self.seen: set[str] = set()  # the sensors that have given a reading
         self.h = chi2_threshold(s.mtbfa_hours, self.Ts)
         self.h_cusum = cusum_threshold(s.mtbfa_hours, self.Ts)
@@ -240,6 +247,11 @@ class Diagnoser:
         readings = {"rotor": rotor, "generator": generator, "acc": acc, "pitch": pitch}
         learn = self.last.level == OK and self.latched is None
         found = self._sensors(t, readings, learn)
+        offset = self.acc_mean.step(acc, learn)
+        if found is None and offset is not None and offset[0] > self.h_acc:
+            span = self.settings.acc_block * max(1, offset[2]) * self.Ts  # the blocks out
+            found = Diagnosis(ERROR, "accelerometer", offset[1], t - span, offset[0] / self.h_acc,
+                              ("nodding acceleration's mean not zero",))  # fmt: skip
         speed = self.speed.step(rotor, generator, learn)
         verdict = self.pitch.step(command, pitch, learn)
         if found is None and speed is not None and speed.stat > self.h:

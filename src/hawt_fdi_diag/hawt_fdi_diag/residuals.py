@@ -246,6 +246,51 @@ class PitchChannel:
         self.cusum[:] = 0.0
 
 
+class MeanChannel:
+    """A reading whose long-run mean is zero, the tower's nodding acceleration (the tower does not
+    move away): the means of blocks of ``block`` samples against the learned mean square of
+    healthy block means (about zero, so that an offset is never learned as the mean); the last
+    ``blocks`` of them summed as a chi-square(blocks) statistic. ``ready`` after ``warmup``
+    blocks were learned. A block with a missing value is dropped."""
+
+    def __init__(self, block: int, blocks: int, prior: float, memory: float, warmup: int) -> None:
+        self.block, self.warmup = block, warmup
+        self.sum, self.n, self.gap = 0.0, 0, False
+        self.means: deque[float] = deque(maxlen=blocks)
+        self.square = Learned(prior, 0.0, memory, prior_weight=1.0)  # E[m^2] as its mean
+        self.learned = 0
+
+    def step(self, x: float, learn: bool) -> tuple[float, float, int] | None:
+        """At the end of a block: (the statistic, the mean of the last blocks: the offset, how
+        many of the last blocks lie three stds out: since when), or None (mid-block, not ready
+        yet)."""
+        if x != x:
+            self.gap = True
+        else:
+            self.sum += x
+        self.n += 1
+        if self.n < self.block:
+            return None
+        m, gap = self.sum / self.n, self.gap
+        self.sum, self.n, self.gap = 0.0, 0, False
+        if gap:
+            return None
+        self.means.append(m)
+        ready = self.learned >= self.warmup and len(self.means) == self.means.maxlen
+        stat = sum(v * v for v in self.means) / max(self.square.mean, 1e-30)
+        if learn and not (ready and m * m > 9.0 * self.square.mean):
+            self.square.update(m * m)  # (not a block three of its stds out)
+            self.learned += 1
+        if not ready:
+            return None
+        out = 0
+        for v in reversed(self.means):
+            if v * v <= 9.0 * self.square.mean:
+                break
+            out += 1
+        return stat, sum(self.means) / len(self.means), out
+
+
 class StuckDetector:
     """A reading whose changes collapse: the mean square sample-to-sample change over the last
     ``n`` samples below ``fraction`` of the learned one."""

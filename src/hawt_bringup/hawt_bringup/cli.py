@@ -35,6 +35,7 @@ VERBS: dict[str, str] = {
     "analyze": "hawt_analysis.closed_loop_analysis",
     "evaluate": "hawt_analysis.evaluate",
     "scada": "hawt_scada.cli",
+    "view": "hawt_bringup.verbs.view",
     "experiment": "hawt_thesis.experiments",  # a development package: no product depends on it
     "bench": "hawt_bringup.verbs.bench",  # runs the repository's bench/ (not installed)
 }

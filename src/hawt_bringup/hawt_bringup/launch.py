@@ -129,6 +129,27 @@ def scada_specs(cfg: dict[str, Any]) -> list[NodeSpec]:
                      stage=2, executable="scada_bridge")]  # fmt: skip
 
 
+# -- hawt launch --foxglove: the live view (hawt_bringup.foxglove_view) beside the graph --------
+def foxglove_specs(port: int | None) -> list[NodeSpec]:
+    """The Foxglove live view on 127.0.0.1:``port`` (None: none); like the SCADA bridge it
+    subscribes to no input the plant waits for. LaunchError if the port is taken."""
+    if port is None:
+        return []
+    import socket
+
+    with socket.socket() as s:  # as the view binds it (SO_REUSEADDR): in use, not TIME_WAIT
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+        except (OSError, OverflowError) as exc:
+            why = getattr(exc, "strerror", None) or str(exc)
+            raise LaunchError(
+                f"--foxglove-port {port}: expected a free port on 127.0.0.1, found {why}"
+            ) from None
+    view = "hawt_bringup.foxglove_view"
+    return [NodeSpec("foxglove_view", view, f"{view}:FoxgloveViewNode", (), {"port": port}, 2)]
+
+
 def scada_recorded_topics(cfg: dict[str, Any]) -> list[tuple[str, str, str]]:
     """The operators' acknowledgements (``fdi/<path>/acknowledge``) beside each alarm topic."""
     from hawt_bringup.graph_topics import output_topics
@@ -195,13 +216,17 @@ def launch(
     in_process: bool = False,
     timeout_s: float | None = None,
     quiet: bool = True,
+    foxglove: int | None = None,
 ) -> LaunchResult:
     """Run the graph for the scenario ``cfg`` (validated) and return when it is done (a farm,
-    ``farm.turbines`` > 1: :func:`hawt_bringup.farm.launch_farm`)."""
+    ``farm.turbines`` > 1: :func:`hawt_bringup.farm.launch_farm`); ``foxglove``: the port of
+    the live view to start with it (:func:`foxglove_specs`, one turbine only)."""
     from hawt_bringup.farm_config import resolve_clock_start
     from hawt_bringup.preflight import preflight
 
     if cfg["farm"]["turbines"] > 1:
+        if foxglove is not None:  # (hawt_bringup.farm starts no view yet: hawt view beside it)
+            raise LaunchError("--foxglove: expected one turbine, found a farm (run hawt view)")
         if in_process:
             raise LaunchError("--in-process: a farm (farm.turbines > 1) runs a process per node")
         from hawt_bringup.farm import launch_farm
@@ -209,7 +234,7 @@ def launch(
         return launch_farm(cfg, record=record, timeout_s=timeout_s, quiet=quiet)
     cfg = resolve_clock_start(cfg)  # clock.start: now -> one date for every node
     preflight(cfg)  # before anything is created
-    specs = graph_specs(cfg)
+    specs = graph_specs(cfg) + foxglove_specs(foxglove)
     bag = Path(record) if record is not None else None
     if bag is not None and bag.exists():
         raise LaunchError(f"record: bag directory {str(bag)!r} already exists; expected a new path")

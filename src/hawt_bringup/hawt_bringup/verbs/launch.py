@@ -34,6 +34,16 @@ def launch_cfg(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError(
             f"--namespace: expected one turbine (a farm's are /wt01 ... /wtNN), found {n} turbines"
         )
+    if args.foxglove_port is not None and not args.foxglove:
+        raise UsageError("--foxglove-port: expected --foxglove with it")
+    if args.foxglove_port is not None and not 0 <= args.foxglove_port <= 65535:
+        raise UsageError(
+            f"--foxglove-port: expected a port in [0, 65535], found {args.foxglove_port}"
+        )
+    if args.foxglove and n > 1:  # (a farm starts no view yet: hawt view beside it serves it)
+        raise UsageError(
+            f"--foxglove: expected one turbine, found {n} turbines (run hawt view beside the farm)"
+        )
     farm_flag = "--layout" if args.layout is not None else "--bag-per-turbine"
     if (args.layout is not None or args.bag_per_turbine) and n == 1:
         raise UsageError(f"{farm_flag}: expected a farm (--turbines N > 1), found one turbine")
@@ -46,7 +56,14 @@ def cmd_launch(args: argparse.Namespace) -> int:
     from hawt_bringup.summary import print_summary
 
     cfg = launch_cfg(args)
-    res = launch(cfg, record=args.record, in_process=args.in_process, quiet=not args.verbose)
+    port = None
+    if args.foxglove:
+        from hawt_bringup.verbs.view import DEFAULT_PORT
+
+        port = DEFAULT_PORT if args.foxglove_port is None else args.foxglove_port
+    res = launch(
+        cfg, record=args.record, in_process=args.in_process, quiet=not args.verbose, foxglove=port
+    )
     print_summary(cfg, res)
     return 130 if res.interrupted else 0
 
@@ -99,6 +116,19 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
         "--scada",
         action="store_true",
         help="start the OPC UA SCADA bridge with the graph (settings: the scenario's scada block)",
+    )
+    p.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="start the live view with the graph: every topic to Foxglove over WebSocket on "
+        "127.0.0.1 (hawt view; docs/foxglove.md)",
+    )
+    p.add_argument(
+        "--foxglove-port",
+        type=int,
+        default=None,
+        metavar="N",
+        help="port of --foxglove's WebSocket server (default 8765, as hawt view's)",
     )
 
 

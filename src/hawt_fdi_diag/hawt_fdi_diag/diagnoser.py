@@ -253,7 +253,7 @@ class Diagnoser:
             found = Diagnosis(ERROR, "accelerometer", offset[1], t - span, offset[0] / self.h_acc,
                               ("nodding acceleration's mean not zero",))  # fmt: skip
         speed = self.speed.step(rotor, generator, learn)
-        verdict = self.pitch.step(command, pitch, learn)
+        verdict = self.pitch.step(command, pitch, learn, self.kf.theta_bar)
         if found is None and speed is not None and speed.stat > self.h:
             found = self._speed(t, speed.stat, speed.rotor_step, speed.generator_step,
                                 speed.ratio)  # fmt: skip

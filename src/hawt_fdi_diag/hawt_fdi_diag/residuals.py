@@ -137,9 +137,10 @@ class PitchVerdict:
     structure_stat: float  # its CUSUM
     absolute_ratio: float
     step: float  # this sample's change of the absolute residual, in its learned stds
-    # the prediction's deviation from the operating point, in the same stds: the largest jump a
-    # change of the actuator's gain (sigma in [0, 2]) makes through an actuator that passes
-    # steps (a delay line, the Pade block's direct path), which a physical actuator never does
+    # the prediction's deviation from the operating point (the window's, or the trim the gain
+    # scales about, the larger), in the same stds: the largest jump a change of the actuator's
+    # gain (sigma in [0, 2]) makes through an actuator that passes steps (a delay line, the Pade
+    # block's direct path), which a physical actuator never does
     deviation: float
     rate: float  # the prediction's change this sample, in the same stds (a delay change's jump)
     # the structure that, at unit gain, fits the window better than the nominal model at its
@@ -181,8 +182,11 @@ class PitchChannel:
     def _width(self) -> int:
         return 5 + 3 * self.k  # y, yy, y_abs, p0_abs, n; p_i; yp_i; pp_i
 
-    def step(self, command: float, measured: float, learn: bool) -> PitchVerdict | None:
-        """One sample (None if either value is not finite: the sample is skipped)."""
+    def step(
+        self, command: float, measured: float, learn: bool, trim: float = math.nan
+    ) -> PitchVerdict | None:
+        """One sample (None if either value is not finite: the sample is skipped); ``trim``: the
+        pitch about which a gain fault scales the command (the estimators' operating point)."""
         if not (math.isfinite(command) and math.isfinite(measured)):
             return None
         preds = self.models.step(command)
@@ -234,7 +238,7 @@ class PitchChannel:
             float(self.cusum[best - 1]),
             float(y_abs / p0_abs) if p0_abs != 0.0 else math.nan,
             step,
-            abs(float(p[0])) / step_std,
+            max(abs(float(p[0])), abs(float(preds[0]) - trim) if trim == trim else 0.0) / step_std,
             abs(rate) / step_std,
             self.names[j + 1] if j >= 0 else "nominal",
             unit_stat,

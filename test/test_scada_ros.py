@@ -258,9 +258,9 @@ def test_an_endpoint_in_use_is_refused_with_a_message(ros_graph, tmp_path):
 
 @pytest.mark.slow
 def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path):
-    """The real graph (plant, controller, injector, KF, diagnosis) with a gain fault and
-    ``scada_bridge`` in its own process, as a site runs it: the KF's alarm and the diagnosis
-    reach level 2, and stay there after the run has ended."""
+    """The real graph (plant, controller, injector, KF, diagnosis) with a gain fault, a stuck
+    generator speed sensor and ``scada_bridge`` in its own process, as a site runs it: the KF's
+    alarm and the diagnosis reach level 2, and stay there after the run has ended."""
     import os
     import subprocess
     import sys
@@ -279,6 +279,10 @@ def test_a_fault_in_a_fast_run_reaches_the_client_as_level_2_and_stays(tmp_path)
             "faults.gain.start=20",
             "estimators.kf.enabled=true",  # (the schema's default enables none)
             "estimators.diagnosis.enabled=true",
+            # the diagnosis names it at once (its pitch path learns for 90 s; the KF does not
+            # read the generator speed, so its alarm is the gain fault's)
+            "faults.sensors.generator_speed.kind=stuck",
+            "faults.sensors.generator_speed.start=20",
             "estimators.imm_gain.enabled=false",
             "estimators.imm_delay.enabled=false",
         ],

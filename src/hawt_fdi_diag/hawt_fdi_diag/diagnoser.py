@@ -32,9 +32,10 @@ actuator fault.
    gain or delay change then steps the pitch too), only a step larger than what those could
    make: the pitch's deviation from its operating point (a gain in [0, 2]) plus twice its
    change over ``delay_step`` (a switched delay).
-5. **No pitch sensor** (older bags), or the pitch path still learning its operating point (the
-   first ``3 hp_tau`` samples): the KF's alarm alone (``pitch_gain``), with its
-   ``not_observable`` and ``input_invalid`` WARNs (a KF reset: ``not_observable``).
+5. **No pitch sensor** (older bags): the KF's alarm alone (``pitch_gain``), with its
+   ``not_observable`` and ``input_invalid`` WARNs (a KF reset: ``not_observable``). While the
+   pitch path still learns its operating point (the first ``3 hp_tau`` samples) the KF's alarm
+   is a WARN ``pitch_gain``, which the pitch path then confirms or not.
 
 ERROR diagnoses are latched with their onset (the first sample of the evidence that named
 them); the estimate follows the evidence. Channels learn only while no rule has anything to
@@ -358,8 +359,12 @@ class Diagnoser:
                          (*ev, "kf undecided"))  # fmt: skip
 
     def _kf_only(self, t: float, alarm: Any, kf_sigma: float) -> Diagnosis | None:
-        """Rule 5: no pitch sensor: the KF's ERROR is a pitch gain fault."""
+        """Rule 5: no pitch sensor: the KF's ERROR is a pitch gain fault. With a pitch sensor
+        whose channel is still learning, only a suspicion (WARN): the pitch path will confirm
+        it or not once it can, and the KF alone has false alarms of its own."""
         if alarm.level >= ERROR and alarm.fault_type == "pitch_gain":
+            if "pitch" in self.seen:
+                return Diagnosis(WARN, "pitch_gain", kf_sigma, t, 1.0, ("kf", "pitch learning"))
             return Diagnosis(ERROR, "pitch_gain", kf_sigma, t, 1.0, ("kf",))
         return None
 

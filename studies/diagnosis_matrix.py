@@ -62,6 +62,7 @@ def _overrides(point: str, case_over: list[str], seed: int, duration: float) -> 
 def run_one(job: tuple[str, str, str, list[str], int, float]) -> dict[str, Any]:
     """One run: the first ERROR (type, time) and the WARN types."""
     from hawt_common.config import load_scenario
+    from hawt_common.errors import HawtError
     from hawt_controller.closed_loop import simulate
     from hawt_fdi_common.run import make_estimator, run_estimator
     from hawt_fdi_diag.topics import FAULT_TYPES
@@ -69,7 +70,11 @@ def run_one(job: tuple[str, str, str, list[str], int, float]) -> dict[str, Any]:
     point, case, truth, case_over, seed, duration = job
     np.seterr(all="ignore")
     cfg = load_scenario(None, _overrides(point, case_over, seed, duration))
-    run = simulate(cfg)
+    try:
+        run = simulate(cfg)
+    except HawtError as exc:  # the plant left its rotor table: a turbine would have tripped
+        return {"point": point, "case": case, "truth": truth, "seed": seed,
+                "duration": duration, "skipped": str(exc)[:200]}  # fmt: skip
     t0 = time.perf_counter()
     out = run_estimator(make_estimator("diagnosis", cfg), run)
     wall = time.perf_counter() - t0
@@ -102,6 +107,8 @@ def jobs(seeds: int, hours: float) -> list[tuple[str, str, str, list[str], int, 
 def report(path: Path, out_md: Path, out_png: Path) -> None:
     """docs/evaluation/diagnosis.md: the confusion matrix, the delays, the fault-free runs."""
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    skipped = [r for r in rows if "skipped" in r]
+    rows = [r for r in rows if "skipped" not in r]
     faulty = [r for r in rows if r["case"] != "fault_free"]
     free = [r for r in rows if r["case"] == "fault_free"]
     matrix: dict[str, Counter] = defaultdict(Counter)
@@ -152,6 +159,10 @@ def report(path: Path, out_md: Path, out_png: Path) -> None:
               "| point | case | seed | diagnosed | at [s] |", "|---|---|---|---|---|"]
     lines += [f"| {r['point']} | {r['case']} | {r['seed']} | {r['diagnosed']} | {r['at']} |"
               for r in misses]  # fmt: skip
+    lines += ["", f"Runs skipped because the simulated plant left its rotor table (a turbine "
+              f"would have tripped): {len(skipped)}"]
+    lines += [f"- {r['point']} {r['case']} seed {r['seed']}: {r['skipped'][:120]}"
+              for r in skipped]  # fmt: skip
     lines += ["", f"![confusion matrix and delays]({out_png.name})", ""]
     out_md.write_text("\n".join(lines))
     _figure(matrix, truths, by_case, out_png)
@@ -180,9 +191,10 @@ def _figure(matrix: dict, truths: list[str], by_case: dict, out_png: Path) -> No
     names = list(by_case)
     data = [[r["delay"] for r in by_case[c] if r["diagnosed"] == r["truth"] and r["delay"]
              is not None] or [np.nan] for c in names]  # fmt: skip
-    b.boxplot(data, vert=False)
+    b.boxplot(data, orientation="horizontal")
     b.set_yticks(range(1, len(names) + 1), names, fontsize=8)
     b.set_xscale("symlog", linthresh=1.0)
+    b.set_xlim(left=0.0)
     b.set_xlabel("detection delay [s] (right diagnoses)")
     b.set_title("delay per fault kind")
     fig.tight_layout()
@@ -202,7 +214,10 @@ def main(argv: list[str] | None = None) -> int:
         ev = REPO / "docs" / "evaluation"
         report(a.report, ev / "diagnosis.md", ev / "diagnosis.png")
         return 0
-    todo = jobs(a.seeds, a.hours)
+    done = set()
+    if a.out.exists():  # resume: the runs already in the file are not run again
+        done = {(r["point"], r["case"], r["seed"]) for r in map(json.loads, a.out.open())}
+    todo = [j for j in jobs(a.seeds, a.hours) if (j[0], j[1], j[4]) not in done]
     with a.out.open("a") as f, ProcessPoolExecutor(a.jobs) as pool:
         for row in pool.map(run_one, todo, chunksize=1):
             f.write(json.dumps(row) + "\n")

@@ -143,17 +143,7 @@ def report(path: Path, out_md: Path, out_png: Path) -> None:
         med = f"{np.median(d):.1f}" if d else "-"
         mx = f"{max(d):.1f}" if d else "-"
         lines.append(f"| {case} | {len(rs)} | {len(d)} | {med} | {mx} |")
-    lines += ["", "## Per envelope point", "",
-              "| point | fault runs right | fault-free h | runs with a false ERROR | WARN s/h |",
-              "|---|---|---|---|---|"]  # fmt: skip
-    for point in POINTS:
-        f = [r for r in faulty if r["point"] == point]
-        g = [r for r in free if r["point"] == point]
-        h = sum(r["duration"] for r in g) / 3600
-        wrong = sum(r["diagnosed"] != "none" for r in g)
-        ok = sum(r["diagnosed"] == r["truth"] for r in f)
-        warn = sum(r["warn_s"] for r in g) / h if h else float("nan")
-        lines.append(f"| {point} | {ok}/{len(f)} | {h:.0f} | {wrong} | {warn:.1f} |")
+    lines += _per_point(faulty, free)
     misses = [r for r in faulty if r["diagnosed"] != r["truth"]]
     lines += ["", "## Every run not diagnosed as itself", "",
               "| point | case | seed | diagnosed | at [s] |", "|---|---|---|---|---|"]
@@ -166,6 +156,22 @@ def report(path: Path, out_md: Path, out_png: Path) -> None:
     lines += ["", f"![confusion matrix and delays]({out_png.name})", ""]
     out_md.write_text("\n".join(lines))
     _figure(matrix, truths, by_case, out_png)
+
+
+def _per_point(faulty: list[dict], free: list[dict]) -> list[str]:
+    """The report's table of each envelope point: fault runs right, fault-free hours."""
+    lines = ["", "## Per envelope point", "",
+              "| point | fault runs right | fault-free h | runs with a false ERROR | WARN s/h |",
+              "|---|---|---|---|---|"]  # fmt: skip
+    for point in POINTS:
+        f = [r for r in faulty if r["point"] == point]
+        g = [r for r in free if r["point"] == point]
+        h = sum(r["duration"] for r in g) / 3600
+        wrong = sum(r["diagnosed"] != "none" for r in g)
+        ok = sum(r["diagnosed"] == r["truth"] for r in f)
+        warn = sum(r["warn_s"] for r in g) / h if h else float("nan")
+        lines.append(f"| {point} | {ok}/{len(f)} | {h:.0f} | {wrong} | {warn:.1f} |")
+    return lines
 
 
 def _figure(matrix: dict, truths: list[str], by_case: dict, out_png: Path) -> None:

@@ -23,6 +23,8 @@ KEYS = {
     "filterpy": "python3-filterpy",
     "asyncua": "python3-asyncua",
     "cryptography": "python3-cryptography",
+    "distributed": "python3-distributed",  # hawt evaluate --scheduler (Dask)
+    "foxglove": "python3-foxglove-sdk-pip",  # hawt view (pip only: no distribution package)
 }
 ROS = {"rclpy", "std_msgs", "sensor_msgs", "diagnostic_msgs", "rosgraph_msgs",
        "builtin_interfaces", "launch", "launch_ros"}  # fmt: skip

@@ -193,16 +193,7 @@ class PitchChannel:
         k = self.k
         hp = self.hp.step(np.concatenate([[measured], preds]))
         y, p = float(hp[0]), hp[1:]
-        row = np.empty(5 + 3 * k)
-        row[:5] = (y, y * y, measured, preds[0], 1.0)
-        row[5 : 5 + k], row[5 + k : 5 + 2 * k], row[5 + 2 * k :] = p, y * p, p * p
-        if len(self.rows) == self.window:
-            self.sums -= self.rows[0]
-        self.rows.append(row)
-        self.sums += row
-        self.count += 1
-        if self.count % self.refresh == 0:
-            self.sums = np.sum(self.rows, axis=0)
+        self._add(y, p, measured, float(preds[0]))
         r_abs = measured - preds[0]
         jump = 0.0 if self.last_residual is None else r_abs - self.last_residual
         rate = 0.0 if self.last_residual is None else float(preds[0]) - self.last_prediction
@@ -244,6 +235,21 @@ class PitchChannel:
             unit_stat,
             self.count >= max(self.window, self.warmup),
         )
+
+    def _add(self, y: float, p: np.ndarray, measured: float, pred: float) -> None:
+        """The sample's row (high-passed reading and predictions, their products, the absolute
+        reading and prediction) into the window's running sums."""
+        k = self.k
+        row = np.empty(5 + 3 * k)
+        row[:5] = (y, y * y, measured, pred, 1.0)
+        row[5 : 5 + k], row[5 + k : 5 + 2 * k], row[5 + 2 * k :] = p, y * p, p * p
+        if len(self.rows) == self.window:
+            self.sums -= self.rows[0]
+        self.rows.append(row)
+        self.sums += row
+        self.count += 1
+        if self.count % self.refresh == 0:
+            self.sums = np.sum(self.rows, axis=0)
 
     def reset_structures(self) -> None:
         """Forget the structural evidence (a gain anomaly has polluted it)."""

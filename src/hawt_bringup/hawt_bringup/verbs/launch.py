@@ -117,6 +117,11 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="start the OPC UA SCADA bridge with the graph (settings: the scenario's scada block)",
     )
+    _add_view_arguments(p)
+
+
+def _add_view_arguments(p: argparse.ArgumentParser) -> None:
+    """``--foxglove`` and ``--foxglove-port``: the live view beside the graph."""
     p.add_argument(
         "--foxglove",
         action="store_true",

@@ -230,6 +230,8 @@ ONLY_KF = [
     "estimators.imm_gain.enabled=false",
     "--set",
     "estimators.imm_delay.enabled=false",
+    "--set",
+    "estimators.diagnosis.enabled=false",
 ]
 
 
@@ -271,11 +273,13 @@ def test_kill_9_of_the_launcher_leaves_no_orphan_and_a_closed_bag(tmp_path):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    _wait_for_bag_data(bag, p)
-    kids = _children(p.pid)
-    assert len(kids) == 5, kids  # recorder, controller, injector, kf, plant
-    p.send_signal(signal.SIGKILL)
-    p.wait()
+    try:
+        _wait_for_bag_data(bag, p)
+        kids = _children(p.pid)
+        assert len(kids) == 5, kids  # recorder, controller, injector, kf, plant
+    finally:  # (a failed check must not leave a 3000 s graph on the domain for later tests)
+        p.send_signal(signal.SIGKILL)
+        p.wait()
     assert _wait(lambda: not any(_alive(pid) for pid in kids), 30), [
         c for pid, c in kids.items() if _alive(pid)
     ]
